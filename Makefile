@@ -1,0 +1,26 @@
+# Two entry points for people: `make demo` (the main job) and `make test` (what CI runs).
+# Both create .venv with Python 3.11 when it is missing and install the project into it.
+PYTHON ?= python3.11
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test bench clean
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev,plot]'
+	@touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/ferry-gcs demo
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_fly.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info

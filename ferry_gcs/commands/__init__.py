@@ -1,0 +1,1 @@
+"""One module per ``ferry-gcs`` subcommand: ``HELP``, ``add_arguments(parser)``, ``main(args)``."""

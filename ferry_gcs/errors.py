@@ -1,0 +1,41 @@
+"""The FerryError hierarchy: every error ferry_gcs raises on purpose."""
+
+from __future__ import annotations
+
+__all__ = [
+    "ConfigError",
+    "FerryError",
+    "LinkError",
+    "LinkTimeout",
+    "MissionRejected",
+    "ProtocolViolation",
+]
+
+
+class FerryError(Exception):
+    """Root of every error ferry_gcs raises on purpose."""
+
+
+class ConfigError(FerryError):
+    """A mission/world/learner file is invalid; the message reads ``FILE: dotted.path: problem``."""
+
+
+class LinkError(FerryError):
+    """Anything between us and the autopilot."""
+
+
+class LinkTimeout(LinkError):
+    """No reply within the timeout after the last retry."""
+
+
+class ProtocolViolation(LinkError):
+    """The vehicle broke the mission protocol."""
+
+
+class MissionRejected(LinkError):
+    """The vehicle answered with an error MISSION_ACK (a MAV_MISSION_RESULT) at some stage."""
+
+    def __init__(self, result: int, stage: str) -> None:
+        super().__init__(f"{stage}: MAV_MISSION_RESULT={result}")
+        self.result = result
+        self.stage = stage

@@ -1,0 +1,69 @@
+"""``ferry-sitl``: the simulator's argparse entry point (serve, field, generate).
+
+Each subcommand lives in ``sitl_sim.commands.<name>`` exposing ``HELP``, ``add_arguments(parser)``
+and ``main(args) -> int``. Exit codes: 0 success, 1 failure, 2 bad usage or bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from sitl_sim import SimError, SimInputError, __version__
+
+__all__ = ["COMMANDS", "build_parser", "main"]
+
+COMMANDS: dict[str, str] = {
+    "serve": "sitl_sim.commands.serve",
+    "field": "sitl_sim.commands.field",
+    "generate": "sitl_sim.commands.generate",
+}
+
+
+
+def _available() -> dict[str, object]:
+    modules = {}
+    for name, path in COMMANDS.items():
+        try:
+            modules[name] = importlib.import_module(path)
+        except ModuleNotFoundError as exc:
+            if exc.name != path:
+                raise
+    return modules
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full ``ferry-sitl`` parser."""
+    parser = argparse.ArgumentParser(prog="ferry-sitl", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"ferry-sitl {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, module in _available().items():
+        p = sub.add_parser(name, help=module.HELP, description=module.HELP)  # type: ignore[attr-defined]
+        module.add_arguments(p)  # type: ignore[attr-defined]
+        p.set_defaults(_main=module.main)  # type: ignore[attr-defined]
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``ferry-sitl``; return the exit code."""
+    args = build_parser().parse_args(argv)
+    level = logging.WARNING - 10 * min(args.verbose, 2)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args._main(args))
+    except SimInputError as exc:
+        print(f"ferry-sitl: error: {exc}", file=sys.stderr)
+        return 2
+    except SimError as exc:
+        print(f"ferry-sitl: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""One module per ``ferry-sitl`` subcommand: ``HELP``, ``add_arguments(parser)``, ``main(args)``."""
