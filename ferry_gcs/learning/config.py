@@ -1,0 +1,61 @@
+"""Learner settings: the ``learner:`` section of a mission file, with the paper's defaults.
+
+Every field has a default (MODEL.md); a mission overrides any of them by name. The mission loader
+(`ferry_gcs.config`) checks keys and types against these fields generically.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["LearnerConfig"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LearnerConfig:
+    """Hyperparameters of PGRL, the power policy, the metalearner and Autodetect."""
+
+    trials_per_epoch: int = 4
+    """Trials behind one PGRL gradient step (an epoch)."""
+    waypoint_step_m: float = 0.5
+    """α_w of eq. (6): step length over the whole waypoint vector [m]."""
+    waypoint_step_decay: float = 1.0
+    """α_w is multiplied by decay**trial (Fig. 5 uses 0.97); 1 = constant."""
+    waypoint_sigma_m: float = 1.0
+    """σ_w of eq. (8): waypoint exploration std [m]."""
+    power_step: float = 0.3
+    """α_e of eq. (6): step length over each node's [P_target, R_T] vector."""
+    power_sigma_frac: float = 0.2
+    """σ of eq. (13): transmit-power exploration std, fraction of P_max."""
+    power_phi_per_db: float = 1.0
+    """φ of eq. (13): sigmoid steepness [1/dB]."""
+    p_target_init_frac: float = 1.0
+    """Initial P_target (fraction of P_max)."""
+    rt_init_db: float = -30.0
+    """Initial R_T [dB]; −30 behaves like Reference (MODEL.md)."""
+    p_target_bounds: tuple[float, float] = (0.0, 1.0)
+    """Projection bounds of P_target after every update."""
+    rt_bounds_db: tuple[float, float] = (-40.0, 40.0)
+    """Projection bounds of R_T [dB] after every update."""
+    half_power_frac: float = 0.5
+    """Fixed power of the Half-power algorithm (fraction of P_max)."""
+    rho: float = 3.0
+    """Exponent ρ of the overrun penalty in eq. (7)."""
+    meta_sigma: float = 0.2
+    """σ_μ of eq. (17)."""
+    meta_step: float = 0.3
+    """α_μ: step length of the metapolicy update after each run."""
+    meta_gamma: float = 0.25
+    """γ of eq. (21)."""
+    meta_window: int = 2
+    """Sliding-window length n of §V-C2 (γ^n ≥ 0.05 > γ^(n+1))."""
+    autodetect_tau: float | None = None
+    """Metareward threshold τ, absolute; None = autodetect_tau_factor × Reference energy."""
+    autodetect_tau_factor: float = 0.21
+    """τ as a share of the problem's Reference tour energy (τ = 1000 ≈ 0.21 × 4700 in the paper)."""
+    quality_smoothing: float = 0.9
+    """Exponential smoothing of the Autodetect run quality across runs: q ← s·q + (1−s)·q_run."""
+    quality_threshold: float = 0.0
+    """The metapolicy steers only while the smoothed quality exceeds this."""
+    transfer_quality_init: float = 0.1
+    """Initial quality of the transferred metapolicy (eq. 22), > threshold so it steers at once."""
