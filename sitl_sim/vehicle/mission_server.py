@@ -1,0 +1,210 @@
+"""Vehicle side of the MAVLink mission protocol, sans-I/O, with an injected clock (MAVLINK.md §1).
+
+Upload: MISSION_COUNT -> (MISSION_REQUEST_INT -> MISSION_ITEM_INT)* -> MISSION_ACK. The vehicle
+drives it and owns the timeouts: the pending request is re-sent every ``retry_s`` and the upload is
+abandoned (OPERATION_CANCELLED) after ``abandon_s`` without progress. Following the PX4 choices
+recommended in MAVLINK.md §1.4: an out-of-sequence or duplicate item is dropped and the expected
+one re-requested; a repeated COUNT from the uploader restarts; a second peer gets DENIED; a
+duplicate last item after the ACK is re-ACKed; the old mission is kept until a complete, accepted
+upload; a bad item ends the upload with its error code and the old mission stays.
+Download is answered statelessly. Item 0 is home (ArduPilot): whatever is uploaded there is
+replaced by the current home on read-back. Fence and rally are not supported.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+from sitl_sim.vehicle.mission_items import MissionItem, Result, check_item, item_from_legacy
+from sitl_sim.vehicle.outgoing import Outgoing, Source
+
+__all__ = ["MAX_ITEMS", "MissionServer"]
+
+MAX_ITEMS = 700
+"""Storage limit (ArduPilot boards keep a few hundred items): more is NO_SPACE."""
+_MISSION = 0
+
+
+@dataclass(slots=True)
+class _Upload:
+    peer: Source
+    count: int
+    items: list[MissionItem]
+    last_tx_s: float
+    last_progress_s: float
+
+
+class MissionServer:
+    """The autopilot's mission store and transfer protocol.
+
+    Parameters
+    ----------
+    home : callable () -> MissionItem
+        Current home as item 0 (read-back and the stored mission's first item).
+    clock : callable () -> float
+        Monotonic time [s]; the protocol's timeouts are wall-clock, not simulated time.
+    retry_s : float
+        Resend the pending MISSION_REQUEST_INT after this much silence [s].
+    abandon_s : float
+        Cancel an upload after this long without a new item [s].
+    """
+
+    def __init__(self, *, home: Callable[[], MissionItem], clock: Callable[[], float],
+                 retry_s: float = 0.25, abandon_s: float = 5.0, component: int = 1) -> None:
+        self._home = home
+        self._clock = clock
+        self._retry_s = retry_s
+        self._abandon_s = abandon_s
+        self._comp = component
+        self._items: tuple[MissionItem, ...] = ()
+        self._upload: _Upload | None = None
+        self._last_accepted: tuple[Source, int] | None = None
+        self.version = 0
+        """Bumped on every accepted change of the mission (the autopilot watches it)."""
+
+    @property
+    def items(self) -> tuple[MissionItem, ...]:
+        """The stored mission, item 0 = current home."""
+        return (self._home(), *self._items[1:]) if self._items else (self._home(),)
+
+    @property
+    def busy(self) -> bool:
+        """An upload is in progress."""
+        return self._upload is not None
+
+    def clear(self) -> None:
+        """Drop the mission (home stays)."""
+        self._items = ()
+        self.version += 1
+
+    # ---------------------------------------------------------------- dispatch
+    def on_message(self, msg: object, src: Source) -> list[Outgoing]:
+        """Handle one mission-protocol message from ``src``; return what to send."""
+        kind = msg.get_type()  # type: ignore[attr-defined]
+        handler = _HANDLERS.get(kind)
+        if handler is None:
+            return []
+        if getattr(msg, "mission_type", _MISSION) not in (_MISSION, 255):
+            return self._other_type(kind, msg, src)
+        return handler(self, msg, src)
+
+    def poll(self) -> list[Outgoing]:
+        """Timeouts: re-request the pending item or abandon the upload."""
+        up = self._upload
+        if up is None:
+            return []
+        now_s = self._clock()
+        if now_s - up.last_progress_s > self._abandon_s:
+            self._upload = None
+            return [self._ack(up.peer, Result.OPERATION_CANCELLED)]
+        if now_s - up.last_tx_s >= self._retry_s:
+            return [self._request(up)]
+        return []
+
+    # ---------------------------------------------------------------- upload
+    def _on_count(self, msg: object, src: Source) -> list[Outgoing]:
+        if self._upload is not None and self._upload.peer != src:
+            return [self._ack(src, Result.DENIED)]
+        count = int(msg.count)  # type: ignore[attr-defined]
+        self._upload = None
+        if count == 0:
+            self.clear()
+            return [self._ack(src, Result.ACCEPTED)]
+        if count > MAX_ITEMS:
+            return [self._ack(src, Result.NO_SPACE)]
+        now_s = self._clock()
+        self._upload = _Upload(peer=src, count=count, items=[], last_tx_s=now_s,
+                               last_progress_s=now_s)
+        return [self._request(self._upload)]
+
+    def _on_item(self, msg: object, src: Source, *, legacy: bool = False) -> list[Outgoing]:
+        item = item_from_legacy(msg) if legacy else MissionItem.from_msg(msg)
+        up = self._upload
+        if up is None:
+            if self._last_accepted == (src, item.seq):
+                return [self._ack(src, Result.ACCEPTED)]
+            return [self._ack(src, Result.ERROR)]
+        if up.peer != src:
+            return [self._ack(src, Result.DENIED)]
+        if item.seq != len(up.items):
+            # Duplicate or out of order: drop it and ask again for the one we need.
+            return [self._request(up)]
+        result = check_item(item)
+        if result != Result.ACCEPTED:
+            self._upload = None
+            return [self._ack(src, result)]
+        up.items.append(replace(item, current=0))
+        up.last_progress_s = self._clock()
+        if len(up.items) < up.count:
+            return [self._request(up)]
+        return self._commit(up)
+
+    def _commit(self, up: _Upload) -> list[Outgoing]:
+        self._upload = None
+        self._items = tuple(up.items)
+        self._last_accepted = (up.peer, up.count - 1)
+        self.version += 1
+        return [self._ack(up.peer, Result.ACCEPTED)]
+
+    # ---------------------------------------------------------------- download, clear
+    def _on_request_list(self, msg: object, src: Source) -> list[Outgoing]:
+        if self._upload is not None:
+            return [self._ack(src, Result.DENIED)]
+        return [Outgoing(name="mission_count", component=self._comp,
+                         fields={"target_system": src[0], "target_component": src[1],
+                                 "count": len(self.items), "mission_type": _MISSION})]
+
+    def _on_request(self, msg: object, src: Source, *, legacy: bool = False) -> list[Outgoing]:
+        seq = int(msg.seq)  # type: ignore[attr-defined]
+        items = self.items
+        if not 0 <= seq < len(items):
+            return [self._ack(src, Result.INVALID_SEQUENCE)]
+        item = items[seq]
+        if legacy:
+            return [Outgoing(name="mission_item", component=self._comp,
+                             fields=item.legacy_fields(src))]
+        return [Outgoing(name="mission_item_int", component=self._comp, fields=item.fields(src))]
+
+    def _on_clear(self, msg: object, src: Source) -> list[Outgoing]:
+        if self._upload is not None and self._upload.peer != src:
+            return [self._ack(src, Result.DENIED)]
+        self._upload = None
+        self.clear()
+        return [self._ack(src, Result.ACCEPTED)]
+
+    def _other_type(self, kind: str, msg: object, src: Source) -> list[Outgoing]:
+        # Fence/rally: downloads see an empty list (GCSs ask on connect), the rest is refused.
+        mtype = int(msg.mission_type)  # type: ignore[attr-defined]
+        if kind == "MISSION_REQUEST_LIST":
+            return [Outgoing(name="mission_count", component=self._comp,
+                             fields={"target_system": src[0], "target_component": src[1],
+                                     "count": 0, "mission_type": mtype})]
+        if kind in ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_CLEAR_ALL",
+                    "MISSION_REQUEST_INT"):
+            return [self._ack(src, Result.UNSUPPORTED, mission_type=mtype)]
+        return []
+
+    # ---------------------------------------------------------------- helpers
+    def _request(self, up: _Upload) -> Outgoing:
+        up.last_tx_s = self._clock()
+        return Outgoing(name="mission_request_int", component=self._comp,
+                        fields={"target_system": up.peer[0], "target_component": up.peer[1],
+                                "seq": len(up.items), "mission_type": _MISSION})
+
+    def _ack(self, dst: Source, result: int, *, mission_type: int = _MISSION) -> Outgoing:
+        return Outgoing(name="mission_ack", component=self._comp,
+                        fields={"target_system": dst[0], "target_component": dst[1],
+                                "type": result, "mission_type": mission_type})
+
+
+_HANDLERS: dict[str, Callable[..., list[Outgoing]]] = {
+    "MISSION_COUNT": MissionServer._on_count,
+    "MISSION_ITEM_INT": MissionServer._on_item,
+    "MISSION_ITEM": lambda self, m, s: MissionServer._on_item(self, m, s, legacy=True),
+    "MISSION_REQUEST_LIST": MissionServer._on_request_list,
+    "MISSION_REQUEST_INT": MissionServer._on_request,
+    "MISSION_REQUEST": lambda self, m, s: MissionServer._on_request(self, m, s, legacy=True),
+    "MISSION_CLEAR_ALL": MissionServer._on_clear,
+}
+"""MISSION_ACK from the GCS ends a download; nothing to do (downloads are stateless)."""

@@ -1,0 +1,160 @@
+"""The vehicle-side mission protocol, driven by scripted GCS messages (no sockets, fake clock)."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+from sitl_sim.vehicle.mission_items import CMD, MissionItem, Result
+from sitl_sim.vehicle.mission_server import MissionServer
+
+GCS = (255, 190)
+OTHER = (254, 190)
+HOME = MissionItem(seq=0, frame=0, command=CMD.NAV_WAYPOINT, x=-354000000, y=1490000000, z=584.0)
+
+
+def msg(kind: str, **fields: object) -> SimpleNamespace:
+    ns = SimpleNamespace(mission_type=0, **fields)
+    ns.get_type = lambda: kind
+    return ns
+
+
+def item_msg(seq: int, **over: object) -> SimpleNamespace:
+    base = dict(seq=seq, frame=6, command=CMD.NAV_WAYPOINT, current=0, autocontinue=1,
+                param1=0.0, param2=0.0, param3=0.0, param4=0.0, x=-353600000 - seq,
+                y=1491600000 + seq, z=3.0)
+    base.update(over)
+    return msg("MISSION_ITEM_INT", **base)
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t_s = 100.0
+
+    def __call__(self) -> float:
+        return self.t_s
+
+
+def server() -> tuple[MissionServer, Clock]:
+    clock = Clock()
+    return MissionServer(home=lambda: HOME, clock=clock, retry_s=0.25, abandon_s=5.0), clock
+
+
+def names(out: list) -> list[tuple[str, object]]:
+    return [(o.name, o.fields.get("seq", o.fields.get("type"))) for o in out]
+
+
+def upload(ms: MissionServer, n: int, src=GCS) -> list:
+    out = ms.on_message(msg("MISSION_COUNT", count=n), src)
+    for seq in range(n):
+        out = ms.on_message(item_msg(seq), src)
+    return out
+
+
+def test_upload_then_download_returns_home_at_zero_and_items_as_sent() -> None:
+    ms, _ = server()
+    assert names(ms.on_message(msg("MISSION_COUNT", count=3), GCS)) == [("mission_request_int", 0)]
+    assert names(ms.on_message(item_msg(0), GCS)) == [("mission_request_int", 1)]
+    assert names(ms.on_message(item_msg(1), GCS)) == [("mission_request_int", 2)]
+    assert names(ms.on_message(item_msg(2), GCS)) == [("mission_ack", Result.ACCEPTED)]
+    count = ms.on_message(msg("MISSION_REQUEST_LIST"), GCS)
+    assert count[0].fields["count"] == 3
+    got = [ms.on_message(msg("MISSION_REQUEST_INT", seq=s), GCS)[0].fields for s in range(3)]
+    # Item 0 reads back as home (ArduPilot), not what was uploaded there.
+    assert (got[0]["x"], got[0]["y"]) == (HOME.x, HOME.y)
+    assert [(g["x"], g["y"]) for g in got[1:]] == [(-353600001, 1491600001),
+                                                  (-353600002, 1491600002)]
+    assert ms.version == 1
+
+
+def test_out_of_order_and_duplicate_items_are_dropped_and_re_requested() -> None:
+    ms, _ = server()
+    ms.on_message(msg("MISSION_COUNT", count=3), GCS)
+    ms.on_message(item_msg(0), GCS)
+    assert names(ms.on_message(item_msg(2), GCS)) == [("mission_request_int", 1)]
+    assert names(ms.on_message(item_msg(0), GCS)) == [("mission_request_int", 1)]
+    ms.on_message(item_msg(1), GCS)
+    assert names(ms.on_message(item_msg(2), GCS)) == [("mission_ack", Result.ACCEPTED)]
+    # The GCS missed the ACK and repeats the last item: re-ACK, no error.
+    assert names(ms.on_message(item_msg(2), GCS)) == [("mission_ack", Result.ACCEPTED)]
+    assert len(ms.items) == 3
+
+
+def test_second_uploader_is_denied_and_first_finishes() -> None:
+    ms, _ = server()
+    ms.on_message(msg("MISSION_COUNT", count=2), GCS)
+    assert names(ms.on_message(msg("MISSION_COUNT", count=5), OTHER)) == [
+        ("mission_ack", Result.DENIED)]
+    assert names(ms.on_message(item_msg(0), OTHER)) == [("mission_ack", Result.DENIED)]
+    assert names(ms.on_message(msg("MISSION_REQUEST_LIST"), OTHER)) == [
+        ("mission_ack", Result.DENIED)]
+    ms.on_message(item_msg(0), GCS)
+    assert names(ms.on_message(item_msg(1), GCS)) == [("mission_ack", Result.ACCEPTED)]
+
+
+def test_repeated_count_from_the_uploader_restarts() -> None:
+    ms, _ = server()
+    ms.on_message(msg("MISSION_COUNT", count=4), GCS)
+    ms.on_message(item_msg(0), GCS)
+    assert names(ms.on_message(msg("MISSION_COUNT", count=2), GCS)) == [
+        ("mission_request_int", 0)]
+    assert names(upload(ms, 2)) == [("mission_ack", Result.ACCEPTED)]
+    assert len(ms.items) == 2
+
+
+def test_bad_items_are_refused_with_their_code_and_the_old_mission_survives() -> None:
+    cases = [
+        (dict(command=31000), Result.UNSUPPORTED),
+        (dict(frame=11), Result.UNSUPPORTED_FRAME),
+        (dict(x=910_000_000), Result.INVALID_PARAM5_X),
+        (dict(y=-1_800_000_001), Result.INVALID_PARAM6_Y),
+        (dict(z=math.nan), Result.INVALID_PARAM7),
+        (dict(command=CMD.NAV_LOITER_TURNS, param1=-2.0), Result.INVALID_PARAM1),
+        (dict(command=CMD.NAV_LOITER_UNLIM, param3=math.nan), Result.INVALID_PARAM3),
+        (dict(command=CMD.DO_CHANGE_SPEED, frame=2, param2=-5.0), Result.INVALID_PARAM2),
+    ]
+    for over, code in cases:
+        ms, _ = server()
+        upload(ms, 3)
+        before = ms.items
+        ms.on_message(msg("MISSION_COUNT", count=3), GCS)
+        ms.on_message(item_msg(0), GCS)
+        assert names(ms.on_message(item_msg(1, **over), GCS)) == [("mission_ack", code)], over
+        assert ms.items == before and not ms.busy
+
+
+def test_lost_items_are_re_requested_then_the_upload_is_abandoned() -> None:
+    ms, clock = server()
+    ms.on_message(msg("MISSION_COUNT", count=2), GCS)
+    assert ms.poll() == []
+    clock.t_s += 0.3
+    assert names(ms.poll()) == [("mission_request_int", 0)]
+    clock.t_s += 0.1
+    assert ms.poll() == []  # retry_s not yet elapsed since that resend
+    clock.t_s += 5.0
+    assert names(ms.poll()) == [("mission_ack", Result.OPERATION_CANCELLED)]
+    assert not ms.busy and len(ms.items) == 1
+
+
+def test_clear_legacy_request_and_fence() -> None:
+    ms, _ = server()
+    upload(ms, 3)
+    legacy = ms.on_message(msg("MISSION_REQUEST", seq=1), GCS)[0]
+    assert legacy.name == "mission_item" and legacy.fields["x"] == -353600001 * 1e-7
+    assert names(ms.on_message(msg("MISSION_REQUEST_INT", seq=3), GCS)) == [
+        ("mission_ack", Result.INVALID_SEQUENCE)]
+    fence = msg("MISSION_COUNT", count=4)
+    fence.mission_type = 1
+    assert names(ms.on_message(fence, GCS)) == [("mission_ack", Result.UNSUPPORTED)]
+    assert names(ms.on_message(msg("MISSION_CLEAR_ALL"), GCS)) == [("mission_ack", 0)]
+    assert len(ms.items) == 1 and ms.version == 2
+
+
+def test_legacy_item_upload_rounds_degrees_to_e7() -> None:
+    ms, _ = server()
+    ms.on_message(msg("MISSION_COUNT", count=2), GCS)
+    ms.on_message(item_msg(0), GCS)
+    m = item_msg(1, x=-35.36000004, y=149.16000006)
+    m.get_type = lambda: "MISSION_ITEM"
+    assert names(ms.on_message(m, GCS)) == [("mission_ack", 0)]
+    assert (ms.items[1].x, ms.items[1].y) == (-353600000, 1491600001)
