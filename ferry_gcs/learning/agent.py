@@ -1,0 +1,372 @@
+"""One learning agent per algorithm, shared by the lab and the daemon: propose → observe → learn.
+
+Per trial: `propose()` draws the flown waypoints (eq. 8) and names each node's power policy
+(eq. 13); the world flies it and returns a `TourReport`; `observe()` scores it (eq. 7), steps PGRL
+at the end of each epoch (eqs. 5-6), and, for the meta algorithms, steps the metapolicy after the
+other trials (§V-D) and records the μ-trajectory; `end_run()` updates Θ by G(PO)MDP (eq. 21) and
+smooths Autodetect's quality (§V-E).
+
+Choices where the paper is silent (all documented in the module docstrings they touch):
+
+- On an epoch's last trial the PGRL step IS that trial's μ-action (no metapolicy step on top); it
+  enters the μ-trajectory as its direction Δ∇θ/|Δ∇θ|, the unit length the applied metapolicy
+  steps are also normalised from (only a μ-action's direction reaches θ).
+- Several nodes: every node gets its own μ-draw in the shared state s_μ = d/d_max; the joint
+  μ-policy is the product over nodes, so its eligibility is the per-node sum. Each node's step is
+  rescaled to α_e separately, like its PGRL step. Autodetect scores each node's PGRL step.
+- `propose()` is idempotent until `observe()` takes a non-aborted report: an aborted trial is
+  retried with the very same proposal and no rng draw, and a restored agent re-proposes it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from ferry_gcs.learning.config import LearnerConfig
+from ferry_gcs.learning.learners import autodetect, metalearner, reinforce
+from ferry_gcs.learning.policies.waypoint import sample_waypoints
+from ferry_gcs.learning.records import Algorithm, ProblemInfo, RunUpdate, TrialUpdate, rows
+from ferry_gcs.learning.reward import tour_reward
+from ferry_gcs.learning.trial import PowerParams, Proposal, TourReport
+from ferry_gcs.learning.types import FloatArray
+
+__all__ = ["Agent", "make_agent"]
+
+_STATE_VERSION = 1
+_META = {Algorithm.PGRL_MU, Algorithm.AUTODETECT, Algorithm.TRANSFER}
+_GATED = {Algorithm.AUTODETECT, Algorithm.TRANSFER}
+_LEARNS_POWER = {Algorithm.PGRL} | _META
+_LEARNS_WAYPOINTS = {Algorithm.HALF_POWER, Algorithm.PGRL} | _META
+
+
+def make_agent(
+    algorithm: str, config: LearnerConfig, *, seed: int | np.random.SeedSequence
+) -> Agent:
+    """A fresh agent for one experiment (its metapolicy starts at 0, or eq. 22 for transfer).
+
+    Parameters
+    ----------
+    algorithm : str
+        One of `Algorithm`: reference, half-power, pgrl, pgrl-mu, autodetect, transfer.
+    config : LearnerConfig
+        Hyperparameters (a mission's ``learner:`` section).
+    seed : int or numpy.random.SeedSequence
+        Spawns the agent's two streams: exploration (eqs. 8, 17 draws of the base policy) and meta
+        (metapolicy draws), so adding draws to one never shifts the other.
+    """
+    try:
+        algo = Algorithm(algorithm)
+    except ValueError:
+        raise ValueError(f"unknown algorithm {algorithm!r}; one of "
+                         f"{', '.join(a.value for a in Algorithm)}") from None
+    seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    explore, meta = (np.random.Generator(np.random.PCG64(s)) for s in seq.spawn(2))
+    theta_meta = metalearner.TRANSFER_THETA.copy() if algo is Algorithm.TRANSFER else np.zeros((2, 2))
+    quality = config.transfer_quality_init if algo is Algorithm.TRANSFER else 0.0
+    return Agent(algo, config, explore=explore, meta=meta, theta_meta=theta_meta, quality=quality)
+
+
+class Agent:
+    """The learner of one algorithm across the runs of an experiment (see module docstring)."""
+
+    def __init__(
+        self,
+        algorithm: Algorithm,
+        config: LearnerConfig,
+        *,
+        explore: np.random.Generator,
+        meta: np.random.Generator,
+        theta_meta: FloatArray,
+        quality: float,
+    ) -> None:
+        self.algorithm = Algorithm(algorithm)
+        self.config = config
+        self._explore = explore
+        self._meta = meta
+        self._theta_meta = np.array(theta_meta, dtype=np.float64)
+        self._quality = float(quality)
+        self._runs = 0
+        self._run: dict[str, Any] | None = None
+
+    # -- read-only views ------------------------------------------------------------------------
+    @property
+    def theta_meta(self) -> FloatArray:
+        """Θ, shape (2, 2): row 0 weights, row 1 biases; columns P_target, R_T."""
+        return self._theta_meta.copy()
+
+    @property
+    def quality(self) -> float:
+        """Smoothed Autodetect quality q."""
+        return self._quality
+
+    @property
+    def theta_waypoints_m(self) -> FloatArray:
+        """θ_w of the current run, (n, 2) in tour order [m]."""
+        return np.array(self._active()["theta_w"], dtype=np.float64)
+
+    @property
+    def theta_power(self) -> FloatArray:
+        """θ_p of the current run, (n_nodes, 2) in mission order: [P_target [-], R_T [dB]]."""
+        return np.array(self._active()["theta_p"], dtype=np.float64)
+
+    @property
+    def steering(self) -> bool:
+        """Whether the metapolicy steers the current run."""
+        return bool(self._active()["steering"])
+
+    # -- the protocol -----------------------------------------------------------------------------
+    def start_run(self, problem: ProblemInfo) -> None:
+        """Begin a run on a new problem: re-initialise the base policies, keep Θ and q.
+
+        An unfinished previous run is ended first (its G(PO)MDP update is applied).
+        """
+        if self._run is not None:
+            self.end_run()
+        cfg = self.config
+        n_nodes = len(problem.node_ids)
+        steering = self.algorithm is Algorithm.PGRL_MU or (
+            self.algorithm in _GATED and self._quality > cfg.quality_threshold
+        )
+        tau = autodetect.resolve_tau(cfg.autodetect_tau, cfg.autodetect_tau_factor,
+                                     problem.reference_energy_j)
+        self._runs += 1
+        self._run = {
+            "problem": problem, "steering": steering, "tau": tau, "trial": 0,
+            "theta_w": rows(problem.initial_waypoints_m),
+            "theta_p": rows(np.tile([cfg.p_target_init_frac, cfg.rt_init_db], (n_nodes, 1))),
+            "epoch_w": [], "epoch_p": [], "epoch_r": [],
+            "pending": None, "prev_reward": None, "open_step": None,
+            "mu_steps": [], "scores": [],
+        }
+
+    def propose(self) -> Proposal:
+        """The next tour to fly; the same one again until a non-aborted report is observed."""
+        run = self._active()
+        if run["pending"] is None:
+            theta_w = np.array(run["theta_w"], dtype=np.float64)
+            if self.algorithm in _LEARNS_WAYPOINTS:
+                draw = sample_waypoints(theta_w, self.config.waypoint_sigma_m, rng=self._explore)
+                u_m, grad = draw.u_m, draw.grad_log_prob
+            else:
+                u_m, grad = theta_w, np.zeros_like(theta_w)
+            run["pending"] = {"u_m": rows(u_m), "grad_w": [float(x) for x in grad.ravel()]}
+        return Proposal(
+            waypoints_m=run["pending"]["u_m"],
+            power=self._power_params(run),
+            learning_autopilot=self.algorithm is not Algorithm.REFERENCE,
+        )
+
+    def observe(self, report: TourReport) -> TrialUpdate:
+        """Learn from the report of the pending proposal (nothing is learned if it was aborted)."""
+        run = self._active()
+        if run["pending"] is None:
+            raise ValueError("observe() needs a pending proposal: call propose() first")
+        problem: ProblemInfo = run["problem"]
+        if len(report.nodes) != len(problem.node_ids):
+            raise ValueError(f"report has {len(report.nodes)} nodes, the problem "
+                             f"{len(problem.node_ids)}")
+        before_w, before_p = run["theta_w"], run["theta_p"]
+        if report.aborted:
+            return self._update(run, report, None, None, False, before_w, before_p, None, None, ())
+        r = tour_reward(report, problem.d_max_m, rho=self.config.rho)
+        metareward, scores = self._close_open_step(run, r)
+        run["trial"] += 1
+        run["epoch_w"].append(run["pending"]["grad_w"])
+        run["epoch_p"].append([list(n.eligibility) for n in report.nodes])
+        run["epoch_r"].append(r)
+        s_mu = report.length_m / problem.d_max_m
+        pgrl_step = meta_step = None
+        epoch_step = len(run["epoch_r"]) >= self.config.trials_per_epoch
+        if epoch_step:
+            pgrl_step = self._pgrl_step(run, s_mu)
+        elif run["steering"]:
+            meta_step = self._meta_step(run, s_mu)
+        run["prev_reward"] = r
+        run["pending"] = None
+        return self._update(run, report, r, metareward, epoch_step, before_w, before_p,
+                            pgrl_step, meta_step, scores)
+
+    def end_run(self) -> RunUpdate:
+        """Close the run: G(PO)MDP step of Θ (meta algorithms) and quality smoothing."""
+        run = self._active()
+        cfg = self.config
+        theta_before = self._theta_meta.copy()
+        steps = run["mu_steps"]
+        if self.algorithm in _META and steps:
+            grads = [metalearner.meta_grad_log_prob(self._theta_meta, st["s_mu"],
+                                                    np.array(st["u"]), cfg.meta_sigma)
+                     for st in steps]
+            g = metalearner.gpomdp_gradient(np.array(grads), np.array([st["r_mu"] for st in steps]),
+                                            gamma=cfg.meta_gamma, window=cfg.meta_window)
+            self._theta_meta = reinforce.ascend(self._theta_meta, g, step_size=cfg.meta_step)
+        q_run = autodetect.run_quality(run["scores"])
+        if self.algorithm in _META:
+            self._quality = autodetect.smooth_quality(self._quality, q_run, cfg.quality_smoothing)
+        self._run = None
+        return RunUpdate(run=self._runs, trials=run["trial"], mu_steps=len(steps),
+                         theta_meta_before=rows(theta_before),
+                         theta_meta_after=rows(self._theta_meta), run_quality=q_run,
+                         n_scores=len(run["scores"]), quality=self._quality)
+
+    # -- persistence ------------------------------------------------------------------------------
+    def state(self) -> dict[str, Any]:
+        """Everything needed to continue bit-for-bit: JSON-able (json's ±Infinity aside)."""
+        run = None
+        if self._run is not None:
+            run = {k: v for k, v in self._run.items() if k != "problem"}
+            run["problem"] = self._run["problem"].to_dict()
+        return {
+            "version": _STATE_VERSION,
+            "algorithm": self.algorithm.value,
+            "config": _jsonable(dataclasses.asdict(self.config)),
+            "rng": {"explore": self._explore.bit_generator.state,
+                    "meta": self._meta.bit_generator.state},
+            "theta_meta": [list(r) for r in rows(self._theta_meta)],
+            "quality": self._quality,
+            "runs": self._runs,
+            "run": _jsonable(run),
+        }
+
+    @classmethod
+    def from_state(cls, d: dict[str, Any]) -> Agent:
+        """Inverse of `state` (also after a json.dumps/json.loads round-trip)."""
+        if d.get("version") != _STATE_VERSION:
+            raise ValueError(f"agent state version {d.get('version')!r}, expected {_STATE_VERSION}")
+        cfg = LearnerConfig(**{k: tuple(v) if isinstance(v, list) else v
+                               for k, v in d["config"].items()})
+        explore, meta = (_generator(d["rng"][k]) for k in ("explore", "meta"))
+        agent = cls(Algorithm(d["algorithm"]), cfg, explore=explore, meta=meta,
+                    theta_meta=np.array(d["theta_meta"], dtype=np.float64), quality=d["quality"])
+        agent._runs = int(d["runs"])
+        if d["run"] is not None:
+            run = _tupled(d["run"])
+            run["problem"] = ProblemInfo.from_dict(d["run"]["problem"])
+            agent._run = run
+        return agent
+
+    # -- internals --------------------------------------------------------------------------------
+    def _active(self) -> dict[str, Any]:
+        if self._run is None:
+            raise ValueError("no run in progress: call start_run(problem) first")
+        return self._run
+
+    def _power_params(self, run: dict[str, Any]) -> tuple[PowerParams, ...]:
+        cfg = self.config
+        phi = cfg.power_phi_per_db
+        if self.algorithm is Algorithm.REFERENCE:
+            fixed = PowerParams(p_target_frac=1.0, rt_db=-math.inf, sigma_frac=0.0, phi_per_db=phi)
+            return (fixed,) * len(run["theta_p"])
+        if self.algorithm is Algorithm.HALF_POWER:
+            fixed = PowerParams(p_target_frac=cfg.half_power_frac, rt_db=-math.inf,
+                                sigma_frac=0.0, phi_per_db=phi)
+            return (fixed,) * len(run["theta_p"])
+        return tuple(PowerParams(p_target_frac=p, rt_db=rt, sigma_frac=cfg.power_sigma_frac,
+                                 phi_per_db=phi) for p, rt in run["theta_p"])
+
+    def _project_power(self, theta_p: FloatArray) -> FloatArray:
+        lo = np.array([self.config.p_target_bounds[0], self.config.rt_bounds_db[0]])
+        hi = np.array([self.config.p_target_bounds[1], self.config.rt_bounds_db[1]])
+        return reinforce.project(theta_p, lo, hi)
+
+    def _pgrl_step(self, run: dict[str, Any], s_mu: float) -> FloatArray | None:
+        """End of an epoch: eq. (5) → eq. (6) for waypoints and each node's power vector."""
+        cfg = self.config
+        rewards = np.array(run["epoch_r"])
+        if self.algorithm in _LEARNS_WAYPOINTS:
+            g_w = reinforce.reinforce_gradient(np.array(run["epoch_w"]), rewards).gradient
+            alpha_w = cfg.waypoint_step_m * cfg.waypoint_step_decay ** run["trial"]
+            theta_w = np.array(run["theta_w"]).ravel()
+            run["theta_w"] = rows(reinforce.ascend(theta_w, g_w, step_size=alpha_w).reshape(-1, 2))
+        step = None
+        if self.algorithm in _LEARNS_POWER:
+            g_p = reinforce.reinforce_gradient(np.array(run["epoch_p"]), rewards).gradient
+            step = metalearner.scale_to_length(g_p, cfg.power_step)  # eq. (6) per node
+            run["theta_p"] = rows(self._project_power(np.array(run["theta_p"]) + step))
+            if self.algorithm in _META:
+                self._open_pgrl_mu_step(run, s_mu, step)
+        run["epoch_w"], run["epoch_p"], run["epoch_r"] = [], [], []
+        return step
+
+    def _open_pgrl_mu_step(self, run: dict[str, Any], s_mu: float, step: FloatArray) -> None:
+        """§V-D: the PGRL step enters the μ-trajectory as a μ-action; §V-E compares it."""
+        moved = np.linalg.norm(step, axis=1) > 0.0
+        if not moved.any():
+            return
+        u = step[moved] / np.linalg.norm(step[moved], axis=1, keepdims=True)
+        proposal = metalearner.metapolicy_mean(self._theta_meta, s_mu)
+        deltas = [autodetect.unsigned_angle_rad(row, proposal) for row in u]
+        run["open_step"] = {"s_mu": s_mu, "u": rows(u),
+                            "deltas": [x for x in deltas if x is not None]}
+
+    def _meta_step(self, run: dict[str, Any], s_mu: float) -> FloatArray:
+        """§V-D: a metapolicy draw per node, applied rescaled to length α_e."""
+        n_nodes = len(run["theta_p"])
+        u = metalearner.sample_meta_action(self._theta_meta, s_mu, self.config.meta_sigma,
+                                           n_nodes, rng=self._meta)
+        step = metalearner.scale_to_length(u, self.config.power_step)
+        run["theta_p"] = rows(self._project_power(np.array(run["theta_p"]) + step))
+        run["open_step"] = {"s_mu": s_mu, "u": rows(u), "deltas": []}
+        return step
+
+    def _close_open_step(self, run: dict[str, Any], r: float) -> tuple[float | None, tuple[int, ...]]:
+        """Credit the previous μ-step with r_μ = r − r_prev (eq. 20) and score it (§V-E)."""
+        open_step = run["open_step"]
+        if open_step is None:
+            return None, ()
+        r_mu = r - run["prev_reward"]
+        run["mu_steps"].append({"s_mu": open_step["s_mu"], "u": open_step["u"], "r_mu": r_mu})
+        scores = tuple(s for s in (autodetect.score(dlt, r_mu, run["tau"])
+                                   for dlt in open_step["deltas"]) if s is not None)
+        run["scores"].extend(scores)
+        run["open_step"] = None
+        return r_mu, scores
+
+    def _update(self, run: dict[str, Any], report: TourReport, r: float | None,
+                metareward: float | None, epoch_step: bool, before_w: Any, before_p: Any,
+                pgrl_step: FloatArray | None, meta_step: FloatArray | None,
+                scores: tuple[int, ...]) -> TrialUpdate:
+        return TrialUpdate(
+            run=self._runs, trial=run["trial"] + (1 if report.aborted else 0),
+            tour_id=report.tour_id, aborted=report.aborted, reward=r, metareward=metareward,
+            epoch_step=epoch_step, theta_waypoints_before_m=before_w,
+            theta_waypoints_after_m=run["theta_w"], theta_power_before=before_p,
+            theta_power_after=run["theta_p"],
+            pgrl_power_step=None if pgrl_step is None else rows(pgrl_step),
+            meta_step=None if meta_step is None else rows(meta_step),
+            scores=scores, quality=self._quality, steering=bool(run["steering"]),
+        )
+
+
+def _generator(state: dict[str, Any]) -> np.random.Generator:
+    if state.get("bit_generator") != "PCG64":
+        raise ValueError(f"unsupported bit generator {state.get('bit_generator')!r}")
+    bit_gen = np.random.PCG64()
+    bit_gen.state = state
+    return np.random.Generator(bit_gen)
+
+
+def _jsonable(x: Any) -> Any:
+    """Tuples → lists, recursively (so state() == json.loads(json.dumps(state())))."""
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    return x
+
+
+_ROW_KEYS = {"theta_w", "theta_p", "u_m", "u"}
+
+
+def _tupled(x: Any, key: str = "") -> Any:
+    """Inverse of `_jsonable` for the run dict: the Rows-valued keys become nested tuples again."""
+    if isinstance(x, dict):
+        return {k: _tupled(v, k) for k, v in x.items()}
+    if isinstance(x, list):
+        if key in _ROW_KEYS:
+            return tuple(tuple(float(v) for v in row) for row in x)
+        return [_tupled(v) for v in x]
+    return x

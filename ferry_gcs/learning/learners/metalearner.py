@@ -1,0 +1,136 @@
+"""The metalearner of §V: a perceptron metapolicy per base power parameter, trained by G(PO)MDP.
+
+Metapolicy, eqs. (15)-(19). Θ has shape (2, 2): row 0 the weights Θ_1,i, row 1 the biases Θ_2,i;
+column 0 is P_target, column 1 R_T. With state s_μ = d/d_max of the trial just flown,
+
+    u_μ,i ~ N(tanh(Θ_1,i·s_μ + Θ_2,i), σ_μ²)                                      (17)
+    ∇_{Θ_i} log π_μ = [s_μ·Z_i, Z_i],  Z_i = σ_μ⁻²(u_μ,i − tanh(a_i))(1 − tanh²(a_i))   (18-19)
+
+(the paper prints (1 − tanh)²; the derivative of tanh is 1 − tanh²). One μ-step may carry one
+action per sensor node, all in the same state: the joint policy is the product of the nodes'
+policies under the shared Θ, so the joint eligibility is the sum over nodes.
+
+The metareward of a μ-step is r_μ = r_{i+1} − r_i, eq. (20). Θ is updated once per run from the run's
+μ-trajectory by G(PO)MDP, eq. (21), with Peters & Schaal's optimal baseline and sliding windows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ferry_gcs.learning.types import FloatArray
+
+__all__ = [
+    "TRANSFER_THETA",
+    "gpomdp_gradient",
+    "meta_grad_log_prob",
+    "meta_log_prob",
+    "metapolicy_mean",
+    "sample_meta_action",
+    "scale_to_length",
+]
+
+TRANSFER_THETA: FloatArray = np.array([[1.70, -1.16], [-1.61, 1.34]])
+"""Eq. (22): the single-node Autodetect metapolicy the paper transfers to five nodes."""
+
+
+def _activation(theta: FloatArray, s_mu: float) -> FloatArray:
+    return np.asarray(theta[0], dtype=np.float64) * s_mu + np.asarray(theta[1], dtype=np.float64)
+
+
+def metapolicy_mean(theta: FloatArray, s_mu: float) -> FloatArray:
+    """Mean μ-action tanh(Θ_1·s_μ + Θ_2), eq. (17), shape (2,): [ΔP_target, ΔR_T] directions.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (2, 2)
+        Θ (row 0 weights, row 1 biases; columns P_target, R_T).
+    s_mu : float
+        μ-state d/d_max of the trial just flown, eq. (15) [-].
+    """
+    return np.tanh(_activation(theta, s_mu))
+
+
+def sample_meta_action(
+    theta: FloatArray, s_mu: float, sigma: float, n_nodes: int, *, rng: np.random.Generator
+) -> FloatArray:
+    """Draw one μ-action per node, eq. (17): shape (n_nodes, 2)."""
+    return metapolicy_mean(theta, s_mu) + sigma * rng.standard_normal((n_nodes, 2))
+
+
+def meta_log_prob(theta: FloatArray, s_mu: float, u_mu: FloatArray, sigma: float) -> float:
+    """Joint log π_μ of the μ-actions u_μ, shape (2,) or (n_nodes, 2), eq. (17)."""
+    diff = np.atleast_2d(np.asarray(u_mu, dtype=np.float64)) - metapolicy_mean(theta, s_mu)
+    return float(np.sum(-0.5 * diff**2 / sigma**2 - np.log(sigma * np.sqrt(2.0 * np.pi))))
+
+
+def meta_grad_log_prob(theta: FloatArray, s_mu: float, u_mu: FloatArray, sigma: float) -> FloatArray:
+    """∇_Θ log π_μ, eqs. (18)-(19) with 1 − tanh², summed over nodes: shape (2, 2)."""
+    mean = metapolicy_mean(theta, s_mu)
+    u = np.atleast_2d(np.asarray(u_mu, dtype=np.float64))
+    z = np.sum((u - mean) / sigma**2 * (1.0 - mean**2), axis=0)
+    return np.stack([s_mu * z, z])
+
+
+def scale_to_length(step: FloatArray, length: float) -> FloatArray:
+    """Rescale each row of ``step`` (shape (n, k)) to 2-norm ``length``; zero rows stay zero.
+
+    §V-D sets all update magnitudes equal: a μ-action is applied as a step of length α_e.
+    """
+    step = np.atleast_2d(np.asarray(step, dtype=np.float64))
+    norm = np.linalg.norm(step, axis=1, keepdims=True)
+    return np.where(norm > 0.0, step * length / np.where(norm > 0.0, norm, 1.0), 0.0)
+
+
+def gpomdp_gradient(
+    grad_log_probs: FloatArray, metarewards: FloatArray, *, gamma: float, window: int
+) -> FloatArray:
+    """G(PO)MDP gradient, eq. (21), over sliding windows of one μ-trajectory (§V-C).
+
+    The trajectory of L μ-steps is cut into L windows, one starting at each step j and covering
+    steps j … j+n (p = 0 … n relative to the start, truncated at the end), so the smallest
+    kept credit is γ^n ≥ 0.05 (γ = 0.25, n = 2). Each window is a trajectory of eq. (21):
+
+        ĝ_h = ⟨ Σ_p (Σ_{k≤p} ∇_h log π_k)(γ^p r_p − b_p,h) ⟩,
+        b_p,h = ⟨ (Σ_{k≤p} ∇_h log π_k)² γ^p r_p ⟩ / ⟨ (Σ_{k≤p} ∇_h log π_k)² ⟩
+
+    (the optimal per-step baseline of Peters & Schaal 2008, [26]); ⟨·⟩ is the mean over windows.
+
+    Parameters
+    ----------
+    grad_log_probs : ndarray, shape (L, ...)
+        ∇_Θ log π_μ of each μ-step (any trailing parameter shape).
+    metarewards : ndarray, shape (L,)
+        r_μ of each μ-step, eq. (20).
+    gamma : float
+        Credit discount γ [-].
+    window : int
+        n: the last discount exponent kept in a window (window = n + 1 steps).
+
+    Returns
+    -------
+    ndarray, shape grad_log_probs.shape[1:]
+        ĝ (zeros for an empty trajectory).
+    """
+    grads = np.asarray(grad_log_probs, dtype=np.float64)
+    r = np.asarray(metarewards, dtype=np.float64)
+    n_steps = r.shape[0]
+    if grads.shape[0] != n_steps:
+        raise ValueError(f"{grads.shape[0]} eligibilities for {n_steps} metarewards")
+    if n_steps == 0:
+        return np.zeros(grads.shape[1:])
+    flat = grads.reshape(n_steps, -1)
+    span = min(window + 1, n_steps)
+    starts = np.arange(n_steps)[:, None]
+    idx = starts + np.arange(span)[None, :]  # (L windows, span)
+    valid = idx < n_steps
+    idx_c = np.minimum(idx, n_steps - 1)
+    # cum[j, p] = Σ_{k=0..p} ∇ log π of window j's k-th step; masked past the trajectory end.
+    cum = np.cumsum(flat[idx_c] * valid[..., None], axis=1)
+    credit = (gamma ** np.arange(span))[None, :] * r[idx_c] * valid  # γ^p r_p
+    w = cum**2 * valid[..., None]
+    w_sum = w.sum(axis=0)
+    safe = np.where(w_sum > 0.0, w_sum, 1.0)
+    baseline = np.where(w_sum > 0.0, np.sum(w * credit[..., None], axis=0) / safe, 0.0)
+    terms = cum * (credit[..., None] - baseline[None]) * valid[..., None]
+    return (terms.sum(axis=(0, 1)) / n_steps).reshape(grads.shape[1:])
