@@ -1,0 +1,72 @@
+"""Local ENU metres <-> WGS84 latitude/longitude [degE7] about a mission origin (pymap3d).
+
+Used only at the MAVLink edge: the learner works in the local frame, the wire in degE7 integers
+(1e-7 deg is about 1.1 cm of latitude). Points are placed on the origin's tangent plane (u = 0),
+which is what "local ENU at altitude z" means for the tours; the inverse puts the point back on
+that plane, so the round trip is exact to the degE7 rounding at any mission scale.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import pymap3d
+
+__all__ = ["GeoOrigin", "HasOrigin", "enu_to_lat_lon_deg", "enu_to_lat_lon_e7",
+           "lat_lon_e7_to_enu"]
+
+_E7 = 1e7
+
+
+class HasOrigin(Protocol):
+    """Anything with an origin's geodetic position (a mission's ``origin`` section)."""
+
+    @property
+    def lat_deg(self) -> float: ...
+    @property
+    def lon_deg(self) -> float: ...
+    @property
+    def alt_m(self) -> float: ...
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class GeoOrigin:
+    """The ENU frame's origin."""
+
+    lat_deg: float
+    """Geodetic latitude [deg], WGS84."""
+    lon_deg: float
+    """Longitude [deg], WGS84."""
+    alt_m: float = 0.0
+    """Height of the origin above the WGS84 ellipsoid [m] (home altitude)."""
+
+    def __post_init__(self) -> None:
+        if not -90.0 <= self.lat_deg <= 90.0 or not -180.0 <= self.lon_deg <= 180.0:
+            raise ValueError(f"origin ({self.lat_deg}, {self.lon_deg}) deg is not on the globe")
+
+
+def enu_to_lat_lon_deg(origin: HasOrigin, x_m: float, y_m: float) -> tuple[float, float]:
+    """Latitude and longitude [deg] of the point ``x_m`` east, ``y_m`` north of ``origin``."""
+    lat, lon, _h = pymap3d.enu2geodetic(x_m, y_m, 0.0, origin.lat_deg, origin.lon_deg,
+                                        origin.alt_m)
+    return float(lat), float(lon)
+
+
+def enu_to_lat_lon_e7(origin: HasOrigin, x_m: float, y_m: float) -> tuple[int, int]:
+    """Latitude and longitude [degE7], rounded to nearest, of a local ENU point [m]."""
+    lat, lon = enu_to_lat_lon_deg(origin, x_m, y_m)
+    return round(lat * _E7), round(lon * _E7)
+
+
+def lat_lon_e7_to_enu(origin: HasOrigin, lat_e7: int, lon_e7: int) -> tuple[float, float]:
+    """Local east, north [m] on the origin's tangent plane of a point given in degE7."""
+    lat, lon = lat_e7 / _E7, lon_e7 / _E7
+    h = origin.alt_m
+    # The tangent plane (u = 0) lies above the ellipsoid away from the origin; one refinement
+    # with the height that the first pass found puts the point back on the plane.
+    for _ in range(2):
+        e, n, u = pymap3d.geodetic2enu(lat, lon, h, origin.lat_deg, origin.lon_deg,
+                                       origin.alt_m)
+        h -= float(u)
+    return float(e), float(n)

@@ -1,0 +1,35 @@
+"""The ground station's MAVLink edge: the only ferry_gcs package that imports pymavlink.
+
+Layout (one module per MAVLink microservice, MAVSDK style):
+
+- ``messages``: plain frozen dataclasses for every message the GCS sends or receives;
+- ``convert``: pymavlink message objects <-> those dataclasses (the only place they meet);
+- ``codec``: a tour <-> MISSION_ITEM_INT records (home at seq 0, degE7);
+- ``mission_protocol``, ``params``, ``commands``, ``report``: sans-I/O state machines;
+- ``link``: ``MavLink``, the socket, tlog, signing, heartbeat and the machine driver;
+- ``vehicle``: ``VehicleClient``, what the daemon calls.
+
+Wire contract: ``docs/PROTOCOL.md``.
+"""
+
+from __future__ import annotations
+
+import os
+
+# MAVLink 2 is needed for signing and the mission_type extension: select it before any pymavlink
+# import anywhere in this package.
+os.environ.setdefault("MAVLINK20", "1")
+
+from ferry_gcs.mavlink.codec import MissionTour, items_to_tour, mismatches, tour_to_items
+from ferry_gcs.mavlink.messages import MissionItemInt, Target
+from ferry_gcs.mavlink.machine import Timeouts
+
+__all__ = [
+    "MissionItemInt",
+    "MissionTour",
+    "Target",
+    "Timeouts",
+    "items_to_tour",
+    "mismatches",
+    "tour_to_items",
+]

@@ -1,0 +1,161 @@
+"""A tour <-> its MISSION_ITEM_INT records (pure; the wire contract's tour mission).
+
+Layout: seq 0 home (ArduPilot overwrites it with the vehicle's home, so it is written as the
+origin and ignored on decode); seq 1 NAV_WAYPOINT at the tour start a; one NAV_LOITER_UNLIM per
+node at its waypoint, in tour order, param3 = radius [m], + clockwise / - counter-clockwise;
+last NAV_WAYPOINT at the tour end c. Frame MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (6), x/y degE7
+from the origin through local ENU (``ferry_gcs.geo``), z = flight altitude above home [m].
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from ferry_gcs.geo import HasOrigin, enu_to_lat_lon_e7, lat_lon_e7_to_enu
+from ferry_gcs.mavlink.messages import MissionItemInt
+
+__all__ = [
+    "MAV_CMD_NAV_LOITER_UNLIM",
+    "MAV_CMD_NAV_WAYPOINT",
+    "MAV_FRAME_GLOBAL_RELATIVE_ALT",
+    "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT",
+    "MissionTour",
+    "items_to_tour",
+    "mismatches",
+    "tour_to_items",
+]
+
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_LOITER_UNLIM = 17
+MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+_RELATIVE_FRAMES = (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV_FRAME_GLOBAL_RELATIVE_ALT)
+_ALT_STORAGE_M = 0.01
+"""ArduPilot stores altitude in cm: downloads differ from uploads by up to this [m]."""
+
+XY = tuple[float, float]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MissionTour:
+    """What a tour mission says, in the mission's local ENU frame."""
+
+    origin: HasOrigin
+    """ENU origin; also written as home (seq 0)."""
+    start_m: XY
+    """Tour start a (x east, y north) [m]."""
+    waypoints_m: tuple[XY, ...]
+    """Loiter centre per node, in tour order [m]."""
+    end_m: XY
+    """Tour end c [m]."""
+    loiter_radius_m: float
+    """Radius of every loiter circle [m], > 0."""
+    altitude_m: float
+    """Flight altitude above home [m]."""
+    clockwise: bool = True
+    """Loiter direction (ArduPlane's default: clockwise)."""
+
+    def __post_init__(self) -> None:
+        if not self.loiter_radius_m > 0 or not math.isfinite(self.loiter_radius_m):
+            raise ValueError(f"loiter_radius_m must be finite and > 0, got {self.loiter_radius_m}")
+        if not math.isfinite(self.altitude_m):
+            raise ValueError(f"altitude_m must be finite, got {self.altitude_m}")
+
+
+def _item(seq: int, command: int, origin: HasOrigin, xy_m: XY, z_m: float,
+          param3: float = 0.0) -> MissionItemInt:
+    lat_e7, lon_e7 = enu_to_lat_lon_e7(origin, xy_m[0], xy_m[1])
+    return MissionItemInt(seq=seq, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command=command,
+                          x=lat_e7, y=lon_e7, z=z_m, param3=param3, autocontinue=1)
+
+
+def tour_to_items(tour: MissionTour) -> tuple[MissionItemInt, ...]:
+    """The tour's mission: home, a, one NAV_LOITER_UNLIM per waypoint, c (seq 0..n+2)."""
+    signed_r_m = tour.loiter_radius_m if tour.clockwise else -tour.loiter_radius_m
+    items = [_item(0, MAV_CMD_NAV_WAYPOINT, tour.origin, (0.0, 0.0), 0.0),
+             _item(1, MAV_CMD_NAV_WAYPOINT, tour.origin, tour.start_m, tour.altitude_m)]
+    for k, xy_m in enumerate(tour.waypoints_m):
+        items.append(_item(2 + k, MAV_CMD_NAV_LOITER_UNLIM, tour.origin, xy_m, tour.altitude_m,
+                           param3=signed_r_m))
+    items.append(_item(len(items), MAV_CMD_NAV_WAYPOINT, tour.origin, tour.end_m,
+                       tour.altitude_m))
+    return tuple(items)
+
+
+def _check_shape(items: Sequence[MissionItemInt]) -> None:
+    if len(items) < 4:
+        raise ValueError(f"a tour mission has home, a, >= 1 loiter and c; got {len(items)} items")
+    for k, it in enumerate(items):
+        if it.seq != k:
+            raise ValueError(f"item {k} has seq {it.seq}")
+    for it in items[1:]:
+        if it.frame not in _RELATIVE_FRAMES:
+            raise ValueError(f"item {it.seq}: frame {it.frame}, expected "
+                             f"{MAV_FRAME_GLOBAL_RELATIVE_ALT_INT} (GLOBAL_RELATIVE_ALT_INT)")
+    ends = (items[1], items[-1])
+    if any(it.command != MAV_CMD_NAV_WAYPOINT for it in ends):
+        raise ValueError("the tour's first and last items must be NAV_WAYPOINT (16)")
+    odd = [it.seq for it in items[2:-1] if it.command != MAV_CMD_NAV_LOITER_UNLIM]
+    if odd:
+        raise ValueError(f"item {odd[0]}: expected NAV_LOITER_UNLIM (17)")
+
+
+def items_to_tour(items: Sequence[MissionItemInt], *, origin: HasOrigin) -> MissionTour:
+    """Decode a (possibly downloaded) tour mission; seq 0 (home) is ignored.
+
+    Raises ``ValueError`` when the items are not a tour mission: wrong layout, frame or
+    commands, or loiters that disagree on radius/direction or items on altitude.
+    """
+    _check_shape(items)
+    loiters = items[2:-1]
+    radii_m = {abs(it.param3) for it in loiters}
+    signs = {it.param3 > 0 for it in loiters}
+    if len(radii_m) != 1 or len(signs) != 1 or 0.0 in radii_m:
+        raise ValueError(f"loiters disagree on radius/direction: param3 = "
+                         f"{[it.param3 for it in loiters]}")
+    alts_m = [it.z for it in items[1:]]
+    if max(alts_m) - min(alts_m) > _ALT_STORAGE_M:
+        raise ValueError(f"tour items disagree on altitude: {alts_m}")
+
+    def xy(it: MissionItemInt) -> XY:
+        return lat_lon_e7_to_enu(origin, it.x, it.y)
+
+    return MissionTour(origin=origin, start_m=xy(items[1]),
+                       waypoints_m=tuple(xy(it) for it in loiters), end_m=xy(items[-1]),
+                       loiter_radius_m=radii_m.pop(), altitude_m=items[1].z,
+                       clockwise=signs.pop())
+
+
+def _close(a: float, b: float, tol: float) -> bool:
+    if math.isnan(a) or math.isnan(b):
+        return math.isnan(a) and math.isnan(b)
+    return abs(a - b) <= tol
+
+
+def mismatches(sent: Sequence[MissionItemInt], got: Sequence[MissionItemInt], *,
+               e7_tol: int = 1, param_tol: float = 1e-4,
+               z_tol_m: float = _ALT_STORAGE_M) -> list[str]:
+    """Differences between an uploaded and a downloaded mission, one line each (empty = same).
+
+    Seq 0 is skipped (ArduPilot stores home there). ``e7_tol`` allows for GCSs and autopilots
+    that truncate instead of rounding; raise ``param_tol`` for ArduPlane, which stores loiter
+    radii as whole metres (MAVLINK.md §2.2).
+    """
+    if len(sent) != len(got):
+        return [f"item count: sent {len(sent)}, vehicle holds {len(got)}"]
+    out = []
+    for a, b in zip(sent[1:], got[1:], strict=True):
+        for name in ("frame", "command", "autocontinue"):
+            if getattr(a, name) != getattr(b, name):
+                out.append(f"item {a.seq} {name}: sent {getattr(a, name)}, got {getattr(b, name)}")
+        for name in ("x", "y"):
+            if abs(getattr(a, name) - getattr(b, name)) > e7_tol:
+                out.append(f"item {a.seq} {name}: sent {getattr(a, name)}, got {getattr(b, name)}")
+        if not _close(a.z, b.z, z_tol_m):
+            out.append(f"item {a.seq} z: sent {a.z}, got {b.z}")
+        for name in ("param1", "param2", "param3", "param4"):
+            if not _close(getattr(a, name), getattr(b, name), param_tol):
+                out.append(f"item {a.seq} {name}: sent {getattr(a, name)}, got {getattr(b, name)}")
+    return out

@@ -1,0 +1,177 @@
+"""Sans-I/O parameter protocol: set with echo confirmation, fetch-all, read by name (MAVLINK.md §3).
+
+A component answers PARAM_SET by broadcasting PARAM_VALUE with the value it now holds, also
+when it refused the set (then the old value). So a set is confirmed when the echo equals the
+wanted value in REAL32, and refused when the echo differs: ``ParamRefused`` names the param.
+Sets go one at a time, in the order given (the ferry radio's TOUR_ID must come last).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Mapping
+
+from ferry_gcs.errors import LinkError, ProtocolViolation
+from ferry_gcs.mavlink.machine import GCS, Machine, Timeouts
+from ferry_gcs.mavlink.messages import (
+    MAV_PARAM_TYPE_REAL32,
+    Message,
+    ParamRequestList,
+    ParamRequestRead,
+    ParamSet,
+    ParamValue,
+    Target,
+)
+
+__all__ = ["ParamFetchAll", "ParamRead", "ParamRefused", "ParamSetTransaction", "as_real32"]
+
+_MAX_ID_CHARS = 16
+_READS_PER_RETRY = 8
+"""Missing indices re-read by one fetch-all timeout (a burst the component can pace)."""
+
+
+class ParamRefused(LinkError):
+    """A component echoed a value other than the one set: it refused the set."""
+
+    def __init__(self, name: str, component: int, wanted: float, echoed: float) -> None:
+        super().__init__(f"param {name} on component {component}: set {wanted:g}, "
+                         f"component kept {echoed:g} (refused or out of range)")
+        self.name = name
+        self.component = component
+        self.wanted = wanted
+        self.echoed = echoed
+
+
+def as_real32(value: float) -> float:
+    """``value`` rounded to MAV_PARAM_TYPE_REAL32, the precision it travels with."""
+    return float(struct.unpack("<f", struct.pack("<f", value))[0])
+
+
+def _check_name(name: str) -> None:
+    if not name or len(name) > _MAX_ID_CHARS or not name.isascii():
+        raise ValueError(f"param id must be 1..16 ASCII characters, got {name!r}")
+
+
+class ParamSetTransaction(Machine[dict[str, float]]):
+    """PARAM_SET -> PARAM_VALUE echo, for each param in order; ``result`` = confirmed values."""
+
+    accepts = frozenset({ParamValue})
+
+    def __init__(self, values: Mapping[str, float], *, target: Target, gcs: Target = GCS,
+                 timeouts: Timeouts | None = None) -> None:
+        super().__init__(target=target, gcs=gcs, timeouts=timeouts,
+                         what=f"param set on component {target.component}")
+        for name, value in values.items():
+            _check_name(name)
+            if math.isnan(value):
+                raise ValueError(f"param {name}: NaN cannot be set")
+        self._order = list(values.items())
+        self._index = 0
+        self._confirmed: dict[str, float] = {}
+
+    def start(self) -> list[Message]:
+        """Send the first PARAM_SET (done at once when there is nothing to set)."""
+        if not self._order:
+            return self._finish({})
+        return self._set_current()
+
+    def on_message(self, msg: Message) -> list[Message]:
+        """Check the echo of the param being set; raise ``ParamRefused`` when it differs."""
+        if self._done or not isinstance(msg, ParamValue) or not self.relevant(msg):
+            return []
+        name, value = self._order[self._index]
+        if msg.param_id != name:
+            return []
+        if as_real32(msg.param_value) != as_real32(value):
+            raise ParamRefused(name, self.target.component, value, msg.param_value)
+        self._confirmed[name] = msg.param_value
+        self._index += 1
+        if self._index == len(self._order):
+            return self._finish(dict(self._confirmed))
+        return self._set_current()
+
+    def _set_current(self) -> list[Message]:
+        name, value = self._order[self._index]
+        out = ParamSet(target_system=self.target.system, target_component=self.target.component,
+                       param_id=name, param_value=float(value), param_type=MAV_PARAM_TYPE_REAL32)
+        return self._send([out], wait_s=self.timeouts.ack_s)
+
+    def _waiting_for(self) -> str:
+        return f"echo of {self._order[self._index][0]}"
+
+
+class ParamRead(Machine[float]):
+    """PARAM_REQUEST_READ by name -> PARAM_VALUE; ``result`` is the value."""
+
+    accepts = frozenset({ParamValue})
+
+    def __init__(self, name: str, *, target: Target, gcs: Target = GCS,
+                 timeouts: Timeouts | None = None) -> None:
+        _check_name(name)
+        super().__init__(target=target, gcs=gcs, timeouts=timeouts,
+                         what=f"param read {name} on component {target.component}")
+        self.name = name
+
+    def start(self) -> list[Message]:
+        """Send PARAM_REQUEST_READ (param_index -1: by name)."""
+        ask = ParamRequestRead(target_system=self.target.system,
+                               target_component=self.target.component, param_id=self.name,
+                               param_index=-1)
+        return self._send([ask], wait_s=self.timeouts.ack_s)
+
+    def on_message(self, msg: Message) -> list[Message]:
+        """Finish on the PARAM_VALUE of our name."""
+        if self._done or not isinstance(msg, ParamValue) or not self.relevant(msg):
+            return []
+        return self._finish(msg.param_value) if msg.param_id == self.name else []
+
+
+class ParamFetchAll(Machine[dict[str, float]]):
+    """PARAM_REQUEST_LIST -> every PARAM_VALUE; re-reads missing indices on timeout.
+
+    ``result`` maps name -> value in index order.
+    """
+
+    accepts = frozenset({ParamValue})
+
+    def __init__(self, *, target: Target, gcs: Target = GCS,
+                 timeouts: Timeouts | None = None) -> None:
+        super().__init__(target=target, gcs=gcs, timeouts=timeouts,
+                         what=f"param fetch on component {target.component}")
+        self._count: int | None = None
+        self._by_index: dict[int, tuple[str, float]] = {}
+
+    def start(self) -> list[Message]:
+        """Send PARAM_REQUEST_LIST."""
+        ask = ParamRequestList(target_system=self.target.system,
+                               target_component=self.target.component)
+        return self._send([ask], wait_s=self.timeouts.ack_s)
+
+    def on_message(self, msg: Message) -> list[Message]:
+        """Store each value by index; finish when all ``param_count`` indices are in."""
+        if self._done or not isinstance(msg, ParamValue) or not self.relevant(msg):
+            return []
+        if self._count is None:
+            self._count = msg.param_count
+        elif msg.param_count != self._count:
+            raise ProtocolViolation(f"{self.what}: param_count changed from {self._count} to "
+                                    f"{msg.param_count}")
+        if not 0 <= msg.param_index < self._count or msg.param_index in self._by_index:
+            return []
+        self._by_index[msg.param_index] = (msg.param_id, msg.param_value)
+        self._progress += 1
+        self._retries = 0
+        if len(self._by_index) == self._count:
+            return self._finish(dict(self._by_index[i] for i in range(self._count)))
+        return []
+
+    def on_timeout(self) -> list[Message]:
+        """Re-send the list request, or once the count is known re-read the missing indices."""
+        if self._count is not None:
+            missing = [i for i in range(self._count) if i not in self._by_index]
+            self._pending = [
+                ParamRequestRead(target_system=self.target.system,
+                                 target_component=self.target.component, param_id="",
+                                 param_index=i) for i in missing[:_READS_PER_RETRY]]
+        return super().on_timeout()
