@@ -1,0 +1,9 @@
+# expect: nodes: empty: a tour needs at least one node
+version: 1
+name: bad
+origin: {lat_deg: 40.13, lon_deg: -105.24, alt_m: 1690.0}
+altitude_m: 3.0
+start_m: [-20.0, 0.0]
+end_m: [20.0, 0.0]
+reference_factor: 2.0
+nodes: []

@@ -1,0 +1,10 @@
+# expect: nodes[0].req_bits: write 1.0e+6
+version: 1
+name: bad
+origin: {lat_deg: 40.13, lon_deg: -105.24, alt_m: 1690.0}
+altitude_m: 3.0
+start_m: [-20.0, 0.0]
+end_m: [20.0, 0.0]
+reference_factor: 2.0
+nodes:
+  - {id: n1, assumed_position_m: [1.0, 2.0], req_bits: 1e6}

@@ -1,0 +1,10 @@
+# expect: noise_sources[0].position_m: expected 3 numbers, got 2
+version: 1
+name: bad-world
+origin: {lat_deg: 40.13, lon_deg: -105.24, alt_m: 1690.0}
+start_m: [-20.0, 0.0]
+end_m: [20.0, 0.0]
+nodes:
+  - {id: n1, position_m: [1.0, 2.0], dipole: [0.0, 0.0, 1.0], req_bits: 20.0}
+noise_sources:
+  - {position_m: [3.0, 4.0], power_w: 10.0}
