@@ -1,0 +1,194 @@
+"""The run folder: trials.jsonl (one fsync'd line per tour), atomic checkpoints, resume.
+
+Layout (DESIGN.md "The run folder")::
+
+    RUN_DIR/mission.yaml      the mission as resolved (d_max, learner settings, world path)
+    RUN_DIR/command.txt       the command line that started the run (one line per start/resume)
+    RUN_DIR/seeds.json        {"gcs": S, "sitl": S or null}: a trial is reproducible from both
+    RUN_DIR/reference.json    the Reference tour flown first (not a trial)
+    RUN_DIR/trials.jsonl      one JSON object per completed trial, appended then fsync'd
+    RUN_DIR/checkpoint.json   the agent state after the last trial, written tmp+fsync+rename
+    RUN_DIR/traffic.tlog      every MAVLink packet both ways
+    RUN_DIR/metrics.csv       one row per trial
+    RUN_DIR/learning.png, trajectory.png
+
+Crash safety: a trial is *done* once its line is in trials.jsonl. The checkpoint may lag that
+line by one trial (a crash between the append and the rename); ``RunStore.open`` reports both
+counts and the daemon re-derives the missing checkpoint by re-observing the logged report. A torn
+last line (a crash inside ``write``) is cut off, so the tour is flown again.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shlex
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ferry_gcs.errors import ConfigError
+
+__all__ = ["ResumePoint", "RunStore", "atomic_write_text", "read_trials"]
+
+log = logging.getLogger(__name__)
+
+TRIALS = "trials.jsonl"
+CHECKPOINT = "checkpoint.json"
+REFERENCE = "reference.json"
+SEEDS = "seeds.json"
+COMMAND = "command.txt"
+MISSION = "mission.yaml"
+TLOG = "traffic.tlog"
+METRICS = "metrics.csv"
+
+
+def _fsync_dir(path: Path) -> None:
+    # The rename itself is only durable once the directory entry is on disk.
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so that a reader sees the old or the new file, never a mix."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+
+
+def read_trials(path: Path, *, repair: bool = False) -> list[dict[str, Any]]:
+    """Every complete trial record in a trials.jsonl, in order.
+
+    A last line without its newline or that does not parse is a torn write from a crash: it is
+    ignored, and with ``repair=True`` cut off the file so the next append starts clean. A bad line
+    anywhere else is corruption and raises ``ConfigError``.
+    """
+    if not path.exists():
+        return []
+    raw = path.read_bytes()
+    records: list[dict[str, Any]] = []
+    good_bytes = 0
+    lines = raw.split(b"\n")
+    for i, line in enumerate(lines):
+        last = i == len(lines) - 1
+        if last and not line:
+            break
+        try:
+            if last:
+                raise ValueError("no newline")
+            rec = json.loads(line)
+        except ValueError:
+            if not last:
+                raise ConfigError(f"{path}: line {i + 1}: not a JSON trial record") from None
+            log.warning("%s: dropping a torn last line (%d bytes)", path, len(line))
+            break
+        records.append(rec)
+        good_bytes += len(line) + 1
+    if repair and good_bytes < len(raw):
+        with open(path, "r+b") as fh:
+            fh.truncate(good_bytes)
+            os.fsync(fh.fileno())
+    return records
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ResumePoint:
+    """What a run folder holds when a run (re)starts."""
+
+    trials: tuple[dict[str, Any], ...]
+    """Completed trial records, in order."""
+    checkpoint: dict[str, Any] | None
+    """The last checkpoint, or None before the first trial."""
+    reference: dict[str, Any] | None
+    """The Reference tour record, or None if it was not flown yet."""
+
+
+class RunStore:
+    """One run folder. Creates it fresh, or opens it for ``--resume``.
+
+    Parameters
+    ----------
+    path : Path
+        The run folder.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+
+    def file(self, name: str) -> Path:
+        """The path of a file in the run folder."""
+        return self.path / name
+
+    # -- starting --------------------------------------------------------------------------
+    def create(self, *, mission_yaml: str, command: Sequence[str], seeds: Mapping[str, Any]) -> None:
+        """Start a new run: refuse a folder that already holds trials (that needs --resume)."""
+        if self.file(TRIALS).exists() or self.file(CHECKPOINT).exists():
+            raise ConfigError(f"{self.path}: run folder already holds a run (use --resume)")
+        self.path.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(self.file(MISSION), mission_yaml)
+        atomic_write_text(self.file(SEEDS), json.dumps(dict(seeds), indent=2) + "\n")
+        self.file(COMMAND).write_text(_command_line(command) + "\n", encoding="utf-8")
+
+    def resume(self, *, command: Sequence[str]) -> ResumePoint:
+        """Open an existing run folder; cut a torn last trial line; note the command."""
+        if not self.file(SEEDS).exists():
+            raise ConfigError(f"{self.path}: not a run folder (no {SEEDS}); start it without --resume")
+        with open(self.file(COMMAND), "a", encoding="utf-8") as fh:
+            fh.write(_command_line(command) + "\n")
+        trials = read_trials(self.file(TRIALS), repair=True)
+        return ResumePoint(trials=tuple(trials), checkpoint=self.read_json(CHECKPOINT),
+                           reference=self.read_json(REFERENCE))
+
+    def seeds(self) -> dict[str, Any]:
+        """The run's seeds."""
+        data = self.read_json(SEEDS)
+        if data is None:
+            raise ConfigError(f"{self.file(SEEDS)}: missing")
+        return data
+
+    # -- per trial --------------------------------------------------------------------------
+    def append_trial(self, record: Mapping[str, Any]) -> None:
+        """Append one trial record as one line and fsync it: from now on the trial is done."""
+        line = json.dumps(record, separators=(",", ":"), allow_nan=True) + "\n"
+        with open(self.file(TRIALS), "a", encoding="utf-8") as fh:
+            fh.write(line)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    def write_checkpoint(self, checkpoint: Mapping[str, Any]) -> None:
+        """Replace checkpoint.json atomically."""
+        atomic_write_text(self.file(CHECKPOINT), json.dumps(checkpoint, indent=1) + "\n")
+
+    def write_reference(self, reference: Mapping[str, Any]) -> None:
+        """Record the Reference tour (atomically: a half-written one is flown again)."""
+        atomic_write_text(self.file(REFERENCE), json.dumps(reference, indent=1) + "\n")
+
+    def trials(self) -> list[dict[str, Any]]:
+        """Every complete trial record."""
+        return read_trials(self.file(TRIALS))
+
+    def read_json(self, name: str) -> dict[str, Any] | None:
+        """A JSON file of the run folder, or None when absent."""
+        path = self.file(name)
+        if not path.exists():
+            return None
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except ValueError as exc:
+            raise ConfigError(f"{path}: not valid JSON ({exc})") from None
+        if not isinstance(data, dict):
+            raise ConfigError(f"{path}: expected a JSON object")
+        return data
+
+
+def _command_line(argv: Sequence[str]) -> str:
+    return " ".join(shlex.quote(a) for a in argv)
