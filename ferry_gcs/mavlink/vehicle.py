@@ -1,0 +1,253 @@
+"""``VehicleClient``: what the daemon calls to push, upload, start, follow and collect a tour.
+
+One method per step of the tour lifecycle (docs/PROTOCOL.md): node params (confirmed by echo),
+radio params (TOUR_ID last), mission upload verified by read-back, start (AUTO + arm, or
+MISSION_START when already armed in AUTO), follow (MISSION_CURRENT / MISSION_ITEM_REACHED with a
+watchdog and heartbeat-loss detection), report (request, assemble, ACK). Every failure is a
+``LinkError`` subclass whose message says in one line what went wrong.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+from ferry_gcs.errors import LinkError, LinkTimeout, ProtocolViolation
+from ferry_gcs.learning.trial import TourReport
+from ferry_gcs.mavlink import commands
+from ferry_gcs.mavlink.codec import mismatches
+from ferry_gcs.mavlink.link import MavLink
+from ferry_gcs.mavlink.machine import Timeouts
+from ferry_gcs.mavlink.messages import (
+    FerryTourReportAck,
+    FerryTourSummary,
+    Heartbeat,
+    Message,
+    MissionCurrent,
+    MissionItemInt,
+    MissionItemReached,
+    Target,
+    from_target,
+)
+from ferry_gcs.mavlink.mission_protocol import (
+    MissionClear,
+    MissionDownload,
+    MissionSetCurrent,
+    MissionUpload,
+)
+from ferry_gcs.mavlink.params import ParamFetchAll, ParamSetTransaction
+from ferry_gcs.mavlink.report import TourReportCollect
+
+__all__ = ["NODE_COMPONENT_BASE", "RADIO_COMPONENT", "TourProgress", "VehicleClient",
+           "node_component"]
+
+log = logging.getLogger(__name__)
+
+RADIO_COMPONENT = 191
+NODE_COMPONENT_BASE = 25
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MISSION_STATE_ACTIVE = 3
+MISSION_STATE_COMPLETE = 5
+_FOLLOW_POLL_S = 0.25
+
+
+def node_component(node_index: int) -> int:
+    """Component id of sensor node ``node_index`` (0-based, world order): 25 + j."""
+    if not 0 <= node_index <= 255 - NODE_COMPONENT_BASE:
+        raise ValueError(f"node index {node_index} has no component id")
+    return NODE_COMPONENT_BASE + node_index
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TourProgress:
+    """What ``follow_tour`` saw of one tour."""
+
+    reached: tuple[int, ...]
+    """MISSION_ITEM_REACHED seqs, in arrival order."""
+    last_seq: int
+    """The tour's last item (end point c)."""
+    ended_by: str
+    """``item_reached``, ``mission_complete`` or ``tour_report``."""
+    duration_s: float
+    """Wall time spent following [s]."""
+
+
+class VehicleClient:
+    """The ground station's view of one ferry system (autopilot 1/1, radio 1/191, nodes 1/25+j)."""
+
+    def __init__(self, link: MavLink, *, system: int = 1, autopilot_component: int = 1,
+                 radio_component: int = RADIO_COMPONENT, timeouts: Timeouts | None = None,
+                 transaction_timeout_s: float = 60.0, heartbeat_loss_s: float = 3.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.link = link
+        self.autopilot = Target(system=system, component=autopilot_component)
+        self.radio = Target(system=system, component=radio_component)
+        self.timeouts = timeouts or Timeouts()
+        self.transaction_timeout_s = transaction_timeout_s
+        self.heartbeat_loss_s = heartbeat_loss_s
+        self._clock = clock
+        self.last_heartbeat: Heartbeat | None = None
+        self.mission_count: int | None = None
+        self._acked_tours: set[int] = set()
+        link.add_listener(self._observe)
+
+    def _observe(self, msg: Message) -> None:
+        if isinstance(msg, Heartbeat) and from_target(msg, self.autopilot):
+            self.last_heartbeat = msg
+        elif (isinstance(msg, FerryTourSummary) and from_target(msg, self.radio)
+              and msg.tour_id in self._acked_tours and msg.node_count > 0):
+            # Our ACK was lost and the radio is still re-sending: acknowledge again.
+            self.link.send(FerryTourReportAck(target_system=self.radio.system,
+                                              target_component=self.radio.component,
+                                              tour_id=msg.tour_id))
+
+    def _run(self, machine: object) -> object:
+        return self.link.run(machine, timeout_s=self.transaction_timeout_s)  # type: ignore[arg-type]
+
+    # -- connection ---------------------------------------------------------------------------
+    def wait_vehicle(self, timeout_s: float) -> Heartbeat:
+        """The autopilot's first HEARTBEAT; ``LinkTimeout`` when none comes within ``timeout_s``."""
+        end_s = self._clock() + timeout_s
+        while (remaining_s := end_s - self._clock()) > 0:
+            msg = self.link.recv((Heartbeat,), remaining_s)
+            if msg is not None and from_target(msg, self.autopilot):
+                assert isinstance(msg, Heartbeat)
+                return msg
+        raise LinkTimeout(f"no HEARTBEAT from autopilot {self.autopilot.system}/"
+                          f"{self.autopilot.component} on {self.link.url} within {timeout_s:g} s")
+
+    # -- params -------------------------------------------------------------------------------
+    def push_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
+        """Set each param on ``component`` in order, each confirmed by its echo."""
+        target = Target(system=self.autopilot.system, component=component)
+        machine = ParamSetTransaction(values, target=target, timeouts=self.timeouts)
+        return self._run(machine)  # type: ignore[return-value]
+
+    def push_node_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
+        """Set a node's power-policy params (P_TARGET, RT_DB, SIGMA, PHI)."""
+        return self.push_params(component, values)
+
+    def push_radio_params(self, values: Mapping[str, float]) -> dict[str, float]:
+        """Set the ferry radio's params; TOUR_ID always goes last (it arms the next tour)."""
+        ordered = {k: v for k, v in values.items() if k != "TOUR_ID"}
+        if "TOUR_ID" in values:
+            ordered["TOUR_ID"] = values["TOUR_ID"]
+        return self.push_params(self.radio.component, ordered)
+
+    def fetch_params(self, component: int) -> dict[str, float]:
+        """Every param of ``component`` (PARAM_REQUEST_LIST)."""
+        target = Target(system=self.autopilot.system, component=component)
+        return self._run(ParamFetchAll(target=target, timeouts=self.timeouts))  # type: ignore[return-value]
+
+    # -- mission ------------------------------------------------------------------------------
+    def upload_mission(self, items: Sequence[MissionItemInt], *, verify: bool = True,
+                       param_tol: float = 1e-4) -> tuple[MissionItemInt, ...]:
+        """Upload ``items``; with ``verify`` read them back and compare (``ProtocolViolation``)."""
+        self._run(MissionUpload(items, target=self.autopilot, timeouts=self.timeouts))
+        self.mission_count = len(items)
+        if not verify:
+            return tuple(items)
+        held = self.download_mission()
+        diff = mismatches(items, held, param_tol=param_tol)
+        if diff:
+            raise ProtocolViolation(f"mission read-back differs: {diff[0]}"
+                                    + (f" (+{len(diff) - 1} more)" if len(diff) > 1 else ""))
+        return held
+
+    def download_mission(self) -> tuple[MissionItemInt, ...]:
+        """The mission the autopilot holds (seq 0 = its home)."""
+        held: tuple[MissionItemInt, ...] = self._run(  # type: ignore[assignment]
+            MissionDownload(target=self.autopilot, timeouts=self.timeouts))
+        self.mission_count = len(held)
+        return held
+
+    def clear_mission(self) -> None:
+        """MISSION_CLEAR_ALL."""
+        self._run(MissionClear(target=self.autopilot, timeouts=self.timeouts))
+        self.mission_count = 0
+
+    def set_current(self, seq: int) -> None:
+        """DO_SET_MISSION_CURRENT ``seq`` (in AUTO at seq 1 this starts a tour)."""
+        self._run(MissionSetCurrent(seq, target=self.autopilot, timeouts=self.timeouts))
+
+    # -- flying -------------------------------------------------------------------------------
+    def _armed_in_auto(self) -> bool:
+        hb = self.last_heartbeat
+        return (hb is not None and bool(hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+                and hb.custom_mode == commands.PLANE_MODE_AUTO)
+
+    def start_tour(self) -> str:
+        """Start the uploaded tour; returns how (``mission_start`` or ``auto_arm``).
+
+        Armed in AUTO already (after a previous tour): MISSION_START. Otherwise: set the
+        current item to 1, then mode AUTO and arm, so the aircraft enters AUTO armed at seq 1.
+        """
+        if self._armed_in_auto():
+            self._run(commands.mission_start(target=self.autopilot, timeouts=self.timeouts))
+            return "mission_start"
+        self.set_current(1)
+        self._run(commands.set_mode(commands.PLANE_MODE_AUTO, target=self.autopilot,
+                                    timeouts=self.timeouts))
+        self._run(commands.arm(target=self.autopilot, timeouts=self.timeouts))
+        return "auto_arm"
+
+    def follow_tour(self, timeout_s: float, on_event: Callable[[Message], None] | None = None,
+                    *, tour_id: int | None = None) -> TourProgress:
+        """Watch the tour until its last item is reached.
+
+        Ends on MISSION_ITEM_REACHED(last), on MISSION_CURRENT(last, COMPLETE) after the tour
+        was seen in progress, or on a FERRY_TOUR_SUMMARY of ``tour_id``. Raises ``LinkTimeout``
+        after ``timeout_s`` (the watchdog) and ``LinkError`` when the autopilot's HEARTBEAT
+        stops for ``heartbeat_loss_s``.
+        """
+        if not self.mission_count or self.mission_count < 3:
+            raise ValueError("follow_tour needs an uploaded (or downloaded) tour mission")
+        last = self.mission_count - 1
+        start_s = self._clock()
+        reached: list[int] = []
+        seen_active, current = False, -1
+
+        def progress(ended_by: str) -> TourProgress:
+            return TourProgress(reached=tuple(reached), last_seq=last, ended_by=ended_by,
+                                duration_s=self._clock() - start_s)
+
+        while True:
+            elapsed_s = self._clock() - start_s
+            if elapsed_s >= timeout_s:
+                raise LinkTimeout(f"tour: item {last} not reached within {timeout_s:g} s "
+                                  f"(current item {current})")
+            if elapsed_s > self.heartbeat_loss_s and not self.link.vehicle_alive(
+                    self.heartbeat_loss_s, self.autopilot):
+                raise LinkError(f"tour: no HEARTBEAT from autopilot for {self.heartbeat_loss_s:g} "
+                                f"s (current item {current})")
+            msg = self.link.recv((MissionCurrent, MissionItemReached, FerryTourSummary),
+                                 min(_FOLLOW_POLL_S, timeout_s - elapsed_s))
+            if msg is None:
+                continue
+            if isinstance(msg, FerryTourSummary):
+                if (from_target(msg, self.radio) and tour_id is not None
+                        and msg.tour_id == tour_id and msg.node_count > 0):
+                    return progress("tour_report")
+                continue
+            if not from_target(msg, self.autopilot):
+                continue
+            if on_event is not None:
+                on_event(msg)
+            if isinstance(msg, MissionItemReached):
+                reached.append(msg.seq)
+                if msg.seq == last:
+                    return progress("item_reached")
+            elif isinstance(msg, MissionCurrent):
+                current = msg.seq
+                seen_active = seen_active or msg.seq < last
+                if seen_active and msg.seq == last and msg.mission_state == MISSION_STATE_COMPLETE:
+                    return progress("mission_complete")
+
+    def fetch_report(self, tour_id: int) -> TourReport:
+        """Request, assemble and acknowledge the report of ``tour_id``."""
+        machine = TourReportCollect(tour_id, target=self.radio, timeouts=self.timeouts)
+        report: TourReport = self._run(machine)  # type: ignore[assignment]
+        self._acked_tours.add(tour_id)
+        return report
