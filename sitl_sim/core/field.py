@@ -1,0 +1,333 @@
+"""The sensor field, one Δt at a time: who is served, the power drawn, data and energy (eqs. 1-4,
+13, 14).
+
+:func:`start_field` packs the per-lane constants; :func:`step_field` advances every lane by one
+step given the aircraft pose, the current loiter's assigned node and whether the aircraft is on
+that loiter's circle. The tour simulator (``tour.py``) calls it with its own simulated pose; the
+SITL's external-autopilot mode calls it with a real autopilot's pose.
+
+Per step, in order:
+
+1. Probe SNR of every node at P_max at the pose (eq. 1; interferers = other nodes that still hold
+   data at the start of the step).
+2. Who is served (at most one node per lane):
+   REFERENCE: the assigned node while it lacks data (also while approaching), else nobody.
+   LEARNING: on the circle, the assigned node while it lacks data; elsewhere (approach, leg to c)
+   the node with remaining data and the best probe SNR (first index on ties).
+3. Failsafe latches once ``flown_m > d_max``: the served node transmits at P_max, no eligibility.
+   Otherwise u ~ N(P_target/(1 + e^{φ(R_T − s)}), σ) truncated to [0, 1] (s = probe SNR in dB),
+   drawn by inverse CDF from the lane's pre-drawn uniform for this step (σ = 0: u = the mean);
+   eligibility adds eq. (14) as printed (no truncation normaliser).
+4. Rate β·log2(1 + u·SNR_probe) for Δt; on the completing step only the fraction of Δt needed is
+   charged. Energy += u·P_max·(charged time).
+
+Randomness: each lane consumes exactly one uniform per step, served or not, from blocks of
+``UNIFORM_BLOCK`` drawn with ``rngs[i].random(UNIFORM_BLOCK)``, so a lane's draws never depend
+on the other lanes of the batch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from sitl_sim.core import radio
+from sitl_sim.core.kinematics import dorsal_axis
+from sitl_sim.core.sampling import truncated_normal
+from sitl_sim.core.spec import World
+
+__all__ = ["UNIFORM_BLOCK", "FieldLanes", "FieldState", "Pose", "field_lanes", "start_field",
+           "step_field"]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
+BoolArray = npt.NDArray[np.bool_]
+
+UNIFORM_BLOCK = 128
+"""Uniforms each lane draws from its rng at once (one is consumed per step) [-]."""
+_EXP_CLIP = 700.0
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Pose:
+    """Aircraft pose per lane: ENU position [m], course clockwise from north [rad], roll
+    positive right wing down [rad]. Each array has shape (L,)."""
+
+    x_m: FloatArray
+    y_m: FloatArray
+    z_m: FloatArray
+    heading_rad: FloatArray
+    roll_rad: FloatArray
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FieldLanes:
+    """Per-lane constants of the field, shaped (L, n) for nodes and (L, 1) for radio scalars."""
+
+    node_x_m: FloatArray
+    node_y_m: FloatArray
+    node_z_m: FloatArray
+    dipole_x: FloatArray
+    dipole_y: FloatArray
+    dipole_z: FloatArray
+    req_bits: FloatArray
+    path_loss_exp: FloatArray
+    d0_m: FloatArray
+    p_max_w: FloatArray
+    noise_w: FloatArray
+    duty: FloatArray
+    bandwidth_hz: FloatArray
+    source_xyz_m: FloatArray
+    """(L, K, 3) point noise sources, zero-power padded; K = 0 when no lane has any."""
+    source_p_w: FloatArray
+    p_target_frac: FloatArray
+    rt_db: FloatArray
+    """R_T with −inf replaced by −1e300 so that φ·(R_T − s) stays a number (φ = 0 is allowed)."""
+    sigma_frac: FloatArray
+    phi_per_db: FloatArray
+    learning: BoolArray
+    """(L, 1): LEARNING service rule (else REFERENCE)."""
+    d_max_m: FloatArray
+    """(L,) soft range d_max [m]."""
+    dt_s: float
+    any_random: bool
+    """Some lane has σ > 0 somewhere: the sampler must run."""
+    node_ids: IntArray
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FieldState:
+    """Field state per lane. Arrays are never mutated: each step returns new ones."""
+
+    lanes: FieldLanes
+    remaining_bits: FloatArray
+    energy_j: FloatArray
+    elig_p_target: FloatArray
+    elig_rt: FloatArray
+    failsafe: BoolArray
+    uniforms: FloatArray
+    """(L, UNIFORM_BLOCK) current block; column ``k % UNIFORM_BLOCK`` is step k's draw."""
+    rngs: tuple[np.random.Generator, ...]
+    k: int
+    """Steps taken so far (shared by all lanes)."""
+    served_node: IntArray
+    """Node served during the last step, −1 = none."""
+    power_w: FloatArray
+    """Transmit power during the last step [W] (before the completion fraction)."""
+    probe_snr_db: FloatArray
+    """(L, n) probe SNR of every node at the last step's pose [dB]."""
+
+    @property
+    def delivered_bits(self) -> FloatArray:
+        """(L, n) data delivered so far [bit]; exactly req once a node completes."""
+        return self.lanes.req_bits - self.remaining_bits
+
+    @property
+    def node_done(self) -> BoolArray:
+        """(L, n) nodes whose data are all in."""
+        return self.remaining_bits <= 0.0
+
+
+def _col(values: Sequence[float]) -> FloatArray:
+    return np.asarray(values, dtype=np.float64)[:, None]
+
+
+def _sources(worlds: Sequence[World]) -> tuple[FloatArray, FloatArray]:
+    k = max(len(w.noise_sources) for w in worlds)
+    xyz = np.zeros((len(worlds), k, 3))
+    p_w = np.zeros((len(worlds), k))
+    for i, w in enumerate(worlds):
+        for j, s in enumerate(w.noise_sources):
+            xyz[i, j] = s.position_m
+            p_w[i, j] = s.power_w
+    return xyz, p_w
+
+
+def _policy(plans: Sequence[object], name: str, n: int) -> FloatArray:
+    rows = [np.asarray(getattr(p, name), dtype=np.float64).reshape(-1) for p in plans]
+    if any(r.shape != (n,) for r in rows):
+        raise ValueError(f"TourPlan.{name}: expected {n} values per plan (one per world node)")
+    return np.stack(rows)
+
+
+def field_lanes(worlds: Sequence[World], plans: Sequence[object], *, learning: Sequence[bool],
+                d_max_m: Sequence[float]) -> FieldLanes:
+    """Pack worlds and power policies into per-lane arrays (all worlds need the same node count).
+
+    ``plans`` are objects with ``p_target_frac, rt_db, sigma_frac, phi_per_db`` of shape (n,).
+    """
+    n = len(worlds[0].nodes)
+    if n == 0 or any(len(w.nodes) != n for w in worlds):
+        raise ValueError("every world of a batch needs the same, non-zero number of nodes")
+    dts = {w.aircraft.dt_s for w in worlds}
+    if len(dts) != 1:
+        raise ValueError(f"every world of a batch needs the same dt_s, got {sorted(dts)}")
+    pos = np.array([[nd.position_m for nd in w.nodes] for w in worlds], dtype=np.float64)
+    dip = np.array([[nd.dipole for nd in w.nodes] for w in worlds], dtype=np.float64)
+    dip = dip / np.linalg.norm(dip, axis=-1, keepdims=True)
+    src_xyz, src_p = _sources(worlds)
+    sigma = _policy(plans, "sigma_frac", n)
+    if np.any(sigma < 0.0):
+        raise ValueError("TourPlan.sigma_frac must be >= 0")
+    return FieldLanes(
+        node_x_m=pos[..., 0], node_y_m=pos[..., 1], node_z_m=np.zeros_like(pos[..., 0]),
+        dipole_x=dip[..., 0], dipole_y=dip[..., 1], dipole_z=dip[..., 2],
+        req_bits=np.array([[nd.req_bits for nd in w.nodes] for w in worlds], dtype=np.float64),
+        path_loss_exp=_col([w.radio.path_loss_exp for w in worlds]),
+        d0_m=_col([w.radio.d0_m for w in worlds]),
+        p_max_w=_col([w.radio.p_max_w for w in worlds]),
+        noise_w=_col([w.radio.noise_w for w in worlds]),
+        duty=_col([w.radio.interference_duty for w in worlds]),
+        bandwidth_hz=_col([w.radio.bandwidth_hz for w in worlds]),
+        source_xyz_m=src_xyz, source_p_w=src_p,
+        p_target_frac=_policy(plans, "p_target_frac", n),
+        rt_db=np.maximum(_policy(plans, "rt_db", n), -1e300),
+        sigma_frac=sigma, phi_per_db=_policy(plans, "phi_per_db", n),
+        learning=np.asarray(learning, dtype=bool)[:, None],
+        d_max_m=np.asarray(d_max_m, dtype=np.float64),
+        dt_s=float(dts.pop()), any_random=bool(np.any(sigma > 0.0)),
+        node_ids=np.arange(n, dtype=np.intp))
+
+
+def _draw_block(rngs: Sequence[np.random.Generator]) -> FloatArray:
+    return np.stack([r.random(UNIFORM_BLOCK) for r in rngs])
+
+
+def start_field(lanes: FieldLanes, rngs: Sequence[np.random.Generator]) -> FieldState:
+    """Field state before the first step: all data outstanding, the first uniform block drawn."""
+    shape = lanes.req_bits.shape
+    if len(rngs) != shape[0]:
+        raise ValueError(f"need one rng per lane: {len(rngs)} rngs for {shape[0]} lanes")
+    return FieldState(
+        lanes=lanes, remaining_bits=lanes.req_bits.copy(), energy_j=np.zeros(shape),
+        elig_p_target=np.zeros(shape), elig_rt=np.zeros(shape),
+        failsafe=np.zeros(shape[0], dtype=bool), uniforms=_draw_block(rngs), rngs=tuple(rngs),
+        k=0, served_node=np.full(shape[0], -1, dtype=np.intp), power_w=np.zeros(shape[0]),
+        probe_snr_db=np.zeros(shape))
+
+
+def _source_noise_w(lanes: FieldLanes, pose: Pose) -> FloatArray | float:
+    if lanes.source_p_w.shape[1] == 0:
+        return 0.0
+    d = lanes.source_xyz_m - np.stack([pose.x_m, pose.y_m, pose.z_m], axis=-1)[:, None, :]
+    gain = radio.path_gain(np.sum(d * d, axis=-1), path_loss_exp=lanes.path_loss_exp,
+                           d0_m=lanes.d0_m)
+    return np.sum(lanes.source_p_w * gain, axis=-1, keepdims=True)
+
+
+def _probe(lanes: FieldLanes, pose: Pose, has_data: BoolArray) -> FloatArray:
+    axis = dorsal_axis(pose.heading_rad, pose.roll_rad)
+    gain = radio.link_gain(
+        (pose.x_m[:, None], pose.y_m[:, None], pose.z_m[:, None]),
+        (axis[0][:, None], axis[1][:, None], axis[2][:, None]),
+        (lanes.node_x_m, lanes.node_y_m, lanes.node_z_m),
+        (lanes.dipole_x, lanes.dipole_y, lanes.dipole_z),
+        path_loss_exp=lanes.path_loss_exp, d0_m=lanes.d0_m)
+    return radio.probe_snr(gain, has_data, p_max_w=lanes.p_max_w, noise_w=lanes.noise_w,
+                           interference_duty=lanes.duty,
+                           source_noise_w=_source_noise_w(lanes, pose))
+
+
+def _select(lanes: FieldLanes, snr: FloatArray, has_data: BoolArray, assigned: IntArray,
+            on_circle: BoolArray, active: BoolArray) -> BoolArray:
+    """(L, n) one-hot of the node served this step (all False = nobody)."""
+    own = (assigned[:, None] == lanes.node_ids) & has_data
+    if snr.shape[1] == 1:
+        best = has_data
+    else:
+        best_idx = np.argmax(np.where(has_data, snr, -1.0), axis=1)
+        best = (best_idx[:, None] == lanes.node_ids) & has_data
+    opportunistic = lanes.learning & ~on_circle[:, None]
+    return np.where(opportunistic, best, own) & active[:, None]
+
+
+def _pick(values: FloatArray, sel: BoolArray) -> FloatArray:
+    """The served node's entry per lane (0 where nobody is served)."""
+    if values.shape[1] == 1:
+        return values[:, 0]
+    return np.sum(np.where(sel, values, 0.0), axis=1)
+
+
+def _power_and_eligibility(lanes: FieldLanes, sel: BoolArray, s_db: FloatArray,
+                           uniform: FloatArray, failsafe: BoolArray
+                           ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Eq. (13) draw u [fraction of P_max] and eq. (14) terms, per lane for the served node."""
+    p_t = _pick(lanes.p_target_frac, sel)
+    phi = _pick(lanes.phi_per_db, sel)
+    z = np.minimum(phi * (_pick(lanes.rt_db, sel) - s_db), _EXP_CLIP)
+    sig = 1.0 / (1.0 + np.exp(z))
+    mean = p_t * sig
+    if lanes.any_random:
+        sigma = _pick(lanes.sigma_frac, sel)
+        random = sigma > 0.0
+        safe_sigma = np.where(random, sigma, 1.0)
+        u = np.where(random, truncated_normal(mean, safe_sigma, 0.0, 1.0, uniform),
+                     np.clip(mean, 0.0, 1.0))
+        scaled = np.where(random & ~failsafe, (u - mean) / np.square(safe_sigma), 0.0)
+        e_p = scaled * sig
+        e_rt = -p_t * phi * sig * (1.0 - sig) * scaled
+    else:
+        u = np.clip(mean, 0.0, 1.0)
+        e_p = e_rt = np.zeros_like(u)
+    return np.where(failsafe, 1.0, u), e_p, e_rt
+
+
+def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
+               on_circle: BoolArray, flown_m: FloatArray,
+               active: BoolArray | None = None) -> FieldState:
+    """Advance the field of every lane by one Δt (module docstring for the order).
+
+    Parameters
+    ----------
+    state : FieldState
+        From :func:`start_field` or the previous call.
+    pose : Pose
+        Aircraft pose during this step, arrays of shape (L,).
+    assigned_node : ndarray of int, shape (L,)
+        Node assigned to the current loiter (index into the world's nodes); −1 on the leg to c.
+    on_circle : ndarray of bool, shape (L,)
+        The aircraft has reached the current loiter's circle.
+    flown_m : ndarray, shape (L,)
+        Path length flown so far, including this step [m] (failsafe test d > d_max).
+    active : ndarray of bool, shape (L,), optional
+        Lanes to serve; finished lanes (False) exchange nothing. Default all.
+
+    Returns
+    -------
+    FieldState
+        The new state; ``served_node``, ``power_w`` and ``probe_snr_db`` describe this step.
+    """
+    lanes = state.lanes
+    n_lanes = lanes.req_bits.shape[0]
+    active = np.ones(n_lanes, dtype=bool) if active is None else active
+    col = state.k % UNIFORM_BLOCK
+    uniforms = state.uniforms if col or state.k == 0 else _draw_block(state.rngs)
+    has_data = state.remaining_bits > 0.0
+    snr = _probe(lanes, pose, has_data)
+    s_db = radio.snr_db(snr)
+    sel = _select(lanes, snr, has_data, assigned_node, on_circle, active)
+    served = np.any(sel, axis=1) if sel.shape[1] > 1 else sel[:, 0]
+    failsafe = state.failsafe | (active & (flown_m > lanes.d_max_m))
+    u, e_p, e_rt = _power_and_eligibility(lanes, sel, _pick(s_db, sel), uniforms[:, col],
+                                          failsafe)
+    u = np.where(served, u, 0.0)
+    bits = radio.shannon_rate_bps(u * _pick(snr, sel), bandwidth_hz=lanes.bandwidth_hz[:, 0])
+    bits = bits * lanes.dt_s
+    need = _pick(state.remaining_bits, sel)
+    complete = served & (bits >= need)
+    frac = np.where(complete, need / np.where(complete, bits, 1.0), 1.0)
+    power_w = u * lanes.p_max_w[:, 0]
+    left = np.where(complete[:, None], 0.0, state.remaining_bits - bits[:, None])
+    remaining = np.where(sel, left, state.remaining_bits)
+    return dataclasses.replace(
+        state, remaining_bits=remaining,
+        energy_j=state.energy_j + np.where(sel, (power_w * lanes.dt_s * frac)[:, None], 0.0),
+        elig_p_target=state.elig_p_target + np.where(sel, e_p[:, None], 0.0),
+        elig_rt=state.elig_rt + np.where(sel, e_rt[:, None], 0.0),
+        failsafe=failsafe, uniforms=uniforms, k=state.k + 1,
+        served_node=np.where(served, np.argmax(sel, axis=1), -1), power_w=power_w,
+        probe_snr_db=s_db)

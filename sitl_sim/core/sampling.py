@@ -1,0 +1,169 @@
+"""Vectorised normal CDF, its inverse, and inverse-CDF truncated-normal sampling (eq. 13).
+
+numpy has no ``erf``. We build ``erfc`` at import time from the scaled function
+``erfcx(x) = exp(x²)·erfc(x)``, which is smooth on [0, ∞): ``[0, 26]`` is split into
+``_N_PIECES`` intervals, each interpolated at Chebyshev nodes from the stdlib's ``math.erfc``
+(accurate to ~1 ulp) and stored as power-basis coefficients in the interval's local variable
+``t`` in [-1, 1]. ``erfc = erfcx·exp(-x²)`` is then accurate RELATIVE to its value (< 1e-14, the
+tests check it against ``math.erfc``), so Φ is accurate in its lower tail too. Beyond 26 erfc
+underflows (< 6e-296) and is taken as 0.
+
+The inverse normal CDF starts from Acklam's rational approximation (relative error 1.15e-9) and
+takes one Halley step on that accurate lower-tail CDF (upper half by symmetry: ``1 - p`` is exact
+for p >= 0.5), which brings it to ~1e-15 relative.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = ["erf", "erfc", "norm_cdf", "norm_ppf", "truncated_normal"]
+
+FloatArray = npt.NDArray[np.float64]
+
+_X_MAX = 26.0
+_N_PIECES = 104
+_WIDTH = _X_MAX / _N_PIECES
+_DEGREE = 12
+
+
+def _erfcx_table() -> FloatArray:
+    """Power-basis coefficients (pieces, degree+1), highest power first, for Horner's rule."""
+    k = np.arange(_DEGREE + 1)
+    nodes_t = np.cos(np.pi * (k + 0.5) / (_DEGREE + 1))
+    rows = []
+    for i in range(_N_PIECES):
+        centre = (i + 0.5) * _WIDTH
+        xs = [centre + 0.5 * _WIDTH * t for t in nodes_t]
+        values = [math.erfc(v) * math.exp(v * v) for v in xs]
+        cheb = np.polynomial.chebyshev.chebfit(nodes_t, values, _DEGREE)
+        rows.append(np.polynomial.chebyshev.cheb2poly(cheb)[::-1])
+    return np.asarray(rows)
+
+
+_ERFCX_COEF = _erfcx_table()
+
+# Acklam's inverse-normal coefficients (central region a/b, tails c/d).
+_A = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02,
+      1.383577518672690e02, -3.066479806614716e01, 2.506628277459239e00)
+_B = (-5.447609879822406e01, 1.615858368580409e02, -1.556989798598866e02,
+      6.680131188771972e01, -1.328068155288572e01)
+_C = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e00,
+      -2.549732539343734e00, 4.374664141464968e00, 2.938163982698783e00)
+_D = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e00,
+      3.754408661907416e00)
+_P_LOW = 0.02425
+
+
+def _erfc_nonneg(ax: FloatArray) -> FloatArray:
+    """erfc for ax >= 0 via the erfcx table (relative error < 1e-14)."""
+    idx = np.minimum((ax * (1.0 / _WIDTH)).astype(np.intp), _N_PIECES - 1)
+    t = (ax - (idx + 0.5) * _WIDTH) * (2.0 / _WIDTH)
+    coef = _ERFCX_COEF[idx]
+    acc = coef[..., 0]
+    for j in range(1, _DEGREE + 1):
+        acc = acc * t + coef[..., j]
+    inside = ax < _X_MAX
+    # exp(-x²) underflows harmlessly to 0 beyond the table; keep the argument bounded anyway.
+    return np.where(inside, acc * np.exp(-np.square(np.minimum(ax, _X_MAX))), 0.0)
+
+
+def erfc(x: npt.ArrayLike) -> FloatArray:
+    """Complementary error function, elementwise; relative error < 1e-14 for x >= 0.
+
+    Parameters
+    ----------
+    x : array_like
+        Argument [-].
+
+    Returns
+    -------
+    ndarray
+        erfc(x), same shape as ``x``; erfc(-x) = 2 - erfc(x).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    c = _erfc_nonneg(np.abs(x))
+    return np.where(x < 0.0, 2.0 - c, c)
+
+
+def erf(x: npt.ArrayLike) -> FloatArray:
+    """Error function, elementwise, absolute error < 1e-15 (erf = ±(1 − erfc(|x|)))."""
+    x = np.asarray(x, dtype=np.float64)
+    return np.copysign(1.0 - _erfc_nonneg(np.abs(x)), x)
+
+
+def norm_cdf(x: npt.ArrayLike) -> FloatArray:
+    """Standard normal CDF Φ(x) = erfc(−x/√2)/2; relative error < 1e-14 for x <= 0."""
+    return 0.5 * erfc(np.asarray(x, dtype=np.float64) * (-1.0 / math.sqrt(2.0)))
+
+
+def _poly(coefs: tuple[float, ...], x: FloatArray) -> FloatArray:
+    acc = np.full_like(x, coefs[0])
+    for c in coefs[1:]:
+        acc = acc * x + c
+    return acc
+
+
+def _ppf_lower(p: FloatArray) -> FloatArray:
+    """Φ⁻¹(p) for p in (0, 0.5]: Acklam's rational form, then one Halley step."""
+    q = p - 0.5
+    central = q * _poly(_A, q * q) / _poly((*_B, 1.0), q * q)
+    s = np.sqrt(-2.0 * np.log(p))
+    tail = _poly(_C, s) / _poly((*_D, 1.0), s)
+    x = np.where(p >= _P_LOW, central, tail)
+    # Halley: e = Φ(x) - p relative to p is accurate here because Φ is accurate in its lower tail.
+    e = norm_cdf(x) - p
+    u = e * math.sqrt(2.0 * math.pi) * np.exp(0.5 * np.minimum(x * x, 1400.0))
+    # Past the table (Φ < 1e-295) the CDF is 0 and a Halley step would be garbage.
+    return np.where(x > -36.0, x - u / (1.0 + 0.5 * x * u), x)
+
+
+def norm_ppf(p: npt.ArrayLike) -> FloatArray:
+    """Inverse standard normal CDF Φ⁻¹(p), relative error ~1e-15 for p in (0, 1).
+
+    Parameters
+    ----------
+    p : array_like
+        Probabilities; 0 and 1 map to ∓inf.
+
+    Returns
+    -------
+    ndarray
+        x with Φ(x) = p, same shape as ``p``. The upper half uses Φ⁻¹(p) = −Φ⁻¹(1 − p), where
+        1 − p is exact in floating point for p >= 0.5.
+    """
+    p = np.asarray(p, dtype=np.float64)
+    upper = p > 0.5
+    lower_p = np.clip(np.where(upper, 1.0 - p, p), 1e-300, 0.5)
+    x = _ppf_lower(lower_p)
+    x = np.where(upper, -x, x)
+    x = np.where(p <= 0.0, -np.inf, x)
+    return np.where(p >= 1.0, np.inf, x)
+
+
+def truncated_normal(mean: FloatArray, sigma: FloatArray, low: float, high: float,
+                     uniform: FloatArray) -> FloatArray:
+    """Draw N(mean, sigma) truncated to [low, high] by the inverse CDF of a uniform draw.
+
+    Parameters
+    ----------
+    mean, sigma : ndarray
+        Mean and standard deviation of the untruncated normal; ``sigma > 0`` [-].
+    low, high : float
+        Truncation bounds, ``low < high``.
+    uniform : ndarray
+        Pre-drawn U(0, 1) variates, one per element [-].
+
+    Returns
+    -------
+    ndarray
+        Draws in [low, high]: mean + sigma·Φ⁻¹(Φ(α) + U·(Φ(β) − Φ(α))), α, β the standardised
+        bounds.
+    """
+    cdf_lo = norm_cdf((low - mean) / sigma)
+    cdf_hi = norm_cdf((high - mean) / sigma)
+    p = cdf_lo + uniform * (cdf_hi - cdf_lo)
+    return np.clip(mean + sigma * norm_ppf(p), low, high)

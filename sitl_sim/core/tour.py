@@ -1,0 +1,273 @@
+"""Tours: a → loiter at each waypoint → c, batched over lanes, step by step (paper §III-IV).
+
+``fly_tours`` is ``start_tours`` followed by ``step_tours`` until every lane is done; the SITL
+drives the same two functions one lane at a time, so both fly identical physics.
+
+Stepping order of :func:`step_tours` (one Δt, every live lane at once):
+
+1. Guidance from the state at the start of the step: on a loiter leg, toward the tangent of the
+   radius-r circle about the waypoint (loiter direction from AircraftSpec), or ±ω once on the
+   circle; on the leg to c, straight at c with the end-point guard (``guidance.py``).
+2. Kinematics: turn by the command·Δt, fly v·Δt along the new heading; roll from the command;
+   d += v·Δt.
+3. Hard limit: once d > d_hardmax the tour is aborted: the leg jumps to c, ``aborted`` is set.
+4. Arrival: a loiter leg latches ``on_circle`` within r + v·Δt/2 of the waypoint; on the leg to c
+   the tour ends within ``acceptance_radius_m`` of c (this step still exchanges data).
+5. Field (``field.step_field``) at the new pose, with the current loiter's assigned node and
+   ``on_circle`` (−1 / False on the leg to c) and d for the failsafe.
+6. Release: on a loiter's circle whose assigned node's data are all in, the leg advances (the
+   next step already flies toward the next waypoint).
+
+Lanes that are done stay frozen (masked); ``fly_tours`` also compacts them out now and then.
+Initial heading: from a toward the first waypoint (or c when there is none).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+import numpy.typing as npt
+
+from sitl_sim.core import field, guidance, kinematics
+from sitl_sim.core.spec import World
+
+__all__ = ["ServiceMode", "TourLanes", "TourPlan", "TourState", "start_tours", "step_tours"]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
+BoolArray = npt.NDArray[np.bool_]
+
+
+class ServiceMode(StrEnum):
+    """Which nodes the aircraft talks to (MODEL.md "Tours and autopilots")."""
+
+    REFERENCE = "reference"
+    LEARNING = "learning"
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TourPlan:
+    """One lane's tour: flown waypoints, their nodes, the service rule and the power policies."""
+
+    waypoints_m: np.ndarray
+    """(m, 2) flown waypoints in tour order [m]."""
+    served_node: np.ndarray
+    """(m,) int: index into ``world.nodes`` of the node each loiter serves."""
+    mode: ServiceMode
+    p_target_frac: np.ndarray
+    """(n,) P_target per world node as a fraction of P_max, eq. (13) [-]; Reference = 1."""
+    rt_db: np.ndarray
+    """(n,) R_T per world node [dB]; −inf = always transmit at P_target."""
+    sigma_frac: np.ndarray
+    """(n,) exploration σ as a fraction of P_max [-]; 0 = deterministic."""
+    phi_per_db: np.ndarray
+    """(n,) sigmoid steepness φ [1/dB]."""
+    d_max_m: float = math.inf
+    """Soft range: beyond it every served node transmits at P_max (failsafe) [m]."""
+    d_hardmax_m: float = math.inf
+    """Hard range: beyond it the tour is aborted to c [m]."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TourLanes:
+    """Per-lane constants of the tours (waypoints padded to the longest plan)."""
+
+    field: field.FieldLanes
+    wp_x_m: FloatArray
+    """(L, M) waypoint east coordinates; padded columns repeat c."""
+    wp_y_m: FloatArray
+    wp_node: IntArray
+    """(L, M) node served by each loiter; −1 on padding."""
+    n_legs: IntArray
+    """(L,) number of loiters m; leg index m is the leg to c."""
+    end_x_m: FloatArray
+    end_y_m: FloatArray
+    speed_mps: FloatArray
+    omega_rps: FloatArray
+    radius_m: FloatArray
+    direction: FloatArray
+    """(L,) +1 clockwise loiter, −1 counter-clockwise."""
+    acceptance_m: FloatArray
+    altitude_m: FloatArray
+    d_hardmax_m: FloatArray
+    dt_s: float
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TourState:
+    """Everything about L tours in flight; arrays are (L,) unless noted. Never mutated."""
+
+    lanes: TourLanes
+    field: field.FieldState
+    lane_index: IntArray
+    """Which original lane each row is (``fly_tours`` compacts finished rows away)."""
+    position_m: FloatArray
+    """(L, 2) ENU position (x, y) [m]; the altitude is ``lanes.altitude_m``."""
+    heading_rad: FloatArray
+    """Course, clockwise from north [rad]."""
+    roll_rad: FloatArray
+    """Roll, positive right wing down [rad]."""
+    turn_rate_rps: FloatArray
+    """Turn rate commanded during the last step [rad/s]."""
+    flown_m: FloatArray
+    """Path length d flown from a [m]."""
+    leg: IntArray
+    """Current leg: 0..m-1 = loiter at waypoint ``leg``, m = the leg to c."""
+    on_circle: BoolArray
+    """The aircraft has reached the current loiter's circle (latched until release)."""
+    guard: BoolArray
+    """End-point guard engaged (flying straight because c is inside the turn circle)."""
+    target_m: FloatArray
+    """(L, 2) current leg's target point: the waypoint, or c."""
+    assigned_node: IntArray
+    """Node of the current loiter, −1 on the leg to c."""
+    done: BoolArray
+    reached_end: BoolArray
+    aborted: BoolArray
+    steps: IntArray
+
+    @property
+    def release(self) -> BoolArray:
+        """The current loiter's node has all its data (the autopilot may leave the loiter)."""
+        rem = self.field.remaining_bits
+        idx = np.maximum(self.assigned_node, 0)
+        node_done = np.take_along_axis(rem, idx[:, None], axis=1)[:, 0] <= 0.0
+        return node_done & (self.assigned_node >= 0)
+
+
+def _tour_lanes(worlds: Sequence[World], plans: Sequence[TourPlan]) -> TourLanes:
+    n_lanes = len(worlds)
+    m_max = max(len(p.served_node) for p in plans)
+    end = np.array([w.end_m for w in worlds], dtype=np.float64)
+    wp = np.repeat(end[:, None, :], max(m_max, 1), axis=1)
+    wp_node = np.full((n_lanes, max(m_max, 1)), -1, dtype=np.intp)
+    n_nodes = len(worlds[0].nodes)
+    for i, p in enumerate(plans):
+        pts = np.asarray(p.waypoints_m, dtype=np.float64).reshape(-1, 2)
+        nodes = np.asarray(p.served_node, dtype=np.intp).reshape(-1)
+        if len(pts) != len(nodes) or np.any((nodes < 0) | (nodes >= n_nodes)):
+            raise ValueError(f"plan {i}: waypoints_m (m, 2) and served_node (m,) in [0, n)")
+        wp[i, : len(pts)] = pts
+        wp_node[i, : len(nodes)] = nodes
+    ac = [w.aircraft for w in worlds]
+    f = field.field_lanes(worlds, plans, learning=[p.mode == ServiceMode.LEARNING for p in plans],
+                          d_max_m=[p.d_max_m for p in plans])
+    return TourLanes(
+        field=f, wp_x_m=wp[..., 0], wp_y_m=wp[..., 1], wp_node=wp_node,
+        n_legs=np.array([len(p.served_node) for p in plans], dtype=np.intp),
+        end_x_m=end[:, 0], end_y_m=end[:, 1],
+        speed_mps=np.array([a.speed_mps for a in ac]),
+        omega_rps=np.array([a.max_turn_rate_rps for a in ac]),
+        radius_m=np.array([a.turn_radius_m for a in ac]),
+        direction=np.array([1.0 if a.loiter_clockwise else -1.0 for a in ac]),
+        acceptance_m=np.array([a.acceptance_radius_m for a in ac]),
+        altitude_m=np.array([a.altitude_m for a in ac]),
+        d_hardmax_m=np.array([p.d_hardmax_m for p in plans], dtype=np.float64), dt_s=f.dt_s)
+
+
+def _targets(lanes: TourLanes, leg: IntArray) -> tuple[FloatArray, IntArray]:
+    """Target point (L, 2) and assigned node (L,) of each lane's current leg."""
+    col = np.minimum(leg, lanes.wp_x_m.shape[1] - 1)[:, None]
+    final = leg >= lanes.n_legs
+    tx = np.where(final, lanes.end_x_m, np.take_along_axis(lanes.wp_x_m, col, axis=1)[:, 0])
+    ty = np.where(final, lanes.end_y_m, np.take_along_axis(lanes.wp_y_m, col, axis=1)[:, 0])
+    node = np.where(final, -1, np.take_along_axis(lanes.wp_node, col, axis=1)[:, 0])
+    return np.stack([tx, ty], axis=1), node
+
+
+def start_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
+                rngs: Sequence[np.random.Generator]) -> TourState:
+    """Pack L (world, plan, rng) lanes into the state at a, before the first step.
+
+    Parameters
+    ----------
+    worlds, plans, rngs : sequences of equal length L
+        One world, plan and generator per lane; all worlds have the same node count and Δt.
+
+    Returns
+    -------
+    TourState
+        Aircraft at a, heading toward the first target, all data outstanding.
+    """
+    if not (len(worlds) == len(plans) == len(rngs)) or not worlds:
+        raise ValueError("need equally many (>= 1) worlds, plans and rngs")
+    lanes = _tour_lanes(worlds, plans)
+    n_lanes = len(worlds)
+    start = np.array([w.start_m for w in worlds], dtype=np.float64)
+    leg = np.zeros(n_lanes, dtype=np.intp)
+    target, node = _targets(lanes, leg)
+    heading = np.arctan2(target[:, 0] - start[:, 0], target[:, 1] - start[:, 1])
+    false = np.zeros(n_lanes, dtype=bool)
+    return TourState(
+        lanes=lanes, field=field.start_field(lanes.field, rngs),
+        lane_index=np.arange(n_lanes, dtype=np.intp), position_m=start, heading_rad=heading,
+        roll_rad=np.zeros(n_lanes), turn_rate_rps=np.zeros(n_lanes), flown_m=np.zeros(n_lanes),
+        leg=leg, on_circle=false, guard=false, target_m=target, assigned_node=node, done=false,
+        reached_end=false, aborted=false, steps=np.zeros(n_lanes, dtype=np.intp))
+
+
+def _command(state: TourState) -> tuple[FloatArray, BoolArray]:
+    """Step 1: turn-rate command and new guard state."""
+    ln = state.lanes
+    x, y, h = state.position_m[:, 0], state.position_m[:, 1], state.heading_rad
+    tx, ty = state.target_m[:, 0], state.target_m[:, 1]
+    final = state.assigned_node < 0
+    approach = guidance.loiter_approach_turn_rate_rps(
+        x, y, h, tx, ty, radius_m=ln.radius_m, direction=ln.direction, omega_rps=ln.omega_rps,
+        dt_s=ln.dt_s)
+    loiter = ln.direction * ln.omega_rps
+    turn = np.where(state.on_circle, loiter, approach)
+    if not np.any(final):
+        return turn, state.guard
+    goto, guard = guidance.goto_turn_rate_rps(x, y, h, tx, ty, state.guard, radius_m=ln.radius_m,
+                                              omega_rps=ln.omega_rps, dt_s=ln.dt_s)
+    return np.where(final, goto, turn), final & guard
+
+
+def step_tours(state: TourState) -> TourState:
+    """Advance every live lane by one Δt, in the order of the module docstring."""
+    ln = state.lanes
+    live = ~state.done
+    turn, guard = _command(state)
+    x, y, h = kinematics.advance(state.position_m[:, 0], state.position_m[:, 1],
+                                 state.heading_rad, turn, speed_mps=ln.speed_mps, dt_s=ln.dt_s)
+    x = np.where(live, x, state.position_m[:, 0])
+    y = np.where(live, y, state.position_m[:, 1])
+    h = np.where(live, h, state.heading_rad)
+    turn = np.where(live, turn, state.turn_rate_rps)
+    roll = kinematics.roll_rad(turn)
+    flown = np.where(live, state.flown_m + ln.speed_mps * ln.dt_s, state.flown_m)
+    leg, on_circle, target, node = state.leg, state.on_circle, state.target_m, state.assigned_node
+    abort = live & ~state.aborted & (flown > ln.d_hardmax_m)
+    if np.any(abort):
+        leg = np.where(abort, ln.n_legs, leg)
+        on_circle = on_circle & ~abort
+        guard = guard & ~abort
+        target, node = _targets(ln, leg)
+    final = node < 0
+    tx, ty = target[:, 0], target[:, 1]
+    arrived = guidance.on_circle(x, y, tx, ty, radius_m=ln.radius_m, step_m=ln.speed_mps * ln.dt_s)
+    on_circle = on_circle | (arrived & ~final & live)
+    reached = live & final & (np.hypot(tx - x, ty - y) <= ln.acceptance_m)
+    pose = field.Pose(x_m=x, y_m=y, z_m=ln.altitude_m, heading_rad=h, roll_rad=roll)
+    fs = field.step_field(state.field, pose, assigned_node=node, on_circle=on_circle & ~final,
+                          flown_m=flown, active=live)
+    idx = np.maximum(node, 0)[:, None]
+    node_done = np.take_along_axis(fs.remaining_bits, idx, axis=1)[:, 0] <= 0.0
+    release = live & on_circle & ~final & node_done
+    if np.any(release):
+        leg = np.where(release, leg + 1, leg)
+        on_circle = on_circle & ~release
+        guard = guard & ~release
+        target, node = _targets(ln, leg)
+    return dataclasses.replace(
+        state, field=fs, position_m=np.stack([x, y], axis=1), heading_rad=h, roll_rad=roll,
+        turn_rate_rps=turn, flown_m=flown, leg=leg, on_circle=on_circle, guard=guard,
+        target_m=target, assigned_node=node, done=state.done | reached,
+        reached_end=state.reached_end | reached, aborted=state.aborted | abort,
+        steps=state.steps + live)
