@@ -1,0 +1,226 @@
+"""The Agent protocol: determinism, exact JSON round-trip, aborted trials, projection, epochs."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+import learning_toy as toy
+from ferry_gcs.learning import LearnerConfig, ProblemInfo, make_agent
+from ferry_gcs.learning.agent import Agent
+from ferry_gcs.learning.trial import NodeReport, TourReport
+
+ALGORITHMS = ["reference", "half-power", "pgrl", "pgrl-mu", "autodetect", "transfer"]
+
+
+def _report(tour_id: int, energies: list[float], length_m: float,
+            elig: list[tuple[float, float]] | None = None, aborted: bool = False) -> TourReport:
+    elig = elig or [(0.0, 0.0)] * len(energies)
+    nodes = tuple(NodeReport(energy_j=e, delivered_bits=20.0, req_bits=20.0, eligibility=g)
+                  for e, g in zip(energies, elig, strict=True))
+    return TourReport(tour_id=tour_id, length_m=length_m, duration_s=length_m, nodes=nodes,
+                      failsafe=False, aborted=aborted)
+
+
+def _three_nodes() -> ProblemInfo:
+    return ProblemInfo(node_ids=("a", "b", "c"), tour_order=(2, 0, 1),
+                       initial_waypoints_m=np.array([[30.0, 5.0], [10.0, 10.0], [20.0, 30.0]]),
+                       d_max_m=200.0, reference_energy_j=30000.0)
+
+
+def _drive(agent: Agent, problem: ProblemInfo, env: np.random.Generator, n: int,
+           start_id: int = 0) -> list:
+    out = []
+    for t in range(n):
+        prop = agent.propose()
+        out.append((prop, agent.observe(toy.fly(prop, problem.d_max_m, start_id + t, rng=env))))
+    return out
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_state_json_round_trip_continues_bit_for_bit(algorithm: str) -> None:
+    prob = toy.problem()
+    a = make_agent(algorithm, LearnerConfig(), seed=11)
+    a.start_run(prob)
+    _drive(a, prob, np.random.default_rng(1), 10)
+    a.end_run()
+    a.start_run(prob)
+    _drive(a, prob, np.random.default_rng(2), 6)
+    a.propose()  # a pending proposal must survive the snapshot
+    snap = json.dumps(a.state(), allow_nan=False)  # strict JSON: no NaN/Infinity in the state
+    b = Agent.from_state(json.loads(snap))
+    assert b.state() == json.loads(snap)
+    ra = _drive(a, prob, np.random.default_rng(3), 9, 100)
+    rb = _drive(b, prob, np.random.default_rng(3), 9, 100)
+    assert ra == rb
+    assert a.end_run() == b.end_run()
+    a.start_run(prob)
+    b.start_run(prob)
+    assert _drive(a, prob, np.random.default_rng(4), 5) == _drive(b, prob, np.random.default_rng(4), 5)
+    assert np.array_equal(a.theta_meta, b.theta_meta)
+
+
+def test_same_seed_same_proposals_other_seed_differs() -> None:
+    prob = toy.problem()
+    runs = []
+    for seed in (5, 5, 6):
+        agent = make_agent("autodetect", LearnerConfig(), seed=seed)
+        agent.start_run(prob)
+        runs.append([p for p, _ in _drive(agent, prob, np.random.default_rng(0), 12)])
+    assert runs[0] == runs[1]
+    assert runs[0] != runs[2]
+    ss = make_agent("pgrl", LearnerConfig(), seed=np.random.SeedSequence(5))
+    ss.start_run(prob)
+    assert ss.propose() == runs[0][0]  # an int seed and its SeedSequence agree
+
+
+def test_aborted_report_is_not_learned_and_is_retried() -> None:
+    prob = toy.problem()
+    agent = make_agent("pgrl-mu", LearnerConfig(), seed=3)
+    agent.start_run(prob)
+    _drive(agent, prob, np.random.default_rng(0), 3)
+    prop = agent.propose()
+    before = agent.state()
+    upd = agent.observe(_report(99, [1.0], 5.0, [(1e3, -1e3)], aborted=True))
+    assert upd.aborted and upd.reward is None and not upd.epoch_step and upd.trial == 4
+    assert agent.state() == before
+    assert agent.propose() == prop  # the retry flies the same tour, no new draw
+    ok = agent.observe(toy.fly(prop, prob.d_max_m, 100, rng=np.random.default_rng(9)))
+    assert ok.trial == 4 and ok.epoch_step
+
+
+def test_epoch_step_matches_hand_computed_eq5_eq6() -> None:
+    # PGRL, one node. Energies [60, 30, 20, 10] inside d_max: r = −E. e_P = [1, −1, 2, 0]:
+    #   μ = 0.5, b = Σe²r/Σe² = (−60 − 30 − 80 + 0)/6 = −28.33,
+    #   g_P = ¼[0.5(−31.67) − 1.5(−1.67) + 1.5(8.33) − 0.5(18.33)] = −2.5.
+    # e_R = 0.5 in every trial: g_R = 0. Eq. (6): θ_p = [1, −30] + 0.3·(−1, 0) = [0.7, −30].
+    prob = toy.problem()
+    agent = make_agent("pgrl", LearnerConfig(), seed=0)
+    agent.start_run(prob)
+    for t, (e, ep) in enumerate(zip([60.0, 30.0, 20.0, 10.0], [1.0, -1.0, 2.0, 0.0], strict=True)):
+        agent.propose()
+        upd = agent.observe(_report(t, [e], 50.0, [(ep, 0.5)]))
+        assert upd.epoch_step == (t == 3) and upd.meta_step is None
+    np.testing.assert_allclose(agent.theta_power, [[0.7, -30.0]], rtol=1e-12)
+    np.testing.assert_allclose(upd.pgrl_power_step, [[-0.3, 0.0]], atol=1e-12)
+    # The waypoint vector moved exactly α_w = 0.5 (its eligibilities are the draws, eq. 9).
+    moved = np.linalg.norm(np.array(upd.theta_waypoints_after_m)
+                           - np.array(upd.theta_waypoints_before_m))
+    assert moved == pytest.approx(0.5, rel=1e-12)
+
+
+def test_projection_keeps_power_parameters_in_bounds() -> None:
+    # A large α_e and eligibilities that always point to more power, lower threshold.
+    cfg = LearnerConfig(power_step=4.0)
+    agent = make_agent("pgrl", cfg, seed=0)
+    agent.start_run(toy.problem())
+    for t in range(40):
+        agent.propose()
+        k = t % 4
+        upd = agent.observe(_report(t, [100.0 - 10.0 * k], 50.0, [(float(k), -float(k))]))
+        p, rt = upd.theta_power_after[0]
+        assert 0.0 <= p <= 1.0 and -40.0 <= rt <= 40.0
+    assert agent.theta_power[0, 1] == -40.0 and agent.theta_power[0, 0] == 1.0
+    for t in range(40, 160):  # now reward less power and a higher threshold (30 epochs)
+        agent.propose()
+        k = t % 4
+        upd = agent.observe(_report(t, [100.0 - 10.0 * k], 50.0, [(-float(k), float(k))]))
+        p, rt = upd.theta_power_after[0]
+        assert 0.0 <= p <= 1.0 and -40.0 <= rt <= 40.0
+    assert agent.theta_power[0, 0] == 0.0 and agent.theta_power[0, 1] == 40.0
+
+
+def test_reference_and_half_power_proposals() -> None:
+    prob = _three_nodes()
+    ref = make_agent("reference", LearnerConfig(), seed=0)
+    ref.start_run(prob)
+    p = ref.propose()
+    assert not p.learning_autopilot
+    assert p.waypoints_m == ((30.0, 5.0), (10.0, 10.0), (20.0, 30.0))
+    assert all(pp.p_target_frac == 1.0 and pp.sigma_frac == 0.0 and pp.rt_db == -math.inf
+               for pp in p.power)
+    half = make_agent("half-power", LearnerConfig(), seed=0)
+    half.start_run(prob)
+    q = half.propose()
+    assert q.learning_autopilot and len(q.power) == 3 and len(q.waypoints_m) == 3
+    assert all(pp.p_target_frac == 0.5 and pp.sigma_frac == 0.0 and pp.rt_db == -math.inf
+               for pp in q.power)
+    assert q.waypoints_m != p.waypoints_m  # σ_w = 1 exploration
+
+
+def test_meta_steps_every_non_epoch_trial_on_every_node() -> None:
+    prob = _three_nodes()
+    agent = make_agent("pgrl-mu", LearnerConfig(), seed=2)
+    agent.start_run(prob)
+    assert agent.steering
+    rewards = []
+    for t in range(8):
+        agent.propose()
+        upd = agent.observe(_report(t, [100.0 + t, 50.0, 20.0 * t], 150.0,
+                                    [(0.3 * t, -0.1), (-0.2, 0.1 * t), (0.1, 0.2)]))
+        rewards.append(upd.reward)
+        if t > 0:  # every trial closes the μ-step of the one before: r_μ = r_i − r_{i−1}
+            assert upd.metareward == pytest.approx(rewards[-1] - rewards[-2], rel=1e-12)
+        if t % 4 == 3:
+            assert upd.epoch_step and upd.meta_step is None
+        else:
+            assert not upd.epoch_step
+            np.testing.assert_allclose(np.linalg.norm(upd.meta_step, axis=1), [0.3] * 3)
+    run = agent.end_run()
+    assert run.mu_steps == 7  # 8 trials, the last step has no following reward
+    step = np.linalg.norm(np.array(run.theta_meta_after) - np.array(run.theta_meta_before))
+    assert step == pytest.approx(0.3, rel=1e-12)  # α_μ
+
+
+def test_autodetect_gating_and_transfer_start() -> None:
+    auto = make_agent("autodetect", LearnerConfig(), seed=0)
+    auto.start_run(toy.problem())
+    assert not auto.steering and auto.quality == 0.0
+    trans = make_agent("transfer", LearnerConfig(), seed=0)
+    trans.start_run(toy.problem())
+    assert trans.steering and trans.quality == 0.1
+    np.testing.assert_array_equal(trans.theta_meta, [[1.70, -1.16], [-1.61, 1.34]])
+    # A quality ≤ 0 stops a gated metapolicy from steering the next run.
+    low = Agent.from_state({**trans.state(), "quality": -0.05, "run": None})
+    low.start_run(toy.problem())
+    assert not low.steering
+
+
+def test_autodetect_learns_from_pgrl_steps_while_not_steering() -> None:
+    prob = toy.problem()
+    agent = make_agent("autodetect", LearnerConfig(), seed=4)
+    agent.start_run(prob)
+    _drive(agent, prob, np.random.default_rng(0), 40)
+    run = agent.end_run()
+    assert run.mu_steps == 9  # PGRL steps after trials 4, 8, …, 36 have a following reward
+    assert run.theta_meta_after != run.theta_meta_before
+
+
+def test_misuse_is_refused() -> None:
+    with pytest.raises(ValueError, match="unknown algorithm"):
+        make_agent("ppo", LearnerConfig(), seed=0)
+    agent = make_agent("pgrl", LearnerConfig(), seed=0)
+    with pytest.raises(ValueError, match="start_run"):
+        agent.propose()
+    agent.start_run(toy.problem())
+    with pytest.raises(ValueError, match="propose"):
+        agent.observe(_report(0, [1.0], 10.0))
+    agent.propose()
+    with pytest.raises(ValueError, match="nodes"):
+        agent.observe(_report(0, [1.0, 2.0], 10.0))
+    with pytest.raises(ValueError):
+        dataclasses.replace(toy.problem(), tour_order=(0, 0))
+
+
+def test_trial_update_is_json_able() -> None:
+    prob = toy.problem()
+    agent = make_agent("transfer", LearnerConfig(), seed=1)
+    agent.start_run(prob)
+    upd = [u for _, u in _drive(agent, prob, np.random.default_rng(0), 5)]
+    text = json.dumps([u.as_dict() for u in upd], allow_nan=False)
+    assert json.loads(text)[3]["epoch_step"] is True
+    assert json.dumps(agent.end_run().as_dict(), allow_nan=False)
