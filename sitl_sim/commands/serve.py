@@ -1,0 +1,102 @@
+"""``ferry-sitl serve``: the simulated aircraft, ferry radio and sensor nodes on one MAVLink link."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+from types import FrameType
+
+import numpy as np
+
+from sitl_sim import SimInputError
+from sitl_sim.vehicle.geo import Origin
+from sitl_sim.vehicle.link import Link, read_signing_key
+from sitl_sim.vehicle.server import Vehicle, run
+from sitl_sim.worldfile import load_world
+
+__all__ = ["HELP", "add_arguments", "main", "parse_speedup"]
+
+HELP = "serve a world over MAVLink: ArduPlane-like autopilot, ferry radio, sensor nodes"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``ferry-sitl serve``."""
+    parser.add_argument("world", type=Path, help="world file (world.yaml)")
+    parser.add_argument("--link", default="udpout:127.0.0.1:14550",
+                        help="pymavlink connection string (udpin:, udpout:, tcp:, tcpin:, serial)")
+    parser.add_argument("--speedup", default="1", help="X times real time, or 'max' (lock-step)")
+    parser.add_argument("--seed", type=int, default=0, help="SITL seed (tour draws, packet loss)")
+    parser.add_argument("--no-field", action="store_true",
+                        help="autopilot only: loiters wait for an external release")
+    parser.add_argument("--signing-key-file", type=Path,
+                        help="file with 64 hex chars: MAVLink 2 signing on, unsigned refused")
+    parser.add_argument("--loss", type=float, default=0.0,
+                        help="share of incoming and outgoing packets dropped (seeded)")
+
+
+def parse_speedup(text: str) -> float | None:
+    """``max`` -> None (lock-step); else a positive float; raises SimInputError."""
+    if text == "max":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0.0 < value < float("inf"):
+        raise SimInputError(f"--speedup: expected a positive number or 'max', got {text!r}")
+    return value
+
+
+def signing_key(path: Path | None) -> bytes | None:
+    """The key in ``path`` (64 hex chars), or None; raises SimInputError."""
+    if path is None:
+        return None
+    try:
+        return read_signing_key(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise SimInputError(f"{path}: signing key: {exc}") from exc
+
+
+def check_common(args: argparse.Namespace) -> None:
+    """Flag checks shared by serve and field."""
+    if args.seed < 0:
+        raise SimInputError(f"--seed: must be >= 0, got {args.seed}")
+    if not 0.0 <= args.loss < 1.0:
+        raise SimInputError(f"--loss: must be in [0, 1), got {args.loss}")
+
+
+def install_stop() -> list[bool]:
+    """SIGINT/SIGTERM set the returned flag, so the loop ends cleanly (exit 0)."""
+    flag = [False]
+
+    def _stop(signum: int, frame: FrameType | None) -> None:
+        flag[0] = True
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    return flag
+
+
+def main(args: argparse.Namespace) -> int:
+    """Load the world, open the link, serve until a signal."""
+    check_common(args)
+    speedup = parse_speedup(args.speedup)
+    key = signing_key(args.signing_key_file)
+    loaded = load_world(args.world)
+    o = loaded.origin
+    origin = Origin(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
+    vehicle = Vehicle(loaded.world, origin, seed=args.seed, field_on=not args.no_field)
+    stop = install_stop()
+    try:
+        link = Link(args.link, components=vehicle.components, loss=args.loss, signing_key=key,
+                    rng=np.random.default_rng([args.seed, 0x1055]))
+    except OSError as exc:
+        raise SimInputError(f"--link: {args.link}: {exc}") from exc
+    print(f"ferry-sitl serve: listening on {args.link}", file=sys.stderr, flush=True)
+    try:
+        run(vehicle, link, speedup=speedup, stop=lambda: stop[0])
+    finally:
+        link.close()
+    return 0

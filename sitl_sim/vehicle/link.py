@@ -1,0 +1,130 @@
+"""The SITL's one MAVLink connection: every component on it, seeded loss, optional signing.
+
+All components (autopilot 1, ferry radio 191, nodes 25+j) share one pymavlink connection, each
+with its own encoder (own sequence numbers) writing through a lossy writer. Signing state is
+shared by the encoders, so every outgoing packet is signed and unsigned incoming packets are
+refused (pymavlink hands them up as BAD_DATA, which we drop).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable
+
+import numpy as np
+
+import ferry_dialect
+
+ferry_dialect.install()
+
+from pymavlink import mavutil  # noqa: E402  (MAVLINK20 must be set by ferry_dialect first)
+from pymavlink.dialects.v20 import ferry  # noqa: E402
+
+from sitl_sim.vehicle.outgoing import Outgoing  # noqa: E402
+
+__all__ = ["Link", "read_signing_key"]
+
+log = logging.getLogger(__name__)
+
+SYSTEM_ID = 1
+_MAX_DRAIN = 500
+"""Messages handled per call, so a flood cannot starve the flight loop."""
+
+
+class _LossyWriter:
+    """The ``file`` of our encoders: forwards a packet or, with probability ``loss``, drops it."""
+
+    def __init__(self, conn: object, rng: np.random.Generator, loss: float) -> None:
+        self._conn = conn
+        self._rng = rng
+        self._loss = loss
+
+    def write(self, buf: bytes) -> None:
+        if self._loss > 0.0 and self._rng.random() < self._loss:
+            return
+        try:
+            self._conn.write(buf)  # type: ignore[attr-defined]
+        except OSError as exc:
+            # udpin without a peer yet, or a peer that went away: UDP semantics, drop.
+            log.debug("write failed: %s", exc)
+
+
+class Link:
+    """One MAVLink endpoint carrying all our components.
+
+    Parameters
+    ----------
+    url : str
+        pymavlink connection string (``udpin:``, ``udpout:``, ``tcp:``, ``tcpin:``, serial).
+    components : iterable of int
+        Our component ids; each gets an encoder.
+    rng : numpy.random.Generator
+        Draws for the simulated packet loss.
+    loss : float
+        Share of incoming and of outgoing packets dropped [-].
+    signing_key : bytes or None
+        32-byte MAVLink 2 signing key; when given, unsigned traffic is refused.
+    """
+
+    def __init__(self, url: str, *, components: Iterable[int], rng: np.random.Generator,
+                 loss: float = 0.0, signing_key: bytes | None = None) -> None:
+        self.url = url
+        self.conn = mavutil.mavlink_connection(url, dialect=ferry_dialect.DIALECT,
+                                               source_system=SYSTEM_ID, source_component=1,
+                                               autoreconnect=True)
+        self._rng = rng
+        self._loss = loss
+        writer = _LossyWriter(self.conn, rng, loss)
+        self._encoders = {c: ferry.MAVLink(writer, srcSystem=SYSTEM_ID, srcComponent=c)
+                          for c in components}
+        if signing_key is not None:
+            self.conn.setup_signing(signing_key, sign_outgoing=True,
+                                    allow_unsigned_callback=None)
+            for enc in self._encoders.values():
+                enc.signing = self.conn.mav.signing
+
+    def send(self, out: Outgoing) -> None:
+        """Encode and send one record from the component named in it."""
+        getattr(self._encoders[out.component], out.name + "_send")(**out.fields)
+
+    def send_all(self, outs: Iterable[Outgoing]) -> None:
+        """Send several records in order."""
+        for out in outs:
+            self.send(out)
+
+    def receive(self) -> list[object]:
+        """Every complete, valid message waiting now (after simulated loss), oldest first."""
+        got: list[object] = []
+        for _ in range(_MAX_DRAIN):
+            try:
+                msg = self.conn.recv_msg()
+            except (OSError, ValueError, TypeError, IndexError, KeyError,
+                    mavutil.mavlink.MAVError) as exc:
+                # A malformed frame must never stop the vehicle; pymavlink raises several kinds.
+                log.debug("dropped unparsable input: %s", exc)
+                continue
+            if msg is None:
+                break
+            if msg.get_type() == "BAD_DATA":
+                continue
+            if self._loss > 0.0 and self._rng.random() < self._loss:
+                continue
+            got.append(msg)
+        return got
+
+    def wait(self, timeout_s: float) -> None:
+        """Block until input may be waiting or ``timeout_s`` passed."""
+        if timeout_s > 0.0:
+            self.conn.select(timeout_s)
+
+    def close(self) -> None:
+        """Close the connection."""
+        self.conn.close()
+
+
+def read_signing_key(text: str) -> bytes:
+    """A 32-byte key from 64 hex characters (surrounding whitespace ignored); raises ValueError."""
+    hexkey = text.strip()
+    if len(hexkey) != 64:
+        raise ValueError(f"expected 64 hex characters, got {len(hexkey)}")
+    return bytes.fromhex(hexkey)

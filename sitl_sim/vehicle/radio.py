@@ -1,0 +1,190 @@
+"""The ferry radio (component 191) and the sensor-node components (25 + j), sans-I/O.
+
+Parameters follow the wire contract: nodes hold their power policy (P_TARGET, RT_DB, SIGMA, PHI);
+the radio holds TOUR_ID, D_MAX_M, D_HARDMAX_M, OPPORTUNISTIC, NODE_COUNT (read-only), SERVEk (node
+served by the k-th NAV_LOITER_UNLIM) and REQj (node j−1's requirement [bit]). The tour report is
+delivered reliably: FERRY_TOUR_SUMMARY + one FERRY_TOUR_NODE per node at the end of a tour, again
+every ``resend_s`` and on FERRY_TOUR_REPORT_REQUEST, until FERRY_TOUR_REPORT_ACK(tour_id).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from sitl_sim.core.spec import World
+from sitl_sim.vehicle.outgoing import Outgoing
+from sitl_sim.vehicle.params import ParamSpec, ParamTable
+
+__all__ = [
+    "FLAG_ABORTED",
+    "FLAG_COMPLETE",
+    "FLAG_FAILSAFE",
+    "NODE_COMPONENT_BASE",
+    "RADIO_COMPONENT",
+    "FerryRadio",
+    "NodeReport",
+    "TourReport",
+    "node_component",
+    "node_params",
+]
+
+RADIO_COMPONENT = 191
+NODE_COMPONENT_BASE = 25
+FLAG_FAILSAFE, FLAG_ABORTED, FLAG_COMPLETE = 1, 2, 4
+_MAX_TOUR_ID = 16777215.0
+"""Largest integer a REAL32 holds exactly (2^24 − 1)."""
+
+
+def node_component(index: int) -> int:
+    """MAVLink component id of node ``index`` (0-based, world order)."""
+    return NODE_COMPONENT_BASE + index
+
+
+def node_params(index: int) -> ParamTable:
+    """One node's power-policy parameters, initialised to MODEL.md's θ_p = [1.0, −30 dB]."""
+    return ParamTable([
+        ParamSpec(name="P_TARGET", default=1.0, lo=0.0, hi=1.0),
+        ParamSpec(name="RT_DB", default=-30.0, lo=-40.0, hi=40.0),
+        ParamSpec(name="SIGMA", default=0.2, lo=0.0, hi=1.0),
+        ParamSpec(name="PHI", default=1.0, lo=0.01, hi=100.0),
+    ], component=node_component(index))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class NodeReport:
+    """One node's part of a tour report."""
+
+    energy_j: float
+    delivered_bits: float
+    req_bits: float
+    eligibility_p_target: float
+    eligibility_rt: float
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TourReport:
+    """What the radio reports about one finished tour."""
+
+    tour_id: int
+    length_m: float
+    duration_s: float
+    d_max_m: float
+    """Failsafe range applied [m]; inf when none (sent as −1)."""
+    flags: int
+    nodes: tuple[NodeReport, ...]
+
+
+def _radio_specs(world: World) -> list[ParamSpec]:
+    n = len(world.nodes)
+    specs = [
+        ParamSpec(name="TOUR_ID", default=0.0, lo=0.0, hi=_MAX_TOUR_ID, integer=True),
+        ParamSpec(name="D_MAX_M", default=0.0, lo=1e-9, allow_zero=True),
+        ParamSpec(name="D_HARDMAX_M", default=0.0, lo=1e-9, allow_zero=True),
+        ParamSpec(name="OPPORTUNISTIC", default=1.0, lo=0.0, hi=1.0, integer=True),
+        ParamSpec(name="NODE_COUNT", default=float(n), read_only=True),
+    ]
+    specs += [ParamSpec(name=f"SERVE{k + 1}", default=float(k), lo=0.0, hi=float(n - 1),
+                        integer=True) for k in range(n)]
+    specs += [ParamSpec(name=f"REQ{j + 1}", default=node.req_bits, lo=1e-9)
+              for j, node in enumerate(world.nodes)]
+    return specs
+
+
+class FerryRadio:
+    """Radio parameters and the reliable tour-report exchange.
+
+    Parameters
+    ----------
+    world : World
+        Gives the node count and the default data requirements.
+    clock : callable () -> float
+        Monotonic wall time [s] for the 1 s report re-sends.
+    """
+
+    def __init__(self, world: World, *, clock: Callable[[], float], resend_s: float = 1.0) -> None:
+        self.params = ParamTable(_radio_specs(world), component=RADIO_COMPONENT)
+        self.nodes = [node_params(j) for j in range(len(world.nodes))]
+        self._clock = clock
+        self._resend_s = resend_s
+        self._reports: dict[int, TourReport] = {}
+        self._unacked: dict[int, float] = {}
+        """tour_id -> wall time of the last send."""
+
+    @property
+    def n_nodes(self) -> int:
+        """Number of sensor nodes."""
+        return len(self.nodes)
+
+    def serve_order(self, n_loiters: int) -> list[int]:
+        """Node index served by each NAV_LOITER_UNLIM in mission order (SERVEk)."""
+        return [int(self.params[f"SERVE{k + 1}"]) for k in range(min(n_loiters, self.n_nodes))]
+
+    def req_bits(self) -> list[float]:
+        """Data requirement of each node [bit] (REQj)."""
+        return [self.params[f"REQ{j + 1}"] for j in range(self.n_nodes)]
+
+    def tour_id(self) -> int:
+        """The id the next tour will carry."""
+        return int(self.params["TOUR_ID"])
+
+    def limit_m(self, name: str) -> float:
+        """D_MAX_M or D_HARDMAX_M as a range [m]; 0 on the wire means none (inf)."""
+        value = self.params[name]
+        return math.inf if value == 0.0 else value
+
+    # ---------------------------------------------------------------- reports
+    def finish(self, report: TourReport) -> list[Outgoing]:
+        """A tour ended: keep its report, send it now and until it is acknowledged."""
+        self._reports[report.tour_id] = report
+        self._unacked[report.tour_id] = self._clock()
+        return self._report_msgs(report.tour_id)
+
+    def poll(self) -> list[Outgoing]:
+        """Re-send every unacknowledged report whose last send is ``resend_s`` old."""
+        now_s = self._clock()
+        out: list[Outgoing] = []
+        for tour_id, sent_s in list(self._unacked.items()):
+            if now_s - sent_s >= self._resend_s:
+                self._unacked[tour_id] = now_s
+                out += self._report_msgs(tour_id)
+        return out
+
+    def on_message(self, msg: object) -> list[Outgoing]:
+        """Params, FERRY_TOUR_REPORT_REQUEST and FERRY_TOUR_REPORT_ACK addressed to the radio."""
+        kind = msg.get_type()  # type: ignore[attr-defined]
+        if kind == "FERRY_TOUR_REPORT_REQUEST":
+            return self._report_msgs(int(msg.tour_id))  # type: ignore[attr-defined]
+        if kind == "FERRY_TOUR_REPORT_ACK":
+            self._unacked.pop(int(msg.tour_id), None)  # type: ignore[attr-defined]
+            return []
+        return self.params.on_message(msg)
+
+    def pending(self) -> list[int]:
+        """Tour ids whose report is not yet acknowledged."""
+        return sorted(self._unacked)
+
+    def _report_msgs(self, tour_id: int) -> list[Outgoing]:
+        report = self._reports.get(tour_id)
+        if report is None:
+            return [_summary(tour_id, 0.0, 0.0, -1.0, 0, 0)]
+        d_max = -1.0 if math.isinf(report.d_max_m) else report.d_max_m
+        out = [_summary(tour_id, report.length_m, report.duration_s, d_max, report.flags,
+                        len(report.nodes))]
+        for j, node in enumerate(report.nodes):
+            out.append(Outgoing(name="ferry_tour_node", component=RADIO_COMPONENT, fields={
+                "target_system": 0, "target_component": 0, "tour_id": tour_id,
+                "node_index": j, "node_count": len(report.nodes),
+                "node_component": node_component(j), "energy_j": node.energy_j,
+                "delivered_bits": node.delivered_bits, "req_bits": node.req_bits,
+                "eligibility_p_target": node.eligibility_p_target,
+                "eligibility_rt": node.eligibility_rt}))
+        return out
+
+
+def _summary(tour_id: int, length_m: float, duration_s: float, d_max_m: float, flags: int,
+             count: int) -> Outgoing:
+    return Outgoing(name="ferry_tour_summary", component=RADIO_COMPONENT, fields={
+        "target_system": 0, "target_component": 0, "tour_id": tour_id, "length_m": length_m,
+        "duration_s": duration_s, "d_max_m": d_max_m, "flags": flags, "node_count": count})

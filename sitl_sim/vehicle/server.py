@@ -1,0 +1,143 @@
+"""``ferry-sitl serve``'s vehicle: autopilot + ferry radio + nodes on one link, and its run loop.
+
+Routing: a message whose ``target_system`` is 0 or 1 goes to every component whose id equals its
+``target_component`` (0 = all). Speed: ``speedup`` × real time, or ``None`` = lock-step as fast
+as possible while a mission is being flown (real time otherwise, so an idle SITL costs no CPU).
+The flight is a pure function of the mission, the params, ``seed`` and TOUR_ID: wall time only
+paces it.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+
+from sitl_sim.core.spec import World
+from sitl_sim.vehicle.autopilot import Autopilot
+from sitl_sim.vehicle.geo import Origin
+from sitl_sim.vehicle.link import Link
+from sitl_sim.vehicle.mission_items import MissionItem
+from sitl_sim.vehicle.navigator import Pose
+from sitl_sim.vehicle.outgoing import Outgoing
+from sitl_sim.vehicle.params import ParamSpec, ParamTable
+from sitl_sim.vehicle.radio import RADIO_COMPONENT, FerryRadio, node_component
+from sitl_sim.vehicle.telemetry import Streams
+from sitl_sim.vehicle.tourflight import CoreTour, is_tour_mission, tour_inputs
+
+__all__ = ["Vehicle", "run"]
+
+log = logging.getLogger(__name__)
+
+_MAX_BURST_S = 0.005
+"""Lock-step mode: fly at most this long [s wall] before serving the link again."""
+
+
+class Vehicle:
+    """Every component of the simulated system 1, sans-I/O: messages in, ``Outgoing`` out.
+
+    Parameters
+    ----------
+    world : World
+        The truth.
+    origin : Origin
+        Home and the ENU frame.
+    seed : int
+        The SITL seed; tour draws come from ``default_rng([seed, TOUR_ID])``.
+    field_on : bool
+        Simulate the ferry radio and nodes (``False`` = ``serve --no-field``).
+    clock : callable () -> float
+        Wall clock [s] for protocol timeouts and stream rates.
+    """
+
+    def __init__(self, world: World, origin: Origin, *, seed: int, field_on: bool = True,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.world = world
+        self.origin = origin
+        self.seed = seed
+        self.radio = FerryRadio(world, clock=clock) if field_on else None
+        factory = self._tour_factory if field_on else None
+        self.autopilot = Autopilot(world.aircraft, origin, start_m=world.start_m, clock=clock,
+                                   tour_factory=factory)
+        self.ap_params = ParamTable([
+            ParamSpec(name="SYSID_THISMAV", default=1.0, read_only=True),
+            ParamSpec(name="WP_LOITER_RAD", default=world.aircraft.turn_radius_m,
+                      read_only=True),
+        ], component=1)
+        extra = [] if self.radio is None else [RADIO_COMPONENT] + [
+            node_component(j) for j in range(len(world.nodes))]
+        self.components = [1, *extra]
+        self.streams = Streams(self.autopilot, components=extra, t0_s=clock())
+        self._clock = clock
+        self.last_tour: CoreTour | None = None
+
+    def _tour_factory(self, items: tuple[MissionItem, ...], pose: Pose) -> CoreTour | None:
+        radio = self.radio
+        if radio is None or not is_tour_mission(items) or len(items) - 3 > radio.n_nodes:
+            return None
+        world, plan = tour_inputs(self.world, self.origin, items, radio)
+        self.last_tour = CoreTour(world, plan, seed=self.seed, tour_id=radio.tour_id(),
+                                  radio=radio, last_seq=len(items) - 1)
+        return self.last_tour
+
+    def on_message(self, msg: object) -> list[Outgoing]:
+        """Route one incoming message to the components it addresses."""
+        target = getattr(msg, "target_system", None)
+        if target not in (0, 1):
+            return []
+        comp = int(getattr(msg, "target_component", 0))
+        src = (msg.get_srcSystem(), msg.get_srcComponent())  # type: ignore[attr-defined]
+        kind = msg.get_type()  # type: ignore[attr-defined]
+        out: list[Outgoing] = []
+        if comp in (0, 1):
+            out += (self.ap_params.on_message(msg) if kind.startswith("PARAM_")
+                    else self.autopilot.on_message(msg, src))
+        if self.radio is not None:
+            if comp in (0, RADIO_COMPONENT):
+                out += self.radio.on_message(msg)
+            for j, node in enumerate(self.radio.nodes):
+                if comp in (0, node_component(j)) and kind.startswith("PARAM_"):
+                    out += node.on_message(msg)
+        return out
+
+    def poll(self) -> list[Outgoing]:
+        """Timeouts, report re-sends and due streams."""
+        out = self.autopilot.poll()
+        if self.radio is not None:
+            out += self.radio.poll()
+        return out + self.streams.due(self._clock())
+
+    def step(self) -> list[Outgoing]:
+        """One simulated Δt."""
+        return self.autopilot.step()
+
+    @property
+    def mission_active(self) -> bool:
+        """A mission is being flown (lock-step mode runs flat out only then)."""
+        ap = self.autopilot
+        return ap.armed and (ap.touring or ap.mission_state == 3)
+
+
+def run(vehicle: Vehicle, link: Link, *, speedup: float | None,
+        stop: Callable[[], bool], clock: Callable[[], float] = time.monotonic) -> None:
+    """Serve ``link`` until ``stop()``: read, answer, fly, stream."""
+    dt_s = vehicle.world.aircraft.dt_s
+    last_s = clock()
+    budget_s = 0.0
+    while not stop():
+        for msg in link.receive():
+            link.send_all(vehicle.on_message(msg))
+        link.send_all(vehicle.poll())
+        now_s = clock()
+        lock_step = speedup is None and vehicle.mission_active
+        if lock_step:
+            while vehicle.mission_active and clock() - now_s < _MAX_BURST_S:
+                link.send_all(vehicle.step())
+            budget_s, last_s = 0.0, clock()
+            continue
+        budget_s = budget_s + (now_s - last_s) * (speedup or 1.0) if vehicle.autopilot.armed else 0.0
+        last_s = now_s
+        while budget_s >= dt_s:
+            budget_s -= dt_s
+            link.send_all(vehicle.step())
+        link.wait(min(0.01, max(0.0, (dt_s - budget_s) / (speedup or 1.0))))
