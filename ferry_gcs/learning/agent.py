@@ -65,8 +65,9 @@ def make_agent(
                          f"{', '.join(a.value for a in Algorithm)}") from None
     seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
     explore, meta = (np.random.Generator(np.random.PCG64(s)) for s in seq.spawn(2))
-    theta_meta = metalearner.TRANSFER_THETA.copy() if algo is Algorithm.TRANSFER else np.zeros((2, 2))
-    quality = config.transfer_quality_init if algo is Algorithm.TRANSFER else 0.0
+    transfer = algo is Algorithm.TRANSFER
+    theta_meta = metalearner.TRANSFER_THETA.copy() if transfer else np.zeros((2, 2))
+    quality = config.transfer_quality_init if transfer else 0.0
     return Agent(algo, config, explore=explore, meta=meta, theta_meta=theta_meta, quality=quality)
 
 
@@ -312,7 +313,9 @@ class Agent:
         run["open_step"] = {"s_mu": s_mu, "u": rows(u), "deltas": []}
         return step
 
-    def _close_open_step(self, run: dict[str, Any], r: float) -> tuple[float | None, tuple[int, ...]]:
+    def _close_open_step(
+        self, run: dict[str, Any], r: float
+    ) -> tuple[float | None, tuple[int, ...]]:
         """Credit the previous μ-step with r_μ = r − r_prev (eq. 20) and score it (§V-E)."""
         open_step = run["open_step"]
         if open_step is None:

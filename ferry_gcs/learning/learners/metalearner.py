@@ -10,8 +10,9 @@ column 0 is P_target, column 1 R_T. With state s_μ = d/d_max of the trial just 
 action per sensor node, all in the same state: the joint policy is the product of the nodes'
 policies under the shared Θ, so the joint eligibility is the sum over nodes.
 
-The metareward of a μ-step is r_μ = r_{i+1} − r_i, eq. (20). Θ is updated once per run from the run's
-μ-trajectory by G(PO)MDP, eq. (21), with Peters & Schaal's optimal baseline and sliding windows.
+The metareward of a μ-step is r_μ = r_{i+1} − r_i, eq. (20). Θ is updated once per run from the
+run's μ-trajectory by G(PO)MDP, eq. (21), with Peters & Schaal's optimal baseline and sliding
+windows.
 """
 
 from __future__ import annotations
@@ -64,7 +65,9 @@ def meta_log_prob(theta: FloatArray, s_mu: float, u_mu: FloatArray, sigma: float
     return float(np.sum(-0.5 * diff**2 / sigma**2 - np.log(sigma * np.sqrt(2.0 * np.pi))))
 
 
-def meta_grad_log_prob(theta: FloatArray, s_mu: float, u_mu: FloatArray, sigma: float) -> FloatArray:
+def meta_grad_log_prob(
+    theta: FloatArray, s_mu: float, u_mu: FloatArray, sigma: float
+) -> FloatArray:
     """∇_Θ log π_μ, eqs. (18)-(19) with 1 − tanh², summed over nodes: shape (2, 2)."""
     mean = metapolicy_mean(theta, s_mu)
     u = np.atleast_2d(np.asarray(u_mu, dtype=np.float64))

@@ -29,7 +29,9 @@ _MAX_REDRAWS = 64
 """Rejection rounds of the truncated draw; after them the rest is clipped (p < 1e-19 at σ = 0.2)."""
 
 
-def _sigmoid_terms(theta: FloatArray, s_db: FloatArray, phi: float) -> tuple[FloatArray, FloatArray]:
+def _sigmoid_terms(
+    theta: FloatArray, s_db: FloatArray, phi: float
+) -> tuple[FloatArray, FloatArray]:
     """E = e^{φ(R_T − s)} and the mean m of eq. (13)."""
     p_target, rt_db = float(theta[0]), float(theta[1])
     # Clip the exponent: e^{700} is finite, and beyond it m is 0 to double precision anyway.

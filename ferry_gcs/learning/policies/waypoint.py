@@ -25,7 +25,9 @@ class WaypointSample:
     """∇_θ log π(u; θ_w) [1/m], same shape as θ_w."""
 
 
-def sample_waypoints(theta: FloatArray, sigma: float, *, rng: np.random.Generator) -> WaypointSample:
+def sample_waypoints(
+    theta: FloatArray, sigma: float, *, rng: np.random.Generator
+) -> WaypointSample:
     """Draw the flown waypoints u ~ N(θ_w, σ_w² I), eq. (8).
 
     Parameters

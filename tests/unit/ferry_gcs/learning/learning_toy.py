@@ -29,7 +29,9 @@ def _snr_db(step: int, offset_m: float) -> float:
     return pass_db - 2.0 * offset_m
 
 
-def fly(proposal: Proposal, d_max_m: float, tour_id: int, *, rng: np.random.Generator) -> TourReport:
+def fly(
+    proposal: Proposal, d_max_m: float, tour_id: int, *, rng: np.random.Generator
+) -> TourReport:
     """Fly one toy tour of a single-node proposal."""
     offset_m = float(np.linalg.norm(np.asarray(proposal.waypoints_m[0]) - TRUE_XY_M))
     params = proposal.power[0]

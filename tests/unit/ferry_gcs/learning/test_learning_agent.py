@@ -60,7 +60,8 @@ def test_state_json_round_trip_continues_bit_for_bit(algorithm: str) -> None:
     assert a.end_run() == b.end_run()
     a.start_run(prob)
     b.start_run(prob)
-    assert _drive(a, prob, np.random.default_rng(4), 5) == _drive(b, prob, np.random.default_rng(4), 5)
+    cont_a = _drive(a, prob, np.random.default_rng(4), 5)
+    assert cont_a == _drive(b, prob, np.random.default_rng(4), 5)
     assert np.array_equal(a.theta_meta, b.theta_meta)
 
 

@@ -70,7 +70,8 @@ def test_power_draws_stay_in_unit_interval() -> None:
     rng = np.random.default_rng(3)
     u = power.sample_power_frac(np.array([1.0, -30.0]), np.zeros(5000), 0.2, 1.0, rng=rng)
     assert u.min() >= 0.0 and u.max() <= 1.0
-    # Mean of N(1, 0.2²) truncated to [0, 1] is 1 − 0.2·φ(0)/(Φ(0) − Φ(−5)) ≈ 1 − 0.2·0.7979 = 0.8404.
+    # Mean of N(1, 0.2²) truncated to [0, 1]: 1 − 0.2·φ(0)/(Φ(0) − Φ(−5)) ≈ 1 − 0.2·0.7979
+    # = 0.8404.
     assert abs(u.mean() - 0.8404) < 0.01
 
 

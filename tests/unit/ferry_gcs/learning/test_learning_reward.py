@@ -28,7 +28,8 @@ def test_energy_weights() -> None:
 
 def test_continuous_at_d_max() -> None:
     eps = 1e-6
-    assert reward(100.0 + eps, [5.0], 100.0) == pytest.approx(reward(100.0, [5.0], 100.0), abs=1e-12)
+    at_d_max = reward(100.0, [5.0], 100.0)
+    assert reward(100.0 + eps, [5.0], 100.0) == pytest.approx(at_d_max, abs=1e-12)
 
 
 def test_tour_reward_reads_the_report() -> None:
