@@ -1,0 +1,104 @@
+"""Tour-report collection: assembly with duplicates, other tours interleaved, and not-ready."""
+
+from __future__ import annotations
+
+import pytest
+
+from ferry_gcs.errors import LinkTimeout, ProtocolViolation
+from ferry_gcs.learning.trial import NodeReport
+from ferry_gcs.mavlink.messages import (
+    FerryTourNode,
+    FerryTourReportAck,
+    FerryTourReportRequest,
+    FerryTourSummary,
+)
+from ferry_gcs.mavlink.report import TourReportCollect
+from protocol.peer import vmsg
+
+RADIO = (1, 191)
+
+
+def summary(tour_id: int, *, n: int = 3, flags: int = 4, length_m: float = 58.25):
+    return vmsg(FerryTourSummary, src=RADIO, tour_id=tour_id, length_m=length_m,
+                duration_s=length_m / 1.0, d_max_m=-1.0, flags=flags, node_count=n)
+
+
+def node(tour_id: int, j: int, *, n: int = 3):
+    return vmsg(FerryTourNode, src=RADIO, tour_id=tour_id, node_index=j, node_count=n,
+                node_component=25 + j, energy_j=1000.0 * (j + 1) + 0.125,
+                delivered_bits=20.0, req_bits=20.0, eligibility_p_target=-0.5 * j,
+                eligibility_rt=0.25 + j)
+
+
+def test_assembles_in_radio_node_order_despite_duplicates_and_other_tours() -> None:
+    machine = TourReportCollect(7)
+    (ask,) = machine.start()
+    assert isinstance(ask, FerryTourReportRequest) and ask.tour_id == 7
+    assert ask.target_component == 191
+    stream = [node(7, 2), summary(6, flags=1), node(6, 0), summary(7), node(7, 2),
+              summary(7, length_m=999.0), node(6, 1), node(7, 0), node(8, 1)]
+    out = []
+    for m in stream:
+        out += machine.on_message(m)
+    assert out == [] and not machine.done
+    out = machine.on_message(node(7, 1))
+    assert out == [vmsg(FerryTourReportAck, src=(0, 0), to=RADIO, tour_id=7)]
+    report = machine.result
+    assert report.tour_id == 7 and report.length_m == 58.25  # the first summary wins
+    assert not report.failsafe and not report.aborted
+    assert report.nodes[1] == NodeReport(energy_j=2000.125, delivered_bits=20.0,
+                                         req_bits=20.0, eligibility=(-0.5, 1.25))
+    assert [n.energy_j for n in report.nodes] == [1000.125, 2000.125, 3000.125]
+    assert machine.on_message(node(7, 1)) == []  # done: nothing more is sent
+
+
+def test_flags_map_to_failsafe_and_aborted() -> None:
+    machine = TourReportCollect(1)
+    machine.start()
+    machine.on_message(summary(1, n=1, flags=1 | 2))
+    machine.on_message(node(1, 0, n=1))
+    assert machine.result.failsafe and machine.result.aborted
+
+
+def test_not_ready_summary_keeps_asking_then_says_so() -> None:
+    machine = TourReportCollect(12)
+    machine.start()
+    for _ in range(5):
+        assert machine.on_message(summary(12, n=0, flags=0)) == []
+        (again,) = machine.on_timeout()
+        assert isinstance(again, FerryTourReportRequest) and again.tour_id == 12
+    with pytest.raises(LinkTimeout, match="report of tour 12: radio reports the tour unknown "
+                                          "or unfinished"):
+        machine.on_timeout()
+
+
+def test_partial_report_timeout_says_what_is_missing() -> None:
+    machine = TourReportCollect(2)
+    machine.start()
+    machine.on_message(summary(2))
+    machine.on_message(node(2, 0))
+    for _ in range(5):
+        machine.on_timeout()
+    with pytest.raises(LinkTimeout, match=r"incomplete \(1 of 3 node records\)"):
+        machine.on_timeout()
+
+
+def test_inconsistent_records_are_violations() -> None:
+    machine = TourReportCollect(3)
+    machine.start()
+    with pytest.raises(ProtocolViolation, match="node_index 3 outside"):
+        machine.on_message(node(3, 3))
+    machine = TourReportCollect(3)
+    machine.start()
+    machine.on_message(node(3, 0, n=1))
+    machine.on_message(node(3, 1, n=2))
+    with pytest.raises(ProtocolViolation, match="disagrees"):
+        machine.on_message(summary(3, n=2))
+
+
+def test_records_from_other_components_are_ignored() -> None:
+    machine = TourReportCollect(4)
+    machine.start()
+    machine.on_message(vmsg(FerryTourSummary, src=(1, 1), tour_id=4, length_m=1.0,
+                            duration_s=1.0, d_max_m=-1.0, flags=4, node_count=0))
+    assert not machine.done
