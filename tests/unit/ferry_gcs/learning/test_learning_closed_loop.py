@@ -50,3 +50,31 @@ def test_transfer_metapolicy_saves_energy_sooner_than_pgrl() -> None:
     pgrl = np.mean([_run("pgrl", s, 20)[0].mean() for s in range(3)])
     transfer = np.mean([_run("transfer", s, 20)[0].mean() for s in range(3)])
     assert transfer < 0.9 * pgrl
+
+
+def _run_means(algorithm: str, seed: int, n_runs: int, n_trials: int) -> np.ndarray:
+    """Mean energy per run / Reference over one experiment (the metapolicy carries over)."""
+    prob = toy.problem()
+    agent = make_agent(algorithm, LearnerConfig(), seed=seed)
+    env = np.random.default_rng(50 + seed)
+    means = []
+    for _ in range(n_runs):
+        agent.start_run(prob)
+        energy = []
+        for t in range(n_trials):
+            rep = toy.fly(agent.propose(), prob.d_max_m, t, rng=env)
+            agent.observe(rep)
+            energy.append(rep.nodes[0].energy_j)
+        agent.end_run()
+        means.append(np.mean(energy) / prob.reference_energy_j)
+    return np.array(means)
+
+
+def test_metapolicy_improves_across_runs() -> None:
+    # Run 1 of PGRL+μ steers with Θ = 0: random-direction power steps (≈ 0.8 of Reference on the
+    # toy). G(PO)MDP after each run learns to lower power; by runs 4-6 it beats its first run and
+    # plain PGRL on the same problems (measured ≈ 0.47 vs ≈ 0.7 for seeds 0-3).
+    meta = _run_means("pgrl-mu", 0, 6, 60)
+    pgrl = _run_means("pgrl", 0, 6, 60)
+    assert meta[3:].mean() < 0.75 * meta[0]
+    assert meta[3:].mean() < pgrl[3:].mean()
