@@ -1,0 +1,205 @@
+"""One job of a lab run: a group of experiments, every algorithm, flown in lock-step.
+
+Per run, every experiment of the job draws a fresh problem and flies its Reference tour once (one
+batch, recorded, for d_max = factor × length, the Reference energy and the oracle). Then per trial
+step ONE ``fly_tours`` batch holds every (experiment, algorithm) lane: each agent proposes, the
+batch flies, each agent observes. The last trial of each run is recorded for the Shannon
+efficiency. Agents live for the whole experiment (the metapolicy carries across runs).
+
+Streams (results depend only on the seed, never on how experiments are spread over jobs):
+``SeedSequence(seed).spawn(E)[e]`` → (problems, learners, flights). Run r's problem comes from
+``problems.spawn(R)[r]``, so every algorithm sees the same problems; algorithm a's agent seed and
+flight generator are child ``ALGORITHM_ORDER.index(a)`` of learners / flights, so an algorithm's
+numbers do not depend on which others are compared; the Reference tours use the last flights child.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ferry_gcs.experiments import lanes, optimum
+from ferry_gcs.experiments.protocols import ALGORITHM_ORDER, Protocol
+from ferry_gcs.experiments.results import ExperimentRecord, SampleTour
+from ferry_gcs.learning import Agent, make_agent
+from sitl_sim.core import TourBatch, TourPlan, fly_tours
+from sitl_sim.core.problems import Problem, generate_problem
+
+__all__ = ["JobSpec", "experiment_streams", "run_job"]
+
+Progress = Callable[[int], None]
+"""Called with the number of experiment-trials just completed."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class JobSpec:
+    """What one job computes (picklable: it crosses to spawned worker processes)."""
+
+    protocol: Protocol
+    seed: int
+    n_experiments: int
+    """E of the whole lab run (fixes every experiment's seed)."""
+    experiments: tuple[int, ...]
+    """The experiment indices of this job."""
+    n_runs: int
+    n_trials: int
+    search_runs: int = 1
+    """Runs per experiment (the first ones) whose problem gets the best-policy search."""
+
+
+@dataclass(slots=True)
+class _Streams:
+    problems: list[np.random.SeedSequence]
+    learners: list[np.random.SeedSequence]
+    flights: list[np.random.Generator]
+    reference: np.random.Generator
+
+
+def experiment_streams(seed: int, n_experiments: int, e: int, n_runs: int) -> _Streams:
+    """The seed tree of experiment ``e`` (see the module docstring)."""
+    problems, learners, flights = np.random.SeedSequence(seed).spawn(n_experiments)[e].spawn(3)
+    n = len(ALGORITHM_ORDER)
+    fly = [np.random.Generator(np.random.PCG64(s)) for s in flights.spawn(n + 1)]
+    return _Streams(problems=problems.spawn(n_runs), learners=learners.spawn(n),
+                    flights=fly[:n], reference=fly[n])
+
+
+class _Experiment:
+    """One experiment's agents, generators and output buffers."""
+
+    def __init__(self, spec: JobSpec, e: int) -> None:
+        p = spec.protocol
+        self.index = e
+        self.streams = experiment_streams(spec.seed, spec.n_experiments, e, spec.n_runs)
+        idx = [ALGORITHM_ORDER.index(a) for a in p.algorithms]
+        self.agents: list[Agent] = [make_agent(a, p.config, seed=self.streams.learners[i])
+                                    for a, i in zip(p.algorithms, idx, strict=True)]
+        self.flight_rngs = [self.streams.flights[i] for i in idx]
+        shape = (len(p.algorithms), spec.n_runs, spec.n_trials)
+        self.energy_j, self.length_m = np.zeros(shape), np.zeros(shape)
+        self.quality = np.zeros(shape[:2])
+        self.theta_meta = np.zeros((*shape[:2], 2, 2))
+        self.shannon = np.zeros(shape[:2])
+        runs = spec.n_runs
+        self.ref_energy_j, self.ref_length_m, self.d_max_m = (np.zeros(runs) for _ in range(3))
+        self.per_bit_j, self.flight_time_j, self.oracle_ref_j = (np.zeros(runs) for _ in range(3))
+        self.best_j, self.best_length_m = np.full(runs, np.nan), np.full(runs, np.nan)
+        self.samples: tuple[SampleTour, ...] = ()
+        self.problem: Problem | None = None
+        self.order: tuple[int, ...] = ()
+
+    def record(self) -> ExperimentRecord:
+        return ExperimentRecord(
+            index=self.index, energy_j=self.energy_j, length_m=self.length_m,
+            reference_energy_j=self.ref_energy_j, reference_length_m=self.ref_length_m,
+            d_max_m=self.d_max_m, quality=self.quality, theta_meta=self.theta_meta,
+            shannon_efficiency=self.shannon, per_bit_bound_j=self.per_bit_j,
+            flight_time_bound_j=self.flight_time_j, oracle_reference_j=self.oracle_ref_j,
+            best_policy_j=self.best_j, best_policy_length_m=self.best_length_m,
+            samples=self.samples)  # fmt: skip
+
+
+def _start_runs(exps: list[_Experiment], spec: JobSpec, r: int) -> None:
+    """New problems, their Reference tours (one batch), bounds, and start_run for every agent."""
+    for x in exps:
+        rng = np.random.Generator(np.random.PCG64(x.streams.problems[r]))
+        x.problem = generate_problem(spec.protocol.preset, rng=rng)
+        x.order = lanes.tour_order(x.problem)
+    worlds = [x.problem.world for x in exps]  # type: ignore[union-attr]
+    ref = fly_tours(worlds, [lanes.reference_plan(x.problem) for x in exps],  # type: ignore[arg-type]
+                    [x.streams.reference for x in exps], record=True)
+    assert ref.trajectories is not None
+    oracle = optimum.oracle_energy_j(ref.trajectories, worlds)
+    for i, x in enumerate(exps):
+        e_ref = float(ref.energy_j[i].sum())
+        d_max = spec.protocol.reference_factor * float(ref.length_m[i])
+        x.ref_energy_j[r], x.ref_length_m[r], x.d_max_m[r] = e_ref, ref.length_m[i], d_max
+        x.per_bit_j[r], x.flight_time_j[r] = optimum.analytic_bounds_j(worlds[i], d_max)
+        x.oracle_ref_j[r] = oracle[i]
+        if r < spec.search_runs:
+            best = optimum.best_policy_energy(x.problem, d_max)  # type: ignore[arg-type]
+            x.best_j[r], x.best_length_m[r] = best.energy_j, best.length_m
+        info = lanes.problem_info(x.problem, d_max_m=d_max, reference_energy_j=e_ref)  # type: ignore[arg-type]
+        for agent in x.agents:
+            agent.start_run(info)
+
+
+def _fly_trial(exps: list[_Experiment], spec: JobSpec, r: int, t: int) -> None:
+    """Trial t of run r for every lane: propose, one batch, observe."""
+    last = t == spec.n_trials - 1
+    worlds, plans, rngs, reqs, slots = [], [], [], [], []
+    for x in exps:
+        world = x.problem.world  # type: ignore[union-attr]
+        req = [n.req_bits for n in world.nodes]
+        for a, agent in enumerate(x.agents):
+            plans.append(lanes.plan_from_proposal(agent.propose(), x.order,
+                                                  d_max_m=float(x.d_max_m[r])))
+            worlds.append(world)
+            rngs.append(x.flight_rngs[a])
+            reqs.append(req)
+            slots.append((x, a))
+    batch = fly_tours(worlds, plans, rngs, record=last)
+    tour_id = r * spec.n_trials + t
+    for (x, a), report in zip(slots, lanes.reports(batch, reqs, [tour_id] * len(slots)),
+                              strict=True):
+        if report.aborted:
+            raise RuntimeError(f"experiment {x.index}: tour {tour_id} aborted (no d_hardmax set)")
+        x.agents[a].observe(report)
+    energy = batch.energy_j.sum(axis=1)
+    for i, (x, a) in enumerate(slots):
+        x.energy_j[a, r, t], x.length_m[a, r, t] = energy[i], batch.length_m[i]
+    if last:
+        _record_last_trial(exps, slots, batch, plans, energy, spec, r)
+
+
+def _record_last_trial(exps: list[_Experiment], slots: Sequence[tuple[_Experiment, int]],
+                       batch: TourBatch, plans: Sequence[TourPlan], energy: np.ndarray,
+                       spec: JobSpec, r: int) -> None:
+    """Shannon efficiency of every lane; experiment 0's last run also keeps its trajectories."""
+    assert batch.trajectories is not None
+    worlds = [x.problem.world for x, _ in slots]  # type: ignore[union-attr]
+    eff = optimum.shannon_efficiency(batch.trajectories, worlds, energy)
+    for i, (x, a) in enumerate(slots):
+        x.shannon[a, r] = eff[i]
+    if r != spec.n_runs - 1 or exps[0].index != 0:
+        return
+    keep = [i for i, (x, _) in enumerate(slots) if x.index == 0]
+    exps[0].samples = tuple(
+        _sample(exps[0], spec.protocol.algorithms[slots[i][1]], batch, plans[i], i) for i in keep)
+
+
+def _sample(x: _Experiment, algorithm: str, batch: TourBatch, plan: TourPlan,
+            i: int) -> SampleTour:
+    traj = batch.trajectories[i]  # type: ignore[index]
+    world = x.problem.world  # type: ignore[union-attr]
+    return SampleTour(
+        algorithm=algorithm, x_m=traj.x_m, y_m=traj.y_m, power_w=traj.power_w,
+        waypoints_m=np.array(plan.waypoints_m),
+        nodes_m=np.array([n.position_m for n in world.nodes]),
+        assumed_m=np.array(x.problem.assumed_positions_m),  # type: ignore[union-attr]
+        dipoles=np.array([n.dipole for n in world.nodes]),
+        req_bits=np.array([n.req_bits for n in world.nodes]),
+        start_m=world.start_m, end_m=world.end_m)  # fmt: skip
+
+
+def _end_runs(exps: list[_Experiment], r: int) -> None:
+    for x in exps:
+        for a, agent in enumerate(x.agents):
+            agent.end_run()
+            x.quality[a, r] = agent.quality
+            x.theta_meta[a, r] = agent.theta_meta
+
+
+def run_job(spec: JobSpec, progress: Progress | None = None) -> list[ExperimentRecord]:
+    """Fly every run and trial of the job's experiments; one record per experiment."""
+    exps = [_Experiment(spec, e) for e in spec.experiments]
+    for r in range(spec.n_runs):
+        _start_runs(exps, spec, r)
+        for t in range(spec.n_trials):
+            _fly_trial(exps, spec, r, t)
+            if progress is not None:
+                progress(len(exps))
+        _end_runs(exps, r)
+    return [x.record() for x in exps]

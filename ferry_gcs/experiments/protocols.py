@@ -1,0 +1,82 @@
+"""The paper's three experiment protocols (§VI): which problems, which algorithms, which settings.
+
+An experiment = runs on fresh random problems of one preset, each run = trials with the base
+policies re-initialised and the metapolicy kept; the metapolicy is re-initialised per experiment
+(by making fresh agents). The protocols differ only in the preset, the algorithms compared and the
+learner settings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from ferry_gcs.learning import LearnerConfig
+from ferry_gcs.learning.records import Algorithm
+
+__all__ = ["ALGORITHM_ORDER", "PROTOCOLS", "Protocol", "protocol"]
+
+ALGORITHM_ORDER: tuple[str, ...] = tuple(a.value for a in Algorithm)
+"""Every algorithm's fixed index for seeding: an algorithm's streams do not depend on which
+other algorithms an experiment compares."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Protocol:
+    """One named experiment of the paper."""
+
+    name: str
+    figure: str
+    """The paper's figure(s) it reproduces."""
+    preset: str
+    """Problem preset of ``sitl_sim.core.problems`` (single-node, five-node)."""
+    algorithms: tuple[str, ...]
+    """Algorithms compared; ``reference`` first (every ratio is taken against it)."""
+    config: LearnerConfig
+    default_trials: int
+    """Trials per run when --trials is not given."""
+    reference_factor: float = 2.0
+    """d_max = this × the problem's Reference tour length (MODEL.md "Problems")."""
+
+
+PROTOCOLS: dict[str, Protocol] = {
+    p.name: p
+    for p in (
+        Protocol(
+            name="single-node",
+            figure="Figs. 2-4",
+            preset="single-node",
+            algorithms=("reference", "half-power", "pgrl", "pgrl-mu", "autodetect"),
+            config=LearnerConfig(),
+            default_trials=100,
+        ),
+        Protocol(
+            name="learning-rate",
+            figure="Fig. 5",
+            preset="single-node",
+            algorithms=("reference", "pgrl", "pgrl-mu", "autodetect"),
+            # §VI-B: α_w = 0.97^trial (so 1 m at the first trial) and α_e = 1.
+            config=LearnerConfig(waypoint_step_m=1.0, waypoint_step_decay=0.97, power_step=1.0),
+            default_trials=100,
+        ),
+        Protocol(
+            name="transfer",
+            figure="Fig. 6",
+            preset="five-node",
+            algorithms=("reference", "half-power", "pgrl", "transfer"),
+            config=LearnerConfig(),
+            default_trials=200,
+        ),
+    )
+}
+
+
+def protocol(name: str, **config_overrides: float) -> Protocol:
+    """The protocol ``name``, optionally with some LearnerConfig fields replaced."""
+    try:
+        base = PROTOCOLS[name]
+    except KeyError:
+        raise ValueError(f"unknown experiment {name!r}; one of {', '.join(PROTOCOLS)}") from None
+    if not config_overrides:
+        return base
+    return dataclasses.replace(base, config=dataclasses.replace(base.config, **config_overrides))
