@@ -129,12 +129,11 @@ class RunStore:
         return self.path / name
 
     # -- starting --------------------------------------------------------------------------
-    def create(self, *, mission_yaml: str, command: Sequence[str], seeds: Mapping[str, Any]) -> None:
-        """Start a new run: refuse a folder that already holds trials (that needs --resume)."""
-        if self.file(TRIALS).exists() or self.file(CHECKPOINT).exists():
+    def create(self, *, command: Sequence[str], seeds: Mapping[str, Any]) -> None:
+        """Start a new run: refuse a folder that already holds one (that needs --resume)."""
+        if any(self.file(n).exists() for n in (SEEDS, TRIALS, CHECKPOINT)):
             raise ConfigError(f"{self.path}: run folder already holds a run (use --resume)")
         self.path.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(self.file(MISSION), mission_yaml)
         atomic_write_text(self.file(SEEDS), json.dumps(dict(seeds), indent=2) + "\n")
         self.file(COMMAND).write_text(_command_line(command) + "\n", encoding="utf-8")
 

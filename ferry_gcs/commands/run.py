@@ -1,0 +1,107 @@
+"""``ferry-gcs run``: the learning daemon over MAVLink (bundled SITL unless --connect)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from ferry_gcs.daemon.service import TrialSummary
+from ferry_gcs.daemon.session import RunOptions, RunOutcome, run_session
+from ferry_gcs.errors import ConfigError
+from ferry_gcs.learning import Algorithm
+
+HELP = "fly learning tours over MAVLink, persisting every trial (bundled SITL unless --connect)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("mission", type=Path, help="mission.yaml")
+    parser.add_argument("--connect", metavar="URL", help="autopilot link (pymavlink URL); "
+                        "default: start the bundled ferry-sitl serve on a free loopback port")
+    parser.add_argument("--field-connect", metavar="URL",
+                        help="separate link to a `ferry-sitl field` (radio and nodes)")
+    parser.add_argument("--world", type=Path, help="world for the bundled SITL "
+                        "(default: the mission's world:)")
+    parser.add_argument("--algorithm", required=True, choices=[a.value for a in Algorithm])
+    parser.add_argument("--trials", type=int, required=True, help="the run's total trials")
+    parser.add_argument("--out", type=Path, required=True, help="run folder")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out")
+    parser.add_argument("--seed", type=int, help="seed of the agent and the bundled SITL "
+                        "(default: the mission's seed, else 0)")
+    parser.add_argument("--signing-key-file", type=Path, help="MAVLink 2 signing key (64 hex)")
+    parser.add_argument("--sitl-arg", action="append", default=[], metavar="ARG",
+                        help="extra flag for the bundled SITL, e.g. --sitl-arg=--loss=0.2")
+    parser.add_argument("--quiet", action="store_true", help="no per-tour lines or progress bar")
+
+
+def options_from_args(args: argparse.Namespace, argv: Sequence[str]) -> RunOptions:
+    """The session options of a parsed ``run`` command line."""
+    if args.trials < 1:
+        raise ConfigError(f"--trials: expected a positive count, got {args.trials}")
+    return RunOptions(
+        mission_path=args.mission, out=args.out, algorithm=args.algorithm, trials=args.trials,
+        seed=args.seed, connect=args.connect, field_connect=args.field_connect, world=args.world,
+        resume=args.resume, signing_key_file=args.signing_key_file,
+        sitl_args=tuple(a for arg in args.sitl_arg for a in arg.split("=", 1)),
+        command=tuple(argv))
+
+
+def tour_line(s: TrialSummary, total: int) -> str:
+    """One line per tour: energy and length vs Reference, overrun flag."""
+    flag = "  OVERRUN" if s.overrun else ""
+    retry = f"  ({s.attempts} attempts)" if s.attempts > 1 else ""
+    return (f"tour {s.trial + 1:>4}/{total}: energy {s.energy_ratio:6.3f}x Ref  "
+            f"length {s.length_ratio:5.3f}x Ref  reward {s.reward:12.1f}{flag}{retry}")
+
+
+def summary_table(outcome: RunOutcome) -> str:
+    """The final table: Reference, first and last windows of the run."""
+    trials = outcome.trials
+    ref = outcome.reference
+    n = len(trials)
+    w = max(1, min(20, n // 2 or 1))
+    rows = [("Reference", [{"summary": {"energy_ratio": 1.0, "length_ratio": 1.0,
+                                        "overrun": False}}])]
+    if trials:
+        rows += [(f"trials 1-{w}", trials[:w]), (f"trials {n - w + 1}-{n}", trials[-w:])]
+    lines = [f"Reference: {ref['energy_j']:.1f} J, {ref['length_m']:.2f} m; "
+             f"d_max {outcome.d_max_m:.2f} m",
+             f"{'window':<16}{'energy/Ref':>12}{'length/Ref':>12}{'overruns':>10}"]
+    for label, chunk in rows:
+        e = sum(t["summary"]["energy_ratio"] for t in chunk) / len(chunk)
+        d = sum(t["summary"]["length_ratio"] for t in chunk) / len(chunk)
+        over = sum(bool(t["summary"]["overrun"]) for t in chunk)
+        lines.append(f"{label:<16}{e:>12.3f}{d:>12.3f}{over:>10d}")
+    lines.append(f"run folder: {outcome.store.path}")
+    return "\n".join(lines)
+
+
+def execute(opts: RunOptions, *, quiet: bool) -> RunOutcome:
+    """Run with the per-tour lines and the tqdm bar (unless quiet); print the summary."""
+    bar: Any = None
+    if not quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=opts.trials, unit="tour", file=sys.stderr, leave=False)
+
+    def on_trial(s: TrialSummary) -> None:
+        if bar is not None:
+            bar.n = s.trial + 1
+            bar.write(tour_line(s, opts.trials), file=sys.stdout)
+            bar.refresh()
+
+    try:
+        outcome = run_session(opts, on_trial=on_trial)
+    finally:
+        if bar is not None:
+            bar.close()
+    print(summary_table(outcome))
+    return outcome
+
+
+def main(args: argparse.Namespace) -> int:
+    argv = ["ferry-gcs", *sys.argv[1:]] if sys.argv else ["ferry-gcs", "run"]
+    execute(options_from_args(args, argv), quiet=args.quiet)
+    return 0

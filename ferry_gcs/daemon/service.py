@@ -1,0 +1,311 @@
+"""``LearningDaemon``: the ground station that learns between flights (STYLE.md 2.9).
+
+Per trial, in the paper's order: ``propose`` (agent) → ``fly`` (clamp into the geofence, push
+node and radio params, upload + verify, start, follow under a watchdog, fetch the report) →
+``learn`` (agent.observe) → ``persist`` (append the trial to trials.jsonl with fsync, then the
+checkpoint atomically). A refused mission, a lost link, a missing or aborted report abort the
+attempt WITHOUT learning; it is flown again (same proposal, same TOUR_ID, so the SITL draws the
+same) up to ``max_attempts`` times, then the run fails with the reason (exit 1).
+
+Resume: a trial is done once its line is in trials.jsonl. The checkpoint holds the agent state
+(rng streams included) after trial k. If the log holds k + 1 trials (a crash between the append
+and the rename), the agent re-proposes trial k + 1 — which must equal the logged proposal — and
+re-observes the logged report: exactly the state the lost checkpoint held. A crash mid-tour
+leaves the checkpoint at k, and the same proposal is flown again under the same TOUR_ID.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ferry_gcs.config import MissionSpec
+from ferry_gcs.daemon.flight import FlightResult, TourAborted, Vehicle, fly_tour
+from ferry_gcs.daemon.records import (
+    proposal_to_dict,
+    report_from_dict,
+    report_to_dict,
+    total_energy_j,
+)
+from ferry_gcs.daemon.store import ResumePoint, RunStore
+from ferry_gcs.daemon.tour_setup import REFERENCE_TOUR_ID, TourSetup, tour_setup
+from ferry_gcs.errors import ConfigError, FerryError, LinkError
+from ferry_gcs.learning import Agent, ProblemInfo, make_agent
+from ferry_gcs.learning.trial import PowerParams, Proposal, TourReport
+
+__all__ = ["DaemonSettings", "LearningDaemon", "RunFailed", "TrialSummary", "reference_proposal"]
+
+log = logging.getLogger(__name__)
+
+CHECKPOINT_VERSION = 1
+
+
+class RunFailed(FerryError):
+    """The run cannot go on (a tour failed every attempt, the vehicle never came back)."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class DaemonSettings:
+    """Run-level settings (the CLI flags)."""
+
+    algorithm: str
+    trials: int
+    """The run's total number of trials (a resumed run stops at the same total)."""
+    seed: int
+    """The agent's seed."""
+    max_attempts: int = 3
+    """Flights of one tour before the run fails."""
+    tour_timeout_s: float = 120.0
+    """Watchdog on following one tour [s wall]."""
+    vehicle_return_s: float = 30.0
+    """How long to wait for the vehicle's HEARTBEAT after a link failure [s]."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TrialSummary:
+    """One line of the per-tour output."""
+
+    trial: int
+    energy_j: float
+    length_m: float
+    energy_ratio: float
+    """Σ E_j / the Reference tour's Σ E_j."""
+    length_ratio: float
+    """d / the Reference tour's d."""
+    overrun: bool
+    """d > d_max."""
+    reward: float
+    attempts: int
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dict (the ``summary`` of a trials.jsonl record)."""
+        return dataclasses.asdict(self)
+
+
+def reference_proposal(mission: MissionSpec) -> Proposal:
+    """The Reference tour: waypoints at the assumed positions, full power, target node only."""
+    full = PowerParams(p_target_frac=1.0, rt_db=float("-inf"), sigma_frac=0.0)
+    return Proposal(
+        waypoints_m=tuple(mission.nodes[i].assumed_position_m for i in mission.tour_order),
+        power=(full,) * len(mission.nodes), learning_autopilot=False)
+
+
+def problem_info(mission: MissionSpec, *, d_max_m: float, reference_energy_j: float) -> ProblemInfo:
+    """What the agent is told about the mission."""
+    return ProblemInfo(
+        node_ids=mission.node_ids, tour_order=mission.tour_order,
+        initial_waypoints_m=np.array([mission.nodes[i].assumed_position_m
+                                      for i in mission.tour_order], dtype=np.float64),
+        d_max_m=d_max_m, reference_energy_j=reference_energy_j)
+
+
+def _normalised(x: Any) -> Any:
+    # What the value looks like after a round trip through trials.jsonl.
+    return json.loads(json.dumps(x))
+
+
+class LearningDaemon:
+    """Flies ``settings.trials`` learning tours of ``mission`` on ``vehicle``, persisting each.
+
+    Parameters
+    ----------
+    mission : MissionSpec
+    store : RunStore
+        The run folder (created or resumed by ``run``).
+    vehicle : Vehicle
+        A ``ferry_gcs.mavlink.VehicleClient`` (or the same methods).
+    settings : DaemonSettings
+    on_trial : callable, optional
+        Called with each ``TrialSummary`` once the trial is persisted.
+    before_attempt : callable, optional
+        Called with (tour_id, attempt) before every flight (tests inject faults here).
+    """
+
+    def __init__(self, mission: MissionSpec, store: RunStore, vehicle: Vehicle,
+                 settings: DaemonSettings, *, on_trial: Callable[[TrialSummary], None] | None = None,
+                 before_attempt: Callable[[int, int], None] | None = None,
+                 wall_clock: Callable[[], float] = time.time) -> None:
+        self.mission = mission
+        self.store = store
+        self.vehicle = vehicle
+        self.settings = settings
+        self.on_trial = on_trial
+        self.before_attempt = before_attempt
+        self.wall_clock = wall_clock
+        self.reference: dict[str, Any] | None = None
+        self.agent: Agent | None = None
+        self.d_max_m = float("nan")
+
+    # -- the run ----------------------------------------------------------------------------
+    def run(self, point: ResumePoint) -> list[dict[str, Any]]:
+        """Fly the Reference tour if needed, then trials until the total; return all records."""
+        self.reference = point.reference or self.fly_reference()
+        self.d_max_m = float(self.reference["d_max_m"])
+        trials = list(point.trials)
+        self.agent = self._restore(point, trials)
+        for index in range(len(trials), self.settings.trials):
+            trials.append(self.run_trial(index))
+        self._end_run(len(trials))
+        return trials
+
+    def fly_reference(self) -> dict[str, Any]:
+        """Fly and record the Reference tour (radio OPPORTUNISTIC=0, nodes at full power)."""
+        proposal = reference_proposal(self.mission)
+        setup = tour_setup(self.mission, proposal, tour_id=REFERENCE_TOUR_ID,
+                           d_max_m=self.mission.d_max_m)
+        flight, attempts = self.fly(setup)
+        rep = flight.report
+        factor = self.mission.reference_factor
+        d_max_m = self.mission.d_max_m if self.mission.d_max_m is not None else factor * rep.length_m
+        reference = {
+            "tour_id": REFERENCE_TOUR_ID, "length_m": rep.length_m, "duration_s": rep.duration_s,
+            "energy_j": total_energy_j(rep), "d_max_m": float(d_max_m),
+            "reference_factor": factor, "attempts": attempts, "report": report_to_dict(rep),
+            "setup": setup.as_dict(), "wall_s": [flight.wall_start_s, flight.wall_end_s],
+        }
+        self.store.write_reference(reference)
+        log.info("Reference tour: %.2f m, %.1f J; d_max = %.2f m", rep.length_m,
+                 reference["energy_j"], d_max_m)
+        return reference
+
+    def run_trial(self, index: int) -> dict[str, Any]:
+        """One trial: propose → fly → learn → persist. Returns its trials.jsonl record."""
+        assert self.agent is not None
+        theta_before = self._learned_waypoints()
+        proposal = self.agent.propose()
+        setup = tour_setup(self.mission, proposal, tour_id=index, d_max_m=self.d_max_m)
+        for c in setup.clamps:
+            log.warning("trial %d: waypoint %d clamped into the geofence: %s -> %s",
+                        index, c.visit, c.proposed_m, c.clamped_m)
+        flight, attempts = self.fly(setup)
+        update = self.agent.observe(flight.report)
+        record = self._record(index, proposal, setup, flight, update.as_dict(), attempts,
+                              theta_before)
+        self.store.append_trial(record)
+        self._checkpoint(index + 1, ended=False)
+        if self.on_trial is not None:
+            self.on_trial(TrialSummary(**record["summary"]))
+        return record
+
+    # -- flying with retries ----------------------------------------------------------------
+    def fly(self, setup: TourSetup) -> tuple[FlightResult, int]:
+        """Fly ``setup`` until one attempt completes; ``RunFailed`` after ``max_attempts``."""
+        reasons: list[str] = []
+        for attempt in range(1, self.settings.max_attempts + 1):
+            if self.before_attempt is not None:
+                self.before_attempt(setup.tour_id, attempt)
+            try:
+                return fly_tour(self.vehicle, setup, tour_timeout_s=self.settings.tour_timeout_s,
+                                wall_clock=self.wall_clock), attempt
+            except (TourAborted, LinkError) as exc:
+                reasons.append(str(exc))
+                log.error("tour %d attempt %d/%d aborted, nothing learned: %s", setup.tour_id,
+                          attempt, self.settings.max_attempts, exc)
+            if attempt < self.settings.max_attempts:
+                self._await_vehicle(setup.tour_id)
+        raise RunFailed(f"tour {setup.tour_id} failed {self.settings.max_attempts} times; "
+                        f"last: {reasons[-1]}")
+
+    def _await_vehicle(self, tour_id: int) -> None:
+        try:
+            self.vehicle.wait_vehicle(self.settings.vehicle_return_s)
+        except LinkError as exc:
+            raise RunFailed(f"tour {tour_id}: the vehicle did not come back: {exc}") from exc
+
+    # -- learning state ---------------------------------------------------------------------
+    def _problem(self) -> ProblemInfo:
+        assert self.reference is not None
+        return problem_info(self.mission, d_max_m=self.d_max_m,
+                            reference_energy_j=float(self.reference["energy_j"]))
+
+    def _restore(self, point: ResumePoint, trials: Sequence[dict[str, Any]]) -> Agent:
+        cp = point.checkpoint
+        if cp is None:
+            agent = make_agent(self.settings.algorithm, self.mission.learner, seed=self.settings.seed)
+            agent.start_run(self._problem())
+            done = 0
+        else:
+            if cp.get("version") != CHECKPOINT_VERSION:
+                raise ConfigError(f"{self.store.path}: checkpoint version {cp.get('version')!r}")
+            if cp["algorithm"] != self.settings.algorithm:
+                raise ConfigError(f"{self.store.path}: the run uses --algorithm {cp['algorithm']},"
+                                  f" not {self.settings.algorithm}")
+            agent = Agent.from_state(cp["agent"])
+            done = int(cp["trials_done"])
+            if cp.get("run_ended") and self.settings.trials > done:
+                raise ConfigError(f"{self.store.path}: the run ended after {done} trials; "
+                                  f"--trials {self.settings.trials} cannot extend it")
+        if len(trials) not in (done, done + 1):
+            raise ConfigError(f"{self.store.path}: trials.jsonl holds {len(trials)} trials but "
+                              f"the checkpoint {done}: the run folder is inconsistent")
+        if len(trials) == done + 1:
+            self.agent = agent
+            self._rederive(trials[-1])
+        return agent
+
+    def _rederive(self, record: dict[str, Any]) -> None:
+        """Re-observe the last logged trial whose checkpoint was lost in a crash."""
+        assert self.agent is not None
+        proposal = self.agent.propose()
+        if _normalised(proposal_to_dict(proposal)) != record["proposal"]:
+            raise ConfigError(f"{self.store.path}: trial {record['trial']}: the restored agent "
+                              "proposes another tour than the one logged")
+        update = self.agent.observe(report_from_dict(record["report"]))
+        if _normalised(update.as_dict()) != record["update"]:
+            raise ConfigError(f"{self.store.path}: trial {record['trial']}: re-observing the "
+                              "logged report gives another update than the one logged")
+        log.info("resume: re-derived the checkpoint of trial %d from trials.jsonl", record["trial"])
+        self._checkpoint(int(record["trial"]) + 1, ended=False)
+
+    def _end_run(self, n_trials: int) -> None:
+        assert self.agent is not None
+        cp = self.store.read_json("checkpoint.json")
+        if cp is not None and cp.get("run_ended"):
+            return
+        run_update = self.agent.end_run().as_dict()
+        self._checkpoint(n_trials, ended=True, run_update=run_update)
+
+    def _checkpoint(self, trials_done: int, *, ended: bool,
+                    run_update: dict[str, Any] | None = None) -> None:
+        assert self.agent is not None
+        self.store.write_checkpoint({
+            "version": CHECKPOINT_VERSION, "algorithm": self.settings.algorithm,
+            "trials_done": trials_done, "run_ended": ended, "d_max_m": self.d_max_m,
+            "agent": self.agent.state(), "run_update": run_update,
+        })
+
+    def _learned_waypoints(self) -> list[list[float]]:
+        assert self.agent is not None
+        return [list(map(float, w)) for w in self.agent.theta_waypoints_m]
+
+    def _record(self, index: int, proposal: Proposal, setup: TourSetup, flight: FlightResult,
+                update: dict[str, Any], attempts: int,
+                theta_before: list[list[float]]) -> dict[str, Any]:
+        assert self.reference is not None
+        rep: TourReport = flight.report
+        energy_j = total_energy_j(rep)
+        summary = TrialSummary(
+            trial=index, energy_j=energy_j, length_m=rep.length_m,
+            energy_ratio=energy_j / self.reference["energy_j"],
+            length_ratio=rep.length_m / self.reference["length_m"],
+            overrun=rep.length_m > self.d_max_m, reward=float(update["reward"]), attempts=attempts)
+        return _normalised({
+            "trial": index, "tour_id": setup.tour_id, "attempts": attempts,
+            "theta_waypoints_before_m": theta_before,
+            "proposal": proposal_to_dict(proposal), "setup": setup.as_dict(),
+            "pushed": {"nodes": {str(k): v for k, v in flight.pushed_node_params.items()},
+                       "radio": flight.pushed_radio_params},
+            "report": report_to_dict(rep), "update": update,
+            "theta_waypoints_after_m": self._learned_waypoints(),
+            "meta": {"theta_meta": self.agent.theta_meta.tolist() if self.agent else None,
+                     "quality": self.agent.quality if self.agent else None},
+            "summary": summary.as_dict(),
+            "wall_s": [flight.wall_start_s, flight.wall_end_s], "ended_by": flight.ended_by,
+        })

@@ -1,0 +1,183 @@
+"""One ``ferry-gcs run``: the run folder, the links, the bundled SITL, the daemon, the plots.
+
+``run_session(options)`` owns every resource it opens and releases them in ``finally``: the
+bundled ``ferry-sitl serve`` child is stopped by its PID at exit, on Ctrl-C and on errors alike;
+the links (and so traffic.tlog) are closed. Without ``connect`` the GCS listens on
+``udpin:127.0.0.1:PORT`` (a free port) BEFORE starting the SITL, which sends ``udpout`` to it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ferry_gcs.config import MissionSpec, dump_mission, load_mission
+from ferry_gcs.daemon.plots import plot_learning, plot_trajectory
+from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, TrialSummary
+from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
+from ferry_gcs.daemon.split_vehicle import SplitVehicle
+from ferry_gcs.daemon.store import MISSION, TLOG, ResumePoint, RunStore
+from ferry_gcs.daemon.track import position_fixes, track_between
+from ferry_gcs.errors import ConfigError
+from ferry_gcs.mavlink.link import MavLink, read_signing_key
+from ferry_gcs.mavlink.vehicle import VehicleClient
+
+__all__ = ["RunOptions", "RunOutcome", "draw_plots", "run_session"]
+
+log = logging.getLogger(__name__)
+
+CONNECT_TIMEOUT_S = 20.0
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RunOptions:
+    """The ``ferry-gcs run`` flags."""
+
+    mission_path: Path
+    out: Path
+    algorithm: str
+    trials: int
+    seed: int | None = None
+    connect: str | None = None
+    field_connect: str | None = None
+    world: Path | None = None
+    resume: bool = False
+    signing_key_file: Path | None = None
+    sitl_args: tuple[str, ...] = ()
+    """Extra ``ferry-sitl serve`` flags for the bundled SITL (``--loss 0.2``)."""
+    command: tuple[str, ...] = ()
+    """The command line, for command.txt."""
+    max_attempts: int = 3
+    tour_timeout_s: float = 120.0
+    vehicle_return_s: float = 30.0
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RunOutcome:
+    """What a finished run left in its folder."""
+
+    trials: list[dict[str, Any]]
+    reference: dict[str, Any]
+    d_max_m: float
+    store: RunStore
+
+
+def _open_store(opts: RunOptions) -> tuple[MissionSpec, RunStore, Any, dict[str, Any]]:
+    store = RunStore(opts.out)
+    if opts.resume:
+        point = store.resume(command=opts.command)
+        mission = load_mission(store.file(MISSION))
+        return mission, store, point, store.seeds()
+    mission = load_mission(opts.mission_path)
+    seed = opts.seed if opts.seed is not None else (mission.seed or 0)
+    seeds = {"gcs": seed, "sitl": None if opts.connect else seed, "algorithm": opts.algorithm,
+             "trials": opts.trials}
+    store.create(command=opts.command, seeds=seeds)
+    dump_mission(mission, store.file(MISSION), header="resolved by ferry-gcs run")
+    return mission, store, ResumePoint(trials=(), checkpoint=None, reference=None), seeds
+
+
+def _world_path(opts: RunOptions, mission: MissionSpec) -> Path:
+    world = opts.world or mission.world_path
+    if world is None:
+        raise ConfigError(f"{opts.mission_path}: world: the mission names no world; "
+                          "give --world WORLD or --connect URL")
+    return Path(world)
+
+
+@contextlib.contextmanager
+def _links(opts: RunOptions, mission: MissionSpec, store: RunStore, seeds: dict[str, Any]
+           ) -> Iterator[tuple[Any, BundledSitl | None]]:
+    key = read_signing_key(opts.signing_key_file) if opts.signing_key_file else None
+    with contextlib.ExitStack() as stack:
+        _merge_session_tlogs(store)
+        stack.callback(_merge_session_tlogs, store)
+        sitl: BundledSitl | None = None
+        if opts.connect:
+            url = opts.connect
+        else:
+            port = free_udp_port()
+            url = f"udpin:127.0.0.1:{port}"
+        link = MavLink(url, signing_key=key, tlog_path=_tlog_path(store, "autopilot"))
+        stack.callback(link.close)
+        if not opts.connect:
+            extra = list(opts.sitl_args)
+            if opts.signing_key_file:
+                extra += ["--signing-key-file", str(opts.signing_key_file)]
+            sitl = BundledSitl(_world_path(opts, mission), port=port, seed=int(seeds["sitl"]),
+                               extra_args=extra, log_path=store.file("sitl.log"))
+            stack.callback(sitl.stop)
+            sitl.start()
+        vehicle: Any = VehicleClient(link)
+        if opts.field_connect:
+            field = MavLink(opts.field_connect, signing_key=key,
+                            tlog_path=_tlog_path(store, "field"))
+            stack.callback(field.close)
+            vehicle = SplitVehicle(autopilot=vehicle, field=VehicleClient(field))
+        yield vehicle, sitl
+
+
+def _tlog_path(store: RunStore, which: str) -> Path:
+    # The link truncates its tlog on open, so each session logs to a part file that is
+    # appended to the run's tlog when the session ends (or, after a SIGKILL, when it resumes).
+    return store.file(f"{which}.session.tlog")
+
+
+def _merge_session_tlogs(store: RunStore) -> None:
+    for which, final in (("autopilot", TLOG), ("field", "traffic-field.tlog")):
+        part = _tlog_path(store, which)
+        if not part.exists():
+            continue
+        with open(store.file(final), "ab") as out:
+            out.write(part.read_bytes())
+            out.flush()
+            os.fsync(out.fileno())
+        part.unlink()
+
+
+def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | None = None,
+                before_attempt: Callable[[int, int], None] | None = None,
+                on_sitl: Callable[[BundledSitl | None], None] | None = None) -> RunOutcome:
+    """Open (or resume) the run folder, connect, fly the remaining trials, draw the plots."""
+    mission, store, point, seeds = _open_store(opts)
+    settings = DaemonSettings(algorithm=str(seeds["algorithm"]), trials=opts.trials,
+                              seed=int(seeds["gcs"]), max_attempts=opts.max_attempts,
+                              tour_timeout_s=opts.tour_timeout_s,
+                              vehicle_return_s=opts.vehicle_return_s)
+    if opts.resume and opts.algorithm != settings.algorithm:
+        raise ConfigError(f"{opts.out}: the run uses --algorithm {settings.algorithm}, "
+                          f"not {opts.algorithm}")
+    with _links(opts, mission, store, seeds) as (vehicle, sitl):
+        if on_sitl is not None:
+            on_sitl(sitl)
+        vehicle.wait_vehicle(CONNECT_TIMEOUT_S)
+        daemon = LearningDaemon(mission, store, vehicle, settings, on_trial=on_trial,
+                                before_attempt=before_attempt)
+        trials = daemon.run(point)
+    assert daemon.reference is not None
+    draw_plots(store, mission, trials, daemon.reference)
+    return RunOutcome(trials=trials, reference=daemon.reference, d_max_m=daemon.d_max_m,
+                      store=store)
+
+
+def draw_plots(store: RunStore, mission: MissionSpec, trials: Sequence[dict[str, Any]],
+               reference: dict[str, Any]) -> None:
+    """learning.png and trajectory.png (Reference and last trial, from received telemetry)."""
+    if trials:
+        plot_learning(store.file("learning.png"), trials, reference,
+                      d_max_m=float(reference["d_max_m"]))
+    fixes = position_fixes(store.file(TLOG), mission.origin)
+    tracks = {"Reference": track_between(fixes, *reference["wall_s"])}
+    waypoints = reference["setup"]["waypoints_m"]
+    if trials:
+        last = trials[-1]
+        tracks[f"trial {last['trial']}"] = track_between(fixes, *last["wall_s"])
+        waypoints = last["theta_waypoints_after_m"]
+    plot_trajectory(store.file("trajectory.png"), tracks,
+                    nodes_m=[n.assumed_position_m for n in mission.nodes],
+                    waypoints_m=waypoints, start_m=mission.start_m, end_m=mission.end_m)

@@ -1,0 +1,48 @@
+"""Two links, one vehicle: a real autopilot plus a separate ``ferry-sitl field`` (radio, nodes).
+
+With ``--field-connect`` the autopilot link carries the mission, start and follow; the field link
+carries the node and radio params and the tour report. ``SplitVehicle`` routes each
+``VehicleClient`` call to the link that has the component.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from ferry_gcs.learning.trial import TourReport
+from ferry_gcs.mavlink.vehicle import VehicleClient
+
+__all__ = ["SplitVehicle"]
+
+
+class SplitVehicle:
+    """A ``VehicleClient``-shaped pair: ``autopilot`` flies, ``field`` serves and reports."""
+
+    def __init__(self, *, autopilot: VehicleClient, field: VehicleClient) -> None:
+        self.autopilot = autopilot
+        self.field = field
+
+    def wait_vehicle(self, timeout_s: float) -> Any:
+        """The autopilot's HEARTBEAT (the field only answers once the autopilot flies)."""
+        return self.autopilot.wait_vehicle(timeout_s)
+
+    def push_node_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
+        return self.field.push_node_params(component, values)
+
+    def push_radio_params(self, values: Mapping[str, float]) -> dict[str, float]:
+        return self.field.push_radio_params(values)
+
+    def upload_mission(self, items: Sequence[Any]) -> Any:
+        return self.autopilot.upload_mission(items)
+
+    def start_tour(self) -> str:
+        return self.autopilot.start_tour()
+
+    def follow_tour(self, timeout_s: float, on_event: Callable[[Any], None] | None = None, *,
+                    tour_id: int | None = None) -> Any:
+        # The report arrives on the field link, so the autopilot link ends on the last item.
+        return self.autopilot.follow_tour(timeout_s, on_event, tour_id=None)
+
+    def fetch_report(self, tour_id: int) -> TourReport:
+        return self.field.fetch_report(tour_id)

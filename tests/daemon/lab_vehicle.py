@@ -1,0 +1,109 @@
+"""A scripted vehicle for daemon tests: the VehicleClient methods, flown by ``sitl_sim.core``.
+
+It keeps what the GCS pushed (node params per component, radio params, mission items), decodes
+the mission from its degE7 items exactly as the SITL would, and flies it with
+``fly_tours`` and ``rng = default_rng([seed, TOUR_ID])`` (the SITL's rule). ``faults`` maps
+(tour_id, attempt) to the step that fails on that attempt, to exercise the daemon's retries.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from ferry_gcs.config import MissionSpec
+from ferry_gcs.errors import LinkError, MissionRejected
+from ferry_gcs.learning.trial import NodeReport, TourReport
+from ferry_gcs.mavlink.codec import items_to_tour
+from ferry_gcs.mavlink.params import as_real32
+from sitl_sim.core.batch import fly_tours
+from sitl_sim.core.spec import World
+from sitl_sim.core.tour import ServiceMode, TourPlan
+
+NODE_BASE = 25
+
+
+class LabVehicle:
+    def __init__(self, world: World, mission: MissionSpec, *, seed: int,
+                 faults: Mapping[tuple[int, int], str] | None = None) -> None:
+        self.world = world
+        self.mission = mission
+        self.seed = seed
+        self.faults = dict(faults or {})
+        self.node_params: dict[int, dict[str, float]] = {}
+        self.radio: dict[str, float] = {}
+        self.items: tuple[Any, ...] = ()
+        self.attempts: dict[int, int] = {}
+        self.flown: list[int] = []
+        self._report: TourReport | None = None
+
+    def _fault(self, step: str) -> None:
+        tour = int(self.radio.get("TOUR_ID", -1))
+        if self.faults.get((tour, self.attempts.get(tour, 0))) == step:
+            if step == "upload":
+                raise MissionRejected(1, "MISSION_ACK")
+            raise LinkError(f"scripted fault in {step}")
+
+    def wait_vehicle(self, timeout_s: float) -> None:
+        return None
+
+    def push_node_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
+        echoed = {k: as_real32(v) for k, v in values.items()}
+        self.node_params[component] = echoed
+        return echoed
+
+    def push_radio_params(self, values: Mapping[str, float]) -> dict[str, float]:
+        self.radio.update({k: as_real32(v) for k, v in values.items()})
+        tour = int(self.radio["TOUR_ID"])
+        self.attempts[tour] = self.attempts.get(tour, 0) + 1
+        return dict(self.radio)
+
+    def upload_mission(self, items: Sequence[Any]) -> tuple[Any, ...]:
+        self._fault("upload")
+        self.items = tuple(items)
+        return self.items
+
+    def start_tour(self) -> str:
+        self._fault("start")
+        return "auto_arm"
+
+    def _plan(self) -> TourPlan:
+        tour = items_to_tour(self.items, origin=self.mission.origin)
+        n = len(self.world.nodes)
+        p = [self.node_params[NODE_BASE + j] for j in range(n)]
+        served = [int(self.radio[f"SERVE{k + 1}"]) for k in range(len(tour.waypoints_m))]
+        d_max = self.radio["D_MAX_M"] or math.inf
+        hard = self.radio["D_HARDMAX_M"] or math.inf
+        mode = ServiceMode.LEARNING if self.radio["OPPORTUNISTIC"] else ServiceMode.REFERENCE
+        return TourPlan(waypoints_m=np.array(tour.waypoints_m), served_node=np.array(served),
+                        mode=mode, p_target_frac=np.array([q["P_TARGET"] for q in p]),
+                        rt_db=np.array([q["RT_DB"] for q in p]),
+                        sigma_frac=np.array([q["SIGMA"] for q in p]),
+                        phi_per_db=np.array([q["PHI"] for q in p]), d_max_m=d_max,
+                        d_hardmax_m=hard)
+
+    def follow_tour(self, timeout_s: float, on_event: Any = None, *,
+                    tour_id: int | None = None) -> None:
+        self._fault("follow")
+        tour = int(self.radio["TOUR_ID"])
+        rng = np.random.default_rng([self.seed, tour])
+        out = fly_tours([self.world], [self._plan()], [rng]).lane(0)
+        self.flown.append(tour)
+        self._report = TourReport(
+            tour_id=tour, length_m=out.length_m, duration_s=out.duration_s,
+            failsafe=out.failsafe, aborted=out.aborted,
+            nodes=tuple(NodeReport(energy_j=float(out.energy_j[j]),
+                                   delivered_bits=float(out.delivered_bits[j]),
+                                   req_bits=self.world.nodes[j].req_bits,
+                                   eligibility=(float(out.eligibility[j, 0]),
+                                                float(out.eligibility[j, 1])))
+                        for j in range(len(self.world.nodes))))
+
+    def fetch_report(self, tour_id: int) -> TourReport:
+        self._fault("report")
+        if self._report is None or self._report.tour_id != tour_id:
+            raise LinkError(f"no report for tour {tour_id}")
+        return self._report
