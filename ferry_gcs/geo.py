@@ -17,6 +17,8 @@ __all__ = ["GeoOrigin", "HasOrigin", "enu_to_lat_lon_deg", "enu_to_lat_lon_e7",
            "lat_lon_e7_to_enu"]
 
 _E7 = 1e7
+_PLANE_ITERATIONS = 8
+_PLANE_TOL_M = 1e-6
 
 
 class HasOrigin(Protocol):
@@ -63,10 +65,12 @@ def lat_lon_e7_to_enu(origin: HasOrigin, lat_e7: int, lon_e7: int) -> tuple[floa
     """Local east, north [m] on the origin's tangent plane of a point given in degE7."""
     lat, lon = lat_e7 / _E7, lon_e7 / _E7
     h = origin.alt_m
-    # The tangent plane (u = 0) lies above the ellipsoid away from the origin; one refinement
-    # with the height that the first pass found puts the point back on the plane.
-    for _ in range(2):
+    # The tangent plane (u = 0) lies above the ellipsoid away from the origin: raise the point
+    # along its normal until it is back on the plane (converges to 1e-6 m in a few steps).
+    for _ in range(_PLANE_ITERATIONS):
         e, n, u = pymap3d.geodetic2enu(lat, lon, h, origin.lat_deg, origin.lon_deg,
                                        origin.alt_m)
+        if abs(u) < _PLANE_TOL_M:
+            break
         h -= float(u)
     return float(e), float(n)
