@@ -10,9 +10,52 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["plan_json", "wpl_text"]
+from ferry_gcs.config import load_mission
+from ferry_gcs.daemon.store import MISSION, RunStore
+from ferry_gcs.daemon.tour_setup import items_to_dicts
+from ferry_gcs.errors import ConfigError
+from ferry_gcs.mavlink.codec import MissionTour, tour_to_items
+
+__all__ = ["LearnedMission", "learned_mission_items", "plan_json", "wpl_text"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LearnedMission:
+    """The tour mission at the learned waypoints θ_w (no exploration draw)."""
+
+    items: list[dict[str, Any]]
+    home_alt_amsl_m: float
+    cruise_speed_mps: float
+    """The Reference tour's length / duration (the mission file does not hold the speed)."""
+    source: str
+
+
+def learned_mission_items(store: RunStore) -> LearnedMission:
+    """Items of the latest learned mission: θ_w after the last trial (Reference before any)."""
+    mission = load_mission(store.file(MISSION))
+    reference = store.read_json("reference.json")
+    if reference is None:
+        raise ConfigError(f"{store.file('reference.json')}: missing: nothing flown yet")
+    trials = store.trials()
+    if trials:
+        waypoints = trials[-1]["theta_waypoints_after_m"]
+        source = f"theta_w after trial {trials[-1]['trial'] + 1}"
+    else:
+        waypoints = reference["setup"]["waypoints_m"]
+        source = "Reference waypoints (no trial yet)"
+    pts = [(float(x), float(y)) for x, y in waypoints]
+    if mission.geofence is not None:
+        pts = [(float(x), float(y)) for x, y in mission.geofence.clamp(pts)]
+    tour = MissionTour(origin=mission.origin, start_m=mission.start_m, waypoints_m=tuple(pts),
+                       end_m=mission.end_m, loiter_radius_m=mission.loiter_radius_m,
+                       altitude_m=mission.altitude_m, clockwise=mission.loiter_clockwise)
+    speed = reference["length_m"] / reference["duration_s"] if reference["duration_s"] else 0.0
+    return LearnedMission(items=items_to_dicts(tour_to_items(tour)),
+                          home_alt_amsl_m=mission.origin.alt_m, cruise_speed_mps=speed,
+                          source=source)
 
 MAV_FRAME_GLOBAL = 0
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ferry_gcs.config import MissionSpec, dump_mission, load_mission
+from ferry_gcs.config import MissionSpec, load_mission
 from ferry_gcs.daemon.plots import plot_learning, plot_trajectory
 from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, TrialSummary
 from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
@@ -77,8 +77,7 @@ def _open_store(opts: RunOptions) -> tuple[MissionSpec, RunStore, Any, dict[str,
     seed = opts.seed if opts.seed is not None else (mission.seed or 0)
     seeds = {"gcs": seed, "sitl": None if opts.connect else seed, "algorithm": opts.algorithm,
              "trials": opts.trials}
-    store.create(command=opts.command, seeds=seeds)
-    dump_mission(mission, store.file(MISSION), header="resolved by ferry-gcs run")
+    store.create(mission=mission, command=opts.command, seeds=seeds)
     return mission, store, ResumePoint(trials=(), checkpoint=None, reference=None), seeds
 
 

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ferry_gcs.config import MissionSpec, dump_mission
 from ferry_gcs.errors import ConfigError
 
 __all__ = ["ResumePoint", "RunStore", "atomic_write_text", "read_trials"]
@@ -129,11 +130,16 @@ class RunStore:
         return self.path / name
 
     # -- starting --------------------------------------------------------------------------
-    def create(self, *, command: Sequence[str], seeds: Mapping[str, Any]) -> None:
-        """Start a new run: refuse a folder that already holds one (that needs --resume)."""
+    def create(self, *, mission: MissionSpec, command: Sequence[str],
+               seeds: Mapping[str, Any]) -> None:
+        """Start a new run: refuse a folder that already holds one (that needs --resume).
+
+        ``seeds`` holds ``gcs`` (the agent's seed), ``sitl`` (None when unknown), ``algorithm``.
+        """
         if any(self.file(n).exists() for n in (SEEDS, TRIALS, CHECKPOINT)):
             raise ConfigError(f"{self.path}: run folder already holds a run (use --resume)")
         self.path.mkdir(parents=True, exist_ok=True)
+        dump_mission(mission, self.file(MISSION), header="resolved by ferry-gcs run")
         atomic_write_text(self.file(SEEDS), json.dumps(dict(seeds), indent=2) + "\n")
         self.file(COMMAND).write_text(_command_line(command) + "\n", encoding="utf-8")
 

@@ -1,0 +1,140 @@
+"""Replay a run folder: feed the logged tours through the same learner and check every update.
+
+``replay_run(run_dir)`` rebuilds the agent from the run's seed and algorithm, and for each
+record of trials.jsonl asks it to ``propose`` (must equal the logged proposal: the exploration
+draws) and to ``observe`` the logged report (must equal the logged update: reward, θ before and
+after, meta step, scores), comparing the JSON forms exactly — the learner is deterministic
+and JSON round-trips floats bit for bit, so any difference is a real divergence. At the end the
+agent state must equal the checkpoint's. ``rescore`` re-scores the logged tours under another
+reward (d_max, ρ) of eq. (7); it changes no learning, it answers "what would this run have
+scored".
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ferry_gcs.config import MissionSpec, load_mission
+from ferry_gcs.daemon.records import proposal_to_dict, report_from_dict, total_energy_j
+from ferry_gcs.daemon.service import problem_info
+from ferry_gcs.daemon.store import MISSION, RunStore
+from ferry_gcs.errors import ConfigError
+from ferry_gcs.learning import make_agent, tour_reward
+
+__all__ = ["Rescored", "ReplayResult", "parse_rescore", "replay_run", "rescore"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ReplayResult:
+    """What a replay found."""
+
+    trials: int
+    """Trials replayed."""
+    mismatches: tuple[str, ...]
+    """One line per divergence (empty: every update reproduced exactly)."""
+    final_state_matches: bool | None
+    """Agent state after the replay == the checkpoint's (None without a checkpoint)."""
+    records: tuple[dict[str, Any], ...]
+    reference: dict[str, Any]
+    mission: MissionSpec
+
+    @property
+    def ok(self) -> bool:
+        """Everything reproduced."""
+        return not self.mismatches and self.final_state_matches is not False
+
+
+def _norm(x: Any) -> Any:
+    return json.loads(json.dumps(x))
+
+
+def _first_difference(a: Any, b: Any, path: str = "") -> str:
+    """The dotted path of the first place two JSON values differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            if a.get(k) != b.get(k):
+                return _first_difference(a.get(k), b.get(k), f"{path}.{k}" if path else k)
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            if x != y:
+                return _first_difference(x, y, f"{path}[{i}]")
+    return f"{path}: logged {b!r}, replayed {a!r}"
+
+
+def replay_run(run_dir: Path) -> ReplayResult:
+    """Re-run the learner over ``run_dir``'s trials.jsonl and compare every update."""
+    store = RunStore(run_dir)
+    seeds = store.seeds()
+    reference = store.read_json("reference.json")
+    if reference is None:
+        raise ConfigError(f"{store.file('reference.json')}: missing: the run flew no Reference tour")
+    mission = load_mission(store.file(MISSION))
+    records = store.trials()
+    agent = make_agent(str(seeds["algorithm"]), mission.learner, seed=int(seeds["gcs"]))
+    agent.start_run(problem_info(mission, d_max_m=float(reference["d_max_m"]),
+                                 reference_energy_j=float(reference["energy_j"])))
+    bad: list[str] = []
+    for rec in records:
+        proposal = _norm(proposal_to_dict(agent.propose()))
+        if proposal != rec["proposal"]:
+            bad.append(f"trial {rec['trial']}: proposal: "
+                       + _first_difference(proposal, rec["proposal"]))
+        update = _norm(agent.observe(report_from_dict(rec["report"])).as_dict())
+        if update != rec["update"]:
+            bad.append(f"trial {rec['trial']}: update: " + _first_difference(update, rec["update"]))
+    cp = store.read_json("checkpoint.json")
+    matches: bool | None = None
+    if cp is not None:
+        if cp.get("run_ended"):
+            run_update = _norm(agent.end_run().as_dict())
+            if run_update != cp.get("run_update"):
+                bad.append("end of run: " + _first_difference(run_update, cp.get("run_update")))
+        matches = _norm(agent.state()) == cp["agent"] and int(cp["trials_done"]) == len(records)
+    return ReplayResult(trials=len(records), mismatches=tuple(bad), final_state_matches=matches,
+                        records=tuple(records), reference=reference, mission=mission)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Rescored:
+    """The logged tours under another reward."""
+
+    d_max_m: float
+    rho: float
+    rewards: tuple[float, ...]
+    overruns: int
+
+
+def parse_rescore(text: str, *, d_max_m: float, rho: float) -> tuple[float, float]:
+    """``d_max=…,rho=…`` (either may be left out: the run's own value stays)."""
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        key, sep, value = part.partition("=")
+        if not sep or key.strip() not in ("d_max", "rho"):
+            raise ConfigError(f"--rescore: {part!r}: expected d_max=METRES or rho=NUMBER")
+        try:
+            number = float(value)
+        except ValueError:
+            raise ConfigError(f"--rescore: {key.strip()}: {value!r} is not a number") from None
+        if not number > 0:
+            raise ConfigError(f"--rescore: {key.strip()}: must be > 0, got {number}")
+        if key.strip() == "d_max":
+            d_max_m = number
+        else:
+            rho = number
+    return d_max_m, rho
+
+
+def rescore(records: Sequence[dict[str, Any]], *, d_max_m: float, rho: float) -> Rescored:
+    """Eq. (7) for every logged tour under (d_max_m, ρ)."""
+    reports = [report_from_dict(r["report"]) for r in records]
+    return Rescored(d_max_m=d_max_m, rho=rho,
+                    rewards=tuple(tour_reward(rep, d_max_m, rho=rho) for rep in reports),
+                    overruns=sum(rep.length_m > d_max_m for rep in reports))
+
+
+def energy_ratios(records: Sequence[dict[str, Any]], reference: dict[str, Any]) -> list[float]:
+    """Σ E_j / the Reference's per logged tour."""
+    return [total_energy_j(report_from_dict(r["report"])) / reference["energy_j"] for r in records]
