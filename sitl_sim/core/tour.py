@@ -126,6 +126,10 @@ class TourState:
     """(L, 2) current leg's target point: the waypoint, or c."""
     assigned_node: IntArray
     """Node of the current loiter, −1 on the leg to c."""
+    field_assigned_node: IntArray
+    """Assigned node the field was given during the last step (before any release)."""
+    field_on_circle: BoolArray
+    """On-circle flag the field was given during the last step (before any release)."""
     done: BoolArray
     reached_end: BoolArray
     aborted: BoolArray
@@ -142,11 +146,13 @@ class TourState:
 
 def _tour_lanes(worlds: Sequence[World], plans: Sequence[TourPlan]) -> TourLanes:
     n_lanes = len(worlds)
+    n_nodes = len(worlds[0].nodes)
+    if n_nodes == 0 or any(len(w.nodes) != n_nodes for w in worlds):
+        raise ValueError("every world of a batch needs the same, non-zero number of nodes")
     m_max = max(len(p.served_node) for p in plans)
     end = np.array([w.end_m for w in worlds], dtype=np.float64)
     wp = np.repeat(end[:, None, :], max(m_max, 1), axis=1)
     wp_node = np.full((n_lanes, max(m_max, 1)), -1, dtype=np.intp)
-    n_nodes = len(worlds[0].nodes)
     for i, p in enumerate(plans):
         pts = np.asarray(p.waypoints_m, dtype=np.float64).reshape(-1, 2)
         nodes = np.asarray(p.served_node, dtype=np.intp).reshape(-1)
@@ -207,7 +213,8 @@ def start_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
         lanes=lanes, field=field.start_field(lanes.field, rngs),
         lane_index=np.arange(n_lanes, dtype=np.intp), position_m=start, heading_rad=heading,
         roll_rad=np.zeros(n_lanes), turn_rate_rps=np.zeros(n_lanes), flown_m=np.zeros(n_lanes),
-        leg=leg, on_circle=false, guard=false, target_m=target, assigned_node=node, done=false,
+        leg=leg, on_circle=false, guard=false, target_m=target, assigned_node=node,
+        field_assigned_node=node, field_on_circle=false, done=false,
         reached_end=false, aborted=false, steps=np.zeros(n_lanes, dtype=np.intp))
 
 
@@ -255,8 +262,10 @@ def step_tours(state: TourState) -> TourState:
     on_circle = on_circle | (arrived & ~final & live)
     reached = live & final & (np.hypot(tx - x, ty - y) <= ln.acceptance_m)
     pose = field.Pose(x_m=x, y_m=y, z_m=ln.altitude_m, heading_rad=h, roll_rad=roll)
-    fs = field.step_field(state.field, pose, assigned_node=node, on_circle=on_circle & ~final,
+    field_on_circle = on_circle & ~final
+    fs = field.step_field(state.field, pose, assigned_node=node, on_circle=field_on_circle,
                           flown_m=flown, active=live)
+    field_node = node
     idx = np.maximum(node, 0)[:, None]
     node_done = np.take_along_axis(fs.remaining_bits, idx, axis=1)[:, 0] <= 0.0
     release = live & on_circle & ~final & node_done
@@ -268,6 +277,7 @@ def step_tours(state: TourState) -> TourState:
     return dataclasses.replace(
         state, field=fs, position_m=np.stack([x, y], axis=1), heading_rad=h, roll_rad=roll,
         turn_rate_rps=turn, flown_m=flown, leg=leg, on_circle=on_circle, guard=guard,
-        target_m=target, assigned_node=node, done=state.done | reached,
+        target_m=target, assigned_node=node, field_assigned_node=field_node,
+        field_on_circle=field_on_circle, done=state.done | reached,
         reached_end=state.reached_end | reached, aborted=state.aborted | abort,
         steps=state.steps + live)

@@ -1,0 +1,53 @@
+"""fly_tours against the scalar oracle (core_oracle.py) over many random problems and modes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from core_oracle import fly_scalar
+from core_problems import five_node, plan, single_node
+
+from sitl_sim.core import fly_tours
+
+
+def _compare(worlds, plans, seeds):
+    batch = fly_tours(worlds, plans, [np.random.default_rng(s) for s in seeds])
+    for i, (w, p, s) in enumerate(zip(worlds, plans, seeds, strict=True)):
+        ref = fly_scalar(w, p, np.random.default_rng(s))
+        out = batch.lane(i)
+        assert out.steps == ref.steps, f"lane {i}"
+        assert out.reached_end == ref.reached_end and out.failsafe == ref.failsafe
+        assert out.aborted == ref.aborted
+        np.testing.assert_allclose(out.length_m, ref.length_m, rtol=1e-12)
+        np.testing.assert_allclose(out.energy_j, ref.energy_j, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(out.delivered_bits, ref.delivered_bits, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(out.eligibility, ref.eligibility, rtol=1e-9, atol=1e-9)
+    return batch
+
+
+@pytest.mark.parametrize("kind", ["reference", "half", "learning", "learning-lo"])
+def test_single_node_matches_oracle(kind: str) -> None:
+    rng = np.random.default_rng(2024)
+    worlds = [single_node(rng) for _ in range(24)]
+    # Waypoints off the node by N(0, 1), as a learner flies them.
+    plans = [plan(w, kind, waypoints_m=np.array([w.nodes[0].position_m]) + rng.normal(size=(1, 2)))
+             for w in worlds]
+    _compare(worlds, plans, range(100, 124))
+
+
+@pytest.mark.parametrize("kind", ["reference", "half", "learning"])
+def test_five_node_matches_oracle(kind: str) -> None:
+    rng = np.random.default_rng(77)
+    worlds = [five_node(rng) for _ in range(6)]
+    plans = [plan(w, kind) for w in worlds]
+    _compare(worlds, plans, range(6))
+
+
+def test_failsafe_and_hardmax_match_oracle() -> None:
+    rng = np.random.default_rng(5)
+    worlds = [single_node(rng, req_bits=60.0) for _ in range(12)]
+    plans = [plan(w, "learning-lo", d_max_m=[70.0, 90.0, 200.0][i % 3],
+                  d_hardmax_m=[110.0, np.inf][i % 2]) for i, w in enumerate(worlds)]
+    batch = _compare(worlds, plans, range(12))
+    # The mix must exercise every branch: failsafe on and off, aborted and completed tours.
+    assert 0 < batch.failsafe.sum() < 12 and 0 < batch.aborted.sum() < 12
