@@ -82,6 +82,13 @@ class MavLink:
         if signing_key is not None:
             self.setup_signing(signing_key)
 
+    @property
+    def local_address(self) -> tuple[str, int] | None:
+        """The bound (host, port) of a UDP/TCP link, e.g. after ``udpin:127.0.0.1:0``."""
+        port = getattr(self._conn, "port", None)
+        getsockname = getattr(port, "getsockname", None)
+        return None if getsockname is None else tuple(getsockname()[:2])  # type: ignore[return-value]
+
     # -- signing, tlog ------------------------------------------------------------------------
     def setup_signing(self, key: bytes, sign_outgoing: bool = True) -> None:
         """Sign with ``key`` (32 bytes) and refuse unsigned incoming packets."""
