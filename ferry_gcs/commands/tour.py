@@ -84,7 +84,7 @@ def _table(s: dict[str, Any]) -> str:
         f"  length   {s['length_m']:10.2f} m   (Reference {s['reference_length_m']:.2f} m,"
         f" d_max {s['d_max_m']:.2f} m)",
         f"  duration {s['duration_s']:10.2f} s   ({s['steps']} steps)",
-        f"  energy   {s['energy_j']:10.4g} J   failsafe {s['failsafe']}  aborted {s['aborted']}",
+        f"  energy   {s['energy_j']:10.2f} J   failsafe {s['failsafe']}  aborted {s['aborted']}",
         f"  {'node':<8}{'energy_j':>12}{'delivered':>12}{'req_bits':>12}",
     ]
     lines += [
