@@ -177,11 +177,8 @@ def _sample(x: _Experiment, algorithm: str, batch: TourBatch, plan: TourPlan,
     return SampleTour(
         algorithm=algorithm, x_m=traj.x_m, y_m=traj.y_m, power_w=traj.power_w,
         waypoints_m=np.array(plan.waypoints_m),
-        nodes_m=np.array([n.position_m for n in world.nodes]),
         assumed_m=np.array(x.problem.assumed_positions_m),  # type: ignore[union-attr]
-        dipoles=np.array([n.dipole for n in world.nodes]),
-        req_bits=np.array([n.req_bits for n in world.nodes]),
-        start_m=world.start_m, end_m=world.end_m)  # fmt: skip
+        world=world)
 
 
 def _end_runs(exps: list[_Experiment], r: int) -> None:

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ferry_gcs.learning.types import FloatArray
+from sitl_sim.core import World
 
 __all__ = ["ExperimentRecord", "LabResults", "SampleTour", "stack"]
 
@@ -28,16 +29,10 @@ class SampleTour:
     """(k,) transmit power of the served node in each step [W] (0 when none transmits)."""
     waypoints_m: FloatArray
     """(m, 2) flown waypoints in tour order [m]."""
-    nodes_m: FloatArray
-    """(n, 2) true node positions [m]."""
     assumed_m: FloatArray
     """(n, 2) assumed node positions (the Reference waypoints) [m]."""
-    dipoles: FloatArray
-    """(n, 3) node dipole unit vectors [-]."""
-    req_bits: FloatArray
-    """(n,) data requirements [bit]."""
-    start_m: tuple[float, float]
-    end_m: tuple[float, float]
+    world: World
+    """The problem's truth (true nodes, dipoles, radio, start and end)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

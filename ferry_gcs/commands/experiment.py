@@ -1,0 +1,82 @@
+"""``ferry-gcs experiment NAME``: the paper's figures reproduced in-process (no MAVLink)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from ferry_gcs.errors import ConfigError
+from ferry_gcs.experiments.protocols import PROTOCOLS, protocol
+from ferry_gcs.experiments.report import write_outputs
+from ferry_gcs.experiments.runner import run_lab
+
+__all__ = ["HELP", "add_arguments", "main"]
+
+HELP = "reproduce the paper's figures in-process: single-node, learning-rate or transfer"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``ferry-gcs experiment``."""
+    parser.add_argument("name", choices=sorted(PROTOCOLS), help="which experiment (figure)")
+    parser.add_argument("--experiments", type=int, default=50, help="E: experiments (default 50)")
+    parser.add_argument("--runs", type=int, default=100, help="R: runs per experiment (100)")
+    parser.add_argument("--trials", type=int, default=None,
+                        help="T: trials per run (100; 200 for transfer)")
+    parser.add_argument("--seed", type=int, default=0, help="root seed of every stream")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument("--search-runs", type=int, default=1,
+                        help="runs per experiment that also get the best-policy search (1)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _check(args: argparse.Namespace) -> None:
+    for flag in ("experiments", "runs", "jobs"):
+        if getattr(args, flag) < 1:
+            raise ConfigError(f"--{flag}: must be ≥ 1, got {getattr(args, flag)}")
+    if args.trials is not None and args.trials < 1:
+        raise ConfigError(f"--trials: must be ≥ 1, got {args.trials}")
+    if args.search_runs < 0:
+        raise ConfigError(f"--search-runs: must be ≥ 0, got {args.search_runs}")
+    if args.out.exists() and not args.out.is_dir():
+        raise ConfigError(f"{args.out}: --out: exists and is not a folder")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the experiment, write results.json, summary.md and the plots; print a short table."""
+    _check(args)
+    spec = protocol(args.name)
+    trials = args.trials if args.trials is not None else spec.default_trials
+    total = args.experiments * args.runs * trials
+    command = "ferry-gcs experiment " + shlex.join([
+        args.name, "--experiments", str(args.experiments), "--runs", str(args.runs),
+        "--trials", str(trials), "--seed", str(args.seed), "--out", str(args.out),
+        "--jobs", str(args.jobs), "--search-runs", str(args.search_runs)])
+    bar = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, unit="trial", desc=args.name, file=sys.stderr)
+    t0 = time.perf_counter()
+    try:
+        lab = run_lab(spec, seed=args.seed, n_experiments=args.experiments, n_runs=args.runs,
+                      n_trials=trials, jobs=args.jobs, search_runs=args.search_runs,
+                      progress=None if bar is None else bar.update)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall_s = time.perf_counter() - t0
+    body = write_outputs(lab, args.out, command=command)
+    if not args.quiet:
+        late = body["windows"]["runs"]["late"]
+        print(f"{args.name}: {total} experiment-trials in {wall_s:.1f} s; late runs "
+              f"{late[0]}–{late[1]}, last trials (energy/Ref, length/Ref, overrun):")
+        for algo in body["algorithms"]:
+            s = body["summary"][algo]["late"]["last21"]
+            print(f"  {algo:<11} {s['energy_ratio']:.3f}  {s['length_ratio']:.3f}  "
+                  f"{s['overrun_fraction']:.3f}")
+        print(f"wrote {args.out / 'results.json'}, summary.md, {len(body['plots'])} plots")
+    return 0

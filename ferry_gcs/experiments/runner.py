@@ -1,0 +1,97 @@
+"""A lab run: split the experiments over jobs, run them (in-process or spawned), stack the results.
+
+``jobs = 1`` runs in this process; ``jobs > 1`` uses a spawn-context process pool (safe on every
+platform: the job spec and its records pickle, workers import only this package). Experiments are
+split into contiguous groups, one per job; each group flies all its lanes in one batch per trial
+step. Results depend only on the seed (``job.py``), so any ``jobs`` gives the same numbers.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import queue
+from collections.abc import Callable
+from typing import Any
+
+from ferry_gcs.experiments.job import JobSpec, run_job
+from ferry_gcs.experiments.protocols import Protocol
+from ferry_gcs.experiments.results import ExperimentRecord, LabResults, stack
+
+__all__ = ["run_lab", "split_experiments"]
+
+_POLL_S = 0.2
+
+
+def split_experiments(n_experiments: int, jobs: int) -> list[tuple[int, ...]]:
+    """Contiguous, near-equal groups of experiment indices, one per job (no empty group)."""
+    if n_experiments < 1 or jobs < 1:
+        raise ValueError(f"need ≥ 1 experiment and ≥ 1 job, got {n_experiments}, {jobs}")
+    jobs = min(jobs, n_experiments)
+    base, extra = divmod(n_experiments, jobs)
+    groups, start = [], 0
+    for j in range(jobs):
+        size = base + (1 if j < extra else 0)
+        groups.append(tuple(range(start, start + size)))
+        start += size
+    return groups
+
+
+def _worker(spec: JobSpec, progress_queue: Any) -> list[ExperimentRecord]:
+    """Entry point of a spawned worker: run one job, report progress through the queue."""
+    return run_job(spec, progress_queue.put)
+
+
+def _run_pool(specs: list[JobSpec], progress: Callable[[int], None]) -> list[ExperimentRecord]:
+    ctx = mp.get_context("spawn")
+    with ctx.Manager() as manager, ctx.Pool(len(specs)) as pool:
+        progress_queue = manager.Queue()
+        pending = [pool.apply_async(_worker, (s, progress_queue)) for s in specs]
+        while not all(p.ready() for p in pending):
+            try:
+                progress(progress_queue.get(timeout=_POLL_S))
+            except queue.Empty:
+                pass
+        while not progress_queue.empty():
+            progress(progress_queue.get())
+        return [rec for p in pending for rec in p.get()]
+
+
+def run_lab(
+    protocol: Protocol,
+    *,
+    seed: int,
+    n_experiments: int,
+    n_runs: int,
+    n_trials: int,
+    jobs: int = 1,
+    search_runs: int = 1,
+    progress: Callable[[int], None] | None = None,
+) -> LabResults:
+    """Run ``n_experiments`` experiments of a protocol and stack them (see ``job.py``).
+
+    Parameters
+    ----------
+    protocol : Protocol
+        Preset, algorithms and learner settings.
+    seed : int
+        Root of every stream: results depend on it alone.
+    n_experiments, n_runs, n_trials : int
+        E, R, T of §VI.
+    jobs : int
+        Worker processes (1 = in-process).
+    search_runs : int
+        Runs per experiment whose problem also gets the exhaustive best-policy search.
+    progress : callable, optional
+        Called with the number of experiment-trials completed (total E·R·T).
+    """
+    if n_runs < 1 or n_trials < 1:
+        raise ValueError(f"need ≥ 1 run and ≥ 1 trial, got {n_runs}, {n_trials}")
+    specs = [JobSpec(protocol=protocol, seed=seed, n_experiments=n_experiments, experiments=g,
+                     n_runs=n_runs, n_trials=n_trials, search_runs=search_runs)
+             for g in split_experiments(n_experiments, jobs)]  # fmt: skip
+    report = progress if progress is not None else (lambda n: None)
+    if len(specs) == 1:
+        records = run_job(specs[0], report)
+    else:
+        records = _run_pool(specs, report)
+    return stack(records, name=protocol.name, algorithms=protocol.algorithms, seed=seed)
