@@ -17,7 +17,7 @@ from ferry_gcs.daemon.tour_setup import TourSetup
 from ferry_gcs.errors import LinkError
 from ferry_gcs.learning.trial import TourReport
 
-__all__ = ["FlightResult", "TourAborted", "Vehicle", "fly_tour"]
+__all__ = ["FlightResult", "HeartbeatWatch", "TourAborted", "Vehicle", "fly_tour"]
 
 log = logging.getLogger(__name__)
 
@@ -62,8 +62,46 @@ def _step(what: str, fn: Any, *args: Any, **kwargs: Any) -> Any:
         raise LinkError(f"{what}: {exc}") from exc
 
 
+class HeartbeatWatch:
+    """The longest gap between the autopilot's HEARTBEATs since ``reset`` [s].
+
+    A vehicle that restarts between the param push and the flight would fly the tour with its
+    default params; a gap longer than the heartbeat-loss limit anywhere in the attempt
+    therefore aborts it, whichever step was running.
+    """
+
+    def __init__(self, vehicle: Any, clock: Any = time.monotonic) -> None:
+        self._clock = clock
+        self._target = getattr(vehicle, "autopilot", None)
+        self._last_s = clock()
+        self.max_gap_s = 0.0
+        link = getattr(vehicle, "link", None)
+        self.attached = link is not None and self._target is not None
+        if self.attached:
+            link.add_listener(self._on_message)
+
+    def _on_message(self, msg: Any) -> None:
+        if (type(msg).__name__ == "Heartbeat" and msg.src_system == self._target.system
+                and msg.src_component == self._target.component):
+            now_s = self._clock()
+            self.max_gap_s = max(self.max_gap_s, now_s - self._last_s)
+            self._last_s = now_s
+
+    def reset(self) -> None:
+        """Start a new attempt."""
+        self._last_s = self._clock()
+        self.max_gap_s = 0.0
+
+    def gap_s(self) -> float:
+        """The longest gap so far, counting the one still open (0 for a vehicle without a link)."""
+        if not self.attached:
+            return 0.0
+        return max(self.max_gap_s, self._clock() - self._last_s)
+
+
 def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
-             wall_clock: Any = time.time) -> FlightResult:
+             wall_clock: Any = time.time, watch: HeartbeatWatch | None = None,
+             heartbeat_loss_s: float = 3.0) -> FlightResult:
     """Push, upload (verified), start, follow and collect one tour.
 
     Raises
@@ -83,6 +121,9 @@ def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
     progress = _step("follow", vehicle.follow_tour, tour_timeout_s, tour_id=setup.tour_id)
     wall_end_s = wall_clock()
     report = _step("tour report", vehicle.fetch_report, setup.tour_id)
+    if watch is not None and watch.gap_s() > heartbeat_loss_s:
+        raise LinkError(f"tour {setup.tour_id}: the autopilot's HEARTBEAT stopped for "
+                        f"{watch.gap_s():.1f} s during the attempt (vehicle restarted?)")
     if report.tour_id != setup.tour_id:
         raise LinkError(f"tour report: asked for tour {setup.tour_id}, got {report.tour_id}")
     if len(report.nodes) != len(setup.node_params):

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from ferry_gcs.config import MissionSpec
-from ferry_gcs.daemon.flight import FlightResult, TourAborted, Vehicle, fly_tour
+from ferry_gcs.daemon.flight import FlightResult, HeartbeatWatch, TourAborted, Vehicle, fly_tour
 from ferry_gcs.daemon.records import (
     proposal_to_dict,
     report_from_dict,
@@ -142,6 +142,8 @@ class LearningDaemon:
         self.reference: dict[str, Any] | None = None
         self.agent: Agent | None = None
         self.d_max_m = float("nan")
+        target = getattr(vehicle, "autopilot", vehicle)
+        self._watch = HeartbeatWatch(target if hasattr(target, "link") else vehicle)
 
     # -- the run ----------------------------------------------------------------------------
     def run(self, point: ResumePoint) -> list[dict[str, Any]]:
@@ -201,9 +203,10 @@ class LearningDaemon:
         for attempt in range(1, self.settings.max_attempts + 1):
             if self.before_attempt is not None:
                 self.before_attempt(setup.tour_id, attempt)
+            self._watch.reset()
             try:
                 return fly_tour(self.vehicle, setup, tour_timeout_s=self.settings.tour_timeout_s,
-                                wall_clock=self.wall_clock), attempt
+                                wall_clock=self.wall_clock, watch=self._watch), attempt
             except (TourAborted, LinkError) as exc:
                 reasons.append(str(exc))
                 log.error("tour %d attempt %d/%d aborted, nothing learned: %s", setup.tour_id,

@@ -31,7 +31,8 @@ __all__ = ["RunOptions", "RunOutcome", "draw_plots", "run_session"]
 
 log = logging.getLogger(__name__)
 
-CONNECT_TIMEOUT_S = 20.0
+SITL_PID = "sitl.pid"
+"""The bundled SITL's PID while it runs (so a supervisor can find it after a GCS crash)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -55,6 +56,8 @@ class RunOptions:
     max_attempts: int = 3
     tour_timeout_s: float = 120.0
     vehicle_return_s: float = 30.0
+    connect_timeout_s: float = 20.0
+    """Wait for the first autopilot HEARTBEAT [s]."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -110,8 +113,9 @@ def _links(opts: RunOptions, mission: MissionSpec, store: RunStore, seeds: dict[
                 extra += ["--signing-key-file", str(opts.signing_key_file)]
             sitl = BundledSitl(_world_path(opts, mission), port=port, seed=int(seeds["sitl"]),
                                extra_args=extra, log_path=store.file("sitl.log"))
-            stack.callback(sitl.stop)
+            stack.callback(_stop_sitl, sitl, store)
             sitl.start()
+            store.file(SITL_PID).write_text(f"{sitl.pid}\n", encoding="utf-8")
         vehicle: Any = VehicleClient(link)
         if opts.field_connect:
             field = MavLink(opts.field_connect, signing_key=key,
@@ -119,6 +123,11 @@ def _links(opts: RunOptions, mission: MissionSpec, store: RunStore, seeds: dict[
             stack.callback(field.close)
             vehicle = SplitVehicle(autopilot=vehicle, field=VehicleClient(field))
         yield vehicle, sitl
+
+
+def _stop_sitl(sitl: BundledSitl, store: RunStore) -> None:
+    sitl.stop()
+    store.file(SITL_PID).unlink(missing_ok=True)
 
 
 def _tlog_path(store: RunStore, which: str) -> Path:
@@ -154,7 +163,7 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
     with _links(opts, mission, store, seeds) as (vehicle, sitl):
         if on_sitl is not None:
             on_sitl(sitl)
-        vehicle.wait_vehicle(CONNECT_TIMEOUT_S)
+        vehicle.wait_vehicle(opts.connect_timeout_s)
         daemon = LearningDaemon(mission, store, vehicle, settings, on_trial=on_trial,
                                 before_attempt=before_attempt)
         trials = daemon.run(point)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 import os
 import selectors
+import signal
 import socket
 import subprocess
 import sys
@@ -29,6 +30,16 @@ log = logging.getLogger(__name__)
 
 READY_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 3.0
+
+
+def _die_with_parent() -> None:
+    # Linux: the child gets SIGTERM when the GCS dies, even by SIGKILL (no orphaned SITL).
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    pr_set_pdeathsig = 1
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
 
 
 def free_udp_port() -> int:
@@ -80,7 +91,8 @@ class BundledSitl:
         """Start the child and wait for its readiness line on stderr."""
         log.info("starting bundled SITL: %s", " ".join(self.argv))
         self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL,
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                     preexec_fn=_die_with_parent)
         try:
             line = self._read_ready_line(ready_timeout_s)
         except BaseException:
@@ -146,10 +158,12 @@ class BundledSitl:
         log.info("bundled SITL (pid %d) stopped: exit %s", proc.pid, proc.returncode)
         return proc.returncode
 
-    def restart(self) -> None:
-        """Stop and start again on the same port and seed (tests: a SITL that died mid-tour)."""
-        self.stop()
-        self.start()
+    def kill(self) -> None:
+        """SIGKILL the child by PID (a crash, for fault tests); ``start`` brings it back."""
+        proc, self.proc = self.proc, None
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=STOP_TIMEOUT_S)
 
     def __enter__(self) -> BundledSitl:
         self.start()
