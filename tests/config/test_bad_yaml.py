@@ -49,13 +49,18 @@ def test_validate_rejects_with_one_line(path: Path, capsys: pytest.CaptureFixtur
 @pytest.mark.parametrize(
     "path", [p for p in FILES if p.name.startswith("world_")], ids=lambda p: p.stem
 )
-def test_simulator_loader_gives_the_same_line(path: Path) -> None:
+def test_simulator_rejects_it_too(path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     field, problem = _expectation(path)
     with pytest.raises(SimInputError) as info:
         load_world(path)
     message = str(info.value)
     assert "\n" not in message
     assert message.startswith(f"{path}: {field}: ") and problem in message
+    # Only now through `ferry-sitl serve`: it loads the world before it opens any link, and the
+    # loader was just seen to refuse this file, so serve cannot start serving.
+    assert sitl_cli.main(["serve", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"ferry-sitl: error: {message}\n"
 
 
 def test_validate_reports_every_bad_file_and_still_passes_good_ones(
