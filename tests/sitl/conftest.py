@@ -114,7 +114,8 @@ def upload(conn: mavutil.mavfile, items: list[dict], *, timeout_s: float = 30.0)
         last_heard = time.monotonic()
         if msg.get_type() == "MISSION_ACK":
             return int(msg.type)
-        conn.mav.mission_item_int_send(1, 1, **items[msg.seq])
+        if msg.seq < len(items):  # a stale request of an earlier transfer is not ours
+            conn.mav.mission_item_int_send(1, 1, **items[msg.seq])
     raise AssertionError("upload timed out")
 
 
@@ -124,12 +125,12 @@ def download(conn: mavutil.mavfile, *, timeout_s: float = 20.0) -> list:
     count = None
     while count is None and time.monotonic() < deadline:
         conn.mav.mission_request_list_send(1, 1, 0)
-        msg = conn.recv_match(type="MISSION_COUNT", blocking=True, timeout=0.5)
+        msg = conn.recv_match(type="MISSION_COUNT", blocking=True, timeout=0.25)
         count = None if msg is None else msg.count
     items: list = []
     while count is not None and len(items) < count and time.monotonic() < deadline:
         conn.mav.mission_request_int_send(1, 1, len(items), 0)
-        msg = conn.recv_match(type="MISSION_ITEM_INT", blocking=True, timeout=0.5)
+        msg = conn.recv_match(type="MISSION_ITEM_INT", blocking=True, timeout=0.25)
         if msg is not None and msg.seq == len(items):
             items.append(msg)
     assert count is not None and len(items) == count, "download timed out"
