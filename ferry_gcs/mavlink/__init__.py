@@ -25,11 +25,25 @@ from ferry_gcs.mavlink.messages import MissionItemInt, Target
 from ferry_gcs.mavlink.machine import Timeouts
 
 __all__ = [
+    "MavLink",
     "MissionItemInt",
     "MissionTour",
     "Target",
     "Timeouts",
+    "VehicleClient",
     "items_to_tour",
     "mismatches",
+    "read_signing_key",
     "tour_to_items",
 ]
+
+_LAZY = {"MavLink": "link", "read_signing_key": "link", "VehicleClient": "vehicle"}
+
+
+def __getattr__(name: str) -> object:
+    # The socket side loads pymavlink; keep `import ferry_gcs.mavlink.codec` light.
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f"ferry_gcs.mavlink.{_LAZY[name]}"), name)
+    raise AttributeError(f"module 'ferry_gcs.mavlink' has no attribute {name!r}")
