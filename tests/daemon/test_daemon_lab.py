@@ -1,0 +1,183 @@
+"""The daemon's loop against a scripted vehicle flown by ``sitl_sim.core`` (no sockets).
+
+Fast checks of what the loop promises: complete records, exact replay, retries that learn
+nothing from the aborted attempt, bounded failure, resume after crashes at seeded moments, and
+the same learning as the lab flying the same problem in-process.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from ferry_gcs.config import MissionSpec
+from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, RunFailed, problem_info
+from ferry_gcs.daemon.store import ResumePoint, RunStore
+from ferry_gcs.experiments.bridge import fly_plan, plan_from_proposal, reference_plan, report_from_outcome
+from ferry_gcs.learning import make_agent
+from ferry_gcs.replay import replay_run
+from sitl_sim.core.spec import World
+from tests.daemon.lab_vehicle import LabVehicle
+
+SEED = 5
+FRESH = ResumePoint(trials=(), checkpoint=None, reference=None)
+RECORD_KEYS = {"trial", "tour_id", "attempts", "theta_waypoints_before_m", "proposal", "setup",
+               "pushed", "report", "update", "theta_waypoints_after_m", "meta", "summary",
+               "wall_s", "ended_by"}
+
+
+def _run(tmp_path: Path, name: str, mission: MissionSpec, world: World, *, trials: int,
+         algorithm: str = "pgrl", faults: dict[tuple[int, int], str] | None = None,
+         max_attempts: int = 3) -> tuple[RunStore, LabVehicle, list[dict[str, Any]]]:
+    store = RunStore(tmp_path / name)
+    store.create(mission=mission, command=["test"],
+                 seeds={"gcs": SEED, "sitl": SEED, "algorithm": algorithm})
+    vehicle = LabVehicle(world, mission, seed=SEED, faults=faults)
+    daemon = LearningDaemon(mission, store, vehicle, DaemonSettings(
+        algorithm=algorithm, trials=trials, seed=SEED, max_attempts=max_attempts))
+    return store, vehicle, daemon.run(FRESH)
+
+
+def _stable(rec: dict[str, Any]) -> dict[str, Any]:
+    # Wall times and attempt counts legitimately differ between a faulty and a clean run.
+    return {k: v for k, v in rec.items() if k not in ("wall_s", "attempts")} | {
+        "summary": {k: v for k, v in rec["summary"].items() if k != "attempts"}}
+
+
+@pytest.fixture(scope="module")
+def clean_run(tmp_path_factory: pytest.TempPathFactory, mission: MissionSpec,
+              world: World) -> tuple[RunStore, list[dict[str, Any]]]:
+    store, _, recs = _run(tmp_path_factory.mktemp("clean"), "run", mission, world, trials=12)
+    return store, recs
+
+
+def test_twelve_complete_records_and_exact_replay(clean_run: tuple[RunStore, list[Any]]) -> None:
+    store, recs = clean_run
+    logged = store.trials()
+    assert len(logged) == 12 and [r["trial"] for r in logged] == list(range(12))
+    assert all(set(r) == RECORD_KEYS for r in logged)
+    assert all(r["update"]["reward"] is not None and not r["report"]["aborted"] for r in logged)
+    # Epochs of 4: PGRL steps on trials 4, 8, 12 (1-based) and only there.
+    assert [r["update"]["epoch_step"] for r in logged] == [i % 4 == 3 for i in range(12)]
+    assert logged[3]["update"]["theta_power_after"] != logged[3]["update"]["theta_power_before"]
+    result = replay_run(store.path)
+    assert result.ok and result.trials == 12 and result.final_state_matches is True
+
+
+def test_replay_catches_a_doctored_log(clean_run: tuple[RunStore, list[Any]],
+                                       tmp_path: Path) -> None:
+    store, _ = clean_run
+    copy = RunStore(tmp_path / "doctored")
+    copy.path.mkdir()
+    for f in store.path.iterdir():
+        (copy.path / f.name).write_bytes(f.read_bytes())
+    lines = copy.file("trials.jsonl").read_text().splitlines()
+    rec = json.loads(lines[5])
+    rec["report"]["nodes"][0]["energy_j"] *= 1.01  # a report the learner never saw
+    lines[5] = json.dumps(rec)
+    copy.file("trials.jsonl").write_text("\n".join(lines) + "\n")
+    result = replay_run(copy.path)
+    assert not result.ok
+    assert result.mismatches[0].startswith("trial 5: update: reward")
+
+
+def test_faults_are_retried_and_learn_nothing(tmp_path: Path, mission: MissionSpec,
+                                              world: World,
+                                              clean_run: tuple[RunStore, list[Any]]) -> None:
+    faults = {(2, 1): "follow", (5, 1): "upload", (5, 2): "start", (9, 1): "report"}
+    store, vehicle, recs = _run(tmp_path, "faulty", mission, world, trials=12, faults=faults)
+    assert [r["attempts"] for r in recs] == [1, 1, 2, 1, 1, 3, 1, 1, 1, 2, 1, 1]
+    clean_store, clean = clean_run
+    assert [_stable(r) for r in recs] == [_stable(r) for r in clean]
+    assert store.read_json("checkpoint.json")["agent"] == \
+        clean_store.read_json("checkpoint.json")["agent"]
+    # A report fault comes after the flight: tour 9 was flown twice, every other tour once.
+    assert vehicle.flown.count(9) == 2 and vehicle.flown.count(2) == 1
+
+
+def test_a_tour_failing_every_attempt_fails_the_run(tmp_path: Path, mission: MissionSpec,
+                                                    world: World) -> None:
+    faults = {(1, a): "follow" for a in (1, 2)}
+    with pytest.raises(RunFailed, match=r"tour 1 failed 2 times; last: follow: scripted fault"):
+        _run(tmp_path, "doomed", mission, world, trials=4, faults=faults, max_attempts=2)
+    assert len(RunStore(tmp_path / "doomed").trials()) == 1  # trial 0 stays done
+
+
+class _Crash(BaseException):
+    """A simulated SIGKILL: nothing after it runs."""
+
+
+class _CrashingStore(RunStore):
+    def __init__(self, path: Path, crash: tuple[int, str]) -> None:
+        super().__init__(path)
+        self.crash = crash
+
+    def append_trial(self, record: dict[str, Any]) -> None:
+        if self.crash == (record["trial"], "torn"):
+            with open(self.file("trials.jsonl"), "a") as fh:
+                fh.write(json.dumps(record)[:40])
+            raise _Crash
+        super().append_trial(record)
+        if self.crash == (record["trial"], "after_append"):
+            raise _Crash
+
+
+def test_resume_after_crashes_at_seeded_moments(tmp_path: Path, mission: MissionSpec,
+                                                world: World,
+                                                clean_run: tuple[RunStore, list[Any]]) -> None:
+    rng = np.random.default_rng(2024)
+    trials_at = sorted(rng.choice(12, size=3, replace=False).tolist())
+    kinds = rng.choice(["mid_tour", "torn", "after_append"], size=3).tolist()
+    path = tmp_path / "crashy"
+    RunStore(path).create(mission=mission, command=["t"],
+                          seeds={"gcs": SEED, "sitl": SEED, "algorithm": "pgrl"})
+    settings = DaemonSettings(algorithm="pgrl", trials=12, seed=SEED)
+    for trial, kind in [*zip(trials_at, kinds, strict=True), (None, None)]:
+        store = _CrashingStore(path, (trial, kind))
+        point = store.resume(command=["t", "--resume"])
+
+        def before(tour_id: int, attempt: int, trial: Any = trial, kind: Any = kind) -> None:
+            if (tour_id, kind) == (trial, "mid_tour"):
+                raise _Crash
+
+        daemon = LearningDaemon(mission, store, LabVehicle(world, mission, seed=SEED), settings,
+                                before_attempt=before)
+        if trial is None:
+            daemon.run(point)
+        else:
+            with pytest.raises(_Crash):
+                daemon.run(point)
+    clean_store, clean = clean_run
+    final = RunStore(path)
+    assert [_stable(r) for r in final.trials()] == [_stable(r) for r in clean]
+    assert final.read_json("checkpoint.json") == clean_store.read_json("checkpoint.json")
+
+
+def test_daemon_learns_what_the_lab_learns(mission: MissionSpec, world: World,
+                                           clean_run: tuple[RunStore, list[Any]]) -> None:
+    store, recs = clean_run
+    ref = fly_plan(world, reference_plan(mission, world), rng=np.random.default_rng(0))
+    d_max_m = mission.reference_factor * ref.length_m
+    assert d_max_m == pytest.approx(store.read_json("reference.json")["d_max_m"], abs=0.25)
+    agent = make_agent("pgrl", mission.learner, seed=SEED)
+    agent.start_run(problem_info(mission, d_max_m=d_max_m,
+                                 reference_energy_j=float(np.sum(ref.energy_j))))
+    for tour_id in range(4):
+        plan = plan_from_proposal(mission, world, agent.propose(), d_max_m=d_max_m)
+        out = fly_plan(world, plan, rng=np.random.default_rng([SEED, tour_id]))
+        update = agent.observe(report_from_outcome(out, mission, tour_id, world=world))
+    logged = recs[3]["update"]
+    assert update.epoch_step and logged["epoch_step"]
+    # The daemon's tours differ from the lab's only by degE7 waypoints (1e-7 deg ≈ 1.1 cm) and
+    # REAL32 params. The first epoch's steps agree within that rounding: θ_w to 1 cm of a
+    # 0.5 m step (α_w), θ_p to 1e-3 of a 0.3 step (α_e). The steps themselves are real moves.
+    np.testing.assert_allclose(logged["theta_power_after"], update.theta_power_after, atol=1e-3)
+    np.testing.assert_allclose(logged["theta_waypoints_after_m"], update.theta_waypoints_after_m,
+                               atol=0.01)
+    moved_m = np.linalg.norm(np.subtract(update.theta_waypoints_after_m,
+                                         update.theta_waypoints_before_m))
+    assert moved_m == pytest.approx(mission.learner.waypoint_step_m)
