@@ -34,7 +34,8 @@ from ferry_gcs.daemon.records import (
     report_to_dict,
     total_energy_j,
 )
-from ferry_gcs.daemon.store import ResumePoint, RunStore
+from ferry_gcs.daemon.metrics import MetricsWriter
+from ferry_gcs.daemon.store import METRICS, ResumePoint, RunStore
 from ferry_gcs.daemon.tour_setup import REFERENCE_TOUR_ID, TourSetup, tour_setup
 from ferry_gcs.errors import ConfigError, FerryError, LinkError
 from ferry_gcs.learning import Agent, ProblemInfo, make_agent
@@ -142,6 +143,7 @@ class LearningDaemon:
         self.reference: dict[str, Any] | None = None
         self.agent: Agent | None = None
         self.d_max_m = float("nan")
+        self.metrics = MetricsWriter(store.file(METRICS))
         target = getattr(vehicle, "autopilot", vehicle)
         self._watch = HeartbeatWatch(target if hasattr(target, "link") else vehicle)
 
@@ -152,6 +154,9 @@ class LearningDaemon:
         self.d_max_m = float(self.reference["d_max_m"])
         trials = list(point.trials)
         self.agent = self._restore(point, trials)
+        self.metrics.reset()
+        for rec in trials:
+            self._dump_metrics(rec)
         for index in range(len(trials), self.settings.trials):
             trials.append(self.run_trial(index))
         self._end_run(len(trials))
@@ -192,6 +197,7 @@ class LearningDaemon:
                               theta_before)
         self.store.append_trial(record)
         self._checkpoint(index + 1, ended=False)
+        self._dump_metrics(record)
         if self.on_trial is not None:
             self.on_trial(TrialSummary(**record["summary"]))
         return record
@@ -266,6 +272,20 @@ class LearningDaemon:
                               "logged report gives another update than the one logged")
         log.info("resume: re-derived the checkpoint of trial %d from trials.jsonl", record["trial"])
         self._checkpoint(int(record["trial"]) + 1, ended=False)
+
+    def _dump_metrics(self, rec: dict[str, Any]) -> None:
+        s, u = rec["summary"], rec["update"]
+        for key in ("energy_j", "length_m", "energy_ratio", "length_ratio", "reward"):
+            self.metrics.record(f"trial/{key}", s[key])
+        self.metrics.record("trial/overrun", float(s["overrun"]))
+        self.metrics.record("trial/attempts", s["attempts"])
+        self.metrics.record("learner/epoch_step", float(u["epoch_step"]))
+        for j, (p, rt) in enumerate(u["theta_power_after"]):
+            self.metrics.record(f"learner/p_target_{j}", p)
+            self.metrics.record(f"learner/rt_db_{j}", rt)
+        self.metrics.record("meta/quality", u["quality"])
+        self.metrics.record("meta/steering", float(u["steering"]))
+        self.metrics.dump(step=int(rec["trial"]))
 
     def _end_run(self, n_trials: int) -> None:
         assert self.agent is not None
