@@ -33,12 +33,14 @@ class Seen:
 
 
 class LoopbackVehicle(threading.Thread):
-    def __init__(self, gcs_port: int, *, key: bytes | None = None, lifetime_s: float = 20.0,
-                 heartbeat_until_arm_only: bool = False) -> None:
+    def __init__(self, gcs_port: int | None, *, key: bytes | None = None,
+                 lifetime_s: float = 20.0, heartbeat_until_arm_only: bool = False) -> None:
         super().__init__(daemon=True)
-        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{gcs_port}",
-                                               source_system=1, source_component=1,
+        # gcs_port None: listen on a free port (``port``) and answer whoever speaks first.
+        url = "udpin:127.0.0.1:0" if gcs_port is None else f"udpout:127.0.0.1:{gcs_port}"
+        self.conn = mavutil.mavlink_connection(url, source_system=1, source_component=1,
                                                dialect="ferry")
+        self.port = self.conn.port.getsockname()[1]
         self.node = ferry.MAVLink(self.conn, srcSystem=1, srcComponent=25)
         self.radio = ferry.MAVLink(self.conn, srcSystem=1, srcComponent=191)
         if key is not None:

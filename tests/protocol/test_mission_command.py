@@ -1,0 +1,70 @@
+"""``ferry-gcs mission upload|download|clear`` over UDP against the scripted vehicle."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from ferry_gcs.cli import main
+from ferry_gcs.config import load_mission
+from ferry_gcs.mavlink.codec import tour_to_items
+from ferry_gcs.commands.mission import nominal_tour
+from protocol.loopback_vehicle import LoopbackVehicle
+
+pytestmark = pytest.mark.integration
+ROOT = Path(__file__).resolve().parents[2]
+MISSION = ROOT / "missions" / "five_node" / "mission.yaml"
+
+
+@pytest.fixture
+def vehicle() -> Iterator[LoopbackVehicle]:
+    v = LoopbackVehicle(None, lifetime_s=30.0)
+    v.start()
+    yield v
+    v.stop()
+
+
+def _run(vehicle: LoopbackVehicle, capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(["mission", *argv, str(MISSION), "--connect",
+                 f"udpout:127.0.0.1:{vehicle.port}", "--timeout", "5", "--json"])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_upload_download_clear(vehicle: LoopbackVehicle, capsys) -> None:
+    mission = load_mission(MISSION)
+    want = tour_to_items(nominal_tour(mission))
+    code, out, _ = _run(vehicle, capsys, "upload")
+    assert code == 0
+    info = json.loads(out)
+    assert info["count"] == len(mission.nodes) + 3
+    assert [(it.x, it.y) for it in vehicle.stored] == [(it.x, it.y) for it in want]
+    order = mission.tour_order
+    for k, (x, y) in enumerate(info["tour"]["waypoints_m"]):
+        ax, ay = mission.nodes[order[k]].assumed_position_m
+        assert abs(x - ax) < 0.01 and abs(y - ay) < 0.01
+
+    code, out, _ = _run(vehicle, capsys, "download")
+    assert code == 0 and json.loads(out)["tour"] == info["tour"]
+
+    code, out, _ = _run(vehicle, capsys, "clear")
+    assert code == 0 and json.loads(out)["count"] == 0 and vehicle.stored == []
+
+
+def test_bad_mission_file_exits_2_with_one_line(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "mission.yaml"
+    bad.write_text("version: 1\nname: x\n")
+    code = main(["mission", "upload", str(bad), "--connect", "udpin:127.0.0.1:0",
+                 "--timeout", "0.1"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and str(bad) in err
+
+
+def test_silent_vehicle_exits_1(capsys) -> None:
+    code = main(["mission", "download", str(MISSION), "--connect", "udpin:127.0.0.1:0",
+                 "--timeout", "0.3"])
+    err = capsys.readouterr().err
+    assert code == 1 and "no HEARTBEAT from autopilot 1/1" in err
