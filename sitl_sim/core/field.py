@@ -233,45 +233,46 @@ def _probe(lanes: FieldLanes, pose: Pose, has_data: BoolArray) -> FloatArray:
 
 
 def _select(lanes: FieldLanes, snr: FloatArray, has_data: BoolArray, assigned: IntArray,
-            on_circle: BoolArray, active: BoolArray) -> BoolArray:
-    """(L, n) one-hot of the node served this step (all False = nobody)."""
-    own = (assigned[:, None] == lanes.node_ids) & has_data
+            on_circle: BoolArray, active: BoolArray) -> tuple[IntArray, BoolArray]:
+    """Served node index (L,) (0 where nobody) and whether anybody is served (L,)."""
     if snr.shape[1] == 1:
-        best = has_data
+        best = np.zeros(len(assigned), dtype=np.intp)
     else:
-        best_idx = np.argmax(np.where(has_data, snr, -1.0), axis=1)
-        best = (best_idx[:, None] == lanes.node_ids) & has_data
-    opportunistic = lanes.learning & ~on_circle[:, None]
-    return np.where(opportunistic, best, own) & active[:, None]
+        best = np.argmax(np.where(has_data, snr, -1.0), axis=1)
+    opportunistic = lanes.learning[:, 0] & ~on_circle
+    idx = np.where(opportunistic, best, np.maximum(assigned, 0))
+    served = _pick(has_data, idx) & active & (opportunistic | (assigned >= 0))
+    return idx, served
 
 
-def _pick(values: FloatArray, sel: BoolArray) -> FloatArray:
-    """The served node's entry per lane (0 where nobody is served)."""
-    if values.shape[1] == 1:
+def _pick(values: npt.NDArray[np.generic], idx: IntArray) -> npt.NDArray[np.generic]:
+    """values[l, idx[l]] per lane, as one flat take (no fancy 2-D indexing in the loop)."""
+    n = values.shape[1]
+    if n == 1:
         return values[:, 0]
-    return np.sum(np.where(sel, values, 0.0), axis=1)
+    return values.ravel().take(np.arange(0, values.size, n) + idx)
 
 
-def _power_and_eligibility(lanes: FieldLanes, sel: BoolArray, s_db: FloatArray,
+def _power_and_eligibility(lanes: FieldLanes, idx: IntArray, s_db: FloatArray,
                            uniform: FloatArray, failsafe: BoolArray
                            ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Eq. (13) draw u [fraction of P_max] and eq. (14) terms, per lane for the served node."""
-    p_t = _pick(lanes.p_target_frac, sel)
-    phi = _pick(lanes.phi_per_db, sel)
-    z = np.minimum(phi * (_pick(lanes.rt_db, sel) - s_db), _EXP_CLIP)
+    """Eq. (13) draw u [fraction of P_max] and eq. (14) terms, per lane for node ``idx``."""
+    p_t = _pick(lanes.p_target_frac, idx)
+    phi = _pick(lanes.phi_per_db, idx)
+    z = np.minimum(phi * (_pick(lanes.rt_db, idx) - s_db), _EXP_CLIP)
     sig = 1.0 / (1.0 + np.exp(z))
     mean = p_t * sig
+    bounded = np.minimum(np.maximum(mean, 0.0), 1.0)
     if lanes.any_random:
-        sigma = _pick(lanes.sigma_frac, sel)
+        sigma = _pick(lanes.sigma_frac, idx)
         random = sigma > 0.0
         safe_sigma = np.where(random, sigma, 1.0)
-        u = np.where(random, truncated_normal(mean, safe_sigma, 0.0, 1.0, uniform),
-                     np.clip(mean, 0.0, 1.0))
+        u = np.where(random, truncated_normal(mean, safe_sigma, 0.0, 1.0, uniform), bounded)
         scaled = np.where(random & ~failsafe, (u - mean) / np.square(safe_sigma), 0.0)
         e_p = scaled * sig
         e_rt = -p_t * phi * sig * (1.0 - sig) * scaled
     else:
-        u = np.clip(mean, 0.0, 1.0)
+        u = bounded
         e_p = e_rt = np.zeros_like(u)
     return np.where(failsafe, 1.0, u), e_p, e_rt
 
@@ -309,15 +310,15 @@ def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
     has_data = state.remaining_bits > 0.0
     snr = _probe(lanes, pose, has_data)
     s_db = radio.snr_db(snr)
-    sel = _select(lanes, snr, has_data, assigned_node, on_circle, active)
-    served = np.any(sel, axis=1) if sel.shape[1] > 1 else sel[:, 0]
+    idx, served = _select(lanes, snr, has_data, assigned_node, on_circle, active)
+    sel = (idx[:, None] == lanes.node_ids) & served[:, None]
     failsafe = state.failsafe | (active & (flown_m > lanes.d_max_m))
-    u, e_p, e_rt = _power_and_eligibility(lanes, sel, _pick(s_db, sel), uniforms[:, col],
+    u, e_p, e_rt = _power_and_eligibility(lanes, idx, _pick(s_db, idx), uniforms[:, col],
                                           failsafe)
     u = np.where(served, u, 0.0)
-    bits = radio.shannon_rate_bps(u * _pick(snr, sel), bandwidth_hz=lanes.bandwidth_hz[:, 0])
+    bits = radio.shannon_rate_bps(u * _pick(snr, idx), bandwidth_hz=lanes.bandwidth_hz[:, 0])
     bits = bits * lanes.dt_s
-    need = _pick(state.remaining_bits, sel)
+    need = _pick(state.remaining_bits, idx)
     complete = served & (bits >= need)
     frac = np.where(complete, need / np.where(complete, bits, 1.0), 1.0)
     power_w = u * lanes.p_max_w[:, 0]
@@ -329,5 +330,5 @@ def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
         elig_p_target=state.elig_p_target + np.where(sel, e_p[:, None], 0.0),
         elig_rt=state.elig_rt + np.where(sel, e_rt[:, None], 0.0),
         failsafe=failsafe, uniforms=uniforms, k=state.k + 1,
-        served_node=np.where(served, np.argmax(sel, axis=1), -1), power_w=power_w,
+        served_node=np.where(served, idx, -1), power_w=power_w,
         probe_snr_db=s_db)

@@ -47,7 +47,8 @@ def _bearing_rad(x_m: FloatArray, y_m: FloatArray, tx_m: FloatArray, ty_m: Float
 
 def _steer(desired_rad: FloatArray, heading_rad: FloatArray, omega_rps: FloatArray | float,
            dt_s: float) -> FloatArray:
-    return np.clip(wrap_angle_rad(desired_rad - heading_rad) / dt_s, -omega_rps, omega_rps)
+    rate = wrap_angle_rad(desired_rad - heading_rad) / dt_s
+    return np.minimum(np.maximum(rate, -omega_rps), omega_rps)
 
 
 def loiter_approach_turn_rate_rps(x_m: FloatArray, y_m: FloatArray, heading_rad: FloatArray,
@@ -131,5 +132,5 @@ def goto_turn_rate_rps(x_m: FloatArray, y_m: FloatArray, heading_rad: FloatArray
     gap_m = np.hypot(tx_m - ox_m, ty_m - oy_m)
     guard = np.where(guard, gap_m < radius_m * (1.0 + GUARD_LEAVE_FRAC),
                      gap_m < radius_m * (1.0 + GUARD_ENTER_FRAC))
-    turn = np.clip(error / dt_s, -omega_rps, omega_rps)
+    turn = np.minimum(np.maximum(error / dt_s, -omega_rps), omega_rps)
     return np.where(guard, 0.0, turn), guard

@@ -2,7 +2,8 @@
 
 numpy has no ``erf``. We build ``erfc`` at import time from the scaled function
 ``erfcx(x) = exp(x²)·erfc(x)``, which is smooth on [0, ∞): ``[0, 26]`` is split into
-``_N_PIECES`` intervals, each interpolated at Chebyshev nodes from the stdlib's ``math.erfc``
+``_N_PIECES`` = 416 intervals of width 1/16, each interpolated by a degree-7 polynomial at
+Chebyshev nodes from the stdlib's ``math.erfc``
 (accurate to ~1 ulp) and stored as power-basis coefficients in the interval's local variable
 ``t`` in [-1, 1]. ``erfc = erfcx·exp(-x²)`` is then accurate RELATIVE to its value (< 1e-14, the
 tests check it against ``math.erfc``), so Φ is accurate in its lower tail too. Beyond 26 erfc
@@ -25,9 +26,9 @@ __all__ = ["erf", "erfc", "norm_cdf", "norm_ppf", "truncated_normal"]
 FloatArray = npt.NDArray[np.float64]
 
 _X_MAX = 26.0
-_N_PIECES = 104
+_N_PIECES = 416
 _WIDTH = _X_MAX / _N_PIECES
-_DEGREE = 12
+_DEGREE = 7
 
 
 def _erfcx_table() -> FloatArray:
@@ -60,15 +61,20 @@ _P_LOW = 0.02425
 
 def _erfc_nonneg(ax: FloatArray) -> FloatArray:
     """erfc for ax >= 0 via the erfcx table (relative error < 1e-14)."""
-    idx = np.minimum((ax * (1.0 / _WIDTH)).astype(np.intp), _N_PIECES - 1)
-    t = (ax - (idx + 0.5) * _WIDTH) * (2.0 / _WIDTH)
+    scaled = ax * (1.0 / _WIDTH)
+    idx = np.minimum(scaled.astype(np.intp), _N_PIECES - 1)
+    # Local variable t = 2·(x − centre)/width, computed as 2·(x/width − idx) − 1.
+    t = scaled - idx
+    t *= 2.0
+    t -= 1.0
     coef = _ERFCX_COEF[idx]
-    acc = coef[..., 0]
+    acc = coef[..., 0].copy()
     for j in range(1, _DEGREE + 1):
-        acc = acc * t + coef[..., j]
-    inside = ax < _X_MAX
+        acc *= t
+        acc += coef[..., j]
     # exp(-x²) underflows harmlessly to 0 beyond the table; keep the argument bounded anyway.
-    return np.where(inside, acc * np.exp(-np.square(np.minimum(ax, _X_MAX))), 0.0)
+    acc *= np.exp(-np.square(np.minimum(ax, _X_MAX)))
+    return np.where(ax < _X_MAX, acc, 0.0)
 
 
 def erfc(x: npt.ArrayLike) -> FloatArray:
@@ -90,7 +96,7 @@ def erfc(x: npt.ArrayLike) -> FloatArray:
 
 
 def erf(x: npt.ArrayLike) -> FloatArray:
-    """Error function, elementwise, absolute error < 1e-15 (erf = ±(1 − erfc(|x|)))."""
+    """Error function, elementwise, absolute error < 2e-15 (erf = ±(1 − erfc(|x|)))."""
     x = np.asarray(x, dtype=np.float64)
     return np.copysign(1.0 - _erfc_nonneg(np.abs(x)), x)
 
@@ -137,7 +143,7 @@ def norm_ppf(p: npt.ArrayLike) -> FloatArray:
     """
     p = np.asarray(p, dtype=np.float64)
     upper = p > 0.5
-    lower_p = np.clip(np.where(upper, 1.0 - p, p), 1e-300, 0.5)
+    lower_p = np.minimum(np.maximum(np.where(upper, 1.0 - p, p), 1e-300), 0.5)
     x = _ppf_lower(lower_p)
     x = np.where(upper, -x, x)
     x = np.where(p <= 0.0, -np.inf, x)
@@ -163,7 +169,9 @@ def truncated_normal(mean: FloatArray, sigma: FloatArray, low: float, high: floa
         Draws in [low, high]: mean + sigma·Φ⁻¹(Φ(α) + U·(Φ(β) − Φ(α))), α, β the standardised
         bounds.
     """
-    cdf_lo = norm_cdf((low - mean) / sigma)
-    cdf_hi = norm_cdf((high - mean) / sigma)
+    # One CDF call for both bounds: the per-call overhead dominates at lane counts ~1e3.
+    n = mean.shape[0]
+    bounds = norm_cdf(np.concatenate([(low - mean) / sigma, (high - mean) / sigma]))
+    cdf_lo, cdf_hi = bounds[:n], bounds[n:]
     p = cdf_lo + uniform * (cdf_hi - cdf_lo)
-    return np.clip(mean + sigma * norm_ppf(p), low, high)
+    return np.minimum(np.maximum(mean + sigma * norm_ppf(p), low), high)

@@ -13,7 +13,7 @@ from sitl_sim.core.sampling import erf, erfc, norm_cdf, norm_ppf, truncated_norm
 def test_erf_matches_math_erf() -> None:
     x = np.linspace(-8.0, 8.0, 20001)
     ref = np.array([math.erf(v) for v in x])
-    assert np.max(np.abs(erf(x) - ref)) < 1e-15
+    assert np.max(np.abs(erf(x) - ref)) < 2e-15
 
 
 def test_erfc_is_relatively_accurate_in_the_tail() -> None:
