@@ -21,8 +21,8 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 
 from ferry_gcs.mavlink.codec import MissionTour, items_to_tour, mismatches, tour_to_items
-from ferry_gcs.mavlink.messages import MissionItemInt, Target
 from ferry_gcs.mavlink.machine import Timeouts
+from ferry_gcs.mavlink.messages import MissionItemInt, Target
 
 __all__ = [
     "MavLink",

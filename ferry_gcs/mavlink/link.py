@@ -34,6 +34,8 @@ MAV_STATE_ACTIVE = 4
 _POLL_S = 0.05
 """Longest single wait on the socket, so the heartbeat and deadlines stay on time [s]."""
 _SIGNING_KEY_HEX_CHARS = 64
+AUTOPILOT = Target(system=1, component=1)
+"""The vehicle whose HEARTBEAT ``vehicle_alive`` watches by default (wire contract)."""
 
 
 def read_signing_key(path: str | Path) -> bytes:
@@ -61,7 +63,7 @@ class MavLink:
                  signing_key: bytes | None = None, tlog_path: str | Path | None = None,
                  clock: Callable[[], float] = time.monotonic,
                  wall_clock: Callable[[], float] = time.time, heartbeat_period_s: float = 1.0,
-                 vehicle: Target = Target(system=1, component=1)) -> None:
+                 vehicle: Target = AUTOPILOT) -> None:
         from pymavlink import mavutil
 
         ferry_dialect.install()
@@ -74,7 +76,7 @@ class MavLink:
         self._next_heartbeat_s = clock()
         self._last_heartbeat_s: dict[tuple[int, int], float] = {}
         self._listeners: list[Callable[[Message], None]] = []
-        self._tlog: BinaryIO | None = open(tlog_path, "wb") if tlog_path else None  # noqa: SIM115
+        self._tlog: BinaryIO | None = open(tlog_path, "wb") if tlog_path else None
         self._conn: Any = mavutil.mavlink_connection(
             url, dialect=ferry_dialect.DIALECT, source_system=source_system,
             source_component=source_component)

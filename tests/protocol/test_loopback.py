@@ -68,7 +68,7 @@ def test_params_are_confirmed_refused_and_tour_id_goes_last(session: Session) ->
     got = session.client.push_node_params(25, {"P_TARGET": 0.4, "RT_DB": -12.5})
     assert got == {"P_TARGET": as_real32(0.4), "RT_DB": -12.5}
     assert session.vehicle.node_params["P_TARGET"] == as_real32(0.4)
-    with pytest.raises(ParamRefused, match="param P_TARGET on component 25: set 2, component "
+    with pytest.raises(ParamRefused, match=r"param P_TARGET on component 25: set 2, component "
                                            "kept 0.4"):
         session.client.push_node_params(25, {"P_TARGET": 2.0})
     session.client.push_radio_params({"TOUR_ID": 7.0, "D_MAX_M": 120.0})
@@ -111,7 +111,7 @@ def test_follow_tour_detects_heartbeat_loss(tmp_path: Path) -> None:
         s.vehicle.tour_steps = []  # the scripted aircraft never flies: only silence follows
         s.client.start_tour()
         s.vehicle.tour_steps.clear()
-        with pytest.raises(LinkError, match="no HEARTBEAT from autopilot for 0.6 s"):
+        with pytest.raises(LinkError, match=r"no HEARTBEAT from autopilot for 0.6 s"):
             s.client.follow_tour(5.0)
     finally:
         s.close()

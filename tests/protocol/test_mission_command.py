@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 from ferry_gcs.cli import main
+from ferry_gcs.commands.mission import nominal_tour
 from ferry_gcs.config import load_mission
 from ferry_gcs.mavlink.codec import tour_to_items
-from ferry_gcs.commands.mission import nominal_tour
 from protocol.loopback_vehicle import LoopbackVehicle
 
 pytestmark = pytest.mark.integration

@@ -130,5 +130,5 @@ def test_set_current_refused_and_resent_with_confirmation() -> None:
     machine = MissionSetCurrent(9, target=AP)
     machine.start()
     assert [m.confirmation for (m,) in (machine.on_timeout(), machine.on_timeout())] == [1, 2]
-    with pytest.raises(CommandRejected, match="set mission current 9.*MAV_RESULT=4 FAILED"):
+    with pytest.raises(CommandRejected, match=r"set mission current 9.*MAV_RESULT=4 FAILED"):
         machine.on_message(vmsg(CommandAck, command=224, result=4))

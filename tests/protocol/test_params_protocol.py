@@ -6,7 +6,13 @@ import pytest
 
 from ferry_gcs.errors import LinkTimeout
 from ferry_gcs.mavlink.machine import Timeouts
-from ferry_gcs.mavlink.messages import ParamRequestList, ParamRequestRead, ParamSet, ParamValue, Target
+from ferry_gcs.mavlink.messages import (
+    ParamRequestList,
+    ParamRequestRead,
+    ParamSet,
+    ParamValue,
+    Target,
+)
 from ferry_gcs.mavlink.params import (
     ParamFetchAll,
     ParamRead,
@@ -61,7 +67,7 @@ def test_lost_echo_resends_the_same_set_then_times_out_naming_it() -> None:
     first = machine.start()
     resent = [machine.on_timeout() for _ in range(3)]
     assert all(r == first for r in resent)
-    with pytest.raises(LinkTimeout, match="echo of PHI.*after 3 retries"):
+    with pytest.raises(LinkTimeout, match=r"echo of PHI.*after 3 retries"):
         machine.on_timeout()
 
 
@@ -70,7 +76,7 @@ def test_empty_set_is_done_at_once_and_nan_refused() -> None:
     assert machine.start() == [] and machine.result == {}
     with pytest.raises(ValueError, match="NaN"):
         ParamSetTransaction({"PHI": float("nan")}, target=NODE)
-    with pytest.raises(ValueError, match="1..16 ASCII"):
+    with pytest.raises(ValueError, match=r"1..16 ASCII"):
         ParamSetTransaction({"A_NAME_LONGER_THAN_16": 1.0}, target=NODE)
 
 

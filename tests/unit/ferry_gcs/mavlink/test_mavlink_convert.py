@@ -62,7 +62,7 @@ def test_signing_key_file(tmp_path) -> None:
         read_signing_key(short)
     bad = tmp_path / "bad.key"
     bad.write_text("zz" * 32)
-    with pytest.raises(ConfigError, match="bad.key: signing key: not hexadecimal"):
+    with pytest.raises(ConfigError, match=r"bad.key: signing key: not hexadecimal"):
         read_signing_key(bad)
-    with pytest.raises(ConfigError, match="missing.key: signing key: cannot read"):
+    with pytest.raises(ConfigError, match=r"missing.key: signing key: cannot read"):
         read_signing_key(tmp_path / "missing.key")
