@@ -86,9 +86,15 @@ def _power_w(lam_w: FloatArray, floor_w: FloatArray, p_max_w: float) -> FloatArr
     return np.clip(lam_w[:, None] - floor_w, 0.0, p_max_w)
 
 
+def _row_sum(x: FloatArray) -> FloatArray:
+    """Left-to-right sum of each row: unlike pairwise ``sum``, trailing zero padding cannot
+    change the rounding, so a row's result does not depend on the batch it is computed in."""
+    return np.cumsum(x, axis=1)[:, -1]
+
+
 def _bits(power_w: FloatArray, s: FloatArray, p_max_w: float, step_bits: float) -> FloatArray:
     """Σ_k β·Δt·log2(1 + s_k·P_k/P_max) per row [bit]."""
-    return step_bits * np.log2(1.0 + s * power_w / p_max_w).sum(axis=1)
+    return step_bits * _row_sum(np.log2(1.0 + s * power_w / p_max_w))
 
 
 def water_filling_energy_j(
@@ -131,12 +137,14 @@ def water_filling_energy_j(
     feasible = _bits(_power_w(hi, floor_w, p_max_w), s, p_max_w, step_bits) >= req
     lo = np.zeros_like(hi)
     for _ in range(_BISECTION_STEPS):
-        if np.all(hi - lo <= _REL_TOL * hi):
+        # A row stops once its own bracket is narrow, never because of other rows.
+        active = hi - lo > _REL_TOL * hi
+        if not active.any():
             break
         mid = 0.5 * (lo + hi)
         short = _bits(_power_w(mid, floor_w, p_max_w), s, p_max_w, step_bits) < req
-        lo = np.where(short, mid, lo)
-        hi = np.where(short, hi, mid)
+        lo = np.where(active & short, mid, lo)
+        hi = np.where(active & ~short, mid, hi)
     power_w = _power_w(hi, floor_w, p_max_w)
-    energy = np.where(feasible, power_w.sum(axis=1) * dt_s, np.inf)
+    energy = np.where(feasible, _row_sum(power_w) * dt_s, np.inf)
     return OracleEnergy(energy_j=energy, lam_w=hi, feasible=feasible)

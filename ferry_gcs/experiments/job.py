@@ -9,8 +9,13 @@ efficiency. Agents live for the whole experiment (the metapolicy carries across 
 Streams (results depend only on the seed, never on how experiments are spread over jobs):
 ``SeedSequence(seed).spawn(E)[e]`` → (problems, learners, flights). Run r's problem comes from
 ``problems.spawn(R)[r]``, so every algorithm sees the same problems; algorithm a's agent seed and
-flight generator are child ``ALGORITHM_ORDER.index(a)`` of learners / flights, so an algorithm's
+flight stream are child ``ALGORITHM_ORDER.index(a)`` of learners / flights, so an algorithm's
 numbers do not depend on which others are compared; the Reference tours use the last flights child.
+
+Every tour gets a FRESH generator, the next ``spawn(1)`` child of its lane's flight stream. A
+``fly_tours`` lane's draws never depend on the other lanes, but how far it advances its generator
+does (it refills its uniform block while the batch is still flying), so a generator carried from
+one batch into the next would make the following tours depend on the batch's composition.
 """
 
 from __future__ import annotations
@@ -53,17 +58,22 @@ class JobSpec:
 class _Streams:
     problems: list[np.random.SeedSequence]
     learners: list[np.random.SeedSequence]
-    flights: list[np.random.Generator]
-    reference: np.random.Generator
+    flights: list[np.random.SeedSequence]
+    reference: np.random.SeedSequence
 
 
 def experiment_streams(seed: int, n_experiments: int, e: int, n_runs: int) -> _Streams:
     """The seed tree of experiment ``e`` (see the module docstring)."""
     problems, learners, flights = np.random.SeedSequence(seed).spawn(n_experiments)[e].spawn(3)
     n = len(ALGORITHM_ORDER)
-    fly = [np.random.Generator(np.random.PCG64(s)) for s in flights.spawn(n + 1)]
+    fly = flights.spawn(n + 1)
     return _Streams(problems=problems.spawn(n_runs), learners=learners.spawn(n),
                     flights=fly[:n], reference=fly[n])
+
+
+def _tour_rng(stream: np.random.SeedSequence) -> np.random.Generator:
+    """A fresh generator for one tour: the stream's next child (see the module docstring)."""
+    return np.random.Generator(np.random.PCG64(stream.spawn(1)[0]))
 
 
 class _Experiment:
@@ -76,7 +86,7 @@ class _Experiment:
         idx = [ALGORITHM_ORDER.index(a) for a in p.algorithms]
         self.agents: list[Agent] = [make_agent(a, p.config, seed=self.streams.learners[i])
                                     for a, i in zip(p.algorithms, idx, strict=True)]
-        self.flight_rngs = [self.streams.flights[i] for i in idx]
+        self.flight_streams = [self.streams.flights[i] for i in idx]
         shape = (len(p.algorithms), spec.n_runs, spec.n_trials)
         self.energy_j, self.length_m = np.zeros(shape), np.zeros(shape)
         self.quality = np.zeros(shape[:2])
@@ -109,7 +119,7 @@ def _start_runs(exps: list[_Experiment], spec: JobSpec, r: int) -> None:
         x.order = lanes.tour_order(x.problem)
     worlds = [x.problem.world for x in exps]  # type: ignore[union-attr]
     ref = fly_tours(worlds, [lanes.reference_plan(x.problem) for x in exps],  # type: ignore[arg-type]
-                    [x.streams.reference for x in exps], record=True)
+                    [_tour_rng(x.streams.reference) for x in exps], record=True)
     assert ref.trajectories is not None
     oracle = optimum.oracle_energy_j(ref.trajectories, worlds)
     for i, x in enumerate(exps):
@@ -137,7 +147,7 @@ def _fly_trial(exps: list[_Experiment], spec: JobSpec, r: int, t: int) -> None:
             plans.append(lanes.plan_from_proposal(agent.propose(), x.order,
                                                   d_max_m=float(x.d_max_m[r])))
             worlds.append(world)
-            rngs.append(x.flight_rngs[a])
+            rngs.append(_tour_rng(x.flight_streams[a]))
             reqs.append(req)
             slots.append((x, a))
     batch = fly_tours(worlds, plans, rngs, record=last)

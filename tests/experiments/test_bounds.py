@@ -110,3 +110,19 @@ def test_oracle_matches_flight_time_bound_at_constant_best_gain() -> None:
     bound = flight_time_bound_j(20.0, flight_time_s=k * dt_s, noise_w=n_w, bandwidth_hz=1.0,
                                 g_max=g)  # fmt: skip
     assert_allclose(out.energy_j[0], bound, rtol=1e-9)
+
+
+def test_a_row_does_not_depend_on_its_batch() -> None:
+    # Padding and companions must not change a row's bits (the lab's --jobs invariance).
+    rng = np.random.default_rng(8)
+    row = rng.uniform(-20.0, 10.0, size=(1, 37))
+    alone = water_filling_energy_j(row, np.array([5.0]), dt_s=0.25, p_max_w=P_MAX_W,
+                                   bandwidth_hz=1.0)  # fmt: skip
+    padded = np.full((3, 300), np.nan)
+    padded[0] = rng.uniform(-20.0, 10.0, size=300)
+    padded[1, :37] = row[0]
+    padded[2, :10] = 5.0
+    batch = water_filling_energy_j(padded, np.array([9.0, 5.0, 1.0]), dt_s=0.25,
+                                   p_max_w=P_MAX_W, bandwidth_hz=1.0)  # fmt: skip
+    assert batch.energy_j[1] == alone.energy_j[0]
+    assert batch.lam_w[1] == alone.lam_w[0]

@@ -1,0 +1,141 @@
+"""The lab end to end: the real CLI, determinism across --jobs, seeding, the optimum search."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from ferry_gcs.cli import main
+from ferry_gcs.experiments.lanes import plan_from_proposal, reference_plan, reports, tour_order
+from ferry_gcs.experiments.optimum import best_policy_energy, shannon_efficiency
+from ferry_gcs.experiments.protocols import protocol
+from ferry_gcs.experiments.runner import run_lab
+from ferry_gcs.experiments.summary import summarise
+from ferry_gcs.learning import LearnerConfig, make_agent
+from sitl_sim.core import ServiceMode, TourPlan, fly_tours
+from sitl_sim.core.problems import generate_problem
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+WINDOW_KEYS = {"energy_ratio", "length_ratio", "overrun_fraction"}
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path]:
+    out = tmp_path_factory.mktemp("smoke")
+    code = main(["experiment", "single-node", "--experiments", "2", "--runs", "10",
+                 "--trials", "10", "--seed", "11", "--out", str(out), "--quiet"])  # fmt: skip
+    return code, out
+
+
+def test_smoke_run_writes_results_summary_and_plots(smoke: tuple[int, Path]) -> None:
+    code, out = smoke
+    assert code == 0
+    body: dict[str, Any] = json.loads((out / "results.json").read_text())
+    algos = ["reference", "half-power", "pgrl", "pgrl-mu", "autodetect"]
+    assert body["algorithms"] == algos
+    assert (body["experiments"], body["runs"], body["trials"]) == (2, 10, 10)
+    assert body["windows"] == {"runs": {"early": [1, 2], "late": [9, 10]},
+                               "trials": {"first20": [1, 2], "last21": [9, 10]}}
+    for algo in algos:
+        for runs in ("early", "late"):
+            for trials in ("first20", "last21"):
+                cell = body["summary"][algo][runs][trials]
+                assert set(cell) == WINDOW_KEYS
+                assert cell["energy_ratio"] > 0.0 and cell["length_ratio"] > 0.0
+                assert 0.0 <= cell["overrun_fraction"] <= 1.0
+                if algo == "reference":
+                    # The Reference agent flies the Reference tour itself: exactly the same numbers.
+                    assert cell == {"energy_ratio": 1.0, "length_ratio": 1.0,
+                                    "overrun_fraction": 0.0}
+        assert len(body["curves"][algo]["late"]["energy_log2_ratio"]) == 10
+        assert len(body["per_run"][algo]["quality"]) == 10
+    # Half-power saves energy at once (MODEL.md: ≈ 0.68 of Reference).
+    assert 0.55 < body["summary"]["half-power"]["early"]["first20"]["energy_ratio"] < 0.8
+    # The bounds are below everything flown; the oracle is below the Reference tour.
+    b = body["bounds"]
+    assert 0.0 < b["per_bit_ratio"] < b["flight_time_ratio"] < b["best_policy_ratio"] < 1.0
+    assert b["oracle_on_reference_ratio"] < 1.0
+    assert b["best_policy_problems"] == 2
+    assert set(body["metapolicy"]) == {"pgrl-mu", "autodetect"}
+    assert body["metapolicy"]["pgrl-mu"]["runs"] == [8, 10]
+    for name in ("energy_vs_trial", "length_vs_trial", "runs", "metapolicy", "trajectory"):
+        assert (out / f"{name}.png").read_bytes()[:8] == PNG_MAGIC
+    assert set(body["plots"]) == {p.name for p in out.glob("*.png")}
+    md = (out / "summary.md").read_text()
+    assert "| pgrl-mu |" in md and "water-filling oracle" in md
+
+
+def test_bad_sizes_exit_2_with_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["experiment", "single-node", "--runs", "0", "--out", str(tmp_path), "--quiet"])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--runs" in err[0] and "Traceback" not in err[0]
+
+
+def test_jobs_do_not_change_the_results() -> None:
+    spec = protocol("single-node")
+    kw = {"seed": 5, "n_experiments": 3, "n_runs": 2, "n_trials": 6, "search_runs": 0}
+    one = run_lab(spec, jobs=1, **kw)
+    two = run_lab(spec, jobs=2, **kw)
+    assert summarise(one)["summary"] == summarise(two)["summary"]
+    for f in ("energy_j", "length_m", "quality", "theta_meta", "shannon_efficiency"):
+        assert np.array_equal(getattr(one, f), getattr(two, f)), f
+
+
+def test_an_algorithm_does_not_depend_on_its_companions() -> None:
+    # Seeds come from the algorithm's fixed index, so pgrl flies the same tours alone or in company.
+    full = protocol("single-node")
+    alone = dataclasses.replace(full, algorithms=("reference", "pgrl"))
+    kw = {"seed": 9, "n_experiments": 2, "n_runs": 2, "n_trials": 5, "search_runs": 0}
+    a, b = run_lab(full, **kw), run_lab(alone, **kw)
+    assert np.array_equal(a.energy_j[:, 2], b.energy_j[:, 1])
+    assert np.array_equal(a.reference_energy_j, b.reference_energy_j)
+
+
+def test_lane_translation_round_trip() -> None:
+    # Five-node presets go nearest-neighbour over the assumed positions; the Reference agent's
+    # proposal must give exactly the Reference plan, and the report keeps world = mission order.
+    problem = generate_problem("five-node", rng=np.random.default_rng(4))
+    order = tour_order(problem)
+    assert sorted(order) == list(range(5)) and order != tuple(range(5))
+    agent = make_agent("reference", LearnerConfig(), seed=1)
+    from ferry_gcs.experiments.lanes import problem_info
+
+    agent.start_run(problem_info(problem, d_max_m=500.0, reference_energy_j=1.0))
+    plan = plan_from_proposal(agent.propose(), order, d_max_m=500.0)
+    ref = reference_plan(problem)
+    assert plan.mode is ServiceMode.REFERENCE
+    assert np.array_equal(plan.waypoints_m, ref.waypoints_m)
+    assert np.array_equal(plan.served_node, ref.served_node)
+    batch = fly_tours([problem.world] * 2, [plan, ref], [np.random.default_rng(0)] * 2)
+    assert np.array_equal(batch.energy_j[0], batch.energy_j[1])
+    rep = reports(batch, [[n.req_bits for n in problem.world.nodes]] * 2, [7, 8])
+    assert [n.req_bits for n in rep[0].nodes] == list(problem.req_bits)
+    assert rep[1].tour_id == 8
+    assert [n.energy_j for n in rep[0].nodes] == batch.energy_j[0].tolist()
+
+
+def test_best_policy_beats_half_power_and_flights_are_shannon_bounded() -> None:
+    problem = generate_problem("single-node", rng=np.random.default_rng(21))
+    world = problem.world
+    ref = fly_tours([world], [reference_plan(problem)], [np.random.default_rng(0)], record=True)
+    d_max = 2.0 * float(ref.length_m[0])
+    best = best_policy_energy(problem, d_max)
+    half = TourPlan(waypoints_m=np.array([world.nodes[0].position_m]), served_node=np.array([0]),
+                    mode=ServiceMode.LEARNING, p_target_frac=np.array([0.5]),
+                    rt_db=np.array([-np.inf]), sigma_frac=np.array([0.0]),
+                    phi_per_db=np.array([1.0]), d_max_m=d_max)  # fmt: skip
+    hp = fly_tours([world], [half], [np.random.default_rng(0)], record=True)
+    # Half-power at the true node is (nearly) a grid point (0.5, −40 dB); the search must beat it.
+    assert best.length_m <= d_max
+    assert best.energy_j < 0.9 * float(hp.energy_j.sum())
+    assert best.energy_j < float(ref.energy_j.sum())
+    # E_oracle/E_flown: in (0, 1] for both flights (the flown schedule is feasible for the oracle).
+    for batch in (ref, hp):
+        eff = shannon_efficiency(batch.trajectories, [world], batch.energy_j.sum(axis=1))
+        assert 0.1 < eff[0] <= 1.0 + 1e-9
