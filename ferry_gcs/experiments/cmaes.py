@@ -1,0 +1,393 @@
+"""CMA-ES baseline: the black-box optimiser a practitioner would try before the paper's learner.
+
+Search vector per problem, in the layout of ``SearchBox`` (shared with the Gymnasium env):
+``x = [waypoint offsets (m, 2) in tour order [m], P_target per node [-], R_T per node [dB]]``,
+waypoints = assumed node positions + offsets. Each trial flies ONE candidate (one function
+evaluation = one tour) with the same exploration noise as the learners (waypoints drawn about the
+candidate with σ_w, eq. 8; node power drawn with σ, eq. 13), and the fitness is −r of eq. (7).
+CMA-ES (Hansen's ``cma``) works in a normalised space z ∈ [0, 1]^k, one unit per box side, with
+``cma``'s BoundTransform keeping every candidate in the box. It starts where the learners start
+(offsets 0, θ_p = [p_target_init, rt_init]). The search restarts with every run (problem), as the
+learners' base policies do; nothing carries over between runs, so ``quality`` and ``theta_meta``
+stay 0.
+
+``CmaesAgent`` has the ``Agent`` protocol (start_run / propose / observe / end_run) so the lab can
+fly it in its lanes; ``make_lab_agent`` is the factory that adds ``cma-es`` to ``make_agent``.
+Randomness: ``cma`` is handed a ``randn`` drawing from our own generator and ``seed = nan`` (so it
+never touches numpy's global state).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import cma
+import numpy as np
+
+from ferry_gcs.experiments import job, lanes
+from ferry_gcs.experiments.protocols import ALGORITHM_ORDER, Protocol
+from ferry_gcs.learning import (
+    Agent,
+    LearnerConfig,
+    PowerParams,
+    ProblemInfo,
+    Proposal,
+    RunUpdate,
+    TourReport,
+    TrialUpdate,
+    make_agent,
+    tour_reward,
+)
+from ferry_gcs.learning.records import rows
+from ferry_gcs.learning.types import FloatArray
+from sitl_sim.core import fly_tours
+from sitl_sim.core.problems import generate_problem
+
+__all__ = [
+    "ALGORITHM",
+    "LAB_ALGORITHM_ORDER",
+    "CmaesAgent",
+    "CmaesConfig",
+    "CmaesLab",
+    "SearchBox",
+    "initial_params",
+    "make_lab_agent",
+    "cmaes_streams",
+    "proposal_from_params",
+    "run_cmaes_lab",
+    "search_box",
+]
+
+ALGORITHM = "cma-es"
+LAB_ALGORITHM_ORDER: tuple[str, ...] = (*ALGORITHM_ORDER, ALGORITHM)
+"""The lab's seeding order with ``cma-es`` appended LAST, so no other algorithm's streams move."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CmaesConfig:
+    """Settings of the CMA-ES baseline (the learner's noise and bounds come from LearnerConfig)."""
+
+    popsize: int = 6
+    """λ: candidates per generation (= tours per CMA update)."""
+    sigma0: float = 0.15
+    """Initial step size in normalised units (a fraction of each box side): 3 m of a ±10 m
+    waypoint box, 0.15 of P_target, 12 dB of R_T."""
+    waypoint_box_m: float = 10.0
+    """Waypoints may move at most this far from the assumed position, per axis [m]."""
+
+    def __post_init__(self) -> None:
+        if self.popsize < 2:
+            raise ValueError(f"popsize must be ≥ 2, got {self.popsize}")
+        if not (0.0 < self.sigma0 <= 0.5):
+            raise ValueError(f"sigma0 must be in (0, 0.5], got {self.sigma0}")
+        if not (math.isfinite(self.waypoint_box_m) and self.waypoint_box_m > 0.0):
+            raise ValueError(f"waypoint_box_m must be > 0, got {self.waypoint_box_m}")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SearchBox:
+    """Layout and bounds of the flat parameter vector of one problem (see module docstring)."""
+
+    n_waypoints: int
+    n_nodes: int
+    waypoint_box_m: float
+    p_target_bounds: tuple[float, float] = (0.0, 1.0)
+    rt_bounds_db: tuple[float, float] = (-40.0, 40.0)
+
+    @property
+    def size(self) -> int:
+        """Length of the vector: 2 per waypoint + 2 per node."""
+        return 2 * self.n_waypoints + 2 * self.n_nodes
+
+    @property
+    def lower(self) -> FloatArray:
+        """Lower bounds [m | - | dB], shape (size,)."""
+        return self.join(np.full((self.n_waypoints, 2), -self.waypoint_box_m),
+                         np.full(self.n_nodes, self.p_target_bounds[0]),
+                         np.full(self.n_nodes, self.rt_bounds_db[0]))  # fmt: skip
+
+    @property
+    def upper(self) -> FloatArray:
+        """Upper bounds [m | - | dB], shape (size,)."""
+        return self.join(np.full((self.n_waypoints, 2), self.waypoint_box_m),
+                         np.full(self.n_nodes, self.p_target_bounds[1]),
+                         np.full(self.n_nodes, self.rt_bounds_db[1]))  # fmt: skip
+
+    def join(self, offsets_m: FloatArray, p_target: FloatArray, rt_db: FloatArray) -> FloatArray:
+        """Flat vector from offsets (m, 2) [m], P_target (n,) [-] and R_T (n,) [dB]."""
+        return np.concatenate([np.asarray(offsets_m, dtype=np.float64).ravel(),
+                               np.asarray(p_target, dtype=np.float64).ravel(),
+                               np.asarray(rt_db, dtype=np.float64).ravel()])  # fmt: skip
+
+    def split(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Inverse of `join`: (offsets (m, 2) [m], P_target (n,) [-], R_T (n,) [dB])."""
+        x = np.asarray(x, dtype=np.float64)
+        if x.shape != (self.size,):
+            raise ValueError(f"parameter vector has shape {x.shape}, expected ({self.size},)")
+        k = 2 * self.n_waypoints
+        return x[:k].reshape(-1, 2), x[k:k + self.n_nodes], x[k + self.n_nodes:]
+
+    def clip(self, x: FloatArray) -> FloatArray:
+        """The vector projected into the box."""
+        return np.clip(np.asarray(x, dtype=np.float64), self.lower, self.upper)
+
+    def normalise(self, x: FloatArray) -> FloatArray:
+        """x → z ∈ [0, 1]^size (one unit per box side)."""
+        return (np.asarray(x, dtype=np.float64) - self.lower) / (self.upper - self.lower)
+
+    def denormalise(self, z: FloatArray) -> FloatArray:
+        """z ∈ [0, 1]^size → x."""
+        return self.lower + np.asarray(z, dtype=np.float64) * (self.upper - self.lower)
+
+
+def search_box(info: ProblemInfo, config: LearnerConfig, *, waypoint_box_m: float) -> SearchBox:
+    """The search box of a problem: one waypoint per tour stop, power bounds of the learner."""
+    return SearchBox(n_waypoints=len(info.tour_order), n_nodes=len(info.node_ids),
+                     waypoint_box_m=waypoint_box_m, p_target_bounds=config.p_target_bounds,
+                     rt_bounds_db=config.rt_bounds_db)  # fmt: skip
+
+
+def initial_params(box: SearchBox, config: LearnerConfig) -> FloatArray:
+    """Where the learners start: no offset, θ_p = [p_target_init, rt_init] for every node."""
+    return box.clip(box.join(np.zeros((box.n_waypoints, 2)),
+                             np.full(box.n_nodes, config.p_target_init_frac),
+                             np.full(box.n_nodes, config.rt_init_db)))  # fmt: skip
+
+
+def proposal_from_params(
+    x: FloatArray,
+    box: SearchBox,
+    info: ProblemInfo,
+    config: LearnerConfig,
+    *,
+    rng: np.random.Generator,
+) -> Proposal:
+    """The tour flown for parameters ``x`` (clipped into the box), with the learners' noise.
+
+    Waypoints u = assumed + offsets + N(0, σ_w² I) (eq. 8, σ_w = ``config.waypoint_sigma_m``;
+    no draw when σ_w = 0); each node draws its power with σ = ``config.power_sigma_frac``
+    (eq. 13, in the simulator). Learning autopilot (opportunistic service).
+    """
+    offsets_m, p_target, rt_db = box.split(box.clip(x))
+    theta_w = np.asarray(info.initial_waypoints_m, dtype=np.float64) + offsets_m
+    sigma_w = config.waypoint_sigma_m
+    u_m = theta_w + sigma_w * rng.standard_normal(theta_w.shape) if sigma_w > 0 else theta_w
+    power = tuple(PowerParams(p_target_frac=float(p), rt_db=float(rt),
+                              sigma_frac=config.power_sigma_frac,
+                              phi_per_db=config.power_phi_per_db)
+                  for p, rt in zip(p_target, rt_db, strict=True))  # fmt: skip
+    return Proposal(waypoints_m=rows(u_m), power=power, learning_autopilot=True)
+
+
+class CmaesAgent:
+    """CMA-ES over one problem per run, flown one candidate per trial (see module docstring)."""
+
+    algorithm = ALGORITHM
+
+    def __init__(self, config: LearnerConfig, *, seed: int | np.random.SeedSequence,
+                 cma_config: CmaesConfig | None = None) -> None:
+        self.config = config
+        self.cma_config = cma_config if cma_config is not None else CmaesConfig()
+        seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+        self._explore, self._search = (np.random.Generator(np.random.PCG64(s))
+                                       for s in seq.spawn(2))
+        self._runs = 0
+        self._run: dict[str, Any] | None = None
+
+    # -- what the lab reads after each run (no metapolicy here) ---------------------------------
+    @property
+    def quality(self) -> float:
+        """Always 0: CMA-ES has no metapolicy."""
+        return 0.0
+
+    @property
+    def theta_meta(self) -> FloatArray:
+        """Always zeros (2, 2): CMA-ES has no metapolicy."""
+        return np.zeros((2, 2))
+
+    @property
+    def mean_params(self) -> FloatArray:
+        """The search distribution's mean in the SearchBox layout [m | - | dB]."""
+        run = self._active()
+        # xfavorite is the mean mapped through cma's bound transform (the genotype mean may lie
+        # outside [0, 1]).
+        return run["box"].denormalise(np.clip(run["es"].result.xfavorite, 0.0, 1.0))
+
+    # -- the Agent protocol ---------------------------------------------------------------------
+    def start_run(self, problem: ProblemInfo) -> None:
+        """New problem: a fresh CMA-ES started at the learners' initial parameters."""
+        if self._run is not None:
+            self.end_run()
+        box = search_box(problem, self.config, waypoint_box_m=self.cma_config.waypoint_box_m)
+        z0 = box.normalise(initial_params(box, self.config))
+        search = self._search
+        opts = {"bounds": [0.0, 1.0], "popsize": self.cma_config.popsize, "seed": math.nan,
+                "randn": lambda lam, n: search.standard_normal((lam, n)),
+                "verbose": -9, "verb_log": 0, "verb_disp": 0}  # fmt: skip
+        es = cma.CMAEvolutionStrategy(z0, self.cma_config.sigma0, opts)
+        self._runs += 1
+        self._run = {"problem": problem, "box": box, "es": es, "trial": 0,
+                     "asked": [], "told": [], "pending": None}  # fmt: skip
+
+    def propose(self) -> Proposal:
+        """The next candidate's tour; the same one again until a non-aborted report arrives."""
+        run = self._active()
+        if run["pending"] is None:
+            if not run["asked"]:
+                run["asked"] = list(run["es"].ask())
+                run["told"] = []
+            z = run["asked"][len(run["told"])]
+            x = run["box"].denormalise(z)
+            run["pending"] = proposal_from_params(x, run["box"], run["problem"], self.config,
+                                                  rng=self._explore)
+        return run["pending"]
+
+    def observe(self, report: TourReport) -> TrialUpdate:
+        """Score the pending candidate (−r of eq. 7); a full generation updates CMA-ES."""
+        run = self._active()
+        if run["pending"] is None:
+            raise ValueError("observe() needs a pending proposal: call propose() first")
+        problem: ProblemInfo = run["problem"]
+        if len(report.nodes) != len(problem.node_ids):
+            raise ValueError(f"report has {len(report.nodes)} nodes, the problem "
+                             f"{len(problem.node_ids)}")
+        before = self._theta_rows(run)
+        r: float | None = None
+        told = False
+        if not report.aborted:
+            r = tour_reward(report, problem.d_max_m, rho=self.config.rho)
+            run["told"].append(-r)
+            run["trial"] += 1
+            run["pending"] = None
+            if len(run["told"]) == len(run["asked"]):
+                run["es"].tell(run["asked"], run["told"])
+                run["asked"], run["told"], told = [], [], True
+        after = self._theta_rows(run)
+        return TrialUpdate(
+            run=self._runs, trial=run["trial"] + (1 if report.aborted else 0),
+            tour_id=report.tour_id, aborted=report.aborted, reward=r, metareward=None,
+            epoch_step=told, theta_waypoints_before_m=before[0], theta_waypoints_after_m=after[0],
+            theta_power_before=before[1], theta_power_after=after[1], pgrl_power_step=None,
+            meta_step=None, scores=(), quality=0.0, steering=False)  # fmt: skip
+
+    def end_run(self) -> RunUpdate:
+        """Close the run (an unfinished generation is dropped); nothing carries over."""
+        run = self._active()
+        self._run = None
+        zeros = rows(np.zeros((2, 2)))
+        return RunUpdate(run=self._runs, trials=run["trial"], mu_steps=0,
+                         theta_meta_before=zeros, theta_meta_after=zeros, run_quality=0.0,
+                         n_scores=0, quality=0.0)  # fmt: skip
+
+    # -- internals ------------------------------------------------------------------------------
+    def _active(self) -> dict[str, Any]:
+        if self._run is None:
+            raise ValueError("no run in progress: call start_run(problem) first")
+        return self._run
+
+    def _theta_rows(self, run: dict[str, Any]) -> tuple[Any, Any]:
+        """The mean as (θ_w rows in tour order [m], θ_p rows [P_target, R_T]) for TrialUpdate."""
+        offsets_m, p_target, rt_db = run["box"].split(self.mean_params)
+        theta_w = np.asarray(run["problem"].initial_waypoints_m) + offsets_m
+        return rows(theta_w), rows(np.stack([p_target, rt_db], axis=1))
+
+
+def make_lab_agent(
+    algorithm: str, config: LearnerConfig, *, seed: int | np.random.SeedSequence,
+    cma_config: CmaesConfig | None = None,
+) -> Agent | CmaesAgent:
+    """``make_agent`` plus ``cma-es``: the factory the lab runner can call for every lane."""
+    if algorithm == ALGORITHM:
+        return CmaesAgent(config, seed=seed, cma_config=cma_config)
+    return make_agent(algorithm, config, seed=seed)
+
+
+# -- the lab without a runner hook: cma-es lanes on exactly the problems run_lab flies ---------
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CmaesLab:
+    """Every trial of the cma-es lanes of a lab run; axes e = experiment, r = run, t = trial."""
+
+    energy_j: FloatArray
+    """(E, R, T) total node energy of each trial [J]."""
+    length_m: FloatArray
+    """(E, R, T) flown length of each trial [m]."""
+    reference_energy_j: FloatArray
+    """(E, R) the problem's Reference tour energy [J] (equal to run_lab's for the same seed)."""
+    reference_length_m: FloatArray
+    """(E, R) the problem's Reference tour length [m]."""
+    d_max_m: FloatArray
+    """(E, R) soft range limit of each run [m]."""
+
+    @property
+    def energy_ratio(self) -> FloatArray:
+        """(E, R, T) trial energy over the same problem's Reference energy."""
+        return self.energy_j / self.reference_energy_j[:, :, None]
+
+    @property
+    def length_ratio(self) -> FloatArray:
+        """(E, R, T) trial length over the same problem's Reference length."""
+        return self.length_m / self.reference_length_m[:, :, None]
+
+    @property
+    def overrun(self) -> np.ndarray:
+        """(E, R, T) bool: the trial flew further than d_max."""
+        return self.length_m > self.d_max_m[:, :, None]
+
+
+def cmaes_streams(
+    seed: int, n_experiments: int, e: int
+) -> tuple[np.random.SeedSequence, np.random.Generator]:
+    """(agent seed, flight generator) of experiment e's cma-es lane.
+
+    The children ``job.py`` would give an algorithm at index ``LAB_ALGORITHM_ORDER.index
+    ("cma-es")`` once the runner seeds by ``LAB_ALGORITHM_ORDER``: the numbers here are then the
+    ones the integrated runner produces.
+    """
+    _, learners, flights = np.random.SeedSequence(seed).spawn(n_experiments)[e].spawn(3)
+    n = len(LAB_ALGORITHM_ORDER)
+    i = LAB_ALGORITHM_ORDER.index(ALGORITHM)
+    flight = flights.spawn(n + 1)[i]
+    return learners.spawn(n)[i], np.random.Generator(np.random.PCG64(flight))
+
+
+def run_cmaes_lab(protocol: Protocol, *, seed: int, n_experiments: int, n_runs: int,
+                  n_trials: int, cma_config: CmaesConfig | None = None) -> CmaesLab:
+    """Fly cma-es on the problems of ``run_lab(protocol, seed=seed, ...)``, all experiments in
+    lock-step (one ``fly_tours`` batch per trial step), as ``job.py`` flies its lanes."""
+    streams = [job.experiment_streams(seed, n_experiments, e, n_runs)
+               for e in range(n_experiments)]
+    lane = [cmaes_streams(seed, n_experiments, e) for e in range(n_experiments)]
+    agents = [CmaesAgent(protocol.config, seed=s, cma_config=cma_config) for s, _ in lane]
+    shape = (n_experiments, n_runs, n_trials)
+    energy_j, length_m = np.zeros(shape), np.zeros(shape)
+    ref_e, ref_l, d_max = (np.zeros(shape[:2]) for _ in range(3))
+    for r in range(n_runs):
+        problems = [generate_problem(protocol.preset,
+                                     rng=np.random.Generator(np.random.PCG64(s.problems[r])))
+                    for s in streams]  # fmt: skip
+        worlds = [p.world for p in problems]
+        ref = fly_tours(worlds, [lanes.reference_plan(p) for p in problems],
+                        [s.reference for s in streams])
+        ref_e[:, r], ref_l[:, r] = ref.energy_j.sum(axis=1), ref.length_m
+        d_max[:, r] = protocol.reference_factor * ref.length_m
+        for e, (agent, p) in enumerate(zip(agents, problems, strict=True)):
+            agent.start_run(lanes.problem_info(p, d_max_m=float(d_max[e, r]),
+                                               reference_energy_j=float(ref_e[e, r])))
+        orders = [lanes.tour_order(p) for p in problems]
+        reqs = [[n.req_bits for n in w.nodes] for w in worlds]
+        for t in range(n_trials):
+            plans = [lanes.plan_from_proposal(a.propose(), o, d_max_m=float(d_max[e, r]))
+                     for e, (a, o) in enumerate(zip(agents, orders, strict=True))]
+            batch = fly_tours(worlds, plans, [g for _, g in lane])
+            for agent, report in zip(agents, lanes.reports(batch, reqs, [r * n_trials + t] *
+                                                            n_experiments), strict=True):
+                agent.observe(report)
+            energy_j[:, r, t], length_m[:, r, t] = batch.energy_j.sum(axis=1), batch.length_m
+        for agent in agents:
+            agent.end_run()
+    return CmaesLab(energy_j=energy_j, length_m=length_m, reference_energy_j=ref_e,
+                    reference_length_m=ref_l, d_max_m=d_max)
