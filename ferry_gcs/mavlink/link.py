@@ -134,22 +134,23 @@ class MavLink:
         """Call ``listener(record)`` for every record received, whatever ``recv`` waits for."""
         self._listeners.append(listener)
 
-    def _poll(self) -> Message | None:
+    def _poll(self) -> tuple[bool, Message | None]:
+        """(a packet arrived, its record or None when the GCS keeps no record of its type)."""
         raw = self._conn.recv_msg()
         if raw is None:
-            return None
+            return False, None
         if raw.get_type() == "BAD_DATA":
             log.debug("dropped bad/unsigned data from %s", self.url)
-            return None
+            return True, None
         self._log(bytes(raw.get_msgbuf()), 0)
         msg = from_pymavlink(raw)
         if msg is None:
-            return None
+            return True, None
         if isinstance(msg, Heartbeat):
             self._last_heartbeat_s[(msg.src_system, msg.src_component)] = self._clock()
         for listener in self._listeners:
             listener(msg)
-        return msg
+        return True, msg
 
     def recv(self, types: Iterable[type[Message]] | None, timeout_s: float) -> Message | None:
         """The next record of one of ``types`` (any when None) within ``timeout_s``, or None.
@@ -160,13 +161,14 @@ class MavLink:
         deadline_s = self._clock() + max(timeout_s, 0.0)
         while True:
             self._tick()
-            msg = self._poll()
+            arrived, msg = self._poll()
             if msg is not None and (wanted is None or isinstance(msg, wanted)):
                 return msg
             remaining_s = deadline_s - self._clock()
             if remaining_s <= 0:
                 return None
-            if msg is None:
+            if not arrived:
+                # Only sleep when the socket (and pymavlink's parse buffer) is drained.
                 self._conn.select(min(remaining_s, _POLL_S))
 
     def vehicle_alive(self, within_s: float = 3.0, who: Target | None = None) -> bool:

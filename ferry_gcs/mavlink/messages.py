@@ -13,12 +13,14 @@ from typing import ClassVar
 
 __all__ = [
     "BY_NAME",
+    "Attitude",
     "CommandAck",
     "CommandLong",
     "FerryTourNode",
     "FerryTourReportAck",
     "FerryTourReportRequest",
     "FerryTourSummary",
+    "GlobalPositionInt",
     "Heartbeat",
     "Message",
     "MissionAck",
@@ -279,6 +281,36 @@ class SetMode(Message):
 
 
 @dataclass(**_FROZEN)
+class GlobalPositionInt(Message):
+    """GLOBAL_POSITION_INT (33): lat/lon [degE7], alt/relative_alt [mm], v [cm/s], hdg [cdeg]."""
+
+    NAME: ClassVar[str] = "GLOBAL_POSITION_INT"
+    time_boot_ms: int
+    lat: int
+    lon: int
+    alt: int
+    relative_alt: int
+    vx: int = 0
+    vy: int = 0
+    vz: int = 0
+    hdg: int = 0
+
+
+@dataclass(**_FROZEN)
+class Attitude(Message):
+    """ATTITUDE (30): roll/pitch/yaw [rad] and their rates [rad/s]."""
+
+    NAME: ClassVar[str] = "ATTITUDE"
+    time_boot_ms: int
+    roll: float
+    pitch: float
+    yaw: float
+    rollspeed: float = 0.0
+    pitchspeed: float = 0.0
+    yawspeed: float = 0.0
+
+
+@dataclass(**_FROZEN)
 class FerryTourSummary(Message):
     """FERRY_TOUR_SUMMARY (53400); ``d_max_m`` is -1 when there is none."""
 
@@ -337,7 +369,8 @@ BY_NAME: dict[str, type[Message]] = {
         Heartbeat, StatusText, MissionCount, MissionRequestInt, MissionRequest, MissionItemInt,
         MissionAck, MissionRequestList, MissionClearAll, MissionCurrent, MissionItemReached,
         ParamSet, ParamValue, ParamRequestRead, ParamRequestList, CommandLong, CommandAck,
-        SetMode, FerryTourSummary, FerryTourNode, FerryTourReportRequest, FerryTourReportAck,
+        SetMode, GlobalPositionInt, Attitude, FerryTourSummary, FerryTourNode,
+        FerryTourReportRequest, FerryTourReportAck,
     )
 }
 """MAVLink message name -> record class, for the conversion at the edge."""

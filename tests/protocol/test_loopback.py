@@ -183,3 +183,18 @@ def test_tlog_reads_with_the_mavlogdump_script(tmp_path: Path) -> None:
     rows = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
     kinds = {(r["meta"]["type"], r["meta"].get("srcSystem")) for r in rows}
     assert ("MISSION_COUNT", 255) in kinds and ("MISSION_REQUEST_INT", 1) in kinds
+
+
+def test_read_tlog_gives_records_with_their_direction(tmp_path: Path) -> None:
+    from ferry_gcs.mavlink.messages import MissionCount, MissionRequestInt
+    from ferry_gcs.mavlink.tlog import read_tlog
+    tlog = _tlog_session(tmp_path)
+    records = list(read_tlog(tlog, types=(MissionCount, MissionRequestInt)))
+    sent = [(type(r.msg).__name__, r.msg.src_system) for r in records if r.sent]
+    got = [(type(r.msg).__name__, r.msg.src_system) for r in records if not r.sent]
+    assert sent[0] == ("MissionCount", 255)
+    # Upload: 6 requests from the vehicle; read-back: COUNT from the vehicle, 6 our requests.
+    assert got.count(("MissionRequestInt", 1)) == 6 and ("MissionCount", 1) in got
+    assert sent.count(("MissionRequestInt", 255)) == 6
+    times = [r.time_s for r in records]
+    assert times == sorted(times) and times[-1] - times[0] < 10.0

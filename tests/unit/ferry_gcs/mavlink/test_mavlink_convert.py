@@ -9,7 +9,9 @@ from ferry_gcs.errors import ConfigError
 from ferry_gcs.mavlink.convert import from_pymavlink, to_pymavlink
 from ferry_gcs.mavlink.link import read_signing_key
 from ferry_gcs.mavlink.messages import (
+    Attitude,
     FerryTourNode,
+    GlobalPositionInt,
     MissionItemInt,
     ParamSet,
     ParamValue,
@@ -39,6 +41,9 @@ def _wire(msg, src=(1, 191)):
                   delivered_bits=20.000000001, req_bits=20.0, eligibility_p_target=-1e-9,
                   eligibility_rt=123.456),
     StatusText(severity=4, text="Mission upload timed out"),
+    GlobalPositionInt(time_boot_ms=123456, lat=-274698000, lon=1530251000, alt=103000,
+                      relative_alt=3000, vx=-150, vy=20, vz=0, hdg=27000),
+    Attitude(time_boot_ms=5, roll=0.5, pitch=0.0, yaw=-1.25, yawspeed=0.125),
 ])
 def test_records_survive_pack_and_parse(msg) -> None:
     from dataclasses import replace
@@ -47,7 +52,7 @@ def test_records_survive_pack_and_parse(msg) -> None:
 
 def test_messages_without_a_record_decode_to_none() -> None:
     mav = ferry.MAVLink(None, srcSystem=1, srcComponent=1)
-    buf = mav.attitude_encode(0, 0.1, 0.2, 0.3, 0, 0, 0).pack(mav)
+    buf = mav.vfr_hud_encode(15.0, 15.0, 90, 50, 3.0, 0.0).pack(mav)
     assert from_pymavlink(ferry.MAVLink(None).parse_char(bytearray(buf))) is None
 
 

@@ -1,0 +1,58 @@
+"""Reading a ``.tlog`` back as records, through pymavlink like a live link (MAVLINK.md §5.1).
+
+``MavLink`` writes each packet as ``>Q`` µs since 1970 + the raw packet, with 3 in the low two
+timestamp bits for packets it sent and 0 for packets it received; ``read_tlog`` returns that
+direction with every record it knows (``messages.BY_NAME``), in file order.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import ferry_dialect
+from ferry_gcs.mavlink.convert import from_pymavlink
+from ferry_gcs.mavlink.messages import Message
+
+__all__ = ["TlogRecord", "read_tlog"]
+
+_SENT_LINK_BITS = 3
+_MAX_RECORDS = 50_000_000
+"""Bound on the read loop (a 1 GiB tlog holds far fewer packets)."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TlogRecord:
+    """One logged packet."""
+
+    time_s: float
+    """Unix time of the record [s] (µs resolution, low bits masked)."""
+    sent: bool
+    """True for packets the ground station sent, False for received ones."""
+    msg: Message
+
+
+def read_tlog(path: str | Path, *, types: Iterable[type[Message]] | None = None
+              ) -> Iterator[TlogRecord]:
+    """The records in ``path`` (only of ``types`` when given); unknown packet types skipped."""
+    from pymavlink import mavutil
+
+    os.environ.setdefault("MAVLINK20", "1")
+    ferry_dialect.install()
+    wanted = None if types is None else tuple(types)
+    log = mavutil.mavlink_connection(str(path), dialect=ferry_dialect.DIALECT)
+    try:
+        for _ in range(_MAX_RECORDS):
+            raw = log.recv_match(blocking=False)
+            if raw is None:
+                return
+            msg = from_pymavlink(raw) if raw.get_type() != "BAD_DATA" else None
+            if msg is None or (wanted is not None and not isinstance(msg, wanted)):
+                continue
+            usec = round(raw._timestamp * 1e6)
+            yield TlogRecord(time_s=(usec & ~3) / 1e6,
+                             sent=getattr(raw, "_link", 0) == _SENT_LINK_BITS, msg=msg)
+    finally:
+        log.close()
