@@ -57,6 +57,8 @@ class LoopbackVehicle(threading.Thread):
         self.tour_steps: list[int] = []
         self.finished_tours: set[int] = set()
         self.seen = Seen()
+        self.ignore_item_once: set[int] = set()
+        """Upload items to ignore the first time (as if lost): the GCS must time out and resend."""
         self._halt = threading.Event()
 
     def stop(self) -> None:
@@ -105,6 +107,9 @@ class LoopbackVehicle(threading.Thread):
 
     def _on_mission_item_int(self, m) -> None:
         if self.incoming is None or m.seq != len(self.incoming):
+            return
+        if m.seq in self.ignore_item_once:
+            self.ignore_item_once.discard(m.seq)
             return
         self.incoming.append(m)
         self._next_or_ack()

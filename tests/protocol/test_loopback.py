@@ -63,6 +63,19 @@ def test_upload_is_verified_by_read_back(session: Session) -> None:
     assert session.client.download_mission() == ()
 
 
+def test_driver_resends_after_the_timeout_on_a_real_link(session: Session) -> None:
+    from ferry_gcs.mavlink.messages import MissionItemInt
+    from ferry_gcs.mavlink.tlog import read_tlog
+    session.client.wait_vehicle(5.0)
+    session.vehicle.ignore_item_once = {2, 4}
+    session.client.upload_mission(tour_to_items(TOUR), verify=False)
+    assert [(i.x, i.y) for i in session.vehicle.stored] == [
+        (i.x, i.y) for i in tour_to_items(TOUR)]
+    session.link.close()
+    sent = [r.msg.seq for r in read_tlog(session.tlog, types=(MissionItemInt,)) if r.sent]
+    assert sent == [0, 1, 2, 2, 3, 4, 4, 5]  # each ignored item re-sent once, after ack_s
+
+
 def test_params_are_confirmed_refused_and_tour_id_goes_last(session: Session) -> None:
     session.client.wait_vehicle(5.0)
     got = session.client.push_node_params(25, {"P_TARGET": 0.4, "RT_DB": -12.5})
