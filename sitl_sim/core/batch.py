@@ -160,8 +160,8 @@ class _Recorder:
     def add(self, s: TourState, live: BoolArray) -> None:
         rows = np.flatnonzero(live)
         f = s.field
-        self.chunks.append((s.lane_index[rows], s.steps[rows], s.position_m[rows, 0],
-                            s.position_m[rows, 1], s.heading_rad[rows], s.roll_rad[rows],
+        self.chunks.append((s.lane_index[rows], s.steps[rows], s.x_m[rows],
+                            s.y_m[rows], s.heading_rad[rows], s.roll_rad[rows],
                             f.served_node[rows], f.power_w[rows], f.probe_snr_db[rows]))
 
     def trajectories(self, n_lanes: int, dt_s: float) -> tuple[Trajectory, ...]:

@@ -40,8 +40,8 @@ from sitl_sim.core.kinematics import dorsal_axis
 from sitl_sim.core.sampling import truncated_normal
 from sitl_sim.core.spec import World
 
-__all__ = ["UNIFORM_BLOCK", "FieldLanes", "FieldState", "Pose", "field_lanes", "start_field",
-           "step_field"]
+__all__ = ["UNIFORM_BLOCK", "FieldLanes", "FieldState", "Pose", "field_lanes", "pick",
+           "start_field", "step_field"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -241,11 +241,11 @@ def _select(lanes: FieldLanes, snr: FloatArray, has_data: BoolArray, assigned: I
         best = np.argmax(np.where(has_data, snr, -1.0), axis=1)
     opportunistic = lanes.learning[:, 0] & ~on_circle
     idx = np.where(opportunistic, best, np.maximum(assigned, 0))
-    served = _pick(has_data, idx) & active & (opportunistic | (assigned >= 0))
+    served = pick(has_data, idx) & active & (opportunistic | (assigned >= 0))
     return idx, served
 
 
-def _pick(values: npt.NDArray[np.generic], idx: IntArray) -> npt.NDArray[np.generic]:
+def pick(values: npt.NDArray[np.generic], idx: IntArray) -> npt.NDArray[np.generic]:
     """values[l, idx[l]] per lane, as one flat take (no fancy 2-D indexing in the loop)."""
     n = values.shape[1]
     if n == 1:
@@ -257,14 +257,14 @@ def _power_and_eligibility(lanes: FieldLanes, idx: IntArray, s_db: FloatArray,
                            uniform: FloatArray, failsafe: BoolArray
                            ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Eq. (13) draw u [fraction of P_max] and eq. (14) terms, per lane for node ``idx``."""
-    p_t = _pick(lanes.p_target_frac, idx)
-    phi = _pick(lanes.phi_per_db, idx)
-    z = np.minimum(phi * (_pick(lanes.rt_db, idx) - s_db), _EXP_CLIP)
+    p_t = pick(lanes.p_target_frac, idx)
+    phi = pick(lanes.phi_per_db, idx)
+    z = np.minimum(phi * (pick(lanes.rt_db, idx) - s_db), _EXP_CLIP)
     sig = 1.0 / (1.0 + np.exp(z))
     mean = p_t * sig
     bounded = np.minimum(np.maximum(mean, 0.0), 1.0)
     if lanes.any_random:
-        sigma = _pick(lanes.sigma_frac, idx)
+        sigma = pick(lanes.sigma_frac, idx)
         random = sigma > 0.0
         safe_sigma = np.where(random, sigma, 1.0)
         u = np.where(random, truncated_normal(mean, safe_sigma, 0.0, 1.0, uniform), bounded)
@@ -313,12 +313,12 @@ def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
     idx, served = _select(lanes, snr, has_data, assigned_node, on_circle, active)
     sel = (idx[:, None] == lanes.node_ids) & served[:, None]
     failsafe = state.failsafe | (active & (flown_m > lanes.d_max_m))
-    u, e_p, e_rt = _power_and_eligibility(lanes, idx, _pick(s_db, idx), uniforms[:, col],
+    u, e_p, e_rt = _power_and_eligibility(lanes, idx, pick(s_db, idx), uniforms[:, col],
                                           failsafe)
     u = np.where(served, u, 0.0)
-    bits = radio.shannon_rate_bps(u * _pick(snr, idx), bandwidth_hz=lanes.bandwidth_hz[:, 0])
+    bits = radio.shannon_rate_bps(u * pick(snr, idx), bandwidth_hz=lanes.bandwidth_hz[:, 0])
     bits = bits * lanes.dt_s
-    need = _pick(state.remaining_bits, idx)
+    need = pick(state.remaining_bits, idx)
     complete = served & (bits >= need)
     frac = np.where(complete, need / np.where(complete, bits, 1.0), 1.0)
     power_w = u * lanes.p_max_w[:, 0]

@@ -116,10 +116,13 @@ def _poly(coefs: tuple[float, ...], x: FloatArray) -> FloatArray:
 def _ppf_lower(p: FloatArray) -> FloatArray:
     """Φ⁻¹(p) for p in (0, 0.5]: Acklam's rational form, then one Halley step."""
     q = p - 0.5
-    central = q * _poly(_A, q * q) / _poly((*_B, 1.0), q * q)
-    s = np.sqrt(-2.0 * np.log(p))
-    tail = _poly(_C, s) / _poly((*_D, 1.0), s)
-    x = np.where(p >= _P_LOW, central, tail)
+    r = q * q
+    x = q * _poly(_A, r) / _poly((*_B, 1.0), r)
+    tail = p < _P_LOW
+    if np.any(tail):
+        # The tail form only where needed: typically a few percent of the draws.
+        s = np.sqrt(-2.0 * np.log(p[tail]))
+        x[tail] = _poly(_C, s) / _poly((*_D, 1.0), s)
     # Halley: e = Φ(x) - p relative to p is accurate here because Φ is accurate in its lower tail.
     e = norm_cdf(x) - p
     u = e * math.sqrt(2.0 * math.pi) * np.exp(0.5 * np.minimum(x * x, 1400.0))

@@ -93,6 +93,8 @@ class TourLanes:
     direction: FloatArray
     """(L,) +1 clockwise loiter, −1 counter-clockwise."""
     acceptance_m: FloatArray
+    arrival_m: FloatArray
+    """(L,) loiter arrival distance r + v·Δt/2 (``guidance.on_circle``) [m]."""
     altitude_m: FloatArray
     d_hardmax_m: FloatArray
     dt_s: float
@@ -106,8 +108,10 @@ class TourState:
     field: field.FieldState
     lane_index: IntArray
     """Which original lane each row is (``fly_tours`` compacts finished rows away)."""
-    position_m: FloatArray
-    """(L, 2) ENU position (x, y) [m]; the altitude is ``lanes.altitude_m``."""
+    x_m: FloatArray
+    """ENU east position [m]; the altitude is ``lanes.altitude_m``."""
+    y_m: FloatArray
+    """ENU north position [m]."""
     heading_rad: FloatArray
     """Course, clockwise from north [rad]."""
     roll_rad: FloatArray
@@ -122,8 +126,10 @@ class TourState:
     """The aircraft has reached the current loiter's circle (latched until release)."""
     guard: BoolArray
     """End-point guard engaged (flying straight because c is inside the turn circle)."""
-    target_m: FloatArray
-    """(L, 2) current leg's target point: the waypoint, or c."""
+    target_x_m: FloatArray
+    """Current leg's target point (the waypoint, or c), east [m]."""
+    target_y_m: FloatArray
+    """Current leg's target point, north [m]."""
     assigned_node: IntArray
     """Node of the current loiter, −1 on the leg to c."""
     field_assigned_node: IntArray
@@ -134,6 +140,16 @@ class TourState:
     reached_end: BoolArray
     aborted: BoolArray
     steps: IntArray
+
+    @property
+    def position_m(self) -> FloatArray:
+        """(L, 2) ENU position (x, y) [m]."""
+        return np.stack([self.x_m, self.y_m], axis=1)
+
+    @property
+    def target_m(self) -> FloatArray:
+        """(L, 2) current leg's target point [m]."""
+        return np.stack([self.target_x_m, self.target_y_m], axis=1)
 
     @property
     def release(self) -> BoolArray:
@@ -172,18 +188,19 @@ def _tour_lanes(worlds: Sequence[World], plans: Sequence[TourPlan]) -> TourLanes
         radius_m=np.array([a.turn_radius_m for a in ac]),
         direction=np.array([1.0 if a.loiter_clockwise else -1.0 for a in ac]),
         acceptance_m=np.array([a.acceptance_radius_m for a in ac]),
+        arrival_m=np.array([a.turn_radius_m + 0.5 * (a.speed_mps * f.dt_s) for a in ac]),
         altitude_m=np.array([a.altitude_m for a in ac]),
         d_hardmax_m=np.array([p.d_hardmax_m for p in plans], dtype=np.float64), dt_s=f.dt_s)
 
 
-def _targets(lanes: TourLanes, leg: IntArray) -> tuple[FloatArray, IntArray]:
-    """Target point (L, 2) and assigned node (L,) of each lane's current leg."""
+def _targets(lanes: TourLanes, leg: IntArray) -> tuple[FloatArray, FloatArray, IntArray]:
+    """Target point (x, y) and assigned node of each lane's current leg, each (L,)."""
     col = np.minimum(leg, lanes.wp_x_m.shape[1] - 1)[:, None]
     final = leg >= lanes.n_legs
     tx = np.where(final, lanes.end_x_m, np.take_along_axis(lanes.wp_x_m, col, axis=1)[:, 0])
     ty = np.where(final, lanes.end_y_m, np.take_along_axis(lanes.wp_y_m, col, axis=1)[:, 0])
     node = np.where(final, -1, np.take_along_axis(lanes.wp_node, col, axis=1)[:, 0])
-    return np.stack([tx, ty], axis=1), node
+    return tx, ty, node
 
 
 def start_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
@@ -206,14 +223,15 @@ def start_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
     n_lanes = len(worlds)
     start = np.array([w.start_m for w in worlds], dtype=np.float64)
     leg = np.zeros(n_lanes, dtype=np.intp)
-    target, node = _targets(lanes, leg)
-    heading = np.arctan2(target[:, 0] - start[:, 0], target[:, 1] - start[:, 1])
+    tx, ty, node = _targets(lanes, leg)
+    heading = np.arctan2(tx - start[:, 0], ty - start[:, 1])
     false = np.zeros(n_lanes, dtype=bool)
     return TourState(
         lanes=lanes, field=field.start_field(lanes.field, rngs),
-        lane_index=np.arange(n_lanes, dtype=np.intp), position_m=start, heading_rad=heading,
+        lane_index=np.arange(n_lanes, dtype=np.intp), x_m=start[:, 0], y_m=start[:, 1],
+        heading_rad=heading,
         roll_rad=np.zeros(n_lanes), turn_rate_rps=np.zeros(n_lanes), flown_m=np.zeros(n_lanes),
-        leg=leg, on_circle=false, guard=false, target_m=target, assigned_node=node,
+        leg=leg, on_circle=false, guard=false, target_x_m=tx, target_y_m=ty, assigned_node=node,
         field_assigned_node=node, field_on_circle=false, done=false,
         reached_end=false, aborted=false, steps=np.zeros(n_lanes, dtype=np.intp))
 
@@ -221,8 +239,8 @@ def start_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
 def _command(state: TourState) -> tuple[FloatArray, BoolArray]:
     """Step 1: turn-rate command and new guard state."""
     ln = state.lanes
-    x, y, h = state.position_m[:, 0], state.position_m[:, 1], state.heading_rad
-    tx, ty = state.target_m[:, 0], state.target_m[:, 1]
+    x, y, h = state.x_m, state.y_m, state.heading_rad
+    tx, ty = state.target_x_m, state.target_y_m
     final = state.assigned_node < 0
     approach = guidance.loiter_approach_turn_rate_rps(
         x, y, h, tx, ty, radius_m=ln.radius_m, direction=ln.direction, omega_rps=ln.omega_rps,
@@ -241,43 +259,40 @@ def step_tours(state: TourState) -> TourState:
     ln = state.lanes
     live = ~state.done
     turn, guard = _command(state)
-    x, y, h = kinematics.advance(state.position_m[:, 0], state.position_m[:, 1],
-                                 state.heading_rad, turn, speed_mps=ln.speed_mps, dt_s=ln.dt_s)
-    x = np.where(live, x, state.position_m[:, 0])
-    y = np.where(live, y, state.position_m[:, 1])
-    h = np.where(live, h, state.heading_rad)
     turn = np.where(live, turn, state.turn_rate_rps)
+    # Finished lanes fly at speed 0, so they stay exactly where they are.
+    speed = np.where(live, ln.speed_mps, 0.0)
+    x, y, h = kinematics.advance(state.x_m, state.y_m, state.heading_rad, turn * live,
+                                 speed_mps=speed, dt_s=ln.dt_s)
+    h = np.where(live, h, state.heading_rad)
     roll = kinematics.roll_rad(turn)
-    flown = np.where(live, state.flown_m + ln.speed_mps * ln.dt_s, state.flown_m)
-    leg, on_circle, target, node = state.leg, state.on_circle, state.target_m, state.assigned_node
+    flown = state.flown_m + speed * ln.dt_s
+    leg, on_circle, node = state.leg, state.on_circle, state.assigned_node
+    tx, ty = state.target_x_m, state.target_y_m
     abort = live & ~state.aborted & (flown > ln.d_hardmax_m)
     if np.any(abort):
         leg = np.where(abort, ln.n_legs, leg)
         on_circle = on_circle & ~abort
         guard = guard & ~abort
-        target, node = _targets(ln, leg)
+        tx, ty, node = _targets(ln, leg)
     final = node < 0
-    tx, ty = target[:, 0], target[:, 1]
-    arrived = guidance.on_circle(x, y, tx, ty, radius_m=ln.radius_m, step_m=ln.speed_mps * ln.dt_s)
-    on_circle = on_circle | (arrived & ~final & live)
-    reached = live & final & (np.hypot(tx - x, ty - y) <= ln.acceptance_m)
+    dist_m = np.hypot(tx - x, ty - y)
+    on_circle = on_circle | ((dist_m <= ln.arrival_m) & ~final & live)
+    reached = live & final & (dist_m <= ln.acceptance_m)
     pose = field.Pose(x_m=x, y_m=y, z_m=ln.altitude_m, heading_rad=h, roll_rad=roll)
     field_on_circle = on_circle & ~final
     fs = field.step_field(state.field, pose, assigned_node=node, on_circle=field_on_circle,
                           flown_m=flown, active=live)
     field_node = node
-    idx = np.maximum(node, 0)[:, None]
-    node_done = np.take_along_axis(fs.remaining_bits, idx, axis=1)[:, 0] <= 0.0
-    release = live & on_circle & ~final & node_done
+    release = field_on_circle & live & (field.pick(fs.remaining_bits, np.maximum(node, 0)) <= 0.0)
     if np.any(release):
         leg = np.where(release, leg + 1, leg)
         on_circle = on_circle & ~release
         guard = guard & ~release
-        target, node = _targets(ln, leg)
+        tx, ty, node = _targets(ln, leg)
     return dataclasses.replace(
-        state, field=fs, position_m=np.stack([x, y], axis=1), heading_rad=h, roll_rad=roll,
-        turn_rate_rps=turn, flown_m=flown, leg=leg, on_circle=on_circle, guard=guard,
-        target_m=target, assigned_node=node, field_assigned_node=field_node,
-        field_on_circle=field_on_circle, done=state.done | reached,
-        reached_end=state.reached_end | reached, aborted=state.aborted | abort,
-        steps=state.steps + live)
+        state, field=fs, x_m=x, y_m=y, heading_rad=h, roll_rad=roll, turn_rate_rps=turn,
+        flown_m=flown, leg=leg, on_circle=on_circle, guard=guard, target_x_m=tx, target_y_m=ty,
+        assigned_node=node, field_assigned_node=field_node, field_on_circle=field_on_circle,
+        done=state.done | reached, reached_end=state.reached_end | reached,
+        aborted=state.aborted | abort, steps=state.steps + live)

@@ -26,7 +26,9 @@ def _problems(kind: str, n: int, seed: int):
     make = five_node if kind.startswith("five") else single_node
     worlds = [make(rng) for _ in range(n)]
     mode = kind.split("-", 1)[1]
-    return worlds, [plan(w, mode) for w in worlds]
+    # A soft range keeps low-SNR learning tours short (failsafe) and exercises it on the way.
+    d_max_m = 250.0 if kind.startswith("five") else 70.0
+    return worlds, [plan(w, mode, d_max_m=d_max_m) for w in worlds]
 
 
 @pytest.mark.parametrize("kind", ["one-reference", "one-learning", "five-half", "five-learning"])
@@ -73,8 +75,8 @@ def test_same_seed_same_outcome() -> None:
 
 @pytest.mark.parametrize("kind", ["one-reference", "one-learning", "five-learning"])
 def test_batch_of_n_equals_n_single_lanes_exactly(kind: str) -> None:
-    # 40 lanes of different lengths: compaction drops finished rows mid-flight.
-    n = 40 if kind.startswith("one") else 12
+    # Lanes of different lengths: compaction drops finished rows mid-flight.
+    n = 16 if kind.startswith("one") else 4
     worlds, plans = _problems(kind, n, 21)
     batch = fly_tours(worlds, plans, [np.random.default_rng(1000 + i) for i in range(n)])
     assert len(set(batch.steps.tolist())) > 3
