@@ -139,3 +139,35 @@ def test_best_policy_beats_half_power_and_flights_are_shannon_bounded() -> None:
     for batch in (ref, hp):
         eff = shannon_efficiency(batch.trajectories, [world], batch.energy_j.sum(axis=1))
         assert 0.1 < eff[0] <= 1.0 + 1e-9
+
+
+def test_lab_lanes_agree_with_the_general_bridge() -> None:
+    # lanes.py is bridge.py's fast path for presets (mission order = world order); same plans,
+    # same reports, for a five-node problem with nearest-neighbour order and a learning proposal.
+    from ferry_gcs.config.schema import MissionNode, MissionSpec, Origin, TourOrder
+    from ferry_gcs.experiments import bridge
+    from ferry_gcs.experiments.lanes import problem_info
+
+    problem = generate_problem("five-node", rng=np.random.default_rng(12))
+    world = problem.world
+    mission = MissionSpec(
+        name="five", origin=Origin(lat_deg=0.0, lon_deg=0.0, alt_m=0.0), altitude_m=3.0,
+        start_m=world.start_m, end_m=world.end_m, order=TourOrder.NEAREST, d_max_m=600.0,
+        nodes=tuple(MissionNode(id=n.id, assumed_position_m=a, req_bits=n.req_bits)
+                    for n, a in zip(world.nodes, problem.assumed_positions_m, strict=True)))
+    assert mission.tour_order == tour_order(problem)
+    agent = make_agent("pgrl", LearnerConfig(), seed=3)
+    agent.start_run(problem_info(problem, d_max_m=600.0, reference_energy_j=1.0))
+    proposal = agent.propose()
+    mine = plan_from_proposal(proposal, tour_order(problem), d_max_m=600.0)
+    theirs = bridge.plan_from_proposal(mission, world, proposal, d_max_m=600.0)
+    for f in ("waypoints_m", "served_node", "p_target_frac", "rt_db", "sigma_frac", "phi_per_db"):
+        assert np.array_equal(getattr(mine, f), getattr(theirs, f)), f
+    assert (mine.mode, mine.d_max_m) == (theirs.mode, theirs.d_max_m)
+    ref_mine = reference_plan(problem)
+    ref_theirs = bridge.reference_plan(mission, world)
+    assert np.array_equal(ref_mine.waypoints_m, ref_theirs.waypoints_m)
+    assert np.array_equal(ref_mine.served_node, ref_theirs.served_node)
+    batch = fly_tours([world], [mine], [np.random.default_rng(2)])
+    rep = reports(batch, [[n.req_bits for n in world.nodes]], [4])[0]
+    assert rep == bridge.report_from_outcome(batch.lane(0), mission, 4, world=world)
