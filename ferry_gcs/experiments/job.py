@@ -97,8 +97,21 @@ class _Experiment:
         self.per_bit_j, self.flight_time_j, self.oracle_ref_j = (np.zeros(runs) for _ in range(3))
         self.best_j, self.best_length_m = np.full(runs, np.nan), np.full(runs, np.nan)
         self.samples: tuple[SampleTour, ...] = ()
-        self.problem: Problem | None = None
+        self._problem: Problem | None = None
         self.order: tuple[int, ...] = ()
+
+    @property
+    def problem(self) -> Problem:
+        """The current run's problem."""
+        if self._problem is None:
+            raise RuntimeError("no run started")
+        return self._problem
+
+    def new_problem(self, preset: str, r: int) -> None:
+        """Draw run r's problem from its own stream (the same for every algorithm)."""
+        rng = np.random.Generator(np.random.PCG64(self.streams.problems[r]))
+        self._problem = generate_problem(preset, rng=rng)
+        self.order = lanes.tour_order(self._problem)
 
     def record(self) -> ExperimentRecord:
         return ExperimentRecord(
@@ -114,11 +127,9 @@ class _Experiment:
 def _start_runs(exps: list[_Experiment], spec: JobSpec, r: int) -> None:
     """New problems, their Reference tours (one batch), bounds, and start_run for every agent."""
     for x in exps:
-        rng = np.random.Generator(np.random.PCG64(x.streams.problems[r]))
-        x.problem = generate_problem(spec.protocol.preset, rng=rng)
-        x.order = lanes.tour_order(x.problem)
-    worlds = [x.problem.world for x in exps]  # type: ignore[union-attr]
-    ref = fly_tours(worlds, [lanes.reference_plan(x.problem) for x in exps],  # type: ignore[arg-type]
+        x.new_problem(spec.protocol.preset, r)
+    worlds = [x.problem.world for x in exps]
+    ref = fly_tours(worlds, [lanes.reference_plan(x.problem) for x in exps],
                     [_tour_rng(x.streams.reference) for x in exps], record=True)
     assert ref.trajectories is not None
     oracle = optimum.oracle_energy_j(ref.trajectories, worlds)
@@ -129,9 +140,9 @@ def _start_runs(exps: list[_Experiment], spec: JobSpec, r: int) -> None:
         x.per_bit_j[r], x.flight_time_j[r] = optimum.analytic_bounds_j(worlds[i], d_max)
         x.oracle_ref_j[r] = oracle[i]
         if r < spec.search_runs:
-            best = optimum.best_policy_energy(x.problem, d_max)  # type: ignore[arg-type]
+            best = optimum.best_policy_energy(x.problem, d_max)
             x.best_j[r], x.best_length_m[r] = best.energy_j, best.length_m
-        info = lanes.problem_info(x.problem, d_max_m=d_max, reference_energy_j=e_ref)  # type: ignore[arg-type]
+        info = lanes.problem_info(x.problem, d_max_m=d_max, reference_energy_j=e_ref)
         for agent in x.agents:
             agent.start_run(info)
 
@@ -141,7 +152,7 @@ def _fly_trial(exps: list[_Experiment], spec: JobSpec, r: int, t: int) -> None:
     last = t == spec.n_trials - 1
     worlds, plans, rngs, reqs, slots = [], [], [], [], []
     for x in exps:
-        world = x.problem.world  # type: ignore[union-attr]
+        world = x.problem.world
         req = [n.req_bits for n in world.nodes]
         for a, agent in enumerate(x.agents):
             plans.append(lanes.plan_from_proposal(agent.propose(), x.order,
@@ -169,7 +180,7 @@ def _record_last_trial(exps: list[_Experiment], slots: Sequence[tuple[_Experimen
                        spec: JobSpec, r: int) -> None:
     """Shannon efficiency of every lane; experiment 0's last run also keeps its trajectories."""
     assert batch.trajectories is not None
-    worlds = [x.problem.world for x, _ in slots]  # type: ignore[union-attr]
+    worlds = [x.problem.world for x, _ in slots]
     eff = optimum.shannon_efficiency(batch.trajectories, worlds, energy)
     for i, (x, a) in enumerate(slots):
         x.shannon[a, r] = eff[i]
@@ -182,13 +193,11 @@ def _record_last_trial(exps: list[_Experiment], slots: Sequence[tuple[_Experimen
 
 def _sample(x: _Experiment, algorithm: str, batch: TourBatch, plan: TourPlan,
             i: int) -> SampleTour:
-    traj = batch.trajectories[i]  # type: ignore[index]
-    world = x.problem.world  # type: ignore[union-attr]
-    return SampleTour(
-        algorithm=algorithm, x_m=traj.x_m, y_m=traj.y_m, power_w=traj.power_w,
-        waypoints_m=np.array(plan.waypoints_m),
-        assumed_m=np.array(x.problem.assumed_positions_m),  # type: ignore[union-attr]
-        world=world)
+    assert batch.trajectories is not None
+    traj = batch.trajectories[i]
+    return SampleTour(algorithm=algorithm, x_m=traj.x_m, y_m=traj.y_m, power_w=traj.power_w,
+                      waypoints_m=np.array(plan.waypoints_m),
+                      assumed_m=np.array(x.problem.assumed_positions_m), world=x.problem.world)
 
 
 def _end_runs(exps: list[_Experiment], r: int) -> None:
