@@ -33,6 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--signing-key-file", type=Path, help="MAVLink 2 signing key (64 hex)")
     parser.add_argument("--sitl-arg", action="append", default=[], metavar="ARG",
                         help="extra flag for the bundled SITL, e.g. --sitl-arg=--loss=0.2")
+    parser.add_argument("--ack-timeout-s", type=float, default=1.5, metavar="S",
+                        help="MAVLink answer timeout before a retry (default 1.5 s, the spec's)")
     parser.add_argument("--quiet", action="store_true", help="no per-tour lines or progress bar")
 
 
@@ -40,12 +42,14 @@ def options_from_args(args: argparse.Namespace, argv: Sequence[str]) -> RunOptio
     """The session options of a parsed ``run`` command line."""
     if args.trials < 1:
         raise ConfigError(f"--trials: expected a positive count, got {args.trials}")
+    if not args.ack_timeout_s > 0:
+        raise ConfigError(f"--ack-timeout-s: expected a positive time, got {args.ack_timeout_s}")
     return RunOptions(
         mission_path=args.mission, out=args.out, algorithm=args.algorithm, trials=args.trials,
         seed=args.seed, connect=args.connect, field_connect=args.field_connect, world=args.world,
         resume=args.resume, signing_key_file=args.signing_key_file,
         sitl_args=tuple(a for arg in args.sitl_arg for a in arg.split("=", 1)),
-        command=tuple(argv))
+        ack_timeout_s=args.ack_timeout_s, command=tuple(argv))
 
 
 def tour_line(s: TrialSummary, total: int) -> str:

@@ -21,10 +21,11 @@ from ferry_gcs.daemon.plots import plot_learning, plot_trajectory
 from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, TrialSummary
 from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
 from ferry_gcs.daemon.split_vehicle import SplitVehicle
-from ferry_gcs.daemon.store import MISSION, TLOG, ResumePoint, RunStore
+from ferry_gcs.daemon.store import MISSION, SEEDS, TLOG, ResumePoint, RunStore
 from ferry_gcs.daemon.track import position_fixes, track_between
 from ferry_gcs.errors import ConfigError
 from ferry_gcs.mavlink.link import MavLink, read_signing_key
+from ferry_gcs.mavlink.machine import Timeouts
 from ferry_gcs.mavlink.vehicle import VehicleClient
 
 __all__ = ["RunOptions", "RunOutcome", "draw_plots", "run_session"]
@@ -58,6 +59,10 @@ class RunOptions:
     vehicle_return_s: float = 30.0
     connect_timeout_s: float = 20.0
     """Wait for the first autopilot HEARTBEAT [s]."""
+    ack_timeout_s: float = 1.5
+    """Wait for an answer before re-sending (mission spec: 1.5 s; loopback can use less) [s]."""
+    item_timeout_s: float = 0.25
+    """Wait for each mission item during a download [s]."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -72,7 +77,10 @@ class RunOutcome:
 
 def _open_store(opts: RunOptions) -> tuple[MissionSpec, RunStore, Any, dict[str, Any]]:
     store = RunStore(opts.out)
-    if opts.resume:
+    if opts.resume and not store.file(SEEDS).exists():
+        # Killed before the run folder was complete: nothing was flown, so start it afresh.
+        log.warning("%s: no run to resume yet; starting it", opts.out)
+    elif opts.resume:
         point = store.resume(command=opts.command)
         mission = load_mission(store.file(MISSION))
         return mission, store, point, store.seeds()
@@ -116,12 +124,15 @@ def _links(opts: RunOptions, mission: MissionSpec, store: RunStore, seeds: dict[
             stack.callback(_stop_sitl, sitl, store)
             sitl.start()
             store.file(SITL_PID).write_text(f"{sitl.pid}\n", encoding="utf-8")
-        vehicle: Any = VehicleClient(link)
+        timeouts = Timeouts(ack_s=opts.ack_timeout_s,
+                            item_s=min(opts.item_timeout_s, opts.ack_timeout_s))
+        vehicle: Any = VehicleClient(link, timeouts=timeouts)
         if opts.field_connect:
             field = MavLink(opts.field_connect, signing_key=key,
                             tlog_path=_tlog_path(store, "field"))
             stack.callback(field.close)
-            vehicle = SplitVehicle(autopilot=vehicle, field=VehicleClient(field))
+            vehicle = SplitVehicle(autopilot=vehicle,
+                                   field=VehicleClient(field, timeouts=timeouts))
         yield vehicle, sitl
 
 
