@@ -113,12 +113,20 @@ def _rate_field(sample: SampleTour, xs: np.ndarray, ys: np.ndarray) -> np.ndarra
 def plot_trajectories(samples: tuple[SampleTour, ...], path: Path) -> Path:
     """Sample tours over the level-flight rate field (Fig. 2 / Fig. 6 left); dot size ∝ power."""
     n = max(1, len(samples))
-    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 4.2), squeeze=False)
-    for ax, sample in zip(axes[0], samples, strict=False):
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.0 * cols, 4.2 * rows), squeeze=False)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    for ax, sample in zip(axes.ravel(), samples, strict=False):
         world = sample.world
         pts = np.vstack([sample.x_m, sample.y_m]).T
         lo = np.minimum(pts.min(axis=0), np.minimum(world.start_m, world.end_m)) - 3.0
         hi = np.maximum(pts.max(axis=0), np.maximum(world.start_m, world.end_m)) + 3.0
+        # Widen the short side to ≥ 60 % of the long one, so a single-node strip stays readable.
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        half = np.maximum(half, 0.6 * half.max())
+        lo, hi = mid - half, mid + half
         xs, ys = np.linspace(lo[0], hi[0], 120), np.linspace(lo[1], hi[1], 120)
         ax.contourf(xs, ys, _rate_field(sample, xs, ys), levels=12, cmap="Greys", alpha=0.6)
         ax.plot(sample.x_m, sample.y_m, color="C0", lw=0.6)
@@ -133,7 +141,7 @@ def plot_trajectories(samples: tuple[SampleTour, ...], path: Path) -> Path:
         ax.plot(*world.start_m, "*", color="C1", ms=10, label="start")
         ax.set_aspect("equal")
         ax.set_title(sample.algorithm)
-        ax.legend(fontsize=6, loc="lower left")
+        ax.legend(fontsize=6, loc="best")
     return _save(fig, path)
 
 
