@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from sitl_sim.core import radio
 from sitl_sim.core import tour as _tour
 from sitl_sim.core.field import FieldState
 from sitl_sim.core.spec import World
@@ -162,7 +163,7 @@ class _Recorder:
         f = s.field
         self.chunks.append((s.lane_index[rows], s.steps[rows], s.x_m[rows],
                             s.y_m[rows], s.heading_rad[rows], s.roll_rad[rows],
-                            f.served_node[rows], f.power_w[rows], f.probe_snr_db[rows]))
+                            f.served_node[rows], f.power_w[rows], f.probe_snr[rows]))
 
     def trajectories(self, n_lanes: int, dt_s: float) -> tuple[Trajectory, ...]:
         cols = [np.concatenate(c) for c in zip(*self.chunks, strict=True)]
@@ -175,7 +176,7 @@ class _Recorder:
             out.append(Trajectory(
                 time_s=cols[1][s] * dt_s, x_m=cols[2][s], y_m=cols[3][s],
                 heading_rad=cols[4][s], roll_rad=cols[5][s], served_node=cols[6][s],
-                power_w=cols[7][s], probe_snr_db=cols[8][s]))
+                power_w=cols[7][s], probe_snr_db=radio.snr_db(cols[8][s])))
         return tuple(out)
 
 

@@ -118,8 +118,13 @@ class FieldState:
     """Node served during the last step, −1 = none."""
     power_w: FloatArray
     """Transmit power during the last step [W] (before the completion fraction)."""
-    probe_snr_db: FloatArray
-    """(L, n) probe SNR of every node at the last step's pose [dB]."""
+    probe_snr: FloatArray
+    """(L, n) linear probe SNR of every node at P_max at the last step's pose [-]."""
+
+    @property
+    def probe_snr_db(self) -> FloatArray:
+        """(L, n) probe SNR of every node at the last step's pose [dB] (floored at −300 dB)."""
+        return radio.snr_db(self.probe_snr)
 
     @property
     def delivered_bits(self) -> FloatArray:
@@ -207,7 +212,7 @@ def start_field(lanes: FieldLanes, rngs: Sequence[np.random.Generator]) -> Field
         elig_p_target=np.zeros(shape), elig_rt=np.zeros(shape),
         failsafe=np.zeros(shape[0], dtype=bool), uniforms=_draw_block(rngs), rngs=tuple(rngs),
         k=0, served_node=np.full(shape[0], -1, dtype=np.intp), power_w=np.zeros(shape[0]),
-        probe_snr_db=np.zeros(shape))
+        probe_snr=np.zeros(shape))
 
 
 def _source_noise_w(lanes: FieldLanes, pose: Pose) -> FloatArray | float:
@@ -300,7 +305,7 @@ def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
     Returns
     -------
     FieldState
-        The new state; ``served_node``, ``power_w`` and ``probe_snr_db`` describe this step.
+        The new state; ``served_node``, ``power_w`` and ``probe_snr`` describe this step.
     """
     lanes = state.lanes
     n_lanes = lanes.req_bits.shape[0]
@@ -309,14 +314,14 @@ def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
     uniforms = state.uniforms if col or state.k == 0 else _draw_block(state.rngs)
     has_data = state.remaining_bits > 0.0
     snr = _probe(lanes, pose, has_data)
-    s_db = radio.snr_db(snr)
     idx, served = _select(lanes, snr, has_data, assigned_node, on_circle, active)
     sel = (idx[:, None] == lanes.node_ids) & served[:, None]
     failsafe = state.failsafe | (active & (flown_m > lanes.d_max_m))
-    u, e_p, e_rt = _power_and_eligibility(lanes, idx, pick(s_db, idx), uniforms[:, col],
-                                          failsafe)
+    snr_served = pick(snr, idx)
+    u, e_p, e_rt = _power_and_eligibility(lanes, idx, radio.snr_db(snr_served),
+                                          uniforms[:, col], failsafe)
     u = np.where(served, u, 0.0)
-    bits = radio.shannon_rate_bps(u * pick(snr, idx), bandwidth_hz=lanes.bandwidth_hz[:, 0])
+    bits = radio.shannon_rate_bps(u * snr_served, bandwidth_hz=lanes.bandwidth_hz[:, 0])
     bits = bits * lanes.dt_s
     need = pick(state.remaining_bits, idx)
     complete = served & (bits >= need)
@@ -331,4 +336,4 @@ def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
         elig_rt=state.elig_rt + np.where(sel, e_rt[:, None], 0.0),
         failsafe=failsafe, uniforms=uniforms, k=state.k + 1,
         served_node=np.where(served, idx, -1), power_w=power_w,
-        probe_snr_db=s_db)
+        probe_snr=snr)
