@@ -12,6 +12,7 @@ import math
 from collections.abc import Callable
 from typing import Protocol
 
+from sitl_sim.core.batch import DEFAULT_MAX_STEPS
 from sitl_sim.core.spec import AircraftSpec
 from sitl_sim.vehicle.executor import Executor
 from sitl_sim.vehicle.geo import Origin
@@ -82,6 +83,14 @@ class Autopilot:
         self._mission_version = self.mission.version
         self._loiter_centre_m = start_m
         self._start_events: list[int] = []
+        self.max_steps = DEFAULT_MAX_STEPS
+        """Step cap of one tour or mission flight, as the core's ``fly_tours`` (gap: a loiter
+        whose node never completes would otherwise circle for ever)."""
+        self.pose_each_step = False
+        """Append ATTITUDE + GLOBAL_POSITION_INT to every step's output (``--no-field``: a field
+        companion must see the pose at every Δt of simulated time, at any speed-up)."""
+        self.flight_steps = 0
+        """Steps since the current tour/mission started (the step cap counts these)."""
         self.intervals_us: dict[int, float] = {}
         """SET_MESSAGE_INTERVAL requests (msg id -> µs, −1 off); the run loop's streams read them."""
         self.message_by_id: Callable[[int], list[Outgoing]] | None = None
@@ -90,7 +99,14 @@ class Autopilot:
     # ---------------------------------------------------------------- state
     @property
     def current_seq(self) -> int:
-        """MISSION_CURRENT.seq: the item flown to now (last item once complete)."""
+        """MISSION_CURRENT.seq: the item flown to now (last item once complete).
+
+        Right after a tour start the aircraft sits at a (item 1) until the first step reaches it,
+        so seq reads 1 then (ArduPilot: 1 while flying to the first waypoint); a field companion
+        sees the 1 -> 2 change as "the aircraft left a".
+        """
+        if self._start_events:
+            return 1
         if self._tour is not None:
             return self._tour.seq
         return min(self._exec.seq, max(len(self.mission.items) - 1, 0))
@@ -238,9 +254,15 @@ class Autopilot:
             return []
         self._exec = Executor(items, self.origin, self.spec)
         self._put_at_start(items)
+        self.flight_steps = 0
         if self._tour_factory is not None:
             self._tour = self._tour_factory(items, self.pose)
-        return [self.mission_current()]
+        return [self.mission_current(), *self._pose_messages()]
+
+    def _pose_messages(self) -> list[Outgoing]:
+        if not self.pose_each_step or self.message_by_id is None:
+            return []
+        return self.message_by_id(30) + self.message_by_id(33)  # ATTITUDE, then GPI last
 
     def _put_at_start(self, items: tuple[MissionItem, ...]) -> None:
         # The base refuelled the aircraft: it starts at item 1 heading for the next item.
@@ -264,6 +286,10 @@ class Autopilot:
         self.time_s += self.spec.dt_s
         reached, self._start_events = self._start_events, []
         out: list[Outgoing] = []
+        if self.mission_state == 3 or self._tour is not None:
+            self.flight_steps += 1
+            if self.flight_steps > self.max_steps:
+                return self._cap_reached()
         if self._tour is not None:
             done, finished = self._tour.step()
             self.pose = self._tour.pose
@@ -274,7 +300,17 @@ class Autopilot:
         else:
             reached += self._fly_mode()
         events = [Outgoing(name="mission_item_reached", fields={"seq": s}) for s in reached]
-        return events + ([self.mission_current()] if reached else []) + out
+        # The pose comes last: a field companion treats GLOBAL_POSITION_INT as "end of step".
+        return (events + ([self.mission_current()] if reached else []) + out
+                + self._pose_messages())
+
+    def _cap_reached(self) -> list[Outgoing]:
+        # As fly_tours: a flight that hits the cap is aborted; the aircraft then circles home.
+        out = self._end_tour(aborted=True)
+        self._exec.set_current(len(self.mission.items))
+        self.flight_steps = 0
+        return [*out, statustext(f"flight aborted: step cap {self.max_steps} reached"),
+                self.mission_current(), *self._pose_messages()]
 
     def _fly_mode(self) -> list[int]:
         home_m = (0.0, 0.0)

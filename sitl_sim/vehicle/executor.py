@@ -48,6 +48,8 @@ class Executor:
         self.finished = len(items) <= start_seq
         self._progress = 0.0
         """Turned angle [rad] (LOITER_TURNS) or time on the circle [s] (LOITER_TIME)."""
+        self._flown_seq = -1
+        """Item the last step flew; a change resets the pose's per-leg latches."""
 
     def position_m(self, item: MissionItem, pose: Pose) -> tuple[float, float]:
         """Local position of an item; lat = lon = 0 means "here" (ArduPilot)."""
@@ -100,6 +102,11 @@ class Executor:
     def _fly(self, item: MissionItem, pose: Pose, home_m: tuple[float, float]
              ) -> tuple[Pose, bool]:
         spec = self._spec
+        if self.seq != self._flown_seq:
+            # A new leg (release, waypoint reached, set current): as the core's release, the
+            # on-circle latch and the end-point guard start afresh, so loiter -> loiter works.
+            self._flown_seq = self.seq
+            pose = replace(pose, on_circle=False, guard=False)
         if item.command == CMD.NAV_RETURN_TO_LAUNCH:
             pose, _ = goto_step(pose, home_m, spec, acceptance_m=spec.acceptance_radius_m)
             return pose, False  # RTL ends circling home; it never completes by itself

@@ -10,6 +10,7 @@ paces it.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable
 
@@ -22,7 +23,7 @@ from sitl_sim.vehicle.navigator import Pose
 from sitl_sim.vehicle.outgoing import Outgoing
 from sitl_sim.vehicle.params import ParamSpec, ParamTable
 from sitl_sim.vehicle.radio import RADIO_COMPONENT, FerryRadio, node_component
-from sitl_sim.vehicle.telemetry import Streams
+from sitl_sim.vehicle.telemetry import Streams, boot_ms_of
 from sitl_sim.vehicle.tourflight import CoreTour, is_tour_mission, tour_inputs
 
 __all__ = ["Vehicle", "run"]
@@ -31,6 +32,12 @@ log = logging.getLogger(__name__)
 
 _MAX_BURST_S = 0.005
 """Lock-step mode: fly at most this long [s wall] before serving the link again."""
+FIELD_STEP = "FIELD_STEP"
+"""NAMED_VALUE_INT name of a field companion's step acknowledgement (lock-step, docs/SITL.md)."""
+_PEER_TIMEOUT_S = 3.0
+"""A field companion silent (no HEARTBEAT) this long [s wall] no longer holds the lock-step."""
+_ACK_TIMEOUT_S = 1.0
+"""Lock-step: step on anyway after waiting this long [s wall] for a FIELD_STEP."""
 
 
 class Vehicle:
@@ -70,6 +77,10 @@ class Vehicle:
         self.streams = Streams(self.autopilot, components=extra, t0_s=clock())
         self._clock = clock
         self.last_tour: CoreTour | None = None
+        self.autopilot.pose_each_step = not field_on
+        self._peer_heard_s = -math.inf
+        self._awaiting: tuple[int, float] | None = None
+        """Lock-step: (time_boot_ms of the last step, wall time it was sent) until its ack."""
 
     def _tour_factory(self, items: tuple[MissionItem, ...], pose: Pose) -> CoreTour | None:
         radio = self.radio
@@ -82,6 +93,8 @@ class Vehicle:
 
     def on_message(self, msg: object) -> list[Outgoing]:
         """Route one incoming message to the components it addresses."""
+        if self.radio is None and self._from_field(msg):
+            return []
         target = getattr(msg, "target_system", None)
         if target not in (0, 1):
             return []
@@ -98,6 +111,44 @@ class Vehicle:
             for j, node in enumerate(self.radio.nodes):
                 if comp in (0, node_component(j)) and kind.startswith("PARAM_"):
                     out += node.on_message(msg)
+        return out
+
+    def _from_field(self, msg: object) -> bool:
+        """A field companion's HEARTBEAT or step ack (``--no-field`` only); True = consumed."""
+        src = (msg.get_srcSystem(), msg.get_srcComponent())  # type: ignore[attr-defined]
+        if src != (1, RADIO_COMPONENT):
+            return False
+        kind = msg.get_type()  # type: ignore[attr-defined]
+        if kind == "HEARTBEAT":
+            self._peer_heard_s = self._clock()
+            return True
+        if kind == "NAMED_VALUE_INT" and _text(msg.name) == FIELD_STEP:  # type: ignore[attr-defined]
+            if self._awaiting is not None and int(msg.value) == self._awaiting[0]:  # type: ignore[attr-defined]
+                self._awaiting = None
+            return True
+        return False
+
+    @property
+    def field_peer(self) -> bool:
+        """A field companion is heard (its HEARTBEAT within ``_PEER_TIMEOUT_S``)."""
+        return self.radio is None and self._clock() - self._peer_heard_s < _PEER_TIMEOUT_S
+
+    @property
+    def waiting_for_field(self) -> bool:
+        """Lock-step: the last step is not yet acknowledged (and the wait has not timed out)."""
+        if self._awaiting is None:
+            return False
+        if self._clock() - self._awaiting[1] > _ACK_TIMEOUT_S or not self.field_peer:
+            log.warning("field companion did not acknowledge step %d; stepping on",
+                        self._awaiting[0])
+            self._awaiting = None
+        return self._awaiting is not None
+
+    def lock_step(self) -> list[Outgoing]:
+        """One Δt, then hold the next one until the field companion acknowledges this one."""
+        out = self.step()
+        if self.field_peer:
+            self._awaiting = (boot_ms_of(self.autopilot.time_s), self._clock())
         return out
 
     def poll(self) -> list[Outgoing]:
@@ -118,6 +169,12 @@ class Vehicle:
         return ap.armed and (ap.touring or ap.mission_state == 3)
 
 
+def _text(raw: object) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return str(raw).split("\x00", 1)[0]
+
+
 def run(vehicle: Vehicle, link: Link, *, speedup: float | None,
         stop: Callable[[], bool], clock: Callable[[], float] = time.monotonic) -> None:
     """Serve ``link`` until ``stop()``: read, answer, fly, stream."""
@@ -131,8 +188,11 @@ def run(vehicle: Vehicle, link: Link, *, speedup: float | None,
         now_s = clock()
         lock_step = speedup is None and vehicle.mission_active
         if lock_step:
-            while vehicle.mission_active and clock() - now_s < _MAX_BURST_S:
-                link.send_all(vehicle.step())
+            while (vehicle.mission_active and not vehicle.waiting_for_field
+                   and clock() - now_s < _MAX_BURST_S):
+                link.send_all(vehicle.lock_step())
+            if vehicle.waiting_for_field:
+                link.wait(0.002)
             budget_s, last_s = 0.0, clock()
             continue
         budget_s = budget_s + (now_s - last_s) * (speedup or 1.0) if vehicle.autopilot.armed else 0.0

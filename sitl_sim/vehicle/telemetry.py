@@ -11,7 +11,7 @@ import math
 from sitl_sim.vehicle.autopilot import Autopilot
 from sitl_sim.vehicle.outgoing import Outgoing
 
-__all__ = ["DEFAULT_INTERVALS_S", "Streams", "component_heartbeat"]
+__all__ = ["DEFAULT_INTERVALS_S", "Streams", "boot_ms_of", "component_heartbeat"]
 
 HEARTBEAT, SYS_STATUS, ATTITUDE, GPI, MISSION_CURRENT, HOME, VERSION = 0, 1, 30, 33, 42, 242, 148
 DEFAULT_INTERVALS_S = {HEARTBEAT: 1.0, SYS_STATUS: 1.0, ATTITUDE: 0.25, GPI: 0.25,
@@ -57,7 +57,7 @@ class Streams:
     def message(self, msg_id: int, *, now_s: float | None = None) -> list[Outgoing]:
         """The message with MAVLink id ``msg_id`` now, or [] if we do not send it."""
         ap = self._ap
-        boot_ms = int(1000.0 * ap.time_s) & 0xFFFFFFFF
+        boot_ms = boot_ms_of(ap.time_s)
         if msg_id == HEARTBEAT:
             return [ap.heartbeat()]
         if msg_id == MISSION_CURRENT:
@@ -102,6 +102,11 @@ class Streams:
             "alt": int(round((ap.origin.alt_m + alt_m) * 1000)),
             "relative_alt": int(round(alt_m * 1000)), "vx": vx, "vy": vy, "vz": 0,
             "hdg": hdg_cdeg})
+
+
+def boot_ms_of(time_s: float) -> int:
+    """time_boot_ms of a simulated time: rounded, so k·Δt lands on its millisecond."""
+    return int(round(1000.0 * time_s)) & 0xFFFFFFFF
 
 
 def _wrap(angle_rad: float) -> float:
