@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Any
 
 from ferry_gcs.config import MissionSpec, load_mission
-from ferry_gcs.daemon.plots import plot_learning, plot_trajectory
 from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, TrialSummary
 from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
 from ferry_gcs.daemon.split_vehicle import SplitVehicle
@@ -187,6 +186,8 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
 def draw_plots(store: RunStore, mission: MissionSpec, trials: Sequence[dict[str, Any]],
                reference: dict[str, Any]) -> None:
     """learning.png and trajectory.png (Reference and last trial, from received telemetry)."""
+    from ferry_gcs.daemon.plots import plot_learning, plot_trajectory  # matplotlib: slow import
+
     if trials:
         plot_learning(store.file("learning.png"), trials, reference,
                       d_max_m=float(reference["d_max_m"]))
