@@ -21,8 +21,9 @@ from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, TrialSummar
 from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
 from ferry_gcs.daemon.split_vehicle import SplitVehicle
 from ferry_gcs.daemon.store import MISSION, SEEDS, TLOG, ResumePoint, RunStore
-from ferry_gcs.daemon.track import position_fixes, track_between
-from ferry_gcs.errors import ConfigError
+from ferry_gcs.daemon.track import GLOBAL_POSITION_INT, position_fixes, track_between
+from ferry_gcs.errors import ConfigError, LinkError
+from ferry_gcs.mavlink import commands
 from ferry_gcs.mavlink.link import MavLink, read_signing_key
 from ferry_gcs.mavlink.machine import Timeouts
 from ferry_gcs.mavlink.vehicle import VehicleClient
@@ -58,6 +59,8 @@ class RunOptions:
     vehicle_return_s: float = 30.0
     connect_timeout_s: float = 20.0
     """Wait for the first autopilot HEARTBEAT [s]."""
+    position_interval_s: float = 0.02
+    """Requested GLOBAL_POSITION_INT interval (SET_MESSAGE_INTERVAL) for trajectory.png [s]."""
     ack_timeout_s: float = 1.5
     """Wait for an answer before re-sending (mission spec: 1.5 s; loopback can use less) [s]."""
     item_timeout_s: float = 0.25
@@ -174,6 +177,7 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
         if on_sitl is not None:
             on_sitl(sitl)
         vehicle.wait_vehicle(opts.connect_timeout_s)
+        _request_position_stream(vehicle, opts.position_interval_s)
         daemon = LearningDaemon(mission, store, vehicle, settings, on_trial=on_trial,
                                 before_attempt=before_attempt)
         trials = daemon.run(point)
@@ -181,6 +185,18 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
     draw_plots(store, mission, trials, daemon.reference)
     return RunOutcome(trials=trials, reference=daemon.reference, d_max_m=daemon.d_max_m,
                       store=store)
+
+
+def _request_position_stream(vehicle: Any, interval_s: float) -> None:
+    """Ask for GLOBAL_POSITION_INT every ``interval_s`` (the trajectory plot's fixes)."""
+    client = getattr(vehicle, "autopilot", vehicle)
+    client = client if hasattr(client, "link") else vehicle
+    try:
+        client.link.run(commands.set_message_interval(
+            GLOBAL_POSITION_INT, interval_s, target=client.autopilot, timeouts=client.timeouts),
+            timeout_s=10.0)
+    except LinkError as exc:
+        log.warning("position stream not set (the trajectory plot will be sparse): %s", exc)
 
 
 def draw_plots(store: RunStore, mission: MissionSpec, trials: Sequence[dict[str, Any]],
