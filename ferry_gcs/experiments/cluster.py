@@ -16,6 +16,7 @@ unpickle the job specs).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
+import warnings
 from contextlib import contextmanager
 from typing import Any, TypeVar
 
@@ -27,7 +28,13 @@ from ferry_gcs.experiments.protocols import Protocol
 from ferry_gcs.experiments.results import ExperimentRecord, LabResults, stack
 from ferry_gcs.experiments.runner import split_experiments
 
-__all__ = ["LOCAL_PREFIX", "local_workers", "run_lab_on_cluster", "run_on_cluster"]
+__all__ = [
+    "LOCAL_PREFIX",
+    "local_cluster",
+    "local_workers",
+    "run_lab_on_cluster",
+    "run_on_cluster",
+]
 
 LOCAL_PREFIX = "local:"
 _CONNECT_TIMEOUT_S = 30
@@ -48,6 +55,18 @@ def local_workers(address: str) -> int | None:
     return int(text)
 
 
+def local_cluster(n_workers: int) -> LocalCluster:
+    """A LocalCluster of ``n_workers`` single-threaded processes on 127.0.0.1, no dashboard.
+
+    The scheduler still serves its small HTTP endpoint (health, metrics) on 127.0.0.1; its
+    "port 8787 is already in use" warning (it then takes a free port) is silenced.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
+        return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                            host="127.0.0.1", dashboard_address=None)  # fmt: skip
+
+
 @contextmanager
 def _client(address: str) -> Iterator[Client]:
     """A client of the cluster at ``address``; a ``local:N`` cluster lives only as long."""
@@ -58,8 +77,7 @@ def _client(address: str) -> Iterator[Client]:
         if n is None:
             client = Client(address, timeout=_CONNECT_TIMEOUT_S)
         else:
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   host="127.0.0.1", dashboard_address=None)  # fmt: skip
+            cluster = local_cluster(n)
             client = Client(cluster, timeout=_CONNECT_TIMEOUT_S)
         yield client
     finally:

@@ -340,18 +340,22 @@ class CmaesLab:
 
 def cmaes_streams(
     seed: int, n_experiments: int, e: int
-) -> tuple[np.random.SeedSequence, np.random.Generator]:
-    """(agent seed, flight generator) of experiment e's cma-es lane.
+) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
+    """(agent seed, flight stream) of experiment e's cma-es lane.
 
     The children ``job.py`` would give an algorithm at index ``LAB_ALGORITHM_ORDER.index
     ("cma-es")`` once the runner seeds by ``LAB_ALGORITHM_ORDER``: the numbers here are then the
-    ones the integrated runner produces.
+    ones the integrated runner produces. As in ``job.py``, every tour flies with a fresh
+    generator, the flight stream's next ``spawn(1)`` child.
     """
     _, learners, flights = np.random.SeedSequence(seed).spawn(n_experiments)[e].spawn(3)
     n = len(LAB_ALGORITHM_ORDER)
     i = LAB_ALGORITHM_ORDER.index(ALGORITHM)
-    flight = flights.spawn(n + 1)[i]
-    return learners.spawn(n)[i], np.random.Generator(np.random.PCG64(flight))
+    return learners.spawn(n)[i], flights.spawn(n + 1)[i]
+
+
+def _tour_rng(stream: np.random.SeedSequence) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(stream.spawn(1)[0]))
 
 
 def run_cmaes_lab(protocol: Protocol, *, seed: int, n_experiments: int, n_runs: int,
@@ -371,7 +375,7 @@ def run_cmaes_lab(protocol: Protocol, *, seed: int, n_experiments: int, n_runs: 
                     for s in streams]  # fmt: skip
         worlds = [p.world for p in problems]
         ref = fly_tours(worlds, [lanes.reference_plan(p) for p in problems],
-                        [s.reference for s in streams])
+                        [_tour_rng(s.reference) for s in streams])
         ref_e[:, r], ref_l[:, r] = ref.energy_j.sum(axis=1), ref.length_m
         d_max[:, r] = protocol.reference_factor * ref.length_m
         for e, (agent, p) in enumerate(zip(agents, problems, strict=True)):
@@ -382,7 +386,7 @@ def run_cmaes_lab(protocol: Protocol, *, seed: int, n_experiments: int, n_runs: 
         for t in range(n_trials):
             plans = [lanes.plan_from_proposal(a.propose(), o, d_max_m=float(d_max[e, r]))
                      for e, (a, o) in enumerate(zip(agents, orders, strict=True))]
-            batch = fly_tours(worlds, plans, [g for _, g in lane])
+            batch = fly_tours(worlds, plans, [_tour_rng(f) for _, f in lane])
             for agent, report in zip(agents, lanes.reports(batch, reqs, [r * n_trials + t] *
                                                             n_experiments), strict=True):
                 agent.observe(report)
