@@ -77,3 +77,10 @@ def test_checker_sees_a_violation(tmp_path: Path) -> None:
     bad = tmp_path / "bad.py"
     bad.write_text("import socket\nfrom time import monotonic\n")
     assert {"socket", "time"} <= {_top(n) for n in _imports(bad)}
+
+
+@pytest.mark.parametrize("folder", ["ferry_yaml", "ferry_dialect"])
+def test_neutral_packages_belong_to_neither_side(folder: str) -> None:
+    bad = [f"{p.relative_to(ROOT)}: {n}" for p in _files(folder) for n in _imports(p)
+           if _top(n) in {"ferry_gcs", "sitl_sim"}]
+    assert not bad, bad

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ferry_gcs.config import check_nodes_in_world, load_mission
-from ferry_gcs.config.check import FieldError, read_yaml_mapping
+from ferry_yaml.fields import FieldError, read_yaml_mapping
 from ferry_gcs.errors import ConfigError
 from ferry_gcs.experiments.bridge import load_world_file  # the lab: may read sitl_sim's worlds
 

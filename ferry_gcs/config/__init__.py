@@ -1,4 +1,4 @@
-"""Mission files: frozen specs (``schema``), the YAML loader (``load``), its checks (``check``)."""
+"""Mission files: frozen specs (``schema``), the YAML loader (``load``), its checks (the shared ``ferry_yaml``)."""
 
 from ferry_gcs.config.load import (
     check_nodes_in_world,

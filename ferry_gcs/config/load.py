@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ferry_gcs.config.check import (
+from ferry_yaml.fields import (
     FieldError,
     check_keys,
     read_yaml_mapping,

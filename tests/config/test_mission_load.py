@@ -15,7 +15,7 @@ from ferry_gcs.config import (
     load_mission,
     mission_to_dict,
 )
-from ferry_gcs.config.check import FieldError, to_number
+from ferry_yaml.fields import FieldError, to_number
 from ferry_gcs.config.schema import nearest_neighbour_order
 from ferry_gcs.errors import ConfigError
 

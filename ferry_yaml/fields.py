@@ -1,9 +1,8 @@
-"""Small checking helpers for the mission loader: YAML in, checked Python values out.
+"""Small checking helpers for ferry's YAML files: YAML in, checked Python values out.
 
 Every helper takes the dotted path of the value it checks and raises ``FieldError(path, problem)``;
-the loader adds the file name and turns it into one ``ConfigError`` line
-``FILE: path.to.field: problem``. ``sitl_sim.worldfile`` keeps its own twin of these helpers
-(the two packages may not import each other); keep the two alike.
+each loader adds the file name and turns it into its own one-line error
+``FILE: path.to.field: problem`` (``ConfigError`` for missions, ``SimInputError`` for worlds).
 """
 
 from __future__ import annotations
@@ -19,6 +18,7 @@ import yaml
 __all__ = [
     "FieldError",
     "check_keys",
+    "describe",
     "read_yaml_mapping",
     "to_bool",
     "to_int",
@@ -113,7 +113,7 @@ def check_keys(
     """Require a mapping with all ``required`` keys and no keys outside ``required + optional``."""
     where = path or "(top level)"
     if not isinstance(data, dict):
-        raise FieldError(where, f"expected a mapping, got {_kind(data)}")
+        raise FieldError(where, f"expected a mapping, got {describe(data)}")
     allowed = set(required) | set(optional)
     for key in data:
         if key not in allowed:
@@ -140,7 +140,7 @@ def to_number(
             path, f"{value!r} is a string, not a number (YAML 1.1); write {_hint(value)}"
         )
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise FieldError(path, f"expected a number, got {_kind(value)}")
+        raise FieldError(path, f"expected a number, got {describe(value)}")
     x = float(value)
     if math.isnan(x) or (math.isinf(x) and not allow_inf):
         raise FieldError(path, f"must be finite, got {x}")
@@ -156,7 +156,7 @@ def to_int(value: object, path: str, *, lo: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         if isinstance(value, str) and _NUMERIC_LOOKING.match(value):
             raise FieldError(path, f"expected an integer, got the string {value!r}")
-        raise FieldError(path, f"expected an integer, got {_kind(value)}")
+        raise FieldError(path, f"expected an integer, got {describe(value)}")
     if lo is not None and value < lo:
         raise FieldError(path, f"must be >= {lo}, got {value}")
     return value
@@ -165,14 +165,14 @@ def to_int(value: object, path: str, *, lo: int | None = None) -> int:
 def to_bool(value: object, path: str) -> bool:
     """A YAML boolean (true/false)."""
     if not isinstance(value, bool):
-        raise FieldError(path, f"expected true or false, got {_kind(value)}")
+        raise FieldError(path, f"expected true or false, got {describe(value)}")
     return value
 
 
 def to_string(value: object, path: str) -> str:
     """A non-empty string."""
     if not isinstance(value, str):
-        raise FieldError(path, f"expected a string, got {_kind(value)} (quote it)")
+        raise FieldError(path, f"expected a string, got {describe(value)} (quote it)")
     if not value.strip():
         raise FieldError(path, "must not be empty")
     return value
@@ -181,7 +181,7 @@ def to_string(value: object, path: str) -> str:
 def to_vector(value: object, path: str, n: int) -> tuple[float, ...]:
     """A list of exactly ``n`` finite numbers."""
     if not isinstance(value, list):
-        raise FieldError(path, f"expected a list of {n} numbers, got {_kind(value)}")
+        raise FieldError(path, f"expected a list of {n} numbers, got {describe(value)}")
     if len(value) != n:
         raise FieldError(path, f"expected {n} numbers, got {len(value)}")
     return tuple(to_number(v, f"{path}[{i}]") for i, v in enumerate(value))
@@ -199,7 +199,8 @@ def _hint(text: str) -> str:
     return f"{body}e{exp_sign}{exponent.lstrip('+-')}"
 
 
-def _kind(value: object) -> str:
+def describe(value: object) -> str:
+    """How a wrong value reads in an error message: ``the string 'x'``, ``a list``, ...."""
     if value is None:
         return "nothing (null)"
     if isinstance(value, str):
