@@ -146,7 +146,10 @@ class Autopilot:
         if kind == "SET_MODE":
             return self._set_mode(int(msg.custom_mode))[1]  # type: ignore[attr-defined]
         if kind == "MISSION_SET_CURRENT":
-            return self._set_current(int(msg.seq))[1]  # type: ignore[attr-defined]
+            # No COMMAND_ACK for the legacy message: MISSION_CURRENT is its answer (ArduPilot),
+            # also after a refusal, with the STATUSTEXT saying why.
+            result, out = self._set_current(int(msg.seq))  # type: ignore[attr-defined]
+            return out if result == _ACCEPTED else [*out, self.mission_current()]
         return []
 
     def poll(self) -> list[Outgoing]:
