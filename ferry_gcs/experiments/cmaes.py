@@ -26,7 +26,7 @@ from typing import Any
 import cma
 import numpy as np
 
-from ferry_gcs.experiments import job, lanes
+from ferry_gcs.experiments import lanes
 from ferry_gcs.experiments.protocols import ALGORITHM_ORDER, Protocol
 from ferry_gcs.learning import (
     Agent,
@@ -51,6 +51,7 @@ __all__ = [
     "CmaesAgent",
     "CmaesConfig",
     "CmaesLab",
+    "CmaesStreams",
     "SearchBox",
     "initial_params",
     "make_lab_agent",
@@ -338,20 +339,32 @@ class CmaesLab:
         return self.length_m > self.d_max_m[:, :, None]
 
 
-def cmaes_streams(
-    seed: int, n_experiments: int, e: int
-) -> tuple[np.random.SeedSequence, np.random.SeedSequence]:
-    """(agent seed, flight stream) of experiment e's cma-es lane.
+@dataclass(frozen=True, slots=True)
+class CmaesStreams:
+    """The seed tree of experiment e's cma-es lane, as ``job.experiment_streams`` spawns it."""
 
-    The children ``job.py`` would give an algorithm at index ``LAB_ALGORITHM_ORDER.index
-    ("cma-es")`` once the runner seeds by ``LAB_ALGORITHM_ORDER``: the numbers here are then the
-    ones the integrated runner produces. As in ``job.py``, every tour flies with a fresh
-    generator, the flight stream's next ``spawn(1)`` child.
+    problems: list[np.random.SeedSequence]
+    """Run r's problem seed (the same problems every lab algorithm flies)."""
+    agent: np.random.SeedSequence
+    flight: np.random.SeedSequence
+    """Every tour flies with a fresh generator, this stream's next ``spawn(1)`` child."""
+    reference: np.random.SeedSequence
+
+
+def cmaes_streams(seed: int, n_experiments: int, e: int, n_runs: int) -> CmaesStreams:
+    """``SeedSequence(seed).spawn(E)[e]`` → (problems, learners, flights), as in ``job.py``.
+
+    The agent and flight streams are the children ``job.py`` gives the algorithm at index
+    ``LAB_ALGORITHM_ORDER.index("cma-es")`` once the runner seeds by ``LAB_ALGORITHM_ORDER``, so
+    the numbers here are then the ones the integrated runner produces. (SeedSequence children
+    depend on their index only, so appending "cma-es" moves no other algorithm's streams.)
     """
-    _, learners, flights = np.random.SeedSequence(seed).spawn(n_experiments)[e].spawn(3)
+    problems, learners, flights = np.random.SeedSequence(seed).spawn(n_experiments)[e].spawn(3)
     n = len(LAB_ALGORITHM_ORDER)
     i = LAB_ALGORITHM_ORDER.index(ALGORITHM)
-    return learners.spawn(n)[i], flights.spawn(n + 1)[i]
+    fly = flights.spawn(n + 1)
+    return CmaesStreams(problems=problems.spawn(n_runs), agent=learners.spawn(n)[i],
+                        flight=fly[i], reference=fly[n])
 
 
 def _tour_rng(stream: np.random.SeedSequence) -> np.random.Generator:
@@ -361,11 +374,12 @@ def _tour_rng(stream: np.random.SeedSequence) -> np.random.Generator:
 def run_cmaes_lab(protocol: Protocol, *, seed: int, n_experiments: int, n_runs: int,
                   n_trials: int, cma_config: CmaesConfig | None = None) -> CmaesLab:
     """Fly cma-es on the problems of ``run_lab(protocol, seed=seed, ...)``, all experiments in
-    lock-step (one ``fly_tours`` batch per trial step), as ``job.py`` flies its lanes."""
-    streams = [job.experiment_streams(seed, n_experiments, e, n_runs)
-               for e in range(n_experiments)]
-    lane = [cmaes_streams(seed, n_experiments, e) for e in range(n_experiments)]
-    agents = [CmaesAgent(protocol.config, seed=s, cma_config=cma_config) for s, _ in lane]
+    lock-step (one ``fly_tours`` batch per trial step), as ``job.py`` flies its lanes.
+
+    The lab's measurement path until the runner flies ``cma-es`` itself (``make_lab_agent``).
+    """
+    streams = [cmaes_streams(seed, n_experiments, e, n_runs) for e in range(n_experiments)]
+    agents = [CmaesAgent(protocol.config, seed=s.agent, cma_config=cma_config) for s in streams]
     shape = (n_experiments, n_runs, n_trials)
     energy_j, length_m = np.zeros(shape), np.zeros(shape)
     ref_e, ref_l, d_max = (np.zeros(shape[:2]) for _ in range(3))
@@ -386,7 +400,7 @@ def run_cmaes_lab(protocol: Protocol, *, seed: int, n_experiments: int, n_runs: 
         for t in range(n_trials):
             plans = [lanes.plan_from_proposal(a.propose(), o, d_max_m=float(d_max[e, r]))
                      for e, (a, o) in enumerate(zip(agents, orders, strict=True))]
-            batch = fly_tours(worlds, plans, [_tour_rng(f) for _, f in lane])
+            batch = fly_tours(worlds, plans, [_tour_rng(s.flight) for s in streams])
             for agent, report in zip(agents, lanes.reports(batch, reqs, [r * n_trials + t] *
                                                             n_experiments), strict=True):
                 agent.observe(report)

@@ -1,7 +1,10 @@
 """A Gymnasium environment of the paper's data-ferry problem: one step = one tour.
 
 ``import ferry_gcs.experiments.gym_env`` registers ``ferry/DataFerry-v0``; then
-``gymnasium.make("ferry/DataFerry-v0", preset="single-node" | "five-node")``.
+``gymnasium.make("ferry/DataFerry-v0", preset="single-node" | "five-node")``. Without the import,
+``gymnasium.make("ferry_gcs.experiments.gym_env:ferry/DataFerry-v0")`` imports the module first
+(Gymnasium ≥ 1.0 no longer loads ``gymnasium.envs`` entry-point plugins, so a pyproject entry
+point would not register it).
 
 - ``reset(seed=…)`` draws a new problem of the preset (``sitl_sim.core.problems``) from the env's
   generator and flies its Reference tour once: d_max = ``reference_factor`` × its length, and its
@@ -9,7 +12,8 @@
 - The action (flat ``Box``, float32) is the parameter vector of ``cmaes.SearchBox``:
   ``[waypoint offsets from the assumed node positions, (m, 2) in tour order [m], within
   ±waypoint_box_m; P_target per node in [0, 1]; R_T per node in [−40, 40] dB]``. Actions
-  outside the box are clipped into it.
+  outside the box are clipped into it. Agents that want [−1, 1] wrap the env in
+  ``gymnasium.wrappers.RescaleAction``.
 - The tour flies the learning autopilot with the paper's exploration noise on top of the action:
   waypoints u = action + N(0, σ_w²) (eq. 8), node power drawn with σ (eq. 13). ``waypoint_sigma_m``
   and ``power_sigma_frac`` set them (0 and 0 make the env deterministic given the problem).

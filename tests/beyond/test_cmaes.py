@@ -178,3 +178,16 @@ def test_config_is_checked() -> None:
         CmaesConfig(sigma0=0.0)
     with pytest.raises(ValueError, match="waypoint_box_m"):
         CmaesConfig(waypoint_box_m=math.inf)
+
+
+def test_streams_are_job_py_s_tree_with_cma_es_appended() -> None:
+    from ferry_gcs.experiments.cmaes import cmaes_streams
+    from ferry_gcs.experiments.job import experiment_streams
+
+    cs, js = cmaes_streams(3, 4, 2, 5), experiment_streams(3, 4, 2, 5)
+    assert [s.spawn_key for s in cs.problems] == [s.spawn_key for s in js.problems]
+    # SeedSequence(3).spawn(4)[2] → children (problems 0, learners 1, flights 2); cma-es is
+    # index 6 of LAB_ALGORITHM_ORDER and the Reference takes the one after the 7 algorithms.
+    assert cs.agent.spawn_key == (2, 1, 6) and cs.flight.spawn_key == (2, 2, 6)
+    assert cs.reference.spawn_key == (2, 2, 7)
+    assert js.learners[5].spawn_key == (2, 1, 5)  # the others' children are untouched

@@ -32,6 +32,11 @@ def test_registered_and_checked_single_node() -> None:
     _check(env.unwrapped)
 
 
+def test_module_prefixed_id_needs_no_import() -> None:
+    env = gymnasium.make("ferry_gcs.experiments.gym_env:ferry/DataFerry-v0", preset="five-node")
+    assert env.unwrapped.preset == "five-node" and env.action_space.shape == (20,)
+
+
 @pytest.mark.slow
 def test_checked_five_node() -> None:
     _check(DataFerryEnv("five-node", n_tours=3))
@@ -45,7 +50,8 @@ def test_spaces_layout() -> None:
     np.testing.assert_array_equal(env.action_space.high, [10] * 10 + [1] * 5 + [40] * 5)
     # Observation: d/d_max, 5 energy ratios, then the 20 parameters.
     assert env.observation_space.shape == (26,)
-    assert np.all(env.observation_space.low[:6] == 0) and np.all(np.isinf(env.observation_space.high[:6]))
+    assert np.all(env.observation_space.low[:6] == 0)
+    assert np.all(np.isinf(env.observation_space.high[:6]))
 
 
 def test_reset_observes_the_reference_tour_and_seeds_the_problem() -> None:
