@@ -176,8 +176,14 @@ def field_lanes(worlds: Sequence[World], plans: Sequence[object], *, learning: S
     dip = dip / np.linalg.norm(dip, axis=-1, keepdims=True)
     src_xyz, src_p = _sources(worlds)
     sigma = _policy(plans, "sigma_frac", n)
-    if np.any(sigma < 0.0):
-        raise ValueError("TourPlan.sigma_frac must be >= 0")
+    p_target = _policy(plans, "p_target_frac", n)
+    rt, phi = _policy(plans, "rt_db", n), _policy(plans, "phi_per_db", n)
+    if not np.all((sigma >= 0.0) & np.isfinite(sigma)):
+        raise ValueError("TourPlan.sigma_frac must be finite and >= 0")
+    if not np.all((p_target >= 0.0) & (p_target <= 1.0)):
+        raise ValueError("TourPlan.p_target_frac must lie in [0, 1]")
+    if np.any(np.isnan(rt)) or not np.all(np.isfinite(phi)):
+        raise ValueError("TourPlan.rt_db must not be NaN and phi_per_db must be finite")
     return FieldLanes(
         node_x_m=pos[..., 0], node_y_m=pos[..., 1], node_z_m=np.zeros_like(pos[..., 0]),
         dipole_x=dip[..., 0], dipole_y=dip[..., 1], dipole_z=dip[..., 2],
@@ -189,9 +195,7 @@ def field_lanes(worlds: Sequence[World], plans: Sequence[object], *, learning: S
         duty=_col([w.radio.interference_duty for w in worlds]),
         bandwidth_hz=_col([w.radio.bandwidth_hz for w in worlds]),
         source_xyz_m=src_xyz, source_p_w=src_p,
-        p_target_frac=_policy(plans, "p_target_frac", n),
-        rt_db=np.maximum(_policy(plans, "rt_db", n), -1e300),
-        sigma_frac=sigma, phi_per_db=_policy(plans, "phi_per_db", n),
+        p_target_frac=p_target, rt_db=np.maximum(rt, -1e300), sigma_frac=sigma, phi_per_db=phi,
         learning=np.asarray(learning, dtype=bool)[:, None],
         d_max_m=np.asarray(d_max_m, dtype=np.float64),
         dt_s=float(dts.pop()), any_random=bool(np.any(sigma > 0.0)),

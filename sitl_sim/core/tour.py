@@ -20,6 +20,11 @@ Stepping order of :func:`step_tours` (one Δt, every live lane at once):
 
 Lanes that are done stay frozen (masked); ``fly_tours`` also compacts them out now and then.
 Initial heading: from a toward the first waypoint (or c when there is none).
+
+What step 5 was given is kept as ``field_assigned_node`` / ``field_on_circle`` (step 6 may
+already have moved ``leg`` on). An external-autopilot SITL reproduces the field exactly by calling
+``field.step_field`` once per Δt with its own pose, the current loiter's node and its own
+on-circle latch (``guidance.on_circle``); each call consumes one uniform of the lane's rng.
 """
 
 from __future__ import annotations

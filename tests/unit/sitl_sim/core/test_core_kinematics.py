@@ -54,8 +54,8 @@ def test_dorsal_axis_tilts_toward_the_turn_centre(direction: float) -> None:
     ex, ey, ez = dorsal_axis(h, roll_rad(np.array(direction * AC.max_turn_rate_rps)))
     centre_dir = np.array([0.0, -direction])
     assert float(ex) == pytest.approx(0.0, abs=1e-15)
-    assert np.dot([float(ex), float(ey)], centre_dir) == pytest.approx(math.sin(math.radians(54.286)),
-                                                                      abs=1e-5)
+    toward_centre = np.dot([float(ex), float(ey)], centre_dir)
+    assert toward_centre == pytest.approx(math.sin(math.radians(54.286)), abs=1e-5)
     assert float(ez) == pytest.approx(math.cos(math.radians(54.286)), abs=1e-5)
     # A full loiter keeps the centre on the dorsal side: simulate and compare with the centroid.
     x, y, hh = np.zeros(1), np.zeros(1), h.reshape(1)

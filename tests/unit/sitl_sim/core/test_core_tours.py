@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -148,3 +149,15 @@ def test_batches_need_equal_node_counts() -> None:
     with pytest.raises(ValueError, match="same, non-zero number of nodes"):
         fly_tours([w1, w5], [plan(w1, "reference"), plan(w5, "reference")],
                   [np.random.default_rng(0), np.random.default_rng(1)])
+
+
+def test_bad_power_policies_are_refused() -> None:
+    rng = np.random.default_rng(0)
+    w = single_node(rng)
+    good = plan(w, "learning")
+    for field_name, value, match in [("sigma_frac", -0.1, "sigma_frac"),
+                                     ("p_target_frac", 1.5, "p_target_frac"),
+                                     ("rt_db", np.nan, "rt_db")]:
+        bad = dataclasses.replace(good, **{field_name: np.array([value])})
+        with pytest.raises(ValueError, match=match):
+            fly_tours([w], [bad], [np.random.default_rng(0)])
