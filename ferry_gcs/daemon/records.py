@@ -10,7 +10,8 @@ from typing import Any
 
 from ferry_gcs.learning.trial import NodeReport, PowerParams, Proposal, TourReport
 
-__all__ = ["proposal_from_dict", "proposal_to_dict", "report_from_dict", "report_to_dict"]
+__all__ = ["proposal_from_dict", "proposal_to_dict", "report_from_dict", "report_to_dict",
+           "total_energy_j"]
 
 
 def proposal_to_dict(p: Proposal) -> dict[str, Any]:
