@@ -37,7 +37,10 @@ def _available() -> dict[str, object]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The full ``ferry-sitl`` parser."""
-    parser = argparse.ArgumentParser(prog="ferry-sitl", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="ferry-sitl",
+        description="ferry SITL: the paper's aircraft, ferry radio and sensor nodes behind MAVLink.",
+    )
     parser.add_argument("--version", action="version", version=f"ferry-sitl {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

@@ -72,10 +72,11 @@ class Streams:
                 "yawspeed": p.turn_rate_rps})]
         if msg_id == SYS_STATUS:
             sensors = 0x0020 | 0x0008  # GPS + differential pressure: enough to look healthy
+            fence_ok = 0x100000  # GEOFENCE healthy (not breached), as ArduPilot with no fence
             return [Outgoing(name="sys_status", fields={
                 "onboard_control_sensors_present": sensors,
                 "onboard_control_sensors_enabled": sensors,
-                "onboard_control_sensors_health": sensors, "load": 100,
+                "onboard_control_sensors_health": sensors | fence_ok, "load": 100,
                 "voltage_battery": 12600, "current_battery": -1, "battery_remaining": 100,
                 "drop_rate_comm": 0, "errors_comm": 0, "errors_count1": 0, "errors_count2": 0,
                 "errors_count3": 0, "errors_count4": 0})]

@@ -65,8 +65,7 @@ def split(world_path, items: list[dict], tour_id: int, speedup: str):
                                  f"udpout:127.0.0.1:{ap_port}", "--link",
                                  f"udpin:127.0.0.1:{field_port}"]))
         ap_conn = gcs(ap_port)
-        field_conn = field_gcs(field_port)
-        time.sleep(1.2)  # the autopilot hears the field's 1 Hz HEARTBEAT: lock-step engages
+        field_conn = field_gcs(field_port)  # the field's first HEARTBEAT went out on connect
         result = fly(ap_conn, field_conn, items, tour_id)
         assert all(p.poll() is None for p in procs)
         return result
@@ -90,3 +89,27 @@ def test_field_lock_step_equals_serve(sitl, world_path) -> None:
     assert (got.flags, got.node_count, got.d_max_m) == (ref.flags, 1, 120.0) == (4, 1, 120.0)
     assert got_nodes[0].delivered_bits == ref_nodes[0].delivered_bits
     assert energy_rel < ENERGY_REL_TOL
+
+
+SPEEDUP_EXTRA_STEPS = 4
+"""Measured at 20x: the release reaches the autopilot 0-2 steps late (docs/SITL.md)."""
+
+
+@pytest.mark.slow
+def test_field_at_20x_within_release_latency(sitl, world_path) -> None:
+    loaded = load_world(world_path)
+    node = loaded.world.nodes[0]
+    items = tour_items(loaded, (node.position_m[0] + 0.7, node.position_m[1] - 0.4))
+    ref, ref_nodes, _ = serve_alone(sitl, items, 8)
+    got, got_nodes, wall_s = split(world_path, items, 8, "20")
+    dt_s = loaded.world.aircraft.dt_s
+    extra = round((got.duration_s - ref.duration_s) / dt_s)
+    energy_rel = abs(got_nodes[0].energy_j - ref_nodes[0].energy_j) / ref_nodes[0].energy_j
+    print(f"\n20x field tour: {got.duration_s:.2f} s simulated in {wall_s:.2f} s wall, "
+          f"{extra:+d} steps vs serve, energy rel {energy_rel:.2e}")
+    # The node's data are in when the loiter is released, so the late steps circle on without
+    # transmitting: energy is the lock-step one; the path to c changes by the extra arc.
+    assert 0 <= extra <= SPEEDUP_EXTRA_STEPS
+    assert got.length_m == pytest.approx(got.duration_s * loaded.world.aircraft.speed_mps)
+    assert energy_rel < ENERGY_REL_TOL and got.flags == 4
+    assert wall_s < 2.0 * ref.duration_s / 20.0 + 2.0
