@@ -104,7 +104,8 @@ def problem_info(mission: MissionSpec, *, d_max_m: float, reference_energy_j: fl
         node_ids=mission.node_ids, tour_order=mission.tour_order,
         initial_waypoints_m=np.array([mission.nodes[i].assumed_position_m
                                       for i in mission.tour_order], dtype=np.float64),
-        d_max_m=d_max_m, reference_energy_j=reference_energy_j)
+        d_max_m=d_max_m, reference_energy_j=reference_energy_j,
+        node_weights=tuple(mission.node_weights))
 
 
 def _normalised(x: Any) -> Any:

@@ -173,7 +173,7 @@ class Agent:
         before_w, before_p = run["theta_w"], run["theta_p"]
         if report.aborted:
             return self._update(run, report, None, None, False, before_w, before_p, None, None, ())
-        r = tour_reward(report, problem.d_max_m, rho=self.config.rho)
+        r = tour_reward(report, problem.d_max_m, rho=self.config.rho, phi=problem.node_weights)
         metareward, scores = self._close_open_step(run, r)
         run["trial"] += 1
         run["epoch_w"].append(run["pending"]["grad_w"])

@@ -47,6 +47,8 @@ class ProblemInfo:
     """Soft maximum tour length d_max of eq. (7) [m]."""
     reference_energy_j: float
     """Total node energy of the problem's Reference tour [J]; scales Autodetect's τ."""
+    node_weights: tuple[float, ...] | None = None
+    """φ_j of eq. (7) per node in mission order; None = 1 for every node."""
 
     def __post_init__(self) -> None:
         wp = np.array(self.initial_waypoints_m, dtype=np.float64)
@@ -62,6 +64,14 @@ class ProblemInfo:
             raise ValueError(f"d_max_m must be a positive number, got {self.d_max_m}")
         if not (math.isfinite(self.reference_energy_j) and self.reference_energy_j >= 0.0):
             raise ValueError(f"reference_energy_j must be ≥ 0, got {self.reference_energy_j}")
+        if self.node_weights is not None:
+            weights = tuple(float(w) for w in self.node_weights)
+            if len(weights) != len(self.node_ids) or not all(
+                math.isfinite(w) and w >= 0.0 for w in weights
+            ):
+                raise ValueError(f"node_weights {self.node_weights} must be one finite φ_j ≥ 0 "
+                                 f"per node ({len(self.node_ids)})")
+            object.__setattr__(self, "node_weights", weights)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form; `from_dict` inverts it exactly."""
@@ -71,6 +81,7 @@ class ProblemInfo:
             "initial_waypoints_m": [list(r) for r in rows(self.initial_waypoints_m)],
             "d_max_m": float(self.d_max_m),
             "reference_energy_j": float(self.reference_energy_j),
+            "node_weights": None if self.node_weights is None else list(self.node_weights),
         }
 
     @classmethod
@@ -82,6 +93,7 @@ class ProblemInfo:
             initial_waypoints_m=np.array(d["initial_waypoints_m"], dtype=np.float64),
             d_max_m=float(d["d_max_m"]),
             reference_energy_j=float(d["reference_energy_j"]),
+            node_weights=None if d.get("node_weights") is None else tuple(d["node_weights"]),
         )
 
 
