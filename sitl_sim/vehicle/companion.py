@@ -99,7 +99,8 @@ class Release:
 
     def on_ack(self, msg: object) -> Sends:
         """A COMMAND_ACK addressed to us."""
-        if self.target_seq is None or int(msg.command) != _SET_CURRENT:  # type: ignore[attr-defined]
+        command = int(msg.command)  # type: ignore[attr-defined]
+        if self.target_seq is None or command != _SET_CURRENT:
             return Sends()
         seq, self.target_seq = self.target_seq, None
         result = int(msg.result)  # type: ignore[attr-defined]
@@ -245,7 +246,8 @@ class FieldCompanion:
         return sends
 
     def _on_reached(self, msg: object) -> Sends:
-        if self.tour is not None and int(msg.seq) == len(self._items) - 1:  # type: ignore[attr-defined]
+        seq = int(msg.seq)  # type: ignore[attr-defined]
+        if self.tour is not None and seq == len(self._items) - 1:
             self._end_pending = True
         return Sends()
 

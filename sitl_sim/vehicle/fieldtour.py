@@ -26,7 +26,8 @@ import numpy as np
 from sitl_sim.core import field, guidance
 from sitl_sim.core.spec import World
 from sitl_sim.core.tour import ServiceMode, TourPlan
-from sitl_sim.vehicle.radio import FLAG_ABORTED, FLAG_COMPLETE, FLAG_FAILSAFE, NodeReport, TourReport
+from sitl_sim.vehicle.radio import (FLAG_ABORTED, FLAG_COMPLETE, FLAG_FAILSAFE, NodeReport,
+                                    TourReport)
 
 __all__ = ["FieldTour", "Loiter", "PoseSample", "interpolate"]
 
@@ -151,12 +152,12 @@ class FieldTour:
                 np.float64(loiter.centre_m[1]), radius_m=loiter.radius_m, step_m=step_m))
         node = -1 if loiter is None else loiter.node
         on = loiter is not None and self.on_circle
+        lane_pose = field.Pose(x_m=np.array([pose.x_m]), y_m=np.array([pose.y_m]),
+                               z_m=np.array([pose.z_m]), heading_rad=np.array([pose.heading_rad]),
+                               roll_rad=np.array([pose.roll_rad]))
         self.state = field.step_field(
-            self.state, field.Pose(x_m=np.array([pose.x_m]), y_m=np.array([pose.y_m]),
-                                   z_m=np.array([pose.z_m]), heading_rad=np.array([pose.heading_rad]),
-                                   roll_rad=np.array([pose.roll_rad])),
-            assigned_node=np.array([node], dtype=np.intp), on_circle=np.array([on]),
-            flown_m=np.array([self.flown_m]))
+            self.state, lane_pose, assigned_node=np.array([node], dtype=np.intp),
+            on_circle=np.array([on]), flown_m=np.array([self.flown_m]))
         if on and self.seq not in self._released and self.state.remaining_bits[0, node] <= 0.0:
             self._released.add(self.seq)
             actions.append("release")

@@ -122,8 +122,10 @@ class Vehicle:
         if kind == "HEARTBEAT":
             self._peer_heard_s = self._clock()
             return True
-        if kind == "NAMED_VALUE_INT" and _text(msg.name) == FIELD_STEP:  # type: ignore[attr-defined]
-            if self._awaiting is not None and int(msg.value) == self._awaiting[0]:  # type: ignore[attr-defined]
+        name = _text(getattr(msg, "name", b""))
+        if kind == "NAMED_VALUE_INT" and name == FIELD_STEP:
+            acked_ms = int(msg.value)  # type: ignore[attr-defined]
+            if self._awaiting is not None and acked_ms == self._awaiting[0]:
                 self._awaiting = None
             return True
         return False
