@@ -160,6 +160,13 @@ def test_five_node_lock_step_equals_serve_field() -> None:
         assert g.energy_j == pytest.approx(r.energy_j, rel=2e-3)
         assert g.eligibility_p_target == pytest.approx(r.eligibility_p_target, rel=5e-3, abs=0.05)
     assert v.autopilot.current_seq == len(items) - 1
+    # The same tour again (MISSION_START): the companion re-downloads and flies it identically.
+    exchange(v, comp, command(v, 300))
+    for _ in range(100_000):
+        if not v.mission_active:
+            break
+        exchange(v, comp, v.lock_step())
+    assert comp.last_report == got and comp.last_report is not got
 
 
 def test_release_refused_sends_statustext_and_no_ack_gives_up() -> None:
