@@ -246,7 +246,8 @@ class CmaesAgent:
         return run["pending"]
 
     def observe(self, report: TourReport) -> TrialUpdate:
-        """Score the pending candidate (−r of eq. 7); a full generation updates CMA-ES."""
+        """Score the pending candidate (−r of eq. 7, the problem's φ_j); a full generation
+        updates CMA-ES."""
         run = self._active()
         if run["pending"] is None:
             raise ValueError("observe() needs a pending proposal: call propose() first")
@@ -258,7 +259,8 @@ class CmaesAgent:
         r: float | None = None
         told = False
         if not report.aborted:
-            r = tour_reward(report, problem.d_max_m, rho=self.config.rho)
+            r = tour_reward(report, problem.d_max_m, rho=self.config.rho,
+                            phi=problem.node_weights)
             run["told"].append(-r)
             run["trial"] += 1
             run["pending"] = None

@@ -114,6 +114,15 @@ def test_agent_protocol_generation_cycle_and_aborts() -> None:
         agent.propose()
 
 
+def test_reward_uses_the_problem_s_node_weights() -> None:
+    info = dataclasses.replace(_info(), node_weights=(2.0, 0.0))
+    agent = CmaesAgent(LearnerConfig(), seed=1)
+    agent.start_run(info)
+    agent.propose()
+    # eq. (7) with φ = (2, 0): -(2 × 100 + 0 × 50), no overrun at d = 50 < d_max = 100.
+    assert agent.observe(_report([100.0, 50.0])).reward == -200.0
+
+
 def test_agent_is_seeded_and_leaves_numpy_global_state_alone() -> None:
     def proposals(seed: int) -> list:
         agent = CmaesAgent(LearnerConfig(), seed=seed)
