@@ -274,11 +274,14 @@ class FieldCompanion:
     # ---------------------------------------------------------------- tours
     def _maybe_begin(self) -> Sends:
         start = self._start
-        if (start is None or not start.left_a or self.download.busy
-                or self.download.version == start.download_version):
+        if start is None or not start.left_a or self.download.busy:
             return Sends()
         self._start = None
-        sends = self._begin(start)
+        if self.download.version == start.download_version:
+            # The download was given up: no field tour, and the autopilot must not wait for us.
+            sends = Sends(gcs=[_warn("field: mission download failed; no field tour")])
+        else:
+            sends = self._begin(start)
         for sample in start.buffered:
             if self.tour is not None:
                 sends.add(self._use(sample))

@@ -198,3 +198,29 @@ def test_interpolate_golden() -> None:
     assert (mid.x_m, mid.y_m, mid.roll_rad) == (0.5, -1.0, 0.1)
     assert mid.heading_rad == pytest.approx(3.0 + (2 * np.pi - 6.0) / 2, rel=1e-12)
     assert interpolate(a, b, 2.0) is b and interpolate(a, b, 0.0).x_m == 0.0
+
+
+def test_failed_download_gives_up_the_tour_and_acks_every_step() -> None:
+    world, _, _ = five_node_world()
+    clock = Clock()
+    comp = FieldCompanion(world, ORIGIN, seed=4, clock=clock)
+    ap = (1, 1)
+
+    def gpi(t_ms: int):
+        lat, lon = ORIGIN.to_e7(*world.start_m)
+        return msg("GLOBAL_POSITION_INT", ap, time_boot_ms=t_ms, lat=lat, lon=lon,
+                   relative_alt=3000)
+
+    def current(seq: int):
+        return msg("MISSION_CURRENT", ap, seq=seq, total=7, mission_state=3, mission_mode=1)
+
+    comp.on_autopilot(current(1))
+    assert comp.on_autopilot(gpi(0)).autopilot[0].fields["value"] == 0  # not touring: acked
+    comp.on_autopilot(current(2))  # left a; the download (never answered) is still running
+    assert comp.on_autopilot(gpi(250)).autopilot == []  # held until the mission is known
+    clock.t_s += 6.0
+    assert comp.poll().gcs and not comp.download.busy and comp.download.failed == 1
+    sends = comp.on_autopilot(gpi(500))
+    assert [o.fields["value"] for o in sends.autopilot] == [250, 500]
+    assert sends.gcs[0].fields["text"] == b"field: mission download failed; no field tour"
+    assert comp.tour is None
