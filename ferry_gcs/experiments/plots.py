@@ -43,7 +43,7 @@ def plot_curves(body: dict[str, Any], key: str, path: Path) -> Path:
                     label=f"{algo} (runs {w[win][0]}–{w[win][1]})")
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_xlabel("trial")
-    what = "energy" if key.startswith("energy") else "length"
+    what = key.split("_")[0]
     ax.set_ylabel(f"log2({what} / Reference)")
     ax.set_title(f"{body['name']}: {what} vs trial ({body['experiments']} experiments)")
     ax.legend(fontsize=7, ncol=2)
@@ -150,6 +150,7 @@ def plot_all(body: dict[str, Any], samples: tuple[SampleTour, ...], out_dir: Pat
     paths = [
         plot_curves(body, "energy_log2_ratio", out_dir / "energy_vs_trial.png"),
         plot_curves(body, "length_log2_ratio", out_dir / "length_vs_trial.png"),
+        plot_curves(body, "cost_log2_ratio", out_dir / "cost_vs_trial.png"),
         plot_runs(body, out_dir / "runs.png"),
     ]
     if body["metapolicy"]:

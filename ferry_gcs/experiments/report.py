@@ -32,16 +32,18 @@ def _fmt(x: float | None, digits: int = 3) -> str:
 def _window_table(body: dict[str, Any], runs: str, trials: str) -> list[str]:
     rw, tw = body["windows"]["runs"][runs], body["windows"]["trials"][trials]
     lines = [f"### runs {rw[0]}–{rw[1]} ({runs}), trials {tw[0]}–{tw[1]} ({trials})", "",
-             "| algorithm | energy / Ref | length / Ref | overrun fraction | Shannon eff. "
-             "(last trial) | energy / best policy |",
-             "|---|---|---|---|---|---|"]
+             "| algorithm | energy / Ref | length / Ref | overrun fraction | cost / Ref | "
+             "Shannon eff. (last trial) | energy / best policy |",
+             "|---|---|---|---|---|---|---|"]
     for algo in body["algorithms"]:
         s = body["summary"][algo][runs][trials]
         eff = body["shannon_efficiency"][algo][runs]
         best = body["bounds"]["best_policy_ratio"]
         gap = s["energy_ratio"] / best if best and math.isfinite(best) else math.nan
+        cost = body["cost_ratio"][algo][runs][trials]
         lines.append(f"| {algo} | {_fmt(s['energy_ratio'])} | {_fmt(s['length_ratio'])} | "
-                     f"{_fmt(s['overrun_fraction'])} | {_fmt(eff)} | {_fmt(gap, 2)} |")
+                     f"{_fmt(s['overrun_fraction'])} | {_fmt(cost)} | {_fmt(eff)} | "
+                     f"{_fmt(gap, 2)} |")
     return [*lines, ""]
 
 
@@ -53,7 +55,8 @@ def summary_markdown(body: dict[str, Any], command: str | None = None) -> str:
     if command:
         lines += [f"`{command}`", ""]
     lines += ["Ratios are means over experiments, runs and trials in the window of each trial's "
-              "value over the Reference tour's on the same problem. Shannon efficiency = "
+              "value over the Reference tour's on the same problem; cost = −r of eq. (7) (energy + "
+              "overrun^ρ). Shannon efficiency = "
               "E_oracle / E_flown of each run's last trial (water-filling over its probe log). "
               "'energy / best policy' = the energy ratio over the best noise-free in-class "
               "policy's (exhaustive search, waypoint at the true node, d ≤ d_max).", ""]

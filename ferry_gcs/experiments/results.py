@@ -102,6 +102,8 @@ class LabResults:
     best_policy_length_m: FloatArray
     """(E, R) each."""
     samples: tuple[SampleTour, ...]
+    rho: float = 3.0
+    """Overrun exponent ρ of eq. (7), for the cost ratio."""
 
     @property
     def energy_ratio(self) -> FloatArray:
@@ -114,6 +116,16 @@ class LabResults:
         return self.length_m / self.reference_length_m[:, None, :, None]
 
     @property
+    def cost_ratio(self) -> FloatArray:
+        """(E, A, R, T) cost −r of eq. (7) (energy + overrun^ρ, φ = 1) over the Reference energy.
+
+        The paper's "aggregate cost" (Fig. 3 right, Fig. 5): the Reference tour never overruns,
+        so its cost is its energy.
+        """
+        over_m = np.maximum(0.0, self.length_m - self.d_max_m[:, None, :, None])
+        return (self.energy_j + over_m**self.rho) / self.reference_energy_j[:, None, :, None]
+
+    @property
     def overrun(self) -> np.ndarray:
         """(E, A, R, T) bool: the trial flew further than d_max."""
         return self.length_m > self.d_max_m[:, None, :, None]
@@ -123,7 +135,8 @@ _STACKED = [f.name for f in fields(ExperimentRecord) if f.name not in ("index", 
 
 
 def stack(
-    records: list[ExperimentRecord], *, name: str, algorithms: tuple[str, ...], seed: int
+    records: list[ExperimentRecord], *, name: str, algorithms: tuple[str, ...], seed: int,
+    rho: float = 3.0,
 ) -> LabResults:
     """Stack experiment records in index order (whatever order the jobs returned them in)."""
     ordered = sorted(records, key=lambda r: r.index)
@@ -132,4 +145,5 @@ def stack(
     arrays: dict[str, Any] = {k: np.stack([getattr(r, k) for r in ordered]) for k in _STACKED}
     samples = tuple(s for r in ordered for s in r.samples)
     return LabResults(name=name, algorithms=algorithms, seed=seed,
-                      n_trials=int(arrays["energy_j"].shape[-1]), samples=samples, **arrays)
+                      n_trials=int(arrays["energy_j"].shape[-1]), samples=samples, rho=rho,
+                      **arrays)

@@ -94,4 +94,5 @@ def run_lab(
         records = run_job(specs[0], report)
     else:
         records = _run_pool(specs, report)
-    return stack(records, name=protocol.name, algorithms=protocol.algorithms, seed=seed)
+    return stack(records, name=protocol.name, algorithms=protocol.algorithms, seed=seed,
+                 rho=protocol.config.rho)

@@ -106,6 +106,7 @@ def _curves(lab: LabResults, a: int, runs: dict[str, Window]) -> dict[str, Any]:
         out[key] = {
             "energy_log2_ratio": _log2_list(lab.energy_ratio[:, a, w.index].mean(axis=(0, 1))),
             "length_log2_ratio": _log2_list(lab.length_ratio[:, a, w.index].mean(axis=(0, 1))),
+            "cost_log2_ratio": _log2_list(lab.cost_ratio[:, a, w.index].mean(axis=(0, 1))),
             "overrun_fraction": [float(v) for v in lab.overrun[:, a, w.index].mean(axis=(0, 1))],
         }
     return out
@@ -164,6 +165,7 @@ def summarise(lab: LabResults) -> dict[str, Any]:
     bounds = _bounds(lab)
     summary: dict[str, Any] = {}
     shannon: dict[str, Any] = {}
+    cost: dict[str, Any] = {}
     gaps: dict[str, float] = {}
     best = bounds["best_policy_ratio"]
     for a, algo in enumerate(lab.algorithms):
@@ -171,6 +173,8 @@ def summarise(lab: LabResults) -> dict[str, Any]:
                          for rk, rw in runs.items()}
         shannon[algo] = {rk: float(lab.shannon_efficiency[:, a, rw.index].mean())
                          for rk, rw in runs.items()}
+        cost[algo] = {rk: {tk: float(lab.cost_ratio[:, a, rw.index, tw.index].mean())
+                           for tk, tw in trials.items()} for rk, rw in runs.items()}
         late = summary[algo]["late"]["last21"]["energy_ratio"]
         gaps[algo] = late / best if math.isfinite(best) and best > 0 else math.nan
     return {
@@ -184,6 +188,7 @@ def summarise(lab: LabResults) -> dict[str, Any]:
                     "trials": {k: w.label() for k, w in trials.items()}},
         "summary": summary,
         "shannon_efficiency": shannon,
+        "cost_ratio": cost,
         "bounds": bounds,
         "gap_to_best_policy": gaps,
         "curves": {algo: _curves(lab, a, runs) for a, algo in enumerate(lab.algorithms)},

@@ -63,7 +63,9 @@ def test_smoke_run_writes_results_summary_and_plots(smoke: tuple[int, Path]) -> 
     assert b["best_policy_problems"] == 2
     assert set(body["metapolicy"]) == {"pgrl-mu", "autodetect"}
     assert body["metapolicy"]["pgrl-mu"]["runs"] == [8, 10]
-    for name in ("energy_vs_trial", "length_vs_trial", "runs", "metapolicy", "trajectory"):
+    assert body["cost_ratio"]["reference"]["late"]["last21"] == 1.0
+    for name in ("energy_vs_trial", "length_vs_trial", "cost_vs_trial", "runs", "metapolicy",
+                 "trajectory"):
         assert (out / f"{name}.png").read_bytes()[:8] == PNG_MAGIC
     assert set(body["plots"]) == {p.name for p in out.glob("*.png")}
     md = (out / "summary.md").read_text()

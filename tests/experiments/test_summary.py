@@ -100,6 +100,10 @@ def test_summary_ratios_by_hand() -> None:
     assert_allclose(late_last["energy_ratio"], 0.375, rtol=1e-12)
     assert_allclose(late_last["length_ratio"], 1.725, rtol=1e-12)
     assert late_last["overrun_fraction"] == 0.5
+    # cost = energy + overrun^3: experiment 1's last trial overruns 90 − 80 = 10 m → 1000;
+    # mean((50 + 0)/100, (50 + 1000)/200) = mean(0.5, 5.25) = 2.875.
+    assert_allclose(body["cost_ratio"]["pgrl"]["late"]["last21"], 2.875, rtol=1e-12)
+    assert_allclose(body["cost_ratio"]["pgrl"]["early"]["first20"], 0.375, rtol=1e-12)
     early_first = body["summary"]["pgrl"]["early"]["first20"]
     assert_allclose(early_first["length_ratio"], (1.2 + 1.75) / 2, rtol=1e-12)
     assert early_first["overrun_fraction"] == 0.0
