@@ -111,6 +111,8 @@ def upload(conn: mavutil.mavfile, items: list[dict], *, timeout_s: float = 30.0)
                 conn.mav.mission_count_send(1, 1, len(items), 0)
                 last_heard = time.monotonic()
             continue
+        if msg.target_system not in (0, conn.mav.srcSystem) or msg.mission_type != 0:
+            continue  # addressed to another peer (e.g. one a fuzzed frame forged), or a fence/rally
         last_heard = time.monotonic()
         if msg.get_type() == "MISSION_ACK":
             return int(msg.type)

@@ -101,8 +101,14 @@ def test_fuzz_10000_frames_then_still_answers(sitl) -> None:
         conn.recv_match(blocking=True, timeout=0.1)
     assert proc.poll() is None
     assert conn.recv_match(type="HEARTBEAT", blocking=True, timeout=3) is not None
-    # A mutated COUNT may have opened an upload from us: a fresh COUNT restarts it.
-    assert upload(conn, items(2)) == 0
+    # A mutated COUNT may have opened an upload from us (a fresh COUNT restarts it) or, with a
+    # mutated source id, from a forged peer: then we are DENIED until the vehicle abandons that
+    # transfer (abandon_s = 5 s of silence), after which our upload must go through.
+    result = upload(conn, items(2))
+    if result == 14:  # MAV_MISSION_DENIED
+        time.sleep(5.5)
+        result = upload(conn, items(2))
+    assert result == 0
     assert len(download(conn)) == 2
 
 
