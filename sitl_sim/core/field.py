@@ -28,7 +28,6 @@ on the other lanes of the batch.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -242,16 +241,17 @@ def _probe(lanes: FieldLanes, pose: Pose, has_data: BoolArray) -> FloatArray:
 
 
 def _select(lanes: FieldLanes, snr: FloatArray, has_data: BoolArray, assigned: IntArray,
-            on_circle: BoolArray, active: BoolArray) -> tuple[IntArray, BoolArray]:
+            on_circle: BoolArray, active: BoolArray | None) -> tuple[IntArray, BoolArray]:
     """Served node index (L,) (0 where nobody) and whether anybody is served (L,)."""
+    opportunistic = lanes.learning[:, 0] & ~on_circle
     if snr.shape[1] == 1:
-        best = np.zeros(len(assigned), dtype=np.intp)
+        # One node: the best and the assigned node are both index 0.
+        idx = np.zeros(len(assigned), dtype=np.intp)
     else:
         best = np.argmax(np.where(has_data, snr, -1.0), axis=1)
-    opportunistic = lanes.learning[:, 0] & ~on_circle
-    idx = np.where(opportunistic, best, np.maximum(assigned, 0))
-    served = pick(has_data, idx) & active & (opportunistic | (assigned >= 0))
-    return idx, served
+        idx = np.where(opportunistic, best, np.maximum(assigned, 0))
+    served = pick(has_data, idx) & (opportunistic | (assigned >= 0))
+    return idx, served if active is None else served & active
 
 
 def pick(values: npt.NDArray[np.generic], idx: IntArray) -> npt.NDArray[np.generic]:
@@ -271,19 +271,26 @@ def _power_and_eligibility(lanes: FieldLanes, idx: IntArray, s_db: FloatArray,
     z = np.minimum(phi * (pick(lanes.rt_db, idx) - s_db), _EXP_CLIP)
     sig = 1.0 / (1.0 + np.exp(z))
     mean = p_t * sig
-    bounded = np.minimum(np.maximum(mean, 0.0), 1.0)
-    if lanes.any_random:
-        sigma = pick(lanes.sigma_frac, idx)
-        random = sigma > 0.0
+    if not lanes.any_random:
+        u = np.minimum(np.maximum(mean, 0.0), 1.0)
+        e_p = e_rt = np.zeros_like(u)
+        return np.where(failsafe, 1.0, u), e_p, e_rt
+    sigma = pick(lanes.sigma_frac, idx)
+    random = sigma > 0.0
+    if random.all():
+        # The masks below would select every element: skip them (same result, fewer calls).
+        u = truncated_normal(mean, sigma, 0.0, 1.0, uniform)
+        scaled = (u - mean) / np.square(sigma)
+        if failsafe.any():
+            scaled = np.where(failsafe, 0.0, scaled)
+    else:
+        bounded = np.minimum(np.maximum(mean, 0.0), 1.0)
         safe_sigma = np.where(random, sigma, 1.0)
         u = np.where(random, truncated_normal(mean, safe_sigma, 0.0, 1.0, uniform), bounded)
         scaled = np.where(random & ~failsafe, (u - mean) / np.square(safe_sigma), 0.0)
-        e_p = scaled * sig
-        e_rt = -p_t * phi * sig * (1.0 - sig) * scaled
-    else:
-        u = bounded
-        e_p = e_rt = np.zeros_like(u)
-    return np.where(failsafe, 1.0, u), e_p, e_rt
+    e_p = scaled * sig
+    e_rt = -p_t * phi * sig * (1.0 - sig) * scaled
+    return (np.where(failsafe, 1.0, u) if failsafe.any() else u), e_p, e_rt
 
 
 def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
@@ -304,7 +311,7 @@ def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
     flown_m : ndarray, shape (L,)
         Path length flown so far, including this step [m] (failsafe test d > d_max).
     active : ndarray of bool, shape (L,), optional
-        Lanes to serve; finished lanes (False) exchange nothing. Default all.
+        Lanes to serve; finished lanes (False) exchange nothing. Default (None) all.
 
     Returns
     -------
@@ -312,32 +319,49 @@ def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
         The new state; ``served_node``, ``power_w`` and ``probe_snr`` describe this step.
     """
     lanes = state.lanes
-    n_lanes = lanes.req_bits.shape[0]
-    active = np.ones(n_lanes, dtype=bool) if active is None else active
     col = state.k % UNIFORM_BLOCK
     uniforms = state.uniforms if col or state.k == 0 else _draw_block(state.rngs)
     has_data = state.remaining_bits > 0.0
     snr = _probe(lanes, pose, has_data)
     idx, served = _select(lanes, snr, has_data, assigned_node, on_circle, active)
-    sel = (idx[:, None] == lanes.node_ids) & served[:, None]
-    failsafe = state.failsafe | (active & (flown_m > lanes.d_max_m))
+    beyond = flown_m > lanes.d_max_m
+    failsafe = state.failsafe | (beyond if active is None else active & beyond)
+    if not served.any():
+        # Nobody talks (every tour's leg to c): no draw is used, nothing changes but time.
+        n_lanes = len(idx)
+        return FieldState(
+            lanes=lanes, remaining_bits=state.remaining_bits, energy_j=state.energy_j,
+            elig_p_target=state.elig_p_target, elig_rt=state.elig_rt, failsafe=failsafe,
+            uniforms=uniforms, rngs=state.rngs, k=state.k + 1,
+            served_node=np.full(n_lanes, -1, dtype=np.intp), power_w=np.zeros(n_lanes),
+            probe_snr=snr)
+    everyone = served.all()
     snr_served = pick(snr, idx)
     u, e_p, e_rt = _power_and_eligibility(lanes, idx, radio.snr_db(snr_served),
                                           uniforms[:, col], failsafe)
-    u = np.where(served, u, 0.0)
+    if not everyone:
+        u = np.where(served, u, 0.0)
     bits = radio.shannon_rate_bps(u * snr_served, bandwidth_hz=lanes.bandwidth_hz[:, 0])
     bits = bits * lanes.dt_s
     need = pick(state.remaining_bits, idx)
-    complete = served & (bits >= need)
+    complete = bits >= need if everyone else served & (bits >= need)
     frac = np.where(complete, need / np.where(complete, bits, 1.0), 1.0)
     power_w = u * lanes.p_max_w[:, 0]
     left = np.where(complete[:, None], 0.0, state.remaining_bits - bits[:, None])
-    remaining = np.where(sel, left, state.remaining_bits)
-    return dataclasses.replace(
-        state, remaining_bits=remaining,
-        energy_j=state.energy_j + np.where(sel, (power_w * lanes.dt_s * frac)[:, None], 0.0),
-        elig_p_target=state.elig_p_target + np.where(sel, e_p[:, None], 0.0),
-        elig_rt=state.elig_rt + np.where(sel, e_rt[:, None], 0.0),
-        failsafe=failsafe, uniforms=uniforms, k=state.k + 1,
-        served_node=np.where(served, idx, -1), power_w=power_w,
+    # sel: the (lane, node) cells that exchanged data this step.
+    sel = None if everyone and lanes.node_ids.size == 1 else (
+        (idx[:, None] == lanes.node_ids) & served[:, None])
+    charged = (power_w * lanes.dt_s * frac)[:, None]
+    if sel is None:
+        remaining, energy = left, state.energy_j + charged
+        elig_p, elig_rt = state.elig_p_target + e_p[:, None], state.elig_rt + e_rt[:, None]
+    else:
+        remaining = np.where(sel, left, state.remaining_bits)
+        energy = state.energy_j + np.where(sel, charged, 0.0)
+        elig_p = state.elig_p_target + np.where(sel, e_p[:, None], 0.0)
+        elig_rt = state.elig_rt + np.where(sel, e_rt[:, None], 0.0)
+    return FieldState(
+        lanes=lanes, remaining_bits=remaining, energy_j=energy, elig_p_target=elig_p,
+        elig_rt=elig_rt, failsafe=failsafe, uniforms=uniforms, rngs=state.rngs, k=state.k + 1,
+        served_node=idx if everyone else np.where(served, idx, -1), power_w=power_w,
         probe_snr=snr)

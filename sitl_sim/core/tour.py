@@ -29,7 +29,6 @@ on-circle latch (``guidance.on_circle``); each call consumes one uniform of the 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -247,57 +246,91 @@ def _command(state: TourState) -> tuple[FloatArray, BoolArray]:
     x, y, h = state.x_m, state.y_m, state.heading_rad
     tx, ty = state.target_x_m, state.target_y_m
     final = state.assigned_node < 0
-    approach = guidance.loiter_approach_turn_rate_rps(
-        x, y, h, tx, ty, radius_m=ln.radius_m, direction=ln.direction, omega_rps=ln.omega_rps,
-        dt_s=ln.dt_s)
+    any_final = final.any()
+    if any_final and final.all():
+        # Everybody is on the leg to c (one lane: the end of every tour): goto only.
+        return guidance.goto_turn_rate_rps(x, y, h, tx, ty, state.guard, radius_m=ln.radius_m,
+                                           omega_rps=ln.omega_rps, dt_s=ln.dt_s)
     loiter = ln.direction * ln.omega_rps
-    turn = np.where(state.on_circle, loiter, approach)
-    if not np.any(final):
+    if state.on_circle.all():
+        # Every lane circles its waypoint: the approach rule would be thrown away.
+        turn = loiter
+    else:
+        approach = guidance.loiter_approach_turn_rate_rps(
+            x, y, h, tx, ty, radius_m=ln.radius_m, direction=ln.direction,
+            omega_rps=ln.omega_rps, dt_s=ln.dt_s)
+        turn = np.where(state.on_circle, loiter, approach) if state.on_circle.any() else approach
+    if not any_final:
         return turn, state.guard
     goto, guard = guidance.goto_turn_rate_rps(x, y, h, tx, ty, state.guard, radius_m=ln.radius_m,
                                               omega_rps=ln.omega_rps, dt_s=ln.dt_s)
     return np.where(final, goto, turn), final & guard
 
 
-def step_tours(state: TourState) -> TourState:
-    """Advance every live lane by one Δt, in the order of the module docstring."""
+def _fly(state: TourState, turn: FloatArray, live: BoolArray | None
+         ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Step 2 (x, y, heading, turn, speed); ``live`` None = every lane flies (no masking)."""
     ln = state.lanes
-    live = ~state.done
-    turn, guard = _command(state)
+    if live is None:
+        x, y, h = kinematics.advance(state.x_m, state.y_m, state.heading_rad, turn,
+                                     speed_mps=ln.speed_mps, dt_s=ln.dt_s)
+        return x, y, h, turn, ln.speed_mps
     turn = np.where(live, turn, state.turn_rate_rps)
     # Finished lanes fly at speed 0, so they stay exactly where they are.
     speed = np.where(live, ln.speed_mps, 0.0)
     x, y, h = kinematics.advance(state.x_m, state.y_m, state.heading_rad, turn * live,
                                  speed_mps=speed, dt_s=ln.dt_s)
-    h = np.where(live, h, state.heading_rad)
+    return x, y, np.where(live, h, state.heading_rad), turn, speed
+
+
+def step_tours(state: TourState) -> TourState:
+    """Advance every live lane by one Δt, in the order of the module docstring.
+
+    When no lane is done (always, for the SITL's single lane) the ``live`` masks are skipped:
+    they would select every element, so the result is the same to the bit, with fewer numpy calls.
+    """
+    ln = state.lanes
+    live = ~state.done if state.done.any() else None
+    turn, guard = _command(state)
+    x, y, h, turn, speed = _fly(state, turn, live)
     roll = kinematics.roll_rad(turn)
     flown = state.flown_m + speed * ln.dt_s
     leg, on_circle, node = state.leg, state.on_circle, state.assigned_node
     tx, ty = state.target_x_m, state.target_y_m
-    abort = live & ~state.aborted & (flown > ln.d_hardmax_m)
-    if np.any(abort):
+    aborted = state.aborted
+    over = flown > ln.d_hardmax_m
+    abort = (over & ~state.aborted if live is None else live & ~state.aborted & over
+             ) if over.any() else None
+    if abort is not None and abort.any():
+        aborted = aborted | abort
         leg = np.where(abort, ln.n_legs, leg)
         on_circle = on_circle & ~abort
         guard = guard & ~abort
         tx, ty, node = _targets(ln, leg)
-    final = node < 0
+    looping = node >= 0
     dist_m = np.hypot(tx - x, ty - y)
-    on_circle = on_circle | ((dist_m <= ln.arrival_m) & ~final & live)
-    reached = live & final & (dist_m <= ln.acceptance_m)
+    near_end = dist_m <= ln.acceptance_m
+    arrived = (dist_m <= ln.arrival_m) & looping
+    on_circle = on_circle | (arrived if live is None else arrived & live)
+    reached = ~looping & near_end if live is None else live & ~looping & near_end
     pose = field.Pose(x_m=x, y_m=y, z_m=ln.altitude_m, heading_rad=h, roll_rad=roll)
-    field_on_circle = on_circle & ~final
+    field_on_circle = on_circle & looping
     fs = field.step_field(state.field, pose, assigned_node=node, on_circle=field_on_circle,
                           flown_m=flown, active=live)
     field_node = node
-    release = field_on_circle & live & (field.pick(fs.remaining_bits, np.maximum(node, 0)) <= 0.0)
-    if np.any(release):
+    release = field_on_circle & (field.pick(fs.remaining_bits, np.maximum(node, 0)) <= 0.0)
+    if live is not None:
+        release = release & live
+    if release.any():
         leg = np.where(release, leg + 1, leg)
         on_circle = on_circle & ~release
         guard = guard & ~release
         tx, ty, node = _targets(ln, leg)
-    return dataclasses.replace(
-        state, field=fs, x_m=x, y_m=y, heading_rad=h, roll_rad=roll, turn_rate_rps=turn,
-        flown_m=flown, leg=leg, on_circle=on_circle, guard=guard, target_x_m=tx, target_y_m=ty,
-        assigned_node=node, field_assigned_node=field_node, field_on_circle=field_on_circle,
-        done=state.done | reached, reached_end=state.reached_end | reached,
-        aborted=state.aborted | abort, steps=state.steps + live)
+    # Built directly rather than by dataclasses.replace: that costs as much as the kinematics.
+    return TourState(
+        lanes=ln, field=fs, lane_index=state.lane_index, x_m=x, y_m=y, heading_rad=h,
+        roll_rad=roll, turn_rate_rps=turn, flown_m=flown, leg=leg, on_circle=on_circle,
+        guard=guard, target_x_m=tx, target_y_m=ty, assigned_node=node,
+        field_assigned_node=field_node, field_on_circle=field_on_circle,
+        done=state.done | reached, reached_end=state.reached_end | reached, aborted=aborted,
+        steps=state.steps + (1 if live is None else live))
