@@ -167,9 +167,10 @@ def test_gcs_sigkilled_three_times_resumes_to_the_same_state(baseline: RunStore,
                                                              tmp_path: Path) -> None:
     out = tmp_path / "killed"
     rng = np.random.default_rng(11)
-    # Three seeded moments spread over the run: once trial n is logged, wait 0-0.4 s more.
-    after = sorted(rng.choice(np.arange(1, 11), size=3, replace=False).tolist())
-    extra_s = rng.uniform(0.0, 0.4, size=3)
+    # Three seeded moments spread over the run: once trial n is logged, wait 0-0.15 s more
+    # (at ≈ 5 tours/s that is at most one more tour, so every kill lands before the run ends).
+    after = sorted(rng.choice(np.arange(1, 9), size=3, replace=False).tolist())
+    extra_s = rng.uniform(0.0, 0.15, size=3)
     seen = []
     for k, (n, wait_s) in enumerate(zip(after, extra_s, strict=True)):
         proc = _gcs(out, *(["--resume"] if k else []))
