@@ -46,6 +46,8 @@ def _erfcx_table() -> FloatArray:
 
 
 _ERFCX_COEF = _erfcx_table()
+_ERFCX_COEF_T = np.ascontiguousarray(_ERFCX_COEF.T)
+"""(degree+1, pieces): one row per power, so a gather gives each power's coefficients in a row."""
 
 # Acklam's inverse-normal coefficients (central region a/b, tails c/d).
 _A = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02,
@@ -67,11 +69,12 @@ def _erfc_nonneg(ax: FloatArray) -> FloatArray:
     t = scaled - idx
     t *= 2.0
     t -= 1.0
-    coef = _ERFCX_COEF[idx]
-    acc = coef[..., 0].copy()
-    for j in range(1, _DEGREE + 1):
+    coef = _ERFCX_COEF_T[:, idx]
+    acc = coef[0] * t
+    acc += coef[1]
+    for j in range(2, _DEGREE + 1):
         acc *= t
-        acc += coef[..., j]
+        acc += coef[j]
     # exp(-x²) underflows harmlessly to 0 beyond the table; keep the argument bounded anyway.
     acc *= np.exp(-np.square(np.minimum(ax, _X_MAX)))
     return np.where(ax < _X_MAX, acc, 0.0)
@@ -107,9 +110,12 @@ def norm_cdf(x: npt.ArrayLike) -> FloatArray:
 
 
 def _poly(coefs: tuple[float, ...], x: FloatArray) -> FloatArray:
-    acc = np.full_like(x, coefs[0])
-    for c in coefs[1:]:
-        acc = acc * x + c
+    # Horner, in place after the first step (the same products and sums as acc = acc·x + c).
+    acc = coefs[0] * x
+    acc += coefs[1]
+    for c in coefs[2:]:
+        acc *= x
+        acc += c
     return acc
 
 
@@ -119,7 +125,7 @@ def _ppf_lower(p: FloatArray) -> FloatArray:
     r = q * q
     x = q * _poly(_A, r) / _poly((*_B, 1.0), r)
     tail = p < _P_LOW
-    if np.any(tail):
+    if tail.any():
         # The tail form only where needed: typically a few percent of the draws.
         s = np.sqrt(-2.0 * np.log(p[tail]))
         x[tail] = _poly(_C, s) / _poly((*_D, 1.0), s)
