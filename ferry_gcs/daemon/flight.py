@@ -23,7 +23,11 @@ log = logging.getLogger(__name__)
 
 
 class Vehicle(Protocol):
-    """What ``fly_tour`` needs of a vehicle (``ferry_gcs.mavlink.VehicleClient``)."""
+    """What ``fly_tour`` needs of a vehicle (``ferry_gcs.mavlink.VehicleClient``).
+
+    ``hold()`` (mode LOITER before the upload) is used when the vehicle has it; scripted test
+    vehicles without a mode may leave it out.
+    """
 
     def wait_vehicle(self, timeout_s: float) -> Any: ...
     def push_node_params(self, component: int, values: dict[str, float]) -> dict[str, float]: ...
@@ -102,7 +106,7 @@ class HeartbeatWatch:
 def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
              wall_clock: Any = time.time, watch: HeartbeatWatch | None = None,
              heartbeat_loss_s: float = 3.0) -> FlightResult:
-    """Push, upload (verified), start, follow and collect one tour.
+    """Hold, push, upload (verified), start, follow and collect one tour.
 
     Raises
     ------
@@ -111,6 +115,10 @@ def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
     TourAborted
         The report came back with the ABORTED flag.
     """
+    hold = getattr(vehicle, "hold", None)
+    if hold is not None:
+        # Park the aircraft (LOITER) before anything of the next tour changes on board.
+        _step("hold", hold)
     nodes = {comp: _step(f"node {comp} params", vehicle.push_node_params, comp, values)
              for comp, values in setup.node_params.items()}
     radio = _step("radio params", vehicle.push_radio_params, setup.radio_params)

@@ -33,6 +33,9 @@ class SplitVehicle:
     def push_radio_params(self, values: Mapping[str, float]) -> dict[str, float]:
         return self.field.push_radio_params(values)
 
+    def hold(self) -> None:
+        self.autopilot.hold()
+
     def upload_mission(self, items: Sequence[Any]) -> Any:
         return self.autopilot.upload_mission(items)
 

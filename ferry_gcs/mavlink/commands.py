@@ -21,6 +21,7 @@ __all__ = [
     "MAV_CMD_REQUEST_MESSAGE",
     "MAV_CMD_SET_MESSAGE_INTERVAL",
     "PLANE_MODE_AUTO",
+    "PLANE_MODE_LOITER",
     "CommandRejected",
     "CommandTransaction",
     "arm",
@@ -41,6 +42,8 @@ MAV_RESULT_IN_PROGRESS = 5
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 PLANE_MODE_AUTO = 10
 """ArduPlane custom mode number of AUTO (MAVLINK.md §2.1)."""
+PLANE_MODE_LOITER = 12
+"""ArduPlane custom mode number of LOITER (MAVLINK.md §2.1)."""
 
 _RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
                  4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}

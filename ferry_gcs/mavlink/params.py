@@ -3,7 +3,10 @@
 A component answers PARAM_SET by broadcasting PARAM_VALUE with the value it now holds, also
 when it refused the set (then the old value). So a set is confirmed when the echo equals the
 wanted value in REAL32, and refused when the echo differs: ``ParamRefused`` names the param.
-Sets go one at a time, in the order given (the ferry radio's TOUR_ID must come last).
+``ParamSetTransaction`` sets one at a time, in the order given; ``ParamSetBatch`` sends every set
+at once and collects the echoes in any order, re-sending only the unconfirmed ones on a timeout
+(one round trip instead of one per param). Either way nothing counts as set until echoed; a
+param that must come last (the ferry radio's TOUR_ID) goes in a batch of its own afterwards.
 """
 
 from __future__ import annotations
@@ -24,7 +27,8 @@ from ferry_gcs.mavlink.messages import (
     Target,
 )
 
-__all__ = ["ParamFetchAll", "ParamRead", "ParamRefused", "ParamSetTransaction", "as_real32"]
+__all__ = ["ParamFetchAll", "ParamRead", "ParamRefused", "ParamSetBatch", "ParamSetTransaction",
+           "as_real32"]
 
 _MAX_ID_CHARS = 16
 _READS_PER_RETRY = 8
@@ -99,6 +103,61 @@ class ParamSetTransaction(Machine[dict[str, float]]):
 
     def _waiting_for(self) -> str:
         return f"echo of {self._order[self._index][0]}"
+
+
+class ParamSetBatch(Machine[dict[str, float]]):
+    """Every PARAM_SET at once, each confirmed by its echo; ``result`` = confirmed values.
+
+    Echoes may come in any order. A timeout re-sends the sets still unconfirmed (and only
+    those); each new echo is progress, so the retry budget counts silences, not params.
+    """
+
+    accepts = frozenset({ParamValue})
+
+    def __init__(self, values: Mapping[str, float], *, target: Target, gcs: Target = GCS,
+                 timeouts: Timeouts | None = None) -> None:
+        super().__init__(target=target, gcs=gcs, timeouts=timeouts,
+                         what=f"param set on component {target.component}")
+        for name, value in values.items():
+            _check_name(name)
+            if math.isnan(value):
+                raise ValueError(f"param {name}: NaN cannot be set")
+        self._wanted = dict(values)
+        self._confirmed: dict[str, float] = {}
+
+    def start(self) -> list[Message]:
+        """Send every PARAM_SET (done at once when there is nothing to set)."""
+        if not self._wanted:
+            return self._finish({})
+        return self._send(self._sets(), wait_s=self.timeouts.ack_s)
+
+    def on_message(self, msg: Message) -> list[Message]:
+        """Check each echo against its set; raise ``ParamRefused`` when one differs."""
+        if self._done or not isinstance(msg, ParamValue) or not self.relevant(msg):
+            return []
+        name = msg.param_id
+        if name not in self._wanted or name in self._confirmed:
+            return []
+        wanted = self._wanted[name]
+        if as_real32(msg.param_value) != as_real32(wanted):
+            raise ParamRefused(name, self.target.component, wanted, msg.param_value)
+        self._confirmed[name] = msg.param_value
+        if len(self._confirmed) == len(self._wanted):
+            return self._finish({n: self._confirmed[n] for n in self._wanted})
+        self._progress += 1
+        self._retries = 0
+        self._pending = self._sets()
+        return []
+
+    def _sets(self) -> list[Message]:
+        return [ParamSet(target_system=self.target.system,
+                         target_component=self.target.component, param_id=name,
+                         param_value=float(value), param_type=MAV_PARAM_TYPE_REAL32)
+                for name, value in self._wanted.items() if name not in self._confirmed]
+
+    def _waiting_for(self) -> str:
+        missing = [n for n in self._wanted if n not in self._confirmed]
+        return f"echo of {', '.join(missing)}"
 
 
 class ParamRead(Machine[float]):

@@ -37,7 +37,7 @@ from ferry_gcs.mavlink.mission_protocol import (
     MissionSetCurrent,
     MissionUpload,
 )
-from ferry_gcs.mavlink.params import ParamFetchAll, ParamSetTransaction
+from ferry_gcs.mavlink.params import ParamFetchAll, ParamSetBatch
 from ferry_gcs.mavlink.report import TourReportCollect
 
 __all__ = ["NODE_COMPONENT_BASE", "RADIO_COMPONENT", "TourProgress", "VehicleClient",
@@ -120,9 +120,9 @@ class VehicleClient:
 
     # -- params -------------------------------------------------------------------------------
     def push_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
-        """Set each param on ``component`` in order, each confirmed by its echo."""
+        """Set the params on ``component``, all sent at once, each confirmed by its echo."""
         target = Target(system=self.autopilot.system, component=component)
-        machine = ParamSetTransaction(values, target=target, timeouts=self.timeouts)
+        machine = ParamSetBatch(values, target=target, timeouts=self.timeouts)
         return self._run(machine)  # type: ignore[return-value]
 
     def push_node_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
@@ -130,11 +130,15 @@ class VehicleClient:
         return self.push_params(component, values)
 
     def push_radio_params(self, values: Mapping[str, float]) -> dict[str, float]:
-        """Set the ferry radio's params; TOUR_ID always goes last (it arms the next tour)."""
-        ordered = {k: v for k, v in values.items() if k != "TOUR_ID"}
+        """Set the ferry radio's params; TOUR_ID goes last (it arms the next tour).
+
+        The others go as one batch; TOUR_ID is sent once all of them are echoed.
+        """
+        confirmed = self.push_params(self.radio.component,
+                                     {k: v for k, v in values.items() if k != "TOUR_ID"})
         if "TOUR_ID" in values:
-            ordered["TOUR_ID"] = values["TOUR_ID"]
-        return self.push_params(self.radio.component, ordered)
+            confirmed |= self.push_params(self.radio.component, {"TOUR_ID": values["TOUR_ID"]})
+        return confirmed
 
     def fetch_params(self, component: int) -> dict[str, float]:
         """Every param of ``component`` (PARAM_REQUEST_LIST)."""
@@ -177,6 +181,16 @@ class VehicleClient:
         hb = self.last_heartbeat
         return (hb is not None and bool(hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
                 and hb.custom_mode == commands.PLANE_MODE_AUTO)
+
+    def hold(self) -> None:
+        """Mode LOITER, before the next tour's mission goes up.
+
+        An aircraft left armed in AUTO after a tour may fly a newly uploaded mission's items at
+        once (the project's SITL does), i.e. before the read-back has verified them; in LOITER
+        it circles until ``start_tour`` puts it back in AUTO at item 1.
+        """
+        self._run(commands.set_mode(commands.PLANE_MODE_LOITER, target=self.autopilot,
+                                    timeouts=self.timeouts))
 
     def start_tour(self) -> str:
         """Start the uploaded tour; returns how (``mission_start`` or ``auto_arm``).
