@@ -1,0 +1,69 @@
+"""fly_tour's order of steps: hold (when the vehicle has one) before anything of the tour changes."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from daemon.lab_vehicle import LabVehicle
+from ferry_gcs.config import MissionSpec
+from ferry_gcs.daemon.flight import fly_tour
+from ferry_gcs.daemon.service import reference_proposal
+from ferry_gcs.daemon.tour_setup import tour_setup
+from ferry_gcs.errors import LinkError
+from sitl_sim.core.spec import World
+
+
+class _Recording(LabVehicle):
+    """LabVehicle that also has a mode, and logs each call."""
+
+    def __init__(self, *args: Any, hold_fails: bool = False, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.calls: list[str] = []
+        self.hold_fails = hold_fails
+
+    def hold(self) -> None:
+        self.calls.append("hold")
+        if self.hold_fails:
+            raise LinkError("set mode 12: MAV_RESULT=4 FAILED")
+
+    def push_node_params(self, component: int, values: Any) -> dict[str, float]:
+        self.calls.append("node")
+        return super().push_node_params(component, values)
+
+    def push_radio_params(self, values: Any) -> dict[str, float]:
+        self.calls.append("radio")
+        return super().push_radio_params(values)
+
+    def upload_mission(self, items: Any) -> Any:
+        self.calls.append("upload")
+        return super().upload_mission(items)
+
+    def start_tour(self) -> str:
+        self.calls.append("start")
+        return super().start_tour()
+
+
+def _setup(mission: MissionSpec) -> Any:
+    return tour_setup(mission, reference_proposal(mission), tour_id=4, d_max_m=None)
+
+
+def test_hold_comes_first_and_the_tour_is_flown(mission: MissionSpec, world: World) -> None:
+    vehicle = _Recording(world, mission, seed=1)
+    result = fly_tour(vehicle, _setup(mission), tour_timeout_s=5.0)
+    assert vehicle.calls == ["hold", "node", "radio", "upload", "start"]
+    assert result.report.tour_id == 4 and result.report.length_m > 40.0  # a -> node -> c
+
+
+def test_a_refused_hold_aborts_the_attempt_before_any_push(mission: MissionSpec,
+                                                          world: World) -> None:
+    vehicle = _Recording(world, mission, seed=1, hold_fails=True)
+    with pytest.raises(LinkError, match=r"^hold: set mode 12: MAV_RESULT=4 FAILED"):
+        fly_tour(vehicle, _setup(mission), tour_timeout_s=5.0)
+    assert vehicle.calls == ["hold"]
+
+
+def test_a_vehicle_without_hold_is_flown_as_before(mission: MissionSpec, world: World) -> None:
+    result = fly_tour(LabVehicle(world, mission, seed=1), _setup(mission), tour_timeout_s=5.0)
+    assert result.report.tour_id == 4
