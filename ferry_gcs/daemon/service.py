@@ -3,7 +3,8 @@
 Per trial, in the paper's order: ``propose`` (agent) → ``fly`` (clamp into the geofence, push
 node and radio params, upload + verify, start, follow under a watchdog, fetch the report) →
 ``learn`` (agent.observe) → ``persist`` (append the trial to trials.jsonl with fsync, then the
-checkpoint atomically). A refused mission, a lost link, a missing or aborted report abort the
+checkpoint atomically, written by a thread while the next tour flies: never more than the one
+trial behind the log that resume re-derives). A refused mission, a lost link, a missing or aborted report abort the
 attempt WITHOUT learning; it is flown again (same proposal, same TOUR_ID, so the SITL draws the
 same) up to ``max_attempts`` times, then the run fails with the reason (exit 1).
 
@@ -158,9 +159,13 @@ class LearningDaemon:
         self.metrics.reset()
         for rec in trials:
             self._dump_metrics(rec)
-        for index in range(len(trials), self.settings.trials):
-            trials.append(self.run_trial(index))
-        self._end_run(len(trials))
+        try:
+            for index in range(len(trials), self.settings.trials):
+                trials.append(self.run_trial(index))
+            self._end_run(len(trials))
+        finally:
+            # A failed run still leaves its last checkpoint on disk before we return.
+            self.store.flush()
         return trials
 
     def fly_reference(self) -> dict[str, Any]:
@@ -197,7 +202,8 @@ class LearningDaemon:
         record = self._record(index, proposal, setup, flight, update.as_dict(), attempts,
                               theta_before)
         self.store.append_trial(record)
-        self._checkpoint(index + 1, ended=False)
+        # The trial is done (fsync'd line); its checkpoint is written while the next tour flies.
+        self._checkpoint(index + 1, ended=False, background=True)
         self._dump_metrics(record)
         if self.on_trial is not None:
             self.on_trial(TrialSummary(**record["summary"]))
@@ -297,13 +303,13 @@ class LearningDaemon:
         self._checkpoint(n_trials, ended=True, run_update=run_update)
 
     def _checkpoint(self, trials_done: int, *, ended: bool,
-                    run_update: dict[str, Any] | None = None) -> None:
+                    run_update: dict[str, Any] | None = None, background: bool = False) -> None:
         assert self.agent is not None
         self.store.write_checkpoint({
             "version": CHECKPOINT_VERSION, "algorithm": self.settings.algorithm,
             "trials_done": trials_done, "run_ended": ended, "d_max_m": self.d_max_m,
             "agent": self.agent.state(), "run_update": run_update,
-        })
+        }, background=background)
 
     def _learned_waypoints(self) -> list[list[float]]:
         assert self.agent is not None

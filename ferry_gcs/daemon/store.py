@@ -16,6 +16,11 @@ Crash safety: a trial is *done* once its line is in trials.jsonl. The checkpoint
 line by one trial (a crash between the append and the rename); ``RunStore.open`` reports both
 counts and the daemon re-derives the missing checkpoint by re-observing the logged report. A torn
 last line (a crash inside ``write``) is cut off, so the tour is flown again.
+
+``write_checkpoint(..., background=True)`` serialises the checkpoint at once and leaves the
+write (tmp + fsync + rename + directory fsync, ~10 ms on a loaded disk) to a thread, so it
+overlaps the next tour's flight. Every other access to the folder first waits for that write
+(``flush``), so the lag stays at most the one trial that resume already handles.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import json
 import logging
 import os
 import shlex
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -124,6 +130,27 @@ class RunStore:
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
+        self._writer: threading.Thread | None = None
+        self._write_error: BaseException | None = None
+
+    def flush(self) -> None:
+        """Wait for a background checkpoint write; re-raise its error (e.g. ``OSError``)."""
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            writer.join()
+        error, self._write_error = self._write_error, None
+        if error is not None:
+            raise error
+
+    def _write_in_background(self, path: Path, text: str) -> None:
+        def write() -> None:
+            try:
+                atomic_write_text(path, text)
+            except BaseException as exc:  # handed to the next flush(), in the daemon's thread
+                self._write_error = exc
+
+        self._writer = threading.Thread(target=write, name="checkpoint-writer")
+        self._writer.start()
 
     def file(self, name: str) -> Path:
         """The path of a file in the run folder."""
@@ -164,25 +191,38 @@ class RunStore:
     def append_trial(self, record: Mapping[str, Any]) -> None:
         """Append one trial record as one line and fsync it: from now on the trial is done."""
         line = json.dumps(record, separators=(",", ":"), allow_nan=True) + "\n"
+        self.flush()
         with open(self.file(TRIALS), "a", encoding="utf-8") as fh:
             fh.write(line)
             fh.flush()
             os.fsync(fh.fileno())
 
-    def write_checkpoint(self, checkpoint: Mapping[str, Any]) -> None:
-        """Replace checkpoint.json atomically."""
-        atomic_write_text(self.file(CHECKPOINT), json.dumps(checkpoint, indent=1) + "\n")
+    def write_checkpoint(self, checkpoint: Mapping[str, Any], *, background: bool = False
+                         ) -> None:
+        """Replace checkpoint.json atomically; ``background``: return before it is on disk.
+
+        The text is made now either way, so later changes of ``checkpoint`` do not reach it.
+        """
+        text = json.dumps(checkpoint, indent=1) + "\n"
+        self.flush()
+        if background:
+            self._write_in_background(self.file(CHECKPOINT), text)
+        else:
+            atomic_write_text(self.file(CHECKPOINT), text)
 
     def write_reference(self, reference: Mapping[str, Any]) -> None:
         """Record the Reference tour (atomically: a half-written one is flown again)."""
+        self.flush()
         atomic_write_text(self.file(REFERENCE), json.dumps(reference, indent=1) + "\n")
 
     def trials(self) -> list[dict[str, Any]]:
         """Every complete trial record."""
+        self.flush()
         return read_trials(self.file(TRIALS))
 
     def read_json(self, name: str) -> dict[str, Any] | None:
         """A JSON file of the run folder, or None when absent."""
+        self.flush()
         path = self.file(name)
         if not path.exists():
             return None
