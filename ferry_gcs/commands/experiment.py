@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--search-runs", type=int, default=1,
                         help="runs per experiment that also get the best-policy search (1)")
+    parser.add_argument("--cluster", metavar="ADDRESS", default=None,
+                        help="run the experiments as Dask tasks: local:N (a LocalCluster of N "
+                             "workers on 127.0.0.1) or tcp://HOST:PORT (needs the cluster extra)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -41,6 +44,10 @@ def _check(args: argparse.Namespace) -> None:
         raise ConfigError(f"--trials: must be ≥ 1, got {args.trials}")
     if args.search_runs < 0:
         raise ConfigError(f"--search-runs: must be ≥ 0, got {args.search_runs}")
+    if args.cluster is not None:
+        from ferry_gcs.experiments.cluster import local_workers
+
+        local_workers(args.cluster)  # ConfigError on a malformed address
     if args.out.exists() and not args.out.is_dir():
         raise ConfigError(f"{args.out}: --out: exists and is not a folder")
 
@@ -54,7 +61,8 @@ def main(args: argparse.Namespace) -> int:
     command = "ferry-gcs experiment " + shlex.join([
         args.name, "--experiments", str(args.experiments), "--runs", str(args.runs),
         "--trials", str(trials), "--seed", str(args.seed), "--out", str(args.out),
-        "--jobs", str(args.jobs), "--search-runs", str(args.search_runs)])
+        "--jobs", str(args.jobs), "--search-runs", str(args.search_runs),
+        *(["--cluster", args.cluster] if args.cluster else [])])
     bar = None
     if not args.quiet:
         from tqdm import tqdm
@@ -62,9 +70,23 @@ def main(args: argparse.Namespace) -> int:
         bar = tqdm(total=total, unit="trial", desc=args.name, file=sys.stderr)
     t0 = time.perf_counter()
     try:
-        lab = run_lab(spec, seed=args.seed, n_experiments=args.experiments, n_runs=args.runs,
-                      n_trials=trials, jobs=args.jobs, search_runs=args.search_runs,
-                      progress=None if bar is None else bar.update)
+        progress = None if bar is None else bar.update
+        if args.cluster is not None:
+            import logging
+
+            from ferry_gcs.experiments.cluster import run_lab_on_cluster
+
+            # Dask logs every worker start/stop at INFO; the CLI shows warnings and up.
+            logging.getLogger("distributed").setLevel(logging.WARNING)
+
+            lab = run_lab_on_cluster(spec, address=args.cluster, seed=args.seed,
+                                     n_experiments=args.experiments, n_runs=args.runs,
+                                     n_trials=trials, search_runs=args.search_runs,
+                                     progress=progress)
+        else:
+            lab = run_lab(spec, seed=args.seed, n_experiments=args.experiments, n_runs=args.runs,
+                          n_trials=trials, jobs=args.jobs, search_runs=args.search_runs,
+                          progress=progress)
     finally:
         if bar is not None:
             bar.close()

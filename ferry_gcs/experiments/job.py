@@ -9,7 +9,7 @@ efficiency. Agents live for the whole experiment (the metapolicy carries across 
 Streams (results depend only on the seed, never on how experiments are spread over jobs):
 ``SeedSequence(seed).spawn(E)[e]`` → (problems, learners, flights). Run r's problem comes from
 ``problems.spawn(R)[r]``, so every algorithm sees the same problems; algorithm a's agent seed and
-flight stream are child ``ALGORITHM_ORDER.index(a)`` of learners / flights, so an algorithm's
+flight stream are child ``LAB_ALGORITHM_ORDER.index(a)`` of learners / flights, so an algorithm's
 numbers do not depend on which others are compared; the Reference tours use the last flights child.
 
 Every tour gets a FRESH generator, the next ``spawn(1)`` child of its lane's flight stream. A
@@ -26,9 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ferry_gcs.experiments import lanes, optimum
-from ferry_gcs.experiments.protocols import ALGORITHM_ORDER, Protocol
+from ferry_gcs.experiments.cmaes import LAB_ALGORITHM_ORDER, make_lab_agent
+from ferry_gcs.experiments.protocols import Protocol
 from ferry_gcs.experiments.results import ExperimentRecord, SampleTour
-from ferry_gcs.learning import Agent, make_agent
+from ferry_gcs.learning import Agent
 from sitl_sim.core import TourBatch, TourPlan, fly_tours
 from sitl_sim.core.problems import Problem, generate_problem
 
@@ -65,7 +66,7 @@ class _Streams:
 def experiment_streams(seed: int, n_experiments: int, e: int, n_runs: int) -> _Streams:
     """The seed tree of experiment ``e`` (see the module docstring)."""
     problems, learners, flights = np.random.SeedSequence(seed).spawn(n_experiments)[e].spawn(3)
-    n = len(ALGORITHM_ORDER)
+    n = len(LAB_ALGORITHM_ORDER)
     fly = flights.spawn(n + 1)
     return _Streams(problems=problems.spawn(n_runs), learners=learners.spawn(n),
                     flights=fly[:n], reference=fly[n])
@@ -83,8 +84,8 @@ class _Experiment:
         p = spec.protocol
         self.index = e
         self.streams = experiment_streams(spec.seed, spec.n_experiments, e, spec.n_runs)
-        idx = [ALGORITHM_ORDER.index(a) for a in p.algorithms]
-        self.agents: list[Agent] = [make_agent(a, p.config, seed=self.streams.learners[i])
+        idx = [LAB_ALGORITHM_ORDER.index(a) for a in p.algorithms]
+        self.agents: list[Agent] = [make_lab_agent(a, p.config, seed=self.streams.learners[i])
                                     for a, i in zip(p.algorithms, idx, strict=True)]
         self.flight_streams = [self.streams.flights[i] for i in idx]
         shape = (len(p.algorithms), spec.n_runs, spec.n_trials)

@@ -46,7 +46,8 @@ PROTOCOLS: dict[str, Protocol] = {
             name="single-node",
             figure="Figs. 2-4",
             preset="single-node",
-            algorithms=("reference", "half-power", "pgrl", "pgrl-mu", "autodetect"),
+            # cma-es beside the paper's five: the black-box baseline under the same tour budget.
+            algorithms=("reference", "half-power", "pgrl", "pgrl-mu", "autodetect", "cma-es"),
             config=LearnerConfig(),
             default_trials=100,
         ),

@@ -94,3 +94,26 @@ def test_one_task_per_experiment_on_a_scheduler(scheduler: str) -> None:
     remote = run_lab_on_cluster(spec, address=scheduler, progress=progress.append, **kw)
     _assert_same(remote, run_lab(spec, **kw))
     assert progress == [2, 2, 2]
+
+
+def test_cli_cluster_flag_gives_the_local_numbers(tmp_path) -> None:
+    import json
+
+    from ferry_gcs.cli import main
+
+    common = ["experiment", "single-node", "--experiments", "2", "--runs", "1", "--trials", "4",
+              "--seed", "9", "--quiet", "--search-runs", "0"]
+    assert main([*common, "--out", str(tmp_path / "local")]) == 0
+    assert main([*common, "--out", str(tmp_path / "dask"), "--cluster", "local:2"]) == 0
+    a = json.loads((tmp_path / "local" / "results.json").read_text())
+    b = json.loads((tmp_path / "dask" / "results.json").read_text())
+    assert a["summary"] == b["summary"] and "cma-es" in a["summary"]
+
+
+def test_cli_refuses_a_bad_cluster_address(tmp_path, capsys) -> None:
+    from ferry_gcs.cli import main
+
+    rc = main(["experiment", "single-node", "--experiments", "1", "--runs", "1", "--trials", "2",
+               "--out", str(tmp_path / "x"), "--cluster", "local:0", "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--cluster" in err[0]

@@ -202,18 +202,13 @@ def test_streams_are_job_py_s_tree_with_cma_es_appended() -> None:
     assert js.learners[5].spawn_key == (2, 1, 5)  # the others' children are untouched
 
 
-def test_the_runner_hook_gives_the_driver_s_numbers(monkeypatch: pytest.MonkeyPatch) -> None:
-    # The change proposed for job.py (make_agent → make_lab_agent, ALGORITHM_ORDER →
-    # LAB_ALGORITHM_ORDER), applied here by monkeypatching: the runner's cma-es lane then equals
-    # run_cmaes_lab bit for bit, and its other lanes do not move.
-    from ferry_gcs.experiments import job
-
+def test_the_runner_flies_cma_es_as_the_driver_does() -> None:
+    # The lab runner seeds by LAB_ALGORITHM_ORDER and builds agents with make_lab_agent: its
+    # cma-es lane equals run_cmaes_lab bit for bit, and adding cma-es moves no other lane.
     spec = dataclasses.replace(protocol("single-node"), algorithms=("reference", "pgrl", "cma-es"))
     kw = {"seed": 6, "n_experiments": 2, "n_runs": 1, "n_trials": 3}
     before = run_lab(dataclasses.replace(spec, algorithms=("reference", "pgrl")), search_runs=0,
                      **kw)
-    monkeypatch.setattr(job, "make_agent", make_lab_agent)
-    monkeypatch.setattr(job, "ALGORITHM_ORDER", LAB_ALGORITHM_ORDER)
     lab = run_lab(spec, search_runs=0, **kw)
     np.testing.assert_array_equal(lab.energy_j[:, 2], run_cmaes_lab(spec, **kw).energy_j)
     np.testing.assert_array_equal(lab.energy_j[:, :2], before.energy_j)

@@ -36,7 +36,7 @@ def test_smoke_run_writes_results_summary_and_plots(smoke: tuple[int, Path]) -> 
     code, out = smoke
     assert code == 0
     body: dict[str, Any] = json.loads((out / "results.json").read_text())
-    algos = ["reference", "half-power", "pgrl", "pgrl-mu", "autodetect"]
+    algos = ["reference", "half-power", "pgrl", "pgrl-mu", "autodetect", "cma-es"]
     assert body["algorithms"] == algos
     assert (body["experiments"], body["runs"], body["trials"]) == (2, 10, 10)
     assert body["windows"] == {"runs": {"early": [1, 2], "late": [9, 10]},
