@@ -122,8 +122,9 @@ class Vehicle:
         if kind == "HEARTBEAT":
             self._peer_heard_s = self._clock()
             return True
-        name = _text(getattr(msg, "name", b""))
-        if kind == "NAMED_VALUE_INT" and name == FIELD_STEP:
+        # Only NAMED_VALUE_INT has a `name` field; pymavlink logs an error when `.name` is read
+        # on other messages (it means the message's name there), so look at the type first.
+        if kind == "NAMED_VALUE_INT" and _text(msg.name) == FIELD_STEP:  # type: ignore[attr-defined]
             acked_ms = int(msg.value)  # type: ignore[attr-defined]
             if self._awaiting is not None and acked_ms == self._awaiting[0]:
                 self._awaiting = None
