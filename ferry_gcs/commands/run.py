@@ -35,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="extra flag for the bundled SITL, e.g. --sitl-arg=--loss=0.2")
     parser.add_argument("--ack-timeout-s", type=float, default=1.5, metavar="S",
                         help="MAVLink answer timeout before a retry (default 1.5 s, the spec's)")
+    parser.add_argument("--tour-timeout-s", type=float, default=120.0, metavar="S",
+                        help="watchdog on one tour's flight, start to end (default 120 s; a real "
+                             "aircraft at field scale needs several minutes)")
     parser.add_argument("--quiet", action="store_true", help="no per-tour lines or progress bar")
 
 
@@ -44,12 +47,15 @@ def options_from_args(args: argparse.Namespace, argv: Sequence[str]) -> RunOptio
         raise ConfigError(f"--trials: expected a positive count, got {args.trials}")
     if not args.ack_timeout_s > 0:
         raise ConfigError(f"--ack-timeout-s: expected a positive time, got {args.ack_timeout_s}")
+    if not args.tour_timeout_s > 0:
+        raise ConfigError(f"--tour-timeout-s: expected a positive time, got {args.tour_timeout_s}")
     return RunOptions(
         mission_path=args.mission, out=args.out, algorithm=args.algorithm, trials=args.trials,
         seed=args.seed, connect=args.connect, field_connect=args.field_connect, world=args.world,
         resume=args.resume, signing_key_file=args.signing_key_file,
         sitl_args=tuple(a for arg in args.sitl_arg for a in arg.split("=", 1)),
-        ack_timeout_s=args.ack_timeout_s, command=tuple(argv))
+        ack_timeout_s=args.ack_timeout_s, tour_timeout_s=args.tour_timeout_s,
+        command=tuple(argv))
 
 
 def tour_line(s: TrialSummary, total: int) -> str:
