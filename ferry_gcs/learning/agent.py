@@ -10,7 +10,11 @@ Choices where the paper is silent (all documented in the module docstrings they 
 
 - On an epoch's last trial the PGRL step IS that trial's μ-action (no metapolicy step on top); it
   enters the μ-trajectory as its direction Δ∇θ/|Δ∇θ|, the unit length the applied metapolicy
-  steps are also normalised from (only a μ-action's direction reaches θ).
+  steps are also normalised from (only a μ-action's direction reaches θ). Two calibration knobs
+  (default off, docs/MODEL.md "Learner calibration"): ``meta_step_normalised = False`` applies
+  α_e·u_μ instead (the perceptron's magnitude reaches θ), and ``meta_rt_scale_db`` multiplies the
+  applied R_T component (P_target is a fraction, R_T in dB: one common length moves R_T by
+  ≤ α_e dB per trial).
 - Several nodes: every node gets its own μ-draw in the shared state s_μ = d/d_max; the joint
   μ-policy is the product over nodes, so its eligibility is the per-node sum. Each node's step is
   rescaled to α_e separately, like its PGRL step. Autodetect scores each node's PGRL step.
@@ -308,7 +312,11 @@ class Agent:
         n_nodes = len(run["theta_p"])
         u = metalearner.sample_meta_action(self._theta_meta, s_mu, self.config.meta_sigma,
                                            n_nodes, rng=self._meta)
-        step = metalearner.scale_to_length(u, self.config.power_step)
+        if self.config.meta_step_normalised:
+            step = metalearner.scale_to_length(u, self.config.power_step)
+        else:
+            step = self.config.power_step * u
+        step = step * np.array([1.0, self.config.meta_rt_scale_db])
         run["theta_p"] = rows(self._project_power(np.array(run["theta_p"]) + step))
         run["open_step"] = {"s_mu": s_mu, "u": rows(u), "deltas": []}
         return step

@@ -45,6 +45,10 @@ class LearnerConfig:
     """σ_μ of eq. (17)."""
     meta_step: float = 0.3
     """α_μ: step length of the metapolicy update after each run."""
+    meta_step_normalised: bool = True
+    """True: every μ-action is applied rescaled to length α_e (§V-D); False: as α_e·u_μ."""
+    meta_rt_scale_db: float = 1.0
+    """dB of R_T per unit of the μ-action's R_T component (1 = the paper's common length)."""
     meta_gamma: float = 0.25
     """γ of eq. (21)."""
     meta_window: int = 2

@@ -225,3 +225,26 @@ def test_trial_update_is_json_able() -> None:
     text = json.dumps([u.as_dict() for u in upd], allow_nan=False)
     assert json.loads(text)[3]["epoch_step"] is True
     assert json.dumps(agent.end_run().as_dict(), allow_nan=False)
+
+
+@pytest.mark.parametrize("normalised", [True, False])
+def test_meta_step_scaling_of_the_rt_component(normalised: bool) -> None:
+    # Same seed, same reports: the μ-draws u are identical, so the applied steps differ only by
+    # the scaling. Normalised: Δθ = α_e·u/|u| then R_T × κ; proportional: Δθ = α_e·u, R_T × κ.
+    kappa_db = 10.0
+    steps = {}
+    for scale in (1.0, kappa_db):
+        cfg = LearnerConfig(meta_rt_scale_db=scale, meta_step_normalised=normalised)
+        agent = make_agent("pgrl-mu", cfg, seed=5)
+        agent.start_run(toy.problem())
+        agent.propose()
+        steps[scale] = np.array(agent.observe(_report(0, [900.0], 60.0)).meta_step)
+    base, scaled = steps[1.0], steps[kappa_db]
+    assert base.shape == (1, 2) and np.all(base != 0.0)
+    np.testing.assert_allclose(scaled[:, 0], base[:, 0], rtol=1e-15)
+    np.testing.assert_allclose(scaled[:, 1], kappa_db * base[:, 1], rtol=1e-15)
+    if normalised:
+        np.testing.assert_allclose(np.linalg.norm(base, axis=1), [0.3], rtol=1e-12)
+    else:
+        # α_e·u with u ~ N(tanh(0), σ_μ = 0.2): |Δθ| is 0.3·|u|, far below 0.3 for Θ = 0.
+        assert np.linalg.norm(base) < 0.3 * 4 * 0.2 * math.sqrt(2)
