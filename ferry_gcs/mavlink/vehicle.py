@@ -21,6 +21,7 @@ from ferry_gcs.mavlink.codec import mismatches
 from ferry_gcs.mavlink.link import MavLink
 from ferry_gcs.mavlink.machine import Timeouts
 from ferry_gcs.mavlink.messages import (
+    FerryTourNode,
     FerryTourReportAck,
     FerryTourSummary,
     Heartbeat,
@@ -91,6 +92,11 @@ class VehicleClient:
         self.last_heartbeat: Heartbeat | None = None
         self.mission_count: int | None = None
         self._acked_tours: set[int] = set()
+        self._flight_log: list[Message] | None = None
+        """Tour events (autopilot MISSION_CURRENT/ITEM_REACHED, radio report records) since
+        ``start_tour``, kept by the listener: an event that arrives while another transaction
+        reads the link (the start commands, their retries) is still seen by ``follow_tour`` and
+        ``fetch_report`` instead of being waited for again (the radio re-sends only every 1 s)."""
         link.add_listener(self._observe)
 
     def _observe(self, msg: Message) -> None:
@@ -102,6 +108,12 @@ class VehicleClient:
             self.link.send(FerryTourReportAck(target_system=self.radio.system,
                                               target_component=self.radio.component,
                                               tour_id=msg.tour_id))
+        if self._flight_log is not None and (
+                (isinstance(msg, MissionCurrent | MissionItemReached)
+                 and from_target(msg, self.autopilot))
+                or (isinstance(msg, FerryTourSummary | FerryTourNode)
+                    and from_target(msg, self.radio))):
+            self._flight_log.append(msg)
 
     def _run(self, machine: object) -> object:
         return self.link.run(machine, timeout_s=self.transaction_timeout_s)  # type: ignore[arg-type]
@@ -198,6 +210,7 @@ class VehicleClient:
         Armed in AUTO already (after a previous tour): MISSION_START. Otherwise: set the
         current item to 1, then mode AUTO and arm, so the aircraft enters AUTO armed at seq 1.
         """
+        self._flight_log = []
         if self._armed_in_auto():
             self._run(commands.mission_start(target=self.autopilot, timeouts=self.timeouts))
             return "mission_start"
@@ -212,56 +225,81 @@ class VehicleClient:
         """Watch the tour until its last item is reached.
 
         Ends on MISSION_ITEM_REACHED(last), on MISSION_CURRENT(last, COMPLETE) after the tour
-        was seen in progress, or on a FERRY_TOUR_SUMMARY of ``tour_id``. Raises ``LinkTimeout``
-        after ``timeout_s`` (the watchdog) and ``LinkError`` when the autopilot's HEARTBEAT
-        stops for ``heartbeat_loss_s``.
+        was seen in progress, or on a FERRY_TOUR_SUMMARY of ``tour_id``; events since
+        ``start_tour`` count, also those that came in during the start commands. Raises
+        ``LinkTimeout`` after ``timeout_s`` (the watchdog) and ``LinkError`` when the
+        autopilot's HEARTBEAT stops for ``heartbeat_loss_s``.
         """
         if not self.mission_count or self.mission_count < 3:
             raise ValueError("follow_tour needs an uploaded (or downloaded) tour mission")
-        last = self.mission_count - 1
+        if self._flight_log is None:
+            self._flight_log = []
+        watch = _TourWatch(last=self.mission_count - 1, tour_id=tour_id, on_event=on_event)
         start_s = self._clock()
-        reached: list[int] = []
-        seen_active, current = False, -1
-
-        def progress(ended_by: str) -> TourProgress:
-            return TourProgress(reached=tuple(reached), last_seq=last, ended_by=ended_by,
-                                duration_s=self._clock() - start_s)
-
+        seen = 0
         while True:
+            for msg in self._flight_log[seen:]:
+                seen += 1
+                ended_by = watch.see(msg, self.radio)
+                if ended_by:
+                    return TourProgress(reached=tuple(watch.reached), last_seq=watch.last,
+                                        ended_by=ended_by, duration_s=self._clock() - start_s)
             elapsed_s = self._clock() - start_s
             if elapsed_s >= timeout_s:
-                raise LinkTimeout(f"tour: item {last} not reached within {timeout_s:g} s "
-                                  f"(current item {current})")
+                raise LinkTimeout(f"tour: item {watch.last} not reached within {timeout_s:g} s "
+                                  f"(current item {watch.current})")
             if elapsed_s > self.heartbeat_loss_s and not self.link.vehicle_alive(
                     self.heartbeat_loss_s, self.autopilot):
                 raise LinkError(f"tour: no HEARTBEAT from autopilot for {self.heartbeat_loss_s:g} "
-                                f"s (current item {current})")
-            msg = self.link.recv((MissionCurrent, MissionItemReached, FerryTourSummary),
-                                 min(_FOLLOW_POLL_S, timeout_s - elapsed_s))
-            if msg is None:
-                continue
-            if isinstance(msg, FerryTourSummary):
-                if (from_target(msg, self.radio) and tour_id is not None
-                        and msg.tour_id == tour_id and msg.node_count > 0):
-                    return progress("tour_report")
-                continue
-            if not from_target(msg, self.autopilot):
-                continue
-            if on_event is not None:
-                on_event(msg)
-            if isinstance(msg, MissionItemReached):
-                reached.append(msg.seq)
-                if msg.seq == last:
-                    return progress("item_reached")
-            elif isinstance(msg, MissionCurrent):
-                current = msg.seq
-                seen_active = seen_active or msg.seq < last
-                if seen_active and msg.seq == last and msg.mission_state == MISSION_STATE_COMPLETE:
-                    return progress("mission_complete")
+                                f"s (current item {watch.current})")
+            # The listener logs what arrives; recv only pumps the link (and the heartbeat).
+            self.link.recv((MissionCurrent, MissionItemReached, FerryTourSummary),
+                           min(_FOLLOW_POLL_S, timeout_s - elapsed_s))
 
     def fetch_report(self, tour_id: int) -> TourReport:
-        """Request, assemble and acknowledge the report of ``tour_id``."""
+        """Assemble and acknowledge the report of ``tour_id``; request it if not all in yet."""
         machine = TourReportCollect(tour_id, target=self.radio, timeouts=self.timeouts)
-        report: TourReport = self._run(machine)  # type: ignore[assignment]
+        logged, self._flight_log = self._flight_log or [], None
+        ack: list[Message] = []
+        for msg in logged:
+            if isinstance(msg, FerryTourSummary | FerryTourNode) and not machine.done:
+                ack += machine.on_message(msg)
+        if machine.done:
+            # The radio sent the whole report at the tour's end: only the ACK is left to send.
+            self.link.send_all(ack)
+            report = machine.result
+        else:
+            report = self._run(machine)  # type: ignore[assignment]
         self._acked_tours.add(tour_id)
         return report
+
+
+class _TourWatch:
+    """The end-of-tour rule of ``follow_tour``, fed one logged event at a time."""
+
+    def __init__(self, *, last: int, tour_id: int | None,
+                 on_event: Callable[[Message], None] | None) -> None:
+        self.last = last
+        self.tour_id = tour_id
+        self.on_event = on_event
+        self.reached: list[int] = []
+        self.current = -1
+        self._seen_active = False
+
+    def see(self, msg: Message, radio: Target) -> str:
+        """How the tour ended (``tour_report``, ``item_reached``, ``mission_complete``) or ''."""
+        if isinstance(msg, FerryTourSummary):
+            done = (from_target(msg, radio) and self.tour_id is not None
+                    and msg.tour_id == self.tour_id and msg.node_count > 0)
+            return "tour_report" if done else ""
+        if not isinstance(msg, MissionCurrent | MissionItemReached):
+            return ""
+        if self.on_event is not None:
+            self.on_event(msg)
+        if isinstance(msg, MissionItemReached):
+            self.reached.append(msg.seq)
+            return "item_reached" if msg.seq == self.last else ""
+        self.current = msg.seq
+        self._seen_active = self._seen_active or msg.seq < self.last
+        complete = msg.seq == self.last and msg.mission_state == MISSION_STATE_COMPLETE
+        return "mission_complete" if self._seen_active and complete else ""
