@@ -9,9 +9,16 @@ and transmits u·P_max. The eligibility is eq. (14) exactly as printed: the grad
 UNtruncated Gaussian log density (no truncation normaliser), so `log_prob` here is that density
 too. The nodes (simulator / SITL) sum eq. (14) over their draws themselves; these functions are the
 learner-side reference the tests check against finite differences.
+
+`truncated_log_prob` / `truncated_grad_log_prob` are the EXACT score of the truncated draw (eq. 14
+minus the normaliser's derivative). The nodes do not use them (MODEL.md: eq. 14 as printed); they
+are the reference for that change: the printed score has mean (E[u] − m)/σ² > 0 per step near
+m = 0, which biases ĝ toward lower power at the cliff (docs/MODEL.md "Learner calibration").
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -23,6 +30,8 @@ __all__ = [
     "log_prob",
     "mean_power_frac",
     "sample_power_frac",
+    "truncated_grad_log_prob",
+    "truncated_log_prob",
 ]
 
 _MAX_REDRAWS = 64
@@ -98,6 +107,47 @@ def eligibility(
 ) -> FloatArray:
     """Σ_k ∇_θ log π(u_k|s_k; θ) over one tour's draws: what a node reports, shape (2,)."""
     return grad_log_prob(theta, s_db, u, sigma, phi).sum(axis=0)
+
+
+def _std_normal_terms(m: FloatArray, sigma: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """α = −m/σ, β = (1 − m)/σ standardised bounds: Z = Φ(β) − Φ(α) and the pdfs φ(α), φ(β)."""
+    alpha, beta = -m / sigma, (1.0 - m) / sigma
+    cdf = np.vectorize(lambda x: 0.5 * math.erfc(-x / math.sqrt(2.0)), otypes=[np.float64])
+    z = cdf(beta) - cdf(alpha)
+    pdf_a, pdf_b = (np.exp(-0.5 * x * x) / math.sqrt(2.0 * math.pi) for x in (alpha, beta))
+    return z, pdf_a, pdf_b
+
+
+def truncated_log_prob(
+    theta: FloatArray, s_db: FloatArray, u: FloatArray, sigma: float, phi: float
+) -> float:
+    """Σ_k log of the truncated density N(u_k; m_k, σ²)/(σ·Z_k) on [0, 1], eq. (13) exactly."""
+    m = mean_power_frac(theta, s_db, phi)
+    z = _std_normal_terms(m, sigma)[0]
+    diff = np.asarray(u, dtype=np.float64) - m
+    return float(np.sum(-0.5 * diff**2 / sigma**2 - np.log(sigma * np.sqrt(2.0 * np.pi) * z)))
+
+
+def truncated_grad_log_prob(
+    theta: FloatArray, s_db: FloatArray, u: FloatArray, sigma: float, phi: float
+) -> FloatArray:
+    """Per-step ∇_θ of `truncated_log_prob`: eq. (14) with (u − m)/σ² replaced by
+
+    (u − m)/σ² − (φ(α) − φ(β))/(σ·Z),   α = −m/σ, β = (1 − m)/σ, Z = Φ(β) − Φ(α),
+
+    the derivative of log Z w.r.t. the mean m (chained into P_target and R_T as in eq. 14).
+
+    Returns
+    -------
+    ndarray, shape (k, 2)
+        Columns [∂/∂P_target [1], ∂/∂R_T [1/dB]] per step.
+    """
+    expo, m = _sigmoid_terms(theta, s_db, phi)
+    z, pdf_a, pdf_b = _std_normal_terms(m, sigma)
+    resid = (np.asarray(u, dtype=np.float64) - m) / sigma**2 - (pdf_a - pdf_b) / (sigma * z)
+    d_p_target = resid / (1.0 + expo)
+    d_rt = -float(theta[0]) * phi * expo * resid / (1.0 + expo) ** 2
+    return np.stack([d_p_target, d_rt], axis=-1)
 
 
 def sample_power_frac(

@@ -108,3 +108,32 @@ def test_metapolicy_gradient_golden_value() -> None:
     # ∇ = [[s·Z], [Z]] = [[1.25, −2.5], [2.5, −5]].
     g = metalearner.meta_grad_log_prob(np.zeros((2, 2)), 0.5, np.array([0.1, -0.2]), 0.2)
     np.testing.assert_allclose(g, [[1.25, -2.5], [2.5, -5.0]], rtol=1e-12)
+
+
+@pytest.mark.parametrize("theta", [[0.0, -30.0], [0.15, -5.0], [0.6, 2.0]])
+def test_truncated_power_gradient_matches_finite_differences(theta: list[float]) -> None:
+    rng = np.random.default_rng(8)
+    s_db = rng.uniform(-15.0, 20.0, 40)
+    u = rng.uniform(0.0, 1.0, 40)
+    th = np.array(theta)
+    res = check_policy(lambda t: power.truncated_log_prob(t, s_db, u, 0.2, 1.0),
+                       lambda t: power.truncated_grad_log_prob(t, s_db, u, 0.2, 1.0).sum(axis=0),
+                       th)
+    assert res.ok, res
+
+
+def test_printed_score_is_biased_near_zero_and_the_truncated_one_is_not() -> None:
+    # R_T = −40 dB, s = 20 dB: sigmoid ≈ 1, so m = P_target and ∂/∂P_target = (u − m)/σ² (printed).
+    # Golden value at m = 0 (half-normal): E[u] = σ·√(2/π), so E[(u − m)/σ²] = √(2/π)/σ
+    # = 0.79788/0.2 = 3.989 per step; the truncated score's mean is 0 (a score has mean 0).
+    n = 200_000
+    rng = np.random.default_rng(3)
+    s_db = np.full(n, 20.0)
+    for p_target, printed_mean in [(0.0, math.sqrt(2.0 / math.pi) / 0.2), (0.5, 0.0)]:
+        th = np.array([p_target, -40.0])
+        u = power.sample_power_frac(th, s_db, 0.2, 1.0, rng=rng)
+        printed = power.grad_log_prob(th, s_db, u, 0.2, 1.0)[:, 0]
+        exact = power.truncated_grad_log_prob(th, s_db, u, 0.2, 1.0)[:, 0]
+        se = printed.std() / math.sqrt(n)
+        assert abs(printed.mean() - printed_mean) < 5 * se, p_target
+        assert abs(exact.mean()) < 5 * se, p_target
