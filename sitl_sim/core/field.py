@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -326,19 +327,40 @@ def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
     idx, served = _select(lanes, snr, has_data, assigned_node, on_circle, active)
     beyond = flown_m > lanes.d_max_m
     failsafe = state.failsafe | (beyond if active is None else active & beyond)
-    if not served.any():
+    if served.any():
+        ex = _exchange(state, idx, served, snr, uniforms[:, col], failsafe)
+        served_node = idx if served.all() else np.where(served, idx, -1)
+    else:
         # Nobody talks (every tour's leg to c): no draw is used, nothing changes but time.
-        n_lanes = len(idx)
-        return FieldState(
-            lanes=lanes, remaining_bits=state.remaining_bits, energy_j=state.energy_j,
-            elig_p_target=state.elig_p_target, elig_rt=state.elig_rt, failsafe=failsafe,
-            uniforms=uniforms, rngs=state.rngs, k=state.k + 1,
-            served_node=np.full(n_lanes, -1, dtype=np.intp), power_w=np.zeros(n_lanes),
-            probe_snr=snr)
+        ex = _Exchange(remaining_bits=state.remaining_bits, energy_j=state.energy_j,
+                       elig_p_target=state.elig_p_target, elig_rt=state.elig_rt,
+                       power_w=np.zeros(len(idx)))
+        served_node = np.full(len(idx), -1, dtype=np.intp)
+    return FieldState(
+        lanes=lanes, remaining_bits=ex.remaining_bits, energy_j=ex.energy_j,
+        elig_p_target=ex.elig_p_target, elig_rt=ex.elig_rt, failsafe=failsafe,
+        uniforms=uniforms, rngs=state.rngs, k=state.k + 1, served_node=served_node,
+        power_w=ex.power_w, probe_snr=snr)
+
+
+class _Exchange(NamedTuple):
+    """What one step's data exchange leaves behind (arrays as in ``FieldState``)."""
+
+    remaining_bits: FloatArray
+    energy_j: FloatArray
+    elig_p_target: FloatArray
+    elig_rt: FloatArray
+    power_w: FloatArray
+
+
+def _exchange(state: FieldState, idx: IntArray, served: BoolArray, snr: FloatArray,
+              uniform: FloatArray, failsafe: BoolArray) -> _Exchange:
+    """Steps 3-4 for the lanes that serve node ``idx`` (at least one lane does)."""
+    lanes = state.lanes
     everyone = served.all()
     snr_served = pick(snr, idx)
-    u, e_p, e_rt = _power_and_eligibility(lanes, idx, radio.snr_db(snr_served),
-                                          uniforms[:, col], failsafe)
+    u, e_p, e_rt = _power_and_eligibility(lanes, idx, radio.snr_db(snr_served), uniform,
+                                          failsafe)
     if not everyone:
         u = np.where(served, u, 0.0)
     bits = radio.shannon_rate_bps(u * snr_served, bandwidth_hz=lanes.bandwidth_hz[:, 0])
@@ -348,20 +370,14 @@ def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
     frac = np.where(complete, need / np.where(complete, bits, 1.0), 1.0)
     power_w = u * lanes.p_max_w[:, 0]
     left = np.where(complete[:, None], 0.0, state.remaining_bits - bits[:, None])
-    # sel: the (lane, node) cells that exchanged data this step.
-    sel = None if everyone and lanes.node_ids.size == 1 else (
-        (idx[:, None] == lanes.node_ids) & served[:, None])
     charged = (power_w * lanes.dt_s * frac)[:, None]
-    if sel is None:
-        remaining, energy = left, state.energy_j + charged
-        elig_p, elig_rt = state.elig_p_target + e_p[:, None], state.elig_rt + e_rt[:, None]
-    else:
-        remaining = np.where(sel, left, state.remaining_bits)
-        energy = state.energy_j + np.where(sel, charged, 0.0)
-        elig_p = state.elig_p_target + np.where(sel, e_p[:, None], 0.0)
-        elig_rt = state.elig_rt + np.where(sel, e_rt[:, None], 0.0)
-    return FieldState(
-        lanes=lanes, remaining_bits=remaining, energy_j=energy, elig_p_target=elig_p,
-        elig_rt=elig_rt, failsafe=failsafe, uniforms=uniforms, rngs=state.rngs, k=state.k + 1,
-        served_node=idx if everyone else np.where(served, idx, -1), power_w=power_w,
-        probe_snr=snr)
+    if everyone and lanes.node_ids.size == 1:
+        # Every (lane, node) cell exchanged data: the masks below would select them all.
+        return _Exchange(remaining_bits=left, energy_j=state.energy_j + charged,
+                         elig_p_target=state.elig_p_target + e_p[:, None],
+                         elig_rt=state.elig_rt + e_rt[:, None], power_w=power_w)
+    sel = (idx[:, None] == lanes.node_ids) & served[:, None]
+    return _Exchange(remaining_bits=np.where(sel, left, state.remaining_bits),
+                     energy_j=state.energy_j + np.where(sel, charged, 0.0),
+                     elig_p_target=state.elig_p_target + np.where(sel, e_p[:, None], 0.0),
+                     elig_rt=state.elig_rt + np.where(sel, e_rt[:, None], 0.0), power_w=power_w)
