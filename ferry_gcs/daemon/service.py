@@ -4,9 +4,10 @@ Per trial, in the paper's order: ``propose`` (agent) → ``fly`` (clamp into the
 node and radio params, upload + verify, start, follow under a watchdog, fetch the report) →
 ``learn`` (agent.observe) → ``persist`` (append the trial to trials.jsonl with fsync, then the
 checkpoint atomically, written by a thread while the next tour flies: never more than the one
-trial behind the log that resume re-derives). A refused mission, a lost link, a missing or aborted report abort the
-attempt WITHOUT learning; it is flown again (same proposal, same TOUR_ID, so the SITL draws the
-same) up to ``max_attempts`` times, then the run fails with the reason (exit 1).
+trial behind the log that resume re-derives). A refused mission, a lost link, a missing or
+aborted report abort the attempt WITHOUT learning; it is flown again (same proposal, same
+TOUR_ID, so the SITL draws the same) up to ``max_attempts`` times, then the run fails with the
+reason (exit 1).
 
 Resume: a trial is done once its line is in trials.jsonl. The checkpoint holds the agent state
 (rng streams included) after trial k. If the log holds k + 1 trials (a crash between the append

@@ -1,4 +1,4 @@
-"""fly_tour's order of steps: hold (when the vehicle has one) before anything of the tour changes."""
+"""fly_tour's order of steps: hold (when the vehicle has one) before any of the tour is pushed."""
 
 from __future__ import annotations
 
