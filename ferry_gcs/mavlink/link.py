@@ -171,6 +171,17 @@ class MavLink:
                 # Only sleep when the socket (and pymavlink's parse buffer) is drained.
                 self._conn.select(min(remaining_s, _POLL_S))
 
+    def drain(self, limit: int = 64) -> int:
+        """Read the packets already buffered, without waiting (the listeners see each one).
+
+        Returns how many were read; stops after ``limit`` so a flood cannot hold the caller.
+        """
+        for n in range(limit):
+            arrived, _ = self._poll()
+            if not arrived:
+                return n
+        return limit
+
     def vehicle_alive(self, within_s: float = 3.0, who: Target | None = None) -> bool:
         """True when ``who`` (default: the autopilot) sent a HEARTBEAT within ``within_s``."""
         who = who or self.vehicle

@@ -259,6 +259,9 @@ class VehicleClient:
     def fetch_report(self, tour_id: int) -> TourReport:
         """Assemble and acknowledge the report of ``tour_id``; request it if not all in yet."""
         machine = TourReportCollect(tour_id, target=self.radio, timeouts=self.timeouts)
+        if self._flight_log is not None:
+            # The records the radio sent at the tour's end may still sit in the socket.
+            self.link.drain()
         logged, self._flight_log = self._flight_log or [], None
         ack: list[Message] = []
         for msg in logged:

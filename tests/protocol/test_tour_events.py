@@ -58,9 +58,12 @@ class _ScriptedLink:
         machine._finish(0)  # the command's ACK (the command machines are tested elsewhere)
         return machine.result
 
+    def drain(self, limit: int = 64) -> int:
+        return 0  # nothing more is buffered
+
     def recv(self, types: Any, timeout_s: float) -> Message | None:
         self.recv_waits.append(timeout_s)
-        raise AssertionError("follow_tour waited for an event it had already seen")
+        raise AssertionError("the client waited for an event it had already seen")
 
     def vehicle_alive(self, within_s: float, who: Any) -> bool:
         return True

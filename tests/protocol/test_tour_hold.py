@@ -49,3 +49,18 @@ def test_tour_id_is_set_only_after_the_other_radio_params_are_echoed(session: Se
     seq = [(r.sent, r.msg.param_id) for r in read_tlog(session.tlog, types=(ParamSet, ParamValue))
            if r.msg.param_id in ("D_MAX_M", "TOUR_ID")]
     assert seq.index((True, "TOUR_ID")) > seq.index((False, "D_MAX_M"))
+
+
+def test_drain_reads_what_is_buffered_without_waiting(session: Session) -> None:
+    import time
+
+    session.client.wait_vehicle(5.0)
+    session.link.drain()
+    time.sleep(0.5)  # the scripted vehicle sends a HEARTBEAT every 0.2 s
+    seen: list = []
+    session.link.add_listener(seen.append)
+    t0 = time.monotonic()
+    n = session.link.drain()
+    assert time.monotonic() - t0 < 0.05 and n >= 2
+    assert sum(type(m).__name__ == "Heartbeat" for m in seen) >= 2
+    assert session.link.drain() <= 1  # nothing left (bar a HEARTBEAT just in): returns at once
