@@ -1,19 +1,22 @@
 """A tour <-> its MISSION_ITEM_INT records (pure; the wire contract's tour mission).
 
-Layout: seq 0 home (ArduPilot overwrites it with the vehicle's home, so it is written as the
-origin and ignored on decode); seq 1 NAV_WAYPOINT at the tour start a; one NAV_LOITER_UNLIM per
-node at its waypoint, in tour order, param3 = radius [m], + clockwise / - counter-clockwise;
-last NAV_WAYPOINT at the tour end c. Frame MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (6), x/y degE7
-from the origin through local ENU (``ferry_gcs.geo``), z = flight altitude above home [m].
+Layout (``Flavour.ARDUPILOT``, the canonical one the trial log stores): seq 0 home (ArduPilot
+overwrites it with the vehicle's home, so it is written as the origin and ignored on decode);
+seq 1 NAV_WAYPOINT at the tour start a; one NAV_LOITER_UNLIM per node at its waypoint, in tour
+order, param3 = radius [m], + clockwise / - counter-clockwise; last NAV_WAYPOINT at the tour
+end c. ``Flavour.PX4`` has no home item: a, loiters, c from seq 0 (``vehicle_items``).
+Frame MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (6), x/y degE7 from the origin through local ENU
+(``ferry_gcs.geo``), z = flight altitude above home [m].
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ferry_gcs.geo import HasOrigin, enu_to_lat_lon_e7, lat_lon_e7_to_enu
+from ferry_gcs.mavlink.flavour import Flavour, first_tour_seq
 from ferry_gcs.mavlink.messages import MissionItemInt
 
 __all__ = [
@@ -25,6 +28,7 @@ __all__ = [
     "items_to_tour",
     "mismatches",
     "tour_to_items",
+    "vehicle_items",
 ]
 
 MAV_CMD_NAV_WAYPOINT = 16
@@ -71,8 +75,12 @@ def _item(seq: int, command: int, origin: HasOrigin, xy_m: XY, z_m: float,
                           x=lat_e7, y=lon_e7, z=z_m, param3=param3, autocontinue=1)
 
 
-def tour_to_items(tour: MissionTour) -> tuple[MissionItemInt, ...]:
-    """The tour's mission: home, a, one NAV_LOITER_UNLIM per waypoint, c (seq 0..n+2)."""
+def tour_to_items(tour: MissionTour, *,
+                  flavour: Flavour = Flavour.ARDUPILOT) -> tuple[MissionItemInt, ...]:
+    """The tour's mission: home, a, one NAV_LOITER_UNLIM per waypoint, c (seq 0..n+2).
+
+    ``Flavour.PX4``: the same without home, a at seq 0 (seq 0..n+1).
+    """
     signed_r_m = tour.loiter_radius_m if tour.clockwise else -tour.loiter_radius_m
     items = [_item(0, MAV_CMD_NAV_WAYPOINT, tour.origin, (0.0, 0.0), 0.0),
              _item(1, MAV_CMD_NAV_WAYPOINT, tour.origin, tour.start_m, tour.altitude_m)]
@@ -81,50 +89,64 @@ def tour_to_items(tour: MissionTour) -> tuple[MissionItemInt, ...]:
                            param3=signed_r_m))
     items.append(_item(len(items), MAV_CMD_NAV_WAYPOINT, tour.origin, tour.end_m,
                        tour.altitude_m))
-    return tuple(items)
+    return vehicle_items(items, flavour)
 
 
-def _check_shape(items: Sequence[MissionItemInt]) -> None:
-    if len(items) < 4:
-        raise ValueError(f"a tour mission has home, a, >= 1 loiter and c; got {len(items)} items")
+def vehicle_items(items: Sequence[MissionItemInt],
+                  flavour: Flavour) -> tuple[MissionItemInt, ...]:
+    """The canonical (home at seq 0) mission as ``flavour`` stores it.
+
+    ArduPilot: unchanged. PX4: seq 0 (home) dropped and the rest renumbered from 0.
+    """
+    skip = 1 - first_tour_seq(flavour)
+    return tuple(replace(it, seq=k) for k, it in enumerate(items[skip:]))
+
+
+def _check_shape(items: Sequence[MissionItemInt], first: int) -> None:
+    if len(items) - first < 3:
+        raise ValueError(f"a tour mission has {'home, ' if first else ''}a, >= 1 loiter and c; "
+                         f"got {len(items)} items")
     for k, it in enumerate(items):
         if it.seq != k:
             raise ValueError(f"item {k} has seq {it.seq}")
-    for it in items[1:]:
+    for it in items[first:]:
         if it.frame not in _RELATIVE_FRAMES:
             raise ValueError(f"item {it.seq}: frame {it.frame}, expected "
                              f"{MAV_FRAME_GLOBAL_RELATIVE_ALT_INT} (GLOBAL_RELATIVE_ALT_INT)")
-    ends = (items[1], items[-1])
+    ends = (items[first], items[-1])
     if any(it.command != MAV_CMD_NAV_WAYPOINT for it in ends):
         raise ValueError("the tour's first and last items must be NAV_WAYPOINT (16)")
-    odd = [it.seq for it in items[2:-1] if it.command != MAV_CMD_NAV_LOITER_UNLIM]
+    odd = [it.seq for it in items[first + 1:-1] if it.command != MAV_CMD_NAV_LOITER_UNLIM]
     if odd:
         raise ValueError(f"item {odd[0]}: expected NAV_LOITER_UNLIM (17)")
 
 
-def items_to_tour(items: Sequence[MissionItemInt], *, origin: HasOrigin) -> MissionTour:
-    """Decode a (possibly downloaded) tour mission; seq 0 (home) is ignored.
+def items_to_tour(items: Sequence[MissionItemInt], *, origin: HasOrigin,
+                  flavour: Flavour = Flavour.ARDUPILOT) -> MissionTour:
+    """Decode a (possibly downloaded) tour mission in ``flavour``'s layout.
 
-    Raises ``ValueError`` when the items are not a tour mission: wrong layout, frame or
-    commands, or loiters that disagree on radius/direction or items on altitude.
+    ArduPilot: seq 0 (home) is ignored, a is seq 1. PX4: a is seq 0. Raises ``ValueError``
+    when the items are not a tour mission: wrong layout, frame or commands, or loiters that
+    disagree on radius/direction or items on altitude.
     """
-    _check_shape(items)
-    loiters = items[2:-1]
+    first = first_tour_seq(flavour)
+    _check_shape(items, first)
+    loiters = items[first + 1:-1]
     radii_m = {abs(it.param3) for it in loiters}
     signs = {it.param3 > 0 for it in loiters}
     if len(radii_m) != 1 or len(signs) != 1 or 0.0 in radii_m:
         raise ValueError(f"loiters disagree on radius/direction: param3 = "
                          f"{[it.param3 for it in loiters]}")
-    alts_m = [it.z for it in items[1:]]
+    alts_m = [it.z for it in items[first:]]
     if max(alts_m) - min(alts_m) > _ALT_STORAGE_M:
         raise ValueError(f"tour items disagree on altitude: {alts_m}")
 
     def xy(it: MissionItemInt) -> XY:
         return lat_lon_e7_to_enu(origin, it.x, it.y)
 
-    return MissionTour(origin=origin, start_m=xy(items[1]),
+    return MissionTour(origin=origin, start_m=xy(items[first]),
                        waypoints_m=tuple(xy(it) for it in loiters), end_m=xy(items[-1]),
-                       loiter_radius_m=radii_m.pop(), altitude_m=items[1].z,
+                       loiter_radius_m=radii_m.pop(), altitude_m=items[first].z,
                        clockwise=signs.pop())
 
 
@@ -135,18 +157,19 @@ def _close(a: float, b: float, tol: float) -> bool:
 
 
 def mismatches(sent: Sequence[MissionItemInt], got: Sequence[MissionItemInt], *,
-               e7_tol: int = 1, param_tol: float = 1e-4,
-               z_tol_m: float = _ALT_STORAGE_M) -> list[str]:
+               e7_tol: int = 1, param_tol: float = 1e-4, z_tol_m: float = _ALT_STORAGE_M,
+               flavour: Flavour = Flavour.ARDUPILOT) -> list[str]:
     """Differences between an uploaded and a downloaded mission, one line each (empty = same).
 
-    Seq 0 is skipped (ArduPilot stores home there). ``e7_tol`` allows for GCSs and autopilots
+    Both are in ``flavour``'s layout; for ArduPilot seq 0 is skipped (it stores home there). ``e7_tol`` allows for GCSs and autopilots
     that truncate instead of rounding; raise ``param_tol`` for ArduPlane, which stores loiter
     radii as whole metres (MAVLINK.md §2.2).
     """
     if len(sent) != len(got):
         return [f"item count: sent {len(sent)}, vehicle holds {len(got)}"]
     out = []
-    for a, b in zip(sent[1:], got[1:], strict=True):
+    first = first_tour_seq(flavour)
+    for a, b in zip(sent[first:], got[first:], strict=True):
         for name in ("frame", "command", "autocontinue"):
             if getattr(a, name) != getattr(b, name):
                 out.append(f"item {a.seq} {name}: sent {getattr(a, name)}, got {getattr(b, name)}")

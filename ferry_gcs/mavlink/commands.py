@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ferry_gcs.errors import LinkError
+from ferry_gcs.mavlink.flavour import Flavour, FlightMode, do_set_mode_params
 from ferry_gcs.mavlink.machine import GCS, Machine, Timeouts
 from ferry_gcs.mavlink.messages import CommandAck, CommandLong, Message, Target
 
@@ -27,6 +28,7 @@ __all__ = [
     "arm",
     "mission_start",
     "request_message",
+    "set_flight_mode",
     "set_message_interval",
     "set_mode",
 ]
@@ -115,6 +117,19 @@ def set_mode(custom_mode: int = PLANE_MODE_AUTO, *, target: Target,
     return CommandTransaction(MAV_CMD_DO_SET_MODE,
                               (float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(custom_mode)),
                               target=target, timeouts=timeouts, what=f"set mode {custom_mode}")
+
+
+def set_flight_mode(mode: FlightMode, flavour: Flavour, *, target: Target,
+                    timeouts: Timeouts | None = None) -> CommandTransaction:
+    """MAV_CMD_DO_SET_MODE (176) for ``mode`` in ``flavour``'s encoding.
+
+    ArduPlane: (1, 10 AUTO | 12 LOITER, 0); PX4: (1, main 4 AUTO, sub 4 MISSION | 3 LOITER).
+    """
+    params = do_set_mode_params(flavour, mode)
+    label = (f"{params[1]:g}" if flavour is Flavour.ARDUPILOT
+             else f"{params[1]:g}/{params[2]:g} (PX4 main/sub)")
+    return CommandTransaction(MAV_CMD_DO_SET_MODE, params, target=target, timeouts=timeouts,
+                              what=f"set mode {label}")
 
 
 def mission_start(*, target: Target, timeouts: Timeouts | None = None) -> CommandTransaction:

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from ferry_gcs.errors import LinkError, LinkTimeout, ProtocolViolation
 from ferry_gcs.learning.trial import TourReport
 from ferry_gcs.mavlink import commands
-from ferry_gcs.mavlink.codec import mismatches
+from ferry_gcs.mavlink.codec import mismatches, vehicle_items
+from ferry_gcs.mavlink.flavour import Flavour, FlightMode, custom_mode, first_tour_seq, flavour_of
 from ferry_gcs.mavlink.link import MavLink
 from ferry_gcs.mavlink.machine import Timeouts
 from ferry_gcs.mavlink.messages import (
@@ -90,6 +91,8 @@ class VehicleClient:
         self.heartbeat_loss_s = heartbeat_loss_s
         self._clock = clock
         self.last_heartbeat: Heartbeat | None = None
+        self.flavour = Flavour.ARDUPILOT
+        """Read from every autopilot HEARTBEAT (``autopilot`` 12 = PX4); ArduPilot until then."""
         self.mission_count: int | None = None
         self._acked_tours: set[int] = set()
         self._flight_log: list[Message] | None = None
@@ -102,6 +105,7 @@ class VehicleClient:
     def _observe(self, msg: Message) -> None:
         if isinstance(msg, Heartbeat) and from_target(msg, self.autopilot):
             self.last_heartbeat = msg
+            self.flavour = flavour_of(msg.autopilot)
         elif (isinstance(msg, FerryTourSummary) and from_target(msg, self.radio)
               and msg.tour_id in self._acked_tours and msg.node_count > 0):
             # Our ACK was lost and the radio is still re-sending: acknowledge again.
@@ -160,20 +164,26 @@ class VehicleClient:
     # -- mission ------------------------------------------------------------------------------
     def upload_mission(self, items: Sequence[MissionItemInt], *, verify: bool = True,
                        param_tol: float = 1e-4) -> tuple[MissionItemInt, ...]:
-        """Upload ``items``; with ``verify`` read them back and compare (``ProtocolViolation``)."""
-        self._run(MissionUpload(items, target=self.autopilot, timeouts=self.timeouts))
-        self.mission_count = len(items)
+        """Upload ``items`` (home at seq 0, as ``tour_to_items`` makes them) in the vehicle's
+        layout: as they are for ArduPilot, without seq 0 for PX4 (``codec.vehicle_items``).
+
+        With ``verify`` read them back and compare (``ProtocolViolation``); returns what the
+        vehicle holds, in its layout.
+        """
+        sent = vehicle_items(items, self.flavour)
+        self._run(MissionUpload(sent, target=self.autopilot, timeouts=self.timeouts))
+        self.mission_count = len(sent)
         if not verify:
-            return tuple(items)
+            return sent
         held = self.download_mission()
-        diff = mismatches(items, held, param_tol=param_tol)
+        diff = mismatches(sent, held, param_tol=param_tol, flavour=self.flavour)
         if diff:
             raise ProtocolViolation(f"mission read-back differs: {diff[0]}"
                                     + (f" (+{len(diff) - 1} more)" if len(diff) > 1 else ""))
         return held
 
     def download_mission(self) -> tuple[MissionItemInt, ...]:
-        """The mission the autopilot holds (seq 0 = its home)."""
+        """The mission the autopilot holds, in its layout (ArduPilot: seq 0 = its home)."""
         held: tuple[MissionItemInt, ...] = self._run(  # type: ignore[assignment]
             MissionDownload(target=self.autopilot, timeouts=self.timeouts))
         self.mission_count = len(held)
@@ -185,38 +195,41 @@ class VehicleClient:
         self.mission_count = 0
 
     def set_current(self, seq: int) -> None:
-        """DO_SET_MISSION_CURRENT ``seq`` (in AUTO at seq 1 this starts a tour)."""
+        """DO_SET_MISSION_CURRENT ``seq`` (in AUTO at the tour start a this starts a tour)."""
         self._run(MissionSetCurrent(seq, target=self.autopilot, timeouts=self.timeouts))
 
     # -- flying -------------------------------------------------------------------------------
     def _armed_in_auto(self) -> bool:
         hb = self.last_heartbeat
         return (hb is not None and bool(hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
-                and hb.custom_mode == commands.PLANE_MODE_AUTO)
+                and hb.custom_mode == custom_mode(self.flavour, FlightMode.AUTO))
+
+    def _set_mode(self, mode: FlightMode) -> None:
+        self._run(commands.set_flight_mode(mode, self.flavour, target=self.autopilot,
+                                           timeouts=self.timeouts))
 
     def hold(self) -> None:
-        """Mode LOITER, before the next tour's mission goes up.
+        """Mode LOITER (PX4: AUTO.LOITER), before the next tour's mission goes up.
 
-        An aircraft left armed in AUTO after a tour may fly a newly uploaded mission's items at
-        once (the project's SITL does), i.e. before the read-back has verified them; in LOITER
-        it circles until ``start_tour`` puts it back in AUTO at item 1.
+        An aircraft left armed in AUTO after a tour must not fly a newly uploaded mission's
+        items before the read-back has verified them; in LOITER it circles until
+        ``start_tour`` puts it back in AUTO at the tour start.
         """
-        self._run(commands.set_mode(commands.PLANE_MODE_LOITER, target=self.autopilot,
-                                    timeouts=self.timeouts))
+        self._set_mode(FlightMode.LOITER)
 
     def start_tour(self) -> str:
         """Start the uploaded tour; returns how (``mission_start`` or ``auto_arm``).
 
         Armed in AUTO already (after a previous tour): MISSION_START. Otherwise: set the
-        current item to 1, then mode AUTO and arm, so the aircraft enters AUTO armed at seq 1.
+        current item to the tour start a (seq 1, PX4: 0), then mode AUTO (PX4: AUTO.MISSION)
+        and arm, so the aircraft enters AUTO armed at a.
         """
         self._flight_log = []
         if self._armed_in_auto():
             self._run(commands.mission_start(target=self.autopilot, timeouts=self.timeouts))
             return "mission_start"
-        self.set_current(1)
-        self._run(commands.set_mode(commands.PLANE_MODE_AUTO, target=self.autopilot,
-                                    timeouts=self.timeouts))
+        self.set_current(first_tour_seq(self.flavour))
+        self._set_mode(FlightMode.AUTO)
         self._run(commands.arm(target=self.autopilot, timeouts=self.timeouts))
         return "auto_arm"
 

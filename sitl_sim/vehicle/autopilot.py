@@ -1,5 +1,8 @@
 """The simulated ArduPlane-like autopilot (system 1, component 1), sans-I/O.
 
+On the wire it is ArduPlane or PX4 (``personality``): inside, modes are ArduPlane numbers and
+the mission keeps home at index 0 either way; the personality translates modes and seqs.
+
 It holds the mode, the arming state, the mission (``MissionServer``), and the aircraft pose; it
 answers commands with COMMAND_ACK and flies one simulated step per ``step()``. A ferry tour
 (mission = home, a, loiters, c) in serve mode is flown by a ``TourRun`` from ``tour_factory``
@@ -20,6 +23,7 @@ from sitl_sim.vehicle.mission_items import CMD, MissionItem
 from sitl_sim.vehicle.mission_server import MissionServer
 from sitl_sim.vehicle.navigator import Pose, circle_step, goto_step
 from sitl_sim.vehicle.outgoing import Outgoing, Source, statustext
+from sitl_sim.vehicle.personality import ARDUPLANE, Personality
 
 __all__ = ["MODES", "Autopilot", "TourRun"]
 
@@ -64,13 +68,19 @@ class Autopilot:
         Wall clock [s] for protocol timeouts.
     tour_factory : callable, optional
         Gives a ``TourRun`` for a ferry-tour mission, or None to fly it item by item.
+    personality : Personality
+        ArduPlane (default) or PX4 on the wire (``personality.py``).
     """
 
     def __init__(self, spec: AircraftSpec, origin: Origin, *, start_m: tuple[float, float],
-                 clock: Callable[[], float], tour_factory: TourFactory | None = None) -> None:
+                 clock: Callable[[], float], tour_factory: TourFactory | None = None,
+                 personality: Personality = ARDUPLANE) -> None:
         self.spec = spec
         self.origin = origin
-        self.mission = MissionServer(home=self._home_item, clock=clock)
+        self.personality = personality
+        self._off = personality.seq_offset
+        self.mission = MissionServer(home=self._home_item, clock=clock,
+                                     home_item=personality.home_item)
         self.mode = LOITER
         self.armed = False
         self.pose = Pose(x_m=start_m[0], y_m=start_m[1], heading_rad=0.0,
@@ -144,11 +154,13 @@ class Autopilot:
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             return self._on_command(msg, src, kind)
         if kind == "SET_MODE":
-            return self._set_mode(int(msg.custom_mode))[1]  # type: ignore[attr-defined]
+            mode = self.personality.mode_of_custom(int(msg.custom_mode))  # type: ignore[attr-defined]
+            return self._set_mode(mode)[1]
         if kind == "MISSION_SET_CURRENT":
             # No COMMAND_ACK for the legacy message: MISSION_CURRENT is its answer (ArduPilot),
             # also after a refusal, with the STATUSTEXT saying why.
-            result, out = self._set_current(int(msg.seq))  # type: ignore[attr-defined]
+            seq = int(msg.seq) + self._off  # type: ignore[attr-defined]
+            result, out = self._set_current(seq)
             return out if result == _ACCEPTED else [*out, self.mission_current()]
         return []
 
@@ -160,8 +172,14 @@ class Autopilot:
         if self.mission.version == self._mission_version:
             return []
         self._mission_version = self.mission.version
+        # ArduPlane keeps a completed mission complete when new items arrive: armed in AUTO
+        # it goes on circling and the new mission waits for an explicit start (AUTO entered,
+        # MISSION_START, set-current in AUTO) instead of being flown at once.
+        complete = self._exec.finished and self._tour is None
         out = self._end_tour(aborted=True)
-        self._exec = Executor(self.mission.items, self.origin, self.spec)
+        items = self.mission.items
+        self._exec = Executor(items, self.origin, self.spec,
+                              start_seq=len(items) if complete else 1)
         return out + [self.mission_current()]
 
     def _on_command(self, msg: object, src: Source, kind: str) -> list[Outgoing]:
@@ -191,23 +209,26 @@ class Autopilot:
         out: list[Outgoing] = []
         if custom_mode != AUTO:
             out = self._end_tour(aborted=True)
+        elif self.mode != AUTO and self._exec.finished and len(self.mission.items) > 1:
+            # Entering AUTO with the mission complete restarts it (ArduPilot's resume()).
+            self._exec.set_current(1)
         self.mode = custom_mode
         self._loiter_centre_m = (self.pose.x_m, self.pose.y_m)
         return _ACCEPTED, out + self._maybe_start()
 
     def _do_set_mode(self, p: list[float], msg: object) -> tuple[int, list[Outgoing]]:
-        return self._set_mode(int(p[1]))
+        return self._set_mode(self.personality.mode_of_command(p[1], p[2]))
 
     def _mission_start(self, p: list[float], msg: object) -> tuple[int, list[Outgoing]]:
         if len(self.mission.items) <= 1:
             return _DENIED, [statustext("no mission")]
         out = self._end_tour(aborted=True)
-        self._exec.set_current(max(1, int(p[0])))
+        self._exec.set_current(max(1, int(p[0]) + self._off))
         self.mode, self.armed = AUTO, True
         return _ACCEPTED, out + self._maybe_start(force=True)
 
     def _do_set_current(self, p: list[float], msg: object) -> tuple[int, list[Outgoing]]:
-        return self._set_current(self.current_seq if p[0] == -1.0 else int(p[0]))
+        return self._set_current(self.current_seq if p[0] == -1.0 else int(p[0]) + self._off)
 
     def _set_current(self, seq: int) -> tuple[int, list[Outgoing]]:
         if not 1 <= seq < len(self.mission.items):
@@ -302,7 +323,8 @@ class Autopilot:
                 out += self._end_tour(aborted=False)
         else:
             reached += self._fly_mode()
-        events = [Outgoing(name="mission_item_reached", fields={"seq": s}) for s in reached]
+        events = [Outgoing(name="mission_item_reached", fields={"seq": s - self._off})
+                  for s in reached]
         # The pose comes last: a field companion treats GLOBAL_POSITION_INT as "end of step".
         return (events + ([self.mission_current()] if reached else []) + out
                 + self._pose_messages())
@@ -339,22 +361,23 @@ class Autopilot:
         if self._exec.finished or self.mission.items[self._exec.seq].command != CMD.NAV_LOITER_UNLIM:
             return []
         seq = self._exec.release()
-        return [Outgoing(name="mission_item_reached", fields={"seq": seq}),
+        return [Outgoing(name="mission_item_reached", fields={"seq": seq - self._off}),
                 self.mission_current()]
 
     # ---------------------------------------------------------------- telemetry
     def mission_current(self) -> Outgoing:
-        """MISSION_CURRENT now (total excludes home, as ArduPilot)."""
+        """MISSION_CURRENT now (total excludes home, as ArduPilot; PX4 has none to exclude)."""
         total = len(self.mission.items) - 1
         return Outgoing(name="mission_current", fields={
-            "seq": self.current_seq, "total": total if total > 0 else 65535,
+            "seq": max(self.current_seq - self._off, 0), "total": total if total > 0 else 65535,
             "mission_state": self.mission_state, "mission_mode": 1 if self.mode == AUTO else 2})
 
     def heartbeat(self) -> Outgoing:
-        """HEARTBEAT: fixed wing, ArduPilot, custom mode, armed flag, status."""
+        """HEARTBEAT: fixed wing, ArduPilot (or PX4), custom mode, armed flag, status."""
         base = 1 | (128 if self.armed else 0) | (0 if self.mode == 0 else 4 | 8 | 16)
         return Outgoing(name="heartbeat", fields={
-            "type": 1, "autopilot": 3, "base_mode": base, "custom_mode": self.mode,
+            "type": 1, "autopilot": self.personality.mav_autopilot, "base_mode": base,
+            "custom_mode": self.personality.custom_mode(self.mode),
             "system_status": 4 if self.armed else 3, "mavlink_version": 3})
 
 

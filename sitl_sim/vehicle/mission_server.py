@@ -8,7 +8,9 @@ one re-requested; a repeated COUNT from the uploader restarts; a second peer get
 duplicate last item after the ACK is re-ACKed; the old mission is kept until a complete, accepted
 upload; a bad item ends the upload with its error code and the old mission stays.
 Download is answered statelessly. Item 0 is home (ArduPilot): whatever is uploaded there is
-replaced by the current home on read-back. Fence and rally are not supported.
+replaced by the current home on read-back. With ``home_item=False`` (PX4) the wire mission has
+no home: wire seq k is stored at index k + 1 behind the home, and read back as seq k.
+Fence and rally are not supported.
 """
 
 from __future__ import annotations
@@ -48,11 +50,16 @@ class MissionServer:
         Resend the pending MISSION_REQUEST_INT after this much silence [s].
     abandon_s : float
         Cancel an upload after this long without a new item [s].
+    home_item : bool
+        Wire seq 0 is home (ArduPilot); False: the wire mission starts at the first item (PX4).
     """
 
     def __init__(self, *, home: Callable[[], MissionItem], clock: Callable[[], float],
-                 retry_s: float = 0.25, abandon_s: float = 5.0, component: int = 1) -> None:
+                 retry_s: float = 0.25, abandon_s: float = 5.0, component: int = 1,
+                 home_item: bool = True) -> None:
         self._home = home
+        self._offset = 0 if home_item else 1
+        """Internal index − wire seq."""
         self._clock = clock
         self._retry_s = retry_s
         self._abandon_s = abandon_s
@@ -130,11 +137,12 @@ class MissionServer:
         if item.seq != len(up.items):
             # Duplicate or out of order: drop it and ask again for the one we need.
             return [self._request(up)]
+        item = replace(item, seq=item.seq + self._offset, current=0)
         result = check_item(item)
         if result != Result.ACCEPTED:
             self._upload = None
             return [self._ack(src, result)]
-        up.items.append(replace(item, current=0))
+        up.items.append(item)
         up.last_progress_s = self._clock()
         if len(up.items) < up.count:
             return [self._request(up)]
@@ -142,7 +150,8 @@ class MissionServer:
 
     def _commit(self, up: _Upload) -> list[Outgoing]:
         self._upload = None
-        self._items = tuple(up.items)
+        # Without a home item on the wire the first stored index is home's (``items`` fills it).
+        self._items = (self._home(),) * self._offset + tuple(up.items)
         self._last_accepted = (up.peer, up.count - 1)
         self.version += 1
         return [self._ack(up.peer, Result.ACCEPTED)]
@@ -153,14 +162,15 @@ class MissionServer:
             return [self._ack(src, Result.DENIED)]
         return [Outgoing(name="mission_count", component=self._comp,
                          fields={"target_system": src[0], "target_component": src[1],
-                                 "count": len(self.items), "mission_type": _MISSION})]
+                                 "count": len(self.items) - self._offset,
+                                 "mission_type": _MISSION})]
 
     def _on_request(self, msg: object, src: Source, *, legacy: bool = False) -> list[Outgoing]:
         seq = int(msg.seq)  # type: ignore[attr-defined]
-        items = self.items
+        items = self.items[self._offset:]
         if not 0 <= seq < len(items):
             return [self._ack(src, Result.INVALID_SEQUENCE)]
-        item = items[seq]
+        item = replace(items[seq], seq=seq)
         if legacy:
             return [Outgoing(name="mission_item", component=self._comp,
                              fields=item.legacy_fields(src))]

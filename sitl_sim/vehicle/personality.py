@@ -1,0 +1,79 @@
+"""Which autopilot the SITL pretends to be on the wire: ArduPlane (default) or PX4.
+
+Inside, the autopilot is one and the same (ArduPlane mode numbers, the mission stored with home
+at index 0): a personality only translates at the wire.
+
+- **ArduPlane**: HEARTBEAT autopilot ARDUPILOTMEGA (3); custom_mode = the ArduPlane mode
+  number; mission seq 0 is home (MAVLINK.md §1.6, §2.1).
+- **PX4**: HEARTBEAT autopilot PX4 (12); custom_mode = ``main_mode << 16 | sub_mode << 24``
+  (AUTO.MISSION, AUTO.LOITER, AUTO.RTL, MANUAL); DO_SET_MODE param2 = main mode, param3 = sub
+  mode; the mission is stored from seq 0 with no home item, so every wire seq (uploads,
+  downloads, MISSION_CURRENT, MISSION_ITEM_REACHED, set-current, MISSION_START's first item) is
+  the internal index − 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["ARDUPLANE", "PERSONALITIES", "PX4", "Personality"]
+
+_PLANE_MANUAL, _PLANE_AUTO, _PLANE_RTL, _PLANE_LOITER = 0, 10, 11, 12
+_PX4_MAIN_MANUAL, _PX4_MAIN_AUTO = 1, 4
+_PX4_SUB_LOITER, _PX4_SUB_MISSION, _PX4_SUB_RTL = 3, 4, 5
+_PX4_MODES = {
+    _PLANE_MANUAL: (_PX4_MAIN_MANUAL, 0),
+    _PLANE_AUTO: (_PX4_MAIN_AUTO, _PX4_SUB_MISSION),
+    _PLANE_RTL: (_PX4_MAIN_AUTO, _PX4_SUB_RTL),
+    _PLANE_LOITER: (_PX4_MAIN_AUTO, _PX4_SUB_LOITER),
+}
+"""Internal (ArduPlane) mode -> PX4 (main mode, sub mode) (PX4 px4_custom_mode.h)."""
+_FROM_PX4 = {main_sub: plane for plane, main_sub in _PX4_MODES.items()}
+_NO_MODE = -1
+"""A mode the personality does not know: the autopilot refuses it (DENIED)."""
+
+
+def _px4_word(main_mode: int, sub_mode: int) -> int:
+    return main_mode << 16 | sub_mode << 24
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Personality:
+    """The wire face of the autopilot."""
+
+    name: str
+    mav_autopilot: int
+    """HEARTBEAT.autopilot: 3 ARDUPILOTMEGA, 12 PX4."""
+    home_item: bool
+    """Mission seq 0 is home (ArduPilot) or the first mission item (PX4)."""
+
+    @property
+    def seq_offset(self) -> int:
+        """Internal mission index − wire seq (1 for PX4: no home item on the wire)."""
+        return 0 if self.home_item else 1
+
+    def custom_mode(self, plane_mode: int) -> int:
+        """HEARTBEAT.custom_mode of the internal mode."""
+        if self.home_item:
+            return plane_mode
+        main, sub = _PX4_MODES.get(plane_mode, (0, 0))
+        return _px4_word(main, sub)
+
+    def mode_of_custom(self, custom_mode: int) -> int:
+        """Internal mode of a SET_MODE ``custom_mode`` (−1 = unknown)."""
+        if self.home_item:
+            return custom_mode
+        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+        return _FROM_PX4.get((main, sub), _NO_MODE)
+
+    def mode_of_command(self, param2: float, param3: float) -> int:
+        """Internal mode of MAV_CMD_DO_SET_MODE's param2 (and, for PX4, param3) (−1 = unknown)."""
+        if self.home_item:
+            return int(param2)
+        return _FROM_PX4.get((int(param2), int(param3)), _NO_MODE)
+
+
+ARDUPLANE = Personality(name="ardupilot", mav_autopilot=3, home_item=True)
+PX4 = Personality(name="px4", mav_autopilot=12, home_item=False)
+PERSONALITIES = {p.name: p for p in (ARDUPLANE, PX4)}
+"""``ferry-sitl serve --autopilot NAME``."""
