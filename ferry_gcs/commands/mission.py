@@ -12,8 +12,10 @@ import argparse
 import json
 from pathlib import Path
 
+from ferry_gcs.commands.run import add_baud, check_baud
 from ferry_gcs.config import MissionSpec, load_mission
 from ferry_gcs.mavlink.codec import MissionTour, items_to_tour, tour_to_items
+from ferry_gcs.mavlink.flavour import Flavour
 from ferry_gcs.mavlink.link import MavLink, read_signing_key
 from ferry_gcs.mavlink.messages import MissionItemInt, wire_fields
 from ferry_gcs.mavlink.vehicle import VehicleClient
@@ -34,6 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=float, default=20.0, metavar="S",
                         help="wait this long for the vehicle's HEARTBEAT [s]")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
+    add_baud(parser)
 
 
 def nominal_tour(mission: MissionSpec) -> MissionTour:
@@ -50,9 +53,11 @@ def _tour_dict(tour: MissionTour) -> dict[str, object]:
             "altitude_m": tour.altitude_m, "clockwise": tour.clockwise}
 
 
-def _describe(items: tuple[MissionItemInt, ...], mission: MissionSpec) -> dict[str, object]:
+def _describe(items: tuple[MissionItemInt, ...], mission: MissionSpec,
+              flavour: Flavour) -> dict[str, object]:
     try:
-        tour: dict[str, object] | None = _tour_dict(items_to_tour(items, origin=mission.origin))
+        tour: dict[str, object] | None = _tour_dict(
+            items_to_tour(items, origin=mission.origin, flavour=flavour))
         problem = None
     except ValueError as exc:
         tour, problem = None, str(exc)
@@ -60,8 +65,9 @@ def _describe(items: tuple[MissionItemInt, ...], mission: MissionSpec) -> dict[s
 
 
 def _report(action: str, url: str, items: tuple[MissionItemInt, ...], mission: MissionSpec,
-            as_json: bool) -> None:
-    info = {"action": action, "connect": url, "count": len(items), **_describe(items, mission)}
+            flavour: Flavour, as_json: bool) -> None:
+    info = {"action": action, "connect": url, "autopilot": flavour.value, "count": len(items),
+            **_describe(items, mission, flavour)}
     if as_json:
         print(json.dumps(info))
         return
@@ -78,7 +84,7 @@ def main(args: argparse.Namespace) -> int:
     """Connect, do the action, print what the vehicle holds; 0 on success."""
     mission = load_mission(args.mission)
     key = read_signing_key(args.signing_key_file) if args.signing_key_file else None
-    with MavLink(args.connect, signing_key=key) as link:
+    with MavLink(args.connect, signing_key=key, baud=check_baud(args.baud)) as link:
         client = VehicleClient(link)
         client.wait_vehicle(args.timeout)
         if args.action == "upload":
@@ -88,5 +94,5 @@ def main(args: argparse.Namespace) -> int:
         else:
             client.clear_mission()
             held = client.download_mission()
-    _report(args.action, args.connect, held, mission, args.json)
+    _report(args.action, args.connect, held, mission, client.flavour, args.json)
     return 0

@@ -12,6 +12,7 @@ from ferry_gcs.daemon.service import TrialSummary
 from ferry_gcs.daemon.session import RunOptions, RunOutcome, run_session
 from ferry_gcs.errors import ConfigError
 from ferry_gcs.learning import Algorithm
+from ferry_gcs.mavlink.link import DEFAULT_BAUD
 
 HELP = "fly learning tours over MAVLink, persisting every trial (bundled SITL unless --connect)"
 
@@ -38,7 +39,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tour-timeout-s", type=float, default=120.0, metavar="S",
                         help="watchdog on one tour's flight, start to end (default 120 s; a real "
                              "aircraft at field scale needs several minutes)")
+    add_baud(parser)
     parser.add_argument("--quiet", action="store_true", help="no per-tour lines or progress bar")
+
+
+def add_baud(parser: argparse.ArgumentParser) -> None:
+    """``--baud N`` (run and mission): the serial line rate of device links."""
+    parser.add_argument("--baud", type=int, default=DEFAULT_BAUD, metavar="N",
+                        help=f"serial line rate for /dev/tty* links [bit/s] (default "
+                             f"{DEFAULT_BAUD}, the telemetry-radio rate; pymavlink's 115200 "
+                             f"is for USB; UDP/TCP ignore it)")
+
+
+def check_baud(baud: int) -> int:
+    """``baud`` if positive; else ``ConfigError``."""
+    if baud <= 0:
+        raise ConfigError(f"--baud: expected a positive rate, got {baud}")
+    return baud
 
 
 def options_from_args(args: argparse.Namespace, argv: Sequence[str]) -> RunOptions:
@@ -55,7 +72,7 @@ def options_from_args(args: argparse.Namespace, argv: Sequence[str]) -> RunOptio
         resume=args.resume, signing_key_file=args.signing_key_file,
         sitl_args=tuple(a for arg in args.sitl_arg for a in arg.split("=", 1)),
         ack_timeout_s=args.ack_timeout_s, tour_timeout_s=args.tour_timeout_s,
-        command=tuple(argv))
+        baud=check_baud(args.baud), command=tuple(argv))
 
 
 def tour_line(s: TrialSummary, total: int) -> str:

@@ -24,7 +24,7 @@ from ferry_gcs.daemon.store import MISSION, SEEDS, TLOG, ResumePoint, RunStore
 from ferry_gcs.daemon.track import GLOBAL_POSITION_INT, position_fixes, track_between
 from ferry_gcs.errors import ConfigError, LinkError
 from ferry_gcs.mavlink import commands
-from ferry_gcs.mavlink.link import MavLink, read_signing_key
+from ferry_gcs.mavlink.link import DEFAULT_BAUD, MavLink, read_signing_key
 from ferry_gcs.mavlink.machine import Timeouts
 from ferry_gcs.mavlink.vehicle import VehicleClient
 
@@ -65,6 +65,8 @@ class RunOptions:
     """Wait for an answer before re-sending (mission spec: 1.5 s; loopback can use less) [s]."""
     item_timeout_s: float = 0.25
     """Wait for each mission item during a download [s]."""
+    baud: int = DEFAULT_BAUD
+    """Serial line rate of ``--connect``/``--field-connect`` device links [bit/s]."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -115,7 +117,8 @@ def _links(opts: RunOptions, mission: MissionSpec, store: RunStore, seeds: dict[
         else:
             port = free_udp_port()
             url = f"udpin:127.0.0.1:{port}"
-        link = MavLink(url, signing_key=key, tlog_path=_tlog_path(store, "autopilot"))
+        link = MavLink(url, signing_key=key, tlog_path=_tlog_path(store, "autopilot"),
+                       baud=opts.baud)
         stack.callback(link.close)
         if not opts.connect:
             extra = list(opts.sitl_args)
@@ -131,7 +134,7 @@ def _links(opts: RunOptions, mission: MissionSpec, store: RunStore, seeds: dict[
         vehicle: Any = VehicleClient(link, timeouts=timeouts)
         if opts.field_connect:
             field = MavLink(opts.field_connect, signing_key=key,
-                            tlog_path=_tlog_path(store, "field"))
+                            tlog_path=_tlog_path(store, "field"), baud=opts.baud)
             stack.callback(field.close)
             vehicle = SplitVehicle(autopilot=vehicle,
                                    field=VehicleClient(field, timeouts=timeouts))

@@ -23,7 +23,7 @@ from ferry_gcs.mavlink.convert import from_pymavlink, to_pymavlink
 from ferry_gcs.mavlink.machine import Machine
 from ferry_gcs.mavlink.messages import Heartbeat, Message, Target
 
-__all__ = ["MavLink", "read_signing_key"]
+__all__ = ["DEFAULT_BAUD", "MavLink", "read_signing_key"]
 
 log = logging.getLogger(__name__)
 R = TypeVar("R")
@@ -34,6 +34,9 @@ MAV_STATE_ACTIVE = 4
 _POLL_S = 0.05
 """Longest single wait on the socket, so the heartbeat and deadlines stay on time [s]."""
 _SIGNING_KEY_HEX_CHARS = 64
+DEFAULT_BAUD = 57600
+"""Serial line rate [bit/s] for ``/dev/tty*`` URLs: the telemetry radios' rate (SiK/3DR ship at
+57600). pymavlink's own default, 115200, suits USB to a flight controller; pass ``baud``."""
 AUTOPILOT = Target(system=1, component=1)
 """The vehicle whose HEARTBEAT ``vehicle_alive`` watches by default (wire contract)."""
 
@@ -63,7 +66,7 @@ class MavLink:
                  signing_key: bytes | None = None, tlog_path: str | Path | None = None,
                  clock: Callable[[], float] = time.monotonic,
                  wall_clock: Callable[[], float] = time.time, heartbeat_period_s: float = 1.0,
-                 vehicle: Target = AUTOPILOT) -> None:
+                 vehicle: Target = AUTOPILOT, baud: int = DEFAULT_BAUD) -> None:
         from pymavlink import mavutil
 
         ferry_dialect.install()
@@ -79,7 +82,7 @@ class MavLink:
         self._tlog: BinaryIO | None = open(tlog_path, "wb") if tlog_path else None
         self._conn: Any = mavutil.mavlink_connection(
             url, dialect=ferry_dialect.DIALECT, source_system=source_system,
-            source_component=source_component)
+            source_component=source_component, baud=baud)
         self._conn.mav.set_send_callback(self._log_sent)
         if signing_key is not None:
             self.setup_signing(signing_key)

@@ -12,13 +12,21 @@ import numpy as np
 
 from sitl_sim import SimInputError
 from sitl_sim.vehicle.geo import Origin
-from sitl_sim.vehicle.link import Link, read_signing_key
+from sitl_sim.vehicle.link import DEFAULT_BAUD, Link, read_signing_key
+from sitl_sim.vehicle.personality import PERSONALITIES
 from sitl_sim.vehicle.server import Vehicle, run
 from sitl_sim.worldfile import load_world
 
 __all__ = ["HELP", "add_arguments", "main", "parse_speedup"]
 
-HELP = "serve a world over MAVLink: ArduPlane-like autopilot, ferry radio, sensor nodes"
+HELP = "serve a world over MAVLink: ArduPlane-like (or PX4) autopilot, ferry radio, sensor nodes"
+
+
+def add_baud(parser: argparse.ArgumentParser) -> None:
+    """``--baud N``: serial line rate of the links (shared by serve and field)."""
+    parser.add_argument("--baud", type=int, default=DEFAULT_BAUD, metavar="N",
+                        help=f"serial line rate for /dev/tty* links [bit/s] (default "
+                             f"{DEFAULT_BAUD}, the telemetry-radio rate; UDP/TCP ignore it)")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -34,6 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="file with 64 hex chars: MAVLink 2 signing on, unsigned refused")
     parser.add_argument("--loss", type=float, default=0.0,
                         help="share of incoming and outgoing packets dropped (seeded)")
+    parser.add_argument("--autopilot", choices=sorted(PERSONALITIES), default="ardupilot",
+                        help="wire personality: ardupilot (home at seq 0, ArduPlane modes) or "
+                             "px4 (mission from seq 0, PX4 custom modes)")
+    add_baud(parser)
 
 
 def parse_speedup(text: str) -> float | None:
@@ -65,6 +77,9 @@ def check_common(args: argparse.Namespace) -> None:
         raise SimInputError(f"--seed: must be >= 0, got {args.seed}")
     if not 0.0 <= args.loss < 1.0:
         raise SimInputError(f"--loss: must be in [0, 1), got {args.loss}")
+    # ``ferry-sitl field`` shares these checks and has no --baud (yet): default for it.
+    if getattr(args, "baud", DEFAULT_BAUD) <= 0:
+        raise SimInputError(f"--baud: must be a positive rate, got {args.baud}")
 
 
 def install_stop() -> list[bool]:
@@ -87,11 +102,12 @@ def main(args: argparse.Namespace) -> int:
     loaded = load_world(args.world)
     o = loaded.origin
     origin = Origin(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
-    vehicle = Vehicle(loaded.world, origin, seed=args.seed, field_on=not args.no_field)
+    vehicle = Vehicle(loaded.world, origin, seed=args.seed, field_on=not args.no_field,
+                      personality=PERSONALITIES[args.autopilot])
     stop = install_stop()
     try:
         link = Link(args.link, components=vehicle.components, loss=args.loss, signing_key=key,
-                    rng=np.random.default_rng([args.seed, 0x1055]))
+                    rng=np.random.default_rng([args.seed, 0x1055]), baud=args.baud)
     except OSError as exc:
         raise SimInputError(f"--link: {args.link}: {exc}") from exc
     print(f"ferry-sitl serve: listening on {args.link}", file=sys.stderr, flush=True)

@@ -27,6 +27,9 @@ __all__ = ["Link", "read_signing_key"]
 log = logging.getLogger(__name__)
 
 SYSTEM_ID = 1
+DEFAULT_BAUD = 57600
+"""Serial links only: the usual telemetry-radio rate (SiK/3DR radios ship at 57600;
+pymavlink's own default, 115200, is a USB/companion rate)."""
 _MAX_DRAIN = 500
 """Messages handled per call, so a flood cannot starve the flight loop."""
 
@@ -64,14 +67,17 @@ class Link:
         Share of incoming and of outgoing packets dropped [-].
     signing_key : bytes or None
         32-byte MAVLink 2 signing key; when given, unsigned traffic is refused.
+    baud : int
+        Serial line rate [bit/s] (``/dev/ttyUSB0`` style URLs; ignored by UDP/TCP).
     """
 
     def __init__(self, url: str, *, components: Iterable[int], rng: np.random.Generator,
-                 loss: float = 0.0, signing_key: bytes | None = None) -> None:
+                 loss: float = 0.0, signing_key: bytes | None = None,
+                 baud: int = DEFAULT_BAUD) -> None:
         self.url = url
         self.conn = mavutil.mavlink_connection(url, dialect=ferry_dialect.DIALECT,
                                                source_system=SYSTEM_ID, source_component=1,
-                                               autoreconnect=True)
+                                               autoreconnect=True, baud=baud)
         self._rng = rng
         self._loss = loss
         writer = _LossyWriter(self.conn, rng, loss)

@@ -22,6 +22,7 @@ from sitl_sim.vehicle.mission_items import MissionItem
 from sitl_sim.vehicle.navigator import Pose
 from sitl_sim.vehicle.outgoing import Outgoing
 from sitl_sim.vehicle.params import ParamSpec, ParamTable
+from sitl_sim.vehicle.personality import ARDUPLANE, Personality
 from sitl_sim.vehicle.radio import RADIO_COMPONENT, FerryRadio, node_component
 from sitl_sim.vehicle.telemetry import Streams, boot_ms_of
 from sitl_sim.vehicle.tourflight import CoreTour, is_tour_mission, tour_inputs
@@ -55,17 +56,20 @@ class Vehicle:
         Simulate the ferry radio and nodes (``False`` = ``serve --no-field``).
     clock : callable () -> float
         Wall clock [s] for protocol timeouts and stream rates.
+    personality : Personality
+        The autopilot's face on the wire: ArduPlane (default) or PX4 (``serve --autopilot``).
     """
 
     def __init__(self, world: World, origin: Origin, *, seed: int, field_on: bool = True,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 personality: Personality = ARDUPLANE) -> None:
         self.world = world
         self.origin = origin
         self.seed = seed
         self.radio = FerryRadio(world, clock=clock) if field_on else None
         factory = self._tour_factory if field_on else None
         self.autopilot = Autopilot(world.aircraft, origin, start_m=world.start_m, clock=clock,
-                                   tour_factory=factory)
+                                   tour_factory=factory, personality=personality)
         self.ap_params = ParamTable([
             ParamSpec(name="SYSID_THISMAV", default=1.0, read_only=True),
             ParamSpec(name="WP_LOITER_RAD", default=world.aircraft.turn_radius_m,
