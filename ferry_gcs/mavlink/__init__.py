@@ -4,7 +4,8 @@ Layout (one module per MAVLink microservice, MAVSDK style):
 
 - ``messages``: plain frozen dataclasses for every message the GCS sends or receives;
 - ``convert``: pymavlink message objects <-> those dataclasses (the only place they meet);
-- ``codec``: a tour <-> MISSION_ITEM_INT records (home at seq 0, degE7);
+- ``codec``: a tour <-> MISSION_ITEM_INT records (home at seq 0, or none for PX4; degE7);
+- ``flavour``: ArduPilot vs PX4 (mission layout, custom-mode words, DO_SET_MODE params);
 - ``mission_protocol``, ``params``, ``commands``, ``report``: sans-I/O state machines;
 - ``link``: ``MavLink``, the socket, tlog, signing, heartbeat and the machine driver;
 - ``vehicle``: ``VehicleClient``, what the daemon calls.
