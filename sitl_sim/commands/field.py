@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from sitl_sim import SimInputError
-from sitl_sim.commands.serve import check_common, install_stop, signing_key
+from sitl_sim.commands.serve import add_baud, check_common, install_stop, signing_key
 from sitl_sim.vehicle.companion import FieldCompanion
 from sitl_sim.vehicle.fieldserver import run_field
 from sitl_sim.vehicle.geo import Origin
@@ -35,12 +35,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="file with 64 hex chars: MAVLink 2 signing on both links")
     parser.add_argument("--loss", type=float, default=0.0,
                         help="share of packets dropped on the GCS link (seeded)")
+    add_baud(parser)
 
 
 def _open(url: str, components: list[int], *, flag: str, rng: np.random.Generator,
-          loss: float, key: bytes | None) -> Link:
+          loss: float, key: bytes | None, baud: int) -> Link:
     try:
-        return Link(url, components=components, loss=loss, signing_key=key, rng=rng)
+        return Link(url, components=components, loss=loss, signing_key=key, rng=rng, baud=baud)
     except OSError as exc:
         raise SimInputError(f"{flag}: {url}: {exc}") from exc
 
@@ -56,10 +57,12 @@ def main(args: argparse.Namespace) -> int:
                                clock=time.monotonic)
     stop = install_stop()
     autopilot = _open(args.autopilot, [companion.components[0]], flag="--autopilot",
-                      rng=np.random.default_rng([args.seed, 0xA9]), loss=0.0, key=key)
+                      rng=np.random.default_rng([args.seed, 0xA9]), loss=0.0, key=key,
+                      baud=args.baud)
     try:
         gcs = _open(args.link, companion.components, flag="--link",
-                    rng=np.random.default_rng([args.seed, 0x1055]), loss=args.loss, key=key)
+                    rng=np.random.default_rng([args.seed, 0x1055]), loss=args.loss, key=key,
+                    baud=args.baud)
     except SimInputError:
         autopilot.close()
         raise

@@ -77,8 +77,7 @@ def check_common(args: argparse.Namespace) -> None:
         raise SimInputError(f"--seed: must be >= 0, got {args.seed}")
     if not 0.0 <= args.loss < 1.0:
         raise SimInputError(f"--loss: must be in [0, 1), got {args.loss}")
-    # ``ferry-sitl field`` shares these checks and has no --baud (yet): default for it.
-    if getattr(args, "baud", DEFAULT_BAUD) <= 0:
+    if args.baud <= 0:
         raise SimInputError(f"--baud: must be a positive rate, got {args.baud}")
 
 

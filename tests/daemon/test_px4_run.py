@@ -106,3 +106,31 @@ def test_sitl_serve_passes_baud(monkeypatch: pytest.MonkeyPatch, tmp_path: Path)
         with pytest.raises(_Stop):
             serve.main(args)
         assert (seen[-1]["url"], seen[-1]["baud"]) == ("/dev/ttyS0", want)
+
+
+def test_sitl_field_passes_baud_to_both_links(monkeypatch: pytest.MonkeyPatch) -> None:
+    from sitl_sim.commands import field
+    from sitl_sim.vehicle import link as sitl_link
+
+    seen: list[dict[str, Any]] = []
+
+    def fake(url: str, **kw: Any) -> Any:
+        seen.append({"url": url, **kw})
+        if len(seen) == 2:
+            raise _Stop
+        return _FakeConn()
+
+    class _FakeConn:
+        def close(self) -> None:
+            pass
+
+    monkeypatch.setattr(sitl_link.mavutil, "mavlink_connection", fake)
+    parser = argparse.ArgumentParser()
+    field.add_arguments(parser)
+    world = MISSION_PATH.parent / "world.yaml"
+    args = parser.parse_args([str(world), "--autopilot", "/dev/ttyACM0", "--link", "/dev/ttyS1",
+                              "--baud", "921600"])
+    with pytest.raises(_Stop):
+        field.main(args)
+    assert [(s["url"], s["baud"]) for s in seen] == [("/dev/ttyACM0", 921600),
+                                                       ("/dev/ttyS1", 921600)]
