@@ -154,6 +154,8 @@ class Vehicle:
     def lock_step(self) -> list[Outgoing]:
         """One Δt, then hold the next one until the field companion acknowledges this one."""
         out = self.step()
+        if not self.autopilot.pose_each_step:  # a field companion already gets every pose
+            out += self.streams.due_sim()
         if self.field_peer:
             self._awaiting = (boot_ms_of(self.autopilot.time_s), self._clock())
         return out

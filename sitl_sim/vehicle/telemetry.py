@@ -33,6 +33,7 @@ class Streams:
         self._components = components
         self._t0_s = t0_s
         self._next_s = {msg_id: t0_s for msg_id in DEFAULT_INTERVALS_S}
+        self._next_sim_s = 0.0
         ap.message_by_id = self.message
 
     def due(self, now_s: float) -> list[Outgoing]:
@@ -47,6 +48,20 @@ class Streams:
             if msg_id == HEARTBEAT:
                 out += [component_heartbeat(c) for c in self._components]
         return out
+
+    def due_sim(self) -> list[Outgoing]:
+        """GLOBAL_POSITION_INT paced by SIMULATED time, for lock-step (``--speedup max``) flight.
+
+        Wall-clock pacing gives a GCS only a handful of fixes of a tour that flies in 0.1 s; at
+        the requested interval in simulated seconds it sees the whole track (as ArduPilot's SITL
+        scales its streams with its speed-up).
+        """
+        sim_s = self._ap.time_s
+        interval_s = self._interval_s(GPI, DEFAULT_INTERVALS_S[GPI])
+        if interval_s is None or sim_s < self._next_sim_s:
+            return []
+        self._next_sim_s = sim_s + interval_s
+        return self.message(GPI)
 
     def _interval_s(self, msg_id: int, default_s: float) -> float | None:
         req_us = self._ap.intervals_us.get(msg_id, 0.0)
