@@ -110,7 +110,9 @@ def test_sitl_killed_mid_tour_is_retried(baseline: RunStore, tmp_path: Path) -> 
     done = threading.Event()
 
     def crash_and_restart() -> None:
-        time.sleep(0.05)
+        # At --speedup 100 the tour flies for ≈ 0.6 s wall after a few ms of params and upload,
+        # so a kill 0.2 s into the attempt lands mid-flight however fast the GCS has become.
+        time.sleep(0.2)
         box["sitl"].kill()
         time.sleep(3.5)  # longer than the 3 s heartbeat-loss limit: the GCS must notice
         box["sitl"].start()
@@ -123,7 +125,7 @@ def test_sitl_killed_mid_tour_is_retried(baseline: RunStore, tmp_path: Path) -> 
             faults[-1].start()
 
     opts = RunOptions(mission_path=MISSION_PATH, out=tmp_path / "crash", algorithm="pgrl",
-                      trials=4, seed=SEED, ack_timeout_s=0.3)
+                      trials=4, seed=SEED, ack_timeout_s=0.3, sitl_args=("--speedup", "100"))
     try:
         outcome = run_session(opts, before_attempt=before_attempt,
                               on_sitl=lambda s: box.__setitem__("sitl", s))
