@@ -31,8 +31,8 @@ from ferry_gcs.config import load_mission
 from ferry_gcs.daemon.records import proposal_from_dict
 from ferry_gcs.daemon.session import RunOptions, run_session
 from ferry_gcs.daemon.store import RunStore
-from ferry_gcs.mavlink.vehicle import VehicleClient
 from ferry_gcs.experiments.bridge import fly_plan, plan_from_proposal
+from ferry_gcs.mavlink.vehicle import VehicleClient
 from sitl_sim.worldfile import load_world
 
 ROOT = Path(__file__).resolve().parents[1]

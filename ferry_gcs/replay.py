@@ -25,7 +25,7 @@ from ferry_gcs.daemon.store import MISSION, RunStore
 from ferry_gcs.errors import ConfigError
 from ferry_gcs.learning import make_agent, tour_reward
 
-__all__ = ["Rescored", "ReplayResult", "parse_rescore", "replay_run", "rescore"]
+__all__ = ["ReplayResult", "Rescored", "parse_rescore", "replay_run", "rescore"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from ferry_gcs.experiments import bridge
 from ferry_gcs.errors import ConfigError
+from ferry_gcs.experiments import bridge
 
 __all__ = ["ALGORITHMS", "HELP", "add_arguments", "fly_one", "main"]
 

@@ -8,9 +8,9 @@ from pathlib import Path
 from typing import Any
 
 from ferry_gcs.config import check_nodes_in_world, load_mission
-from ferry_yaml.fields import FieldError, read_yaml_mapping
 from ferry_gcs.errors import ConfigError
 from ferry_gcs.experiments.bridge import load_world_file  # the lab: may read sitl_sim's worlds
+from ferry_yaml.fields import FieldError, read_yaml_mapping
 
 __all__ = ["HELP", "add_arguments", "file_kind", "main", "validate_file"]
 

@@ -12,17 +12,6 @@ from typing import Any
 
 import numpy as np
 
-from ferry_yaml.fields import (
-    FieldError,
-    check_keys,
-    read_yaml_mapping,
-    to_bool,
-    to_int,
-    to_number,
-    to_string,
-    to_vector,
-    yaml_text,
-)
 from ferry_gcs.config.schema import (
     DEFAULT_LOITER_RADIUS_M,
     Geofence,
@@ -34,6 +23,17 @@ from ferry_gcs.config.schema import (
 )
 from ferry_gcs.errors import ConfigError
 from ferry_gcs.learning.config import LearnerConfig
+from ferry_yaml.fields import (
+    FieldError,
+    check_keys,
+    read_yaml_mapping,
+    to_bool,
+    to_int,
+    to_number,
+    to_string,
+    to_vector,
+    yaml_text,
+)
 
 __all__ = [
     "check_nodes_in_world",
@@ -135,7 +135,8 @@ def mission_to_dict(spec: MissionSpec) -> dict[str, Any]:
     out["acceptance_radius_m"] = spec.acceptance_radius_m
     out["reward"] = {"rho": spec.reward.rho}
     if spec.reward.node_weights:
-        out["reward"]["node_weights"] = dict(zip(spec.node_ids, spec.reward.node_weights))
+        weights = zip(spec.node_ids, spec.reward.node_weights, strict=True)
+        out["reward"]["node_weights"] = dict(weights)
     if spec.geofence is not None:
         out["geofence"] = _geofence_to_dict(spec.geofence)
     if spec.world_path is not None:

@@ -30,13 +30,13 @@ import numpy as np
 
 from ferry_gcs.config import MissionSpec
 from ferry_gcs.daemon.flight import FlightResult, HeartbeatWatch, TourAborted, Vehicle, fly_tour
+from ferry_gcs.daemon.metrics import MetricsWriter
 from ferry_gcs.daemon.records import (
     proposal_to_dict,
     report_from_dict,
     report_to_dict,
     total_energy_j,
 )
-from ferry_gcs.daemon.metrics import MetricsWriter
 from ferry_gcs.daemon.store import METRICS, ResumePoint, RunStore
 from ferry_gcs.daemon.tour_setup import REFERENCE_TOUR_ID, TourSetup, tour_setup
 from ferry_gcs.errors import ConfigError, FerryError, LinkError

@@ -127,7 +127,7 @@ class BundledSitl:
         # A full stderr pipe would block the child, so a small thread copies the rest of its
         # stderr to the log file (or /dev/null) until the child closes it.
         assert self.proc is not None and self.proc.stderr is not None
-        sink = open(self.log_path, "ab") if self.log_path else open(os.devnull, "wb")  # noqa: SIM115
+        sink = open(self.log_path, "ab") if self.log_path else open(os.devnull, "wb")
         src = self.proc.stderr
 
         def _copy() -> None:

@@ -15,8 +15,8 @@ unpickle the job specs).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
 import warnings
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any, TypeVar
 

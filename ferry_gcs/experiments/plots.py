@@ -12,11 +12,11 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from ferry_gcs.experiments.results import SampleTour  # noqa: E402
-from sitl_sim.core import radio  # noqa: E402
+from ferry_gcs.experiments.results import SampleTour
+from sitl_sim.core import radio
 
 __all__ = ["plot_all", "plot_curves", "plot_metapolicy", "plot_runs", "plot_trajectories"]
 

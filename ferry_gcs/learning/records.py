@@ -11,7 +11,7 @@ import numpy as np
 
 from ferry_gcs.learning.types import FloatArray
 
-__all__ = ["Algorithm", "ProblemInfo", "RunUpdate", "Rows", "TrialUpdate", "rows"]
+__all__ = ["Algorithm", "ProblemInfo", "Rows", "RunUpdate", "TrialUpdate", "rows"]
 
 Rows = tuple[tuple[float, ...], ...]
 """A 2-D array as nested tuples of Python floats (JSON-able, exact under json round-trips)."""

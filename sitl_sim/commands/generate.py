@@ -72,7 +72,8 @@ def mission_dict(
         "end_m": list(world.end_m),
         "nodes": [
             {"id": node.id, "assumed_position_m": list(xy), "req_bits": req}
-            for node, xy, req in zip(world.nodes, problem.assumed_positions_m, problem.req_bits)
+            for node, xy, req in zip(world.nodes, problem.assumed_positions_m, problem.req_bits,
+                                     strict=True)
         ],
         "order": problem.order,
         "reference_factor": _REFERENCE_FACTOR,

@@ -26,8 +26,13 @@ import numpy as np
 from sitl_sim.core import field, guidance
 from sitl_sim.core.spec import World
 from sitl_sim.core.tour import ServiceMode, TourPlan
-from sitl_sim.vehicle.radio import (FLAG_ABORTED, FLAG_COMPLETE, FLAG_FAILSAFE, NodeReport,
-                                    TourReport)
+from sitl_sim.vehicle.radio import (
+    FLAG_ABORTED,
+    FLAG_COMPLETE,
+    FLAG_FAILSAFE,
+    NodeReport,
+    TourReport,
+)
 
 __all__ = ["FieldTour", "Loiter", "PoseSample", "interpolate"]
 

@@ -18,8 +18,14 @@ from sitl_sim.vehicle.geo import Origin
 from sitl_sim.vehicle.mission_items import CMD, MissionItem
 from sitl_sim.vehicle.navigator import Pose
 from sitl_sim.vehicle.outgoing import Outgoing
-from sitl_sim.vehicle.radio import (FLAG_ABORTED, FLAG_COMPLETE, FLAG_FAILSAFE, FerryRadio,
-                                    NodeReport, TourReport)
+from sitl_sim.vehicle.radio import (
+    FLAG_ABORTED,
+    FLAG_COMPLETE,
+    FLAG_FAILSAFE,
+    FerryRadio,
+    NodeReport,
+    TourReport,
+)
 
 __all__ = ["CoreTour", "is_tour_mission", "tour_inputs"]
 

@@ -15,9 +15,9 @@ from ferry_gcs.config import (
     load_mission,
     mission_to_dict,
 )
-from ferry_yaml.fields import FieldError, to_number
 from ferry_gcs.config.schema import nearest_neighbour_order
 from ferry_gcs.errors import ConfigError
+from ferry_yaml.fields import FieldError, to_number
 
 HEAD = """version: 1
 name: t

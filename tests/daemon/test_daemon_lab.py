@@ -17,7 +17,12 @@ import pytest
 from ferry_gcs.config import MissionSpec
 from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, RunFailed, problem_info
 from ferry_gcs.daemon.store import ResumePoint, RunStore
-from ferry_gcs.experiments.bridge import fly_plan, plan_from_proposal, reference_plan, report_from_outcome
+from ferry_gcs.experiments.bridge import (
+    fly_plan,
+    plan_from_proposal,
+    reference_plan,
+    report_from_outcome,
+)
 from ferry_gcs.learning import make_agent
 from ferry_gcs.replay import replay_run
 from sitl_sim.core.spec import World

@@ -27,7 +27,12 @@ from ferry_gcs.daemon.session import RunOptions, run_session
 from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
 from ferry_gcs.daemon.store import RunStore
 from ferry_gcs.errors import LinkTimeout
-from ferry_gcs.experiments.bridge import fly_plan, plan_from_proposal, reference_plan, report_from_outcome
+from ferry_gcs.experiments.bridge import (
+    fly_plan,
+    plan_from_proposal,
+    reference_plan,
+    report_from_outcome,
+)
 from ferry_gcs.learning import make_agent
 from ferry_gcs.mavlink.params import as_real32
 from ferry_gcs.replay import replay_run

@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ferry_gcs.daemon.export import plan_json, wpl_text  # sets MAVLINK20=1 before pymavlink
+from pymavlink import mavwp
 
-from pymavlink import mavwp  # noqa: E402,I001
+from ferry_gcs.daemon.export import plan_json, wpl_text  # sets MAVLINK20=1 before pymavlink
 
 # A hand-made tour: home, a, one loiter (radius 2.5 m, clockwise), c; lat/lon degE7.
 ITEMS = [

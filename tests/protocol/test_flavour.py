@@ -11,10 +11,22 @@ import pytest
 
 from ferry_gcs.geo import GeoOrigin
 from ferry_gcs.mavlink import commands
-from ferry_gcs.mavlink.codec import (MissionTour, items_to_tour, mismatches, tour_to_items,
-                                     vehicle_items)
-from ferry_gcs.mavlink.flavour import (Flavour, FlightMode, custom_mode, do_set_mode_params,
-                                       first_tour_seq, flavour_of, px4_custom_mode)
+from ferry_gcs.mavlink.codec import (
+    MissionTour,
+    items_to_tour,
+    mismatches,
+    tour_to_items,
+    vehicle_items,
+)
+from ferry_gcs.mavlink.flavour import (
+    Flavour,
+    FlightMode,
+    custom_mode,
+    do_set_mode_params,
+    first_tour_seq,
+    flavour_of,
+    px4_custom_mode,
+)
 from ferry_gcs.mavlink.machine import Machine, Timeouts
 from ferry_gcs.mavlink.messages import CommandLong, Heartbeat, Message, MissionCount, Target
 from ferry_gcs.mavlink.vehicle import VehicleClient

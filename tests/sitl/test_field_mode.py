@@ -11,8 +11,8 @@ from __future__ import annotations
 import time
 
 import pytest
-
 from pymavlink import mavutil
+
 from sitl_sim.worldfile import load_world
 from tests.sitl.conftest import command, free_udp_port, gcs, set_param, start_sitl, stop, upload
 from tests.sitl.test_serve_tour import collect_report, tour_items

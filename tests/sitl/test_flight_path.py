@@ -12,8 +12,17 @@ from sitl_sim.core.tour import start_tours, step_tours
 from sitl_sim.vehicle.companion import FieldCompanion
 from sitl_sim.vehicle.server import Vehicle
 from sitl_sim.vehicle.tourflight import tour_inputs
-from tests.sitl.test_companion import (ORIGIN, Clock, command, exchange, five_node_world, msg,
-                                       set_serve, tour_items, upload)
+from tests.sitl.test_companion import (
+    ORIGIN,
+    Clock,
+    command,
+    exchange,
+    five_node_world,
+    msg,
+    set_serve,
+    tour_items,
+    upload,
+)
 
 
 def test_no_field_loiters_fly_the_core_path() -> None:

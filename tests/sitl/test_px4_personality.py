@@ -9,8 +9,18 @@ import pytest
 
 from sitl_sim.vehicle.personality import ARDUPLANE, PX4
 from sitl_sim.vehicle.server import Vehicle
-from tests.sitl.test_companion import (GCS, ORIGIN, Clock, command, five_node_world, msg,
-                                       set_params, set_serve, tour_items, upload)
+from tests.sitl.test_companion import (
+    GCS,
+    ORIGIN,
+    Clock,
+    command,
+    five_node_world,
+    msg,
+    set_params,
+    set_serve,
+    tour_items,
+    upload,
+)
 
 # PX4 custom_mode = main_mode << 16 | sub_mode << 24 (px4_custom_mode.h); AUTO main mode 4:
 PX4_AUTO_MISSION = 4 * 2**16 + 4 * 2**24  # sub MISSION 4: 262144 + 67108864 = 67371008

@@ -7,8 +7,8 @@ import time
 
 import numpy as np
 import pytest
-
 from pymavlink import mavutil
+
 from tests.sitl.conftest import download, gcs, upload
 
 pytestmark = pytest.mark.integration

@@ -6,10 +6,10 @@ import dataclasses
 import json
 import math
 
+import learning_toy as toy
 import numpy as np
 import pytest
 
-import learning_toy as toy
 from ferry_gcs.learning import LearnerConfig, ProblemInfo, make_agent
 from ferry_gcs.learning.agent import Agent
 from ferry_gcs.learning.trial import NodeReport, TourReport

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import learning_toy as toy
 import numpy as np
 
-import learning_toy as toy
 from ferry_gcs.learning import LearnerConfig, make_agent
 
 
