@@ -3,10 +3,10 @@
 A component answers PARAM_SET by broadcasting PARAM_VALUE with the value it now holds, also
 when it refused the set (then the old value). So a set is confirmed when the echo equals the
 wanted value in REAL32, and refused when the echo differs: ``ParamRefused`` names the param.
-``ParamSetTransaction`` sets one at a time, in the order given; ``ParamSetBatch`` sends every set
-at once and collects the echoes in any order, re-sending only the unconfirmed ones on a timeout
-(one round trip instead of one per param). Either way nothing counts as set until echoed; a
-param that must come last (the ferry radio's TOUR_ID) goes in a batch of its own afterwards.
+``ParamSetBatch`` sends every set at once and collects the echoes in any order, re-sending only
+the unconfirmed ones on a timeout (one round trip instead of one per param). Nothing counts as
+set until echoed; a param that must come last (the ferry radio's TOUR_ID) goes in a batch of its
+own afterwards.
 """
 
 from __future__ import annotations
@@ -27,8 +27,7 @@ from ferry_gcs.mavlink.messages import (
     Target,
 )
 
-__all__ = ["ParamFetchAll", "ParamRead", "ParamRefused", "ParamSetBatch", "ParamSetTransaction",
-           "as_real32"]
+__all__ = ["ParamFetchAll", "ParamRead", "ParamRefused", "ParamSetBatch", "as_real32"]
 
 _MAX_ID_CHARS = 16
 _READS_PER_RETRY = 8
@@ -55,54 +54,6 @@ def as_real32(value: float) -> float:
 def _check_name(name: str) -> None:
     if not name or len(name) > _MAX_ID_CHARS or not name.isascii():
         raise ValueError(f"param id must be 1..16 ASCII characters, got {name!r}")
-
-
-class ParamSetTransaction(Machine[dict[str, float]]):
-    """PARAM_SET -> PARAM_VALUE echo, for each param in order; ``result`` = confirmed values."""
-
-    accepts = frozenset({ParamValue})
-
-    def __init__(self, values: Mapping[str, float], *, target: Target, gcs: Target = GCS,
-                 timeouts: Timeouts | None = None) -> None:
-        super().__init__(target=target, gcs=gcs, timeouts=timeouts,
-                         what=f"param set on component {target.component}")
-        for name, value in values.items():
-            _check_name(name)
-            if math.isnan(value):
-                raise ValueError(f"param {name}: NaN cannot be set")
-        self._order = list(values.items())
-        self._index = 0
-        self._confirmed: dict[str, float] = {}
-
-    def start(self) -> list[Message]:
-        """Send the first PARAM_SET (done at once when there is nothing to set)."""
-        if not self._order:
-            return self._finish({})
-        return self._set_current()
-
-    def on_message(self, msg: Message) -> list[Message]:
-        """Check the echo of the param being set; raise ``ParamRefused`` when it differs."""
-        if self._done or not isinstance(msg, ParamValue) or not self.relevant(msg):
-            return []
-        name, value = self._order[self._index]
-        if msg.param_id != name:
-            return []
-        if as_real32(msg.param_value) != as_real32(value):
-            raise ParamRefused(name, self.target.component, value, msg.param_value)
-        self._confirmed[name] = msg.param_value
-        self._index += 1
-        if self._index == len(self._order):
-            return self._finish(dict(self._confirmed))
-        return self._set_current()
-
-    def _set_current(self) -> list[Message]:
-        name, value = self._order[self._index]
-        out = ParamSet(target_system=self.target.system, target_component=self.target.component,
-                       param_id=name, param_value=float(value), param_type=MAV_PARAM_TYPE_REAL32)
-        return self._send([out], wait_s=self.timeouts.ack_s)
-
-    def _waiting_for(self) -> str:
-        return f"echo of {self._order[self._index][0]}"
 
 
 class ParamSetBatch(Machine[dict[str, float]]):
