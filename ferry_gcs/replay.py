@@ -84,6 +84,8 @@ def replay_run(run_dir: Path) -> ReplayResult:
             bad.append(f"trial {rec['trial']}: proposal: "
                        + _first_difference(proposal, rec["proposal"]))
         update = _norm(agent.observe(report_from_dict(rec["report"])).as_dict())
+        if rec["report"]["aborted"]:
+            agent.discard()  # a d_hardmax trial: logged unlearned, the daemon drew afresh
         if update != rec["update"]:
             bad.append(f"trial {rec['trial']}: update: " + _first_difference(update, rec["update"]))
     cp = store.read_json("checkpoint.json")

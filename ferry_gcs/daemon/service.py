@@ -7,7 +7,12 @@ checkpoint atomically, written by a thread while the next tour flies: never more
 trial behind the log that resume re-derives). A refused mission, a lost link, a missing or
 aborted report abort the attempt WITHOUT learning; it is flown again (same proposal, same
 TOUR_ID, so the SITL draws the same) up to ``max_attempts`` times, then the run fails with the
-reason (exit 1).
+reason (exit 1). One exception: a report ABORTED with the flown length at or past the mission's
+``d_hardmax_m`` is the range limit, not a fault (flown again, the same draw aborts again). That
+trial is logged as flown-and-aborted (update with ``aborted`` true, reward None, summary reward
+NaN, ``ended_by`` "d_hardmax"), counts toward ``--trials``, and the agent discards the proposal
+unlearned (``Agent.discard``) so the next trial is a fresh draw. Resume and replay recognise such
+a record by its report's ABORTED flag (faults are never logged) and discard the same way.
 
 Resume: a trial is done once its line is in trials.jsonl. The checkpoint holds the agent state
 (rng streams included) after trial k. If the log holds k + 1 trials (a crash between the append
@@ -21,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -198,8 +204,13 @@ class LearningDaemon:
         for c in setup.clamps:
             log.warning("trial %d: waypoint %d clamped into the geofence: %s -> %s",
                         index, c.visit, c.proposed_m, c.clamped_m)
-        flight, attempts = self.fly(setup)
+        flight, attempts = self.fly(setup, accept_hardmax=True)
         update = self.agent.observe(flight.report)
+        if flight.report.aborted:
+            log.warning("trial %d: the autopilot cut the tour short at d_hardmax (%.1f m >= "
+                        "%.1f m): logged, not learned; the next trial is a fresh draw", index,
+                        flight.report.length_m, self.mission.d_hardmax_m)
+            self.agent.discard()
         record = self._record(index, proposal, setup, flight, update.as_dict(), attempts,
                               theta_before)
         self.store.append_trial(record)
@@ -211,17 +222,26 @@ class LearningDaemon:
         return record
 
     # -- flying with retries ----------------------------------------------------------------
-    def fly(self, setup: TourSetup) -> tuple[FlightResult, int]:
-        """Fly ``setup`` until one attempt completes; ``RunFailed`` after ``max_attempts``."""
+    def fly(self, setup: TourSetup, *, accept_hardmax: bool = False) -> tuple[FlightResult, int]:
+        """Fly ``setup`` until one attempt completes; ``RunFailed`` after ``max_attempts``.
+
+        With ``accept_hardmax`` a tour aborted at d_hardmax completes the attempt (its
+        ``FlightResult`` holds the ABORTED report, ``ended_by`` "d_hardmax").
+        """
         reasons: list[str] = []
         for attempt in range(1, self.settings.max_attempts + 1):
             if self.before_attempt is not None:
                 self.before_attempt(setup.tour_id, attempt)
             self._watch.reset()
+            tap = _Tap(self.vehicle)
+            wall_start_s = self.wall_clock()
             try:
-                return fly_tour(self.vehicle, setup, tour_timeout_s=self.settings.tour_timeout_s,
+                return fly_tour(tap, setup, tour_timeout_s=self.settings.tour_timeout_s,
                                 wall_clock=self.wall_clock, watch=self._watch), attempt
-            except (TourAborted, LinkError) as exc:
+            except LinkError as exc:  # TourAborted included
+                hardmax = isinstance(exc, TourAborted) and accept_hardmax
+                if hardmax and self._hit_hardmax(tap.report, setup.tour_id):
+                    return tap.result(wall_start_s, self.wall_clock()), attempt
                 reasons.append(str(exc))
                 log.error("tour %d attempt %d/%d aborted, nothing learned: %s", setup.tour_id,
                           attempt, self.settings.max_attempts, exc)
@@ -229,6 +249,13 @@ class LearningDaemon:
                 self._await_vehicle(setup.tour_id)
         raise RunFailed(f"tour {setup.tour_id} failed {self.settings.max_attempts} times; "
                         f"last: {reasons[-1]}")
+
+    def _hit_hardmax(self, report: TourReport | None, tour_id: int) -> bool:
+        # The SITL aborts once d > d_hardmax (then flies straight to c): the range limit, not a
+        # fault. An ABORTED report short of it (step cap, RTL) is a fault and is retried.
+        hard_m = self.mission.d_hardmax_m
+        return (report is not None and report.aborted and report.tour_id == tour_id
+                and hard_m is not None and report.length_m >= hard_m)
 
     def _await_vehicle(self, tour_id: int) -> None:
         try:
@@ -275,6 +302,8 @@ class LearningDaemon:
             raise ConfigError(f"{self.store.path}: trial {record['trial']}: the restored agent "
                               "proposes another tour than the one logged")
         update = self.agent.observe(report_from_dict(record["report"]))
+        if record["report"]["aborted"]:
+            self.agent.discard()  # a d_hardmax trial: logged, never learned
         if _normalised(update.as_dict()) != record["update"]:
             raise ConfigError(f"{self.store.path}: trial {record['trial']}: re-observing the "
                               "logged report gives another update than the one logged")
@@ -326,7 +355,8 @@ class LearningDaemon:
             trial=index, energy_j=energy_j, length_m=rep.length_m,
             energy_ratio=energy_j / self.reference["energy_j"],
             length_ratio=rep.length_m / self.reference["length_m"],
-            overrun=rep.length_m > self.d_max_m, reward=float(update["reward"]), attempts=attempts)
+            overrun=rep.length_m > self.d_max_m, attempts=attempts,
+            reward=math.nan if update["reward"] is None else float(update["reward"]))
         return _normalised({
             "trial": index, "tour_id": setup.tour_id, "attempts": attempts,
             "theta_waypoints_before_m": theta_before,
@@ -340,3 +370,39 @@ class LearningDaemon:
             "summary": summary.as_dict(),
             "wall_s": [flight.wall_start_s, flight.wall_end_s], "ended_by": flight.ended_by,
         })
+
+
+class _Tap:
+    """The vehicle, keeping what one attempt pushed and the report it fetched.
+
+    ``fly_tour`` raises ``TourAborted`` without its report; a d_hardmax abort is still a flown
+    trial whose record needs the report and the echoed params.
+    """
+
+    def __init__(self, vehicle: Vehicle) -> None:
+        self._vehicle = vehicle
+        self.report: TourReport | None = None
+        self.nodes: dict[int, dict[str, float]] = {}
+        self.radio: dict[str, float] = {}
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._vehicle, name)
+
+    def push_node_params(self, component: int, values: dict[str, float]) -> dict[str, float]:
+        self.nodes[component] = self._vehicle.push_node_params(component, values)
+        return self.nodes[component]
+
+    def push_radio_params(self, values: dict[str, float]) -> dict[str, float]:
+        self.radio = self._vehicle.push_radio_params(values)
+        return self.radio
+
+    def fetch_report(self, tour_id: int) -> TourReport:
+        self.report = self._vehicle.fetch_report(tour_id)
+        return self.report
+
+    def result(self, wall_start_s: float, wall_end_s: float) -> FlightResult:
+        """The aborted flight as a ``FlightResult`` (wall times around the whole attempt)."""
+        assert self.report is not None
+        return FlightResult(report=self.report, pushed_node_params=dict(self.nodes),
+                            pushed_radio_params=dict(self.radio), wall_start_s=wall_start_s,
+                            wall_end_s=wall_end_s, ended_by="d_hardmax")

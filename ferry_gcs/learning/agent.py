@@ -20,6 +20,8 @@ Choices where the paper is silent (all documented in the module docstrings they 
   rescaled to α_e separately, like its PGRL step. Autodetect scores each node's PGRL step.
 - `propose()` is idempotent until `observe()` takes a non-aborted report: an aborted trial is
   retried with the very same proposal and no rng draw, and a restored agent re-proposes it.
+  `discard()` instead drops the pending proposal unlearned (a tour the autopilot cut short at
+  d_hardmax would abort again if flown again): the next `propose()` is a fresh draw.
 """
 
 from __future__ import annotations
@@ -149,7 +151,7 @@ class Agent:
         }
 
     def propose(self) -> Proposal:
-        """The next tour to fly; the same one again until a non-aborted report is observed."""
+        """The next tour to fly; the same one again until a non-aborted report or `discard()`."""
         run = self._active()
         if run["pending"] is None:
             theta_w = np.array(run["theta_w"], dtype=np.float64)
@@ -194,6 +196,17 @@ class Agent:
         run["pending"] = None
         return self._update(run, report, r, metareward, epoch_step, before_w, before_p,
                             pgrl_step, meta_step, scores)
+
+    def discard(self) -> None:
+        """Drop the pending proposal WITHOUT learning: the next `propose()` draws a new tour.
+
+        No reward, no eligibility and no epoch entry are recorded and the trial counter stays:
+        the discarded tour leaves only its exploration draw consumed from the rng stream.
+        """
+        run = self._active()
+        if run["pending"] is None:
+            raise ValueError("discard() needs a pending proposal: call propose() first")
+        run["pending"] = None
 
     def end_run(self) -> RunUpdate:
         """Close the run: G(PO)MDP step of Θ (meta algorithms) and quality smoothing."""
