@@ -17,13 +17,20 @@ Tour lifecycle: MISSION_CURRENT goes to 1 (started in AUTO) -> the next change a
 the aircraft left a: the field tour starts, t0 = the last pose sample (the aircraft at a) ->
 MISSION_ITEM_REACHED of the last item: the next pose sample is the tour's last step, then the
 report. A restart at 1, disarm or leaving AUTO during a tour aborts it (flag ABORTED).
+
+Autopilot flavour, from HEARTBEAT.autopilot (ArduPlane until the first HEARTBEAT says 12):
+ArduPlane (AUTO = custom mode 10, home at seq 0, tour items from seq 1) or PX4 (AUTO.MISSION =
+main 4 / sub 4, no home item: the tour from seq 0, every wire seq one lower). Inside, seqs are
+ArduPlane's: a PX4 download gets a placeholder home prepended, incoming seqs (MISSION_CURRENT,
+MISSION_ITEM_REACHED) are shifted up by ``Personality.seq_offset`` and the release's
+DO_SET_MISSION_CURRENT seq down by it, so the lifecycle above reads the same for both.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -34,18 +41,25 @@ from sitl_sim.vehicle.geo import Origin
 from sitl_sim.vehicle.mission_client import MissionDownload
 from sitl_sim.vehicle.mission_items import MissionItem
 from sitl_sim.vehicle.outgoing import Outgoing, statustext
+from sitl_sim.vehicle.personality import ARDUPLANE, PX4, Personality
 from sitl_sim.vehicle.radio import RADIO_COMPONENT, FerryRadio, node_component
 from sitl_sim.vehicle.telemetry import component_heartbeat
 from sitl_sim.vehicle.tourflight import is_tour_mission, tour_inputs
 
-__all__ = ["AUTOPILOT", "US", "FieldCompanion", "Release", "Sends"]
+__all__ = ["AUTOPILOT", "US", "FieldCompanion", "Release", "Sends", "flavour_of"]
 
 US = (1, RADIO_COMPONENT)
 AUTOPILOT = (1, 1)
 _AUTO = 10
+"""ArduPlane's AUTO: the internal mode ``Personality.mode_of_custom`` maps PX4's AUTO.MISSION to."""
 _ARMED = 128
 _SET_CURRENT = 224
 _HEARTBEAT_S = 1.0
+
+
+def flavour_of(mav_autopilot: int, current: Personality) -> Personality:
+    """The flavour a HEARTBEAT.autopilot announces: 12 PX4, 3 ArduPlane, anything else keeps."""
+    return {PX4.mav_autopilot: PX4, ARDUPLANE.mav_autopilot: ARDUPLANE}.get(mav_autopilot, current)
 
 
 @dataclass(slots=True)
@@ -74,12 +88,15 @@ class Release:
         self._retry_s = retry_s
         self._tries = tries
         self.target_seq: int | None = None
+        """Internal (ArduPlane) seq asked for; None when settled."""
+        self.seq_offset = 0
+        """Internal seq − wire seq of the autopilot (1 for PX4)."""
         self._sent = 0
         self._last_s = 0.0
         self.failures = 0
 
     def start(self, seq: int) -> Sends:
-        """Ask the autopilot to make ``seq`` current."""
+        """Ask the autopilot to make internal ``seq`` current (sent as ``seq − seq_offset``)."""
         self.target_seq, self._sent = seq, 0
         return Sends(autopilot=[self._command()])
 
@@ -89,11 +106,11 @@ class Release:
         return Outgoing(name="command_long", component=RADIO_COMPONENT, fields={
             "target_system": AUTOPILOT[0], "target_component": AUTOPILOT[1],
             "command": _SET_CURRENT, "confirmation": self._sent - 1,
-            "param1": float(self.target_seq), "param2": 0.0, "param3": 0.0, "param4": 0.0,
+            "param1": float(self.target_seq - self.seq_offset), "param2": 0.0, "param3": 0.0, "param4": 0.0,
             "param5": 0.0, "param6": 0.0, "param7": 0.0})
 
     def seen_current(self, seq: int) -> None:
-        """MISSION_CURRENT reached the target: done even if the ACK was lost."""
+        """MISSION_CURRENT (internal seq) reached the target: done even if the ACK was lost."""
         if self.target_seq is not None and seq >= self.target_seq:
             self.target_seq = None
 
@@ -166,6 +183,8 @@ class FieldCompanion:
         self._seq = -1
         self._total = -1
         self._armed_auto = False
+        self.flavour: Personality = ARDUPLANE
+        """The autopilot's wire face, from its HEARTBEAT."""
         self._attitude = (0.0, 0.0)
         self._last: PoseSample | None = None
         self._start: _Start | None = None
@@ -217,14 +236,18 @@ class FieldCompanion:
         return Sends() if handler is None else handler(self, msg)
 
     def _on_heartbeat(self, msg: object) -> Sends:
+        self.flavour = flavour_of(int(msg.autopilot), self.flavour)  # type: ignore[attr-defined]
+        self.release.seq_offset = self.flavour.seq_offset
         armed = bool(msg.base_mode & _ARMED)  # type: ignore[attr-defined]
-        self._armed_auto = armed and int(msg.custom_mode) == _AUTO  # type: ignore[attr-defined]
+        mode = self.flavour.mode_of_custom(int(msg.custom_mode))  # type: ignore[attr-defined]
+        self._armed_auto = armed and mode == _AUTO
         if self.tour is not None and not self._armed_auto:
             return self._finish(reached_end=False, why="autopilot left AUTO or disarmed")
         return Sends()
 
     def _on_current(self, msg: object) -> Sends:
-        seq, total = int(msg.seq), int(msg.total)  # type: ignore[attr-defined]
+        seq = int(msg.seq) + self.flavour.seq_offset  # type: ignore[attr-defined]
+        total = int(msg.total)  # type: ignore[attr-defined]
         sends = Sends()
         if total != self._total and self._total != -1 and self._start is None:
             sends.autopilot += self.download.start()
@@ -246,7 +269,7 @@ class FieldCompanion:
         return sends
 
     def _on_reached(self, msg: object) -> Sends:
-        seq = int(msg.seq)  # type: ignore[attr-defined]
+        seq = int(msg.seq) + self.flavour.seq_offset  # type: ignore[attr-defined]
         if self.tour is not None and seq == len(self._items) - 1:
             self._end_pending = True
         return Sends()
@@ -289,7 +312,7 @@ class FieldCompanion:
         return sends
 
     def _begin(self, start: _Start) -> Sends:
-        items = self.download.items or ()
+        items = self._internal_items(self.download.items or ())
         if start.anchor is None or not is_tour_mission(items) or len(items) - 3 > len(
                 self.radio.nodes):
             return Sends(gcs=[_warn("field: not a ferry tour mission; no field tour")])
@@ -306,6 +329,13 @@ class FieldCompanion:
                               anchor=start.anchor, seq=self._seq, tour_id=tour_id,
                               max_steps=self.max_steps)
         return Sends()
+
+    def _internal_items(self, items: tuple[MissionItem, ...]) -> tuple[MissionItem, ...]:
+        """The mission with home at index 0: PX4's gets a placeholder home (only 1.. are read)."""
+        if self.flavour.home_item or not items:
+            return items
+        return (MissionItem(seq=0),) + tuple(
+            replace(it, seq=it.seq + 1) for it in items)
 
     def _use(self, sample: PoseSample) -> Sends:
         tour = self.tour
