@@ -19,8 +19,8 @@ from sitl_sim.worldfile import load_world
 
 __all__ = ["HELP", "add_arguments", "main"]
 
-HELP = ("ferry radio and sensor nodes for an external autopilot (ArduPlane or serve --no-field): "
-        "follows its telemetry, releases its loiters")
+HELP = ("ferry radio and sensor nodes for an external autopilot (ArduPlane, PX4 or "
+        "serve --no-field): follows its telemetry, releases its loiters")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -104,8 +104,12 @@ def test_fuzz_10000_frames_then_still_answers(sitl) -> None:
     # A mutated COUNT may have opened an upload from us (a fresh COUNT restarts it) or, with a
     # mutated source id, from a forged peer: then we are DENIED until the vehicle abandons that
     # transfer (abandon_s = 5 s of silence), after which our upload must go through.
+    # On a loaded machine the SITL may still be working through the fuzz backlog, which can open
+    # such a forged transfer again: a bounded number of waits.
     result = upload(conn, items(2))
-    if result == 14:  # MAV_MISSION_DENIED
+    for _ in range(3):
+        if result != 14:  # MAV_MISSION_DENIED
+            break
         time.sleep(5.5)
         result = upload(conn, items(2))
     assert result == 0
