@@ -96,7 +96,17 @@ def test_fuzz_10000_frames_then_still_answers(sitl) -> None:
         conn.write(bytes(frame))
         if i % 500 == 0:
             time.sleep(0.01)  # keep under the socket buffer so frames are actually parsed
-    deadline = time.monotonic() + 1.0
+    # Barrier: UDP from one socket is handled in order, so once the SITL answers a request sent
+    # after the last fuzzed frame it has worked through the whole backlog (on a loaded machine
+    # that takes seconds, and a stale frame landing mid-upload would restart that upload).
+    barrier = None
+    deadline = time.monotonic() + 30.0
+    while barrier is None and time.monotonic() < deadline:
+        conn.mav.mission_request_list_send(1, 1, 2)  # rally list: answered with a COUNT
+        barrier = conn.recv_match(type="MISSION_COUNT", blocking=True, timeout=1.0,
+                                  condition="MISSION_COUNT.mission_type==2")
+    assert barrier is not None, "the SITL did not come back from the fuzz backlog"
+    deadline = time.monotonic() + 0.5
     while time.monotonic() < deadline:  # drain whatever the mutated frames provoked
         conn.recv_match(blocking=True, timeout=0.1)
     assert proc.poll() is None
@@ -108,7 +118,9 @@ def test_fuzz_10000_frames_then_still_answers(sitl) -> None:
     # such a forged transfer again: a bounded number of waits.
     result = upload(conn, items(2))
     for _ in range(3):
-        if result != 14:  # MAV_MISSION_DENIED
+        # DENIED: a forged peer holds a transfer; CANCELLED: a fuzz-opened transfer of ours was
+        # just abandoned as our COUNT went out. Either way the next upload must go through.
+        if result not in (14, 15):
             break
         time.sleep(5.5)
         result = upload(conn, items(2))
