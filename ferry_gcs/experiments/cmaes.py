@@ -40,7 +40,7 @@ from ferry_gcs.learning import (
     make_agent,
     tour_reward,
 )
-from ferry_gcs.learning.records import rows
+from ferry_gcs.learning.records import observed_problem, rows
 from ferry_gcs.learning.types import FloatArray
 from sitl_sim.core import fly_tours
 from sitl_sim.core.problems import generate_problem
@@ -249,12 +249,7 @@ class CmaesAgent:
         """Score the pending candidate (−r of eq. 7, the problem's φ_j); a full generation
         updates CMA-ES."""
         run = self._active()
-        if run["pending"] is None:
-            raise ValueError("observe() needs a pending proposal: call propose() first")
-        problem: ProblemInfo = run["problem"]
-        if len(report.nodes) != len(problem.node_ids):
-            raise ValueError(f"report has {len(report.nodes)} nodes, the problem "
-                             f"{len(problem.node_ids)}")
+        problem = observed_problem(run, len(report.nodes))
         before = self._theta_rows(run)
         r: float | None = None
         told = False

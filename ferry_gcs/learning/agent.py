@@ -35,7 +35,14 @@ import numpy as np
 from ferry_gcs.learning.config import LearnerConfig
 from ferry_gcs.learning.learners import autodetect, metalearner, reinforce
 from ferry_gcs.learning.policies.waypoint import sample_waypoints
-from ferry_gcs.learning.records import Algorithm, ProblemInfo, RunUpdate, TrialUpdate, rows
+from ferry_gcs.learning.records import (
+    Algorithm,
+    ProblemInfo,
+    RunUpdate,
+    TrialUpdate,
+    observed_problem,
+    rows,
+)
 from ferry_gcs.learning.reward import tour_reward
 from ferry_gcs.learning.trial import PowerParams, Proposal, TourReport
 from ferry_gcs.learning.types import FloatArray
@@ -170,12 +177,7 @@ class Agent:
     def observe(self, report: TourReport) -> TrialUpdate:
         """Learn from the report of the pending proposal (nothing is learned if it was aborted)."""
         run = self._active()
-        if run["pending"] is None:
-            raise ValueError("observe() needs a pending proposal: call propose() first")
-        problem: ProblemInfo = run["problem"]
-        if len(report.nodes) != len(problem.node_ids):
-            raise ValueError(f"report has {len(report.nodes)} nodes, the problem "
-                             f"{len(problem.node_ids)}")
+        problem = observed_problem(run, len(report.nodes))
         before_w, before_p = run["theta_w"], run["theta_p"]
         if report.aborted:
             return self._update(run, report, None, None, False, before_w, before_p, None, None, ())

@@ -11,7 +11,8 @@ import numpy as np
 
 from ferry_gcs.learning.types import FloatArray
 
-__all__ = ["Algorithm", "ProblemInfo", "Rows", "RunUpdate", "TrialUpdate", "rows"]
+__all__ = ["Algorithm", "ProblemInfo", "Rows", "RunUpdate", "TrialUpdate", "observed_problem",
+           "rows"]
 
 Rows = tuple[tuple[float, ...], ...]
 """A 2-D array as nested tuples of Python floats (JSON-able, exact under json round-trips)."""
@@ -157,3 +158,17 @@ class RunUpdate:
     def as_dict(self) -> dict[str, Any]:
         """Plain dict of JSON types."""
         return asdict(self)
+
+
+def observed_problem(run: dict[str, Any], node_count: int) -> ProblemInfo:
+    """The problem of an agent's open ``run``, checked before ``observe`` learns from a report.
+
+    Raises ``ValueError`` when no proposal is pending or the report's node count is not the
+    problem's (shared by every agent kind, so they refuse the same misuse the same way).
+    """
+    if run["pending"] is None:
+        raise ValueError("observe() needs a pending proposal: call propose() first")
+    problem: ProblemInfo = run["problem"]
+    if node_count != len(problem.node_ids):
+        raise ValueError(f"report has {node_count} nodes, the problem {len(problem.node_ids)}")
+    return problem
