@@ -30,8 +30,8 @@ from sitl_sim.vehicle.radio import (
     FLAG_ABORTED,
     FLAG_COMPLETE,
     FLAG_FAILSAFE,
-    NodeReport,
     TourReport,
+    node_reports,
 )
 
 __all__ = ["FieldTour", "Loiter", "PoseSample", "interpolate"]
@@ -171,17 +171,12 @@ class FieldTour:
     def report(self) -> TourReport:
         """The tour report (same fields and flags as a serve-mode tour)."""
         f = self.state
-        req = f.lanes.req_bits[0]
         flags = FLAG_FAILSAFE if bool(f.failsafe[0]) else 0
         if self.aborted or not self.reached_end:
             flags |= FLAG_ABORTED
         elif bool(np.all(f.remaining_bits[0] <= 0.0)):
             flags |= FLAG_COMPLETE
-        nodes = tuple(NodeReport(
-            energy_j=float(f.energy_j[0, j]),
-            delivered_bits=float(req[j] - max(f.remaining_bits[0, j], 0.0)),
-            req_bits=float(req[j]), eligibility_p_target=float(f.elig_p_target[0, j]),
-            eligibility_rt=float(f.elig_rt[0, j])) for j in range(req.shape[0]))
+        nodes = node_reports(f)
         return TourReport(tour_id=self.tour_id, length_m=self.flown_m,
                           duration_s=self.steps * self._dt_s, d_max_m=self._d_max_m, flags=flags,
                           nodes=nodes)

@@ -13,6 +13,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from sitl_sim.core.field import FieldState
 from sitl_sim.core.spec import World
 from sitl_sim.vehicle.outgoing import Outgoing
 from sitl_sim.vehicle.params import ParamSpec, ParamTable
@@ -28,6 +29,7 @@ __all__ = [
     "TourReport",
     "node_component",
     "node_params",
+    "node_reports",
 ]
 
 RADIO_COMPONENT = 191
@@ -61,6 +63,16 @@ class NodeReport:
     req_bits: float
     eligibility_p_target: float
     eligibility_rt: float
+
+
+def node_reports(field: FieldState) -> tuple[NodeReport, ...]:
+    """Each node's part of a report, from lane 0 of a core field state (serve and field modes)."""
+    req = field.lanes.req_bits[0]
+    return tuple(NodeReport(
+        energy_j=float(field.energy_j[0, j]),
+        delivered_bits=float(req[j] - max(field.remaining_bits[0, j], 0.0)),
+        req_bits=float(req[j]), eligibility_p_target=float(field.elig_p_target[0, j]),
+        eligibility_rt=float(field.elig_rt[0, j])) for j in range(req.shape[0]))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

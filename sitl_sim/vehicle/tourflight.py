@@ -23,8 +23,8 @@ from sitl_sim.vehicle.radio import (
     FLAG_COMPLETE,
     FLAG_FAILSAFE,
     FerryRadio,
-    NodeReport,
     TourReport,
+    node_reports,
 )
 
 __all__ = ["CoreTour", "is_tour_mission", "tour_inputs"]
@@ -107,17 +107,12 @@ class CoreTour:
         """The tour report from the core state."""
         s = self._state
         f = s.field
-        req = f.lanes.req_bits[0]
         flags = (FLAG_FAILSAFE if bool(f.failsafe[0]) else 0)
         if aborted or bool(s.aborted[0]):
             flags |= FLAG_ABORTED
         elif bool(s.reached_end[0]) and bool(np.all(f.remaining_bits[0] <= 0.0)):
             flags |= FLAG_COMPLETE
-        nodes = tuple(NodeReport(
-            energy_j=float(f.energy_j[0, j]),
-            delivered_bits=float(req[j] - max(f.remaining_bits[0, j], 0.0)),
-            req_bits=float(req[j]), eligibility_p_target=float(f.elig_p_target[0, j]),
-            eligibility_rt=float(f.elig_rt[0, j])) for j in range(req.shape[0]))
+        nodes = node_reports(f)
         return TourReport(tour_id=self._tour_id, length_m=float(s.flown_m[0]),
                           duration_s=float(s.steps[0]) * self._dt_s, d_max_m=self._d_max_m,
                           flags=flags, nodes=nodes)
