@@ -1,8 +1,9 @@
 """``ferry-gcs mission upload|download|clear MISSION --connect URL``: a mission's tour on a vehicle.
 
 ``upload`` sends the mission's nominal tour (each loiter at its node's assumed position, in the
-mission's tour order) and verifies it by read-back; ``download`` reads the vehicle's mission and
-decodes it as a tour about the mission's origin; ``clear`` empties it. Only the mission is
+mission's tour order), or with ``--from RUN_DIR`` the run's latest learned tour (θ_w after its
+last trial, clamped into the geofence), and verifies it by read-back; ``download`` reads the
+vehicle's mission and decodes it as a tour about the mission's origin; ``clear`` empties it. Only the mission is
 touched: the ferry radio's SERVEk/REQk params are the daemon's business.
 """
 
@@ -14,13 +15,16 @@ from pathlib import Path
 
 from ferry_gcs.commands.run import add_baud, check_baud
 from ferry_gcs.config import MissionSpec, load_mission
+from ferry_gcs.daemon.export import learned_tour
+from ferry_gcs.daemon.store import RunStore
+from ferry_gcs.errors import ConfigError
 from ferry_gcs.mavlink.codec import MissionTour, items_to_tour, tour_to_items
 from ferry_gcs.mavlink.flavour import Flavour
 from ferry_gcs.mavlink.link import MavLink, read_signing_key
 from ferry_gcs.mavlink.messages import MissionItemInt, wire_fields
 from ferry_gcs.mavlink.vehicle import VehicleClient
 
-__all__ = ["HELP", "add_arguments", "main", "nominal_tour"]
+__all__ = ["HELP", "add_arguments", "main", "nominal_tour", "tour_to_upload"]
 
 HELP = "upload (verified), download or clear a mission's tour on a vehicle"
 DEFAULT_CONNECT = "udpin:127.0.0.1:14550"
@@ -35,6 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--signing-key-file", type=Path, help="MAVLink 2 signing key (64 hex)")
     parser.add_argument("--timeout", type=float, default=20.0, metavar="S",
                         help="wait this long for the vehicle's HEARTBEAT [s]")
+    parser.add_argument("--from", dest="from_run", type=Path, metavar="RUN_DIR",
+                        help="upload: the latest learned tour of this `ferry-gcs run` folder "
+                             "instead of the mission's nominal one")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
     add_baud(parser)
 
@@ -80,15 +87,31 @@ def _report(action: str, url: str, items: tuple[MissionItemInt, ...], mission: M
         print(f"  not a tour mission: {info['not_a_tour']}")
 
 
+def tour_to_upload(mission: MissionSpec, from_run: Path | None) -> MissionTour:
+    """The nominal tour, or the learned one of ``from_run`` (which must fly this mission)."""
+    if from_run is None:
+        return nominal_tour(mission)
+    tour, _source = learned_tour(RunStore(from_run))
+    if (tour.start_m, tour.end_m) != (mission.start_m, mission.end_m) or len(
+            tour.waypoints_m) != len(mission.nodes):
+        raise ConfigError(f"{from_run}: --from: the run flies another mission than "
+                          f"{mission.name!r} (start, end or node count differ)")
+    return tour
+
+
 def main(args: argparse.Namespace) -> int:
     """Connect, do the action, print what the vehicle holds; 0 on success."""
     mission = load_mission(args.mission)
+    if args.from_run is not None and args.action != "upload":
+        raise ConfigError(f"--from: only with upload, not {args.action}")
+    tour = tour_to_upload(mission, args.from_run) if args.action == "upload" else None
     key = read_signing_key(args.signing_key_file) if args.signing_key_file else None
     with MavLink(args.connect, signing_key=key, baud=check_baud(args.baud)) as link:
         client = VehicleClient(link)
         client.wait_vehicle(args.timeout)
         if args.action == "upload":
-            held = client.upload_mission(tour_to_items(nominal_tour(mission)))
+            assert tour is not None
+            held = client.upload_mission(tour_to_items(tour))
         elif args.action == "download":
             held = client.download_mission()
         else:

@@ -19,7 +19,7 @@ from ferry_gcs.daemon.tour_setup import items_to_dicts
 from ferry_gcs.errors import ConfigError
 from ferry_gcs.mavlink.codec import MissionTour, tour_to_items
 
-__all__ = ["LearnedMission", "learned_mission_items", "plan_json", "wpl_text"]
+__all__ = ["LearnedMission", "learned_mission_items", "learned_tour", "plan_json", "wpl_text"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -33,12 +33,10 @@ class LearnedMission:
     source: str
 
 
-def learned_mission_items(store: RunStore) -> LearnedMission:
-    """Items of the latest learned mission: θ_w after the last trial (Reference before any)."""
+def learned_tour(store: RunStore) -> tuple[MissionTour, str]:
+    """The tour at θ_w after the last trial (Reference before any), and what it is."""
     mission = load_mission(store.file(MISSION))
-    reference = store.read_json("reference.json")
-    if reference is None:
-        raise ConfigError(f"{store.file('reference.json')}: missing: nothing flown yet")
+    reference = _reference(store)
     trials = store.trials()
     if trials:
         waypoints = trials[-1]["theta_waypoints_after_m"]
@@ -52,10 +50,25 @@ def learned_mission_items(store: RunStore) -> LearnedMission:
     tour = MissionTour(origin=mission.origin, start_m=mission.start_m, waypoints_m=tuple(pts),
                        end_m=mission.end_m, loiter_radius_m=mission.loiter_radius_m,
                        altitude_m=mission.altitude_m, clockwise=mission.loiter_clockwise)
+    return tour, source
+
+
+def learned_mission_items(store: RunStore) -> LearnedMission:
+    """Items of the latest learned mission: θ_w after the last trial (Reference before any)."""
+    tour, source = learned_tour(store)
+    reference = _reference(store)
     speed = reference["length_m"] / reference["duration_s"] if reference["duration_s"] else 0.0
     return LearnedMission(items=items_to_dicts(tour_to_items(tour)),
-                          home_alt_amsl_m=mission.origin.alt_m, cruise_speed_mps=speed,
+                          home_alt_amsl_m=tour.origin.alt_m, cruise_speed_mps=speed,
                           source=source)
+
+
+def _reference(store: RunStore) -> dict[str, Any]:
+    reference = store.read_json("reference.json")
+    if reference is None:
+        raise ConfigError(f"{store.file('reference.json')}: missing: nothing flown yet")
+    return reference
+
 
 MAV_FRAME_GLOBAL = 0
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3

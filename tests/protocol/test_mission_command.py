@@ -68,3 +68,40 @@ def test_silent_vehicle_exits_1(capsys) -> None:
                  "--timeout", "0.3"])
     err = capsys.readouterr().err
     assert code == 1 and "no HEARTBEAT from autopilot 1/1" in err
+
+
+SINGLE = ROOT / "missions" / "single_node" / "mission.yaml"
+
+
+@pytest.fixture(scope="module")
+def learned_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("run") / "r"
+    assert main(["run", str(SINGLE), "--algorithm", "pgrl", "--trials", "4", "--out", str(out),
+                 "--seed", "5", "--quiet"]) == 0
+    return out
+
+
+def test_upload_from_a_run_sends_the_learned_tour(vehicle: LoopbackVehicle, learned_run: Path,
+                                                  capsys) -> None:
+    capsys.readouterr()
+    code = main(["mission", "upload", str(SINGLE), "--from", str(learned_run), "--connect",
+                 f"udpout:127.0.0.1:{vehicle.port}", "--timeout", "5", "--json"])
+    info = json.loads(capsys.readouterr().out)
+    last = [json.loads(line) for line in (learned_run / "trials.jsonl").read_text().splitlines()]
+    (want,) = last[-1]["theta_waypoints_after_m"]  # θ_w after the 4th trial (one epoch step)
+    nominal = load_mission(SINGLE).nodes[0].assumed_position_m
+    (got,) = info["tour"]["waypoints_m"]
+    assert code == 0
+    assert abs(got[0] - want[0]) < 0.01 and abs(got[1] - want[1]) < 0.01
+    assert abs(got[0] - nominal[0]) + abs(got[1] - nominal[1]) > 0.1  # it did learn: not nominal
+
+
+def test_from_needs_upload_and_the_run_s_mission(learned_run: Path, capsys) -> None:
+    code = main(["mission", "download", str(SINGLE), "--from", str(learned_run), "--connect",
+                 "udpin:127.0.0.1:0", "--timeout", "0.1"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "--from: only with upload" in err
+    code = main(["mission", "upload", str(MISSION), "--from", str(learned_run), "--connect",
+                 "udpin:127.0.0.1:0", "--timeout", "0.1"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "another mission" in err
