@@ -3,8 +3,8 @@
 ``upload`` sends the mission's nominal tour (each loiter at its node's assumed position, in the
 mission's tour order), or with ``--from RUN_DIR`` the run's latest learned tour (θ_w after its
 last trial, clamped into the geofence), and verifies it by read-back; ``download`` reads the
-vehicle's mission and decodes it as a tour about the mission's origin; ``clear`` empties it. Only the mission is
-touched: the ferry radio's SERVEk/REQk params are the daemon's business.
+vehicle's mission and decodes it as a tour about the mission's origin; ``clear`` empties it.
+Only the mission is touched: the ferry radio's SERVEk/REQk params are the daemon's business.
 """
 
 from __future__ import annotations
