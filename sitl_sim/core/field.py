@@ -17,7 +17,8 @@ Per step, in order:
 3. Failsafe latches once ``flown_m > d_max``: the served node transmits at P_max, no eligibility.
    Otherwise u ~ N(P_target/(1 + e^{φ(R_T − s)}), σ) truncated to [0, 1] (s = probe SNR in dB),
    drawn by inverse CDF from the lane's pre-drawn uniform for this step (σ = 0: u = the mean);
-   eligibility adds eq. (14) as printed (no truncation normaliser).
+   eligibility adds eq. (14): as printed, or (``RadioSpec.truncated_eligibility``) with the
+   truncated normal's exact score in place of (u − mean)/σ².
 4. Rate β·log2(1 + u·SNR_probe) for Δt; on the completing step only the fraction of Δt needed is
    charged. Energy += u·P_max·(charged time).
 
@@ -37,7 +38,7 @@ import numpy.typing as npt
 
 from sitl_sim.core import radio
 from sitl_sim.core.kinematics import dorsal_axis
-from sitl_sim.core.sampling import truncated_normal
+from sitl_sim.core.sampling import truncated_normal, truncated_normal_mean_score
 from sitl_sim.core.spec import World
 
 __all__ = ["UNIFORM_BLOCK", "FieldLanes", "FieldState", "Pose", "field_lanes", "pick",
@@ -96,6 +97,8 @@ class FieldLanes:
     dt_s: float
     any_random: bool
     """Some lane has σ > 0 somewhere: the sampler must run."""
+    truncated_score: BoolArray
+    """(L,): the lane's nodes report the exact truncated-normal score (else eq. 14 as printed)."""
     node_ids: IntArray
 
 
@@ -199,6 +202,7 @@ def field_lanes(worlds: Sequence[World], plans: Sequence[object], *, learning: S
         learning=np.asarray(learning, dtype=bool)[:, None],
         d_max_m=np.asarray(d_max_m, dtype=np.float64),
         dt_s=float(dts.pop()), any_random=bool(np.any(sigma > 0.0)),
+        truncated_score=np.array([w.radio.truncated_eligibility for w in worlds], dtype=bool),
         node_ids=np.arange(n, dtype=np.intp))
 
 
@@ -280,15 +284,19 @@ def _power_and_eligibility(lanes: FieldLanes, idx: IntArray, s_db: FloatArray,
     random = sigma > 0.0
     if random.all():
         # The masks below would select every element: skip them (same result, fewer calls).
+        safe_sigma = sigma
         u = truncated_normal(mean, sigma, 0.0, 1.0, uniform)
         scaled = (u - mean) / np.square(sigma)
-        if failsafe.any():
-            scaled = np.where(failsafe, 0.0, scaled)
     else:
         bounded = np.minimum(np.maximum(mean, 0.0), 1.0)
         safe_sigma = np.where(random, sigma, 1.0)
         u = np.where(random, truncated_normal(mean, safe_sigma, 0.0, 1.0, uniform), bounded)
-        scaled = np.where(random & ~failsafe, (u - mean) / np.square(safe_sigma), 0.0)
+        scaled = np.where(random, (u - mean) / np.square(safe_sigma), 0.0)
+    if lanes.truncated_score.any():
+        exact = truncated_normal_mean_score(mean, safe_sigma, 0.0, 1.0, u)
+        scaled = np.where(lanes.truncated_score & random, exact, scaled)
+    if failsafe.any():
+        scaled = np.where(failsafe, 0.0, scaled)
     e_p = scaled * sig
     e_rt = -p_t * phi * sig * (1.0 - sig) * scaled
     return (np.where(failsafe, 1.0, u) if failsafe.any() else u), e_p, e_rt

@@ -21,7 +21,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["erf", "erfc", "norm_cdf", "norm_ppf", "truncated_normal"]
+__all__ = ["erf", "erfc", "norm_cdf", "norm_ppf", "truncated_normal", "truncated_normal_mean_score"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -157,6 +157,21 @@ def norm_ppf(p: npt.ArrayLike) -> FloatArray:
     x = np.where(upper, -x, x)
     x = np.where(p <= 0.0, -np.inf, x)
     return np.where(p >= 1.0, np.inf, x)
+
+
+def truncated_normal_mean_score(mean: FloatArray, sigma: FloatArray, low: float, high: float,
+                                x: FloatArray) -> FloatArray:
+    """∂/∂mean of log p(x) for N(mean, sigma) truncated to [low, high]: the exact score.
+
+    log p = −(x − mean)²/(2σ²) − log σ√(2π) − log Z, Z = Φ(β) − Φ(α), α = (low − mean)/σ,
+    β = (high − mean)/σ, so the score is (x − mean)/σ² − (φ(α) − φ(β))/(σ·Z). The first term
+    alone (what eq. 14 prints) has a non-zero mean whenever the truncation is felt.
+    """
+    n = mean.shape[0]
+    ab = np.concatenate([(low - mean) / sigma, (high - mean) / sigma])
+    cdf, pdf = norm_cdf(ab), np.exp(-0.5 * ab * ab) * (1.0 / math.sqrt(2.0 * math.pi))
+    z = np.maximum(cdf[n:] - cdf[:n], 1e-300)
+    return (x - mean) / np.square(sigma) - (pdf[:n] - pdf[n:]) / (sigma * z)
 
 
 def truncated_normal(mean: FloatArray, sigma: FloatArray, low: float, high: float,

@@ -40,6 +40,10 @@ def _cdf(x: float) -> float:
     return 0.5 * math.erfc(-x / math.sqrt(2.0))
 
 
+def _pdf(x: float) -> float:
+    return math.exp(-0.5 * x * x) / math.sqrt(2.0 * math.pi)
+
+
 def _truncnorm(mean: float, sigma: float, u: float) -> float:
     lo, hi = _cdf((0.0 - mean) / sigma), _cdf((1.0 - mean) / sigma)
     p = lo + u * (hi - lo)
@@ -163,6 +167,10 @@ def fly_scalar(w: World, plan: TourPlan, rng: np.random.Generator,
                 u = 1.0
             elif sigma > 0.0:
                 z = (u - mean) / sigma**2
+                if rad.truncated_eligibility:
+                    lo, hi = -mean / sigma, (1.0 - mean) / sigma
+                    mass = _cdf(hi) - _cdf(lo)
+                    z -= (_pdf(lo) - _pdf(hi)) / (sigma * mass)
                 out.eligibility[sel][0] += z * sig
                 out.eligibility[sel][1] += -p_t * phi * sig * (1.0 - sig) * z
             bits = rad.bandwidth_hz * math.log2(1.0 + u * snr[sel]) * ac.dt_s

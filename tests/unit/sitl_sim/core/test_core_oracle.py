@@ -37,6 +37,23 @@ def test_single_node_matches_oracle(kind: str) -> None:
     _compare(worlds, plans, range(100, 124))
 
 
+@pytest.mark.parametrize("kind", ["learning", "learning-lo"])
+def test_truncated_eligibility_matches_oracle(kind: str) -> None:
+    # The exact truncated-normal score (RadioSpec.truncated_eligibility), lanes mixed with eq. 14
+    # as printed: the option must stay in its lane and change only the eligibility.
+    rng = np.random.default_rng(2025)
+    worlds = [dataclasses.replace(w, radio=RadioSpec(truncated_eligibility=bool(i % 2)))
+              for i, w in enumerate(single_node(rng) for _ in range(12))]
+    plans = [plan(w, kind, waypoints_m=np.array([w.nodes[0].position_m]) + rng.normal(size=(1, 2)))
+             for w in worlds]
+    batch = _compare(worlds, plans, range(300, 312))
+    printed = fly_tours([dataclasses.replace(w, radio=RadioSpec()) for w in worlds], plans,
+                        [np.random.default_rng(s) for s in range(300, 312)])
+    np.testing.assert_array_equal(batch.energy_j, printed.energy_j)
+    np.testing.assert_array_equal(batch.eligibility[0::2], printed.eligibility[0::2])
+    assert np.all(np.abs(batch.eligibility[1::2] - printed.eligibility[1::2]).max(axis=(1, 2)) > 1e-3)
+
+
 @pytest.mark.parametrize("kind", ["reference", "half", "learning"])
 def test_five_node_matches_oracle(kind: str) -> None:
     rng = np.random.default_rng(77)
@@ -69,7 +86,8 @@ def test_mixed_worlds_in_one_batch_match_oracle() -> None:
         world = dataclasses.replace(
             base, noise_sources=sources,
             radio=RadioSpec(path_loss_exp=float(rng.choice([2.0, 2.5, 3.0])),
-                            interference_duty=float(rng.choice([0.5, 1.0]))),
+                            interference_duty=float(rng.choice([0.5, 1.0])),
+                            truncated_eligibility=bool(i % 3 == 1)),
             aircraft=AircraftSpec(loiter_clockwise=bool(i % 4 < 2),
                                   speed_mps=float(rng.choice([1.0, 1.2])),
                                   max_turn_rate_dps=float(rng.choice([20.0, 25.0]))))

@@ -7,7 +7,14 @@ import statistics
 
 import numpy as np
 
-from sitl_sim.core.sampling import erf, erfc, norm_cdf, norm_ppf, truncated_normal
+from sitl_sim.core.sampling import (
+    erf,
+    erfc,
+    norm_cdf,
+    norm_ppf,
+    truncated_normal,
+    truncated_normal_mean_score,
+)
 
 
 def test_erf_matches_math_erf() -> None:
@@ -62,3 +69,31 @@ def test_truncated_normal_is_the_inverse_cdf_of_the_uniform() -> None:
     # U = 0.5 with μ = 0.5 lands on the median, 0.5; U = 0 and 1 land on the bounds.
     out = truncated_normal(np.full(3, 0.5), np.full(3, 0.2), 0.0, 1.0, np.array([0.5, 0.0, 1.0]))
     np.testing.assert_allclose(out, [0.5, 0.0, 1.0], atol=1e-15)
+
+
+def _truncated_log_pdf(x: float, mean: float, sigma: float) -> float:
+    nd = statistics.NormalDist(mean, sigma)
+    return math.log(nd.pdf(x) / (nd.cdf(1.0) - nd.cdf(0.0)))
+
+
+def test_truncated_score_is_the_derivative_of_the_truncated_log_density() -> None:
+    # Central differences of log p(x; mean) for N(mean, σ) truncated to [0, 1].
+    mean = np.array([0.0, 0.03, 0.1, 0.5, 0.9, 1.0, 0.2])
+    sigma = np.array([0.2, 0.2, 0.2, 0.2, 0.2, 0.2, 0.05])
+    x = np.array([0.05, 0.4, 0.0, 0.7, 1.0, 0.6, 0.22])
+    h = 1e-6
+    fd = [(_truncated_log_pdf(xi, m + h, s) - _truncated_log_pdf(xi, m - h, s)) / (2 * h)
+          for xi, m, s in zip(x, mean, sigma, strict=True)]
+    np.testing.assert_allclose(truncated_normal_mean_score(mean, sigma, 0.0, 1.0, x), fd,
+                               rtol=1e-6, atol=1e-6)
+
+
+def test_truncated_score_has_zero_mean_where_eq14_as_printed_does_not() -> None:
+    # E[score] = 0 for any density; (x − m)/σ² alone has mean +4.0 at m = 0, σ = 0.2 (MODEL.md).
+    rng = np.random.default_rng(11)
+    n = 200_000
+    mean, sigma = np.zeros(n), np.full(n, 0.2)
+    x = truncated_normal(mean, sigma, 0.0, 1.0, rng.random(n))
+    exact = truncated_normal_mean_score(mean, sigma, 0.0, 1.0, x)
+    assert abs(exact.mean()) < 0.02
+    assert abs(((x - mean) / sigma**2).mean() - 4.0) < 0.05  # √(2/π)/σ = 3.99
