@@ -16,6 +16,15 @@ Every tour gets a FRESH generator, the next ``spawn(1)`` child of its lane's fli
 ``fly_tours`` lane's draws never depend on the other lanes, but how far it advances its generator
 does (it refills its uniform block while the batch is still flying), so a generator carried from
 one batch into the next would make the following tours depend on the batch's composition.
+
+Deterministic lanes fly once per run. A plan with σ = 0 for every node draws nothing: its tour is
+a function of (world, plan) alone. Reference and Half-power propose the same such plan on every
+trial of a run (fixed waypoints at the assumed positions, fixed power), so a lane whose plan is
+identical (``==`` in every field) to the one it flew earlier in the run reuses that tour's
+outcome instead of flying it again: the same numbers, ~40 % fewer lanes in the five-algorithm
+batch. The lane's flight stream still spawns its child, so every later random tour gets the
+generator it would have had. The last trial of a run flies every lane (its trajectories are
+recorded).
 """
 
 from __future__ import annotations
@@ -30,7 +39,7 @@ from ferry_gcs.experiments.cmaes import LAB_ALGORITHM_ORDER, make_lab_agent
 from ferry_gcs.experiments.protocols import Protocol
 from ferry_gcs.experiments.results import ExperimentRecord, SampleTour
 from ferry_gcs.learning import Agent
-from sitl_sim.core import TourBatch, TourPlan, fly_tours
+from sitl_sim.core import TourBatch, TourOutcome, TourPlan, fly_tours
 from sitl_sim.core.problems import Problem, generate_problem
 
 __all__ = ["JobSpec", "experiment_streams", "run_job"]
@@ -53,6 +62,9 @@ class JobSpec:
     n_trials: int
     search_runs: int = 1
     """Runs per experiment (the first ones) whose problem gets the best-policy search."""
+    reuse_deterministic: bool = True
+    """Reuse a deterministic lane's tour within a run (module docstring); False flies every lane
+    every trial (the same numbers, slower: the tests compare the two)."""
 
 
 @dataclass(slots=True)
@@ -100,6 +112,8 @@ class _Experiment:
         self.samples: tuple[SampleTour, ...] = ()
         self._problem: Problem | None = None
         self.order: tuple[int, ...] = ()
+        self.flown: dict[int, tuple[TourPlan, TourOutcome]] = {}
+        """Per algorithm slot, the deterministic tour it flew this run (module docstring)."""
 
     @property
     def problem(self) -> Problem:
@@ -113,6 +127,7 @@ class _Experiment:
         rng = np.random.Generator(np.random.PCG64(self.streams.problems[r]))
         self._problem = generate_problem(preset, rng=rng)
         self.order = lanes.tour_order(self._problem)
+        self.flown = {}
 
     def record(self) -> ExperimentRecord:
         return ExperimentRecord(
@@ -148,32 +163,83 @@ def _start_runs(exps: list[_Experiment], spec: JobSpec, r: int) -> None:
             agent.start_run(info)
 
 
+def _deterministic(plan: TourPlan) -> bool:
+    """The tour draws nothing (σ = 0 for every node): it depends on (world, plan) only."""
+    return not np.any(np.asarray(plan.sigma_frac) > 0.0)
+
+
+def _same_plan(a: TourPlan, b: TourPlan) -> bool:
+    """Every field equal (arrays elementwise): the same tour for the same world."""
+    return (a.mode == b.mode and a.d_max_m == b.d_max_m and a.d_hardmax_m == b.d_hardmax_m
+            and all(np.array_equal(getattr(a, f), getattr(b, f))
+                    for f in ("waypoints_m", "served_node", "p_target_frac", "rt_db",
+                              "sigma_frac", "phi_per_db")))
+
+
 def _fly_trial(exps: list[_Experiment], spec: JobSpec, r: int, t: int) -> None:
-    """Trial t of run r for every lane: propose, one batch, observe."""
+    """Trial t of run r for every lane: propose, fly one batch (repeats reused), observe."""
     last = t == spec.n_trials - 1
+    reuse = spec.reuse_deterministic and not last
     worlds, plans, rngs, reqs, slots = [], [], [], [], []
+    kept: dict[int, TourOutcome] = {}
     for x in exps:
         world = x.problem.world
         req = [n.req_bits for n in world.nodes]
         for a, agent in enumerate(x.agents):
-            plans.append(lanes.plan_from_proposal(agent.propose(), x.order,
-                                                  d_max_m=float(x.d_max_m[r])))
-            worlds.append(world)
-            rngs.append(_tour_rng(x.flight_streams[a]))
+            plan = lanes.plan_from_proposal(agent.propose(), x.order,
+                                            d_max_m=float(x.d_max_m[r]))
+            before = x.flown.get(a)
+            if reuse and before is not None and _same_plan(before[0], plan):
+                # Keep the stream's child count: later random tours get their usual generator.
+                x.flight_streams[a].spawn(1)
+                kept[len(slots)] = before[1]
+            else:
+                worlds.append(world)
+                plans.append(plan)
+                rngs.append(_tour_rng(x.flight_streams[a]))
             reqs.append(req)
-            slots.append((x, a))
-    batch = fly_tours(worlds, plans, rngs, record=last)
+            slots.append((x, a, plan))
+    flown = fly_tours(worlds, plans, rngs, record=last) if worlds else None
+    batch = _merge(len(slots), kept, flown)
     tour_id = r * spec.n_trials + t
-    for (x, a), report in zip(slots, lanes.reports(batch, reqs, [tour_id] * len(slots)),
-                              strict=True):
+    for i, ((x, a, plan), report) in enumerate(zip(
+            slots, lanes.reports(batch, reqs, [tour_id] * len(slots)), strict=True)):
         if report.aborted:
             raise RuntimeError(f"experiment {x.index}: tour {tour_id} aborted (no d_hardmax set)")
         x.agents[a].observe(report)
+        if i not in kept and _deterministic(plan):
+            x.flown[a] = (plan, batch.lane(i))
     energy = batch.energy_j.sum(axis=1)
-    for i, (x, a) in enumerate(slots):
+    for i, (x, a, _) in enumerate(slots):
         x.energy_j[a, r, t], x.length_m[a, r, t] = energy[i], batch.length_m[i]
     if last:
-        _record_last_trial(exps, slots, batch, plans, energy, spec, r)
+        _record_last_trial(exps, [(x, a) for x, a, _ in slots], batch,
+                           [p for _, _, p in slots], energy, spec, r)
+
+
+def _merge(n_lanes: int, kept: dict[int, TourOutcome], flown: TourBatch | None) -> TourBatch:
+    """The trial's batch in slot order: reused outcomes at ``kept``, ``flown`` lanes elsewhere."""
+    if not kept:
+        assert flown is not None
+        return flown
+    rows: list[TourOutcome] = []
+    fresh = iter(range(0 if flown is None else len(flown)))
+    for i in range(n_lanes):
+        if i in kept:
+            rows.append(kept[i])
+        else:
+            assert flown is not None
+            rows.append(flown.lane(next(fresh)))
+    return TourBatch(
+        length_m=np.array([o.length_m for o in rows]),
+        duration_s=np.array([o.duration_s for o in rows]),
+        steps=np.array([o.steps for o in rows], dtype=np.intp),
+        energy_j=np.stack([o.energy_j for o in rows]),
+        delivered_bits=np.stack([o.delivered_bits for o in rows]),
+        eligibility=np.stack([o.eligibility for o in rows]),
+        failsafe=np.array([o.failsafe for o in rows]),
+        aborted=np.array([o.aborted for o in rows]),
+        reached_end=np.array([o.reached_end for o in rows]))
 
 
 def _record_last_trial(exps: list[_Experiment], slots: Sequence[tuple[_Experiment, int]],

@@ -1,14 +1,20 @@
 """``fly_tours``: many tours at once, and the records they return.
 
-Built only from ``start_tours``/``step_tours`` (``tour.py``). Finished lanes are masked inside a
+Two implementations of one model. The numpy path is built only from ``start_tours``/
+``step_tours`` (``tour.py``), the step API the SITL flies too: finished lanes are masked inside a
 step and compacted out of the arrays every ``_COMPACT_EVERY`` steps once at most half the rows are
-still flying, so a batch's cost follows its live lanes.
+still flying, so a batch's cost follows its live lanes. The compiled path (``compiled.py``,
+numba, the ``fast`` extra) flies whole tours lane by lane and is what ``fly_tours`` uses when
+numba imports, the environment variable ``FERRY_JIT`` is not ``"0"`` and every lane's generator
+has the same BitGenerator class; the numpy path is its reference in the tests.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 import numpy.typing as npt
@@ -19,7 +25,8 @@ from sitl_sim.core.field import FieldState
 from sitl_sim.core.spec import World
 from sitl_sim.core.tour import TourPlan, TourState
 
-__all__ = ["DEFAULT_MAX_STEPS", "TourBatch", "TourOutcome", "Trajectory", "compact", "fly_tours"]
+__all__ = ["DEFAULT_MAX_STEPS", "JIT_ENV", "TourBatch", "TourOutcome", "Trajectory", "compact",
+           "compiled_available", "fly_tours"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -28,6 +35,29 @@ BoolArray = npt.NDArray[np.bool_]
 DEFAULT_MAX_STEPS = 200_000
 """Safety cap on steps per batch when ``max_steps`` is None (a lane that never reaches c)."""
 _COMPACT_EVERY = 16
+JIT_ENV = "FERRY_JIT"
+"""Environment variable: ``"0"`` makes ``fly_tours`` use the numpy path even when numba imports."""
+_compiled: ModuleType | None | bool = False
+"""``compiled`` once imported, None when numba is missing, False before the first try."""
+
+
+def _compiled_module() -> ModuleType | None:
+    # Imported on first use, not with the package: numba costs ~0.4 s to import, which the SITL
+    # and the CLI (numpy path or no tours at all) should not pay.
+    global _compiled
+    if _compiled is False:
+        try:
+            from sitl_sim.core import compiled
+        except ImportError:
+            _compiled = None
+        else:
+            _compiled = compiled
+    return _compiled if isinstance(_compiled, ModuleType) else None
+
+
+def compiled_available() -> bool:
+    """The compiled path would be used: numba imports and ``FERRY_JIT`` is not ``"0"``."""
+    return os.environ.get(JIT_ENV, "") != "0" and _compiled_module() is not None
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -183,7 +213,7 @@ class _Recorder:
 def fly_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
               rngs: Sequence[np.random.Generator], *, record: bool = False,
               max_steps: int | None = None) -> TourBatch:
-    """Fly L tours to completion, vectorised over lanes.
+    """Fly L tours to completion (compiled lane by lane, or numpy vectorised over lanes).
 
     Parameters
     ----------
@@ -199,10 +229,47 @@ def fly_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
     Returns
     -------
     TourBatch
+        The same numbers from either path (module docstring), to ~1e-12 relative in the floats
+        and exactly in the integers and flags.
     """
+    cap = DEFAULT_MAX_STEPS if max_steps is None else int(max_steps)
+    if rngs and len({type(r.bit_generator) for r in rngs}) == 1 and compiled_available():
+        return _fly_compiled(worlds, plans, rngs, record=record, cap=cap)
+    return _fly_numpy(worlds, plans, rngs, record=record, cap=cap)
+
+
+def _fly_compiled(worlds: Sequence[World], plans: Sequence[TourPlan],
+                  rngs: Sequence[np.random.Generator], *, record: bool, cap: int) -> TourBatch:
+    compiled = _compiled_module()
+    assert compiled is not None
+    out = compiled.fly_lanes(worlds, plans, rngs, record=record, cap=cap)
+    dt_s = out["dt_s"]
+    trajectories = None
+    if out["log"] is not None:
+        offsets, log = out["log"]
+        trajectories = tuple(_trajectory(log[a:b], dt_s)
+                             for a, b in zip(offsets[:-1], offsets[1:], strict=True))
+    steps = out["steps"]
+    return TourBatch(
+        length_m=out["length_m"], duration_s=steps * dt_s, steps=steps,
+        energy_j=out["energy_j"], delivered_bits=out["req_bits"] - out["remaining_bits"],
+        eligibility=out["eligibility"], failsafe=out["failsafe"], aborted=out["aborted"],
+        reached_end=out["reached_end"], trajectories=trajectories)
+
+
+def _trajectory(log: FloatArray, dt_s: float) -> Trajectory:
+    """One lane's rows of the compiled log (column layout: ``compiled._fly_kernel``)."""
+    return Trajectory(
+        time_s=np.arange(1, len(log) + 1, dtype=np.intp) * dt_s, x_m=log[:, 0].copy(),
+        y_m=log[:, 1].copy(), heading_rad=log[:, 2].copy(), roll_rad=log[:, 3].copy(),
+        served_node=log[:, 5].astype(np.intp), power_w=log[:, 4].copy(),
+        probe_snr_db=log[:, 6:].copy())
+
+
+def _fly_numpy(worlds: Sequence[World], plans: Sequence[TourPlan],
+               rngs: Sequence[np.random.Generator], *, record: bool, cap: int) -> TourBatch:
     state = _tour.start_tours(worlds, plans, rngs)
     n_lanes, n_nodes = state.field.remaining_bits.shape
-    cap = DEFAULT_MAX_STEPS if max_steps is None else int(max_steps)
     results = _Results(n_lanes, n_nodes)
     recorder = _Recorder() if record else None
     for k in range(cap):
