@@ -16,8 +16,10 @@ COPY sitl_sim ./sitl_sim
 COPY ferry_dialect ./ferry_dialect
 COPY missions ./missions
 
-# Only what pyproject.toml declares: the package and its `plot` extra (for learning.png etc.).
-RUN pip install ".[plot]"
+# Only what pyproject.toml declares: the package, its `plot` extra (for learning.png etc.) and
+# its `fast` extra (numba: the lab's compiled tour kernel). The install is read-only for the
+# `ferry` user: numba then caches its kernel in the user cache (compiled.py explains).
+RUN pip install ".[plot,fast]"
 
 RUN useradd --create-home --uid 1000 ferry && mkdir -p /runs && chown ferry:ferry /runs
 USER ferry

@@ -4,6 +4,8 @@
 - ``ferry_gcs`` outside ``experiments`` never imports ``sitl_sim`` (the learner is model-free).
 - ``sitl_sim`` never imports ``ferry_gcs``.
 - Only ``ferry_gcs.mavlink`` imports pymavlink on the GCS side.
+- Only ``sitl_sim/core/compiled*`` imports numba (an optional extra: everything else, the numpy
+  path of ``fly_tours`` included, must work without it).
 """
 
 from __future__ import annotations
@@ -70,6 +72,21 @@ def test_only_the_mavlink_edge_imports_pymavlink_on_the_gcs_side() -> None:
             continue
         bad += [f"{p.relative_to(ROOT)}: {n}" for n in _imports(p) if _top(n) == "pymavlink"]
     assert not bad, bad
+
+
+def _is_compiled_kernel(p: Path) -> bool:
+    rel = p.relative_to(ROOT)
+    return rel.parts[:2] == ("sitl_sim", "core") and rel.parts[2].startswith("compiled")
+
+
+def test_only_the_compiled_kernel_imports_numba() -> None:
+    files = [p for folder in ("sitl_sim", "ferry_gcs", "ferry_yaml", "ferry_dialect")
+             for p in _files(folder)]
+    users = {str(p.relative_to(ROOT)) for p in files if "numba" in map(_top, _imports(p))}
+    bad = {u for u in users if not _is_compiled_kernel(ROOT / u)}
+    assert not bad, sorted(bad)
+    # The rule is live: the kernel is found and does import numba.
+    assert "sitl_sim/core/compiled.py" in users
 
 
 def test_checker_sees_a_violation(tmp_path: Path) -> None:

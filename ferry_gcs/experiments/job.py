@@ -18,13 +18,13 @@ does (it refills its uniform block while the batch is still flying), so a genera
 one batch into the next would make the following tours depend on the batch's composition.
 
 Deterministic lanes fly once per run. A plan with σ = 0 for every node draws nothing: its tour is
-a function of (world, plan) alone. Reference and Half-power propose the same such plan on every
-trial of a run (fixed waypoints at the assumed positions, fixed power), so a lane whose plan is
-identical (``==`` in every field) to the one it flew earlier in the run reuses that tour's
-outcome instead of flying it again: the same numbers, ~40 % fewer lanes in the five-algorithm
-batch. The lane's flight stream still spawns its child, so every later random tour gets the
-generator it would have had. The last trial of a run flies every lane (its trajectories are
-recorded).
+a function of (world, plan) alone. Reference proposes the same such plan on every trial of a run
+(waypoints at the assumed positions, full power; Half-power has σ = 0 too but explores its
+waypoints), so a lane whose plan is identical (``==`` in every field) to a deterministic one it
+flew earlier in the run reuses that tour's outcome instead of flying it again: the same numbers,
+one lane in five fewer per batch (one in six with cma-es). The lane's flight stream still spawns
+its child, so every later random tour gets the generator it would have had. The last trial of a
+run flies every lane (its trajectories are recorded).
 """
 
 from __future__ import annotations
