@@ -79,7 +79,7 @@ _ACKLAM = (np.array(_sampling._A), np.array((*_sampling._B, 1.0)), np.array(_sam
 """Acklam's numerator/denominator coefficients as sampling.py evaluates them (B, D end in 1)."""
 
 
-# -- sampling.py, scalar ----------------------------------------------------------------------------
+# -- sampling.py, scalar -------------------------------------------------------------------------
 @_njit
 def _erfc_nonneg(ax: float, consts: np.ndarray, coef_t: np.ndarray) -> float:
     x_max = consts[_C_X_MAX]

@@ -119,7 +119,8 @@ def test_mixed_worlds_in_one_batch(parity: int, monkeypatch: pytest.MonkeyPatch)
                                   speed_mps=float(rng.choice([1.0, 1.2])),
                                   max_turn_rate_dps=float(rng.choice([20.0, 25.0])))))
     ws = worlds[parity::2]
-    ps = [plan(w, ["reference", "learning", "half", "learning-lo"][k % 4]) for k, w in enumerate(ws)]
+    kinds = ["reference", "learning", "half", "learning-lo"]
+    ps = [plan(w, kinds[k % 4]) for k, w in enumerate(ws)]
     _compare(ws, ps, monkeypatch, record=True)
 
 
@@ -192,7 +193,8 @@ def test_step_cap_aborts_both_ways(monkeypatch: pytest.MonkeyPatch) -> None:
     plans = [dataclasses.replace(plan(w, "half"), p_target_frac=np.array([0.0 if i < 2 else 0.5]))
              for i, w in enumerate(worlds)]
     out = _compare(worlds, plans, monkeypatch, max_steps=600, record=True)
-    assert out.steps.tolist()[:2] == [600, 600] and out.aborted.tolist() == [True, True, False, False]
+    assert out.steps.tolist()[:2] == [600, 600]
+    assert out.aborted.tolist() == [True, True, False, False]
     none = _compare(worlds, plans, monkeypatch, max_steps=0)
     assert none.steps.tolist() == [0] * 4 and none.aborted.all() and np.all(none.length_m == 0.0)
 
