@@ -191,7 +191,7 @@ def _fly_kernel(next_double: Any, rng_states: np.ndarray, consts: np.ndarray,
     out_flags columns: failsafe, aborted (incl. not reaching c), reached_end. The log is one
     array, lane after lane (lane i is rows offsets[i]:offsets[i+1]), one row per step with the
     values after it: x, y, heading, roll, power, served node (−1 none), then the n probe SNRs
-    [dB]. One array rather than three: the growth code is most of the kernel's compile time.
+    [dB]. One array rather than three: the log's growth code costs compile time.
     """
     n_lanes, n = req.shape
     n_src = src_p.shape[1]

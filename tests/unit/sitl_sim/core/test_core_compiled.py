@@ -19,11 +19,15 @@ from core_problems import five_node, plan, single_node
 
 from sitl_sim.core import (
     AircraftSpec,
+    FieldLanes,
+    NodeTruth,
     NoiseSource,
     RadioSpec,
     ServiceMode,
     TourBatch,
+    TourLanes,
     TourPlan,
+    World,
     fly_tours,
 )
 from sitl_sim.core import batch as batch_module
@@ -33,6 +37,37 @@ pytest.importorskip("numba")
 EXACT = ("steps", "duration_s", "length_m", "failsafe", "aborted", "reached_end")
 CLOSE = ("energy_j", "delivered_bits", "eligibility")
 TRAJ_CLOSE = ("x_m", "y_m", "heading_rad", "roll_rad", "power_w", "probe_snr_db")
+
+
+KERNEL_KNOWS = {
+    RadioSpec: {"path_loss_exp", "p_max_w", "noise_w", "bandwidth_hz", "d0_m",
+                "interference_duty", "truncated_eligibility"},
+    AircraftSpec: {"speed_mps", "max_turn_rate_dps", "altitude_m", "dt_s", "loiter_clockwise",
+                   "acceptance_radius_m"},
+    NodeTruth: {"id", "position_m", "dipole", "req_bits"},
+    NoiseSource: {"position_m", "power_w"},
+    World: {"name", "radio", "aircraft", "nodes", "noise_sources", "start_m", "end_m"},
+    TourPlan: {"waypoints_m", "served_node", "mode", "p_target_frac", "rt_db", "sigma_frac",
+               "phi_per_db", "d_max_m", "d_hardmax_m"},
+    FieldLanes: {"node_x_m", "node_y_m", "node_z_m", "dipole_x", "dipole_y", "dipole_z",
+                 "req_bits", "path_loss_exp", "d0_m", "p_max_w", "noise_w", "duty",
+                 "bandwidth_hz", "source_xyz_m", "source_p_w", "p_target_frac", "rt_db",
+                 "sigma_frac", "phi_per_db", "learning", "d_max_m", "dt_s", "any_random",
+                 "truncated_score", "node_ids"},
+    TourLanes: {"field", "wp_x_m", "wp_y_m", "wp_node", "n_legs", "end_x_m", "end_y_m",
+                "speed_mps", "omega_rps", "radius_m", "direction", "acceptance_m", "arrival_m",
+                "altitude_m", "d_hardmax_m", "dt_s"},
+}
+"""Every spec, plan and packed-lane field the kernel was written against (and is tested for)."""
+
+
+def test_the_kernel_knows_every_model_option() -> None:
+    # A new option in a spec, a plan or the packed lanes is silently ignored by compiled.py
+    # until it is ported there: this fails first, naming it. Port it, cover it below, list it.
+    for cls, known in KERNEL_KNOWS.items():
+        fields = {f.name for f in dataclasses.fields(cls)}
+        assert fields == known, f"{cls.__name__}: new {sorted(fields - known)}, " \
+                                f"gone {sorted(known - fields)}"
 
 
 def _fly(worlds, plans, seeds, *, jit: bool, monkeypatch: pytest.MonkeyPatch,
