@@ -13,6 +13,7 @@ radio:
   bandwidth_hz: 1.0
   d0_m: 1.0
   interference_duty: 1.0
+  truncated_eligibility: true
 aircraft:
   speed_mps: 1.0
   max_turn_rate_dps: 20.0

@@ -28,10 +28,10 @@ class RadioSpec:
     """Reference distance d0 of eq. (2) [m]; distances are clamped at it."""
     interference_duty: float = 1.0
     """Share of P_max at which other nodes that still hold data interfere [-] (costs them nothing)."""
-    truncated_eligibility: bool = False
-    """Nodes add the truncation normaliser's derivative to eq. (14)'s eligibility, i.e. the exact
-    score of the truncated normal they draw from (docs/MODEL.md "Eligibility"); false = eq. (14)
-    as printed."""
+    truncated_eligibility: bool = True
+    """Nodes report the exact score of the truncated normal they draw from: eq. (14) with the
+    truncation normaliser's derivative added (docs/MODEL.md "Eligibility": eq. 14 as printed is
+    biased toward P_target = 0); false = eq. (14) as printed."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

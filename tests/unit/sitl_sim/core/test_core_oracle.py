@@ -42,16 +42,17 @@ def test_truncated_eligibility_matches_oracle(kind: str) -> None:
     # The exact truncated-normal score (RadioSpec.truncated_eligibility), lanes mixed with eq. 14
     # as printed: the option must stay in its lane and change only the eligibility.
     rng = np.random.default_rng(2025)
-    worlds = [dataclasses.replace(w, radio=RadioSpec(truncated_eligibility=bool(i % 2)))
+    worlds = [dataclasses.replace(w, radio=RadioSpec(truncated_eligibility=bool(i % 2 == 0)))
               for i, w in enumerate(single_node(rng) for _ in range(12))]
     plans = [plan(w, kind, waypoints_m=np.array([w.nodes[0].position_m]) + rng.normal(size=(1, 2)))
              for w in worlds]
     batch = _compare(worlds, plans, range(300, 312))
-    printed = fly_tours([dataclasses.replace(w, radio=RadioSpec()) for w in worlds], plans,
+    printed = fly_tours([dataclasses.replace(w, radio=RadioSpec(truncated_eligibility=False))
+                         for w in worlds], plans,
                         [np.random.default_rng(s) for s in range(300, 312)])
     np.testing.assert_array_equal(batch.energy_j, printed.energy_j)
-    np.testing.assert_array_equal(batch.eligibility[0::2], printed.eligibility[0::2])
-    assert np.all(np.abs(batch.eligibility[1::2] - printed.eligibility[1::2]).max(axis=(1, 2)) > 1e-3)
+    np.testing.assert_array_equal(batch.eligibility[1::2], printed.eligibility[1::2])
+    assert np.all(np.abs(batch.eligibility[0::2] - printed.eligibility[0::2]).max(axis=(1, 2)) > 1e-3)
 
 
 @pytest.mark.parametrize("kind", ["reference", "half", "learning"])
