@@ -30,6 +30,7 @@ run flies every lane (its trajectories are recorded).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,7 +40,7 @@ from ferry_gcs.experiments.cmaes import LAB_ALGORITHM_ORDER, make_lab_agent
 from ferry_gcs.experiments.protocols import Protocol
 from ferry_gcs.experiments.results import ExperimentRecord, SampleTour
 from ferry_gcs.learning import Agent
-from sitl_sim.core import TourBatch, TourOutcome, TourPlan, fly_tours
+from sitl_sim.core import RadioSpec, TourBatch, TourOutcome, TourPlan, fly_tours
 from sitl_sim.core.problems import Problem, generate_problem
 
 __all__ = ["JobSpec", "experiment_streams", "run_job"]
@@ -122,10 +123,14 @@ class _Experiment:
             raise RuntimeError("no run started")
         return self._problem
 
-    def new_problem(self, preset: str, r: int) -> None:
+    def new_problem(self, preset: str, r: int, radio: RadioSpec | None = None) -> None:
         """Draw run r's problem from its own stream (the same for every algorithm)."""
         rng = np.random.Generator(np.random.PCG64(self.streams.problems[r]))
-        self._problem = generate_problem(preset, rng=rng)
+        problem = generate_problem(preset, rng=rng)
+        if radio is not None:
+            problem = dataclasses.replace(
+                problem, world=dataclasses.replace(problem.world, radio=radio))
+        self._problem = problem
         self.order = lanes.tour_order(self._problem)
         self.flown = {}
 
@@ -143,7 +148,7 @@ class _Experiment:
 def _start_runs(exps: list[_Experiment], spec: JobSpec, r: int) -> None:
     """New problems, their Reference tours (one batch), bounds, and start_run for every agent."""
     for x in exps:
-        x.new_problem(spec.protocol.preset, r)
+        x.new_problem(spec.protocol.preset, r, spec.protocol.radio)
     worlds = [x.problem.world for x in exps]
     ref = fly_tours(worlds, [lanes.reference_plan(x.problem) for x in exps],
                     [_tour_rng(x.streams.reference) for x in exps], record=True)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 from ferry_gcs.learning import LearnerConfig
 from ferry_gcs.learning.records import Algorithm
+from sitl_sim.core import RadioSpec
 
 __all__ = ["ALGORITHM_ORDER", "PROTOCOLS", "Protocol", "protocol"]
 
@@ -37,6 +38,9 @@ class Protocol:
     """Trials per run when --trials is not given."""
     reference_factor: float = 2.0
     """d_max = this × the problem's Reference tour length (MODEL.md "Problems")."""
+    radio: RadioSpec | None = None
+    """The radio of every problem's world (None: the preset's, i.e. ``RadioSpec()``); e.g.
+    ``RadioSpec(truncated_eligibility=False)`` for eq. (14) as printed."""
 
 
 PROTOCOLS: dict[str, Protocol] = {

@@ -17,7 +17,7 @@ from ferry_gcs.experiments.protocols import protocol
 from ferry_gcs.experiments.runner import run_lab
 from ferry_gcs.experiments.summary import summarise
 from ferry_gcs.learning import LearnerConfig, make_agent
-from sitl_sim.core import ServiceMode, TourPlan, fly_tours
+from sitl_sim.core import RadioSpec, ServiceMode, TourPlan, fly_tours
 from sitl_sim.core.problems import generate_problem
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -97,6 +97,20 @@ def test_an_algorithm_does_not_depend_on_its_companions() -> None:
     a, b = run_lab(full, **kw), run_lab(alone, **kw)
     assert np.array_equal(a.energy_j[:, 2], b.energy_j[:, 1])
     assert np.array_equal(a.reference_energy_j, b.reference_energy_j)
+
+
+def test_protocol_radio_reaches_every_problem() -> None:
+    # Protocol.radio: eq. 14 as printed vs the exact score (the default). Reference and
+    # Half-power draw nothing (σ = 0): identical. PGRL's first epoch flies the same tours (same
+    # draws), then learns from different eligibilities: its later tours differ.
+    base = dataclasses.replace(protocol("single-node"),
+                               algorithms=("reference", "half-power", "pgrl"))
+    printed = dataclasses.replace(base, radio=RadioSpec(truncated_eligibility=False))
+    kw = {"seed": 4, "n_experiments": 2, "n_runs": 1, "n_trials": 12, "search_runs": 0}
+    a, b = run_lab(base, **kw), run_lab(printed, **kw)
+    assert np.array_equal(a.energy_j[:, :2], b.energy_j[:, :2])
+    assert np.array_equal(a.energy_j[:, 2, :, :4], b.energy_j[:, 2, :, :4])
+    assert not np.array_equal(a.energy_j[:, 2, :, 4:], b.energy_j[:, 2, :, 4:])
 
 
 def test_lane_translation_round_trip() -> None:
