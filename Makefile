@@ -16,7 +16,10 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/ferry-gcs demo
 
+# The numba tour kernel is compiled (or loaded from its cache) once up front: tests that spawn
+# worker processes would otherwise each compile it at the same time (~6 s each, cold).
 test: $(STAMP)
+	$(BIN)/python -m sitl_sim.core.compiled
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)

@@ -47,7 +47,7 @@ from sitl_sim.core import sampling as _sampling
 from sitl_sim.core import tour as _tour
 from sitl_sim.core.spec import World
 
-__all__ = ["fly_lanes"]
+__all__ = ["fly_lanes", "warm"]
 
 
 def _njit(fn: Callable[..., Any]) -> Any:
@@ -451,3 +451,24 @@ def fly_lanes(worlds: Sequence[World], plans: Sequence[_tour.TourPlan],
             "failsafe": out_flags[:, 0].copy(), "aborted": out_flags[:, 1].copy(),
             "reached_end": out_flags[:, 2].copy(), "dt_s": float(f.dt_s),
             "log": (offsets, log) if record else None}
+
+
+def warm() -> None:
+    """Compile the kernel (or load it from numba's cache) by flying one tiny recorded tour.
+
+    Every batch uses the same argument types, so this one call covers all later ones; ``make
+    test`` runs it first, so the test suite's worker processes load the cache instead of each
+    compiling the kernel at once.
+    """
+    from sitl_sim.core.spec import NodeTruth
+
+    world = World(nodes=(NodeTruth(id="n1", position_m=(0.0, 0.0), dipole=(0.0, 0.0, 1.0),
+                                   req_bits=1.0),))
+    plan = _tour.TourPlan(waypoints_m=np.zeros((1, 2)), served_node=np.zeros(1, dtype=np.intp),
+                          mode=_tour.ServiceMode.LEARNING, p_target_frac=np.ones(1),
+                          rt_db=np.zeros(1), sigma_frac=np.full(1, 0.2), phi_per_db=np.ones(1))
+    fly_lanes([world], [plan], [np.random.default_rng(0)], record=True, cap=10)
+
+
+if __name__ == "__main__":
+    warm()
