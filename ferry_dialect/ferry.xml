@@ -58,5 +58,14 @@
       <field type="uint8_t" name="target_component">Component ID of the ferry radio.</field>
       <field type="uint32_t" name="tour_id">Tour id acknowledged.</field>
     </message>
+    <message id="53404" name="FERRY_NODE_INFO">
+      <description>Sensor node to GCS: who sits behind this node component. Sent by every node component in answer to MAV_CMD_REQUEST_MESSAGE (param1 = 53404), addressed to it or broadcast (target component 0). The GCS maps mission nodes to components by node_id, so a mission may list the nodes in any order.</description>
+      <field type="uint8_t" name="target_system">System ID of the GCS (0 = broadcast).</field>
+      <field type="uint8_t" name="target_component">Component ID of the GCS (0 = broadcast).</field>
+      <field type="char[16]" name="node_id">The node's id (the world's and the mission's nodes[].id), NUL-padded ASCII.</field>
+      <field type="uint8_t" name="node_index">Index of the node in the radio's node order (0-based): the index SERVEk, REQj and FERRY_TOUR_NODE.node_index use.</field>
+      <field type="uint8_t" name="node_count">Number of sensor nodes the ferry radio serves (every node component reports the same).</field>
+      <field type="float" name="req_bits" units="bit">The node's own data requirement (the radio's default REQj; informative).</field>
+    </message>
   </messages>
 </mavlink>

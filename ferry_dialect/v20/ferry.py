@@ -6332,6 +6332,7 @@ MAVLINK_MSG_ID_FERRY_TOUR_SUMMARY = 53400
 MAVLINK_MSG_ID_FERRY_TOUR_NODE = 53401
 MAVLINK_MSG_ID_FERRY_TOUR_REPORT_REQUEST = 53402
 MAVLINK_MSG_ID_FERRY_TOUR_REPORT_ACK = 53403
+MAVLINK_MSG_ID_FERRY_NODE_INFO = 53404
 MAVLINK_MSG_ID_SYS_STATUS = 1
 MAVLINK_MSG_ID_SYSTEM_TIME = 2
 MAVLINK_MSG_ID_PING = 4
@@ -6722,6 +6723,54 @@ class MAVLink_ferry_tour_report_ack_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_ferry_tour_report_ack_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_ferry_node_info_message(MAVLink_message):
+    """
+    Sensor node to GCS: who sits behind this node component. Sent by
+    every node component in answer to MAV_CMD_REQUEST_MESSAGE (param1
+    = 53404), addressed to it or broadcast (target component 0). The
+    GCS maps mission nodes to components by node_id, so a mission may
+    list the nodes in any order.
+    """
+
+    id = MAVLINK_MSG_ID_FERRY_NODE_INFO
+    msgname = "FERRY_NODE_INFO"
+    fieldnames = ["target_system", "target_component", "node_id", "node_index", "node_count", "req_bits"]
+    ordered_fieldnames = ["req_bits", "target_system", "target_component", "node_id", "node_index", "node_count"]
+    fieldtypes = ["uint8_t", "uint8_t", "char", "uint8_t", "uint8_t", "float"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"req_bits": "bit"}
+    native_format = bytearray(b"<fBBcBB")
+    orders = [1, 2, 3, 4, 5, 0]
+    lengths = [1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 16, 0, 0]
+    crc_extra = 124
+    unpacker = struct.Struct("<fBB16sBB")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, target_system: int, target_component: int, node_id: bytes, node_index: int, node_count: int, req_bits: float):
+        MAVLink_message.__init__(self, MAVLink_ferry_node_info_message.id, MAVLink_ferry_node_info_message.msgname)
+        self._fieldnames = MAVLink_ferry_node_info_message.fieldnames
+        self._instance_field = MAVLink_ferry_node_info_message.instance_field
+        self._instance_offset = MAVLink_ferry_node_info_message.instance_offset
+        self.target_system = target_system
+        self.target_component = target_component
+        self._node_id_raw = node_id
+        self.node_id = node_id.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+        self.node_index = node_index
+        self.node_count = node_count
+        self.req_bits = req_bits
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.req_bits, self.target_system, self.target_component, self._node_id_raw, self.node_index, self.node_count), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_ferry_node_info_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_sys_status_message(MAVLink_message):
@@ -16801,6 +16850,7 @@ mavlink_map: Dict[int, Type[MAVLink_message]] = {
     MAVLINK_MSG_ID_FERRY_TOUR_NODE: MAVLink_ferry_tour_node_message,
     MAVLINK_MSG_ID_FERRY_TOUR_REPORT_REQUEST: MAVLink_ferry_tour_report_request_message,
     MAVLINK_MSG_ID_FERRY_TOUR_REPORT_ACK: MAVLink_ferry_tour_report_ack_message,
+    MAVLINK_MSG_ID_FERRY_NODE_INFO: MAVLink_ferry_node_info_message,
     MAVLINK_MSG_ID_SYS_STATUS: MAVLink_sys_status_message,
     MAVLINK_MSG_ID_SYSTEM_TIME: MAVLink_system_time_message,
     MAVLINK_MSG_ID_PING: MAVLink_ping_message,
@@ -17534,6 +17584,42 @@ class MAVLink(object):
 
         """
         self.send(self.ferry_tour_report_ack_encode(target_system, target_component, tour_id), force_mavlink1=force_mavlink1)
+
+    def ferry_node_info_encode(self, target_system: int, target_component: int, node_id: bytes, node_index: int, node_count: int, req_bits: float) -> MAVLink_ferry_node_info_message:
+        """
+        Sensor node to GCS: who sits behind this node component. Sent by every
+        node component in answer to MAV_CMD_REQUEST_MESSAGE (param1 =
+        53404), addressed to it or broadcast (target component 0). The
+        GCS maps mission nodes to components by node_id, so a mission
+        may list the nodes in any order.
+
+        target_system             : System ID of the GCS (0 = broadcast). (type:uint8_t)
+        target_component          : Component ID of the GCS (0 = broadcast). (type:uint8_t)
+        node_id                   : The node's id (the world's and the mission's nodes[].id), NUL-padded ASCII. (type:char)
+        node_index                : Index of the node in the radio's node order (0-based): the index SERVEk, REQj and FERRY_TOUR_NODE.node_index use. (type:uint8_t)
+        node_count                : Number of sensor nodes the ferry radio serves (every node component reports the same). (type:uint8_t)
+        req_bits                  : The node's own data requirement (the radio's default REQj; informative). [bit] (type:float)
+
+        """
+        return MAVLink_ferry_node_info_message(target_system, target_component, node_id, node_index, node_count, req_bits)
+
+    def ferry_node_info_send(self, target_system: int, target_component: int, node_id: bytes, node_index: int, node_count: int, req_bits: float, force_mavlink1: bool = False) -> None:
+        """
+        Sensor node to GCS: who sits behind this node component. Sent by every
+        node component in answer to MAV_CMD_REQUEST_MESSAGE (param1 =
+        53404), addressed to it or broadcast (target component 0). The
+        GCS maps mission nodes to components by node_id, so a mission
+        may list the nodes in any order.
+
+        target_system             : System ID of the GCS (0 = broadcast). (type:uint8_t)
+        target_component          : Component ID of the GCS (0 = broadcast). (type:uint8_t)
+        node_id                   : The node's id (the world's and the mission's nodes[].id), NUL-padded ASCII. (type:char)
+        node_index                : Index of the node in the radio's node order (0-based): the index SERVEk, REQj and FERRY_TOUR_NODE.node_index use. (type:uint8_t)
+        node_count                : Number of sensor nodes the ferry radio serves (every node component reports the same). (type:uint8_t)
+        req_bits                  : The node's own data requirement (the radio's default REQj; informative). [bit] (type:float)
+
+        """
+        self.send(self.ferry_node_info_encode(target_system, target_component, node_id, node_index, node_count, req_bits), force_mavlink1=force_mavlink1)
 
     def sys_status_encode(self, onboard_control_sensors_present: int, onboard_control_sensors_enabled: int, onboard_control_sensors_health: int, load: int, voltage_battery: int, current_battery: int, battery_remaining: int, drop_rate_comm: int, errors_comm: int, errors_count1: int, errors_count2: int, errors_count3: int, errors_count4: int, onboard_control_sensors_present_extended: int = 0, onboard_control_sensors_enabled_extended: int = 0, onboard_control_sensors_health_extended: int = 0) -> MAVLink_sys_status_message:
         """

@@ -193,16 +193,12 @@ class FieldCompanion:
 
     # ---------------------------------------------------------------- GCS face
     def on_gcs(self, msg: object) -> list[Outgoing]:
-        """Params and report messages addressed to the radio or a node."""
+        """Params, report messages and node-info requests addressed to the radio or a node."""
         if getattr(msg, "target_system", None) not in (0, 1):
             return []
         comp = int(getattr(msg, "target_component", 0))
-        kind = msg.get_type()  # type: ignore[attr-defined]
         out = self.radio.on_message(msg) if comp in (0, RADIO_COMPONENT) else []
-        for j, node in enumerate(self.radio.nodes):
-            if comp in (0, node_component(j)) and kind.startswith("PARAM_"):
-                out += node.on_message(msg)
-        return out
+        return out + self.radio.on_node_message(comp, msg)
 
     def poll(self) -> Sends:
         """Heartbeats (1 Hz on both links), retries, report re-sends."""

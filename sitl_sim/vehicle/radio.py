@@ -5,6 +5,10 @@ the radio holds TOUR_ID, D_MAX_M, D_HARDMAX_M, OPPORTUNISTIC, NODE_COUNT (read-o
 served by the k-th NAV_LOITER_UNLIM) and REQj (node j−1's requirement [bit]). The tour report is
 delivered reliably: FERRY_TOUR_SUMMARY + one FERRY_TOUR_NODE per node at the end of a tour, again
 every ``resend_s`` and on FERRY_TOUR_REPORT_REQUEST, until FERRY_TOUR_REPORT_ACK(tour_id).
+
+Each node component also says who it is: MAV_CMD_REQUEST_MESSAGE(FERRY_NODE_INFO), addressed to
+it or broadcast, is answered with COMMAND_ACK and FERRY_NODE_INFO (the world's node id, its
+index, the node count), so a GCS maps its mission's nodes to components by id, not by position.
 """
 
 from __future__ import annotations
@@ -24,8 +28,10 @@ __all__ = [
     "FLAG_FAILSAFE",
     "NODE_COMPONENT_BASE",
     "RADIO_COMPONENT",
+    "FERRY_NODE_INFO_ID",
     "FerryRadio",
     "NodeReport",
+    "SensorNode",
     "TourReport",
     "node_component",
     "node_params",
@@ -35,6 +41,10 @@ __all__ = [
 RADIO_COMPONENT = 191
 NODE_COMPONENT_BASE = 25
 FLAG_FAILSAFE, FLAG_ABORTED, FLAG_COMPLETE = 1, 2, 4
+FERRY_NODE_INFO_ID = 53404
+"""Message id of FERRY_NODE_INFO (ferry_dialect/ferry.xml)."""
+_REQUEST_MESSAGE = 512
+_ACCEPTED, _UNSUPPORTED = 0, 3
 _MAX_TOUR_ID = 16777215.0
 """Largest integer a REAL32 holds exactly (2^24 − 1)."""
 
@@ -52,6 +62,45 @@ def node_params(index: int) -> ParamTable:
         ParamSpec(name="SIGMA", default=0.2, lo=0.0, hi=1.0),
         ParamSpec(name="PHI", default=1.0, lo=0.01, hi=100.0),
     ], component=node_component(index))
+
+
+class SensorNode:
+    """One node component: its power-policy params and its identity (FERRY_NODE_INFO)."""
+
+    def __init__(self, *, node_id: str, index: int, count: int, req_bits: float) -> None:
+        self.params = node_params(index)
+        self.component = node_component(index)
+        self.node_id = node_id
+        self.index = index
+        self.count = count
+        self.req_bits = req_bits
+
+    def on_message(self, msg: object) -> list[Outgoing]:
+        """PARAM_* and COMMAND_LONG addressed to this node (or broadcast to component 0)."""
+        kind = msg.get_type()  # type: ignore[attr-defined]
+        if kind.startswith("PARAM_"):
+            return self.params.on_message(msg)
+        if kind != "COMMAND_LONG":
+            return []
+        command = int(msg.command)  # type: ignore[attr-defined]
+        asked = int(msg.param1)  # type: ignore[attr-defined]
+        wanted = command == _REQUEST_MESSAGE and asked == FERRY_NODE_INFO_ID
+        if not wanted and int(msg.target_component) == 0:  # type: ignore[attr-defined]
+            # A broadcast command meant for another component: n UNSUPPORTED ACKs would only
+            # be noise to the GCS transaction waiting for the autopilot's.
+            return []
+        src = (msg.get_srcSystem(), msg.get_srcComponent())  # type: ignore[attr-defined]
+        ack = Outgoing(name="command_ack", component=self.component, fields={
+            "command": command, "result": _ACCEPTED if wanted else _UNSUPPORTED,
+            "target_system": src[0], "target_component": src[1]})
+        return [ack, self.info(src)] if wanted else [ack]
+
+    def info(self, to: tuple[int, int] = (0, 0)) -> Outgoing:
+        """FERRY_NODE_INFO addressed to ``to`` (system, component)."""
+        return Outgoing(name="ferry_node_info", component=self.component, fields={
+            "target_system": to[0], "target_component": to[1],
+            "node_id": self.node_id.encode("ascii")[:16], "node_index": self.index,
+            "node_count": self.count, "req_bits": self.req_bits})
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -117,7 +166,11 @@ class FerryRadio:
 
     def __init__(self, world: World, *, clock: Callable[[], float], resend_s: float = 1.0) -> None:
         self.params = ParamTable(_radio_specs(world), component=RADIO_COMPONENT)
-        self.nodes = [node_params(j) for j in range(len(world.nodes))]
+        n = len(world.nodes)
+        self.sensors = [SensorNode(node_id=node.id, index=j, count=n, req_bits=node.req_bits)
+                        for j, node in enumerate(world.nodes)]
+        self.nodes = [s.params for s in self.sensors]
+        """Each node's param table, in world order."""
         self._clock = clock
         self._resend_s = resend_s
         self._reports: dict[int, TourReport] = {}
@@ -128,6 +181,14 @@ class FerryRadio:
     def n_nodes(self) -> int:
         """Number of sensor nodes."""
         return len(self.nodes)
+
+    def on_node_message(self, component: int, msg: object) -> list[Outgoing]:
+        """Route a message addressed to ``component`` (0 = all) to the node components."""
+        out: list[Outgoing] = []
+        for node in self.sensors:
+            if component in (0, node.component):
+                out += node.on_message(msg)
+        return out
 
     def serve_order(self, n_loiters: int) -> list[int]:
         """Node index served by each NAV_LOITER_UNLIM in mission order (SERVEk)."""

@@ -112,9 +112,7 @@ class Vehicle:
         if self.radio is not None:
             if comp in (0, RADIO_COMPONENT):
                 out += self.radio.on_message(msg)
-            for j, node in enumerate(self.radio.nodes):
-                if comp in (0, node_component(j)) and kind.startswith("PARAM_"):
-                    out += node.on_message(msg)
+            out += self.radio.on_node_message(comp, msg)
         return out
 
     def _from_field(self, msg: object) -> bool:
