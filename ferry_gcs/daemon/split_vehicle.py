@@ -27,6 +27,10 @@ class SplitVehicle:
         """The autopilot's HEARTBEAT (the field only answers once the autopilot flies)."""
         return self.autopilot.wait_vehicle(timeout_s)
 
+    def discover_nodes(self) -> Any:
+        """The node components are on the field link."""
+        return self.field.discover_nodes()
+
     def push_node_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
         return self.field.push_node_params(component, values)
 

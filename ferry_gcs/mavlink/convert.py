@@ -14,7 +14,7 @@ from ferry_gcs.mavlink.messages import BY_NAME, Message, wire_fields
 
 __all__ = ["from_pymavlink", "to_pymavlink"]
 
-_TEXT_FIELDS = ("param_id", "text")
+_TEXT_FIELDS = ("param_id", "text", "node_id")
 """char[] fields: ``str`` in our records, ``bytes`` for pymavlink's encoders."""
 
 

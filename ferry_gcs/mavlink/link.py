@@ -205,7 +205,8 @@ class MavLink:
                 if self._clock() < wait_until_s:
                     continue
                 out = machine.on_timeout()
-                log.warning("%s: timeout, retry %d", machine.what, machine.retries)
+                log.log(logging.WARNING if machine.warn_on_timeout else logging.DEBUG,
+                        "%s: timeout, retry %d", machine.what, machine.retries)
             else:
                 before = machine.progress
                 out = machine.on_message(msg)

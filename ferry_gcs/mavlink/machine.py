@@ -46,6 +46,9 @@ class Machine(Generic[R]):
 
     accepts: ClassVar[frozenset[type[Message]]] = frozenset()
     """Message types the driver should hand to ``on_message``."""
+    warn_on_timeout: ClassVar[bool] = True
+    """The driver logs every re-send at WARNING; a machine for which silence is an expected
+    answer (node discovery on a vehicle without FERRY_NODE_INFO) logs them at DEBUG."""
 
     def __init__(self, *, target: Target, gcs: Target = GCS, timeouts: Timeouts | None = None,
                  what: str) -> None:

@@ -3,7 +3,7 @@
 The sans-I/O machines (``mission_protocol``, ``params``, ``commands``, ``report``) consume and
 produce these; only ``convert`` turns them into pymavlink objects. Field names are exactly
 pymavlink's (so conversion is mechanical); ``src_system``/``src_component`` are filled in on
-receipt and ignored on send. Strings (``param_id``, ``text``) are ``str``.
+receipt and ignored on send. Strings (``param_id``, ``text``, ``node_id``) are ``str``.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ __all__ = [
     "Attitude",
     "CommandAck",
     "CommandLong",
+    "FerryNodeInfo",
     "FerryTourNode",
     "FerryTourReportAck",
     "FerryTourReportRequest",
@@ -363,6 +364,19 @@ class FerryTourReportAck(Message):
     tour_id: int
 
 
+@dataclass(**_FROZEN)
+class FerryNodeInfo(Message):
+    """FERRY_NODE_INFO (53404): the identity of the node component that sends it."""
+
+    NAME: ClassVar[str] = "FERRY_NODE_INFO"
+    target_system: int
+    target_component: int
+    node_id: str
+    node_index: int
+    node_count: int
+    req_bits: float
+
+
 BY_NAME: dict[str, type[Message]] = {
     cls.NAME: cls
     for cls in (
@@ -370,7 +384,7 @@ BY_NAME: dict[str, type[Message]] = {
         MissionAck, MissionRequestList, MissionClearAll, MissionCurrent, MissionItemReached,
         ParamSet, ParamValue, ParamRequestRead, ParamRequestList, CommandLong, CommandAck,
         SetMode, GlobalPositionInt, Attitude, FerryTourSummary, FerryTourNode,
-        FerryTourReportRequest, FerryTourReportAck,
+        FerryTourReportRequest, FerryTourReportAck, FerryNodeInfo,
     )
 }
 """MAVLink message name -> record class, for the conversion at the edge."""

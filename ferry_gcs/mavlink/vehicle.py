@@ -1,6 +1,7 @@
 """``VehicleClient``: what the daemon calls to push, upload, start, follow and collect a tour.
 
-One method per step of the tour lifecycle (docs/PROTOCOL.md): node params (confirmed by echo),
+One method per step of the tour lifecycle (docs/PROTOCOL.md): node discovery (which node id is
+behind which component), node params (confirmed by echo),
 radio params (TOUR_ID last), mission upload verified by read-back, start (AUTO + arm, or
 MISSION_START when already armed in AUTO), follow (MISSION_CURRENT / MISSION_ITEM_REACHED with a
 watchdog and heartbeat-loss detection), report (request, assemble, ACK). Every failure is a
@@ -39,6 +40,7 @@ from ferry_gcs.mavlink.mission_protocol import (
     MissionSetCurrent,
     MissionUpload,
 )
+from ferry_gcs.mavlink.nodes import NodeDirectory, NodeDiscovery
 from ferry_gcs.mavlink.params import ParamFetchAll, ParamSetBatch
 from ferry_gcs.mavlink.report import TourReportCollect
 
@@ -133,6 +135,18 @@ class VehicleClient:
                 return msg
         raise LinkTimeout(f"no HEARTBEAT from autopilot {self.autopilot.system}/"
                           f"{self.autopilot.component} on {self.link.url} within {timeout_s:g} s")
+
+    # -- nodes --------------------------------------------------------------------------------
+    def discover_nodes(self) -> NodeDirectory | None:
+        """Which node id is behind which node component (FERRY_NODE_INFO, ``nodes.py``).
+
+        ``None`` when no component answered within the retries: the vehicle does not speak
+        the message, and the caller falls back to node j = component 25 + j.
+        """
+        machine = NodeDiscovery(system=self.autopilot.system, timeouts=self.timeouts,
+                                reserved={self.autopilot.component: "the autopilot",
+                                          self.radio.component: "the ferry radio"})
+        return self._run(machine)  # type: ignore[return-value]
 
     # -- params -------------------------------------------------------------------------------
     def push_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
