@@ -8,6 +8,7 @@ __all__ = [
     "LinkError",
     "LinkTimeout",
     "MissionRejected",
+    "NodeMapError",
     "ProtocolViolation",
 ]
 
@@ -18,6 +19,13 @@ class FerryError(Exception):
 
 class ConfigError(FerryError):
     """A mission/world/learner file is invalid; the message reads ``FILE: dotted.path: problem``."""
+
+
+class NodeMapError(ConfigError):
+    """The mission's nodes and the vehicle's node components do not match one to one by id.
+
+    A ``ConfigError`` (exit 2): the mission (or the vehicle's field) is wrong, not the link.
+    """
 
 
 class LinkError(FerryError):

@@ -30,6 +30,8 @@ class Vehicle(Protocol):
     """
 
     def wait_vehicle(self, timeout_s: float) -> Any: ...
+    # Optional: discover_nodes() -> NodeDirectory | None (FERRY_NODE_INFO); without it the
+    # daemon maps nodes by position.
     def push_node_params(self, component: int, values: dict[str, float]) -> dict[str, float]: ...
     def push_radio_params(self, values: dict[str, float]) -> dict[str, float]: ...
     def upload_mission(self, items: Any) -> Any: ...
@@ -48,7 +50,7 @@ class FlightResult:
     """One completed flight."""
 
     report: TourReport
-    """The tour report, nodes in mission order."""
+    """The tour report, nodes in mission order (read through ``setup.nodes``)."""
     pushed_node_params: dict[int, dict[str, float]]
     """Component → params as the nodes echoed them (REAL32)."""
     pushed_radio_params: dict[str, float]
@@ -137,6 +139,8 @@ def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
     if len(report.nodes) != len(setup.node_params):
         raise LinkError(f"tour report: {len(report.nodes)} nodes, the mission has "
                         f"{len(setup.node_params)}")
+    # The radio reports nodes in its own order; the learner reads them in the mission's.
+    report = setup.nodes.in_mission_order(report)
     if report.aborted:
         raise TourAborted(f"tour {setup.tour_id}: the vehicle aborted it "
                           f"(length {report.length_m:.1f} m)")

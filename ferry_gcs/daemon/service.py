@@ -44,7 +44,13 @@ from ferry_gcs.daemon.records import (
     total_energy_j,
 )
 from ferry_gcs.daemon.store import METRICS, ResumePoint, RunStore
-from ferry_gcs.daemon.tour_setup import REFERENCE_TOUR_ID, TourSetup, tour_setup
+from ferry_gcs.daemon.tour_setup import (
+    REFERENCE_TOUR_ID,
+    NodeMap,
+    TourSetup,
+    map_nodes,
+    tour_setup,
+)
 from ferry_gcs.errors import ConfigError, FerryError, LinkError
 from ferry_gcs.learning import Agent, ProblemInfo, make_agent
 from ferry_gcs.learning.trial import PowerParams, Proposal, TourReport
@@ -136,13 +142,20 @@ class LearningDaemon:
         Called with each ``TrialSummary`` once the trial is persisted.
     before_attempt : callable, optional
         Called with (tour_id, attempt) before every flight (tests inject faults here).
+    mission_file : str
+        How node-map errors name the mission (``FILE: nodes[i].id: ...``).
     """
 
     def __init__(self, mission: MissionSpec, store: RunStore, vehicle: Vehicle,
                  settings: DaemonSettings, *, on_trial: Callable[[TrialSummary], None] | None = None,
                  before_attempt: Callable[[int, int], None] | None = None,
-                 wall_clock: Callable[[], float] = time.time) -> None:
+                 wall_clock: Callable[[], float] = time.time,
+                 mission_file: str = "mission") -> None:
         self.mission = mission
+        self.mission_file = mission_file
+        self.nodes: NodeMap | None = None
+        """Mission node -> component and radio index; discovered at session start and again
+        after the vehicle came back from a link failure."""
         self.store = store
         self.vehicle = vehicle
         self.settings = settings
@@ -159,6 +172,7 @@ class LearningDaemon:
     # -- the run ----------------------------------------------------------------------------
     def run(self, point: ResumePoint) -> list[dict[str, Any]]:
         """Fly the Reference tour if needed, then trials until the total; return all records."""
+        self.nodes = self.discover_nodes()
         self.reference = point.reference or self.fly_reference()
         self.d_max_m = float(self.reference["d_max_m"])
         trials = list(point.trials)
@@ -178,9 +192,9 @@ class LearningDaemon:
     def fly_reference(self) -> dict[str, Any]:
         """Fly and record the Reference tour (radio OPPORTUNISTIC=0, nodes at full power)."""
         proposal = reference_proposal(self.mission)
-        setup = tour_setup(self.mission, proposal, tour_id=REFERENCE_TOUR_ID,
-                           d_max_m=self.mission.d_max_m)
-        flight, attempts = self.fly(setup)
+        flight, attempts, setup = self.fly(lambda nodes: tour_setup(
+            self.mission, proposal, tour_id=REFERENCE_TOUR_ID, d_max_m=self.mission.d_max_m,
+            nodes=nodes))
         rep = flight.report
         factor = self.mission.reference_factor
         d_max_m = self.mission.d_max_m if self.mission.d_max_m is not None else factor * rep.length_m
@@ -200,11 +214,12 @@ class LearningDaemon:
         assert self.agent is not None
         theta_before = self._learned_waypoints()
         proposal = self.agent.propose()
-        setup = tour_setup(self.mission, proposal, tour_id=index, d_max_m=self.d_max_m)
+        flight, attempts, setup = self.fly(lambda nodes: tour_setup(
+            self.mission, proposal, tour_id=index, d_max_m=self.d_max_m, nodes=nodes),
+            accept_hardmax=True)
         for c in setup.clamps:
             log.warning("trial %d: waypoint %d clamped into the geofence: %s -> %s",
                         index, c.visit, c.proposed_m, c.clamped_m)
-        flight, attempts = self.fly(setup, accept_hardmax=True)
         update = self.agent.observe(flight.report)
         if flight.report.aborted:
             log.warning("trial %d: the autopilot cut the tour short at d_hardmax (%.1f m >= "
@@ -222,12 +237,39 @@ class LearningDaemon:
         return record
 
     # -- flying with retries ----------------------------------------------------------------
-    def fly(self, setup: TourSetup, *, accept_hardmax: bool = False) -> tuple[FlightResult, int]:
-        """Fly ``setup`` until one attempt completes; ``RunFailed`` after ``max_attempts``.
+    def discover_nodes(self) -> NodeMap:
+        """Map the mission's nodes to the vehicle's node components by id.
 
+        A vehicle that does not report node ids (no ``discover_nodes``, or no FERRY_NODE_INFO
+        answer) gets the positional map, with one warning. ``NodeMapError`` (exit 2) when the
+        ids do not match one to one; ``LinkError`` on a protocol violation.
+        """
+        discover = getattr(self.vehicle, "discover_nodes", None)
+        directory = discover() if discover is not None else None
+        if directory is None:
+            log.warning("the vehicle's nodes do not report their ids (no FERRY_NODE_INFO): "
+                        "mission node j goes to component 25 + j, so the mission must list the "
+                        "nodes in the world's order")
+            return NodeMap.positional(len(self.mission.nodes))
+        nodes = map_nodes(self.mission, directory, where=self.mission_file)
+        if self.nodes is not None and nodes != self.nodes:
+            log.warning("the vehicle's node components changed after the reconnect: %s",
+                        nodes.as_dict(self.mission.node_ids)["nodes"])
+        return nodes
+
+    def fly(self, make_setup: Callable[[NodeMap], TourSetup], *, accept_hardmax: bool = False
+            ) -> tuple[FlightResult, int, TourSetup]:
+        """Fly ``make_setup(node map)`` until one attempt completes; ``RunFailed`` after
+        ``max_attempts``. Returns the flight, its attempt number and the setup it flew.
+
+        After a failed attempt the vehicle may have restarted (or been replaced): the nodes
+        are discovered again and the setup rebuilt on the new map before the next attempt.
         With ``accept_hardmax`` a tour aborted at d_hardmax completes the attempt (its
         ``FlightResult`` holds the ABORTED report, ``ended_by`` "d_hardmax").
         """
+        if self.nodes is None:
+            self.nodes = self.discover_nodes()
+        setup = make_setup(self.nodes)
         reasons: list[str] = []
         for attempt in range(1, self.settings.max_attempts + 1):
             if self.before_attempt is not None:
@@ -236,12 +278,15 @@ class LearningDaemon:
             tap = _Tap(self.vehicle)
             wall_start_s = self.wall_clock()
             try:
+                if attempt > 1:
+                    self.nodes = _step_nodes(self.discover_nodes)
+                    setup = make_setup(self.nodes)
                 return fly_tour(tap, setup, tour_timeout_s=self.settings.tour_timeout_s,
-                                wall_clock=self.wall_clock, watch=self._watch), attempt
+                                wall_clock=self.wall_clock, watch=self._watch), attempt, setup
             except LinkError as exc:  # TourAborted included
                 hardmax = isinstance(exc, TourAborted) and accept_hardmax
                 if hardmax and self._hit_hardmax(tap.report, setup.tour_id):
-                    return tap.result(wall_start_s, self.wall_clock()), attempt
+                    return tap.result(setup, wall_start_s, self.wall_clock()), attempt, setup
                 reasons.append(str(exc))
                 log.error("tour %d attempt %d/%d aborted, nothing learned: %s", setup.tour_id,
                           attempt, self.settings.max_attempts, exc)
@@ -372,6 +417,16 @@ class LearningDaemon:
         })
 
 
+def _step_nodes(discover: Callable[[], NodeMap]) -> NodeMap:
+    # Name the step, as fly_tour does, so the retry reason reads "node discovery: ...".
+    try:
+        return discover()
+    except LinkError as exc:
+        if str(exc).startswith("node discovery"):
+            raise
+        raise LinkError(f"node discovery: {exc}") from exc
+
+
 class _Tap:
     """The vehicle, keeping what one attempt pushed and the report it fetched.
 
@@ -400,9 +455,10 @@ class _Tap:
         self.report = self._vehicle.fetch_report(tour_id)
         return self.report
 
-    def result(self, wall_start_s: float, wall_end_s: float) -> FlightResult:
+    def result(self, setup: TourSetup, wall_start_s: float, wall_end_s: float) -> FlightResult:
         """The aborted flight as a ``FlightResult`` (wall times around the whole attempt)."""
         assert self.report is not None
-        return FlightResult(report=self.report, pushed_node_params=dict(self.nodes),
+        return FlightResult(report=setup.nodes.in_mission_order(self.report),
+                            pushed_node_params=dict(self.nodes),
                             pushed_radio_params=dict(self.radio), wall_start_s=wall_start_s,
                             wall_end_s=wall_end_s, ended_by="d_hardmax")

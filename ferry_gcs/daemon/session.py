@@ -79,7 +79,8 @@ class RunOutcome:
     store: RunStore
 
 
-def _open_store(opts: RunOptions) -> tuple[MissionSpec, RunStore, Any, dict[str, Any]]:
+def _open_store(opts: RunOptions) -> tuple[MissionSpec, RunStore, Any, dict[str, Any], Path]:
+    """The mission, the store, where to resume, the seeds, and the mission file flown."""
     store = RunStore(opts.out)
     if opts.resume and not store.file(SEEDS).exists():
         # Killed before the run folder was complete: nothing was flown, so start it afresh.
@@ -87,13 +88,14 @@ def _open_store(opts: RunOptions) -> tuple[MissionSpec, RunStore, Any, dict[str,
     elif opts.resume:
         point = store.resume(command=opts.command)
         mission = load_mission(store.file(MISSION))
-        return mission, store, point, store.seeds()
+        return mission, store, point, store.seeds(), store.file(MISSION)
     mission = load_mission(opts.mission_path)
     seed = opts.seed if opts.seed is not None else (mission.seed or 0)
     seeds = {"gcs": seed, "sitl": None if opts.connect else seed, "algorithm": opts.algorithm,
              "trials": opts.trials}
     store.create(mission=mission, command=opts.command, seeds=seeds)
-    return mission, store, ResumePoint(trials=(), checkpoint=None, reference=None), seeds
+    return (mission, store, ResumePoint(trials=(), checkpoint=None, reference=None), seeds,
+            opts.mission_path)
 
 
 def _world_path(opts: RunOptions, mission: MissionSpec) -> Path:
@@ -168,7 +170,7 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
                 before_attempt: Callable[[int, int], None] | None = None,
                 on_sitl: Callable[[BundledSitl | None], None] | None = None) -> RunOutcome:
     """Open (or resume) the run folder, connect, fly the remaining trials, draw the plots."""
-    mission, store, point, seeds = _open_store(opts)
+    mission, store, point, seeds, mission_file = _open_store(opts)
     settings = DaemonSettings(algorithm=str(seeds["algorithm"]), trials=opts.trials,
                               seed=int(seeds["gcs"]), max_attempts=opts.max_attempts,
                               tour_timeout_s=opts.tour_timeout_s,
@@ -182,7 +184,7 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
         vehicle.wait_vehicle(opts.connect_timeout_s)
         _request_position_stream(vehicle, opts.position_interval_s)
         daemon = LearningDaemon(mission, store, vehicle, settings, on_trial=on_trial,
-                                before_attempt=before_attempt)
+                                before_attempt=before_attempt, mission_file=str(mission_file))
         trials = daemon.run(point)
     assert daemon.reference is not None
     draw_plots(store, mission, trials, daemon.reference)

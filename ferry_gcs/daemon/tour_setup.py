@@ -3,14 +3,18 @@
 Pure (no I/O): ``tour_setup(mission, proposal, tour_id=…, d_max_m=…)`` returns a ``TourSetup``
 record that the flight layer sends and the trial log stores.
 
-Wire contract (docs/PROTOCOL.md): node j (mission order = the world's node order, see
-docs/DAEMON.md) is component 25 + j with params P_TARGET, RT_DB, SIGMA, PHI; the ferry radio
-(component 191) takes TOUR_ID (pushed last), D_MAX_M, D_HARDMAX_M, OPPORTUNISTIC, SERVEk (the node
-index the k-th loiter serves) and REQj (node j−1's requirement in bits).
+Wire contract (docs/PROTOCOL.md): mission node j is the node component ``NodeMap.components[j]``
+with params P_TARGET, RT_DB, SIGMA, PHI, and index ``NodeMap.radio_index[j]`` in the radio's node
+order. The map comes from node discovery (FERRY_NODE_INFO, matched by id: ``map_nodes``) or, for
+a vehicle without it, is positional (component 25 + j, index j). The ferry radio (component 191)
+takes TOUR_ID (pushed last), D_MAX_M, D_HARDMAX_M, OPPORTUNISTIC, SERVEk (the radio index of the
+node the k-th loiter serves) and REQi (radio node i−1's requirement in bits); its report lists
+nodes in radio order, and ``NodeMap.in_mission_order`` turns it into the mission's.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -18,11 +22,14 @@ from typing import Any
 import numpy as np
 
 from ferry_gcs.config import MissionSpec
-from ferry_gcs.learning.trial import PowerParams, Proposal
+from ferry_gcs.errors import NodeMapError
+from ferry_gcs.learning.trial import PowerParams, Proposal, TourReport
 from ferry_gcs.mavlink.codec import MissionTour, tour_to_items
 from ferry_gcs.mavlink.messages import MissionItemInt, wire_fields
+from ferry_gcs.mavlink.nodes import NodeDirectory
 
-__all__ = ["NODE_COMPONENT_BASE", "RT_DB_BOUNDS", "TourSetup", "items_to_dicts", "tour_setup"]
+__all__ = ["NODE_COMPONENT_BASE", "RT_DB_BOUNDS", "NodeMap", "TourSetup", "items_to_dicts",
+           "map_nodes", "tour_setup"]
 
 NODE_COMPONENT_BASE = 25
 RT_DB_BOUNDS = (-40.0, 40.0)
@@ -31,6 +38,69 @@ the sigmoid of eq. (13) is 1 − O(e^−25) for any probe SNR above −15 dB."""
 MAX_TOUR_ID = 16_777_215
 REFERENCE_TOUR_ID = MAX_TOUR_ID
 """TOUR_ID of the Reference tour flown before trial 0 (trials use their index)."""
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class NodeMap:
+    """Where each mission node is on the vehicle: its component and its radio node index."""
+
+    components: tuple[int, ...]
+    """Mission node j -> the MAVLink component that takes its params."""
+    radio_index: tuple[int, ...]
+    """Mission node j -> its index in the radio's node order (SERVEk, REQi, the report)."""
+    by_id: bool
+    """True: discovered (FERRY_NODE_INFO); False: the positional fallback."""
+
+    @classmethod
+    def positional(cls, n_nodes: int) -> NodeMap:
+        """Node j = component 25 + j = radio index j (a vehicle without FERRY_NODE_INFO)."""
+        return cls(components=tuple(NODE_COMPONENT_BASE + j for j in range(n_nodes)),
+                   radio_index=tuple(range(n_nodes)), by_id=False)
+
+    def in_mission_order(self, report: TourReport) -> TourReport:
+        """The radio's report (nodes in radio order) with its nodes in mission order."""
+        if len(report.nodes) != len(self.radio_index):
+            raise ValueError(f"the report has {len(report.nodes)} nodes, the mission "
+                             f"{len(self.radio_index)}")
+        return dataclasses.replace(report, nodes=tuple(report.nodes[i] for i in self.radio_index))
+
+    def as_dict(self, node_ids: tuple[str, ...]) -> dict[str, Any]:
+        """JSON form for trials.jsonl (``setup.nodes``)."""
+        return {"by_id": self.by_id, "nodes": [
+            {"id": i, "component": c, "radio_index": r}
+            for i, c, r in zip(node_ids, self.components, self.radio_index, strict=True)]}
+
+
+def map_nodes(mission: MissionSpec, directory: NodeDirectory, *, where: str) -> NodeMap:
+    """Mission nodes to the discovered node components, by id, one to one.
+
+    Raises ``NodeMapError`` (one line, ``where: nodes[i].id: ...``) for a duplicate id on the
+    vehicle, a mission node no component reports, or a vehicle node the mission does not list.
+    """
+    by_id: dict[str, int] = {}
+    for k, node in enumerate(directory.nodes):
+        if node.node_id in by_id:
+            first = directory.nodes[by_id[node.node_id]]
+            raise NodeMapError(f"{where}: nodes: node id {node.node_id!r} is reported by two "
+                               f"node components ({first.component} and {node.component})")
+        by_id[node.node_id] = k
+    vehicle = ", ".join(f"{n.node_id} (component {n.component})" for n in directory.nodes)
+    silent = directory.silent_indices()
+    for i, node_spec in enumerate(mission.nodes):
+        if node_spec.id not in by_id:
+            note = (f"; radio node indices {', '.join(map(str, silent))} did not answer"
+                    if silent else "")
+            raise NodeMapError(f"{where}: nodes[{i}].id: {node_spec.id!r} has no node component "
+                               f"on the vehicle (the vehicle's nodes: {vehicle or 'none'}{note})")
+    listed = set(mission.node_ids)
+    for node in directory.nodes:
+        if node.node_id not in listed:
+            raise NodeMapError(f"{where}: nodes: the vehicle's node {node.node_id!r} (component "
+                               f"{node.component}) is not in the mission; list every node "
+                               "the ferry radio serves")
+    found = [directory.nodes[by_id[i]] for i in mission.node_ids]
+    return NodeMap(components=tuple(n.component for n in found),
+                   radio_index=tuple(n.node_index for n in found), by_id=True)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -56,6 +126,10 @@ class TourSetup:
     """Component id → {param: value}."""
     radio_params: dict[str, float]
     """Radio params in push order; TOUR_ID last."""
+    nodes: NodeMap
+    """The mission-node map the params were addressed by (and the report is read through)."""
+    node_ids: tuple[str, ...] = ()
+    """The mission's node ids, in mission order (for the record)."""
 
     def as_dict(self) -> dict[str, Any]:
         """JSON form for trials.jsonl."""
@@ -67,6 +141,7 @@ class TourSetup:
             "items": items_to_dicts(self.items),
             "node_params": {str(k): v for k, v in self.node_params.items()},
             "radio_params": dict(self.radio_params),
+            "nodes": self.nodes.as_dict(self.node_ids),
         }
 
 
@@ -100,15 +175,22 @@ def node_param_values(power: PowerParams) -> dict[str, float]:
 
 
 def tour_setup(mission: MissionSpec, proposal: Proposal, *, tour_id: int,
-               d_max_m: float | None) -> TourSetup:
-    """The tour to push for ``proposal``; ``d_max_m`` None = no failsafe range (Reference)."""
+               d_max_m: float | None, nodes: NodeMap | None = None) -> TourSetup:
+    """The tour to push for ``proposal``; ``d_max_m`` None = no failsafe range (Reference).
+
+    ``nodes`` None = the positional map (mission node j = component 25 + j = radio index j).
+    """
     if not 0 <= tour_id <= MAX_TOUR_ID:
         raise ValueError(f"tour_id {tour_id} outside 0..{MAX_TOUR_ID}")
+    nodes = nodes or NodeMap.positional(len(mission.nodes))
+    if len(nodes.components) != len(mission.nodes):
+        raise ValueError(f"node map of {len(nodes.components)} nodes for a mission of "
+                         f"{len(mission.nodes)}")
     waypoints_m, clamps = _clamp(mission, proposal.waypoints_m)
     tour = MissionTour(origin=mission.origin, start_m=mission.start_m, waypoints_m=waypoints_m,
                        end_m=mission.end_m, loiter_radius_m=mission.loiter_radius_m,
                        altitude_m=mission.altitude_m, clockwise=mission.loiter_clockwise)
-    node_params = {NODE_COMPONENT_BASE + j: node_param_values(p)
+    node_params = {nodes.components[j]: node_param_values(p)
                    for j, p in enumerate(proposal.power)}
     radio: dict[str, float] = {
         "D_MAX_M": float(d_max_m) if d_max_m is not None else 0.0,
@@ -116,9 +198,11 @@ def tour_setup(mission: MissionSpec, proposal: Proposal, *, tour_id: int,
         "OPPORTUNISTIC": 1.0 if proposal.learning_autopilot else 0.0,
     }
     for k, node in enumerate(mission.tour_order, start=1):
-        radio[f"SERVE{k}"] = float(node)
-    for j, node_spec in enumerate(mission.nodes, start=1):
-        radio[f"REQ{j}"] = float(node_spec.req_bits)
+        radio[f"SERVE{k}"] = float(nodes.radio_index[node])
+    # REQi in radio order (REQ1 first), each the requirement of the mission node mapped there.
+    for j in sorted(range(len(mission.nodes)), key=lambda j: nodes.radio_index[j]):
+        radio[f"REQ{nodes.radio_index[j] + 1}"] = float(mission.nodes[j].req_bits)
     radio["TOUR_ID"] = float(tour_id)
     return TourSetup(tour_id=tour_id, waypoints_m=waypoints_m, clamps=clamps,
-                     items=tour_to_items(tour), node_params=node_params, radio_params=radio)
+                     items=tour_to_items(tour), node_params=node_params, radio_params=radio,
+                     nodes=nodes, node_ids=mission.node_ids)

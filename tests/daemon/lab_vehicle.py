@@ -18,6 +18,7 @@ from ferry_gcs.config import MissionSpec
 from ferry_gcs.errors import LinkError, MissionRejected
 from ferry_gcs.learning.trial import NodeReport, TourReport
 from ferry_gcs.mavlink.codec import items_to_tour
+from ferry_gcs.mavlink.nodes import NodeDirectory, NodeInfo
 from ferry_gcs.mavlink.params import as_real32
 from sitl_sim.core.batch import fly_tours
 from sitl_sim.core.spec import World
@@ -28,8 +29,14 @@ NODE_BASE = 25
 
 class LabVehicle:
     def __init__(self, world: World, mission: MissionSpec, *, seed: int,
-                 faults: Mapping[tuple[int, int], str] | None = None) -> None:
+                 faults: Mapping[tuple[int, int], str] | None = None,
+                 node_ids: Sequence[str] | None = None, speaks_node_info: bool = True) -> None:
         self.world = world
+        self.node_ids = tuple(node_ids) if node_ids is not None else tuple(
+            n.id for n in world.nodes)
+        """What node component 25 + j answers to discovery (the world's ids unless scripted)."""
+        self.speaks_node_info = speaks_node_info
+        self.discoveries = 0
         self.mission = mission
         self.seed = seed
         self.faults = dict(faults or {})
@@ -49,6 +56,16 @@ class LabVehicle:
 
     def wait_vehicle(self, timeout_s: float) -> None:
         return None
+
+    def discover_nodes(self) -> NodeDirectory | None:
+        """As the SITL answers FERRY_NODE_INFO: node j of the world is component 25 + j."""
+        self.discoveries += 1
+        if not self.speaks_node_info:
+            return None
+        return NodeDirectory(nodes=tuple(
+            NodeInfo(node_id=i, component=NODE_BASE + j, node_index=j,
+                     req_bits=self.world.nodes[j].req_bits)
+            for j, i in enumerate(self.node_ids)), node_count=len(self.node_ids))
 
     def push_node_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
         echoed = {k: as_real32(v) for k, v in values.items()}
