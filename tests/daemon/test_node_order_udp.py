@@ -1,0 +1,87 @@
+"""A mission whose node order is the REVERSE of the world's, over real UDP on 127.0.0.1.
+
+``ferry-gcs run --connect`` against a ``ferry-sitl serve`` of missions/five_node (started here,
+stopped by PID). Discovery maps n5..n1 to components 29..25: after the run each node component
+is read back (PARAM_REQUEST_LIST) and must hold the policy of the mission node with its id, and
+each node's reported energy must match the same proposal flown in-process (nodes by id).
+A mission that leaves a world node out stops before the first tour: exit 2, one line.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ferry_gcs.cli import main as gcs_main
+from ferry_gcs.config import load_mission
+from ferry_gcs.daemon.records import proposal_from_dict
+from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
+from ferry_gcs.daemon.store import RunStore
+from ferry_gcs.daemon.tour_setup import node_param_values
+from ferry_gcs.experiments.bridge import fly_plan, plan_from_proposal
+from ferry_gcs.mavlink.link import MavLink
+from ferry_gcs.mavlink.machine import Timeouts
+from ferry_gcs.mavlink.params import as_real32
+from ferry_gcs.mavlink.vehicle import VehicleClient
+from sitl_sim.worldfile import load_world
+from tests.daemon.node_missions import FIVE_NODE, five_node_mission
+
+pytestmark = pytest.mark.integration
+
+SEED = 3
+WORLD = FIVE_NODE / "world.yaml"
+
+
+def test_reversed_mission_params_land_on_the_right_nodes(tmp_path: Path) -> None:
+    mission_path = five_node_mission(tmp_path, (4, 3, 2, 1, 0))
+    port = free_udp_port()
+    sitl = BundledSitl(WORLD, port=port, seed=SEED)
+    out = tmp_path / "run"
+    try:
+        sitl.start()
+        rc = gcs_main(["run", str(mission_path), "--algorithm", "pgrl", "--trials", "2",
+                       "--out", str(out), "--seed", str(SEED), "--quiet",
+                       "--connect", f"udpin:127.0.0.1:{port}", "--ack-timeout-s", "0.3"])
+        assert rc == 0
+        # The run's link is closed; listen on the same port again and read every node back.
+        with MavLink(f"udpin:127.0.0.1:{port}") as link:
+            client = VehicleClient(link, timeouts=Timeouts(ack_s=0.3),
+                                   transaction_timeout_s=10.0)
+            client.wait_vehicle(10.0)
+            held = {c: client.fetch_params(c) for c in range(25, 30)}
+    finally:
+        assert sitl.stop() == 0
+
+    last = RunStore(out).trials()[-1]
+    mapped = {n["id"]: n["component"] for n in last["setup"]["nodes"]["nodes"]}
+    assert last["setup"]["nodes"]["by_id"] is True
+    assert mapped == {"n5": 29, "n4": 28, "n3": 27, "n2": 26, "n1": 25}
+    mission = load_mission(mission_path)
+    proposal = proposal_from_dict(last["proposal"])
+    for j, node_id in enumerate(mission.node_ids):
+        want = {k: as_real32(v) for k, v in node_param_values(proposal.power[j]).items()}
+        # Component 25 + w is world node w = n(w+1): it holds mission node j's policy.
+        assert held[25 + int(node_id[1:]) - 1] == want, node_id
+
+    world = load_world(WORLD).world
+    plan = plan_from_proposal(mission, world, proposal, d_max_m=float(
+        RunStore(out).read_json("reference.json")["d_max_m"]))
+    flown = fly_plan(world, plan, rng=np.random.default_rng([SEED, last["tour_id"]]))
+    logged = np.array([n["energy_j"] for n in last["report"]["nodes"]])
+    # Mission node j is world node 4 - j; within the degE7 and REAL32 rounding of the wire.
+    np.testing.assert_allclose(logged, flown.energy_j[::-1], rtol=2e-3)
+
+
+def test_a_mission_without_a_world_node_exits_2_naming_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    mission_path = five_node_mission(tmp_path, (0, 1, 3, 4))  # n3 left out
+    rc = gcs_main(["run", str(mission_path), "--algorithm", "pgrl", "--trials", "1",
+                   "--out", str(tmp_path / "run"), "--seed", str(SEED), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert err == [f"ferry-gcs: error: {mission_path}: nodes: the vehicle's node 'n3' "
+                   "(component 27) is not in the mission; list every node the ferry radio serves"]
+    store = RunStore(tmp_path / "run")
+    assert store.trials() == [] and not store.file("sitl.pid").exists()
