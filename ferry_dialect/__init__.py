@@ -1,4 +1,4 @@
-"""The ferry MAVLink dialect: common.xml plus the tour-report and node-identity messages (ferry.xml).
+"""The ferry MAVLink dialect: common.xml plus tour-report and node-identity messages (ferry.xml).
 
 Both sides of the wire use it: ``sitl_sim.vehicle`` (the ferry radio) and ``ferry_gcs.mavlink``
 (the ground station). It is the one thing they share, and it is MAVLink, not code of either side.

@@ -1,8 +1,8 @@
 """``VehicleClient``: what the daemon calls to push, upload, start, follow and collect a tour.
 
 One method per step of the tour lifecycle (docs/PROTOCOL.md): node discovery (which node id is
-behind which component), node params (confirmed by echo),
-radio params (TOUR_ID last), mission upload verified by read-back, start (AUTO + arm, or
+behind which component), node params (confirmed by echo), radio params (TOUR_ID last), mission
+upload verified by read-back, start (AUTO + arm, or
 MISSION_START when already armed in AUTO), follow (MISSION_CURRENT / MISSION_ITEM_REACHED with a
 watchdog and heartbeat-loss detection), report (request, assemble, ACK). Every failure is a
 ``LinkError`` subclass whose message says in one line what went wrong.
