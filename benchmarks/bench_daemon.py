@@ -9,7 +9,8 @@ Target: >= 5 tours/s over MAVLink. Also records the mean wall time of each phase
 timed around the ``VehicleClient`` / ``RunStore`` calls, and the machine's load average (2
 shared cores: figures move with the other users' load).
 
-    .venv/bin/python benchmarks/bench_daemon.py [--trials 30] [--out benchmarks/results/bench_daemon.json]
+    .venv/bin/python benchmarks/bench_daemon.py [--trials 30] \
+        [--out benchmarks/results/bench_daemon.json]
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ def _timed_phases() -> dict[str, list[float]]:
     spent: dict[str, list[float]] = collections.defaultdict(list)
     for cls, names in _PHASES.items():
         for name in (n for n in names if hasattr(cls, n)):  # an older GCS has no hold()
-            def timed(*args, _f=getattr(cls, name), _name=name, **kwargs):
+            def timed(*args, _f=getattr(cls, name), _name=name, **kwargs):  # noqa: B008 (bind now)
                 t0 = time.perf_counter()
                 try:
                     return _f(*args, **kwargs)
@@ -90,7 +91,8 @@ def _lab_rate(trials: list[dict], d_max_m: float) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=30)
-    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "bench_daemon.json")
+    parser.add_argument("--out", type=Path,
+                        default=ROOT / "benchmarks" / "results" / "bench_daemon.json")
     parser.add_argument("--before", type=Path, default=None,
                         help="an earlier result JSON of this bench to keep in the output under "
                              "'before' (e.g. the same bench run on an older commit just before)")

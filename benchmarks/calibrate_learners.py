@@ -81,7 +81,8 @@ def main() -> None:
                     "length_ratio": round(float(lab.length_ratio[sel].mean()), 3)}
         out["algorithms"][name] = {
             "late_last21": window(late), "early_last21": window(early),
-            "theta_meta_after_last_run": np.round(lab.theta_meta[:, a, -1].mean(axis=0), 2).tolist(),
+            "theta_meta_after_last_run":
+                np.round(lab.theta_meta[:, a, -1].mean(axis=0), 2).tolist(),
         }
         w = out["algorithms"][name]["late_last21"]
         print(f"{name:>11}: late runs, last 21 trials: energy {w['energy_ratio']:.3f}, "

@@ -45,7 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     """The full ``ferry-gcs`` parser (tests use it to check the flags docs and compose name)."""
     parser = argparse.ArgumentParser(
         prog="ferry-gcs",
-        description="ferry ground station: learn data-ferry tours over MAVLink, in the lab, or replay them.",
+        description=("ferry ground station: learn data-ferry tours over MAVLink, in the lab, "
+                     "or replay them."),
     )
     parser.add_argument("--version", action="version", version=f"ferry-gcs {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")

@@ -71,7 +71,8 @@ def replay_run(run_dir: Path) -> ReplayResult:
     seeds = store.seeds()
     reference = store.read_json("reference.json")
     if reference is None:
-        raise ConfigError(f"{store.file('reference.json')}: missing: the run flew no Reference tour")
+        ref = store.file("reference.json")
+        raise ConfigError(f"{ref}: missing: the run flew no Reference tour")
     mission = load_mission(store.file(MISSION))
     records = store.trials()
     agent = make_agent(str(seeds["algorithm"]), mission.learner, seed=int(seeds["gcs"]))

@@ -1,4 +1,5 @@
-"""sitl_sim: the paper's aircraft, radio and sensor field (``core``) and its MAVLink face (``vehicle``)."""
+"""sitl_sim: the paper's aircraft, radio and sensor field (``core``) and its MAVLink face
+(``vehicle``)."""
 
 __version__ = "0.1.0"
 __all__ = ["SimError", "SimInputError", "__version__"]

@@ -39,7 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     """The full ``ferry-sitl`` parser."""
     parser = argparse.ArgumentParser(
         prog="ferry-sitl",
-        description="ferry SITL: the paper's aircraft, ferry radio and sensor nodes behind MAVLink.",
+        description="ferry SITL: the paper's aircraft, ferry radio and sensor nodes behind "
+                    "MAVLink.",
     )
     parser.add_argument("--version", action="version", version=f"ferry-sitl {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")

@@ -101,7 +101,7 @@ def world_to_dict(world: World, origin: GeoOrigin) -> dict[str, Any]:
             {"id": n.id, "position_m": list(n.position_m), "dipole": list(n.dipole),
              "req_bits": n.req_bits}
             for n in world.nodes
-        ],  # fmt: skip
+        ],
         "noise_sources": [
             {"position_m": list(s.position_m), "power_w": s.power_w} for s in world.noise_sources
         ],

@@ -41,7 +41,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"rescored with d_max={d_max_m:g} m, rho={rho:g}: mean reward {mean:.1f}, "
               f"{scored.overruns} of {len(scored.rewards)} tours over d_max")
         for rec, r in zip(result.records, scored.rewards, strict=True):
-            print(f"  trial {rec['trial'] + 1:>4}: reward {rec['update']['reward']:12.1f} -> {r:12.1f}")
+            before = rec["update"]["reward"]
+            print(f"  trial {rec['trial'] + 1:>4}: reward {before:12.1f} -> {r:12.1f}")
     if not args.no_plots:
         draw_plots(RunStore(args.run_dir), result.mission, list(result.records), result.reference)
     return 0 if result.ok else 1

@@ -1,4 +1,5 @@
-"""Mission files: frozen specs (``schema``), the YAML loader (``load``), its checks (the shared ``ferry_yaml``)."""
+"""Mission files: frozen specs (``schema``), the YAML loader (``load``), its checks (the shared
+``ferry_yaml``)."""
 
 from ferry_gcs.config.load import (
     check_nodes_in_world,

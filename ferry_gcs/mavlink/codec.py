@@ -161,9 +161,9 @@ def mismatches(sent: Sequence[MissionItemInt], got: Sequence[MissionItemInt], *,
                flavour: Flavour = Flavour.ARDUPILOT) -> list[str]:
     """Differences between an uploaded and a downloaded mission, one line each (empty = same).
 
-    Both are in ``flavour``'s layout; for ArduPilot seq 0 is skipped (it stores home there). ``e7_tol`` allows for GCSs and autopilots
-    that truncate instead of rounding; raise ``param_tol`` for ArduPlane, which stores loiter
-    radii as whole metres (MAVLINK.md §2.2).
+    Both are in ``flavour``'s layout; for ArduPilot seq 0 is skipped (it stores home there).
+    ``e7_tol`` allows for GCSs and autopilots that truncate instead of rounding; raise
+    ``param_tol`` for ArduPlane, which stores loiter radii as whole metres (MAVLINK.md §2.2).
     """
     if len(sent) != len(got):
         return [f"item count: sent {len(sent)}, vehicle holds {len(got)}"]

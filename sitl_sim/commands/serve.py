@@ -1,4 +1,5 @@
-"""``ferry-sitl serve``: the simulated aircraft, ferry radio and sensor nodes on one MAVLink link."""
+"""``ferry-sitl serve``: the simulated aircraft, ferry radio and sensor nodes on one MAVLink
+link."""
 
 from __future__ import annotations
 

@@ -11,6 +11,7 @@ has the same BitGenerator class; the numpy path is its reference in the tests.
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -37,7 +38,7 @@ DEFAULT_MAX_STEPS = 200_000
 _COMPACT_EVERY = 16
 JIT_ENV = "FERRY_JIT"
 """Environment variable: ``"0"`` makes ``fly_tours`` use the numpy path even when numba imports."""
-_compiled: ModuleType | None | bool = False
+_compiled: ModuleType | bool | None = False
 """``compiled`` once imported, None when numba is missing, False before the first try."""
 
 
@@ -248,7 +249,7 @@ def _fly_compiled(worlds: Sequence[World], plans: Sequence[TourPlan],
     if out["log"] is not None:
         offsets, log = out["log"]
         trajectories = tuple(_trajectory(log[a:b], dt_s)
-                             for a, b in zip(offsets[:-1], offsets[1:], strict=True))
+                             for a, b in itertools.pairwise(offsets))
     steps = out["steps"]
     return TourBatch(
         length_m=out["length_m"], duration_s=steps * dt_s, steps=steps,

@@ -27,7 +27,8 @@ class RadioSpec:
     d0_m: float = 1.0
     """Reference distance d0 of eq. (2) [m]; distances are clamped at it."""
     interference_duty: float = 1.0
-    """Share of P_max at which other nodes that still hold data interfere [-] (costs them nothing)."""
+    """Share of P_max at which other nodes that still hold data interfere [-] (costs them
+    nothing)."""
     truncated_eligibility: bool = True
     """Nodes report the exact score of the truncated normal they draw from: eq. (14) with the
     truncation normaliser's derivative added (docs/MODEL.md "Eligibility": eq. 14 as printed is

@@ -102,7 +102,8 @@ class Autopilot:
         self.flight_steps = 0
         """Steps since the current tour/mission started (the step cap counts these)."""
         self.intervals_us: dict[int, float] = {}
-        """SET_MESSAGE_INTERVAL requests (msg id -> µs, −1 off); the run loop's streams read them."""
+        """SET_MESSAGE_INTERVAL requests (msg id -> µs, −1 off); the run loop's streams read
+        them."""
         self.message_by_id: Callable[[int], list[Outgoing]] | None = None
         """Set by the run loop: the message for a REQUEST_MESSAGE id (telemetry knows how)."""
 
@@ -351,14 +352,15 @@ class Autopilot:
             self.pose = circle_step(self.pose, self._loiter_centre_m, r_m, clockwise=cw,
                                     spec=self.spec)
         else:
-            self.pose = goto_step(self.pose, (self.pose.x_m + 1e3 * math.sin(self.pose.heading_rad),
-                                              self.pose.y_m + 1e3 * math.cos(self.pose.heading_rad)),
-                                  self.spec, acceptance_m=0.0)[0]
+            ahead_m = (self.pose.x_m + 1e3 * math.sin(self.pose.heading_rad),
+                       self.pose.y_m + 1e3 * math.cos(self.pose.heading_rad))
+            self.pose = goto_step(self.pose, ahead_m, self.spec, acceptance_m=0.0)[0]
         return []
 
     def release_loiter(self) -> list[Outgoing]:
         """The field's data for the current NAV_LOITER_UNLIM are in: go on (executor flights)."""
-        if self._exec.finished or self.mission.items[self._exec.seq].command != CMD.NAV_LOITER_UNLIM:
+        if (self._exec.finished
+                or self.mission.items[self._exec.seq].command != CMD.NAV_LOITER_UNLIM):
             return []
         seq = self._exec.release()
         return [Outgoing(name="mission_item_reached", fields={"seq": seq - self._off}),

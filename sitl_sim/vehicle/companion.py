@@ -106,8 +106,8 @@ class Release:
         return Outgoing(name="command_long", component=RADIO_COMPONENT, fields={
             "target_system": AUTOPILOT[0], "target_component": AUTOPILOT[1],
             "command": _SET_CURRENT, "confirmation": self._sent - 1,
-            "param1": float(self.target_seq - self.seq_offset), "param2": 0.0, "param3": 0.0, "param4": 0.0,
-            "param5": 0.0, "param6": 0.0, "param7": 0.0})
+            "param1": float(self.target_seq - self.seq_offset), "param2": 0.0, "param3": 0.0,
+            "param4": 0.0, "param5": 0.0, "param6": 0.0, "param7": 0.0})
 
     def seen_current(self, seq: int) -> None:
         """MISSION_CURRENT (internal seq) reached the target: done even if the ACK was lost."""

@@ -23,12 +23,12 @@ from sitl_sim.vehicle.outgoing import Outgoing
 from sitl_sim.vehicle.params import ParamSpec, ParamTable
 
 __all__ = [
+    "FERRY_NODE_INFO_ID",
     "FLAG_ABORTED",
     "FLAG_COMPLETE",
     "FLAG_FAILSAFE",
     "NODE_COMPONENT_BASE",
     "RADIO_COMPONENT",
-    "FERRY_NODE_INFO_ID",
     "FerryRadio",
     "NodeReport",
     "SensorNode",

@@ -202,7 +202,8 @@ def run(vehicle: Vehicle, link: Link, *, speedup: float | None,
                 link.wait(0.002)
             budget_s, last_s = 0.0, clock()
             continue
-        budget_s = budget_s + (now_s - last_s) * (speedup or 1.0) if vehicle.autopilot.armed else 0.0
+        armed = vehicle.autopilot.armed
+        budget_s = budget_s + (now_s - last_s) * (speedup or 1.0) if armed else 0.0
         last_s = now_s
         while budget_s >= dt_s:
             budget_s -= dt_s

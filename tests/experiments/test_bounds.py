@@ -31,7 +31,8 @@ def test_constant_snr_gives_the_closed_form() -> None:
 
 def test_two_levels_both_active() -> None:
     # Steps of Δt = 1 s with s = 100 and s = 10 (20 dB, 10 dB). With both active,
-    # 1 + s·(λ − 150/s)/150 = s·λ/150, so bits = log2(100λ/150) + log2(10λ/150) = log2(λ²·1000/22500).
+    # 1 + s·(λ − 150/s)/150 = s·λ/150, so bits = log2(100λ/150) + log2(10λ/150)
+    # = log2(λ²·1000/22500).
     # Choose λ = 45: bits = log2(90); powers 45 − 1.5 = 43.5 W and 45 − 15 = 30 W, E = 73.5 J.
     out = water_filling_energy_j(np.array([[20.0, 10.0]]), np.array([math.log2(90.0)]),
                                  dt_s=1.0, p_max_w=P_MAX_W, bandwidth_hz=1.0)  # fmt: skip

@@ -69,9 +69,11 @@ def _lab(energy: np.ndarray, length: np.ndarray, ref_e: np.ndarray, ref_l: np.nd
     return LabResults(
         name="toy", algorithms=("reference", "pgrl")[:n_a], seed=0, n_trials=n_t,
         energy_j=energy, length_m=length, reference_energy_j=ref_e, reference_length_m=ref_l,
-        d_max_m=d_max, quality=np.zeros((n_e, n_a, n_r)), theta_meta=np.zeros((n_e, n_a, n_r, 2, 2)),
+        d_max_m=d_max, quality=np.zeros((n_e, n_a, n_r)),
+        theta_meta=np.zeros((n_e, n_a, n_r, 2, 2)),
         shannon_efficiency=np.full((n_e, n_a, n_r), 0.5), per_bit_bound_j=z + 1.0,
-        flight_time_bound_j=z + 2.0, oracle_reference_j=z + 3.0, best_policy_j=np.full_like(z, np.nan),
+        flight_time_bound_j=z + 2.0, oracle_reference_j=z + 3.0,
+        best_policy_j=np.full_like(z, np.nan),
         best_policy_length_m=np.full_like(z, np.nan), samples=())  # fmt: skip
 
 

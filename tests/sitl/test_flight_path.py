@@ -58,7 +58,7 @@ def test_no_field_loiters_fly_the_core_path() -> None:
 
 
 def test_step_cap_aborts_serve_tour_and_no_field_loiter() -> None:
-    world, wps, order = five_node_world()
+    world, wps, _order = five_node_world()
     items = tour_items(world, wps)
     v = Vehicle(world, ORIGIN, seed=0, field_on=True, clock=Clock())
     v.autopilot.max_steps = 30

@@ -209,7 +209,7 @@ def test_plan_options(monkeypatch: pytest.MonkeyPatch) -> None:
     loiters = [np.array([2, 0, 4, 1, 3]), np.array([1, 3]), np.array([], dtype=np.intp),
                np.array([0, 0, 2, 4, 1, 3]), np.array([4]), np.array([3, 1, 0, 2, 4])]
     plans = []
-    for w, p, nodes, k in zip(worlds, pos, loiters, range(6), strict=True):
+    for _w, p, nodes, k in zip(worlds, pos, loiters, range(6), strict=True):
         mode = ServiceMode.LEARNING if k % 3 else ServiceMode.REFERENCE
         plans.append(TourPlan(
             waypoints_m=p[nodes].reshape(-1, 2) + rng.normal(size=(len(nodes), 2)),

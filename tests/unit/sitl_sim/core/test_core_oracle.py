@@ -52,7 +52,8 @@ def test_truncated_eligibility_matches_oracle(kind: str) -> None:
                         [np.random.default_rng(s) for s in range(300, 312)])
     np.testing.assert_array_equal(batch.energy_j, printed.energy_j)
     np.testing.assert_array_equal(batch.eligibility[1::2], printed.eligibility[1::2])
-    assert np.all(np.abs(batch.eligibility[0::2] - printed.eligibility[0::2]).max(axis=(1, 2)) > 1e-3)
+    moved = np.abs(batch.eligibility[0::2] - printed.eligibility[0::2]).max(axis=(1, 2))
+    assert np.all(moved > 1e-3)
 
 
 @pytest.mark.parametrize("kind", ["reference", "half", "learning"])
