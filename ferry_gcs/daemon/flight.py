@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+from ferry_gcs.daemon.node_checks import ReportComponents
 from ferry_gcs.daemon.tour_setup import TourSetup
 from ferry_gcs.errors import LinkError
 from ferry_gcs.learning.trial import TourReport
@@ -107,8 +108,12 @@ class HeartbeatWatch:
 
 def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
              wall_clock: Any = time.time, watch: HeartbeatWatch | None = None,
-             heartbeat_loss_s: float = 3.0) -> FlightResult:
+             heartbeat_loss_s: float = 3.0, components: ReportComponents | None = None
+             ) -> FlightResult:
     """Hold, push, upload (verified), start, follow and collect one tour.
+
+    ``components`` (attached to the report's link) checks each FERRY_TOUR_NODE's
+    ``node_component`` against ``setup.nodes``; a mismatch is a ``LinkError``.
 
     Raises
     ------
@@ -126,6 +131,9 @@ def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
     radio = _step("radio params", vehicle.push_radio_params, setup.radio_params)
     _step("mission upload", vehicle.upload_mission, setup.items)
     wall_start_s = wall_clock()
+    if components is not None:
+        # This tour's records come from now on (a retry re-flies the same TOUR_ID).
+        components.reset()
     how = _step("start", vehicle.start_tour)
     log.debug("tour %d started (%s)", setup.tour_id, how)
     progress = _step("follow", vehicle.follow_tour, tour_timeout_s, tour_id=setup.tour_id)
@@ -139,6 +147,8 @@ def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
     if len(report.nodes) != len(setup.node_params):
         raise LinkError(f"tour report: {len(report.nodes)} nodes, the mission has "
                         f"{len(setup.node_params)}")
+    if components is not None:
+        components.check(setup.tour_id, setup.nodes, setup.node_ids)
     # The radio reports nodes in its own order; the learner reads them in the mission's.
     report = setup.nodes.in_mission_order(report)
     if report.aborted:

@@ -37,6 +37,7 @@ import numpy as np
 from ferry_gcs.config import MissionSpec
 from ferry_gcs.daemon.flight import FlightResult, HeartbeatWatch, TourAborted, Vehicle, fly_tour
 from ferry_gcs.daemon.metrics import MetricsWriter
+from ferry_gcs.daemon.node_checks import ReportComponents, req_mismatches, req_warning
 from ferry_gcs.daemon.records import (
     proposal_to_dict,
     report_from_dict,
@@ -168,11 +169,23 @@ class LearningDaemon:
         self.metrics = MetricsWriter(store.file(METRICS))
         target = getattr(vehicle, "autopilot", vehicle)
         self._watch = HeartbeatWatch(target if hasattr(target, "link") else vehicle)
+        self._components = ReportComponents(vehicle)
+        self._silent_nodes = False
+        """No node answered FERRY_NODE_INFO this session: retries keep the positional map
+        instead of paying the silent discovery (ack_s x (retries + 1)) again."""
+        self._req_warned: tuple[tuple[str, float, float], ...] = ()
 
     # -- the run ----------------------------------------------------------------------------
-    def run(self, point: ResumePoint) -> list[dict[str, Any]]:
-        """Fly the Reference tour if needed, then trials until the total; return all records."""
+    def run(self, point: ResumePoint, *, on_mapped: Callable[[NodeMap], None] | None = None
+            ) -> list[dict[str, Any]]:
+        """Fly the Reference tour if needed, then trials until the total; return all records.
+
+        ``on_mapped(node map)`` runs once the nodes are mapped, before anything flies (a fresh
+        session writes its run folder there, so a mission that does not match leaves none).
+        """
         self.nodes = self.discover_nodes()
+        if on_mapped is not None:
+            on_mapped(self.nodes)
         self.reference = point.reference or self.fly_reference()
         self.d_max_m = float(self.reference["d_max_m"])
         trials = list(point.trials)
@@ -245,13 +258,24 @@ class LearningDaemon:
         ids do not match one to one; ``LinkError`` on a protocol violation.
         """
         discover = getattr(self.vehicle, "discover_nodes", None)
-        directory = discover() if discover is not None else None
+        if self._silent_nodes or discover is None:
+            # Asked once this session and nobody answered (or it cannot be asked): a vehicle
+            # that answered before is asked again on every retry (it may have been replaced).
+            directory = None
+        else:
+            directory = discover()
         if directory is None:
-            log.warning("the vehicle's nodes do not report their ids (no FERRY_NODE_INFO): "
-                        "mission node j goes to component 25 + j, so the mission must list the "
-                        "nodes in the world's order")
+            if not self._silent_nodes:
+                log.warning("the vehicle's nodes do not report their ids (no FERRY_NODE_INFO):"
+                            " mission node j goes to component 25 + j, so the mission must list"
+                            " the nodes in the world's order")
+            self._silent_nodes = True
             return NodeMap.positional(len(self.mission.nodes))
         nodes = map_nodes(self.mission, directory, where=self.mission_file)
+        reqs = req_mismatches(self.mission, directory)
+        if reqs and reqs != self._req_warned:
+            log.warning("%s", req_warning(reqs))
+        self._req_warned = reqs
         if self.nodes is not None and nodes != self.nodes:
             log.warning("the vehicle's node components changed after the reconnect: %s",
                         nodes.as_dict(self.mission.node_ids)["nodes"])
@@ -282,7 +306,8 @@ class LearningDaemon:
                     self.nodes = _step_nodes(self.discover_nodes)
                     setup = make_setup(self.nodes)
                 return fly_tour(tap, setup, tour_timeout_s=self.settings.tour_timeout_s,
-                                wall_clock=self.wall_clock, watch=self._watch), attempt, setup
+                                wall_clock=self.wall_clock, watch=self._watch,
+                                components=self._components), attempt, setup
             except LinkError as exc:  # TourAborted included
                 hardmax = isinstance(exc, TourAborted) and accept_hardmax
                 if hardmax and self._hit_hardmax(tap.report, setup.tour_id):

@@ -22,7 +22,7 @@ from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
 from ferry_gcs.daemon.split_vehicle import SplitVehicle
 from ferry_gcs.daemon.store import MISSION, SEEDS, TLOG, ResumePoint, RunStore
 from ferry_gcs.daemon.track import GLOBAL_POSITION_INT, position_fixes, track_between
-from ferry_gcs.errors import ConfigError, LinkError
+from ferry_gcs.errors import ConfigError, LinkError, NodeMapError
 from ferry_gcs.mavlink import commands
 from ferry_gcs.mavlink.link import DEFAULT_BAUD, MavLink, read_signing_key
 from ferry_gcs.mavlink.machine import Timeouts
@@ -79,8 +79,51 @@ class RunOutcome:
     store: RunStore
 
 
-def _open_store(opts: RunOptions) -> tuple[MissionSpec, RunStore, Any, dict[str, Any], Path]:
-    """The mission, the store, where to resume, the seeds, and the mission file flown."""
+class _NewRun:
+    """A fresh run whose folder becomes a run only once the vehicle's nodes are mapped.
+
+    The links, the bundled SITL and its log need the folder before the nodes can be asked for
+    their ids, but mission.yaml, seeds.json and command.txt (what ``--resume`` reuses) are
+    written by ``create`` once the node map is established. On a ``NodeMapError`` before that
+    ``discard`` removes what the session left (its traffic.tlog, sitl.log) and the folder if
+    this session made it, so the operator fixes the mission and re-runs with the same --out.
+    """
+
+    def __init__(self, store: RunStore, *, mission: MissionSpec, command: Sequence[str],
+                 seeds: dict[str, Any]) -> None:
+        store.check_new()  # refuse a folder holding a run before any link or SITL starts
+        self.store = store
+        self.mission = mission
+        self.command = tuple(command)
+        self.seeds = seeds
+        self.created = False
+        self._had_folder = store.path.exists()
+        self._had = set(os.listdir(store.path)) if self._had_folder else set()
+        store.path.mkdir(parents=True, exist_ok=True)
+
+    def create(self, nodes: Any) -> None:
+        """Write the run's identity files (the ``on_mapped`` hook of ``LearningDaemon.run``)."""
+        self.store.create(mission=self.mission, command=self.command, seeds=self.seeds)
+        self.created = True
+
+    def discard(self) -> None:
+        """Remove what this session added to the folder (nothing was flown, no run exists)."""
+        if self.created:
+            return
+        path = self.store.path
+        for name in sorted(set(os.listdir(path)) - self._had):
+            if (path / name).is_file():
+                (path / name).unlink()
+        if not self._had_folder:
+            with contextlib.suppress(OSError):  # not empty: someone else wrote there; keep it
+                path.rmdir()
+        log.info("%s: no run started (the mission's nodes do not match the vehicle's)", path)
+
+
+def _open_store(opts: RunOptions
+                ) -> tuple[MissionSpec, RunStore, Any, dict[str, Any], Path, _NewRun | None]:
+    """The mission, the store, where to resume, the seeds, the mission file flown, and for a
+    fresh run the ``_NewRun`` that writes the folder once the nodes are mapped."""
     store = RunStore(opts.out)
     if opts.resume and not store.file(SEEDS).exists():
         # Killed before the run folder was complete: nothing was flown, so start it afresh.
@@ -88,14 +131,14 @@ def _open_store(opts: RunOptions) -> tuple[MissionSpec, RunStore, Any, dict[str,
     elif opts.resume:
         point = store.resume(command=opts.command)
         mission = load_mission(store.file(MISSION))
-        return mission, store, point, store.seeds(), store.file(MISSION)
+        return mission, store, point, store.seeds(), store.file(MISSION), None
     mission = load_mission(opts.mission_path)
     seed = opts.seed if opts.seed is not None else (mission.seed or 0)
     seeds = {"gcs": seed, "sitl": None if opts.connect else seed, "algorithm": opts.algorithm,
              "trials": opts.trials}
-    store.create(mission=mission, command=opts.command, seeds=seeds)
+    new = _NewRun(store, mission=mission, command=opts.command, seeds=seeds)
     return (mission, store, ResumePoint(trials=(), checkpoint=None, reference=None), seeds,
-            opts.mission_path)
+            opts.mission_path, new)
 
 
 def _world_path(opts: RunOptions, mission: MissionSpec) -> Path:
@@ -170,7 +213,7 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
                 before_attempt: Callable[[int, int], None] | None = None,
                 on_sitl: Callable[[BundledSitl | None], None] | None = None) -> RunOutcome:
     """Open (or resume) the run folder, connect, fly the remaining trials, draw the plots."""
-    mission, store, point, seeds, mission_file = _open_store(opts)
+    mission, store, point, seeds, mission_file, new = _open_store(opts)
     settings = DaemonSettings(algorithm=str(seeds["algorithm"]), trials=opts.trials,
                               seed=int(seeds["gcs"]), max_attempts=opts.max_attempts,
                               tour_timeout_s=opts.tour_timeout_s,
@@ -178,14 +221,21 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
     if opts.resume and opts.algorithm != settings.algorithm:
         raise ConfigError(f"{opts.out}: the run uses --algorithm {settings.algorithm}, "
                           f"not {opts.algorithm}")
-    with _links(opts, mission, store, seeds) as (vehicle, sitl):
-        if on_sitl is not None:
-            on_sitl(sitl)
-        vehicle.wait_vehicle(opts.connect_timeout_s)
-        _request_position_stream(vehicle, opts.position_interval_s)
-        daemon = LearningDaemon(mission, store, vehicle, settings, on_trial=on_trial,
-                                before_attempt=before_attempt, mission_file=str(mission_file))
-        trials = daemon.run(point)
+    try:
+        with _links(opts, mission, store, seeds) as (vehicle, sitl):
+            if on_sitl is not None:
+                on_sitl(sitl)
+            vehicle.wait_vehicle(opts.connect_timeout_s)
+            _request_position_stream(vehicle, opts.position_interval_s)
+            daemon = LearningDaemon(mission, store, vehicle, settings, on_trial=on_trial,
+                                    before_attempt=before_attempt,
+                                    mission_file=str(mission_file))
+            trials = daemon.run(point, on_mapped=new.create if new is not None else None)
+    except NodeMapError:
+        # After the links closed (tlog merged, SITL stopped). A resume keeps everything.
+        if new is not None:
+            new.discard()
+        raise
     assert daemon.reference is not None
     draw_plots(store, mission, trials, daemon.reference)
     return RunOutcome(trials=trials, reference=daemon.reference, d_max_m=daemon.d_max_m,

@@ -162,13 +162,24 @@ class RunStore:
         """Start a new run: refuse a folder that already holds one (that needs --resume).
 
         ``seeds`` holds ``gcs`` (the agent's seed), ``sitl`` (None when unknown), ``algorithm``.
+        seeds.json is what makes the folder a run (``--resume`` looks for it), so it is
+        written after mission.yaml: a crash in between leaves a folder that starts afresh.
         """
-        if any(self.file(n).exists() for n in (SEEDS, TRIALS, CHECKPOINT)):
-            raise ConfigError(f"{self.path}: run folder already holds a run (use --resume)")
+        self.check_new()
         self.path.mkdir(parents=True, exist_ok=True)
         dump_mission(mission, self.file(MISSION), header="resolved by ferry-gcs run")
         atomic_write_text(self.file(SEEDS), json.dumps(dict(seeds), indent=2) + "\n")
         self.file(COMMAND).write_text(_command_line(command) + "\n", encoding="utf-8")
+
+    def check_new(self) -> None:
+        """``ConfigError`` when the folder already holds a run (that needs --resume).
+
+        A fresh ``ferry-gcs run`` checks this before it opens any link, and writes the
+        run only once the vehicle's nodes are mapped (a mission that does not match the
+        vehicle then leaves no run behind for ``--resume`` to pick up).
+        """
+        if any(self.file(n).exists() for n in (SEEDS, TRIALS, CHECKPOINT)):
+            raise ConfigError(f"{self.path}: run folder already holds a run (use --resume)")
 
     def resume(self, *, command: Sequence[str]) -> ResumePoint:
         """Open an existing run folder; cut a torn last trial line; note the command."""

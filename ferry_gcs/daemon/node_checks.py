@@ -1,0 +1,95 @@
+"""Cross-checks of what the vehicle says about its nodes against the node map (untrusted peer).
+
+- ``ReportComponents``: every FERRY_TOUR_NODE of a tour carries ``node_component``, the
+  component the radio believes is behind that radio node index. A record whose component is
+  not the one the map sent that node's params to means the params and the credited energy
+  belong to different nodes: the report is not learned from (``LinkError``, the attempt is
+  retried like any other fault). ``TourReport`` keeps no components, so the records are read
+  off the link that carries the report, by a listener (as ``flight.HeartbeatWatch`` does).
+- ``req_mismatches``: FERRY_NODE_INFO's ``req_bits`` is the node's own requirement, which is
+  informative: the radio is told the mission's (REQi) before every tour, and that is what the
+  tour is judged by. A difference is a one-line warning at session start, not an error.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ferry_gcs.config import MissionSpec
+from ferry_gcs.daemon.tour_setup import NodeMap
+from ferry_gcs.errors import LinkError
+from ferry_gcs.mavlink.messages import FerryTourNode, Message, from_target
+from ferry_gcs.mavlink.nodes import NodeDirectory
+from ferry_gcs.mavlink.params import as_real32
+
+__all__ = ["ReportComponents", "req_mismatches", "req_warning"]
+
+
+class ReportComponents:
+    """The ``node_component`` of each FERRY_TOUR_NODE the radio sent since ``reset``.
+
+    Parameters
+    ----------
+    vehicle : Any
+        A ``VehicleClient`` (its ``link`` and ``radio``), or a ``SplitVehicle`` (the report
+        comes on its ``field``). Without a link (a scripted vehicle) nothing is checked.
+    """
+
+    def __init__(self, vehicle: Any) -> None:
+        client = getattr(vehicle, "field", vehicle)
+        link = getattr(client, "link", None)
+        self._radio = getattr(client, "radio", None)
+        self.attached = link is not None and self._radio is not None
+        self._seen: dict[tuple[int, int], set[int]] = {}
+        """(tour_id, node_index) -> every node_component a record of it carried."""
+        if self.attached:
+            link.add_listener(self._on_message)
+
+    def _on_message(self, msg: Message) -> None:
+        if isinstance(msg, FerryTourNode) and from_target(msg, self._radio):
+            self._seen.setdefault((msg.tour_id, msg.node_index), set()).add(msg.node_component)
+
+    def reset(self) -> None:
+        """Forget earlier records (called when the attempt's tour starts)."""
+        self._seen = {}
+
+    def check(self, tour_id: int, nodes: NodeMap, node_ids: tuple[str, ...]) -> None:
+        """``LinkError`` if a record of ``tour_id`` names another component than the map.
+
+        Every record counts, not just the one the report was assembled from: a radio that
+        changes its mind within one tour is not believed either.
+        """
+        expected = {r: (c, node_ids[j] if j < len(node_ids) else f"#{j}")
+                    for j, (c, r) in enumerate(zip(nodes.components, nodes.radio_index,
+                                                   strict=True))}
+        for (tour, index), components in sorted(self._seen.items()):
+            if tour != tour_id:
+                continue
+            if index not in expected:
+                raise LinkError(f"tour report: radio node {index} is not in the node map "
+                                f"(radio indices {sorted(expected)})")
+            want, node_id = expected[index]
+            wrong = sorted(components - {want})
+            if wrong:
+                raise LinkError(f"tour report: radio node {index} ({node_id!r}) is reported as "
+                                f"component {wrong[0]}, but its params went to component {want}")
+
+
+def req_mismatches(mission: MissionSpec, directory: NodeDirectory
+                   ) -> tuple[tuple[str, float, float], ...]:
+    """(id, mission req, node's own req) [bit] of each mapped node whose two differ in REAL32.
+
+    REAL32 on both sides: the node's value came as REAL32, and the mission's goes out as one.
+    """
+    own = {n.node_id: n.req_bits for n in directory.nodes}
+    return tuple((spec.id, float(spec.req_bits), float(own[spec.id]))
+                 for spec in mission.nodes
+                 if spec.id in own and as_real32(spec.req_bits) != as_real32(own[spec.id]))
+
+
+def req_warning(mismatches: tuple[tuple[str, float, float], ...]) -> str:
+    """The one warning line for ``req_mismatches``."""
+    parts = "; ".join(f"{i}: mission {m:g} bit, node {n:g} bit" for i, m, n in mismatches)
+    return (f"the nodes' own data requirements (FERRY_NODE_INFO req_bits) differ from the "
+            f"mission's: {parts}; the radio is told the mission's (REQi) and judges the tour "
+            "by it")
