@@ -4,7 +4,9 @@
 stopped by PID). Discovery maps n5..n1 to components 29..25: after the run each node component
 is read back (PARAM_REQUEST_LIST) and must hold the policy of the mission node with its id, and
 each node's reported energy must match the same proposal flown in-process (nodes by id).
-A mission that leaves a world node out stops before the first tour: exit 2, one line.
+A mission that leaves a world node out stops before the first tour: exit 2, one line, and no
+run folder (the same --out then takes the fixed mission); a resume that fails the map keeps the
+logged run byte for byte.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from ferry_gcs.cli import main as gcs_main
 from ferry_gcs.config import load_mission
@@ -83,5 +86,41 @@ def test_a_mission_without_a_world_node_exits_2_naming_it(
     assert rc == 2
     assert err == [f"ferry-gcs: error: {mission_path}: nodes: the vehicle's node 'n3' "
                    "(component 27) is not in the mission; list every node the ferry radio serves"]
+    # No run folder is left that --resume would reuse with the wrong mission: fix the mission
+    # and run again with the same --out (no --resume).
+    assert not (tmp_path / "run").exists()
+    fixed = five_node_mission(tmp_path, (0, 1, 2, 3, 4), name="fixed.yaml")
+    rc = gcs_main(["run", str(fixed), "--algorithm", "pgrl", "--trials", "1",
+                   "--out", str(tmp_path / "run"), "--seed", str(SEED), "--quiet"])
+    assert rc == 0
     store = RunStore(tmp_path / "run")
-    assert store.trials() == [] and not store.file("sitl.pid").exists()
+    assert [t["trial"] for t in store.trials()] == [0]
+    assert load_mission(store.file("mission.yaml")).node_ids == ("n1", "n2", "n3", "n4", "n5")
+    assert not store.file("sitl.pid").exists()
+
+
+def test_a_resume_that_fails_the_node_map_keeps_the_logged_run(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    mission_path = five_node_mission(tmp_path, (4, 3, 2, 1, 0))
+    out = tmp_path / "run"
+    args = ["run", str(mission_path), "--algorithm", "pgrl", "--out", str(out),
+            "--seed", str(SEED), "--quiet"]
+    assert gcs_main(args + ["--trials", "1"]) == 0
+    logged = ("mission.yaml", "seeds.json", "reference.json", "trials.jsonl", "checkpoint.json",
+              "metrics.csv")
+    before = {n: (out / n).read_bytes() for n in logged}
+    # The resumed session's SITL flies a world whose third node answers as n9.
+    world = yaml.safe_load(WORLD.read_text())
+    world["nodes"][2]["id"] = "n9"
+    renamed = tmp_path / "renamed_world.yaml"
+    renamed.write_text(yaml.safe_dump(world, sort_keys=False))
+    capsys.readouterr()
+    rc = gcs_main(args + ["--trials", "2", "--resume", "--world", str(renamed)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2
+    assert err == [f"ferry-gcs: error: {out / 'mission.yaml'}: nodes[2].id: 'n3' has no node "
+                   "component on the vehicle (the vehicle's nodes: n1 (component 25), "
+                   "n2 (component 26), n9 (component 27), n4 (component 28), "
+                   "n5 (component 29))"]
+    assert {n: (out / n).read_bytes() for n in logged} == before
+    assert len((out / "command.txt").read_text().splitlines()) == 2  # the resume is noted
