@@ -254,8 +254,10 @@ class LearningDaemon:
         """Map the mission's nodes to the vehicle's node components by id.
 
         A vehicle that does not report node ids (no ``discover_nodes``, or no FERRY_NODE_INFO
-        answer) gets the positional map, with one warning. ``NodeMapError`` (exit 2) when the
-        ids do not match one to one; ``LinkError`` on a protocol violation.
+        answer) gets the positional map, with one warning, and is not asked again this
+        session. ``NodeMapError`` (exit 2) when the ids do not match one to one; ``LinkError``
+        on a protocol violation. Nodes whose own req_bits differ from the mission's: one
+        warning (the radio gets the mission's REQi).
         """
         discover = getattr(self.vehicle, "discover_nodes", None)
         if self._silent_nodes or discover is None:
