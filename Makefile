@@ -19,6 +19,7 @@ demo: $(STAMP)
 # The numba tour kernel is compiled (or loaded from its cache) once up front: tests that spawn
 # worker processes would otherwise each compile it at the same time (~6 s each, cold).
 test: $(STAMP)
+	$(BIN)/ruff check .
 	$(BIN)/python -m sitl_sim.core.compiled
 	$(BIN)/python -m pytest -q
 

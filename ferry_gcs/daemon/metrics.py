@@ -14,7 +14,8 @@ __all__ = ["MetricsWriter"]
 
 
 class MetricsWriter:
-    """Accumulates ``trial/…``, ``learner/…`` and ``meta/…`` values and writes one CSV row per step."""
+    """Accumulates ``trial/…``, ``learner/…`` and ``meta/…`` values; writes one CSV row per
+    step."""
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)

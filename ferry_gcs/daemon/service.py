@@ -148,7 +148,8 @@ class LearningDaemon:
     """
 
     def __init__(self, mission: MissionSpec, store: RunStore, vehicle: Vehicle,
-                 settings: DaemonSettings, *, on_trial: Callable[[TrialSummary], None] | None = None,
+                 settings: DaemonSettings, *,
+                 on_trial: Callable[[TrialSummary], None] | None = None,
                  before_attempt: Callable[[int, int], None] | None = None,
                  wall_clock: Callable[[], float] = time.time,
                  mission_file: str = "mission") -> None:
@@ -210,7 +211,8 @@ class LearningDaemon:
             nodes=nodes))
         rep = flight.report
         factor = self.mission.reference_factor
-        d_max_m = self.mission.d_max_m if self.mission.d_max_m is not None else factor * rep.length_m
+        d_max_m = (self.mission.d_max_m if self.mission.d_max_m is not None
+                   else factor * rep.length_m)
         reference = {
             "tour_id": REFERENCE_TOUR_ID, "length_m": rep.length_m, "duration_s": rep.duration_s,
             "energy_j": total_energy_j(rep), "d_max_m": float(d_max_m),
@@ -344,7 +346,8 @@ class LearningDaemon:
     def _restore(self, point: ResumePoint, trials: Sequence[dict[str, Any]]) -> Agent:
         cp = point.checkpoint
         if cp is None:
-            agent = make_agent(self.settings.algorithm, self.mission.learner, seed=self.settings.seed)
+            agent = make_agent(self.settings.algorithm, self.mission.learner,
+                               seed=self.settings.seed)
             agent.start_run(self._problem())
             done = 0
         else:

@@ -117,7 +117,8 @@ class BundledSitl:
                 chunk = os.read(self.proc.stderr.fileno(), 4096)
                 if not chunk:
                     rc = self.proc.wait(timeout=STOP_TIMEOUT_S)
-                    raise LinkError(f"bundled SITL exited with {rc}: {buf.decode(errors='replace').strip()}")
+                    said = buf.decode(errors="replace").strip()
+                    raise LinkError(f"bundled SITL exited with {rc}: {said}")
                 buf += chunk
         finally:
             sel.close()

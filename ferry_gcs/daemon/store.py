@@ -184,7 +184,8 @@ class RunStore:
     def resume(self, *, command: Sequence[str]) -> ResumePoint:
         """Open an existing run folder; cut a torn last trial line; note the command."""
         if not self.file(SEEDS).exists():
-            raise ConfigError(f"{self.path}: not a run folder (no {SEEDS}); start it without --resume")
+            raise ConfigError(
+                f"{self.path}: not a run folder (no {SEEDS}); start it without --resume")
         with open(self.file(COMMAND), "a", encoding="utf-8") as fh:
             fh.write(_command_line(command) + "\n")
         trials = read_trials(self.file(TRIALS), repair=True)

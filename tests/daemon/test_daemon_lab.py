@@ -61,7 +61,7 @@ def clean_run(tmp_path_factory: pytest.TempPathFactory, mission: MissionSpec,
 
 
 def test_twelve_complete_records_and_exact_replay(clean_run: tuple[RunStore, list[Any]]) -> None:
-    store, recs = clean_run
+    store, _recs = clean_run
     logged = store.trials()
     assert len(logged) == 12 and [r["trial"] for r in logged] == list(range(12))
     assert all(set(r) == RECORD_KEYS for r in logged)

@@ -51,7 +51,7 @@ def _text(recs: list[dict[str, Any]]) -> list[str]:
 
 def test_run_completes_and_aborted_trials_learn_nothing(
         hard_run: tuple[RunStore, LabVehicle, list[dict[str, Any]]]) -> None:
-    store, vehicle, recs = hard_run
+    store, vehicle, _recs = hard_run
     logged = store.trials()
     assert [r["trial"] for r in logged] == list(range(TRIALS))
     aborted = _aborted(logged)
@@ -149,5 +149,5 @@ def test_a_reference_tour_past_d_hardmax_fails_the_run(tmp_path: Path, mission: 
                                                        world: World) -> None:
     # The Reference (59.5 m) defines d_max: cut short, there is nothing to learn against.
     tight = dataclasses.replace(mission, d_hardmax_m=59.0)
-    with pytest.raises(RunFailed, match="failed 2 times; last: .*aborted it"):
+    with pytest.raises(RunFailed, match=r"failed 2 times; last: .*aborted it"):
         _run(tmp_path, "tight", tight, world, trials=2, max_attempts=2)

@@ -142,7 +142,7 @@ def test_daemon_on_a_reversed_mission_flies_what_the_lab_flies(tmp_path: Path, r
                                                                world) -> None:
     m = reversed_mission
     vehicle = LabVehicle(world, m, seed=5)
-    store, daemon = _daemon(tmp_path, m, vehicle, trials=3)
+    _store, daemon = _daemon(tmp_path, m, vehicle, trials=3)
     recs = daemon.run(FRESH)
     assert vehicle.discoveries == 1
     # The oracle: the same proposals flown in-process, nodes matched by id (bridge.world_index).
@@ -169,7 +169,7 @@ def test_daemon_on_a_reversed_mission_flies_what_the_lab_flies(tmp_path: Path, r
 def test_fallback_to_positions_warns_once(tmp_path: Path, reversed_mission, world,
                                           caplog: pytest.LogCaptureFixture) -> None:
     vehicle = LabVehicle(world, reversed_mission, seed=5, speaks_node_info=False)
-    store, daemon = _daemon(tmp_path, reversed_mission, vehicle, trials=1)
+    _store, daemon = _daemon(tmp_path, reversed_mission, vehicle, trials=1)
     with caplog.at_level(logging.WARNING):
         recs = daemon.run(FRESH)
     warnings = [r.getMessage() for r in caplog.records if "FERRY_NODE_INFO" in r.getMessage()]
@@ -183,7 +183,7 @@ def test_fallback_to_positions_warns_once(tmp_path: Path, reversed_mission, worl
 def test_nodes_are_discovered_again_after_a_failed_attempt(tmp_path: Path, reversed_mission,
                                                            world) -> None:
     vehicle = LabVehicle(world, reversed_mission, seed=5, faults={(0, 1): "follow"})
-    store, daemon = _daemon(tmp_path, reversed_mission, vehicle, trials=2)
+    _store, daemon = _daemon(tmp_path, reversed_mission, vehicle, trials=2)
     recs = daemon.run(FRESH)
     # Session start, then once before the retry of tour 0.
     assert vehicle.discoveries == 2 and [r["attempts"] for r in recs] == [2, 1]

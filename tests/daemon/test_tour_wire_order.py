@@ -8,6 +8,7 @@ Before the LOITER hold the SITL flew each freshly uploaded mission flat out duri
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import pytest
@@ -50,7 +51,7 @@ def test_every_tour_is_held_uploaded_verified_then_flown(tmp_path: Path) -> None
     events = _events(out / "traffic.tlog")
     starts = [i for i, e in enumerate(events) if e == "LOITER"] + [len(events)]
     assert len(starts) == 4  # Reference, trials 0 and 1
-    for tour_id, (a, b) in zip((16777215, 0, 1), zip(starts, starts[1:]), strict=True):
+    for tour_id, (a, b) in zip((16777215, 0, 1), itertools.pairwise(starts), strict=True):
         tour = events[a:b]
         auto = tour.index("AUTO")
         # A late duplicate of the previous report may come in; no item is reached before AUTO.
