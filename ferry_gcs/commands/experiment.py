@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import shlex
 import sys
 import time
@@ -33,6 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cluster", metavar="ADDRESS", default=None,
                         help="run the experiments as Dask tasks: local:N (a LocalCluster of N "
                              "workers on 127.0.0.1) or tcp://HOST:PORT (needs the cluster extra)")
+    parser.add_argument("--algorithms", metavar="A,B,...", default=None,
+                        help="fly only these of the experiment's algorithms (Reference is always "
+                             "flown: every ratio is taken against it); an algorithm's numbers do "
+                             "not depend on which others fly")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -52,17 +57,31 @@ def _check(args: argparse.Namespace) -> None:
         raise ConfigError(f"{args.out}: --out: exists and is not a folder")
 
 
+def _algorithms(name: str, wanted: str) -> tuple[str, ...]:
+    """--algorithms: a subset of the protocol's, in the protocol's order, Reference first."""
+    offered = protocol(name).algorithms
+    asked = [a.strip() for a in wanted.split(",") if a.strip()]
+    for a in asked:
+        if a not in offered:
+            raise ConfigError(f"--algorithms: {a!r} is not an algorithm of {name} "
+                              f"({', '.join(offered)})")
+    return tuple(a for a in offered if a == "reference" or a in asked)
+
+
 def main(args: argparse.Namespace) -> int:
     """Run the experiment, write results.json, summary.md and the plots; print a short table."""
     _check(args)
     spec = protocol(args.name)
+    if args.algorithms is not None:
+        spec = dataclasses.replace(spec, algorithms=_algorithms(args.name, args.algorithms))
     trials = args.trials if args.trials is not None else spec.default_trials
     total = args.experiments * args.runs * trials
     command = "ferry-gcs experiment " + shlex.join([
         args.name, "--experiments", str(args.experiments), "--runs", str(args.runs),
         "--trials", str(trials), "--seed", str(args.seed), "--out", str(args.out),
         "--jobs", str(args.jobs), "--search-runs", str(args.search_runs),
-        *(["--cluster", args.cluster] if args.cluster else [])])
+        *(["--cluster", args.cluster] if args.cluster else []),
+        *(["--algorithms", ",".join(spec.algorithms)] if args.algorithms is not None else [])])
     bar = None
     if not args.quiet:
         from tqdm import tqdm

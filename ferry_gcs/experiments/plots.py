@@ -67,7 +67,10 @@ def plot_runs(body: dict[str, Any], path: Path) -> Path:
     ax_q.axhline(0.0, color="k", lw=0.6)
     ax_q.set_title("metapolicy quality q (Autodetect steers while q > 0)")
     ax_q.set_xlabel("run")
-    ax_q.legend(fontsize=7)
+    if any(algo in body["metapolicy"] for algo in body["algorithms"]):
+        ax_q.legend(fontsize=7)
+    else:
+        ax_q.text(0.5, 0.5, "no metalearner flown", ha="center", transform=ax_q.transAxes)
     return _save(fig, path)
 
 

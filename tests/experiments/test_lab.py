@@ -72,6 +72,30 @@ def test_smoke_run_writes_results_summary_and_plots(smoke: tuple[int, Path]) -> 
     assert "| pgrl-mu |" in md and "water-filling oracle" in md
 
 
+def test_algorithms_flag_flies_a_subset_with_the_same_numbers(
+        smoke: tuple[int, Path], tmp_path: Path) -> None:
+    _, full_out = smoke
+    code = main(["experiment", "single-node", "--experiments", "2", "--runs", "10",
+                 "--trials", "10", "--seed", "11", "--out", str(tmp_path), "--quiet",
+                 "--algorithms", "cma-es,pgrl"])  # fmt: skip
+    assert code == 0
+    sub = json.loads((tmp_path / "results.json").read_text())
+    full = json.loads((full_out / "results.json").read_text())
+    assert sub["algorithms"] == ["reference", "pgrl", "cma-es"]  # the protocol's order
+    for algo in sub["algorithms"]:
+        assert sub["summary"][algo] == full["summary"][algo], algo
+    assert "--algorithms reference,pgrl,cma-es" in sub["command"]
+
+
+def test_unknown_algorithm_exits_2_with_one_line(tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["experiment", "transfer", "--out", str(tmp_path), "--quiet",
+                 "--algorithms", "pgrl,autodetect"])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'autodetect'" in err[0] and "transfer" in err[0]
+
+
 def test_bad_sizes_exit_2_with_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["experiment", "single-node", "--runs", "0", "--out", str(tmp_path), "--quiet"])
     assert code == 2
