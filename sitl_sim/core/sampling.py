@@ -167,11 +167,21 @@ def truncated_normal_mean_score(mean: FloatArray, sigma: FloatArray, low: float,
     β = (high − mean)/σ, so the score is (x − mean)/σ² − (φ(α) − φ(β))/(σ·Z). The first term
     alone (what eq. 14 prints) has a non-zero mean whenever the truncation is felt.
     """
+    alpha, beta, cdf_lo, cdf_hi = _bounds_cdf(mean, sigma, low, high)
+    inv_sqrt_2pi = 1.0 / math.sqrt(2.0 * math.pi)
+    pdf_lo, pdf_hi = (np.exp(-0.5 * t * t) * inv_sqrt_2pi for t in (alpha, beta))
+    z = np.maximum(cdf_hi - cdf_lo, 1e-300)
+    return (x - mean) / np.square(sigma) - (pdf_lo - pdf_hi) / (sigma * z)
+
+
+def _bounds_cdf(mean: FloatArray, sigma: FloatArray, low: float, high: float
+                ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """α, β (the standardised bounds) and Φ(α), Φ(β), with one CDF call for both bounds: the
+    per-call overhead dominates at lane counts ~1e3."""
     n = mean.shape[0]
     ab = np.concatenate([(low - mean) / sigma, (high - mean) / sigma])
-    cdf, pdf = norm_cdf(ab), np.exp(-0.5 * ab * ab) * (1.0 / math.sqrt(2.0 * math.pi))
-    z = np.maximum(cdf[n:] - cdf[:n], 1e-300)
-    return (x - mean) / np.square(sigma) - (pdf[:n] - pdf[n:]) / (sigma * z)
+    cdf = norm_cdf(ab)
+    return ab[:n], ab[n:], cdf[:n], cdf[n:]
 
 
 def truncated_normal(mean: FloatArray, sigma: FloatArray, low: float, high: float,
@@ -193,9 +203,6 @@ def truncated_normal(mean: FloatArray, sigma: FloatArray, low: float, high: floa
         Draws in [low, high]: mean + sigma·Φ⁻¹(Φ(α) + U·(Φ(β) − Φ(α))), α, β the standardised
         bounds.
     """
-    # One CDF call for both bounds: the per-call overhead dominates at lane counts ~1e3.
-    n = mean.shape[0]
-    bounds = norm_cdf(np.concatenate([(low - mean) / sigma, (high - mean) / sigma]))
-    cdf_lo, cdf_hi = bounds[:n], bounds[n:]
+    _, _, cdf_lo, cdf_hi = _bounds_cdf(mean, sigma, low, high)
     p = cdf_lo + uniform * (cdf_hi - cdf_lo)
     return np.minimum(np.maximum(mean + sigma * norm_ppf(p), low), high)

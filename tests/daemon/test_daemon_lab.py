@@ -15,17 +15,11 @@ import numpy as np
 import pytest
 
 from ferry_gcs.config import MissionSpec
-from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, RunFailed, problem_info
+from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, RunFailed
 from ferry_gcs.daemon.store import ResumePoint, RunStore
-from ferry_gcs.experiments.bridge import (
-    fly_plan,
-    plan_from_proposal,
-    reference_plan,
-    report_from_outcome,
-)
-from ferry_gcs.learning import make_agent
 from ferry_gcs.replay import replay_run
 from sitl_sim.core.spec import World
+from tests.daemon.lab_epoch import assert_same_first_epoch, lab_first_epoch
 from tests.daemon.lab_vehicle import LabVehicle
 
 SEED = 5
@@ -165,24 +159,11 @@ def test_resume_after_crashes_at_seeded_moments(tmp_path: Path, mission: Mission
 def test_daemon_learns_what_the_lab_learns(mission: MissionSpec, world: World,
                                            clean_run: tuple[RunStore, list[Any]]) -> None:
     store, recs = clean_run
-    ref = fly_plan(world, reference_plan(mission, world), rng=np.random.default_rng(0))
-    d_max_m = mission.reference_factor * ref.length_m
+    d_max_m, update = lab_first_epoch(mission, world, SEED)
     assert d_max_m == pytest.approx(store.read_json("reference.json")["d_max_m"], abs=0.25)
-    agent = make_agent("pgrl", mission.learner, seed=SEED)
-    agent.start_run(problem_info(mission, d_max_m=d_max_m,
-                                 reference_energy_j=float(np.sum(ref.energy_j))))
-    for tour_id in range(4):
-        plan = plan_from_proposal(mission, world, agent.propose(), d_max_m=d_max_m)
-        out = fly_plan(world, plan, rng=np.random.default_rng([SEED, tour_id]))
-        update = agent.observe(report_from_outcome(out, mission, tour_id, world=world))
-    logged = recs[3]["update"]
-    assert update.epoch_step and logged["epoch_step"]
-    # The daemon's tours differ from the lab's only by degE7 waypoints (1e-7 deg ≈ 1.1 cm) and
-    # REAL32 params. The first epoch's steps agree within that rounding: θ_w to 1 cm of a
-    # 0.5 m step (α_w), θ_p to 1e-3 of a 0.3 step (α_e). The steps themselves are real moves.
-    np.testing.assert_allclose(logged["theta_power_after"], update.theta_power_after, atol=1e-3)
-    np.testing.assert_allclose(logged["theta_waypoints_after_m"], update.theta_waypoints_after_m,
-                               atol=0.01)
+    # The daemon's tours differ from the lab's only by degE7 waypoints and REAL32 params; the
+    # steps themselves are real moves.
+    assert_same_first_epoch(recs[3]["update"], update)
     moved_m = np.linalg.norm(np.subtract(update.theta_waypoints_after_m,
                                          update.theta_waypoints_before_m))
     assert moved_m == pytest.approx(mission.learner.waypoint_step_m)

@@ -22,22 +22,15 @@ import pytest
 
 from ferry_gcs.cli import main as gcs_main
 from ferry_gcs.config import MissionSpec
-from ferry_gcs.daemon.service import problem_info
 from ferry_gcs.daemon.session import RunOptions, run_session
 from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
 from ferry_gcs.daemon.store import RunStore
 from ferry_gcs.errors import LinkTimeout
-from ferry_gcs.experiments.bridge import (
-    fly_plan,
-    plan_from_proposal,
-    reference_plan,
-    report_from_outcome,
-)
-from ferry_gcs.learning import make_agent
 from ferry_gcs.mavlink.params import as_real32
 from ferry_gcs.replay import replay_run
 from sitl_sim.core.spec import World
 from tests.daemon.conftest import MISSION_PATH, WORLD_PATH
+from tests.daemon.lab_epoch import assert_same_first_epoch, lab_first_epoch
 
 pytestmark = pytest.mark.integration
 
@@ -82,21 +75,8 @@ def test_twelve_tours_logged_replayed_and_tlog_readable(baseline: RunStore) -> N
 
 def test_daemon_learns_what_the_lab_learns(baseline: RunStore, mission: MissionSpec,
                                            world: World) -> None:
-    ref = fly_plan(world, reference_plan(mission, world), rng=np.random.default_rng(0))
-    d_max_m = mission.reference_factor * ref.length_m
-    agent = make_agent("pgrl", mission.learner, seed=SEED)
-    agent.start_run(problem_info(mission, d_max_m=d_max_m,
-                                 reference_energy_j=float(np.sum(ref.energy_j))))
-    for tour_id in range(4):
-        plan = plan_from_proposal(mission, world, agent.propose(), d_max_m=d_max_m)
-        out = fly_plan(world, plan, rng=np.random.default_rng([SEED, tour_id]))
-        update = agent.observe(report_from_outcome(out, mission, tour_id, world=world))
-    logged = baseline.trials()[3]["update"]
-    assert update.epoch_step and logged["epoch_step"]
-    # Within the degE7 (≈ 1.1 cm) and REAL32 rounding of what went over the wire.
-    np.testing.assert_allclose(logged["theta_power_after"], update.theta_power_after, atol=1e-3)
-    np.testing.assert_allclose(logged["theta_waypoints_after_m"],
-                               update.theta_waypoints_after_m, atol=0.01)
+    _, update = lab_first_epoch(mission, world, SEED)
+    assert_same_first_epoch(baseline.trials()[3]["update"], update)
 
 
 def test_packet_loss_gives_the_same_learning(baseline: RunStore, tmp_path: Path) -> None:

@@ -2,9 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from sitl_sim.core import NodeTruth, RadioSpec, ServiceMode, TourPlan, World
+from sitl_sim.core import (
+    AircraftSpec,
+    NodeTruth,
+    NoiseSource,
+    RadioSpec,
+    ServiceMode,
+    TourPlan,
+    World,
+)
 
 
 def unit_vector(rng: np.random.Generator) -> tuple[float, float, float]:
@@ -28,6 +38,28 @@ def five_node(rng: np.random.Generator) -> World:
                   dipole=unit_vector(rng), req_bits=float(rng.integers(10, 31)))
         for j in range(5))
     return World(nodes=nodes, start_m=(0.0, 0.0), end_m=(40.0, 40.0))
+
+
+def mixed_worlds(rng: np.random.Generator, n: int = 12) -> list[World]:
+    """Worlds whose every per-lane constant differs: single-node (even i) and five-node (odd i),
+    ε, interference duty, 0-2 noise sources, both eligibility forms, loiter direction, speed and
+    turn rate. Fly each parity as its own batch (node counts differ)."""
+    worlds = []
+    for i in range(n):
+        base = five_node(rng) if i % 2 else single_node(rng)
+        sources = tuple(
+            NoiseSource(position_m=(float(rng.uniform(-10, 40)), float(rng.uniform(-10, 40)),
+                                    float(rng.uniform(0, 5))), power_w=float(rng.uniform(1, 20)))
+            for _ in range(i % 3))
+        worlds.append(dataclasses.replace(
+            base, noise_sources=sources,
+            radio=RadioSpec(path_loss_exp=float(rng.choice([2.0, 2.5, 3.0])),
+                            interference_duty=float(rng.choice([0.5, 1.0])),
+                            truncated_eligibility=bool(i % 3 == 1)),
+            aircraft=AircraftSpec(loiter_clockwise=bool(i % 4 < 2),
+                                  speed_mps=float(rng.choice([1.0, 1.2])),
+                                  max_turn_rate_dps=float(rng.choice([20.0, 25.0])))))
+    return worlds
 
 
 def plan(world: World, kind: str, *, waypoints_m: np.ndarray | None = None,

@@ -15,7 +15,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from core_problems import five_node, plan, single_node
+from core_problems import five_node, mixed_worlds, plan, single_node
 
 from sitl_sim.core import (
     AircraftSpec,
@@ -137,22 +137,7 @@ def test_failsafe_and_hardmax(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_mixed_worlds_in_one_batch(parity: int, monkeypatch: pytest.MonkeyPatch) -> None:
     # Per-lane ε, duty, 0-2 noise sources (zero-padded), loiter direction, speed, turn rate and
     # both eligibility forms in one batch; single- and five-node as separate batches (node count).
-    rng = np.random.default_rng(31)
-    worlds = []
-    for i in range(12):
-        base = five_node(rng) if i % 2 else single_node(rng)
-        sources = tuple(
-            NoiseSource(position_m=(float(rng.uniform(-10, 40)), float(rng.uniform(-10, 40)),
-                                    float(rng.uniform(0, 5))), power_w=float(rng.uniform(1, 20)))
-            for _ in range(i % 3))
-        worlds.append(dataclasses.replace(
-            base, noise_sources=sources,
-            radio=RadioSpec(path_loss_exp=float(rng.choice([2.0, 2.5, 3.0])),
-                            interference_duty=float(rng.choice([0.5, 1.0])),
-                            truncated_eligibility=bool(i % 3 == 1)),
-            aircraft=AircraftSpec(loiter_clockwise=bool(i % 4 < 2),
-                                  speed_mps=float(rng.choice([1.0, 1.2])),
-                                  max_turn_rate_dps=float(rng.choice([20.0, 25.0])))))
+    worlds = mixed_worlds(np.random.default_rng(31))
     ws = worlds[parity::2]
     kinds = ["reference", "learning", "half", "learning-lo"]
     ps = [plan(w, kinds[k % 4]) for k, w in enumerate(ws)]

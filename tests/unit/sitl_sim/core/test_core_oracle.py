@@ -7,9 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 from core_oracle import fly_scalar
-from core_problems import five_node, plan, single_node
+from core_problems import five_node, mixed_worlds, plan, single_node
 
-from sitl_sim.core import AircraftSpec, NoiseSource, RadioSpec, fly_tours
+from sitl_sim.core import RadioSpec, fly_tours
 
 
 def _compare(worlds, plans, seeds):
@@ -77,23 +77,7 @@ def test_failsafe_and_hardmax_match_oracle() -> None:
 def test_mixed_worlds_in_one_batch_match_oracle() -> None:
     # Lanes differ in ε, interference duty, noise sources (0-2, zero-padded in the batch), loiter
     # direction, speed and turn rate: every per-lane constant must stay in its lane.
-    rng = np.random.default_rng(31)
-    worlds = []
-    for i in range(12):
-        base = five_node(rng) if i % 2 else single_node(rng)
-        sources = tuple(
-            NoiseSource(position_m=(float(rng.uniform(-10, 40)), float(rng.uniform(-10, 40)),
-                                    float(rng.uniform(0, 5))), power_w=float(rng.uniform(1, 20)))
-            for _ in range(i % 3))
-        world = dataclasses.replace(
-            base, noise_sources=sources,
-            radio=RadioSpec(path_loss_exp=float(rng.choice([2.0, 2.5, 3.0])),
-                            interference_duty=float(rng.choice([0.5, 1.0])),
-                            truncated_eligibility=bool(i % 3 == 1)),
-            aircraft=AircraftSpec(loiter_clockwise=bool(i % 4 < 2),
-                                  speed_mps=float(rng.choice([1.0, 1.2])),
-                                  max_turn_rate_dps=float(rng.choice([20.0, 25.0]))))
-        worlds.append(world)
+    worlds = mixed_worlds(np.random.default_rng(31))
     # Node counts differ between the kinds, so fly the two kinds as two mixed batches.
     for parity in (0, 1):
         ws = worlds[parity::2]
