@@ -218,6 +218,11 @@ def _like_default(value: object, path: str, spec: dataclasses.Field[Any]) -> Any
         return None if value is None else to_number(value, path, lo=0.0, lo_open=True)
     if isinstance(default, bool):
         return to_bool(value, path)
+    if isinstance(default, str) and "choices" in spec.metadata:
+        text = to_string(value, path)
+        if text not in spec.metadata["choices"]:
+            raise FieldError(path, f"{text!r} is not one of {', '.join(spec.metadata['choices'])}")
+        return text
     if isinstance(default, int):
         return to_int(value, path, lo=1)
     if isinstance(default, float):

@@ -174,6 +174,19 @@ class Agent:
             learning_autopilot=self.algorithm is not Algorithm.REFERENCE,
         )
 
+    def greedy_proposal(self) -> Proposal:
+        """The current run's learned mean policy, for an exploit tour (beyond the paper).
+
+        Waypoints θ_w as learned (no eq. 8 draw) and each node's power policy θ_p with σ = 0
+        (eq. 13 without exploration: u = clip(P_target·sigmoid, 0, 1)); Reference and
+        Half-power keep their fixed power. Draws nothing and changes nothing: the pending
+        proposal and every rng stream stay as they were.
+        """
+        run = self._active()
+        power = tuple(dataclasses.replace(pp, sigma_frac=0.0) for pp in self._power_params(run))
+        return Proposal(waypoints_m=run["theta_w"], power=power,
+                        learning_autopilot=self.algorithm is not Algorithm.REFERENCE)
+
     def observe(self, report: TourReport) -> TrialUpdate:
         """Learn from the report of the pending proposal (nothing is learned if it was aborted)."""
         run = self._active()
@@ -222,7 +235,11 @@ class Agent:
                      for st in steps]
             g = metalearner.gpomdp_gradient(np.array(grads), np.array([st["r_mu"] for st in steps]),
                                             gamma=cfg.meta_gamma, window=cfg.meta_window)
-            self._theta_meta = reinforce.ascend(self._theta_meta, g, step_size=cfg.meta_step)
+            self._theta_meta = metalearner.meta_update(
+                self._theta_meta, g, rule=cfg.meta_step_rule, step=cfg.meta_step,
+                s_mu=np.array([st["s_mu"] for st in steps]),
+                n_actions=np.array([len(st["u"]) for st in steps]), sigma=cfg.meta_sigma,
+                ridge=cfg.meta_fisher_ridge)
         q_run = autodetect.run_quality(run["scores"])
         if self.algorithm in _META:
             self._quality = autodetect.smooth_quality(self._quality, q_run, cfg.quality_smoothing)
@@ -256,8 +273,10 @@ class Agent:
         """Inverse of `state` (also after a json.dumps/json.loads round-trip)."""
         if d.get("version") != _STATE_VERSION:
             raise ValueError(f"agent state version {d.get('version')!r}, expected {_STATE_VERSION}")
+        # A state written before Θ's step rule was a setting was stepped by the plain rule.
+        saved = {"meta_step_rule": "plain", **d["config"]}
         cfg = LearnerConfig(**{k: tuple(v) if isinstance(v, list) else v
-                               for k, v in d["config"].items()})
+                               for k, v in saved.items()})
         explore, meta = (_generator(d["rng"][k]) for k in ("explore", "meta"))
         agent = cls(Algorithm(d["algorithm"]), cfg, explore=explore, meta=meta,
                     theta_meta=np.array(d["theta_meta"], dtype=np.float64), quality=d["quality"])

@@ -6,9 +6,12 @@ Every field has a default (MODEL.md); a mission overrides any of them by name. T
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 
-__all__ = ["LearnerConfig"]
+from ferry_gcs.learning.learners.metalearner import STEP_RULES
+
+__all__ = ["PAPER_LITERAL", "LearnerConfig"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -45,6 +48,12 @@ class LearnerConfig:
     """σ_μ of eq. (17)."""
     meta_step: float = 0.3
     """α_μ: step length of the metapolicy update after each run."""
+    meta_step_rule: str = field(default="natural", metadata={"choices": STEP_RULES})
+    """Θ's step rule (the paper states none; docs/MODEL.md "Θ's step rule"): ``natural`` = ĝ
+    preconditioned by π_μ's Fisher information over the run's μ-states, ``plain`` = ĝ itself;
+    either is applied normalised to length α_μ."""
+    meta_fisher_ridge: float = 0.01
+    """Ridge of the natural step: F_i + ridge·mean(diag F_i)·I per base parameter."""
     meta_step_normalised: bool = True
     """True: every μ-action is applied rescaled to length α_e (§V-D); False: as α_e·u_μ."""
     meta_rt_scale_db: float = 1.0
@@ -63,3 +72,17 @@ class LearnerConfig:
     """The metapolicy steers only while the smoothed quality exceeds this."""
     transfer_quality_init: float = 0.1
     """Initial quality of the transferred metapolicy (eq. 22), > threshold so it steers at once."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            choices = f.metadata.get("choices")
+            if choices is not None and getattr(self, f.name) not in choices:
+                raise ValueError(f"{f.name}: {getattr(self, f.name)!r} is not one of "
+                                 f"{', '.join(choices)}")
+        if self.meta_fisher_ridge < 0.0:
+            raise ValueError(f"meta_fisher_ridge: must be ≥ 0, got {self.meta_fisher_ridge}")
+
+
+PAPER_LITERAL: dict[str, object] = {"meta_step_rule": "plain"}
+"""The LearnerConfig fields where the defaults depart from the paper-literal reading (the
+session-2 defaults of docs/MODEL.md): ``dataclasses.replace(config, **PAPER_LITERAL)``."""

@@ -13,26 +13,50 @@ policies under the shared Θ, so the joint eligibility is the sum over nodes.
 The metareward of a μ-step is r_μ = r_{i+1} − r_i, eq. (20). Θ is updated once per run from the
 run's μ-trajectory by G(PO)MDP, eq. (21), with Peters & Schaal's optimal baseline and sliding
 windows.
+
+The paper states no step rule for Θ (`STEP_RULES`, docs/MODEL.md "Θ's step rule"):
+
+- ``plain``: Θ ← Θ + α_μ·ĝ/|ĝ|, the normalised step of eq. (6);
+- ``natural`` (the default): ĝ is first preconditioned by the Fisher information of π_μ over the
+  run's μ-states, column by column (the two base parameters' actions are independent, so F is
+  block-diagonal), ĝ_nat,i = F_i⁻¹ ĝ_i with
+
+      F_i = ⟨ n_k (1 − m_k,i²)² / σ_μ² · x_k x_kᵀ ⟩_k,   x_k = [s_μ,k, 1],  m_k,i = tanh(a_k,i)
+
+  (n_k = the μ-actions of step k, one per node), then the same α_μ-normalised step (Peters &
+  Schaal's natural gradient, whom the paper cites for its baseline). The input x is not centred
+  (s_μ ∈ [0.5, 1.3]), so the weight and the bias gradients are nearly collinear and the plain
+  step moves both together; F⁻¹ separates them. F_i is regularised by a ridge of
+  ``ridge`` × its mean diagonal (scale-free; a run whose μ-states are all equal has a singular
+  F_i); a column with F_i = 0 (tanh saturated at every state) takes no natural step.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ferry_gcs.learning.learners.reinforce import ascend
 from ferry_gcs.learning.types import FloatArray
 
 __all__ = [
+    "STEP_RULES",
     "TRANSFER_THETA",
+    "fisher_information",
     "gpomdp_gradient",
     "meta_grad_log_prob",
     "meta_log_prob",
+    "meta_update",
     "metapolicy_mean",
+    "natural_gradient",
     "sample_meta_action",
     "scale_to_length",
 ]
 
 TRANSFER_THETA: FloatArray = np.array([[1.70, -1.16], [-1.61, 1.34]])
 """Eq. (22): the single-node Autodetect metapolicy the paper transfers to five nodes."""
+
+STEP_RULES: tuple[str, ...] = ("natural", "plain")
+"""Θ's step rules (module docstring); the first is the default of ``LearnerConfig``."""
 
 
 def _activation(theta: FloatArray, s_mu: float) -> FloatArray:
@@ -137,3 +161,85 @@ def gpomdp_gradient(
     baseline = np.where(w_sum > 0.0, np.sum(w * credit[..., None], axis=0) / safe, 0.0)
     terms = cum * (credit[..., None] - baseline[None]) * valid[..., None]
     return (terms.sum(axis=(0, 1)) / n_steps).reshape(grads.shape[1:])
+
+
+def fisher_information(
+    theta: FloatArray, s_mu: FloatArray, sigma: float, n_actions: FloatArray | None = None
+) -> FloatArray:
+    """Fisher information of π_μ per base parameter, averaged over μ-states: shape (2, 2, 2).
+
+    F[i] = ⟨ n_k (1 − tanh²(Θ_1,i·s_k + Θ_2,i))² / σ_μ² · x_k x_kᵀ ⟩_k with x_k = [s_k, 1]
+    (module docstring): the expected outer product of eq. (18)-(19)'s score for column i.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (2, 2)
+        Θ (row 0 weights, row 1 biases; columns P_target, R_T).
+    s_mu : ndarray, shape (L,)
+        The μ-states of the run's μ-steps.
+    sigma : float
+        σ_μ.
+    n_actions : ndarray, shape (L,), optional
+        μ-actions (nodes) per step, each an independent draw under the shared Θ (default 1).
+    """
+    s = np.asarray(s_mu, dtype=np.float64).ravel()
+    n = np.ones_like(s) if n_actions is None else np.asarray(n_actions, dtype=np.float64).ravel()
+    if s.size == 0:
+        return np.zeros((2, 2, 2))
+    m = np.tanh(np.asarray(theta[0], dtype=np.float64)[None, :] * s[:, None]
+                + np.asarray(theta[1], dtype=np.float64)[None, :])  # (L, 2)
+    weight = n[:, None] * (1.0 - m**2) ** 2 / sigma**2  # (L, 2)
+    x = np.stack([s, np.ones_like(s)], axis=1)  # (L, 2)
+    outer = x[:, :, None] * x[:, None, :]  # (L, 2, 2)
+    return np.einsum("li,ljk->ijk", weight, outer) / s.size
+
+
+def natural_gradient(grad: FloatArray, fisher: FloatArray, *, ridge: float) -> FloatArray:
+    """ĝ_nat: column i of ĝ (shape (2, 2), rows weight/bias) solved against F_i + λ_i·I.
+
+    λ_i = ``ridge`` × the mean diagonal of F_i; a column whose F_i is 0 gets 0.
+    """
+    g = np.asarray(grad, dtype=np.float64)
+    out = np.zeros_like(g)
+    for i in range(g.shape[1]):
+        f = np.asarray(fisher[i], dtype=np.float64)
+        scale = float(np.trace(f)) / f.shape[0]
+        if scale > 0.0:
+            out[:, i] = np.linalg.solve(f + ridge * scale * np.eye(f.shape[0]), g[:, i])
+    return out
+
+
+def meta_update(
+    theta: FloatArray,
+    grad: FloatArray,
+    *,
+    rule: str,
+    step: float,
+    s_mu: FloatArray,
+    n_actions: FloatArray,
+    sigma: float,
+    ridge: float,
+) -> FloatArray:
+    """Θ after one run: the α_μ-normalised step along ĝ (``plain``) or F⁻¹ĝ (``natural``).
+
+    Parameters
+    ----------
+    theta, grad : ndarray, shape (2, 2)
+        Θ and the run's G(PO)MDP gradient ĝ (eq. 21).
+    rule : str
+        One of `STEP_RULES`.
+    step : float
+        α_μ: the 2-norm of the change of Θ (0 change when the direction is 0).
+    s_mu, n_actions : ndarray, shape (L,)
+        The run's μ-states and μ-actions per step (the Fisher's sample; unused by ``plain``).
+    sigma, ridge : float
+        σ_μ and the Fisher ridge (`natural_gradient`).
+    """
+    if rule == "plain":
+        direction = np.asarray(grad, dtype=np.float64)
+    elif rule == "natural":
+        fisher = fisher_information(theta, s_mu, sigma, n_actions)
+        direction = natural_gradient(grad, fisher, ridge=ridge)
+    else:
+        raise ValueError(f"unknown metapolicy step rule {rule!r}; one of {', '.join(STEP_RULES)}")
+    return ascend(theta, direction, step_size=step)

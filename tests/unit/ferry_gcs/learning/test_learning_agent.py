@@ -248,3 +248,30 @@ def test_meta_step_scaling_of_the_rt_component(normalised: bool) -> None:
     else:
         # α_e·u with u ~ N(tanh(0), σ_μ = 0.2): |Δθ| is 0.3·|u|, far below 0.3 for Θ = 0.
         assert np.linalg.norm(base) < 0.3 * 4 * 0.2 * math.sqrt(2)
+
+
+@pytest.mark.parametrize("algorithm", ALGORITHMS)
+def test_greedy_proposal_is_the_mean_policy_and_changes_nothing(algorithm: str) -> None:
+    prob = toy.problem()
+    agent = make_agent(algorithm, LearnerConfig(), seed=5)
+    agent.start_run(prob)
+    _drive(agent, prob, np.random.default_rng(6), 9)
+    before = agent.state()
+    greedy = agent.greedy_proposal()
+    assert agent.state() == before  # no draw, no pending proposal, no learning
+    assert greedy.waypoints_m == tuple(tuple(w) for w in agent.theta_waypoints_m.tolist())
+    assert all(pp.sigma_frac == 0.0 for pp in greedy.power)
+    flown = agent.propose().power
+    assert [(pp.p_target_frac, pp.rt_db) for pp in greedy.power] == [
+        (pp.p_target_frac, pp.rt_db) for pp in flown]
+    assert greedy.learning_autopilot == (algorithm != "reference")
+
+
+def test_a_state_saved_before_the_step_rule_setting_resumes_plain() -> None:
+    agent = make_agent("pgrl-mu", LearnerConfig(), seed=1)
+    old = agent.state()
+    del old["config"]["meta_step_rule"]
+    assert Agent.from_state(old).config.meta_step_rule == "plain"
+    assert Agent.from_state(agent.state()).config.meta_step_rule == "natural"
+    with pytest.raises(ValueError, match="meta_step_rule: 'newton' is not one of natural, plain"):
+        LearnerConfig(meta_step_rule="newton")

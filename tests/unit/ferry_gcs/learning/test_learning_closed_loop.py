@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import learning_toy as toy
 import numpy as np
+import pytest
 
 from ferry_gcs.learning import LearnerConfig, make_agent
 
@@ -52,7 +53,8 @@ def test_transfer_metapolicy_saves_energy_sooner_than_pgrl() -> None:
     assert transfer < 0.9 * pgrl
 
 
-def _run_means(algorithm: str, seed: int, n_runs: int, n_trials: int) -> np.ndarray:
+def _run_means(algorithm: str, seed: int, n_runs: int, n_trials: int,
+               config: LearnerConfig | None = None) -> np.ndarray:
     """Mean energy per run / Reference over one experiment (the metapolicy carries over)."""
     prob = toy.problem()
     agent = make_agent(algorithm, LearnerConfig(), seed=seed)
@@ -70,11 +72,13 @@ def _run_means(algorithm: str, seed: int, n_runs: int, n_trials: int) -> np.ndar
     return np.array(means)
 
 
-def test_metapolicy_improves_across_runs() -> None:
+@pytest.mark.parametrize("rule", ["natural", "plain"])
+def test_metapolicy_improves_across_runs(rule: str) -> None:
     # Run 1 of PGRL+μ steers with Θ = 0: random-direction power steps (≈ 0.8 of Reference on the
     # toy). G(PO)MDP after each run learns to lower power; by runs 4-6 it beats its first run and
-    # plain PGRL on the same problems (measured ≈ 0.47 vs ≈ 0.7 for seeds 0-3).
-    meta = _run_means("pgrl-mu", 0, 6, 60)
+    # plain PGRL on the same problems, with either step rule for Θ (plain: measured ≈ 0.47 vs
+    # ≈ 0.7 for seeds 0-3).
+    meta = _run_means("pgrl-mu", 0, 6, 60, LearnerConfig(meta_step_rule=rule))
     pgrl = _run_means("pgrl", 0, 6, 60)
     assert meta[3:].mean() < 0.75 * meta[0]
     assert meta[3:].mean() < pgrl[3:].mean()

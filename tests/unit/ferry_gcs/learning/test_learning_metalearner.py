@@ -90,3 +90,92 @@ def test_meta_draws_are_seeded() -> None:
     a = metalearner.sample_meta_action(TRANSFER_THETA, 0.7, 0.2, 3, rng=np.random.default_rng(9))
     b = metalearner.sample_meta_action(TRANSFER_THETA, 0.7, 0.2, 3, rng=np.random.default_rng(9))
     assert a.shape == (3, 2) and np.array_equal(a, b)
+
+
+def test_fisher_matches_sampled_score_outer_products() -> None:
+    # F_i = E[∇_{Θ_i} log π_μ ∇_{Θ_i} log π_μᵀ] per column, averaged over the states, with the
+    # joint score of 3 nodes' independent draws (eq. 18-19 summed over nodes).
+    theta = np.array([[0.8, -0.5], [-0.6, 0.9]])
+    states = np.array([0.55, 0.8, 1.0, 1.25])
+    rng = np.random.default_rng(11)
+    brute = np.zeros((2, 2, 2))
+    draws = 20000
+    for s in states:
+        u = metalearner.metapolicy_mean(theta, s) + 0.2 * rng.standard_normal((draws, 3, 2))
+        mean = metalearner.metapolicy_mean(theta, s)
+        z = np.sum((u - mean) / 0.2**2 * (1.0 - mean**2), axis=1)  # (draws, 2) per column
+        score = np.stack([s * z, z], axis=1)  # (draws, [weight, bias], column)
+        brute += np.einsum("dji,dki->ijk", score, score) / draws
+    brute /= len(states)
+    # The same score as meta_grad_log_prob, checked on one draw.
+    u0 = metalearner.sample_meta_action(theta, 0.8, 0.2, 3, rng=rng)
+    mean0 = metalearner.metapolicy_mean(theta, 0.8)
+    z0 = np.sum((u0 - mean0) / 0.04 * (1.0 - mean0**2), axis=0)
+    np.testing.assert_allclose(metalearner.meta_grad_log_prob(theta, 0.8, u0, 0.2),
+                               [0.8 * z0, z0], rtol=1e-12)
+    got = metalearner.fisher_information(theta, states, 0.2, np.full(len(states), 3))
+    np.testing.assert_allclose(got, brute, rtol=0.03)
+    assert got.shape == (2, 2, 2) and np.all(got[:, 0, 1] > 0)  # x = [s, 1] not centred
+
+
+def test_natural_gradient_solves_each_column_with_a_relative_ridge() -> None:
+    fisher = np.array([[[2.0, 1.0], [1.0, 1.0]], [[0.0, 0.0], [0.0, 0.0]]])
+    g = np.array([[1.0, 5.0], [0.0, -3.0]])
+    got = metalearner.natural_gradient(g, fisher, ridge=0.0)
+    np.testing.assert_allclose(got[:, 0], np.linalg.solve(fisher[0], g[:, 0]), rtol=1e-12)
+    np.testing.assert_array_equal(got[:, 1], [0.0, 0.0])  # saturated column: no step
+    # λ = ridge × mean diagonal (1.5 here): scale-free, the same direction for 10·F.
+    ridged = metalearner.natural_gradient(g, fisher, ridge=0.1)
+    np.testing.assert_allclose(ridged[:, 0], np.linalg.solve(fisher[0] + 0.15 * np.eye(2),
+                                                             g[:, 0]), rtol=1e-12)
+    np.testing.assert_allclose(metalearner.natural_gradient(g, 10 * fisher, ridge=0.1),
+                               ridged / 10, rtol=1e-12)
+
+
+def test_meta_update_rules_step_alpha_and_refuse_unknown() -> None:
+    theta, g = np.zeros((2, 2)), np.array([[3.0, 0.0], [4.0, 0.0]])
+    s = np.array([0.6, 0.9, 1.2])
+    kw = dict(step=0.3, s_mu=s, n_actions=np.ones(3), sigma=0.2, ridge=0.01)
+    plain = metalearner.meta_update(theta, g, rule="plain", **kw)
+    np.testing.assert_allclose(plain, [[0.18, 0.0], [0.24, 0.0]], rtol=1e-12)
+    natural = metalearner.meta_update(theta, g, rule="natural", **kw)
+    assert np.linalg.norm(natural - theta) == pytest.approx(0.3, rel=1e-12)
+    f = metalearner.fisher_information(theta, s, 0.2)[0]
+    want = np.linalg.solve(f + 0.01 * np.trace(f) / 2 * np.eye(2), g[:, 0])
+    np.testing.assert_allclose(natural[:, 0], 0.3 * want / np.linalg.norm(want), rtol=1e-12)
+    np.testing.assert_array_equal(metalearner.meta_update(theta, np.zeros((2, 2)), rule="natural",
+                                                          **kw), theta)
+    with pytest.raises(ValueError, match="unknown metapolicy step rule"):
+        metalearner.meta_update(theta, g, rule="newton", **kw)
+
+
+def _synthetic_mu_problem(rule: str, *, seed: int, runs: int = 40) -> list[float]:
+    """A μ-bandit with a known optimum: states s_μ ~ U[0.5, 1.3] (not centred, as the lab's),
+    reward −|u_μ − tanh(Θ*·[s, 1])|², so E[r] is maximal at Θ = Θ* = eq. (22). Each run is 400
+    μ-steps, G(PO)MDP without credit to later steps (window 0). Returns |Θ − Θ*| after each run.
+    """
+    rng = np.random.default_rng(seed)
+    theta, dist = np.zeros((2, 2)), []
+    for _ in range(runs):
+        s = rng.uniform(0.5, 1.3, 400)
+        grads, rewards = [], []
+        for sk in s:
+            u = metalearner.sample_meta_action(theta, sk, 0.2, 1, rng=rng)
+            rewards.append(-np.sum((u[0] - metapolicy_mean(TRANSFER_THETA, sk)) ** 2))
+            grads.append(metalearner.meta_grad_log_prob(theta, sk, u, 0.2))
+        g = gpomdp_gradient(np.array(grads), np.array(rewards), gamma=0.25, window=0)
+        theta = metalearner.meta_update(theta, g, rule=rule, step=0.3, s_mu=s,
+                                        n_actions=np.ones(len(s)), sigma=0.2, ridge=0.01)
+        dist.append(float(np.linalg.norm(theta - TRANSFER_THETA)))
+    return dist
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_natural_step_converges_where_the_plain_one_does_not(seed: int) -> None:
+    # |Θ* − 0| = 2.95. The natural step reaches Θ* within ~10 runs and then stays within about
+    # one α_μ = 0.3 of it; the plain step crosses the weight/bias valley instead of running
+    # along it and is still ≥ 0.85 away after 40 runs (measured 0.91-0.97 over seeds 0-3).
+    natural = _synthetic_mu_problem("natural", seed=seed)
+    plain = _synthetic_mu_problem("plain", seed=seed)
+    assert max(natural[19:]) < 0.4
+    assert min(plain) > 0.85
