@@ -10,9 +10,10 @@ import time
 from pathlib import Path
 
 from ferry_gcs.errors import ConfigError
-from ferry_gcs.experiments.protocols import PROTOCOLS, protocol
+from ferry_gcs.experiments.protocols import PROTOCOLS, VARIANTS, protocol, split_variant
 from ferry_gcs.experiments.report import write_outputs
 from ferry_gcs.experiments.runner import run_lab
+from ferry_gcs.learning.config import PAPER_LITERAL
 
 __all__ = ["HELP", "add_arguments", "main"]
 
@@ -38,6 +39,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="fly only these of the experiment's algorithms (Reference is always "
                              "flown: every ratio is taken against it); an algorithm's numbers do "
                              "not depend on which others fly")
+    parser.add_argument("--config", choices=("default", "paper"), default="default",
+                        help="learner settings: the defaults, or the paper-literal ones "
+                             "(Θ's plain step; docs/MODEL.md); ALGO/paper and ALGO/plain in "
+                             "--algorithms fly a variant beside the default lanes")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -58,20 +63,28 @@ def _check(args: argparse.Namespace) -> None:
 
 
 def _algorithms(name: str, wanted: str) -> tuple[str, ...]:
-    """--algorithms: a subset of the protocol's, in the protocol's order, Reference first."""
+    """--algorithms: a subset of the protocol's, in the protocol's order, Reference first;
+    a variant ALGO/VARIANT (protocols.VARIANTS) right after ALGO's place."""
     offered = protocol(name).algorithms
     asked = [a.strip() for a in wanted.split(",") if a.strip()]
     for a in asked:
-        if a not in offered:
+        try:
+            base, _ = split_variant(a)
+        except ValueError as exc:
+            raise ConfigError(f"--algorithms: {exc}") from None
+        if base not in offered or (base == "reference" and a != base):
             raise ConfigError(f"--algorithms: {a!r} is not an algorithm of {name} "
-                              f"({', '.join(offered)})")
-    return tuple(a for a in offered if a == "reference" or a in asked)
+                              f"({', '.join(offered)}; variants ALGO/{'|'.join(VARIANTS)})")
+    return tuple(a for base in offered
+                 for a in ([base] if base == "reference" else
+                           sorted(dict.fromkeys(x for x in asked if split_variant(x)[0] == base),
+                                  key=lambda x: x != base)))
 
 
 def main(args: argparse.Namespace) -> int:
     """Run the experiment, write results.json, summary.md and the plots; print a short table."""
     _check(args)
-    spec = protocol(args.name)
+    spec = protocol(args.name, **(PAPER_LITERAL if args.config == "paper" else {}))
     if args.algorithms is not None:
         spec = dataclasses.replace(spec, algorithms=_algorithms(args.name, args.algorithms))
     trials = args.trials if args.trials is not None else spec.default_trials
@@ -81,7 +94,8 @@ def main(args: argparse.Namespace) -> int:
         "--trials", str(trials), "--seed", str(args.seed), "--out", str(args.out),
         "--jobs", str(args.jobs), "--search-runs", str(args.search_runs),
         *(["--cluster", args.cluster] if args.cluster else []),
-        *(["--algorithms", ",".join(spec.algorithms)] if args.algorithms is not None else [])])
+        *(["--algorithms", ",".join(spec.algorithms)] if args.algorithms is not None else []),
+        *(["--config", args.config] if args.config != "default" else [])])
     bar = None
     if not args.quiet:
         from tqdm import tqdm
@@ -117,7 +131,9 @@ def main(args: argparse.Namespace) -> int:
               f"{late[0]}–{late[1]}, last trials (energy/Ref, length/Ref, overrun):")
         for algo in body["algorithms"]:
             s = body["summary"][algo]["late"]["last21"]
+            x = body["exploit"][algo]["late"]
             print(f"  {algo:<11} {s['energy_ratio']:.3f}  {s['length_ratio']:.3f}  "
-                  f"{s['overrun_fraction']:.3f}")
+                  f"{s['overrun_fraction']:.3f}   exploit {x['energy_ratio']:.3f}  "
+                  f"{x['length_ratio']:.3f}  {x['overruns']}/{x['tours']} over")
         print(f"wrote {args.out / 'results.json'}, summary.md, {len(body['plots'])} plots")
     return 0

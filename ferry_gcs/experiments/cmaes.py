@@ -245,6 +245,15 @@ class CmaesAgent:
                                                   rng=self._explore)
         return run["pending"]
 
+    def greedy_proposal(self) -> Proposal:
+        """The search mean flown without exploration noise (`Agent.greedy_proposal`)."""
+        run = self._active()
+        theta_w, theta_p = self._theta_rows(run)
+        power = tuple(PowerParams(p_target_frac=p, rt_db=rt, sigma_frac=0.0,
+                                  phi_per_db=self.config.power_phi_per_db)
+                      for p, rt in theta_p)  # fmt: skip
+        return Proposal(waypoints_m=theta_w, power=power, learning_autopilot=True)
+
     def observe(self, report: TourReport) -> TrialUpdate:
         """Score the pending candidate (−r of eq. 7, the problem's φ_j); a full generation
         updates CMA-ES."""

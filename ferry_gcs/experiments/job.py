@@ -25,6 +25,11 @@ flew earlier in the run reuses that tour's outcome instead of flying it again: t
 one lane in five fewer per batch (one in six with cma-es). The lane's flight stream still spawns
 its child, so every later random tour gets the generator it would have had. The last trial of a
 run flies every lane (its trajectories are recorded).
+
+Exploit lanes (beyond the paper): after a run's last trial, before Θ's update, every agent's
+learned mean policy (``greedy_proposal``: waypoints and power policy without exploration noise)
+flies once more on the run's problem in its own batch; it learns nothing and draws from no
+learner or flight stream, so every other number is the same with or without it.
 """
 
 from __future__ import annotations
@@ -37,7 +42,7 @@ import numpy as np
 
 from ferry_gcs.experiments import lanes, optimum
 from ferry_gcs.experiments.cmaes import LAB_ALGORITHM_ORDER, make_lab_agent
-from ferry_gcs.experiments.protocols import Protocol
+from ferry_gcs.experiments.protocols import Protocol, lane_config, split_variant
 from ferry_gcs.experiments.results import ExperimentRecord, SampleTour
 from ferry_gcs.learning import Agent
 from sitl_sim.core import RadioSpec, TourBatch, TourOutcome, TourPlan, fly_tours
@@ -85,6 +90,12 @@ def experiment_streams(seed: int, n_experiments: int, e: int, n_runs: int) -> _S
                     flights=fly[:n], reference=fly[n])
 
 
+def _copy(stream: np.random.SeedSequence) -> np.random.SeedSequence:
+    """The same seed with no child spawned yet (its children equal the original's)."""
+    return np.random.SeedSequence(stream.entropy, spawn_key=stream.spawn_key,
+                                  pool_size=stream.pool_size)
+
+
 def _tour_rng(stream: np.random.SeedSequence) -> np.random.Generator:
     """A fresh generator for one tour: the stream's next child (see the module docstring)."""
     return np.random.Generator(np.random.PCG64(stream.spawn(1)[0]))
@@ -97,15 +108,19 @@ class _Experiment:
         p = spec.protocol
         self.index = e
         self.streams = experiment_streams(spec.seed, spec.n_experiments, e, spec.n_runs)
-        idx = [LAB_ALGORITHM_ORDER.index(a) for a in p.algorithms]
-        self.agents: list[Agent] = [make_lab_agent(a, p.config, seed=self.streams.learners[i])
+        # A variant lane (ALGO/VARIANT) takes its base algorithm's streams (protocols.VARIANTS).
+        idx = [LAB_ALGORITHM_ORDER.index(split_variant(a)[0]) for a in p.algorithms]
+        # Each lane spawns from its OWN copy of the stream, so a variant never shifts its base.
+        self.agents: list[Agent] = [make_lab_agent(split_variant(a)[0], lane_config(p.config, a),
+                                                   seed=_copy(self.streams.learners[i]))
                                     for a, i in zip(p.algorithms, idx, strict=True)]
-        self.flight_streams = [self.streams.flights[i] for i in idx]
+        self.flight_streams = [_copy(self.streams.flights[i]) for i in idx]
         shape = (len(p.algorithms), spec.n_runs, spec.n_trials)
         self.energy_j, self.length_m = np.zeros(shape), np.zeros(shape)
         self.quality = np.zeros(shape[:2])
         self.theta_meta = np.zeros((*shape[:2], 2, 2))
         self.shannon = np.zeros(shape[:2])
+        self.exploit_energy_j, self.exploit_length_m = np.zeros(shape[:2]), np.zeros(shape[:2])
         runs = spec.n_runs
         self.ref_energy_j, self.ref_length_m, self.d_max_m = (np.zeros(runs) for _ in range(3))
         self.per_bit_j, self.flight_time_j, self.oracle_ref_j = (np.zeros(runs) for _ in range(3))
@@ -142,6 +157,7 @@ class _Experiment:
             shannon_efficiency=self.shannon, per_bit_bound_j=self.per_bit_j,
             flight_time_bound_j=self.flight_time_j, oracle_reference_j=self.oracle_ref_j,
             best_policy_j=self.best_j, best_policy_length_m=self.best_length_m,
+            exploit_energy_j=self.exploit_energy_j, exploit_length_m=self.exploit_length_m,
             samples=self.samples)  # fmt: skip
 
 
@@ -272,6 +288,25 @@ def _sample(x: _Experiment, algorithm: str, batch: TourBatch, plan: TourPlan,
                       assumed_m=np.array(x.problem.assumed_positions_m), world=x.problem.world)
 
 
+def _fly_exploit(exps: list[_Experiment], spec: JobSpec, r: int) -> None:
+    """Each agent's learned mean policy after run r's last trial, in its own lanes (one batch).
+
+    σ = 0 and no waypoint draw (``greedy_proposal``): the tour is a function of (world, plan),
+    so its generator is a fixed one that no other tour shares, and no learner stream moves.
+    """
+    worlds, plans, slots = [], [], []
+    for x in exps:
+        for a, agent in enumerate(x.agents):
+            worlds.append(x.problem.world)
+            plans.append(lanes.plan_from_proposal(agent.greedy_proposal(), x.order,
+                                                  d_max_m=float(x.d_max_m[r])))
+            slots.append((x, a))
+    batch = fly_tours(worlds, plans, [np.random.Generator(np.random.PCG64(0)) for _ in plans])
+    energy = batch.energy_j.sum(axis=1)
+    for i, (x, a) in enumerate(slots):
+        x.exploit_energy_j[a, r], x.exploit_length_m[a, r] = energy[i], batch.length_m[i]
+
+
 def _end_runs(exps: list[_Experiment], r: int) -> None:
     for x in exps:
         for a, agent in enumerate(x.agents):
@@ -289,5 +324,6 @@ def run_job(spec: JobSpec, progress: Progress | None = None) -> list[ExperimentR
             _fly_trial(exps, spec, r, t)
             if progress is not None:
                 progress(len(exps))
+        _fly_exploit(exps, spec, r)
         _end_runs(exps, r)
     return [x.record() for x in exps]

@@ -12,14 +12,49 @@ import dataclasses
 from dataclasses import dataclass
 
 from ferry_gcs.learning import LearnerConfig
+from ferry_gcs.learning.config import PAPER_LITERAL
 from ferry_gcs.learning.records import Algorithm
 from sitl_sim.core import RadioSpec
 
-__all__ = ["ALGORITHM_ORDER", "PROTOCOLS", "Protocol", "protocol"]
+__all__ = [
+    "ALGORITHM_ORDER",
+    "PROTOCOLS",
+    "VARIANTS",
+    "Protocol",
+    "lane_config",
+    "protocol",
+    "split_variant",
+]
 
 ALGORITHM_ORDER: tuple[str, ...] = tuple(a.value for a in Algorithm)
 """Every algorithm's fixed index for seeding: an algorithm's streams do not depend on which
 other algorithms an experiment compares."""
+
+
+VARIANTS: dict[str, dict[str, object]] = {
+    "plain": {"meta_step_rule": "plain"},
+    "paper": dict(PAPER_LITERAL),
+}
+"""Algorithm variants the lab can fly beside the protocol's own lanes: ``ALGO/VARIANT`` flies
+ALGO with these LearnerConfig fields replaced (``plain``: Θ's plain normalised step;
+``paper``: the paper-literal configuration, `PAPER_LITERAL`). A variant lane uses its base
+algorithm's seeds: the same problems, the same first draws (a paired comparison)."""
+
+
+def split_variant(name: str) -> tuple[str, str | None]:
+    """``"pgrl-mu/plain"`` → ``("pgrl-mu", "plain")``; ``"pgrl"`` → ``("pgrl", None)``."""
+    base, sep, variant = name.partition("/")
+    if not sep:
+        return name, None
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r} in {name!r}; one of {', '.join(VARIANTS)}")
+    return base, variant
+
+
+def lane_config(config: LearnerConfig, name: str) -> LearnerConfig:
+    """The LearnerConfig of one lane: the protocol's, with its variant's fields replaced."""
+    _, variant = split_variant(name)
+    return config if variant is None else dataclasses.replace(config, **VARIANTS[variant])
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -76,7 +111,7 @@ PROTOCOLS: dict[str, Protocol] = {
 }
 
 
-def protocol(name: str, **config_overrides: float) -> Protocol:
+def protocol(name: str, **config_overrides: object) -> Protocol:
     """The protocol ``name``, optionally with some LearnerConfig fields replaced."""
     try:
         base = PROTOCOLS[name]

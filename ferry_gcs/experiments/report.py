@@ -47,6 +47,49 @@ def _window_table(body: dict[str, Any], runs: str, trials: str) -> list[str]:
     return [*lines, ""]
 
 
+def _exploit_table(body: dict[str, Any]) -> list[str]:
+    lines = ["## Exploit: the learned mean policy after each run (no exploration, no learning)",
+             "", "One tour per run on the run's problem, after its last trial: waypoints and power "
+             "policy as learned, σ = 0.", "",
+             "| algorithm | runs | energy / Ref | length / Ref | tours over d_max |",
+             "|---|---|---|---|---|"]
+    for algo in body["algorithms"]:
+        for runs, w in body["windows"]["runs"].items():
+            x = body["exploit"][algo][runs]
+            lines.append(f"| {algo} | {w[0]}–{w[1]} ({runs}) | {_fmt(x['energy_ratio'])} | "
+                         f"{_fmt(x['length_ratio'])} | {x['overruns']} / {x['tours']} |")
+    return [*lines, ""]
+
+
+def _spread_and_metapolicy(body: dict[str, Any]) -> list[str]:
+    rw, tw = body["windows"]["runs"]["late"], body["windows"]["trials"]["last21"]
+    lines = [f"## Spread over experiments (runs {rw[0]}–{rw[1]}, trials {tw[0]}–{tw[1]})", "",
+             "Per-experiment means: std over the experiments [min, max].", "",
+             "| algorithm | energy / Ref | overrun fraction |", "|---|---|---|"]
+    for algo in body["algorithms"]:
+        sp = body["spread"][algo]
+        e, o = sp["energy_ratio"], sp["overrun_fraction"]
+        lines.append(f"| {algo} | ±{_fmt(e['std'])} [{_fmt(e['min'])}, {_fmt(e['max'])}] | "
+                     f"±{_fmt(o['std'])} [{_fmt(o['min'])}, {_fmt(o['max'])}] |")
+    lines.append("")
+    if body["metapolicy"]:
+        lines += ["## Learned metapolicy after the last run", "",
+                  "ΔP_target = tanh(w·s + b) crosses zero at s = −b/w (eq. 22: w = 1.70, "
+                  "crossing 0.947). 'shape' = the share of experiments with w > 0 and a "
+                  "crossing in [0.6, 1.1].", "",
+                  "| algorithm | shape | median crossing | median w | mean Θ |",
+                  "|---|---|---|---|---|"]
+        for algo, m in body["metapolicy"].items():
+            z = m["zero_crossings"]
+            theta = m["theta_meta_mean"][str(m["runs"][-1])]
+            w = sorted(z["p_target_weight"])
+            lines.append(f"| {algo} | {_fmt(z['p_target_shape'], 2)} | "
+                         f"{_fmt(z['p_target_crossing_median'])} | {_fmt(w[len(w) // 2], 2)} | "
+                         f"{[[round(v, 2) for v in r] for r in theta]} |")
+        lines.append("")
+    return lines
+
+
 def summary_markdown(body: dict[str, Any], command: str | None = None) -> str:
     """The tables of summary.md: every window, then the lower bounds."""
     b = body["bounds"]
@@ -63,6 +106,8 @@ def summary_markdown(body: dict[str, Any], command: str | None = None) -> str:
     for runs in body["windows"]["runs"]:
         for trials in body["windows"]["trials"]:
             lines += _window_table(body, runs, trials)
+    lines += _exploit_table(body)
+    lines += _spread_and_metapolicy(body)
     lines += ["## Lower bounds (share of the Reference tour energy)", "",
               "| bound | energy / Ref |", "|---|---|",
               f"| per bit, E ≥ req·N·ln2/(β·g_max) | {_fmt(b['per_bit_ratio'])} |",

@@ -67,6 +67,10 @@ class ExperimentRecord:
     """(R,) best noise-free in-class energy with d ≤ d_max [J]; NaN where not searched."""
     best_policy_length_m: FloatArray
     """(R,) that tour's length [m]; NaN where not searched."""
+    exploit_energy_j: FloatArray
+    """(A, R) node energy of the learned mean policy flown after each run's last trial [J]."""
+    exploit_length_m: FloatArray
+    """(A, R) that tour's length [m]."""
     samples: tuple[SampleTour, ...] = field(default=())
     """Last-trial trajectories of the last run (experiment 0 only)."""
 
@@ -101,6 +105,10 @@ class LabResults:
     best_policy_j: FloatArray
     best_policy_length_m: FloatArray
     """(E, R) each."""
+    exploit_energy_j: FloatArray
+    """(E, A, R) the learned mean policy's tour after each run [J] (`ExperimentRecord`)."""
+    exploit_length_m: FloatArray
+    """(E, A, R) [m]."""
     samples: tuple[SampleTour, ...]
     rho: float = 3.0
     """Overrun exponent ρ of eq. (7), for the cost ratio."""
@@ -124,6 +132,21 @@ class LabResults:
         """
         over_m = np.maximum(0.0, self.length_m - self.d_max_m[:, None, :, None])
         return (self.energy_j + over_m**self.rho) / self.reference_energy_j[:, None, :, None]
+
+    @property
+    def exploit_energy_ratio(self) -> FloatArray:
+        """(E, A, R) the exploit tour's energy over the run's Reference tour energy."""
+        return self.exploit_energy_j / self.reference_energy_j[:, None, :]
+
+    @property
+    def exploit_length_ratio(self) -> FloatArray:
+        """(E, A, R) the exploit tour's length over the run's Reference tour length."""
+        return self.exploit_length_m / self.reference_length_m[:, None, :]
+
+    @property
+    def exploit_overrun(self) -> np.ndarray:
+        """(E, A, R) bool: the exploit tour flew further than d_max."""
+        return self.exploit_length_m > self.d_max_m[:, None, :]
 
     @property
     def overrun(self) -> np.ndarray:

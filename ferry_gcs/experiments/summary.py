@@ -25,6 +25,7 @@ __all__ = [
     "run_windows",
     "summarise",
     "trial_windows",
+    "zero_crossings",
 ]
 
 META_ALGORITHMS = ("pgrl-mu", "autodetect", "transfer")
@@ -122,6 +123,64 @@ def _per_run(lab: LabResults, a: int, last: Window) -> dict[str, list[float]]:
         "overrun_fraction_last": mean_runs(lab.overrun.astype(np.float64)),
         "quality": [float(v) for v in lab.quality[:, a].mean(axis=0)],
         "shannon_efficiency": [float(v) for v in lab.shannon_efficiency[:, a].mean(axis=0)],
+        "exploit_energy_ratio": [float(v) for v in lab.exploit_energy_ratio[:, a].mean(axis=0)],
+        "exploit_overrun_fraction": [float(v) for v in
+                                     lab.exploit_overrun[:, a].mean(axis=0)],
+    }
+
+
+def _exploit(lab: LabResults, a: int, runs: dict[str, Window]) -> dict[str, Any]:
+    """The learned mean policy flown after each run (``job._fly_exploit``), per run window."""
+    out: dict[str, Any] = {}
+    for key, w in runs.items():
+        sel = (slice(None), a, w.index)
+        out[key] = {
+            "energy_ratio": float(lab.exploit_energy_ratio[sel].mean()),
+            "length_ratio": float(lab.exploit_length_ratio[sel].mean()),
+            "overrun_fraction": float(lab.exploit_overrun[sel].mean()),
+            "overruns": int(lab.exploit_overrun[sel].sum()),
+            "tours": int(lab.exploit_overrun[sel].size),
+        }
+    return out
+
+
+def _spread(lab: LabResults, a: int, runs: dict[str, Window],
+            trials: dict[str, Window]) -> dict[str, Any]:
+    """Per-experiment means in the late runs × last trials: their std, min and max over the
+    experiments (the problem-to-problem spread the paper's error bars show)."""
+    sel = (slice(None), a, runs["late"].index, trials["last21"].index)
+    out: dict[str, Any] = {}
+    for key, x in (("energy_ratio", lab.energy_ratio[sel]),
+                   ("overrun_fraction", lab.overrun[sel].astype(np.float64))):
+        per_exp = x.mean(axis=(1, 2))
+        out[key] = {"std": float(per_exp.std()), "min": float(per_exp.min()),
+                    "max": float(per_exp.max()), "per_experiment": [float(v) for v in per_exp]}
+    return out
+
+
+def zero_crossings(theta_meta: FloatArray) -> dict[str, Any]:
+    """Where each learned metapolicy's mean action changes sign, per experiment.
+
+    ΔP_target = tanh(w·s + b) crosses 0 at s = −b/w (eq. 22: 0.947, raising P_target past
+    it); ``p_target_shape`` = the share of experiments with w > 0 and a crossing in
+    [0.6, 1.1] (issue #12's target for eq. 22's shape).
+
+    Parameters
+    ----------
+    theta_meta : ndarray, shape (E, 2, 2)
+        Θ of every experiment (row 0 weights, row 1 biases; columns P_target, R_T).
+    """
+    w, b = theta_meta[:, 0, :], theta_meta[:, 1, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = np.where(w != 0.0, -b / w, np.nan)
+    shape = (w[:, 0] > 0.0) & (cross[:, 0] >= 0.6) & (cross[:, 0] <= 1.1)
+    return {
+        "p_target_weight": [float(v) for v in w[:, 0]],
+        "p_target_crossing": [float(v) for v in cross[:, 0]],
+        "rt_crossing": [float(v) for v in cross[:, 1]],
+        "p_target_shape": float(shape.mean()),
+        "p_target_crossing_median": float(np.nanmedian(cross[:, 0])) if np.isfinite(
+            cross[:, 0]).any() else math.nan,
     }
 
 
@@ -131,6 +190,7 @@ def _metapolicy(lab: LabResults, a: int) -> dict[str, Any]:
     shown = sorted({min(8, n_runs), n_runs})
     actions = metapolicy_action(lab.theta_meta[:, a], np.array(_DIST_RATIOS)).mean(axis=0)
     return {
+        "zero_crossings": zero_crossings(lab.theta_meta[:, a, -1]),
         "dist_ratio": list(_DIST_RATIOS),
         "runs": shown,
         "mean_action": {str(r): [[float(v) for v in row] for row in actions[r - 1]]
@@ -194,6 +254,8 @@ def summarise(lab: LabResults) -> dict[str, Any]:
         "curves": {algo: _curves(lab, a, runs) for a, algo in enumerate(lab.algorithms)},
         "per_run": {algo: _per_run(lab, a, trials["last21"])
                     for a, algo in enumerate(lab.algorithms)},
+        "exploit": {algo: _exploit(lab, a, runs) for a, algo in enumerate(lab.algorithms)},
+        "spread": {algo: _spread(lab, a, runs, trials) for a, algo in enumerate(lab.algorithms)},
         "metapolicy": {algo: _metapolicy(lab, a) for a, algo in enumerate(lab.algorithms)
                        if algo in META_ALGORITHMS},
     }

@@ -12,7 +12,8 @@ from ferry_gcs.experiments.job import JobSpec, run_job
 from ferry_gcs.experiments.protocols import protocol
 
 RECORD_FIELDS = ("energy_j", "length_m", "reference_energy_j", "reference_length_m", "d_max_m",
-                 "quality", "theta_meta", "shannon_efficiency", "oracle_reference_j")
+                 "quality", "theta_meta", "shannon_efficiency", "oracle_reference_j",
+                 "exploit_energy_j", "exploit_length_m")
 
 
 def _spec(n_trials: int = 6, **kw) -> JobSpec:
@@ -57,8 +58,9 @@ def test_reuse_gives_the_same_records_and_skips_the_repeats(
         for f in RECORD_FIELDS:
             assert np.array_equal(getattr(a, f), getattr(b, f)), f
     # Per run: one Reference batch (2 lanes), then 6 trials × 2 experiments × 6 algorithms, less
-    # the 2 Reference lanes on trials 1-4 (they fly on trial 0 and on the recorded last one).
-    per_run = [2] + [12] + [10] * 4 + [12]
+    # the 2 Reference lanes on trials 1-4 (they fly on trial 0 and on the recorded last one),
+    # then the exploit batch: every lane's learned mean policy once.
+    per_run = [2] + [12] + [10] * 4 + [12] + [12]
     assert lanes_flown == per_run * 2
 
 

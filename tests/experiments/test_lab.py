@@ -70,6 +70,13 @@ def test_smoke_run_writes_results_summary_and_plots(smoke: tuple[int, Path]) -> 
     assert set(body["plots"]) == {p.name for p in out.glob("*.png")}
     md = (out / "summary.md").read_text()
     assert "| pgrl-mu |" in md and "water-filling oracle" in md
+    assert "## Exploit" in md and "## Learned metapolicy" in md
+    z = body["metapolicy"]["pgrl-mu"]["zero_crossings"]
+    assert len(z["p_target_crossing"]) == 2 and 0.0 <= z["p_target_shape"] <= 1.0
+    assert body["exploit"]["reference"]["late"] == {
+        "energy_ratio": 1.0, "length_ratio": 1.0, "overrun_fraction": 0.0, "overruns": 0,
+        "tours": 4}  # 2 experiments × runs 9-10
+    assert len(body["spread"]["pgrl"]["energy_ratio"]["per_experiment"]) == 2
 
 
 def test_algorithms_flag_flies_a_subset_with_the_same_numbers(
@@ -87,6 +94,23 @@ def test_algorithms_flag_flies_a_subset_with_the_same_numbers(
     assert "--algorithms reference,pgrl,cma-es" in sub["command"]
 
 
+def test_variants_and_paper_config_on_the_command_line(tmp_path: Path) -> None:
+    code = main(["experiment", "single-node", "--experiments", "1", "--runs", "2",
+                 "--trials", "8", "--seed", "2", "--out", str(tmp_path), "--quiet",
+                 "--algorithms", "autodetect/paper,pgrl-mu/plain,autodetect",
+                 "--search-runs", "0"])  # fmt: skip
+    assert code == 0
+    body = json.loads((tmp_path / "results.json").read_text())
+    assert body["algorithms"] == ["reference", "pgrl-mu/plain", "autodetect", "autodetect/paper"]
+    paper = tmp_path / "paper"
+    assert main(["experiment", "single-node", "--experiments", "1", "--runs", "2", "--trials",
+                 "8", "--seed", "2", "--out", str(paper), "--quiet", "--algorithms",
+                 "autodetect", "--search-runs", "0", "--config", "paper"]) == 0
+    lit = json.loads((paper / "results.json").read_text())
+    assert lit["summary"]["autodetect"] == body["summary"]["autodetect/paper"]
+    assert lit["command"].endswith("--config paper")
+
+
 def test_unknown_algorithm_exits_2_with_one_line(tmp_path: Path,
                                                  capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["experiment", "transfer", "--out", str(tmp_path), "--quiet",
@@ -94,6 +118,11 @@ def test_unknown_algorithm_exits_2_with_one_line(tmp_path: Path,
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "'autodetect'" in err[0] and "transfer" in err[0]
+    for bad, word in (("pgrl-mu/newton", "newton"), ("reference/plain", "reference/plain")):
+        assert main(["experiment", "single-node", "--out", str(tmp_path), "--quiet",
+                     "--algorithms", bad]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and word in err[0]
 
 
 def test_bad_sizes_exit_2_with_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -121,6 +150,43 @@ def test_an_algorithm_does_not_depend_on_its_companions() -> None:
     a, b = run_lab(full, **kw), run_lab(alone, **kw)
     assert np.array_equal(a.energy_j[:, 2], b.energy_j[:, 1])
     assert np.array_equal(a.reference_energy_j, b.reference_energy_j)
+
+
+def test_a_variant_lane_is_its_base_under_the_variant_config() -> None:
+    # pgrl-mu/plain flies pgrl-mu with Θ's plain step on the base's own seeds: exactly the
+    # numbers of pgrl-mu in a protocol whose config is plain, and the base lane is unchanged.
+    base = dataclasses.replace(protocol("single-node"), algorithms=("reference", "pgrl-mu"))
+    both = dataclasses.replace(base, algorithms=("reference", "pgrl-mu", "pgrl-mu/plain"))
+    plain = protocol("single-node", meta_step_rule="plain")
+    plain = dataclasses.replace(plain, algorithms=("reference", "pgrl-mu"))
+    kw = {"seed": 3, "n_experiments": 2, "n_runs": 3, "n_trials": 12, "search_runs": 0}
+    b, v, p = run_lab(base, **kw), run_lab(both, **kw), run_lab(plain, **kw)
+    for f in ("energy_j", "length_m", "theta_meta", "exploit_energy_j"):
+        assert np.array_equal(getattr(v, f)[:, 1], getattr(b, f)[:, 1]), f
+        assert np.array_equal(getattr(v, f)[:, 2], getattr(p, f)[:, 1]), f
+    # The two rules part after run 1's Θ update: the same first run, different Θ after it.
+    assert np.array_equal(v.energy_j[:, 1, 0], v.energy_j[:, 2, 0])
+    assert not np.allclose(v.theta_meta[:, 1, 0], v.theta_meta[:, 2, 0])
+
+
+def test_exploit_lanes_fly_each_learned_mean_policy() -> None:
+    spec = dataclasses.replace(protocol("single-node"),
+                               algorithms=("reference", "half-power", "pgrl"))
+    kw = {"seed": 8, "n_experiments": 2, "n_runs": 2, "n_trials": 16, "search_runs": 0}
+    lab = run_lab(spec, **kw)
+    # Reference's mean policy is the Reference tour itself.
+    np.testing.assert_array_equal(lab.exploit_energy_j[:, 0], lab.reference_energy_j)
+    np.testing.assert_array_equal(lab.exploit_length_m[:, 0], lab.reference_length_m)
+    # Half-power at σ = 0 with its learned waypoints: no draw, so every learner's exploit tour
+    # can be flown again from its plan (here: the same numbers through a fresh lab).
+    again = run_lab(spec, **kw)
+    np.testing.assert_array_equal(again.exploit_energy_j, lab.exploit_energy_j)
+    body = summarise(lab)
+    x = body["exploit"]["pgrl"]["late"]
+    assert x["tours"] == 2 and 0 <= x["overruns"] <= 2
+    assert x["energy_ratio"] == pytest.approx(float(lab.exploit_energy_ratio[:, 2, 1].mean()))
+    # Without exploration noise the learned PGRL policy spends less than its noisy trials.
+    assert lab.exploit_energy_ratio[:, 2].mean() < lab.energy_ratio[:, 2, :, -4:].mean()
 
 
 def test_protocol_radio_reaches_every_problem() -> None:

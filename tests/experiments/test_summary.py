@@ -74,7 +74,8 @@ def _lab(energy: np.ndarray, length: np.ndarray, ref_e: np.ndarray, ref_l: np.nd
         shannon_efficiency=np.full((n_e, n_a, n_r), 0.5), per_bit_bound_j=z + 1.0,
         flight_time_bound_j=z + 2.0, oracle_reference_j=z + 3.0,
         best_policy_j=np.full_like(z, np.nan),
-        best_policy_length_m=np.full_like(z, np.nan), samples=())  # fmt: skip
+        best_policy_length_m=np.full_like(z, np.nan),
+        exploit_energy_j=energy[..., -1], exploit_length_m=length[..., -1], samples=())  # fmt: skip
 
 
 def test_summary_ratios_by_hand() -> None:
