@@ -13,6 +13,7 @@ from ferry_gcs.errors import ConfigError
 from ferry_gcs.experiments.protocols import PROTOCOLS, VARIANTS, protocol, split_variant
 from ferry_gcs.experiments.report import write_outputs
 from ferry_gcs.experiments.runner import run_lab
+from ferry_gcs.experiments.summary import window_title
 from ferry_gcs.learning.config import PAPER_LITERAL
 
 __all__ = ["HELP", "add_arguments", "main"]
@@ -126,9 +127,10 @@ def main(args: argparse.Namespace) -> int:
     wall_s = time.perf_counter() - t0
     body = write_outputs(lab, args.out, command=command)
     if not args.quiet:
-        late = body["windows"]["runs"]["late"]
-        print(f"{args.name}: {total} experiment-trials in {wall_s:.1f} s; late runs "
-              f"{late[0]}–{late[1]}, last trials (energy/Ref, length/Ref, overrun):")
+        late = window_title("late", body["windows"]["runs"]["late"])
+        last = window_title("last21", body["windows"]["trials"]["last21"])
+        print(f"{args.name}: {total} experiment-trials in {wall_s:.1f} s; {late}, {last} "
+              f"(energy/Ref, length/Ref, overrun fraction):")
         for algo in body["algorithms"]:
             s = body["summary"][algo]["late"]["last21"]
             x = body["exploit"][algo]["late"]

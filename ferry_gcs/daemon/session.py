@@ -255,20 +255,70 @@ def _request_position_stream(vehicle: Any, interval_s: float) -> None:
 
 
 def draw_plots(store: RunStore, mission: MissionSpec, trials: Sequence[dict[str, Any]],
-               reference: dict[str, Any]) -> None:
-    """learning.png and trajectory.png (Reference and last trial, from received telemetry)."""
-    from ferry_gcs.daemon.plots import plot_learning, plot_trajectory  # matplotlib: slow import
+               reference: dict[str, Any], *, world: Path | None = None) -> None:
+    """learning.png and trajectory.png (Reference and last tour, from received telemetry).
 
+    ``world``: the world file the bundled SITL flew (default: the mission's ``world:``), read
+    for the true node positions only; a run against a real vehicle has none to draw.
+    """
+    from ferry_gcs.daemon.plots import (  # matplotlib: slow import
+        LearningSeries,
+        TrajectoryView,
+        plot_learning,
+        plot_trajectory,
+    )
+
+    seeds = store.seeds() if store.file(SEEDS).exists() else {}
+    algorithm = str(seeds.get("algorithm", "?"))
+    ref_len = float(reference["length_m"])
     if trials:
-        plot_learning(store.file("learning.png"), trials, reference,
-                      d_max_m=float(reference["d_max_m"]))
+        plot_learning(store.file("learning.png"), LearningSeries(
+            trial=[int(t["trial"]) + 1 for t in trials],
+            energy_ratio=[t["summary"]["energy_ratio"] for t in trials],
+            length_ratio=[t["summary"]["length_ratio"] for t in trials],
+            overrun=[bool(t["summary"]["overrun"]) for t in trials],
+            d_max_ratio=float(reference["d_max_m"]) / ref_len,
+            reference_energy_j=float(reference["energy_j"]), reference_length_m=ref_len,
+            algorithm=algorithm, mission=mission.name))
     fixes = position_fixes(store.file(TLOG), mission.origin)
     tracks = {"Reference": track_between(fixes, *reference["wall_s"])}
-    waypoints = reference["setup"]["waypoints_m"]
+    learned = flown = reference["setup"]["waypoints_m"]
+    title = f"{algorithm} on {mission.name}: the Reference tour"
     if trials:
         last = trials[-1]
-        tracks[f"trial {last['trial']}"] = track_between(fixes, *last["wall_s"])
-        waypoints = last["theta_waypoints_after_m"]
-    plot_trajectory(store.file("trajectory.png"), tracks,
-                    nodes_m=[n.assumed_position_m for n in mission.nodes],
-                    waypoints_m=waypoints, start_m=mission.start_m, end_m=mission.end_m)
+        n = int(last["trial"]) + 1
+        tracks[f"tour {n} (last)"] = track_between(fixes, *last["wall_s"])
+        learned, flown = last["theta_waypoints_after_m"], last["setup"]["waypoints_m"]
+        title = (f"{algorithm} on {mission.name}: tour {n} (last), energy "
+                 f"{last['summary']['energy_ratio']:.2f}, length "
+                 f"{last['summary']['length_ratio']:.2f} (× Reference)")
+    fence = mission.geofence
+    bundled = seeds.get("sitl") is not None
+    true_m = true_node_positions(world or mission.world_path, mission) if bundled else None
+    plot_trajectory(store.file("trajectory.png"), TrajectoryView(
+        tracks=tracks, nodes_assumed_m=[n.assumed_position_m for n in mission.nodes],
+        nodes_true_m=true_m, learned_m=learned, flown_m=flown,
+        loiter_radius_m=mission.loiter_radius_m, start_m=mission.start_m, end_m=mission.end_m,
+        fence_polygon_m=fence.polygon_m if fence is not None else (),
+        fence_radius_m=fence.max_radius_m if fence is not None else None,
+        title=title, node_ids=mission.node_ids))
+
+
+def true_node_positions(world: Path | None, mission: MissionSpec
+                        ) -> list[tuple[float, float]] | None:
+    """The true (x, y) [m] of the mission's nodes (mission order) from a world file, or None.
+
+    Read as plain YAML for the figure only (the learner never sees it); None when the file is
+    missing, unreadable or lacks one of the mission's nodes.
+    """
+    if world is None or not Path(world).is_file():
+        return None
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(world).read_text(encoding="utf-8"))
+        by_id = {str(n["id"]): (float(n["position_m"][0]), float(n["position_m"][1]))
+                 for n in data["nodes"]}
+        return [by_id[i] for i in mission.node_ids]
+    except (OSError, yaml.YAMLError, KeyError, TypeError, IndexError, ValueError):
+        return None

@@ -9,7 +9,7 @@ from typing import Any
 
 from ferry_gcs.experiments import plots
 from ferry_gcs.experiments.results import LabResults
-from ferry_gcs.experiments.summary import summarise
+from ferry_gcs.experiments.summary import summarise, window_title
 
 __all__ = ["summary_markdown", "write_outputs"]
 
@@ -31,7 +31,7 @@ def _fmt(x: float | None, digits: int = 3) -> str:
 
 def _window_table(body: dict[str, Any], runs: str, trials: str) -> list[str]:
     rw, tw = body["windows"]["runs"][runs], body["windows"]["trials"][trials]
-    lines = [f"### runs {rw[0]}–{rw[1]} ({runs}), trials {tw[0]}–{tw[1]} ({trials})", "",
+    lines = [f"### {window_title(runs, rw)}, {window_title(trials, tw)}", "",
              "| algorithm | energy / Ref | length / Ref | overrun fraction | cost / Ref | "
              "Shannon eff. (last trial) | energy / best policy |",
              "|---|---|---|---|---|---|---|"]
@@ -56,14 +56,15 @@ def _exploit_table(body: dict[str, Any]) -> list[str]:
     for algo in body["algorithms"]:
         for runs, w in body["windows"]["runs"].items():
             x = body["exploit"][algo][runs]
-            lines.append(f"| {algo} | {w[0]}–{w[1]} ({runs}) | {_fmt(x['energy_ratio'])} | "
+            lines.append(f"| {algo} | {window_title(runs, w)} | {_fmt(x['energy_ratio'])} | "
                          f"{_fmt(x['length_ratio'])} | {x['overruns']} / {x['tours']} |")
     return [*lines, ""]
 
 
 def _spread_and_metapolicy(body: dict[str, Any]) -> list[str]:
     rw, tw = body["windows"]["runs"]["late"], body["windows"]["trials"]["last21"]
-    lines = [f"## Spread over experiments (runs {rw[0]}–{rw[1]}, trials {tw[0]}–{tw[1]})", "",
+    lines = [f"## Spread over experiments ({window_title('late', rw)}, "
+             f"{window_title('last21', tw)})", "",
              "Per-experiment means: std over the experiments [min, max].", "",
              "| algorithm | energy / Ref | overrun fraction |", "|---|---|---|"]
     for algo in body["algorithms"]:

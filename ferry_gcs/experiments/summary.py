@@ -10,6 +10,7 @@ runs/trials in the window of each trial's value over the Reference tour's on the
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,6 +26,7 @@ __all__ = [
     "run_windows",
     "summarise",
     "trial_windows",
+    "window_title",
     "zero_crossings",
 ]
 
@@ -66,6 +68,19 @@ def trial_windows(n_trials: int) -> dict[str, Window]:
     else:
         first = last = max(1, n_trials // 5)
     return {"first20": Window(0, first), "last21": Window(n_trials - last, n_trials)}
+
+
+_WINDOW_NAMES = {"early": ("run", "early"), "late": ("run", "late"),
+                 "first20": ("trial", "first"), "last21": ("trial", "last")}
+
+
+def window_title(key: str, bounds: Sequence[int]) -> str:
+    """A window as a reader names it: "runs 1–20 (early)", "run 1 (early)", "trials 33–40
+    (last 8)", from its results.json key and its 1-based [first, last]."""
+    noun, where = _WINDOW_NAMES[key]
+    first, last = int(bounds[0]), int(bounds[1])
+    span = f"{noun} {first}" if first == last else f"{noun}s {first}–{last}"
+    return f"{span} ({where})" if noun == "run" else f"{span} ({where} {last - first + 1})"
 
 
 def metapolicy_action(theta_meta: FloatArray, dist_ratio: FloatArray) -> FloatArray:
