@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ferry_gcs.config import load_mission
-from ferry_gcs.daemon.records import proposal_from_dict
+from ferry_gcs.daemon.records import TrialRecord
 from ferry_gcs.daemon.session import RunOptions, run_session
 from ferry_gcs.daemon.store import RunStore
 from ferry_gcs.experiments.bridge import fly_plan, plan_from_proposal
@@ -74,10 +74,10 @@ def _mavlink_run(trials: int, out: Path) -> tuple[float, list[dict], float]:
     return tours_per_s, outcome.trials, total_s
 
 
-def _lab_rate(trials: list[dict], d_max_m: float) -> float:
+def _lab_rate(trials: list[TrialRecord], d_max_m: float) -> float:
     mission = load_mission(MISSION)
     world = load_world(mission.world_path).world
-    plans = [plan_from_proposal(mission, world, proposal_from_dict(t["proposal"]),
+    plans = [plan_from_proposal(mission, world, t.proposal,
                                 d_max_m=d_max_m) for t in trials]
     best_s = math.inf
     for _ in range(_LAB_PASSES):

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ferry_gcs.config import MissionSpec, load_mission
-from ferry_gcs.daemon.records import proposal_to_dict, report_from_dict, total_energy_j
+from ferry_gcs.daemon.records import ReferenceTour, TrialRecord, proposal_to_dict, total_energy_j
 from ferry_gcs.daemon.service import problem_info
 from ferry_gcs.daemon.store import MISSION, RunStore
 from ferry_gcs.errors import ConfigError
@@ -38,8 +38,8 @@ class ReplayResult:
     """One line per divergence (empty: every update reproduced exactly)."""
     final_state_matches: bool | None
     """Agent state after the replay == the checkpoint's (None without a checkpoint)."""
-    records: tuple[dict[str, Any], ...]
-    reference: dict[str, Any]
+    records: tuple[TrialRecord, ...]
+    reference: ReferenceTour
     mission: MissionSpec
 
     @property
@@ -69,34 +69,36 @@ def replay_run(run_dir: Path) -> ReplayResult:
     """Re-run the learner over ``run_dir``'s trials.jsonl and compare every update."""
     store = RunStore(run_dir)
     seeds = store.seeds()
-    reference = store.read_json("reference.json")
+    reference = store.reference()
     if reference is None:
         ref = store.file("reference.json")
         raise ConfigError(f"{ref}: missing: the run flew no Reference tour")
     mission = load_mission(store.file(MISSION))
     records = store.trials()
     agent = make_agent(str(seeds["algorithm"]), mission.learner, seed=int(seeds["gcs"]))
-    agent.start_run(problem_info(mission, d_max_m=float(reference["d_max_m"]),
-                                 reference_energy_j=float(reference["energy_j"])))
+    agent.start_run(problem_info(mission, d_max_m=float(reference.d_max_m),
+                                 reference_energy_j=float(reference.energy_j)))
     bad: list[str] = []
     for rec in records:
+        logged = rec.to_dict()
         proposal = _norm(proposal_to_dict(agent.propose()))
-        if proposal != rec["proposal"]:
-            bad.append(f"trial {rec['trial']}: proposal: "
-                       + _first_difference(proposal, rec["proposal"]))
-        update = _norm(agent.observe(report_from_dict(rec["report"])).as_dict())
-        if rec["report"]["aborted"]:
+        if proposal != logged["proposal"]:
+            bad.append(f"trial {rec.trial}: proposal: "
+                       + _first_difference(proposal, logged["proposal"]))
+        update = _norm(agent.observe(rec.report).as_dict())
+        if rec.report.aborted:
             agent.discard()  # a d_hardmax trial: logged unlearned, the daemon drew afresh
-        if update != rec["update"]:
-            bad.append(f"trial {rec['trial']}: update: " + _first_difference(update, rec["update"]))
-    cp = store.read_json("checkpoint.json")
+        if update != logged["update"]:
+            bad.append(f"trial {rec.trial}: update: " + _first_difference(update, logged["update"]))
+    cp = store.checkpoint()
     matches: bool | None = None
     if cp is not None:
-        if cp.get("run_ended"):
+        if cp.run_ended:
             run_update = _norm(agent.end_run().as_dict())
-            if run_update != cp.get("run_update"):
-                bad.append("end of run: " + _first_difference(run_update, cp.get("run_update")))
-        matches = _norm(agent.state()) == cp["agent"] and int(cp["trials_done"]) == len(records)
+            logged_end = None if cp.run_update is None else _norm(cp.run_update.as_dict())
+            if run_update != logged_end:
+                bad.append("end of run: " + _first_difference(run_update, logged_end))
+        matches = _norm(agent.state()) == cp.agent and int(cp.trials_done) == len(records)
     return ReplayResult(trials=len(records), mismatches=tuple(bad), final_state_matches=matches,
                         records=tuple(records), reference=reference, mission=mission)
 
@@ -130,14 +132,14 @@ def parse_rescore(text: str, *, d_max_m: float, rho: float) -> tuple[float, floa
     return d_max_m, rho
 
 
-def rescore(records: Sequence[dict[str, Any]], *, d_max_m: float, rho: float) -> Rescored:
+def rescore(records: Sequence[TrialRecord], *, d_max_m: float, rho: float) -> Rescored:
     """Eq. (7) for every logged tour under (d_max_m, ρ)."""
-    reports = [report_from_dict(r["report"]) for r in records]
+    reports = [r.report for r in records]
     return Rescored(d_max_m=d_max_m, rho=rho,
                     rewards=tuple(tour_reward(rep, d_max_m, rho=rho) for rep in reports),
                     overruns=sum(rep.length_m > d_max_m for rep in reports))
 
 
-def energy_ratios(records: Sequence[dict[str, Any]], reference: dict[str, Any]) -> list[float]:
+def energy_ratios(records: Sequence[TrialRecord], reference: ReferenceTour) -> list[float]:
     """Σ E_j / the Reference's per logged tour."""
-    return [total_energy_j(report_from_dict(r["report"])) / reference["energy_j"] for r in records]
+    return [total_energy_j(r.report) / reference.energy_j for r in records]

@@ -34,15 +34,15 @@ def main(args: argparse.Namespace) -> int:
         print(f"energy/Reference: trials 1-{w} {sum(ratios[:w]) / w:.3f}, "
               f"trials {n - w + 1}-{n} {sum(ratios[-w:]) / w:.3f}")
     if args.rescore:
-        d_max_m, rho = parse_rescore(args.rescore, d_max_m=float(result.reference["d_max_m"]),
+        d_max_m, rho = parse_rescore(args.rescore, d_max_m=float(result.reference.d_max_m),
                                      rho=result.mission.learner.rho)
         scored = rescore(result.records, d_max_m=d_max_m, rho=rho)
         mean = sum(scored.rewards) / max(1, len(scored.rewards))
         print(f"rescored with d_max={d_max_m:g} m, rho={rho:g}: mean reward {mean:.1f}, "
               f"{scored.overruns} of {len(scored.rewards)} tours over d_max")
         for rec, r in zip(result.records, scored.rewards, strict=True):
-            before = rec["update"]["reward"]
-            print(f"  trial {rec['trial'] + 1:>4}: reward {before:12.1f} -> {r:12.1f}")
+            before = rec.update.reward
+            print(f"  trial {rec.trial + 1:>4}: reward {before:12.1f} -> {r:12.1f}")
     if not args.no_plots:
         draw_plots(RunStore(args.run_dir), result.mission, list(result.records), result.reference)
     return 0 if result.ok else 1

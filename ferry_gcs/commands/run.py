@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ferry_gcs.daemon.service import TrialSummary
+from ferry_gcs.daemon.records import TrialSummary
 from ferry_gcs.daemon.session import RunOptions, RunOutcome, run_session
 from ferry_gcs.errors import ConfigError
 from ferry_gcs.learning import Algorithm
@@ -89,17 +89,18 @@ def summary_table(outcome: RunOutcome) -> str:
     ref = outcome.reference
     n = len(trials)
     w = max(1, min(20, n // 2 or 1))
-    rows = [("Reference", [{"summary": {"energy_ratio": 1.0, "length_ratio": 1.0,
-                                        "overrun": False}}])]
+    rows: list[tuple[str, list[tuple[float, float, bool]]]] = [("Reference", [(1.0, 1.0, False)])]
     if trials:
-        rows += [(f"trials 1-{w}", trials[:w]), (f"trials {n - w + 1}-{n}", trials[-w:])]
-    lines = [f"Reference: {ref['energy_j']:.1f} J, {ref['length_m']:.2f} m; "
+        ratios = [(t.summary.energy_ratio, t.summary.length_ratio, t.summary.overrun)
+                  for t in trials]
+        rows += [(f"trials 1-{w}", ratios[:w]), (f"trials {n - w + 1}-{n}", ratios[-w:])]
+    lines = [f"Reference: {ref.energy_j:.1f} J, {ref.length_m:.2f} m; "
              f"d_max {outcome.d_max_m:.2f} m",
              f"{'window':<16}{'energy/Ref':>12}{'length/Ref':>12}{'overruns':>10}"]
     for label, chunk in rows:
-        e = sum(t["summary"]["energy_ratio"] for t in chunk) / len(chunk)
-        d = sum(t["summary"]["length_ratio"] for t in chunk) / len(chunk)
-        over = sum(bool(t["summary"]["overrun"]) for t in chunk)
+        e = sum(c[0] for c in chunk) / len(chunk)
+        d = sum(c[1] for c in chunk) / len(chunk)
+        over = sum(bool(c[2]) for c in chunk)
         lines.append(f"{label:<16}{e:>12.3f}{d:>12.3f}{over:>10d}")
     lines.append(f"run folder: {outcome.store.path}")
     return "\n".join(lines)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ferry_gcs.config import load_mission
+from ferry_gcs.daemon.records import ReferenceTour
 from ferry_gcs.daemon.store import MISSION, RunStore
 from ferry_gcs.daemon.tour_setup import items_to_dicts
 from ferry_gcs.errors import ConfigError
@@ -39,10 +40,10 @@ def learned_tour(store: RunStore) -> tuple[MissionTour, str]:
     reference = _reference(store)
     trials = store.trials()
     if trials:
-        waypoints = trials[-1]["theta_waypoints_after_m"]
-        source = f"theta_w after trial {trials[-1]['trial'] + 1}"
+        waypoints = [list(w) for w in trials[-1].theta_waypoints_after_m]
+        source = f"theta_w after trial {trials[-1].trial + 1}"
     else:
-        waypoints = reference["setup"]["waypoints_m"]
+        waypoints = reference.waypoints_m
         source = "Reference waypoints (no trial yet)"
     pts = [(float(x), float(y)) for x, y in waypoints]
     if mission.geofence is not None:
@@ -57,14 +58,14 @@ def learned_mission_items(store: RunStore) -> LearnedMission:
     """Items of the latest learned mission: θ_w after the last trial (Reference before any)."""
     tour, source = learned_tour(store)
     reference = _reference(store)
-    speed = reference["length_m"] / reference["duration_s"] if reference["duration_s"] else 0.0
+    speed = reference.length_m / reference.duration_s if reference.duration_s else 0.0
     return LearnedMission(items=items_to_dicts(tour_to_items(tour)),
                           home_alt_amsl_m=tour.origin.alt_m, cruise_speed_mps=speed,
                           source=source)
 
 
-def _reference(store: RunStore) -> dict[str, Any]:
-    reference = store.read_json("reference.json")
+def _reference(store: RunStore) -> ReferenceTour:
+    reference = store.reference()
     if reference is None:
         raise ConfigError(f"{store.file('reference.json')}: missing: nothing flown yet")
     return reference

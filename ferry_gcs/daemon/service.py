@@ -23,7 +23,6 @@ leaves the checkpoint at k, and the same proposal is flown again under the same 
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 import math
@@ -39,9 +38,13 @@ from ferry_gcs.daemon.flight import FlightResult, HeartbeatWatch, TourAborted, V
 from ferry_gcs.daemon.metrics import MetricsWriter
 from ferry_gcs.daemon.node_checks import ReportComponents, req_mismatches, req_warning
 from ferry_gcs.daemon.records import (
+    CHECKPOINT_VERSION,
+    Checkpoint,
+    PushedParams,
+    ReferenceTour,
+    TrialRecord,
+    TrialSummary,
     proposal_to_dict,
-    report_from_dict,
-    report_to_dict,
     total_energy_j,
 )
 from ferry_gcs.daemon.store import METRICS, ResumePoint, RunStore
@@ -53,14 +56,13 @@ from ferry_gcs.daemon.tour_setup import (
     tour_setup,
 )
 from ferry_gcs.errors import ConfigError, FerryError, LinkError
-from ferry_gcs.learning import Agent, ProblemInfo, make_agent
+from ferry_gcs.learning import Agent, ProblemInfo, TrialUpdate, make_agent
+from ferry_gcs.learning.records import Rows, RunUpdate, rows
 from ferry_gcs.learning.trial import PowerParams, Proposal, TourReport
 
-__all__ = ["DaemonSettings", "LearningDaemon", "RunFailed", "TrialSummary", "reference_proposal"]
+__all__ = ["DaemonSettings", "LearningDaemon", "RunFailed", "reference_proposal"]
 
 log = logging.getLogger(__name__)
-
-CHECKPOINT_VERSION = 1
 
 
 class RunFailed(FerryError):
@@ -82,27 +84,6 @@ class DaemonSettings:
     """Watchdog on following one tour [s wall]."""
     vehicle_return_s: float = 30.0
     """How long to wait for the vehicle's HEARTBEAT after a link failure [s]."""
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class TrialSummary:
-    """One line of the per-tour output."""
-
-    trial: int
-    energy_j: float
-    length_m: float
-    energy_ratio: float
-    """Σ E_j / the Reference tour's Σ E_j."""
-    length_ratio: float
-    """d / the Reference tour's d."""
-    overrun: bool
-    """d > d_max."""
-    reward: float
-    attempts: int
-
-    def as_dict(self) -> dict[str, Any]:
-        """Plain dict (the ``summary`` of a trials.jsonl record)."""
-        return dataclasses.asdict(self)
 
 
 def reference_proposal(mission: MissionSpec) -> Proposal:
@@ -164,7 +145,7 @@ class LearningDaemon:
         self.on_trial = on_trial
         self.before_attempt = before_attempt
         self.wall_clock = wall_clock
-        self.reference: dict[str, Any] | None = None
+        self.reference: ReferenceTour | None = None
         self.agent: Agent | None = None
         self.d_max_m = float("nan")
         self.metrics = MetricsWriter(store.file(METRICS))
@@ -178,7 +159,7 @@ class LearningDaemon:
 
     # -- the run ----------------------------------------------------------------------------
     def run(self, point: ResumePoint, *, on_mapped: Callable[[NodeMap], None] | None = None
-            ) -> list[dict[str, Any]]:
+            ) -> list[TrialRecord]:
         """Fly the Reference tour if needed, then trials until the total; return all records.
 
         ``on_mapped(node map)`` runs once the nodes are mapped, before anything flies (a fresh
@@ -188,7 +169,7 @@ class LearningDaemon:
         if on_mapped is not None:
             on_mapped(self.nodes)
         self.reference = point.reference or self.fly_reference()
-        self.d_max_m = float(self.reference["d_max_m"])
+        self.d_max_m = float(self.reference.d_max_m)
         trials = list(point.trials)
         self.agent = self._restore(point, trials)
         self.metrics.reset()
@@ -203,7 +184,7 @@ class LearningDaemon:
             self.store.flush()
         return trials
 
-    def fly_reference(self) -> dict[str, Any]:
+    def fly_reference(self) -> ReferenceTour:
         """Fly and record the Reference tour (radio OPPORTUNISTIC=0, nodes at full power)."""
         proposal = reference_proposal(self.mission)
         flight, attempts, setup = self.fly(lambda nodes: tour_setup(
@@ -213,18 +194,17 @@ class LearningDaemon:
         factor = self.mission.reference_factor
         d_max_m = (self.mission.d_max_m if self.mission.d_max_m is not None
                    else factor * rep.length_m)
-        reference = {
-            "tour_id": REFERENCE_TOUR_ID, "length_m": rep.length_m, "duration_s": rep.duration_s,
-            "energy_j": total_energy_j(rep), "d_max_m": float(d_max_m),
-            "reference_factor": factor, "attempts": attempts, "report": report_to_dict(rep),
-            "setup": setup.as_dict(), "wall_s": [flight.wall_start_s, flight.wall_end_s],
-        }
+        reference = ReferenceTour.from_dict(ReferenceTour(
+            tour_id=REFERENCE_TOUR_ID, length_m=rep.length_m, duration_s=rep.duration_s,
+            energy_j=total_energy_j(rep), d_max_m=float(d_max_m), reference_factor=factor,
+            attempts=attempts, report=rep, setup=setup.as_dict(),
+            wall_s=(flight.wall_start_s, flight.wall_end_s)).to_dict())
         self.store.write_reference(reference)
         log.info("Reference tour: %.2f m, %.1f J; d_max = %.2f m", rep.length_m,
-                 reference["energy_j"], d_max_m)
+                 reference.energy_j, d_max_m)
         return reference
 
-    def run_trial(self, index: int) -> dict[str, Any]:
+    def run_trial(self, index: int) -> TrialRecord:
         """One trial: propose → fly → learn → persist. Returns its trials.jsonl record."""
         assert self.agent is not None
         theta_before = self._learned_waypoints()
@@ -241,14 +221,13 @@ class LearningDaemon:
                         "%.1f m): logged, not learned; the next trial is a fresh draw", index,
                         flight.report.length_m, self.mission.d_hardmax_m)
             self.agent.discard()
-        record = self._record(index, proposal, setup, flight, update.as_dict(), attempts,
-                              theta_before)
+        record = self._record(index, proposal, setup, flight, update, attempts, theta_before)
         self.store.append_trial(record)
         # The trial is done (fsync'd line); its checkpoint is written while the next tour flies.
         self._checkpoint(index + 1, ended=False, background=True)
         self._dump_metrics(record)
         if self.on_trial is not None:
-            self.on_trial(TrialSummary(**record["summary"]))
+            self.on_trial(record.summary)
         return record
 
     # -- flying with retries ----------------------------------------------------------------
@@ -341,9 +320,9 @@ class LearningDaemon:
     def _problem(self) -> ProblemInfo:
         assert self.reference is not None
         return problem_info(self.mission, d_max_m=self.d_max_m,
-                            reference_energy_j=float(self.reference["energy_j"]))
+                            reference_energy_j=float(self.reference.energy_j))
 
-    def _restore(self, point: ResumePoint, trials: Sequence[dict[str, Any]]) -> Agent:
+    def _restore(self, point: ResumePoint, trials: Sequence[TrialRecord]) -> Agent:
         cp = point.checkpoint
         if cp is None:
             agent = make_agent(self.settings.algorithm, self.mission.learner,
@@ -351,14 +330,12 @@ class LearningDaemon:
             agent.start_run(self._problem())
             done = 0
         else:
-            if cp.get("version") != CHECKPOINT_VERSION:
-                raise ConfigError(f"{self.store.path}: checkpoint version {cp.get('version')!r}")
-            if cp["algorithm"] != self.settings.algorithm:
-                raise ConfigError(f"{self.store.path}: the run uses --algorithm {cp['algorithm']},"
+            if cp.algorithm != self.settings.algorithm:
+                raise ConfigError(f"{self.store.path}: the run uses --algorithm {cp.algorithm},"
                                   f" not {self.settings.algorithm}")
-            agent = Agent.from_state(cp["agent"])
-            done = int(cp["trials_done"])
-            if cp.get("run_ended") and self.settings.trials > done:
+            agent = Agent.from_state(cp.agent)
+            done = int(cp.trials_done)
+            if cp.run_ended and self.settings.trials > done:
                 raise ConfigError(f"{self.store.path}: the run ended after {done} trials; "
                                   f"--trials {self.settings.trials} cannot extend it")
         if len(trials) not in (done, done + 1):
@@ -369,82 +346,75 @@ class LearningDaemon:
             self._rederive(trials[-1])
         return agent
 
-    def _rederive(self, record: dict[str, Any]) -> None:
+    def _rederive(self, record: TrialRecord) -> None:
         """Re-observe the last logged trial whose checkpoint was lost in a crash."""
         assert self.agent is not None
+        logged = record.to_dict()
         proposal = self.agent.propose()
-        if _normalised(proposal_to_dict(proposal)) != record["proposal"]:
-            raise ConfigError(f"{self.store.path}: trial {record['trial']}: the restored agent "
+        if _normalised(proposal_to_dict(proposal)) != logged["proposal"]:
+            raise ConfigError(f"{self.store.path}: trial {record.trial}: the restored agent "
                               "proposes another tour than the one logged")
-        update = self.agent.observe(report_from_dict(record["report"]))
-        if record["report"]["aborted"]:
+        update = self.agent.observe(record.report)
+        if record.report.aborted:
             self.agent.discard()  # a d_hardmax trial: logged, never learned
-        if _normalised(update.as_dict()) != record["update"]:
-            raise ConfigError(f"{self.store.path}: trial {record['trial']}: re-observing the "
+        if _normalised(update.as_dict()) != logged["update"]:
+            raise ConfigError(f"{self.store.path}: trial {record.trial}: re-observing the "
                               "logged report gives another update than the one logged")
-        log.info("resume: re-derived the checkpoint of trial %d from trials.jsonl", record["trial"])
-        self._checkpoint(int(record["trial"]) + 1, ended=False)
+        log.info("resume: re-derived the checkpoint of trial %d from trials.jsonl", record.trial)
+        self._checkpoint(int(record.trial) + 1, ended=False)
 
-    def _dump_metrics(self, rec: dict[str, Any]) -> None:
-        s, u = rec["summary"], rec["update"]
+    def _dump_metrics(self, rec: TrialRecord) -> None:
+        s, u = rec.summary, rec.update
         for key in ("energy_j", "length_m", "energy_ratio", "length_ratio", "reward"):
-            self.metrics.record(f"trial/{key}", s[key])
-        self.metrics.record("trial/overrun", float(s["overrun"]))
-        self.metrics.record("trial/attempts", s["attempts"])
-        self.metrics.record("learner/epoch_step", float(u["epoch_step"]))
-        for j, (p, rt) in enumerate(u["theta_power_after"]):
+            self.metrics.record(f"trial/{key}", getattr(s, key))
+        self.metrics.record("trial/overrun", float(s.overrun))
+        self.metrics.record("trial/attempts", s.attempts)
+        self.metrics.record("learner/epoch_step", float(u.epoch_step))
+        for j, (p, rt) in enumerate(u.theta_power_after):
             self.metrics.record(f"learner/p_target_{j}", p)
             self.metrics.record(f"learner/rt_db_{j}", rt)
-        self.metrics.record("meta/quality", u["quality"])
-        self.metrics.record("meta/steering", float(u["steering"]))
-        self.metrics.dump(step=int(rec["trial"]))
+        self.metrics.record("meta/quality", u.quality)
+        self.metrics.record("meta/steering", float(u.steering))
+        self.metrics.dump(step=int(rec.trial))
 
     def _end_run(self, n_trials: int) -> None:
         assert self.agent is not None
-        cp = self.store.read_json("checkpoint.json")
-        if cp is not None and cp.get("run_ended"):
+        cp = self.store.checkpoint()
+        if cp is not None and cp.run_ended:
             return
-        run_update = self.agent.end_run().as_dict()
-        self._checkpoint(n_trials, ended=True, run_update=run_update)
+        self._checkpoint(n_trials, ended=True, run_update=self.agent.end_run())
 
     def _checkpoint(self, trials_done: int, *, ended: bool,
-                    run_update: dict[str, Any] | None = None, background: bool = False) -> None:
+                    run_update: RunUpdate | None = None, background: bool = False) -> None:
         assert self.agent is not None
-        self.store.write_checkpoint({
-            "version": CHECKPOINT_VERSION, "algorithm": self.settings.algorithm,
-            "trials_done": trials_done, "run_ended": ended, "d_max_m": self.d_max_m,
-            "agent": self.agent.state(), "run_update": run_update,
-        }, background=background)
+        self.store.write_checkpoint(Checkpoint(
+            version=CHECKPOINT_VERSION, algorithm=self.settings.algorithm,
+            trials_done=trials_done, run_ended=ended, d_max_m=self.d_max_m,
+            agent=self.agent.state(), run_update=run_update), background=background)
 
-    def _learned_waypoints(self) -> list[list[float]]:
+    def _learned_waypoints(self) -> Rows:
         assert self.agent is not None
-        return [list(map(float, w)) for w in self.agent.theta_waypoints_m]
+        return rows(self.agent.theta_waypoints_m)
 
     def _record(self, index: int, proposal: Proposal, setup: TourSetup, flight: FlightResult,
-                update: dict[str, Any], attempts: int,
-                theta_before: list[list[float]]) -> dict[str, Any]:
-        assert self.reference is not None
+                update: TrialUpdate, attempts: int, theta_before: Rows) -> TrialRecord:
+        assert self.reference is not None and self.agent is not None
         rep: TourReport = flight.report
         energy_j = total_energy_j(rep)
         summary = TrialSummary(
             trial=index, energy_j=energy_j, length_m=rep.length_m,
-            energy_ratio=energy_j / self.reference["energy_j"],
-            length_ratio=rep.length_m / self.reference["length_m"],
+            energy_ratio=energy_j / self.reference.energy_j,
+            length_ratio=rep.length_m / self.reference.length_m,
             overrun=rep.length_m > self.d_max_m, attempts=attempts,
-            reward=math.nan if update["reward"] is None else float(update["reward"]))
-        return _normalised({
-            "trial": index, "tour_id": setup.tour_id, "attempts": attempts,
-            "theta_waypoints_before_m": theta_before,
-            "proposal": proposal_to_dict(proposal), "setup": setup.as_dict(),
-            "pushed": {"nodes": {str(k): v for k, v in flight.pushed_node_params.items()},
-                       "radio": flight.pushed_radio_params},
-            "report": report_to_dict(rep), "update": update,
-            "theta_waypoints_after_m": self._learned_waypoints(),
-            "meta": {"theta_meta": self.agent.theta_meta.tolist() if self.agent else None,
-                     "quality": self.agent.quality if self.agent else None},
-            "summary": summary.as_dict(),
-            "wall_s": [flight.wall_start_s, flight.wall_end_s], "ended_by": flight.ended_by,
-        })
+            reward=math.nan if update.reward is None else float(update.reward))
+        return TrialRecord.logged(
+            trial=index, tour_id=setup.tour_id, attempts=attempts,
+            theta_waypoints_before_m=theta_before, proposal=proposal, setup=setup.as_dict(),
+            pushed=PushedParams(nodes={str(k): v for k, v in flight.pushed_node_params.items()},
+                                radio=flight.pushed_radio_params),
+            report=rep, update=update, theta_waypoints_after_m=self._learned_waypoints(),
+            theta_meta=rows(self.agent.theta_meta), quality=self.agent.quality, summary=summary,
+            wall_s=(flight.wall_start_s, flight.wall_end_s), ended_by=flight.ended_by)
 
 
 def _step_nodes(discover: Callable[[], NodeMap]) -> NodeMap:

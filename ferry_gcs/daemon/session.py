@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from ferry_gcs.config import MissionSpec, load_mission
-from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, TrialSummary
+from ferry_gcs.daemon.records import ReferenceTour, TrialRecord, TrialSummary
+from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon
 from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
 from ferry_gcs.daemon.split_vehicle import SplitVehicle
 from ferry_gcs.daemon.store import MISSION, SEEDS, TLOG, ResumePoint, RunStore
@@ -73,8 +74,8 @@ class RunOptions:
 class RunOutcome:
     """What a finished run left in its folder."""
 
-    trials: list[dict[str, Any]]
-    reference: dict[str, Any]
+    trials: list[TrialRecord]
+    reference: ReferenceTour
     d_max_m: float
     store: RunStore
 
@@ -254,8 +255,8 @@ def _request_position_stream(vehicle: Any, interval_s: float) -> None:
         log.warning("position stream not set (the trajectory plot will be sparse): %s", exc)
 
 
-def draw_plots(store: RunStore, mission: MissionSpec, trials: Sequence[dict[str, Any]],
-               reference: dict[str, Any], *, world: Path | None = None) -> None:
+def draw_plots(store: RunStore, mission: MissionSpec, trials: Sequence[TrialRecord],
+               reference: ReferenceTour, *, world: Path | None = None) -> None:
     """learning.png and trajectory.png (Reference and last tour, from received telemetry).
 
     ``world``: the world file the bundled SITL flew (default: the mission's ``world:``), read
@@ -270,28 +271,29 @@ def draw_plots(store: RunStore, mission: MissionSpec, trials: Sequence[dict[str,
 
     seeds = store.seeds() if store.file(SEEDS).exists() else {}
     algorithm = str(seeds.get("algorithm", "?"))
-    ref_len = float(reference["length_m"])
+    ref_len = float(reference.length_m)
     if trials:
         plot_learning(store.file("learning.png"), LearningSeries(
-            trial=[int(t["trial"]) + 1 for t in trials],
-            energy_ratio=[t["summary"]["energy_ratio"] for t in trials],
-            length_ratio=[t["summary"]["length_ratio"] for t in trials],
-            overrun=[bool(t["summary"]["overrun"]) for t in trials],
-            d_max_ratio=float(reference["d_max_m"]) / ref_len,
-            reference_energy_j=float(reference["energy_j"]), reference_length_m=ref_len,
+            trial=[int(t.trial) + 1 for t in trials],
+            energy_ratio=[t.summary.energy_ratio for t in trials],
+            length_ratio=[t.summary.length_ratio for t in trials],
+            overrun=[bool(t.summary.overrun) for t in trials],
+            d_max_ratio=float(reference.d_max_m) / ref_len,
+            reference_energy_j=float(reference.energy_j), reference_length_m=ref_len,
             algorithm=algorithm, mission=mission.name))
     fixes = position_fixes(store.file(TLOG), mission.origin)
-    tracks = {"Reference": track_between(fixes, *reference["wall_s"])}
-    learned = flown = reference["setup"]["waypoints_m"]
+    tracks = {"Reference": track_between(fixes, *reference.wall_s)}
+    learned = flown = reference.waypoints_m
     title = f"{algorithm} on {mission.name}: the Reference tour"
     if trials:
         last = trials[-1]
-        n = int(last["trial"]) + 1
-        tracks[f"tour {n} (last)"] = track_between(fixes, *last["wall_s"])
-        learned, flown = last["theta_waypoints_after_m"], last["setup"]["waypoints_m"]
+        n = int(last.trial) + 1
+        tracks[f"tour {n} (last)"] = track_between(fixes, *last.wall_s)
+        learned = [list(w) for w in last.theta_waypoints_after_m]
+        flown = [list(w) for w in last.setup["waypoints_m"]]
         title = (f"{algorithm} on {mission.name}: tour {n} (last), energy "
-                 f"{last['summary']['energy_ratio']:.2f}, length "
-                 f"{last['summary']['length_ratio']:.2f} (× Reference)")
+                 f"{last.summary.energy_ratio:.2f}, length "
+                 f"{last.summary.length_ratio:.2f} (× Reference)")
     fence = mission.geofence
     bundled = seeds.get("sitl") is not None
     true_m = true_node_positions(world or mission.world_path, mission) if bundled else None

@@ -30,17 +30,19 @@ import logging
 import os
 import shlex
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from ferry_gcs.config import MissionSpec, dump_mission
+from ferry_gcs.daemon.records import Checkpoint, ReferenceTour, TrialRecord
 from ferry_gcs.errors import ConfigError
 
 __all__ = ["ResumePoint", "RunStore", "atomic_write_text", "read_trials"]
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 
 TRIALS = "trials.jsonl"
 CHECKPOINT = "checkpoint.json"
@@ -72,17 +74,18 @@ def atomic_write_text(path: Path, text: str) -> None:
     _fsync_dir(path.parent)
 
 
-def read_trials(path: Path, *, repair: bool = False) -> list[dict[str, Any]]:
+def read_trials(path: Path, *, repair: bool = False) -> list[TrialRecord]:
     """Every complete trial record in a trials.jsonl, in order.
 
     A last line without its newline or that does not parse is a torn write from a crash: it is
     ignored, and with ``repair=True`` cut off the file so the next append starts clean. A bad line
-    anywhere else is corruption and raises ``ConfigError``.
+    anywhere else, or a complete line that is not a trial record, is corruption and raises
+    ``ConfigError``.
     """
     if not path.exists():
         return []
     raw = path.read_bytes()
-    records: list[dict[str, Any]] = []
+    records: list[TrialRecord] = []
     good_bytes = 0
     lines = raw.split(b"\n")
     for i, line in enumerate(lines):
@@ -98,7 +101,7 @@ def read_trials(path: Path, *, repair: bool = False) -> list[dict[str, Any]]:
                 raise ConfigError(f"{path}: line {i + 1}: not a JSON trial record") from None
             log.warning("%s: dropping a torn last line (%d bytes)", path, len(line))
             break
-        records.append(rec)
+        records.append(_trial_record(rec, f"{path}: line {i + 1}"))
         good_bytes += len(line) + 1
     if repair and good_bytes < len(raw):
         with open(path, "r+b") as fh:
@@ -107,15 +110,26 @@ def read_trials(path: Path, *, repair: bool = False) -> list[dict[str, Any]]:
     return records
 
 
+def _trial_record(data: Any, where: str) -> TrialRecord:
+    try:
+        if not isinstance(data, dict):
+            raise TypeError("not a JSON object")
+        return TrialRecord.from_dict(data)
+    except KeyError as exc:
+        raise ConfigError(f"{where}: not a trial record (no {exc})") from None
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{where}: not a trial record ({exc})") from None
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ResumePoint:
     """What a run folder holds when a run (re)starts."""
 
-    trials: tuple[dict[str, Any], ...]
+    trials: tuple[TrialRecord, ...]
     """Completed trial records, in order."""
-    checkpoint: dict[str, Any] | None
+    checkpoint: Checkpoint | None
     """The last checkpoint, or None before the first trial."""
-    reference: dict[str, Any] | None
+    reference: ReferenceTour | None
     """The Reference tour record, or None if it was not flown yet."""
 
 
@@ -189,8 +203,8 @@ class RunStore:
         with open(self.file(COMMAND), "a", encoding="utf-8") as fh:
             fh.write(_command_line(command) + "\n")
         trials = read_trials(self.file(TRIALS), repair=True)
-        return ResumePoint(trials=tuple(trials), checkpoint=self.read_json(CHECKPOINT),
-                           reference=self.read_json(REFERENCE))
+        return ResumePoint(trials=tuple(trials), checkpoint=self.checkpoint(),
+                           reference=self.reference())
 
     def seeds(self) -> dict[str, Any]:
         """The run's seeds."""
@@ -200,37 +214,48 @@ class RunStore:
         return data
 
     # -- per trial --------------------------------------------------------------------------
-    def append_trial(self, record: Mapping[str, Any]) -> None:
+    def append_trial(self, record: TrialRecord) -> None:
         """Append one trial record as one line and fsync it: from now on the trial is done."""
-        line = json.dumps(record, separators=(",", ":"), allow_nan=True) + "\n"
+        line = json.dumps(record.to_dict(), separators=(",", ":"), allow_nan=True) + "\n"
         self.flush()
         with open(self.file(TRIALS), "a", encoding="utf-8") as fh:
             fh.write(line)
             fh.flush()
             os.fsync(fh.fileno())
 
-    def write_checkpoint(self, checkpoint: Mapping[str, Any], *, background: bool = False
-                         ) -> None:
+    def write_checkpoint(self, checkpoint: Checkpoint, *, background: bool = False) -> None:
         """Replace checkpoint.json atomically; ``background``: return before it is on disk.
 
-        The text is made now either way, so later changes of ``checkpoint`` do not reach it.
+        The text is made now either way, so later changes of the agent state do not reach it.
         """
-        text = json.dumps(checkpoint, indent=1) + "\n"
+        text = json.dumps(checkpoint.to_dict(), indent=1) + "\n"
         self.flush()
         if background:
             self._write_in_background(self.file(CHECKPOINT), text)
         else:
             atomic_write_text(self.file(CHECKPOINT), text)
 
-    def write_reference(self, reference: Mapping[str, Any]) -> None:
+    def write_reference(self, reference: ReferenceTour) -> None:
         """Record the Reference tour (atomically: a half-written one is flown again)."""
         self.flush()
-        atomic_write_text(self.file(REFERENCE), json.dumps(reference, indent=1) + "\n")
+        atomic_write_text(self.file(REFERENCE), json.dumps(reference.to_dict(), indent=1) + "\n")
 
-    def trials(self) -> list[dict[str, Any]]:
+    def trials(self) -> list[TrialRecord]:
         """Every complete trial record."""
         self.flush()
         return read_trials(self.file(TRIALS))
+
+    def reference(self) -> ReferenceTour | None:
+        """reference.json, or None before the Reference tour was flown."""
+        data = self.read_json(REFERENCE)
+        return None if data is None else _typed(ReferenceTour.from_dict, data,
+                                                self.file(REFERENCE), "Reference tour")
+
+    def checkpoint(self) -> Checkpoint | None:
+        """checkpoint.json, or None before the first trial."""
+        data = self.read_json(CHECKPOINT)
+        return None if data is None else _typed(Checkpoint.from_dict, data,
+                                                self.file(CHECKPOINT), "checkpoint")
 
     def read_json(self, name: str) -> dict[str, Any] | None:
         """A JSON file of the run folder, or None when absent."""
@@ -245,6 +270,16 @@ class RunStore:
         if not isinstance(data, dict):
             raise ConfigError(f"{path}: expected a JSON object")
         return data
+
+
+def _typed(from_dict: Callable[[dict[str, Any]], T], data: dict[str, Any], path: Path,
+           what: str) -> T:
+    try:
+        return from_dict(data)
+    except KeyError as exc:
+        raise ConfigError(f"{path}: not a {what} (no {exc})") from None
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{path}: {exc}") from None
 
 
 def _command_line(argv: Sequence[str]) -> str:

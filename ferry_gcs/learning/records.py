@@ -136,6 +136,12 @@ class TrialUpdate:
         """Plain dict of JSON types (tuples become lists under json.dumps)."""
         return asdict(self)
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrialUpdate:
+        """Inverse of `as_dict` (also after a json round-trip: lists become tuples again)."""
+        rows_back = {k: _opt_rows(d[k]) for k in _TRIAL_ROWS}
+        return cls(**{**d, **rows_back, "scores": tuple(d["scores"])})
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RunUpdate:
@@ -158,6 +164,21 @@ class RunUpdate:
     def as_dict(self) -> dict[str, Any]:
         """Plain dict of JSON types."""
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> RunUpdate:
+        """Inverse of `as_dict` (also after a json round-trip)."""
+        return cls(**{**d, "theta_meta_before": _opt_rows(d["theta_meta_before"]),
+                      "theta_meta_after": _opt_rows(d["theta_meta_after"])})
+
+
+_TRIAL_ROWS = ("theta_waypoints_before_m", "theta_waypoints_after_m", "theta_power_before",
+               "theta_power_after", "pgrl_power_step", "meta_step")
+
+
+def _opt_rows(x: Any) -> Any:
+    """Nested lists back to `Rows` (None stays None); the values are kept as read."""
+    return None if x is None else tuple(tuple(row) for row in x)
 
 
 def observed_problem(run: dict[str, Any], node_count: int) -> ProblemInfo:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from ferry_gcs.config import MissionSpec
@@ -33,11 +31,11 @@ def lab_first_epoch(mission: MissionSpec, world: World, seed: int) -> tuple[floa
     return d_max_m, update
 
 
-def assert_same_first_epoch(logged: dict[str, Any], update: TrialUpdate) -> None:
+def assert_same_first_epoch(logged: TrialUpdate, update: TrialUpdate) -> None:
     """The daemon's logged update of tour 3 vs the lab's: the same epoch step, within the degE7
     waypoints (1e-7 deg ≈ 1.1 cm) and REAL32 params that went over the wire: θ_w to 1 cm of a
     0.5 m step (α_w), θ_p to 1e-3 of a 0.3 step (α_e)."""
-    assert update.epoch_step and logged["epoch_step"]
-    np.testing.assert_allclose(logged["theta_power_after"], update.theta_power_after, atol=1e-3)
-    np.testing.assert_allclose(logged["theta_waypoints_after_m"],
+    assert update.epoch_step and logged.epoch_step
+    np.testing.assert_allclose(logged.theta_power_after, update.theta_power_after, atol=1e-3)
+    np.testing.assert_allclose(logged.theta_waypoints_after_m,
                                update.theta_waypoints_after_m, atol=0.01)

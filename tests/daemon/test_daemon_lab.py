@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from ferry_gcs.config import MissionSpec
+from ferry_gcs.daemon.records import TrialRecord
 from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, RunFailed
 from ferry_gcs.daemon.store import ResumePoint, RunStore
 from ferry_gcs.replay import replay_run
@@ -31,7 +32,7 @@ RECORD_KEYS = {"trial", "tour_id", "attempts", "theta_waypoints_before_m", "prop
 
 def _run(tmp_path: Path, name: str, mission: MissionSpec, world: World, *, trials: int,
          algorithm: str = "pgrl", faults: dict[tuple[int, int], str] | None = None,
-         max_attempts: int = 3) -> tuple[RunStore, LabVehicle, list[dict[str, Any]]]:
+         max_attempts: int = 3) -> tuple[RunStore, LabVehicle, list[TrialRecord]]:
     store = RunStore(tmp_path / name)
     store.create(mission=mission, command=["test"],
                  seeds={"gcs": SEED, "sitl": SEED, "algorithm": algorithm})
@@ -41,15 +42,16 @@ def _run(tmp_path: Path, name: str, mission: MissionSpec, world: World, *, trial
     return store, vehicle, daemon.run(FRESH)
 
 
-def _stable(rec: dict[str, Any]) -> dict[str, Any]:
+def _stable(record: TrialRecord) -> dict[str, Any]:
     # Wall times and attempt counts legitimately differ between a faulty and a clean run.
+    rec = record.to_dict()
     return {k: v for k, v in rec.items() if k not in ("wall_s", "attempts")} | {
         "summary": {k: v for k, v in rec["summary"].items() if k != "attempts"}}
 
 
 @pytest.fixture(scope="module")
 def clean_run(tmp_path_factory: pytest.TempPathFactory, mission: MissionSpec,
-              world: World) -> tuple[RunStore, list[dict[str, Any]]]:
+              world: World) -> tuple[RunStore, list[TrialRecord]]:
     store, _, recs = _run(tmp_path_factory.mktemp("clean"), "run", mission, world, trials=12)
     return store, recs
 
@@ -57,12 +59,19 @@ def clean_run(tmp_path_factory: pytest.TempPathFactory, mission: MissionSpec,
 def test_twelve_complete_records_and_exact_replay(clean_run: tuple[RunStore, list[Any]]) -> None:
     store, _recs = clean_run
     logged = store.trials()
-    assert len(logged) == 12 and [r["trial"] for r in logged] == list(range(12))
-    assert all(set(r) == RECORD_KEYS for r in logged)
-    assert all(r["update"]["reward"] is not None and not r["report"]["aborted"] for r in logged)
+    assert len(logged) == 12 and [r.trial for r in logged] == list(range(12))
+    lines = store.file("trials.jsonl").read_text().splitlines()
+    assert all(set(json.loads(line)) == RECORD_KEYS for line in lines)
+    # The typed record writes back exactly the line it was read from.
+    assert [json.dumps(r.to_dict(), separators=(",", ":")) for r in logged] == lines
+    reference, checkpoint = store.reference(), store.checkpoint()
+    assert reference is not None and checkpoint is not None
+    for name, typed in (("reference.json", reference), ("checkpoint.json", checkpoint)):
+        assert json.dumps(typed.to_dict(), indent=1) + "\n" == store.file(name).read_text()
+    assert all(r.update.reward is not None and not r.report.aborted for r in logged)
     # Epochs of 4: PGRL steps on trials 4, 8, 12 (1-based) and only there.
-    assert [r["update"]["epoch_step"] for r in logged] == [i % 4 == 3 for i in range(12)]
-    assert logged[3]["update"]["theta_power_after"] != logged[3]["update"]["theta_power_before"]
+    assert [r.update.epoch_step for r in logged] == [i % 4 == 3 for i in range(12)]
+    assert logged[3].update.theta_power_after != logged[3].update.theta_power_before
     result = replay_run(store.path)
     assert result.ok and result.trials == 12 and result.final_state_matches is True
 
@@ -89,11 +98,11 @@ def test_faults_are_retried_and_learn_nothing(tmp_path: Path, mission: MissionSp
                                               clean_run: tuple[RunStore, list[Any]]) -> None:
     faults = {(2, 1): "follow", (5, 1): "upload", (5, 2): "start", (9, 1): "report"}
     store, vehicle, recs = _run(tmp_path, "faulty", mission, world, trials=12, faults=faults)
-    assert [r["attempts"] for r in recs] == [1, 1, 2, 1, 1, 3, 1, 1, 1, 2, 1, 1]
+    assert [r.attempts for r in recs] == [1, 1, 2, 1, 1, 3, 1, 1, 1, 2, 1, 1]
     clean_store, clean = clean_run
     assert [_stable(r) for r in recs] == [_stable(r) for r in clean]
-    assert store.read_json("checkpoint.json")["agent"] == \
-        clean_store.read_json("checkpoint.json")["agent"]
+    cp, clean_cp = store.checkpoint(), clean_store.checkpoint()
+    assert cp is not None and clean_cp is not None and cp.agent == clean_cp.agent
     # A report fault comes after the flight: tour 9 was flown twice, every other tour once.
     assert vehicle.flown.count(9) == 2 and vehicle.flown.count(2) == 1
 
@@ -115,13 +124,13 @@ class _CrashingStore(RunStore):
         super().__init__(path)
         self.crash = crash
 
-    def append_trial(self, record: dict[str, Any]) -> None:
-        if self.crash == (record["trial"], "torn"):
+    def append_trial(self, record: TrialRecord) -> None:
+        if self.crash == (record.trial, "torn"):
             with open(self.file("trials.jsonl"), "a") as fh:
-                fh.write(json.dumps(record)[:40])
+                fh.write(json.dumps(record.to_dict())[:40])
             raise _Crash
         super().append_trial(record)
-        if self.crash == (record["trial"], "after_append"):
+        if self.crash == (record.trial, "after_append"):
             raise _Crash
 
 
@@ -160,10 +169,11 @@ def test_daemon_learns_what_the_lab_learns(mission: MissionSpec, world: World,
                                            clean_run: tuple[RunStore, list[Any]]) -> None:
     store, recs = clean_run
     d_max_m, update = lab_first_epoch(mission, world, SEED)
-    assert d_max_m == pytest.approx(store.read_json("reference.json")["d_max_m"], abs=0.25)
+    reference = store.reference()
+    assert reference is not None and d_max_m == pytest.approx(reference.d_max_m, abs=0.25)
     # The daemon's tours differ from the lab's only by degE7 waypoints and REAL32 params; the
     # steps themselves are real moves.
-    assert_same_first_epoch(recs[3]["update"], update)
+    assert_same_first_epoch(recs[3].update, update)
     moved_m = np.linalg.norm(np.subtract(update.theta_waypoints_after_m,
                                          update.theta_waypoints_before_m))
     assert moved_m == pytest.approx(mission.learner.waypoint_step_m)

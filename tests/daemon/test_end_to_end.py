@@ -22,6 +22,7 @@ import pytest
 
 from ferry_gcs.cli import main as gcs_main
 from ferry_gcs.config import MissionSpec
+from ferry_gcs.daemon.records import TrialRecord
 from ferry_gcs.daemon.session import RunOptions, run_session
 from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
 from ferry_gcs.daemon.store import RunStore
@@ -38,9 +39,9 @@ SEED = 3
 BIN = Path(sys.executable).parent
 
 
-def _stable(rec: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in rec.items() if k not in ("wall_s", "attempts", "summary",
-                                                      "ended_by")}
+def _stable(rec: TrialRecord) -> dict[str, Any]:
+    return {k: v for k, v in rec.to_dict().items() if k not in ("wall_s", "attempts", "summary",
+                                                                "ended_by")}
 
 
 @pytest.fixture(scope="module")
@@ -54,10 +55,10 @@ def baseline(tmp_path_factory: pytest.TempPathFactory) -> RunStore:
 
 def test_twelve_tours_logged_replayed_and_tlog_readable(baseline: RunStore) -> None:
     trials = baseline.trials()
-    assert len(trials) == 12 and all(not t["report"]["aborted"] for t in trials)
+    assert len(trials) == 12 and all(not t.report.aborted for t in trials)
     # The nodes echo every param as REAL32: confirmed values are the float32 of what was sent.
-    assert all(t["pushed"]["nodes"]["25"] == {k: as_real32(v) for k, v in
-                                              t["setup"]["node_params"]["25"].items()}
+    assert all(t.pushed.nodes["25"] == {k: as_real32(v) for k, v in
+                                        t.setup["node_params"]["25"].items()}
                for t in trials)
     result = replay_run(baseline.path)
     assert result.ok and result.final_state_matches is True
@@ -76,7 +77,7 @@ def test_twelve_tours_logged_replayed_and_tlog_readable(baseline: RunStore) -> N
 def test_daemon_learns_what_the_lab_learns(baseline: RunStore, mission: MissionSpec,
                                            world: World) -> None:
     _, update = lab_first_epoch(mission, world, SEED)
-    assert_same_first_epoch(baseline.trials()[3]["update"], update)
+    assert_same_first_epoch(baseline.trials()[3].update, update)
 
 
 def test_packet_loss_gives_the_same_learning(baseline: RunStore, tmp_path: Path) -> None:

@@ -101,11 +101,12 @@ def test_a_report_naming_other_components_is_retried_and_not_learned(
     bad = LabVehicle(world, reversed_mission, seed=5, report_components={(0, 1): SWAPPED})
     _, daemon = _daemon(tmp_path / "bad", reversed_mission, bad, trials=3)
     got = daemon.run(FRESH)
-    assert [r["attempts"] for r in got] == [2, 1, 1]
+    assert [r.attempts for r in got] == [2, 1, 1]
     assert bad.flown == [REFERENCE_TOUR_ID, 0, 0, 1, 2]
     for a, b in zip(want, got, strict=True):
-        for key in ("proposal", "setup", "report", "update", "theta_waypoints_after_m", "meta"):
-            assert a[key] == b[key], (a["trial"], key)
+        for key in ("proposal", "setup", "report", "update", "theta_waypoints_after_m",
+                    "theta_meta", "quality"):
+            assert getattr(a, key) == getattr(b, key), (a.trial, key)
 
 
 def test_a_report_always_naming_other_components_fails_the_run(
@@ -118,7 +119,7 @@ def test_a_report_always_naming_other_components_fails_the_run(
                                         r"radio node 0 \('n1'\) is reported as component 26, "
                                         r"but its params went to component 25$"):
         daemon.run(FRESH)
-    assert store.read_json("reference.json") is None and store.trials() == []
+    assert store.reference() is None and store.trials() == []
 
 
 # -- node req_bits ------------------------------------------------------------------------------
@@ -153,9 +154,9 @@ def test_a_node_req_unlike_the_missions_is_one_warning_per_session(
                       "mission's (REQi) and judges the tour by it"]
     # Asked again before the retry (same answer, no second warning); the radio got the
     # mission's 15 bit for n3 (radio node 2, REQ3), and the trial was learned.
-    assert vehicle.discoveries == 2 and recs[0]["attempts"] == 2
+    assert vehicle.discoveries == 2 and recs[0].attempts == 2
     assert vehicle.radio_params["REQ3"] == 15.0
-    assert recs[0]["setup"]["radio_params"]["REQ3"] == 15.0
+    assert recs[0].setup["radio_params"]["REQ3"] == 15.0
 
 
 # -- the silent discovery is paid once per session ---------------------------------------------
@@ -166,9 +167,9 @@ def test_no_node_info_is_asked_once_per_session(tmp_path: Path, reversed_mission
     _, daemon = _daemon(tmp_path / "run", reversed_mission, vehicle, trials=2)
     with caplog.at_level(logging.WARNING):
         recs = daemon.run(FRESH)
-    assert vehicle.discoveries == 1 and [r["attempts"] for r in recs] == [2, 2]
+    assert vehicle.discoveries == 1 and [r.attempts for r in recs] == [2, 2]
     assert sum("FERRY_NODE_INFO" in r.getMessage() for r in caplog.records) == 1
-    assert all(r["setup"]["nodes"]["by_id"] is False for r in recs)
+    assert all(r.setup["nodes"]["by_id"] is False for r in recs)
 
 
 def test_a_vehicle_that_answered_is_asked_again_before_each_retry(

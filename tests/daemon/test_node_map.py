@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 from ferry_gcs.config import load_mission
-from ferry_gcs.daemon.records import report_from_dict
 from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, problem_info
 from ferry_gcs.daemon.store import ResumePoint, RunStore
 from ferry_gcs.daemon.tour_setup import NodeMap, map_nodes, tour_setup
@@ -152,18 +151,18 @@ def test_daemon_on_a_reversed_mission_flies_what_the_lab_flies(tmp_path: Path, r
                                  reference_energy_j=float(np.sum(ref.energy_j))))
     for rec in recs:
         plan = plan_from_proposal(m, world, agent.propose(), d_max_m=daemon.d_max_m)
-        out = fly_plan(world, plan, rng=np.random.default_rng([5, rec["tour_id"]]))
+        out = fly_plan(world, plan, rng=np.random.default_rng([5, rec.tour_id]))
         # Mission node j is world node 4 - j. Within the degE7 (~1 cm) and REAL32 rounding of
         # what the daemon pushed (measured: < 3e-4 relative); the nodes' energies differ from
         # each other by far more, so a wrong attribution cannot pass.
-        logged = np.array([n["energy_j"] for n in rec["report"]["nodes"]])
+        logged = np.array([n.energy_j for n in rec.report.nodes])
         truth = out.energy_j[::-1]
         np.testing.assert_allclose(logged, truth, rtol=2e-3)
         assert np.min(np.abs(np.subtract.outer(truth, truth))[~np.eye(5, dtype=bool)]) > \
             0.01 * np.max(truth)
-        assert rec["setup"]["nodes"]["by_id"] is True
+        assert rec.setup["nodes"]["by_id"] is True
         # Learn from what the daemon learned from, so the next proposals stay the daemon's.
-        agent.observe(report_from_dict(rec["report"]))
+        agent.observe(rec.report)
 
 
 def test_fallback_to_positions_warns_once(tmp_path: Path, reversed_mission, world,
@@ -176,8 +175,8 @@ def test_fallback_to_positions_warns_once(tmp_path: Path, reversed_mission, worl
     assert warnings == ["the vehicle's nodes do not report their ids (no FERRY_NODE_INFO): "
                         "mission node j goes to component 25 + j, so the mission must list the "
                         "nodes in the world's order"]
-    assert recs[0]["setup"]["nodes"]["by_id"] is False
-    assert list(recs[0]["setup"]["node_params"]) == ["25", "26", "27", "28", "29"]
+    assert recs[0].setup["nodes"]["by_id"] is False
+    assert list(recs[0].setup["node_params"]) == ["25", "26", "27", "28", "29"]
 
 
 def test_nodes_are_discovered_again_after_a_failed_attempt(tmp_path: Path, reversed_mission,
@@ -186,7 +185,7 @@ def test_nodes_are_discovered_again_after_a_failed_attempt(tmp_path: Path, rever
     _store, daemon = _daemon(tmp_path, reversed_mission, vehicle, trials=2)
     recs = daemon.run(FRESH)
     # Session start, then once before the retry of tour 0.
-    assert vehicle.discoveries == 2 and [r["attempts"] for r in recs] == [2, 1]
+    assert vehicle.discoveries == 2 and [r.attempts for r in recs] == [2, 1]
 
 
 def test_a_mismatch_is_a_config_error_before_anything_flies(tmp_path: Path, world) -> None:

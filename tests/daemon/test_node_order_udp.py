@@ -19,7 +19,6 @@ import yaml
 
 from ferry_gcs.cli import main as gcs_main
 from ferry_gcs.config import load_mission
-from ferry_gcs.daemon.records import proposal_from_dict
 from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
 from ferry_gcs.daemon.store import RunStore
 from ferry_gcs.daemon.tour_setup import node_param_values
@@ -58,21 +57,22 @@ def test_reversed_mission_params_land_on_the_right_nodes(tmp_path: Path) -> None
         assert sitl.stop() == 0
 
     last = RunStore(out).trials()[-1]
-    mapped = {n["id"]: n["component"] for n in last["setup"]["nodes"]["nodes"]}
-    assert last["setup"]["nodes"]["by_id"] is True
+    mapped = {n["id"]: n["component"] for n in last.setup["nodes"]["nodes"]}
+    assert last.setup["nodes"]["by_id"] is True
     assert mapped == {"n5": 29, "n4": 28, "n3": 27, "n2": 26, "n1": 25}
     mission = load_mission(mission_path)
-    proposal = proposal_from_dict(last["proposal"])
+    proposal = last.proposal
     for j, node_id in enumerate(mission.node_ids):
         want = {k: as_real32(v) for k, v in node_param_values(proposal.power[j]).items()}
         # Component 25 + w is world node w = n(w+1): it holds mission node j's policy.
         assert held[25 + int(node_id[1:]) - 1] == want, node_id
 
     world = load_world(WORLD).world
-    plan = plan_from_proposal(mission, world, proposal, d_max_m=float(
-        RunStore(out).read_json("reference.json")["d_max_m"]))
-    flown = fly_plan(world, plan, rng=np.random.default_rng([SEED, last["tour_id"]]))
-    logged = np.array([n["energy_j"] for n in last["report"]["nodes"]])
+    reference = RunStore(out).reference()
+    assert reference is not None
+    plan = plan_from_proposal(mission, world, proposal, d_max_m=float(reference.d_max_m))
+    flown = fly_plan(world, plan, rng=np.random.default_rng([SEED, last.tour_id]))
+    logged = np.array([n.energy_j for n in last.report.nodes])
     # Mission node j is world node 4 - j; within the degE7 and REAL32 rounding of the wire.
     np.testing.assert_allclose(logged, flown.energy_j[::-1], rtol=2e-3)
 
@@ -94,7 +94,7 @@ def test_a_mission_without_a_world_node_exits_2_naming_it(
                    "--out", str(tmp_path / "run"), "--seed", str(SEED), "--quiet"])
     assert rc == 0
     store = RunStore(tmp_path / "run")
-    assert [t["trial"] for t in store.trials()] == [0]
+    assert [t.trial for t in store.trials()] == [0]
     assert load_mission(store.file("mission.yaml")).node_ids == ("n1", "n2", "n3", "n4", "n5")
     assert not store.file("sitl.pid").exists()
 

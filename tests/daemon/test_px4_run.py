@@ -38,7 +38,7 @@ def test_px4_personality_gives_the_same_reports_and_learning(tmp_path: Path) -> 
     a, p = ardu.trials(), px4.trials()
     assert len(a) == len(p) == TRIALS
     # Everything but wall times: the setup (canonical items), params, reports, rewards, θ.
-    assert [_stable(t) for t in p] == [_stable(t) for t in a]
+    assert [_stable(t.to_dict()) for t in p] == [_stable(t.to_dict()) for t in a]
     ref_a, ref_p = ardu.read_json(REFERENCE), px4.read_json(REFERENCE)
     assert ref_a is not None and ref_p is not None
     assert _stable(ref_p) == _stable(ref_a)  # the Reference tour (and so d_max) too
