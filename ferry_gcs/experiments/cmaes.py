@@ -258,7 +258,7 @@ class CmaesAgent:
         """Score the pending candidate (−r of eq. 7, the problem's φ_j); a full generation
         updates CMA-ES."""
         run = self._active()
-        problem = observed_problem(run, len(report.nodes))
+        problem = observed_problem(run["problem"], run["pending"] is not None, len(report.nodes))
         before = self._theta_rows(run)
         r: float | None = None
         told = False

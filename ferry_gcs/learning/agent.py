@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -44,6 +45,7 @@ from ferry_gcs.learning.records import (
     rows,
 )
 from ferry_gcs.learning.reward import tour_reward
+from ferry_gcs.learning.run_state import MuStep, OpenMuStep, PendingDraw, RunState
 from ferry_gcs.learning.trial import PowerParams, Proposal, TourReport
 from ferry_gcs.learning.types import FloatArray
 
@@ -84,6 +86,18 @@ def make_agent(
     return Agent(algo, config, explore=explore, meta=meta, theta_meta=theta_meta, quality=quality)
 
 
+@dataclass(frozen=True, slots=True)
+class _Learned:
+    """What one observed trial did to the learner (the defaults: an aborted, unlearned one)."""
+
+    reward: float | None = None
+    metareward: float | None = None
+    epoch_step: bool = False
+    pgrl_step: FloatArray | None = None
+    meta_step: FloatArray | None = None
+    scores: tuple[int, ...] = ()
+
+
 class Agent:
     """The learner of one algorithm across the runs of an experiment (see module docstring)."""
 
@@ -104,7 +118,7 @@ class Agent:
         self._theta_meta = np.array(theta_meta, dtype=np.float64)
         self._quality = float(quality)
         self._runs = 0
-        self._run: dict[str, Any] | None = None
+        self._run: RunState | None = None
 
     # -- read-only views ------------------------------------------------------------------------
     @property
@@ -120,17 +134,17 @@ class Agent:
     @property
     def theta_waypoints_m(self) -> FloatArray:
         """θ_w of the current run, (n, 2) in tour order [m]."""
-        return np.array(self._active()["theta_w"], dtype=np.float64)
+        return np.array(self._active().theta_w, dtype=np.float64)
 
     @property
     def theta_power(self) -> FloatArray:
         """θ_p of the current run, (n_nodes, 2) in mission order: [P_target [-], R_T [dB]]."""
-        return np.array(self._active()["theta_p"], dtype=np.float64)
+        return np.array(self._active().theta_p, dtype=np.float64)
 
     @property
     def steering(self) -> bool:
         """Whether the metapolicy steers the current run."""
-        return bool(self._active()["steering"])
+        return bool(self._active().steering)
 
     # -- the protocol -----------------------------------------------------------------------------
     def start_run(self, problem: ProblemInfo) -> None:
@@ -148,28 +162,26 @@ class Agent:
         tau = autodetect.resolve_tau(cfg.autodetect_tau, cfg.autodetect_tau_factor,
                                      problem.reference_energy_j)
         self._runs += 1
-        self._run = {
-            "problem": problem, "steering": steering, "tau": tau, "trial": 0,
-            "theta_w": rows(problem.initial_waypoints_m),
-            "theta_p": rows(np.tile([cfg.p_target_init_frac, cfg.rt_init_db], (n_nodes, 1))),
-            "epoch_w": [], "epoch_p": [], "epoch_r": [],
-            "pending": None, "prev_reward": None, "open_step": None,
-            "mu_steps": [], "scores": [],
-        }
+        self._run = RunState(
+            problem=problem, steering=steering, tau=tau, trial=0,
+            theta_w=rows(problem.initial_waypoints_m),
+            theta_p=rows(np.tile([cfg.p_target_init_frac, cfg.rt_init_db], (n_nodes, 1))))
 
     def propose(self) -> Proposal:
         """The next tour to fly; the same one again until a non-aborted report or `discard()`."""
         run = self._active()
-        if run["pending"] is None:
-            theta_w = np.array(run["theta_w"], dtype=np.float64)
+        if run.pending is None:
+            theta_w = np.array(run.theta_w, dtype=np.float64)
             if self.algorithm in _LEARNS_WAYPOINTS:
                 draw = sample_waypoints(theta_w, self.config.waypoint_sigma_m, rng=self._explore)
                 u_m, grad = draw.u_m, draw.grad_log_prob
             else:
                 u_m, grad = theta_w, np.zeros_like(theta_w)
-            run["pending"] = {"u_m": rows(u_m), "grad_w": [float(x) for x in grad.ravel()]}
+            run = self._run = replace(run, pending=PendingDraw(
+                u_m=rows(u_m), grad_w=tuple(float(x) for x in grad.ravel())))
+        assert run.pending is not None
         return Proposal(
-            waypoints_m=run["pending"]["u_m"],
+            waypoints_m=run.pending.u_m,
             power=self._power_params(run),
             learning_autopilot=self.algorithm is not Algorithm.REFERENCE,
         )
@@ -184,33 +196,32 @@ class Agent:
         """
         run = self._active()
         power = tuple(dataclasses.replace(pp, sigma_frac=0.0) for pp in self._power_params(run))
-        return Proposal(waypoints_m=run["theta_w"], power=power,
+        return Proposal(waypoints_m=run.theta_w, power=power,
                         learning_autopilot=self.algorithm is not Algorithm.REFERENCE)
 
     def observe(self, report: TourReport) -> TrialUpdate:
         """Learn from the report of the pending proposal (nothing is learned if it was aborted)."""
-        run = self._active()
-        problem = observed_problem(run, len(report.nodes))
-        before_w, before_p = run["theta_w"], run["theta_p"]
+        before = self._active()
+        problem = observed_problem(before.problem, before.pending is not None, len(report.nodes))
         if report.aborted:
-            return self._update(run, report, None, None, False, before_w, before_p, None, None, ())
+            return self._update(before, before, report, _Learned())
+        assert before.pending is not None
         r = tour_reward(report, problem.d_max_m, rho=self.config.rho, phi=problem.node_weights)
-        metareward, scores = self._close_open_step(run, r)
-        run["trial"] += 1
-        run["epoch_w"].append(run["pending"]["grad_w"])
-        run["epoch_p"].append([list(n.eligibility) for n in report.nodes])
-        run["epoch_r"].append(r)
+        run, metareward, scores = self._close_open_step(before, r)
+        run = replace(run, trial=run.trial + 1, epoch_w=(*run.epoch_w, before.pending.grad_w),
+                      epoch_p=(*run.epoch_p, tuple(tuple(n.eligibility) for n in report.nodes)),
+                      epoch_r=(*run.epoch_r, r))
         s_mu = report.length_m / problem.d_max_m
         pgrl_step = meta_step = None
-        epoch_step = len(run["epoch_r"]) >= self.config.trials_per_epoch
+        epoch_step = len(run.epoch_r) >= self.config.trials_per_epoch
         if epoch_step:
-            pgrl_step = self._pgrl_step(run, s_mu)
-        elif run["steering"]:
-            meta_step = self._meta_step(run, s_mu)
-        run["prev_reward"] = r
-        run["pending"] = None
-        return self._update(run, report, r, metareward, epoch_step, before_w, before_p,
-                            pgrl_step, meta_step, scores)
+            run, pgrl_step = self._pgrl_step(run, s_mu)
+        elif run.steering:
+            run, meta_step = self._meta_step(run, s_mu)
+        self._run = run = replace(run, prev_reward=r, pending=None)
+        return self._update(before, run, report, _Learned(
+            reward=r, metareward=metareward, epoch_step=epoch_step, pgrl_step=pgrl_step,
+            meta_step=meta_step, scores=scores))
 
     def discard(self) -> None:
         """Drop the pending proposal WITHOUT learning: the next `propose()` draws a new tour.
@@ -219,43 +230,39 @@ class Agent:
         the discarded tour leaves only its exploration draw consumed from the rng stream.
         """
         run = self._active()
-        if run["pending"] is None:
+        if run.pending is None:
             raise ValueError("discard() needs a pending proposal: call propose() first")
-        run["pending"] = None
+        self._run = replace(run, pending=None)
 
     def end_run(self) -> RunUpdate:
         """Close the run: G(PO)MDP step of Θ (meta algorithms) and quality smoothing."""
         run = self._active()
         cfg = self.config
         theta_before = self._theta_meta.copy()
-        steps = run["mu_steps"]
+        steps = run.mu_steps
         if self.algorithm in _META and steps:
-            grads = [metalearner.meta_grad_log_prob(self._theta_meta, st["s_mu"],
-                                                    np.array(st["u"]), cfg.meta_sigma)
+            grads = [metalearner.meta_grad_log_prob(self._theta_meta, st.s_mu,
+                                                    np.array(st.u), cfg.meta_sigma)
                      for st in steps]
-            g = metalearner.gpomdp_gradient(np.array(grads), np.array([st["r_mu"] for st in steps]),
+            g = metalearner.gpomdp_gradient(np.array(grads), np.array([st.r_mu for st in steps]),
                                             gamma=cfg.meta_gamma, window=cfg.meta_window)
             self._theta_meta = metalearner.meta_update(
                 self._theta_meta, g, rule=cfg.meta_step_rule, step=cfg.meta_step,
-                s_mu=np.array([st["s_mu"] for st in steps]),
-                n_actions=np.array([len(st["u"]) for st in steps]), sigma=cfg.meta_sigma,
+                s_mu=np.array([st.s_mu for st in steps]),
+                n_actions=np.array([len(st.u) for st in steps]), sigma=cfg.meta_sigma,
                 ridge=cfg.meta_fisher_ridge)
-        q_run = autodetect.run_quality(run["scores"])
+        q_run = autodetect.run_quality(list(run.scores))
         if self.algorithm in _META:
             self._quality = autodetect.smooth_quality(self._quality, q_run, cfg.quality_smoothing)
         self._run = None
-        return RunUpdate(run=self._runs, trials=run["trial"], mu_steps=len(steps),
+        return RunUpdate(run=self._runs, trials=run.trial, mu_steps=len(steps),
                          theta_meta_before=rows(theta_before),
                          theta_meta_after=rows(self._theta_meta), run_quality=q_run,
-                         n_scores=len(run["scores"]), quality=self._quality)
+                         n_scores=len(run.scores), quality=self._quality)
 
     # -- persistence ------------------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
         """Everything needed to continue bit-for-bit: JSON-able (json's ±Infinity aside)."""
-        run = None
-        if self._run is not None:
-            run = {k: v for k, v in self._run.items() if k != "problem"}
-            run["problem"] = self._run["problem"].to_dict()
         return {
             "version": _STATE_VERSION,
             "algorithm": self.algorithm.value,
@@ -265,7 +272,7 @@ class Agent:
             "theta_meta": [list(r) for r in rows(self._theta_meta)],
             "quality": self._quality,
             "runs": self._runs,
-            "run": _jsonable(run),
+            "run": None if self._run is None else self._run.to_dict(),
         }
 
     @classmethod
@@ -282,68 +289,67 @@ class Agent:
                     theta_meta=np.array(d["theta_meta"], dtype=np.float64), quality=d["quality"])
         agent._runs = int(d["runs"])
         if d["run"] is not None:
-            run = _tupled(d["run"])
-            run["problem"] = ProblemInfo.from_dict(d["run"]["problem"])
-            agent._run = run
+            agent._run = RunState.from_dict(d["run"])
         return agent
 
     # -- internals --------------------------------------------------------------------------------
-    def _active(self) -> dict[str, Any]:
+    def _active(self) -> RunState:
         if self._run is None:
             raise ValueError("no run in progress: call start_run(problem) first")
         return self._run
 
-    def _power_params(self, run: dict[str, Any]) -> tuple[PowerParams, ...]:
+    def _power_params(self, run: RunState) -> tuple[PowerParams, ...]:
         cfg = self.config
         phi = cfg.power_phi_per_db
         if self.algorithm is Algorithm.REFERENCE:
             fixed = PowerParams(p_target_frac=1.0, rt_db=-math.inf, sigma_frac=0.0, phi_per_db=phi)
-            return (fixed,) * len(run["theta_p"])
+            return (fixed,) * len(run.theta_p)
         if self.algorithm is Algorithm.HALF_POWER:
             fixed = PowerParams(p_target_frac=cfg.half_power_frac, rt_db=-math.inf,
                                 sigma_frac=0.0, phi_per_db=phi)
-            return (fixed,) * len(run["theta_p"])
+            return (fixed,) * len(run.theta_p)
         return tuple(PowerParams(p_target_frac=p, rt_db=rt, sigma_frac=cfg.power_sigma_frac,
-                                 phi_per_db=phi) for p, rt in run["theta_p"])
+                                 phi_per_db=phi) for p, rt in run.theta_p)
 
     def _project_power(self, theta_p: FloatArray) -> FloatArray:
         lo = np.array([self.config.p_target_bounds[0], self.config.rt_bounds_db[0]])
         hi = np.array([self.config.p_target_bounds[1], self.config.rt_bounds_db[1]])
         return reinforce.project(theta_p, lo, hi)
 
-    def _pgrl_step(self, run: dict[str, Any], s_mu: float) -> FloatArray | None:
+    def _pgrl_step(self, run: RunState, s_mu: float) -> tuple[RunState, FloatArray | None]:
         """End of an epoch: eq. (5) → eq. (6) for waypoints and each node's power vector."""
         cfg = self.config
-        rewards = np.array(run["epoch_r"])
+        rewards = np.array(run.epoch_r)
+        theta_w, theta_p, open_step = run.theta_w, run.theta_p, run.open_step
         if self.algorithm in _LEARNS_WAYPOINTS:
-            g_w = reinforce.reinforce_gradient(np.array(run["epoch_w"]), rewards).gradient
-            alpha_w = cfg.waypoint_step_m * cfg.waypoint_step_decay ** run["trial"]
-            theta_w = np.array(run["theta_w"]).ravel()
-            run["theta_w"] = rows(reinforce.ascend(theta_w, g_w, step_size=alpha_w).reshape(-1, 2))
+            g_w = reinforce.reinforce_gradient(np.array(run.epoch_w), rewards).gradient
+            alpha_w = cfg.waypoint_step_m * cfg.waypoint_step_decay ** run.trial
+            flat_w = np.array(run.theta_w).ravel()
+            theta_w = rows(reinforce.ascend(flat_w, g_w, step_size=alpha_w).reshape(-1, 2))
         step = None
         if self.algorithm in _LEARNS_POWER:
-            g_p = reinforce.reinforce_gradient(np.array(run["epoch_p"]), rewards).gradient
+            g_p = reinforce.reinforce_gradient(np.array(run.epoch_p), rewards).gradient
             step = metalearner.scale_to_length(g_p, cfg.power_step)  # eq. (6) per node
-            run["theta_p"] = rows(self._project_power(np.array(run["theta_p"]) + step))
+            theta_p = rows(self._project_power(np.array(run.theta_p) + step))
             if self.algorithm in _META:
-                self._open_pgrl_mu_step(run, s_mu, step)
-        run["epoch_w"], run["epoch_p"], run["epoch_r"] = [], [], []
-        return step
+                open_step = self._pgrl_mu_step(s_mu, step) or open_step
+        return replace(run, theta_w=theta_w, theta_p=theta_p, open_step=open_step,
+                       epoch_w=(), epoch_p=(), epoch_r=()), step
 
-    def _open_pgrl_mu_step(self, run: dict[str, Any], s_mu: float, step: FloatArray) -> None:
-        """§V-D: the PGRL step enters the μ-trajectory as a μ-action; §V-E compares it."""
+    def _pgrl_mu_step(self, s_mu: float, step: FloatArray) -> OpenMuStep | None:
+        """§V-D: the PGRL step enters the μ-trajectory as a μ-action; §V-E compares it.
+        None when no node's θ_p moved."""
         moved = np.linalg.norm(step, axis=1) > 0.0
         if not moved.any():
-            return
+            return None
         u = step[moved] / np.linalg.norm(step[moved], axis=1, keepdims=True)
         proposal = metalearner.metapolicy_mean(self._theta_meta, s_mu)
         deltas = [autodetect.unsigned_angle_rad(row, proposal) for row in u]
-        run["open_step"] = {"s_mu": s_mu, "u": rows(u),
-                            "deltas": [x for x in deltas if x is not None]}
+        return OpenMuStep(s_mu=s_mu, u=rows(u), deltas=tuple(x for x in deltas if x is not None))
 
-    def _meta_step(self, run: dict[str, Any], s_mu: float) -> FloatArray:
+    def _meta_step(self, run: RunState, s_mu: float) -> tuple[RunState, FloatArray]:
         """§V-D: a metapolicy draw per node, applied rescaled to length α_e."""
-        n_nodes = len(run["theta_p"])
+        n_nodes = len(run.theta_p)
         u = metalearner.sample_meta_action(self._theta_meta, s_mu, self.config.meta_sigma,
                                            n_nodes, rng=self._meta)
         if self.config.meta_step_normalised:
@@ -351,38 +357,36 @@ class Agent:
         else:
             step = self.config.power_step * u
         step = step * np.array([1.0, self.config.meta_rt_scale_db])
-        run["theta_p"] = rows(self._project_power(np.array(run["theta_p"]) + step))
-        run["open_step"] = {"s_mu": s_mu, "u": rows(u), "deltas": []}
-        return step
+        theta_p = rows(self._project_power(np.array(run.theta_p) + step))
+        return replace(run, theta_p=theta_p,
+                       open_step=OpenMuStep(s_mu=s_mu, u=rows(u), deltas=())), step
 
     def _close_open_step(
-        self, run: dict[str, Any], r: float
-    ) -> tuple[float | None, tuple[int, ...]]:
+        self, run: RunState, r: float
+    ) -> tuple[RunState, float | None, tuple[int, ...]]:
         """Credit the previous μ-step with r_μ = r − r_prev (eq. 20) and score it (§V-E)."""
-        open_step = run["open_step"]
+        open_step = run.open_step
         if open_step is None:
-            return None, ()
-        r_mu = r - run["prev_reward"]
-        run["mu_steps"].append({"s_mu": open_step["s_mu"], "u": open_step["u"], "r_mu": r_mu})
-        scores = tuple(s for s in (autodetect.score(dlt, r_mu, run["tau"])
-                                   for dlt in open_step["deltas"]) if s is not None)
-        run["scores"].extend(scores)
-        run["open_step"] = None
-        return r_mu, scores
+            return run, None, ()
+        assert run.prev_reward is not None
+        r_mu = r - run.prev_reward
+        scores = tuple(s for s in (autodetect.score(dlt, r_mu, run.tau)
+                                   for dlt in open_step.deltas) if s is not None)
+        return replace(run, mu_steps=(*run.mu_steps, MuStep(s_mu=open_step.s_mu, u=open_step.u,
+                                                            r_mu=r_mu)),
+                       scores=(*run.scores, *scores), open_step=None), r_mu, scores
 
-    def _update(self, run: dict[str, Any], report: TourReport, r: float | None,
-                metareward: float | None, epoch_step: bool, before_w: Any, before_p: Any,
-                pgrl_step: FloatArray | None, meta_step: FloatArray | None,
-                scores: tuple[int, ...]) -> TrialUpdate:
+    def _update(self, before: RunState, after: RunState, report: TourReport,
+                learned: _Learned) -> TrialUpdate:
         return TrialUpdate(
-            run=self._runs, trial=run["trial"] + (1 if report.aborted else 0),
-            tour_id=report.tour_id, aborted=report.aborted, reward=r, metareward=metareward,
-            epoch_step=epoch_step, theta_waypoints_before_m=before_w,
-            theta_waypoints_after_m=run["theta_w"], theta_power_before=before_p,
-            theta_power_after=run["theta_p"],
-            pgrl_power_step=None if pgrl_step is None else rows(pgrl_step),
-            meta_step=None if meta_step is None else rows(meta_step),
-            scores=scores, quality=self._quality, steering=bool(run["steering"]),
+            run=self._runs, trial=after.trial + (1 if report.aborted else 0),
+            tour_id=report.tour_id, aborted=report.aborted, reward=learned.reward,
+            metareward=learned.metareward, epoch_step=learned.epoch_step,
+            theta_waypoints_before_m=before.theta_w, theta_waypoints_after_m=after.theta_w,
+            theta_power_before=before.theta_p, theta_power_after=after.theta_p,
+            pgrl_power_step=None if learned.pgrl_step is None else rows(learned.pgrl_step),
+            meta_step=None if learned.meta_step is None else rows(learned.meta_step),
+            scores=learned.scores, quality=self._quality, steering=bool(after.steering),
         )
 
 
@@ -400,18 +404,4 @@ def _jsonable(x: Any) -> Any:
         return {k: _jsonable(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
         return [_jsonable(v) for v in x]
-    return x
-
-
-_ROW_KEYS = {"theta_w", "theta_p", "u_m", "u"}
-
-
-def _tupled(x: Any, key: str = "") -> Any:
-    """Inverse of `_jsonable` for the run dict: the Rows-valued keys become nested tuples again."""
-    if isinstance(x, dict):
-        return {k: _tupled(v, k) for k, v in x.items()}
-    if isinstance(x, list):
-        if key in _ROW_KEYS:
-            return tuple(tuple(float(v) for v in row) for row in x)
-        return [_tupled(v) for v in x]
     return x

@@ -181,15 +181,14 @@ def _opt_rows(x: Any) -> Any:
     return None if x is None else tuple(tuple(row) for row in x)
 
 
-def observed_problem(run: dict[str, Any], node_count: int) -> ProblemInfo:
-    """The problem of an agent's open ``run``, checked before ``observe`` learns from a report.
+def observed_problem(problem: ProblemInfo, pending: bool, node_count: int) -> ProblemInfo:
+    """The problem of an agent's open run, checked before ``observe`` learns from a report.
 
-    Raises ``ValueError`` when no proposal is pending or the report's node count is not the
+    Raises ``ValueError`` when no proposal is ``pending`` or the report's node count is not the
     problem's (shared by every agent kind, so they refuse the same misuse the same way).
     """
-    if run["pending"] is None:
+    if not pending:
         raise ValueError("observe() needs a pending proposal: call propose() first")
-    problem: ProblemInfo = run["problem"]
     if node_count != len(problem.node_ids):
         raise ValueError(f"report has {node_count} nodes, the problem {len(problem.node_ids)}")
     return problem
