@@ -2,7 +2,8 @@
 
 Pure data. The daemon fills a ``TourReport`` from MAVLink (FERRY_TOUR_SUMMARY/NODE); the lab
 fills it from ``sitl_sim.core.fly_tours``. The learner sees nothing else: it is model-free.
-Node tuples are in the MISSION's node order.
+Node tuples are in the MISSION's node order. (The SITL's own record of what its radio sends is
+``sitl_sim.vehicle.radio.RadioTourReport``; the two sides share only the wire messages.)
 """
 
 from __future__ import annotations

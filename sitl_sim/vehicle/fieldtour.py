@@ -30,7 +30,7 @@ from sitl_sim.vehicle.radio import (
     FLAG_ABORTED,
     FLAG_COMPLETE,
     FLAG_FAILSAFE,
-    TourReport,
+    RadioTourReport,
     node_reports,
 )
 
@@ -168,7 +168,7 @@ class FieldTour:
             actions.append("release")
         return actions
 
-    def report(self) -> TourReport:
+    def report(self) -> RadioTourReport:
         """The tour report (same fields and flags as a serve-mode tour)."""
         f = self.state
         flags = FLAG_FAILSAFE if bool(f.failsafe[0]) else 0
@@ -177,6 +177,6 @@ class FieldTour:
         elif bool(np.all(f.remaining_bits[0] <= 0.0)):
             flags |= FLAG_COMPLETE
         nodes = node_reports(f)
-        return TourReport(tour_id=self.tour_id, length_m=self.flown_m,
+        return RadioTourReport(tour_id=self.tour_id, length_m=self.flown_m,
                           duration_s=self.steps * self._dt_s, d_max_m=self._d_max_m, flags=flags,
                           nodes=nodes)

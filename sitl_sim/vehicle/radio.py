@@ -30,9 +30,9 @@ __all__ = [
     "NODE_COMPONENT_BASE",
     "RADIO_COMPONENT",
     "FerryRadio",
-    "NodeReport",
+    "RadioNodeReport",
+    "RadioTourReport",
     "SensorNode",
-    "TourReport",
     "node_component",
     "node_params",
     "node_reports",
@@ -104,8 +104,12 @@ class SensorNode:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class NodeReport:
-    """One node's part of a tour report."""
+class RadioNodeReport:
+    """One node's part of the radio's tour report, as FERRY_TOUR_NODE sends it.
+
+    The SITL side's record; the GCS turns the wire message into its own
+    ``ferry_gcs.learning.trial.NodeReport`` (one eligibility pair, mission order).
+    """
 
     energy_j: float
     delivered_bits: float
@@ -114,10 +118,10 @@ class NodeReport:
     eligibility_rt: float
 
 
-def node_reports(field: FieldState) -> tuple[NodeReport, ...]:
+def node_reports(field: FieldState) -> tuple[RadioNodeReport, ...]:
     """Each node's part of a report, from lane 0 of a core field state (serve and field modes)."""
     req = field.lanes.req_bits[0]
-    return tuple(NodeReport(
+    return tuple(RadioNodeReport(
         energy_j=float(field.energy_j[0, j]),
         delivered_bits=float(req[j] - max(field.remaining_bits[0, j], 0.0)),
         req_bits=float(req[j]), eligibility_p_target=float(field.elig_p_target[0, j]),
@@ -125,8 +129,12 @@ def node_reports(field: FieldState) -> tuple[NodeReport, ...]:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class TourReport:
-    """What the radio reports about one finished tour."""
+class RadioTourReport:
+    """What the radio reports about one finished tour (FERRY_TOUR_SUMMARY's fields + its nodes).
+
+    The SITL side's record (raw flags, d_max as applied, radio node order); the GCS reads it off
+    the wire as ``ferry_gcs.learning.trial.TourReport``.
+    """
 
     tour_id: int
     length_m: float
@@ -134,7 +142,7 @@ class TourReport:
     d_max_m: float
     """Failsafe range applied [m]; inf when none (sent as −1)."""
     flags: int
-    nodes: tuple[NodeReport, ...]
+    nodes: tuple[RadioNodeReport, ...]
 
 
 def _radio_specs(world: World) -> list[ParamSpec]:
@@ -173,7 +181,7 @@ class FerryRadio:
         """Each node's param table, in world order."""
         self._clock = clock
         self._resend_s = resend_s
-        self._reports: dict[int, TourReport] = {}
+        self._reports: dict[int, RadioTourReport] = {}
         self._unacked: dict[int, float] = {}
         """tour_id -> wall time of the last send."""
 
@@ -208,7 +216,7 @@ class FerryRadio:
         return math.inf if value == 0.0 else value
 
     # ---------------------------------------------------------------- reports
-    def finish(self, report: TourReport) -> list[Outgoing]:
+    def finish(self, report: RadioTourReport) -> list[Outgoing]:
         """A tour ended: keep its report, send it now and until it is acknowledged."""
         self._reports[report.tour_id] = report
         self._unacked[report.tour_id] = self._clock()

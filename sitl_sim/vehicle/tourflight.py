@@ -23,7 +23,7 @@ from sitl_sim.vehicle.radio import (
     FLAG_COMPLETE,
     FLAG_FAILSAFE,
     FerryRadio,
-    TourReport,
+    RadioTourReport,
     node_reports,
 )
 
@@ -103,7 +103,7 @@ class CoreTour:
             reached.append(self._last_seq)
         return reached, finished
 
-    def report(self, *, aborted: bool) -> TourReport:
+    def report(self, *, aborted: bool) -> RadioTourReport:
         """The tour report from the core state."""
         s = self._state
         f = s.field
@@ -113,7 +113,7 @@ class CoreTour:
         elif bool(s.reached_end[0]) and bool(np.all(f.remaining_bits[0] <= 0.0)):
             flags |= FLAG_COMPLETE
         nodes = node_reports(f)
-        return TourReport(tour_id=self._tour_id, length_m=float(s.flown_m[0]),
+        return RadioTourReport(tour_id=self._tour_id, length_m=float(s.flown_m[0]),
                           duration_s=float(s.steps[0]) * self._dt_s, d_max_m=self._d_max_m,
                           flags=flags, nodes=nodes)
 
