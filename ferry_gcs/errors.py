@@ -29,7 +29,15 @@ class NodeMapError(ConfigError):
 
 
 class LinkError(FerryError):
-    """Anything between us and the autopilot."""
+    """Anything between us and the autopilot.
+
+    ``step`` names the transaction or tour step that failed (a machine's ``what``, or
+    ``fly_tour``'s step such as "mission upload"); None when no step was named.
+    """
+
+    def __init__(self, message: str, *, step: str | None = None) -> None:
+        super().__init__(message)
+        self.step = step
 
 
 class LinkTimeout(LinkError):
@@ -44,6 +52,6 @@ class MissionRejected(LinkError):
     """The vehicle answered with an error MISSION_ACK (a MAV_MISSION_RESULT) at some stage."""
 
     def __init__(self, result: int, stage: str) -> None:
-        super().__init__(f"{stage}: MAV_MISSION_RESULT={result}")
+        super().__init__(f"{stage}: MAV_MISSION_RESULT={result}", step=stage)
         self.result = result
         self.stage = stage

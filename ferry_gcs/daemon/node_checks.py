@@ -5,7 +5,7 @@
   not the one the map sent that node's params to means the params and the credited energy
   belong to different nodes: the report is not learned from (``LinkError``, the attempt is
   retried like any other fault). ``TourReport`` keeps no components, so the records are read
-  off the link that carries the report, by a listener (as ``flight.HeartbeatWatch`` does).
+  as they arrive (``Vehicle.on_report_node``, as ``flight.HeartbeatWatch`` hears heartbeats).
 - ``req_mismatches``: FERRY_NODE_INFO's ``req_bits`` is the node's own requirement, which is
   informative: the radio is told the mission's (REQi) before every tour, and that is what the
   tour is judged by. A difference is a one-line warning at session start, not an error.
@@ -13,14 +13,17 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 from ferry_gcs.config import MissionSpec
 from ferry_gcs.daemon.tour_setup import NodeMap
 from ferry_gcs.errors import LinkError
-from ferry_gcs.mavlink.messages import FerryTourNode, Message, from_target
+from ferry_gcs.mavlink.messages import FerryTourNode
 from ferry_gcs.mavlink.nodes import NodeDirectory
 from ferry_gcs.mavlink.params import as_real32
+
+if TYPE_CHECKING:
+    from ferry_gcs.daemon.vehicle import Vehicle
 
 __all__ = ["ReportComponents", "req_mismatches", "req_warning"]
 
@@ -30,24 +33,18 @@ class ReportComponents:
 
     Parameters
     ----------
-    vehicle : Any
-        A ``VehicleClient`` (its ``link`` and ``radio``), or a ``SplitVehicle`` (the report
-        comes on its ``field``). Without a link (a scripted vehicle) nothing is checked.
+    vehicle : Vehicle
+        Its ``on_report_node`` hands over the radio's records; a vehicle without a link to
+        hear them on (``on_report_node`` returns False) is not checked.
     """
 
-    def __init__(self, vehicle: Any) -> None:
-        client = getattr(vehicle, "field", vehicle)
-        link = getattr(client, "link", None)
-        self._radio = getattr(client, "radio", None)
-        self.attached = link is not None and self._radio is not None
+    def __init__(self, vehicle: Vehicle) -> None:
         self._seen: dict[tuple[int, int], set[int]] = {}
         """(tour_id, node_index) -> every node_component a record of it carried."""
-        if self.attached:
-            link.add_listener(self._on_message)
+        self.attached = vehicle.on_report_node(self._on_record)
 
-    def _on_message(self, msg: Message) -> None:
-        if isinstance(msg, FerryTourNode) and from_target(msg, self._radio):
-            self._seen.setdefault((msg.tour_id, msg.node_index), set()).add(msg.node_component)
+    def _on_record(self, msg: FerryTourNode) -> None:
+        self._seen.setdefault((msg.tour_id, msg.node_index), set()).add(msg.node_component)
 
     def reset(self) -> None:
         """Forget earlier records (called when the attempt's tour starts)."""

@@ -27,14 +27,14 @@ import json
 import logging
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ferry_gcs.config import MissionSpec
-from ferry_gcs.daemon.flight import FlightResult, HeartbeatWatch, TourAborted, Vehicle, fly_tour
+from ferry_gcs.daemon.flight import FlightResult, HeartbeatWatch, TourAborted, fly_tour, step
 from ferry_gcs.daemon.metrics import MetricsWriter
 from ferry_gcs.daemon.node_checks import ReportComponents, req_mismatches, req_warning
 from ferry_gcs.daemon.records import (
@@ -55,10 +55,15 @@ from ferry_gcs.daemon.tour_setup import (
     map_nodes,
     tour_setup,
 )
+from ferry_gcs.daemon.vehicle import Vehicle
 from ferry_gcs.errors import ConfigError, FerryError, LinkError
 from ferry_gcs.learning import Agent, ProblemInfo, TrialUpdate, make_agent
 from ferry_gcs.learning.records import Rows, RunUpdate, rows
 from ferry_gcs.learning.trial import PowerParams, Proposal, TourReport
+from ferry_gcs.mavlink.flavour import Flavour
+from ferry_gcs.mavlink.messages import FerryTourNode, Message, MissionItemInt
+from ferry_gcs.mavlink.nodes import NodeDirectory
+from ferry_gcs.mavlink.vehicle import TourProgress
 
 __all__ = ["DaemonSettings", "LearningDaemon", "RunFailed", "reference_proposal"]
 
@@ -149,8 +154,7 @@ class LearningDaemon:
         self.agent: Agent | None = None
         self.d_max_m = float("nan")
         self.metrics = MetricsWriter(store.file(METRICS))
-        target = getattr(vehicle, "autopilot", vehicle)
-        self._watch = HeartbeatWatch(target if hasattr(target, "link") else vehicle)
+        self._watch = HeartbeatWatch(vehicle)
         self._components = ReportComponents(vehicle)
         self._silent_nodes = False
         """No node answered FERRY_NODE_INFO this session: retries keep the positional map
@@ -234,19 +238,15 @@ class LearningDaemon:
     def discover_nodes(self) -> NodeMap:
         """Map the mission's nodes to the vehicle's node components by id.
 
-        A vehicle that does not report node ids (no ``discover_nodes``, or no FERRY_NODE_INFO
-        answer) gets the positional map, with one warning, and is not asked again this
-        session. ``NodeMapError`` (exit 2) when the ids do not match one to one; ``LinkError``
-        on a protocol violation. Nodes whose own req_bits differ from the mission's: one
+        A vehicle that does not report node ids (no FERRY_NODE_INFO answer) gets the
+        positional map, with one warning, and is not asked again this session.
+        ``NodeMapError`` (exit 2) when the ids do not match one to one; ``LinkError`` on a
+        protocol violation. Nodes whose own req_bits differ from the mission's: one
         warning (the radio gets the mission's REQi).
         """
-        discover = getattr(self.vehicle, "discover_nodes", None)
-        if self._silent_nodes or discover is None:
-            # Asked once this session and nobody answered (or it cannot be asked): a vehicle
-            # that answered before is asked again on every retry (it may have been replaced).
-            directory = None
-        else:
-            directory = discover()
+        # Asked once this session and nobody answered: not asked again. A vehicle that answered
+        # before is asked again on every retry (it may have been replaced).
+        directory = None if self._silent_nodes else self.vehicle.discover_nodes()
         if directory is None:
             if not self._silent_nodes:
                 log.warning("the vehicle's nodes do not report their ids (no FERRY_NODE_INFO):"
@@ -286,7 +286,9 @@ class LearningDaemon:
             wall_start_s = self.wall_clock()
             try:
                 if attempt > 1:
-                    self.nodes = _step_nodes(self.discover_nodes)
+                    # Named as fly_tour names its steps: the reason reads "node discovery: ...".
+                    self.nodes = step("node discovery", self.discover_nodes,
+                                      named_already=True)
                     setup = make_setup(self.nodes)
                 return fly_tour(tap, setup, tour_timeout_s=self.settings.tour_timeout_s,
                                 wall_clock=self.wall_clock, watch=self._watch,
@@ -417,16 +419,6 @@ class LearningDaemon:
             wall_s=(flight.wall_start_s, flight.wall_end_s), ended_by=flight.ended_by)
 
 
-def _step_nodes(discover: Callable[[], NodeMap]) -> NodeMap:
-    # Name the step, as fly_tour does, so the retry reason reads "node discovery: ...".
-    try:
-        return discover()
-    except LinkError as exc:
-        if str(exc).startswith("node discovery"):
-            raise
-        raise LinkError(f"node discovery: {exc}") from exc
-
-
 class _Tap:
     """The vehicle, keeping what one attempt pushed and the report it fetched.
 
@@ -440,20 +432,47 @@ class _Tap:
         self.nodes: dict[int, dict[str, float]] = {}
         self.radio: dict[str, float] = {}
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._vehicle, name)
+    @property
+    def flavour(self) -> Flavour:
+        return self._vehicle.flavour
 
-    def push_node_params(self, component: int, values: dict[str, float]) -> dict[str, float]:
+    def wait_vehicle(self, timeout_s: float) -> object:
+        return self._vehicle.wait_vehicle(timeout_s)
+
+    def discover_nodes(self) -> NodeDirectory | None:
+        return self._vehicle.discover_nodes()
+
+    def hold(self) -> None:
+        self._vehicle.hold()
+
+    def push_node_params(self, component: int, values: Mapping[str, float]
+                         ) -> dict[str, float]:
         self.nodes[component] = self._vehicle.push_node_params(component, values)
         return self.nodes[component]
 
-    def push_radio_params(self, values: dict[str, float]) -> dict[str, float]:
+    def push_radio_params(self, values: Mapping[str, float]) -> dict[str, float]:
         self.radio = self._vehicle.push_radio_params(values)
         return self.radio
+
+    def upload_mission(self, items: Sequence[MissionItemInt]) -> object:
+        return self._vehicle.upload_mission(items)
+
+    def start_tour(self) -> str:
+        return self._vehicle.start_tour()
+
+    def follow_tour(self, timeout_s: float, on_event: Callable[[Message], None] | None = None,
+                    *, tour_id: int | None = None) -> TourProgress:
+        return self._vehicle.follow_tour(timeout_s, on_event, tour_id=tour_id)
 
     def fetch_report(self, tour_id: int) -> TourReport:
         self.report = self._vehicle.fetch_report(tour_id)
         return self.report
+
+    def on_heartbeat(self, callback: Callable[[], None]) -> bool:
+        return self._vehicle.on_heartbeat(callback)
+
+    def on_report_node(self, callback: Callable[[FerryTourNode], None]) -> bool:
+        return self._vehicle.on_report_node(callback)
 
     def result(self, setup: TourSetup, wall_start_s: float, wall_end_s: float) -> FlightResult:
         """The aborted flight as a ``FlightResult`` (wall times around the whole attempt)."""

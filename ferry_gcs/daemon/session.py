@@ -152,7 +152,7 @@ def _world_path(opts: RunOptions, mission: MissionSpec) -> Path:
 
 @contextlib.contextmanager
 def _links(opts: RunOptions, mission: MissionSpec, store: RunStore, seeds: dict[str, Any]
-           ) -> Iterator[tuple[Any, BundledSitl | None]]:
+           ) -> Iterator[tuple[VehicleClient | SplitVehicle, BundledSitl | None]]:
     key = read_signing_key(opts.signing_key_file) if opts.signing_key_file else None
     with contextlib.ExitStack() as stack:
         _merge_session_tlogs(store)
@@ -177,14 +177,15 @@ def _links(opts: RunOptions, mission: MissionSpec, store: RunStore, seeds: dict[
             store.file(SITL_PID).write_text(f"{sitl.pid}\n", encoding="utf-8")
         timeouts = Timeouts(ack_s=opts.ack_timeout_s,
                             item_s=min(opts.item_timeout_s, opts.ack_timeout_s))
-        vehicle: Any = VehicleClient(link, timeouts=timeouts)
+        client = VehicleClient(link, timeouts=timeouts)
         if opts.field_connect:
             field = MavLink(opts.field_connect, signing_key=key,
                             tlog_path=_tlog_path(store, "field"), baud=opts.baud)
             stack.callback(field.close)
-            vehicle = SplitVehicle(autopilot=vehicle,
-                                   field=VehicleClient(field, timeouts=timeouts))
-        yield vehicle, sitl
+            yield SplitVehicle(autopilot=client,
+                               field=VehicleClient(field, timeouts=timeouts)), sitl
+        else:
+            yield client, sitl
 
 
 def _stop_sitl(sitl: BundledSitl, store: RunStore) -> None:
@@ -243,10 +244,9 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
                       store=store)
 
 
-def _request_position_stream(vehicle: Any, interval_s: float) -> None:
+def _request_position_stream(vehicle: VehicleClient | SplitVehicle, interval_s: float) -> None:
     """Ask for GLOBAL_POSITION_INT every ``interval_s`` (the trajectory plot's fixes)."""
-    client = getattr(vehicle, "autopilot", vehicle)
-    client = client if hasattr(client, "link") else vehicle
+    client = vehicle.autopilot if isinstance(vehicle, SplitVehicle) else vehicle
     try:
         client.link.run(commands.set_message_interval(
             GLOBAL_POSITION_INT, interval_s, target=client.autopilot, timeouts=client.timeouts),

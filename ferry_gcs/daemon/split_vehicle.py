@@ -8,26 +8,33 @@ carries the node and radio params and the tour report. ``SplitVehicle`` routes e
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any
 
 from ferry_gcs.learning.trial import TourReport
-from ferry_gcs.mavlink.vehicle import VehicleClient
+from ferry_gcs.mavlink.flavour import Flavour
+from ferry_gcs.mavlink.messages import FerryTourNode, Heartbeat, Message, MissionItemInt
+from ferry_gcs.mavlink.nodes import NodeDirectory
+from ferry_gcs.mavlink.vehicle import TourProgress, VehicleClient
 
 __all__ = ["SplitVehicle"]
 
 
 class SplitVehicle:
-    """A ``VehicleClient``-shaped pair: ``autopilot`` flies, ``field`` serves and reports."""
+    """A ``Vehicle`` of two clients: ``autopilot`` flies, ``field`` serves and reports."""
 
     def __init__(self, *, autopilot: VehicleClient, field: VehicleClient) -> None:
         self.autopilot = autopilot
         self.field = field
 
-    def wait_vehicle(self, timeout_s: float) -> Any:
+    @property
+    def flavour(self) -> Flavour:
+        """The autopilot's."""
+        return self.autopilot.flavour
+
+    def wait_vehicle(self, timeout_s: float) -> Heartbeat:
         """The autopilot's HEARTBEAT (the field only answers once the autopilot flies)."""
         return self.autopilot.wait_vehicle(timeout_s)
 
-    def discover_nodes(self) -> Any:
+    def discover_nodes(self) -> NodeDirectory | None:
         """The node components are on the field link."""
         return self.field.discover_nodes()
 
@@ -40,16 +47,24 @@ class SplitVehicle:
     def hold(self) -> None:
         self.autopilot.hold()
 
-    def upload_mission(self, items: Sequence[Any]) -> Any:
+    def upload_mission(self, items: Sequence[MissionItemInt]) -> tuple[MissionItemInt, ...]:
         return self.autopilot.upload_mission(items)
 
     def start_tour(self) -> str:
         return self.autopilot.start_tour()
 
-    def follow_tour(self, timeout_s: float, on_event: Callable[[Any], None] | None = None, *,
-                    tour_id: int | None = None) -> Any:
+    def follow_tour(self, timeout_s: float, on_event: Callable[[Message], None] | None = None,
+                    *, tour_id: int | None = None) -> TourProgress:
         # The report arrives on the field link, so the autopilot link ends on the last item.
         return self.autopilot.follow_tour(timeout_s, on_event, tour_id=None)
 
     def fetch_report(self, tour_id: int) -> TourReport:
         return self.field.fetch_report(tour_id)
+
+    def on_heartbeat(self, callback: Callable[[], None]) -> bool:
+        """The autopilot's heartbeats (on the autopilot link)."""
+        return self.autopilot.on_heartbeat(callback)
+
+    def on_report_node(self, callback: Callable[[FerryTourNode], None]) -> bool:
+        """The radio's records (on the field link)."""
+        return self.field.on_report_node(callback)

@@ -56,7 +56,7 @@ class CommandRejected(LinkError):
 
     def __init__(self, command: int, result: int, what: str) -> None:
         name = _RESULT_NAMES.get(result, "?")
-        super().__init__(f"{what} (MAV_CMD {command}): MAV_RESULT={result} {name}")
+        super().__init__(f"{what} (MAV_CMD {command}): MAV_RESULT={result} {name}", step=what)
         self.command = command
         self.result = result
 
@@ -85,7 +85,7 @@ class CommandTransaction(Machine[int]):
 
     def on_message(self, msg: Message) -> list[Message]:
         """Match the COMMAND_ACK for our command id; raise ``CommandRejected`` on a refusal."""
-        if self._done or not isinstance(msg, CommandAck) or not self.relevant(msg):
+        if self.done or not isinstance(msg, CommandAck) or not self.relevant(msg):
             return []
         if msg.command != self.command:
             return []
@@ -93,15 +93,14 @@ class CommandTransaction(Machine[int]):
             return self._finish(msg.result)
         if msg.result == MAV_RESULT_IN_PROGRESS:
             # Still working on it: keep waiting without re-sending (re-arms the wait).
-            self._progress += 1
-            self._retries = 0
+            self._advance()
             return []
         raise CommandRejected(self.command, msg.result, self.what)
 
     def on_timeout(self) -> list[Message]:
         """Re-send with the confirmation field counting the re-sends (spec)."""
         out = super().on_timeout()
-        return [replace(m, confirmation=min(self._retries, 255)) if isinstance(m, CommandLong)
+        return [replace(m, confirmation=min(self.retries, 255)) if isinstance(m, CommandLong)
                 else m for m in out]
 
 

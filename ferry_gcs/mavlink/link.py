@@ -199,7 +199,8 @@ class MavLink:
         wait_until_s = self._clock() + machine.timeout_s
         while not machine.done:
             if self._clock() >= end_s:
-                raise LinkTimeout(f"{machine.what}: not finished within {timeout_s:g} s")
+                raise LinkTimeout(f"{machine.what}: not finished within {timeout_s:g} s",
+                                  step=machine.what)
             msg = self.recv(machine.accepts, min(wait_until_s, end_s) - self._clock())
             if msg is None:
                 if self._clock() < wait_until_s:

@@ -8,16 +8,18 @@ traffic the machine ignores (other components, other tours) cannot postpone a ti
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar, Generic, TypeVar
 
-from ferry_gcs.errors import LinkTimeout
+from ferry_gcs.errors import LinkError, LinkTimeout
 from ferry_gcs.mavlink.messages import Message, Target, addressed_to, from_target
 
 __all__ = ["GCS", "Machine", "Timeouts"]
 
 R = TypeVar("R")
+E = TypeVar("E", bound=LinkError)
 
 GCS = Target(system=255, component=190)
 """The ground station's own ids (wire contract)."""
@@ -41,8 +43,13 @@ class Timeouts:
             raise ValueError(f"max_retries must be >= 0, got {self.max_retries}")
 
 
-class Machine(Generic[R]):
-    """Base of the transactions: ``start``, ``on_message``, ``on_timeout``, ``done``, ``result``."""
+class Machine(ABC, Generic[R]):
+    """Base of the transactions: ``start``, ``on_message``, ``on_timeout``, ``done``, ``result``.
+
+    A subclass implements ``start`` and ``on_message`` and moves the transaction on only through
+    ``_send`` (arm a wait), ``_advance`` (progress within one wait) and ``_finish`` (the result);
+    errors it raises come from ``_error`` so they name the transaction (``LinkError.step``).
+    """
 
     accepts: ClassVar[frozenset[type[Message]]] = frozenset()
     """Message types the driver should hand to ``on_message``."""
@@ -61,7 +68,16 @@ class Machine(Generic[R]):
         self._progress = 0
         self._pending: list[Message] = []
         self._done = False
-        self._result: R | None = None
+        self._outcome: tuple[R] | None = None
+        """(result,) once finished (a 1-tuple, so a result of None is still a result)."""
+
+    @abstractmethod
+    def start(self) -> list[Message]:
+        """The first message(s) to send (may finish at once: nothing to do)."""
+
+    @abstractmethod
+    def on_message(self, msg: Message) -> list[Message]:
+        """React to one message of an ``accepts`` type; return what to send."""
 
     @property
     def done(self) -> bool:
@@ -71,9 +87,9 @@ class Machine(Generic[R]):
     @property
     def result(self) -> R:
         """The transaction's outcome; only valid when ``done``."""
-        if not self._done:
+        if self._outcome is None:
             raise RuntimeError(f"{self.what}: not done")
-        return self._result  # type: ignore[return-value]
+        return self._outcome[0]
 
     @property
     def timeout_s(self) -> float:
@@ -84,6 +100,11 @@ class Machine(Generic[R]):
     def progress(self) -> int:
         """Bumped whenever a relevant message moved the transaction on (re-arms the wait)."""
         return self._progress
+
+    @property
+    def resend(self) -> list[Message]:
+        """What a timeout re-sends (the last message(s) waiting for an answer)."""
+        return list(self._pending)
 
     @property
     def retries(self) -> int:
@@ -100,10 +121,31 @@ class Machine(Generic[R]):
             return []
         self._retries += 1
         if self._retries > self.timeouts.max_retries:
-            raise LinkTimeout(f"{self.what}: {self._waiting_for()}: no answer from "
+            raise self._error(LinkTimeout, f"{self._waiting_for()}: no answer from "
                               f"{self.target.system}/{self.target.component} after "
                               f"{self.timeouts.max_retries} retries of {self._wait_s:g} s")
-        return list(self._pending)
+        return self.resend
+
+    def _error(self, kind: type[E], detail: str) -> E:
+        """``kind("WHAT: detail", step=WHAT)``: an error of this transaction, to raise."""
+        return kind(f"{self.what}: {detail}", step=self.what)
+
+    def _advance(self, resend: Sequence[Message] | None = None) -> None:
+        """Progress within the current wait (re-arms it, resets the retries); ``resend``
+        replaces what a timeout re-sends."""
+        self._progress += 1
+        self._retries = 0
+        if resend is not None:
+            self._pending = list(resend)
+
+    def _count_retry(self) -> int:
+        """One more silent wait; returns the retries since the last progress."""
+        self._retries += 1
+        return self._retries
+
+    def _resend_instead(self, out: Sequence[Message]) -> None:
+        """What the next timeout re-sends, without counting progress."""
+        self._pending = list(out)
 
     def _send(self, out: Sequence[Message], *, wait_s: float) -> list[Message]:
         """Arm the wait for an answer to ``out``; ``out`` is what a timeout re-sends."""
@@ -116,7 +158,7 @@ class Machine(Generic[R]):
     def _finish(self, result: R, out: Sequence[Message] = ()) -> list[Message]:
         self._progress += 1
         self._done = True
-        self._result = result
+        self._outcome = (result,)
         self._pending = []
         return list(out)
 

@@ -102,7 +102,7 @@ class MissionUpload(_MissionMachine):
 
     def on_message(self, msg: Message) -> list[Message]:
         """Answer a request with its item; finish on ACCEPTED; raise on an error ACK."""
-        if self._done or not self.relevant(msg):
+        if self.done or not self.relevant(msg):
             return []
         if isinstance(msg, MissionRequestInt | MissionRequest):
             return self._on_request(msg.seq)
@@ -158,7 +158,7 @@ class MissionDownload(_MissionMachine):
 
     def on_message(self, msg: Message) -> list[Message]:
         """Collect the count and the items; ACK when complete; raise on an error ACK."""
-        if self._done or not self.relevant(msg):
+        if self.done or not self.relevant(msg):
             return []
         if isinstance(msg, MissionCount):
             if self._count is not None:
@@ -211,7 +211,7 @@ class MissionClear(_MissionMachine):
 
     def on_message(self, msg: Message) -> list[Message]:
         """Finish on ACCEPTED, raise ``MissionRejected`` on any other result."""
-        if self._done or not isinstance(msg, MissionAck) or not self.relevant(msg):
+        if self.done or not isinstance(msg, MissionAck) or not self.relevant(msg):
             return []
         if msg.type != MAV_MISSION_ACCEPTED:
             raise MissionRejected(msg.type, "mission clear")
@@ -238,7 +238,7 @@ class MissionSetCurrent(CommandTransaction):
     def on_message(self, msg: Message) -> list[Message]:
         """COMMAND_ACK as for any command; a MISSION_CURRENT at ``seq`` also confirms."""
         if isinstance(msg, MissionCurrent):
-            if not self._done and self.relevant(msg) and msg.seq == self.seq:
+            if not self.done and self.relevant(msg) and msg.seq == self.seq:
                 return self._finish(-1)
             return []
         return super().on_message(msg)

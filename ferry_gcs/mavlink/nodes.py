@@ -87,22 +87,21 @@ class NodeDiscovery(Machine["NodeDirectory | None"]):
 
     def on_message(self, msg: Message) -> list[Message]:
         """Check and keep one answer; finish once ``node_count`` components answered."""
-        if self._done or not isinstance(msg, FerryNodeInfo) or not self.relevant(msg):
+        if self.done or not isinstance(msg, FerryNodeInfo) or not self.relevant(msg):
             return []
         comp = msg.src_component
         earlier = self._by_component.get(comp)
         if earlier is not None:
             if (earlier.node_id, earlier.node_index, earlier.node_count) != (
                     msg.node_id, msg.node_index, msg.node_count):
-                raise ProtocolViolation(
-                    f"{self.what}: component {comp} reported node {earlier.node_id!r} (index "
-                    f"{earlier.node_index} of {earlier.node_count}), then {msg.node_id!r} "
+                raise self._error(
+                    ProtocolViolation, f"component {comp} reported node {earlier.node_id!r} "
+                    f"(index {earlier.node_index} of {earlier.node_count}), then {msg.node_id!r} "
                     f"(index {msg.node_index} of {msg.node_count})")
             return []  # the answer to a re-sent request
         self._check(msg)
         self._by_component[comp] = msg
-        self._progress += 1
-        self._retries = 0
+        self._advance()
         if len(self._by_component) == self._count:
             return self._finish(self._directory())
         return []
@@ -110,35 +109,34 @@ class NodeDiscovery(Machine["NodeDirectory | None"]):
     def _check(self, msg: FerryNodeInfo) -> None:
         comp = msg.src_component
         if comp in self.reserved:
-            raise ProtocolViolation(f"{self.what}: component {comp} ({self.reserved[comp]}) "
+            raise self._error(ProtocolViolation, f"component {comp} ({self.reserved[comp]}) "
                                     f"claims to be node {msg.node_id!r}")
         if not msg.node_id.strip() or not msg.node_id.isprintable():
-            raise ProtocolViolation(f"{self.what}: component {comp} reported an empty or "
+            raise self._error(ProtocolViolation, f"component {comp} reported an empty or "
                                     f"unprintable node id {msg.node_id!r}")
         if not 0 <= msg.node_index < msg.node_count:
-            raise ProtocolViolation(f"{self.what}: component {comp} reported node "
+            raise self._error(ProtocolViolation, f"component {comp} reported node "
                                     f"{msg.node_id!r} at index {msg.node_index} of "
                                     f"node_count {msg.node_count}")
         if self._count is None:
             self._count, self._count_from = msg.node_count, comp
         elif msg.node_count != self._count:
-            raise ProtocolViolation(f"{self.what}: component {comp} ({msg.node_id!r}) reported "
+            raise self._error(ProtocolViolation, f"component {comp} ({msg.node_id!r}) reported "
                                     f"node_count {msg.node_count}, component "
                                     f"{self._count_from} {self._count}")
         for other, info in self._by_component.items():
             if info.node_index == msg.node_index:
-                raise ProtocolViolation(f"{self.what}: components {other} ({info.node_id!r}) "
+                raise self._error(ProtocolViolation, f"components {other} ({info.node_id!r}) "
                                         f"and {comp} ({msg.node_id!r}) both reported node "
                                         f"index {msg.node_index}")
 
     def on_timeout(self) -> list[Message]:
         """Re-send the request; once the retries are spent, finish with what was heard."""
-        if self._done:
+        if self.done:
             return []
-        self._retries += 1
-        if self._retries > self.timeouts.max_retries:
+        if self._count_retry() > self.timeouts.max_retries:
             return self._finish(self._directory() if self._by_component else None)
-        return list(self._pending)
+        return self.resend
 
     def _directory(self) -> NodeDirectory:
         nodes = sorted((NodeInfo(node_id=m.node_id, component=c, node_index=m.node_index,

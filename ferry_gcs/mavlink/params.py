@@ -84,7 +84,7 @@ class ParamSetBatch(Machine[dict[str, float]]):
 
     def on_message(self, msg: Message) -> list[Message]:
         """Check each echo against its set; raise ``ParamRefused`` when one differs."""
-        if self._done or not isinstance(msg, ParamValue) or not self.relevant(msg):
+        if self.done or not isinstance(msg, ParamValue) or not self.relevant(msg):
             return []
         name = msg.param_id
         if name not in self._wanted or name in self._confirmed:
@@ -95,9 +95,7 @@ class ParamSetBatch(Machine[dict[str, float]]):
         self._confirmed[name] = msg.param_value
         if len(self._confirmed) == len(self._wanted):
             return self._finish({n: self._confirmed[n] for n in self._wanted})
-        self._progress += 1
-        self._retries = 0
-        self._pending = self._sets()
+        self._advance(resend=self._sets())
         return []
 
     def _sets(self) -> list[Message]:
@@ -132,7 +130,7 @@ class ParamRead(Machine[float]):
 
     def on_message(self, msg: Message) -> list[Message]:
         """Finish on the PARAM_VALUE of our name."""
-        if self._done or not isinstance(msg, ParamValue) or not self.relevant(msg):
+        if self.done or not isinstance(msg, ParamValue) or not self.relevant(msg):
             return []
         return self._finish(msg.param_value) if msg.param_id == self.name else []
 
@@ -160,18 +158,17 @@ class ParamFetchAll(Machine[dict[str, float]]):
 
     def on_message(self, msg: Message) -> list[Message]:
         """Store each value by index; finish when all ``param_count`` indices are in."""
-        if self._done or not isinstance(msg, ParamValue) or not self.relevant(msg):
+        if self.done or not isinstance(msg, ParamValue) or not self.relevant(msg):
             return []
         if self._count is None:
             self._count = msg.param_count
         elif msg.param_count != self._count:
-            raise ProtocolViolation(f"{self.what}: param_count changed from {self._count} to "
+            raise self._error(ProtocolViolation, f"param_count changed from {self._count} to "
                                     f"{msg.param_count}")
         if not 0 <= msg.param_index < self._count or msg.param_index in self._by_index:
             return []
         self._by_index[msg.param_index] = (msg.param_id, msg.param_value)
-        self._progress += 1
-        self._retries = 0
+        self._advance()
         if len(self._by_index) == self._count:
             return self._finish(dict(self._by_index[i] for i in range(self._count)))
         return []
@@ -180,8 +177,8 @@ class ParamFetchAll(Machine[dict[str, float]]):
         """Re-send the list request, or once the count is known re-read the missing indices."""
         if self._count is not None:
             missing = [i for i in range(self._count) if i not in self._by_index]
-            self._pending = [
+            self._resend_instead([
                 ParamRequestRead(target_system=self.target.system,
                                  target_component=self.target.component, param_id="",
-                                 param_index=i) for i in missing[:_READS_PER_RETRY]]
+                                 param_index=i) for i in missing[:_READS_PER_RETRY]])
         return super().on_timeout()

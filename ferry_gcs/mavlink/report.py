@@ -78,7 +78,7 @@ class TourReportCollect(Machine[TourReport]):
 
     def on_message(self, msg: Message) -> list[Message]:
         """Keep the first SUMMARY and each node's first NODE; ACK once all are in."""
-        if self._done or not self.relevant(msg) or getattr(msg, "tour_id", None) != self.tour_id:
+        if self.done or not self.relevant(msg) or getattr(msg, "tour_id", None) != self.tour_id:
             return []
         if isinstance(msg, FerryTourSummary):
             if msg.node_count == 0 and msg.flags == 0:
@@ -91,13 +91,12 @@ class TourReportCollect(Machine[TourReport]):
             if msg.node_index in self._nodes:
                 return []
             if not 0 <= msg.node_index < msg.node_count:
-                raise ProtocolViolation(f"{self.what}: node_index {msg.node_index} outside "
+                raise self._error(ProtocolViolation, f"node_index {msg.node_index} outside "
                                         f"node_count {msg.node_count}")
             self._nodes[msg.node_index] = msg
         else:
             return []
-        self._progress += 1
-        self._retries = 0
+        self._advance()
         return self._complete()
 
     def _complete(self) -> list[Message]:
@@ -107,7 +106,7 @@ class TourReportCollect(Machine[TourReport]):
         stray = [i for i, n in self._nodes.items()
                  if n.node_count != summary.node_count or i >= summary.node_count]
         if stray:
-            raise ProtocolViolation(f"{self.what}: node record {stray[0]} disagrees with the "
+            raise self._error(ProtocolViolation, f"node record {stray[0]} disagrees with the "
                                     f"summary's node_count {summary.node_count}")
         ack = FerryTourReportAck(target_system=self.target.system,
                                  target_component=self.target.component, tour_id=self.tour_id)

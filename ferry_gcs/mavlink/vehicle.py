@@ -14,6 +14,7 @@ import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import TypeVar
 
 from ferry_gcs.errors import LinkError, LinkTimeout, ProtocolViolation
 from ferry_gcs.learning.trial import TourReport
@@ -21,7 +22,7 @@ from ferry_gcs.mavlink import commands
 from ferry_gcs.mavlink.codec import mismatches, vehicle_items
 from ferry_gcs.mavlink.flavour import Flavour, FlightMode, custom_mode, first_tour_seq, flavour_of
 from ferry_gcs.mavlink.link import MavLink
-from ferry_gcs.mavlink.machine import Timeouts
+from ferry_gcs.mavlink.machine import Machine, Timeouts
 from ferry_gcs.mavlink.messages import (
     FerryTourNode,
     FerryTourReportAck,
@@ -48,6 +49,7 @@ __all__ = ["NODE_COMPONENT_BASE", "RADIO_COMPONENT", "TourProgress", "VehicleCli
            "node_component"]
 
 log = logging.getLogger(__name__)
+R = TypeVar("R")
 
 RADIO_COMPONENT = 191
 NODE_COMPONENT_BASE = 25
@@ -121,8 +123,27 @@ class VehicleClient:
                     and from_target(msg, self.radio))):
             self._flight_log.append(msg)
 
-    def _run(self, machine: object) -> object:
-        return self.link.run(machine, timeout_s=self.transaction_timeout_s)  # type: ignore[arg-type]
+    def _run(self, machine: Machine[R]) -> R:
+        return self.link.run(machine, timeout_s=self.transaction_timeout_s)
+
+    # -- listeners (the daemon's heartbeat watch and report-component check) -------------------
+    def on_heartbeat(self, callback: Callable[[], None]) -> bool:
+        """Call ``callback()`` on every HEARTBEAT of the autopilot; True (it is registered)."""
+        def listener(msg: Message) -> None:
+            if isinstance(msg, Heartbeat) and from_target(msg, self.autopilot):
+                callback()
+
+        self.link.add_listener(listener)
+        return True
+
+    def on_report_node(self, callback: Callable[[FerryTourNode], None]) -> bool:
+        """Call ``callback(record)`` on every FERRY_TOUR_NODE of the ferry radio; True."""
+        def listener(msg: Message) -> None:
+            if isinstance(msg, FerryTourNode) and from_target(msg, self.radio):
+                callback(msg)
+
+        self.link.add_listener(listener)
+        return True
 
     # -- connection ---------------------------------------------------------------------------
     def wait_vehicle(self, timeout_s: float) -> Heartbeat:
@@ -146,14 +167,14 @@ class VehicleClient:
         machine = NodeDiscovery(system=self.autopilot.system, timeouts=self.timeouts,
                                 reserved={self.autopilot.component: "the autopilot",
                                           self.radio.component: "the ferry radio"})
-        return self._run(machine)  # type: ignore[return-value]
+        return self._run(machine)
 
     # -- params -------------------------------------------------------------------------------
     def push_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
         """Set the params on ``component``, all sent at once, each confirmed by its echo."""
         target = Target(system=self.autopilot.system, component=component)
         machine = ParamSetBatch(values, target=target, timeouts=self.timeouts)
-        return self._run(machine)  # type: ignore[return-value]
+        return self._run(machine)
 
     def push_node_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
         """Set a node's power-policy params (P_TARGET, RT_DB, SIGMA, PHI)."""
@@ -173,7 +194,7 @@ class VehicleClient:
     def fetch_params(self, component: int) -> dict[str, float]:
         """Every param of ``component`` (PARAM_REQUEST_LIST)."""
         target = Target(system=self.autopilot.system, component=component)
-        return self._run(ParamFetchAll(target=target, timeouts=self.timeouts))  # type: ignore[return-value]
+        return self._run(ParamFetchAll(target=target, timeouts=self.timeouts))
 
     # -- mission ------------------------------------------------------------------------------
     def upload_mission(self, items: Sequence[MissionItemInt], *, verify: bool = True,
@@ -198,7 +219,7 @@ class VehicleClient:
 
     def download_mission(self) -> tuple[MissionItemInt, ...]:
         """The mission the autopilot holds, in its layout (ArduPilot: seq 0 = its home)."""
-        held: tuple[MissionItemInt, ...] = self._run(  # type: ignore[assignment]
+        held: tuple[MissionItemInt, ...] = self._run(
             MissionDownload(target=self.autopilot, timeouts=self.timeouts))
         self.mission_count = len(held)
         return held
@@ -299,7 +320,7 @@ class VehicleClient:
             self.link.send_all(ack)
             report = machine.result
         else:
-            report = self._run(machine)  # type: ignore[assignment]
+            report = self._run(machine)
         self._acked_tours.add(tour_id)
         return report
 

@@ -1,18 +1,21 @@
-"""A scripted vehicle for daemon tests: the VehicleClient methods, flown by ``sitl_sim.core``.
+"""A scripted ``Vehicle`` for daemon tests (every method of the protocol), flown by
+``sitl_sim.core``.
 
 It keeps what the GCS pushed (node params per component, radio params, mission items), decodes
 the mission from its degE7 items exactly as the SITL would, and flies it with
 ``fly_tours`` and ``rng = default_rng([seed, TOUR_ID])`` (the SITL's rule). ``faults`` maps
 (tour_id, attempt) to the step that fails on that attempt, to exercise the daemon's retries.
 Its ``link`` only has listeners: ``fetch_report`` passes each FERRY_TOUR_NODE record through
-them, as a real link does, with the ``node_component`` the radio would name (25 + radio index,
-or what ``report_components`` scripts per (tour_id, attempt)).
+them (``on_report_node``), as a real link does, with the ``node_component`` the radio would name
+(25 + radio index, or what ``report_components`` scripts per (tour_id, attempt)). It has no
+autopilot heartbeats (``on_heartbeat`` registers nothing) and no flight mode (``hold`` is a
+no-op).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -21,9 +24,11 @@ from ferry_gcs.config import MissionSpec
 from ferry_gcs.errors import LinkError, MissionRejected
 from ferry_gcs.learning.trial import NodeReport, TourReport
 from ferry_gcs.mavlink.codec import items_to_tour
-from ferry_gcs.mavlink.messages import FerryTourNode, Target
+from ferry_gcs.mavlink.flavour import Flavour
+from ferry_gcs.mavlink.messages import FerryTourNode, Message, Target, from_target
 from ferry_gcs.mavlink.nodes import NodeDirectory, NodeInfo
 from ferry_gcs.mavlink.params import as_real32
+from ferry_gcs.mavlink.vehicle import TourProgress
 from sitl_sim.core.batch import fly_tours
 from sitl_sim.core.spec import World
 from sitl_sim.core.tour import ServiceMode, TourPlan
@@ -38,6 +43,7 @@ class LabVehicle:
                  report_components: Mapping[tuple[int, int], Sequence[int]] | None = None
                  ) -> None:
         self.world = world
+        self.flavour = Flavour.ARDUPILOT
         self.link = ListenerLink()
         self.radio = Target(system=1, component=191)
         self.report_components = dict(report_components or {})
@@ -65,6 +71,20 @@ class LabVehicle:
 
     def wait_vehicle(self, timeout_s: float) -> None:
         return None
+
+    def hold(self) -> None:
+        return None
+
+    def on_heartbeat(self, callback: Callable[[], None]) -> bool:
+        return False
+
+    def on_report_node(self, callback: Callable[[FerryTourNode], None]) -> bool:
+        def listener(msg: Message) -> None:
+            if isinstance(msg, FerryTourNode) and from_target(msg, self.radio):
+                callback(msg)
+
+        self.link.add_listener(listener)
+        return True
 
     def discover_nodes(self) -> NodeDirectory | None:
         """As the SITL answers FERRY_NODE_INFO: node j of the world is component 25 + j."""
@@ -113,7 +133,7 @@ class LabVehicle:
                         d_hardmax_m=hard)
 
     def follow_tour(self, timeout_s: float, on_event: Any = None, *,
-                    tour_id: int | None = None) -> None:
+                    tour_id: int | None = None) -> TourProgress:
         self._fault("follow")
         tour = int(self.radio_params["TOUR_ID"])
         rng = np.random.default_rng([self.seed, tour])
@@ -128,6 +148,9 @@ class LabVehicle:
                                    eligibility=(float(out.eligibility[j, 0]),
                                                 float(out.eligibility[j, 1])))
                         for j in range(len(self.world.nodes))))
+        last = len(self.items) - 1
+        return TourProgress(reached=tuple(range(1, last + 1)), last_seq=last,
+                            ended_by="item_reached", duration_s=out.duration_s)
 
     def fetch_report(self, tour_id: int) -> TourReport:
         self._fault("report")

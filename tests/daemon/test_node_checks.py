@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from types import SimpleNamespace
+from typing import Any
 
 import pytest
 import yaml
@@ -27,8 +27,9 @@ from ferry_gcs.daemon.session import _NewRun
 from ferry_gcs.daemon.store import ResumePoint, RunStore
 from ferry_gcs.daemon.tour_setup import REFERENCE_TOUR_ID, NodeMap
 from ferry_gcs.errors import ConfigError, LinkError
-from ferry_gcs.mavlink.messages import FerryTourNode, Target
+from ferry_gcs.mavlink.messages import FerryTourNode
 from ferry_gcs.mavlink.nodes import NodeDirectory, NodeInfo
+from ferry_gcs.mavlink.vehicle import VehicleClient
 from sitl_sim.worldfile import load_world
 from tests.daemon.lab_vehicle import LabVehicle, ListenerLink
 from tests.daemon.node_missions import FIVE_NODE, five_node_mission
@@ -66,31 +67,35 @@ def _node(tour_id: int, index: int, component: int, *, src: int = 191) -> FerryT
 
 # -- report node_component ----------------------------------------------------------------------
 def test_report_components_check_every_record_of_the_tour() -> None:
-    vehicle = SimpleNamespace(link=ListenerLink(), radio=Target(system=1, component=191))
-    check = ReportComponents(vehicle)
+    link = ListenerLink()
+    check = ReportComponents(VehicleClient(link))  # type: ignore[arg-type]
     assert check.attached
     nodes = NodeMap(components=(26, 25), radio_index=(1, 0), by_id=True)
     # Other tours and other senders (a node component, not the radio) do not count.
-    vehicle.link.deliver(_node(6, 0, 99))
-    vehicle.link.deliver(_node(7, 0, 99, src=25))
-    vehicle.link.deliver(_node(7, 0, 25))
-    vehicle.link.deliver(_node(7, 1, 26))
+    link.deliver(_node(6, 0, 99))
+    link.deliver(_node(7, 0, 99, src=25))
+    link.deliver(_node(7, 0, 25))
+    link.deliver(_node(7, 1, 26))
     check.check(7, nodes, ("b", "a"))
     # A re-sent record of the same tour that names another component is not believed.
-    vehicle.link.deliver(_node(7, 1, 27))
+    link.deliver(_node(7, 1, 27))
     with pytest.raises(LinkError, match=r"^tour report: radio node 1 \('b'\) is reported as "
                                         r"component 27, but its params went to component 26$"):
         check.check(7, nodes, ("b", "a"))
     check.reset()
     check.check(7, nodes, ("b", "a"))
-    vehicle.link.deliver(_node(7, 2, 27))
+    link.deliver(_node(7, 2, 27))
     with pytest.raises(LinkError, match=r"^tour report: radio node 2 is not in the node map "
                                         r"\(radio indices \[0, 1\]\)$"):
         check.check(7, nodes, ("b", "a"))
 
 
-def test_a_vehicle_without_a_link_is_not_checked() -> None:
-    assert not ReportComponents(object()).attached
+def test_a_vehicle_without_a_link_is_not_checked(world, mission) -> None:
+    class _Deaf(LabVehicle):
+        def on_report_node(self, callback: Any) -> bool:
+            return False
+
+    assert not ReportComponents(_Deaf(world, mission, seed=5)).attached
 
 
 def test_a_report_naming_other_components_is_retried_and_not_learned(
