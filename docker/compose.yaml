@@ -1,6 +1,10 @@
 # The demo in containers: the SITL and the learning ground station on one private network.
-#   docker compose -f docker/compose.yaml up --build --abort-on-container-exit
-# The GCS listens on UDP 14550; the SITL sends to it (udpout) and replies to what it hears.
+#   docker compose -f docker/compose.yaml up --build --exit-code-from gcs
+# The GCS listens on UDP 14550; the SITL sends to it by service name (udpout:gcs:14550) and
+# replies to what it hears. The run folder is /runs/demo in the gcs container: by default on the
+# named volume `runs`; FERRY_RUNS=/abs/host/dir puts it on the host (a bind mount: the folder
+# must be writable by uid 1000, the image's user). Podman: docker/run-containers.sh
+# (`make containers`) builds the image and runs this file with podman-compose.
 name: ferry
 
 services:
@@ -45,7 +49,7 @@ services:
     expose:
       - "14550/udp"
     volumes:
-      - runs:/runs
+      - ${FERRY_RUNS:-runs}:/runs
     networks: [ferrynet]
 
 volumes:

@@ -1,7 +1,9 @@
-"""docker/ checked without a container engine (none runs on these machines).
+"""docker/ checked without a container engine (fast, in `make test`).
 
-What can be checked is: the compose file parses, every command it runs is accepted by the real
-CLI parsers, every COPY source exists, and the image installs only what pyproject declares.
+The compose file parses (with compose's `${VAR:-default}` interpolation), every command it runs is
+accepted by the real CLI parsers, every COPY source exists, every package pyproject ships is
+copied into the build, and the image installs only what pyproject declares. The image is built
+and flown by tests/containers (`make containers-test`, podman).
 """
 
 from __future__ import annotations
@@ -22,8 +24,20 @@ COMPOSE = ROOT / "docker" / "compose.yaml"
 PARSERS = {"ferry-gcs": gcs_parser, "ferry-sitl": sitl_parser}
 
 
-def _compose() -> dict:
-    return yaml.safe_load(COMPOSE.read_text())
+def _interpolate(value: object, env: dict[str, str]) -> object:
+    """Compose's `${VAR:-default}` / `${VAR}` substitution, over the parsed file."""
+    if isinstance(value, dict):
+        return {k: _interpolate(v, env) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_interpolate(v, env) for v in value]
+    if isinstance(value, str):
+        return re.sub(r"\$\{(\w+)(?::-([^}]*))?\}",
+                      lambda m: env.get(m.group(1)) or (m.group(2) or ""), value)
+    return value
+
+
+def _compose(env: dict[str, str] | None = None) -> dict:
+    return _interpolate(yaml.safe_load(COMPOSE.read_text()), env or {})  # type: ignore[return-value]
 
 
 def _instructions() -> list[tuple[str, str]]:
@@ -36,8 +50,15 @@ def test_compose_has_both_services_a_volume_and_a_port() -> None:
     spec = _compose()
     assert set(spec["services"]) == {"sitl", "gcs"}
     assert "runs" in spec["volumes"]
-    assert any(v.startswith("runs:") for v in spec["services"]["gcs"]["volumes"])
+    assert "runs:/runs" in spec["services"]["gcs"]["volumes"]
     assert "14550/udp" in spec["services"]["gcs"]["expose"]
+
+
+def test_ferry_runs_puts_the_run_folder_on_the_host() -> None:
+    spec = _compose({"FERRY_RUNS": "/srv/ferry-runs"})
+    assert spec["services"]["gcs"]["volumes"] == ["/srv/ferry-runs:/runs"]
+    out = spec["services"]["gcs"]["command"]
+    assert out[out.index("--out") + 1].startswith("/runs/")
 
 
 def test_every_compose_command_parses_with_the_real_cli() -> None:
@@ -56,26 +77,65 @@ def test_compose_paths_exist_in_the_image_layout() -> None:
                 assert (ROOT / arg.removeprefix("/opt/ferry/")).exists(), arg
 
 
+def _stages() -> list[list[tuple[str, str]]]:
+    stages: list[list[tuple[str, str]]] = []
+    for op, rest in _instructions():
+        if op == "FROM":
+            stages.append([])
+        if stages:
+            stages[-1].append((op, rest))
+    return stages
+
+
+def _context_copies() -> list[list[str]]:
+    """COPY sources taken from the build context (not --from another stage)."""
+    copies = [shlex.split(rest) for op, rest in _instructions() if op == "COPY"]
+    return [c[:-1] for c in copies if not c[0].startswith("--from=")]
+
+
 def test_every_copy_source_exists() -> None:
-    copies = [rest for op, rest in _instructions() if op == "COPY"]
-    assert copies
-    for rest in copies:
-        *sources, _dest = shlex.split(rest)
+    assert _context_copies()
+    for sources in _context_copies():
         for src in sources:
             assert (ROOT / src).exists(), src
 
 
+def test_every_package_pyproject_ships_is_copied_into_the_build() -> None:
+    find = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    packages = {p.rstrip("*") for p in find["find"]["include"]}
+    copied = {src for sources in _context_copies() for src in sources}
+    assert packages <= copied
+    assert {"pyproject.toml", "README.md"} <= copied  # the build reads both
+
+
+def test_base_is_an_argument_defaulting_to_the_public_python() -> None:
+    args = dict(rest.split("=", 1) for op, rest in _instructions() if op == "ARG" and "=" in rest)
+    assert args["BASE"] == "python:3.11-slim"
+    assert [rest.split()[0] for op, rest in _instructions() if op == "FROM"] == ["${BASE}"] * 2
+
+
 def test_image_installs_only_what_pyproject_declares() -> None:
-    runs = [rest for op, rest in _instructions() if op == "RUN" and "pip" in rest]
-    assert runs, "the image must install the project"
-    extras = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-                 ["optional-dependencies"])
-    for cmd in runs:
-        targets = [t for t in shlex.split(cmd) if not t.startswith("-")][2:]  # after 'pip install'
-        for target in targets:
-            m = re.fullmatch(r"\.(?:\[([\w,]+)\])?", target)
-            assert m, f"installs something pyproject does not declare: {target}"
-            assert set((m.group(1) or "").split(",")) - {""} <= extras
+    build, _run = _stages()
+    pips = [rest for op, rest in build if op == "RUN" and "pip" in rest]
+    assert pips, "the build stage must install the project"
+    installs = re.findall(r"pip install ([^&;]+)", " ".join(pips))
+    targets = [t for cmd in installs for t in shlex.split(cmd) if not t.startswith("-")]
+    # the project's own wheel (built from `.` with --no-deps) with the EXTRAS argument
+    assert targets == ["$(ls /tmp/dist/ferry-*.whl)[${EXTRAS}]"]
+    assert re.search(r"pip wheel --no-deps --wheel-dir /tmp/dist \.(?:\s|$)", " ".join(pips))
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    extras = project["optional-dependencies"]
+    args = dict(rest.split("=", 1) for op, rest in build if op == "ARG" and "=" in rest)
+    default = args["EXTRAS"]
+    # plot: every run draws learning.png and trajectory.png; numba (fast) is the lab's only
+    assert set(default.split(",")) == {"plot"} and "plot" in extras
+
+
+def test_the_run_stage_installs_nothing_and_sees_no_build_secret() -> None:
+    _build, run = _stages()
+    assert ("COPY", "--from=build /opt/ferry/venv /opt/ferry/venv") in run
+    for op, rest in run:
+        assert "pip" not in rest and "secret" not in rest and "PIP_CERT" not in rest, (op, rest)
 
 
 def test_runs_as_a_non_root_user() -> None:
