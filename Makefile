@@ -1,11 +1,13 @@
 # Two entry points for people: `make demo` (the main job) and `make test` (what CI runs).
 # Both create .venv with Python 3.11 when it is missing and install the project into it.
+# `make containers` builds the image and flies the demo between two containers (podman; it needs
+# no .venv); `make containers-test` is its test, kept out of `make test` (CI's time budget).
 PYTHON ?= python3.11
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench clean containers containers-test
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -25,6 +27,12 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_fly.py
+
+containers:
+	docker/run-containers.sh
+
+containers-test: $(STAMP)
+	$(BIN)/python -m pytest -q -m containers tests/containers
 
 clean:
 	rm -rf $(VENV) build *.egg-info
