@@ -113,6 +113,12 @@ image() {
 compose() { "${SUDO[@]}" env "FERRY_RUNS=$RUNS" podman-compose -p "$PROJECT" -f "$COMPOSE_FILE" "$@"; }
 
 teardown() {
+    # rm --volumes first: the image declares VOLUME /runs, so the sitl container (nothing mounted
+    # there) has an anonymous volume that `podman-compose down` would leave behind.
+    local service
+    for service in gcs sitl; do
+        "${PODMAN[@]}" rm --force --volumes "${PROJECT}_${service}_1" >/dev/null 2>&1 || true
+    done
     compose down >/dev/null 2>&1 || true
     if "${PODMAN[@]}" network exists "$NETWORK"; then
         "${PODMAN[@]}" network rm "$NETWORK" >/dev/null

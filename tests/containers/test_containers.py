@@ -50,10 +50,12 @@ def flown(tmp_path_factory: pytest.TempPathFactory) -> dict:
         pytest.skip("podman cannot run here (not installed, or no root / password-less sudo)")
     runs = tmp_path_factory.mktemp("container-runs")
     env = {**os.environ, "FERRY_RUNS": str(runs)}
+    volumes_before = set(_podman("volume", "ls", "--quiet").stdout.split())
     t0 = time.monotonic()
     proc = subprocess.run([str(SCRIPT)], env=env, capture_output=True, text=True,
                           timeout=3600, check=False)
-    return {"proc": proc, "run": runs / "demo", "seconds": time.monotonic() - t0}
+    return {"proc": proc, "run": runs / "demo", "seconds": time.monotonic() - t0,
+            "new_volumes": set(_podman("volume", "ls", "--quiet").stdout.split()) - volumes_before}
 
 
 def _trials_in_compose() -> int:
@@ -140,3 +142,4 @@ def test_nothing_is_left_running(flown: dict) -> None:
                    "--format", "{{.Names}}")
     assert left.stdout.strip() == ""
     assert _podman("network", "exists", "ferry_ferrynet").returncode != 0
+    assert flown["new_volumes"] == set()  # the sitl's anonymous /runs volume went with it
