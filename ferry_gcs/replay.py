@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from ferry_gcs.config import MissionSpec, load_mission
-from ferry_gcs.daemon.records import ReferenceTour, TrialRecord, proposal_to_dict, total_energy_j
-from ferry_gcs.daemon.service import problem_info
+from ferry_gcs.daemon.records import ReferenceTour, TrialRecord, total_energy_j
+from ferry_gcs.daemon.service import problem_info, refeed_trial
 from ferry_gcs.daemon.store import MISSION, RunStore
 from ferry_gcs.errors import ConfigError
 from ferry_gcs.learning import make_agent, tour_reward
@@ -81,15 +81,13 @@ def replay_run(run_dir: Path) -> ReplayResult:
     bad: list[str] = []
     for rec in records:
         logged = rec.to_dict()
-        proposal = _norm(proposal_to_dict(agent.propose()))
+        proposal, update = refeed_trial(agent, rec)
         if proposal != logged["proposal"]:
-            bad.append(f"trial {rec.trial}: proposal: "
+            bad.append(f"trial {rec.trial + 1}: proposal: "
                        + _first_difference(proposal, logged["proposal"]))
-        update = _norm(agent.observe(rec.report).as_dict())
-        if rec.report.aborted:
-            agent.discard()  # a d_hardmax trial: logged unlearned, the daemon drew afresh
         if update != logged["update"]:
-            bad.append(f"trial {rec.trial}: update: " + _first_difference(update, logged["update"]))
+            bad.append(f"trial {rec.trial + 1}: update: "
+                       + _first_difference(update, logged["update"]))
     cp = store.checkpoint()
     matches: bool | None = None
     if cp is not None:

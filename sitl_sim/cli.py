@@ -23,7 +23,6 @@ COMMANDS: dict[str, str] = {
 }
 
 
-
 def _available() -> dict[str, object]:
     modules = {}
     for name, path in COMMANDS.items():
@@ -48,6 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
     for name, module in _available().items():
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)  # type: ignore[attr-defined]
         module.add_arguments(p)  # type: ignore[attr-defined]
+        # also after the subcommand (SUPPRESS keeps a -v given before it)
+        p.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
+                       help="more log output")
         p.set_defaults(_main=module.main)  # type: ignore[attr-defined]
     return parser
 

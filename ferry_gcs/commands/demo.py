@@ -7,7 +7,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from ferry_gcs.commands.run import execute
+from ferry_gcs.commands.run import add_forward, execute
 from ferry_gcs.daemon.session import RunOptions
 from ferry_gcs.errors import ConfigError
 
@@ -22,6 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/demo"),
                         help="run folder, emptied first (default: runs/demo)")
     parser.add_argument("--trials", type=int, default=DEMO_TRIALS, help=argparse.SUPPRESS)
+    add_forward(parser)
     parser.add_argument("--quiet", action="store_true", help="no per-tour lines or progress bar")
 
 
@@ -35,7 +36,8 @@ def main(args: argparse.Namespace) -> int:
             raise ConfigError(f"{args.out}: exists and is not a run folder; not removing it")
         shutil.rmtree(args.out)
     opts = RunOptions(mission_path=mission, out=args.out, algorithm="transfer",
-                      trials=args.trials, seed=DEMO_SEED,
+                      trials=args.trials, seed=DEMO_SEED, forward=args.forward,
+                      forward_read_only=args.forward_read_only,
                       command=("ferry-gcs", *sys.argv[1:]))
     execute(opts, quiet=args.quiet)
     return 0

@@ -126,16 +126,16 @@ def main(args: argparse.Namespace) -> int:
             bar.close()
     wall_s = time.perf_counter() - t0
     body = write_outputs(lab, args.out, command=command)
-    if not args.quiet:
-        late = window_title("late", body["windows"]["runs"]["late"])
-        last = window_title("last21", body["windows"]["trials"]["last21"])
-        print(f"{args.name}: {total} experiment-trials in {wall_s:.1f} s; {late}, {last} "
-              f"(energy/Ref, length/Ref, overrun fraction):")
-        for algo in body["algorithms"]:
-            s = body["summary"][algo]["late"]["last21"]
-            x = body["exploit"][algo]["late"]
-            print(f"  {algo:<11} {s['energy_ratio']:.3f}  {s['length_ratio']:.3f}  "
-                  f"{s['overrun_fraction']:.3f}   exploit {x['energy_ratio']:.3f}  "
-                  f"{x['length_ratio']:.3f}  {x['overruns']}/{x['tours']} over")
-        print(f"wrote {args.out / 'results.json'}, summary.md, {len(body['plots'])} plots")
+    # The summary is printed with --quiet too: it hides the progress bar only.
+    late = window_title("late", body["windows"]["runs"]["late"])
+    last = window_title("last21", body["windows"]["trials"]["last21"])
+    print(f"{args.name}: {total} experiment-trials in {wall_s:.1f} s; {late}, {last} "
+          f"(energy/Ref, length/Ref, overrun fraction):")
+    for algo in body["algorithms"]:
+        s = body["summary"][algo]["late"]["last21"]
+        x = body["exploit"][algo]["late"]
+        print(f"  {algo:<11} {s['energy_ratio']:.3f}  {s['length_ratio']:.3f}  "
+              f"{s['overrun_fraction']:.3f}   exploit {x['energy_ratio']:.3f}  "
+              f"{x['length_ratio']:.3f}  {x['overruns']}/{x['tours']} over")
+    print(f"wrote {args.out / 'results.json'}, summary.md, {len(body['plots'])} plots")
     return 0

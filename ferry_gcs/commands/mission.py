@@ -78,6 +78,12 @@ def _report(action: str, url: str, items: tuple[MissionItemInt, ...], mission: M
     if as_json:
         print(json.dumps(info))
         return
+    if action == "clear":
+        # ArduPilot keeps its home at seq 0 after MISSION_CLEAR_ALL; that is not a tour.
+        home = " (only its home position, seq 0)" if items else ""
+        print(f"cleared the mission on {url}: the vehicle now holds {len(items)} "
+              f"item{'s' if len(items) != 1 else ''}{home}")
+        return
     print(f"{action}: {len(items)} items on {url}")
     tour = info["tour"]
     if isinstance(tour, dict):

@@ -20,6 +20,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.rescore:  # a typo is reported before the (long) replay, not after it
+        parse_rescore(args.rescore, d_max_m=1.0, rho=1.0)
     result = replay_run(args.run_dir)
     ratios = energy_ratios(result.records, result.reference)
     n = len(ratios)

@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ferry_gcs.config import load_mission
 from ferry_gcs.daemon.records import TrialSummary
 from ferry_gcs.daemon.session import RunOptions, RunOutcome, run_session
 from ferry_gcs.errors import ConfigError
@@ -40,7 +41,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="watchdog on one tour's flight, start to end (default 120 s; a real "
                              "aircraft at field scale needs several minutes)")
     add_baud(parser)
+    add_forward(parser)
     parser.add_argument("--quiet", action="store_true", help="no per-tour lines or progress bar")
+
+
+def add_forward(parser: argparse.ArgumentParser) -> None:
+    """``--forward URL [--forward-read-only]`` (run and demo): the live view."""
+    parser.add_argument("--forward", metavar="URL",
+                        help="relay the autopilot link to URL for a live view, e.g. "
+                             "udpout:127.0.0.1:14550 for QGroundControl or MAVProxy "
+                             "(docs/OPERATIONS.md)")
+    parser.add_argument("--forward-read-only", action="store_true",
+                        help="drop what the --forward peer sends instead of passing it to "
+                             "the vehicle")
 
 
 def add_baud(parser: argparse.ArgumentParser) -> None:
@@ -72,14 +85,18 @@ def options_from_args(args: argparse.Namespace, argv: Sequence[str]) -> RunOptio
         resume=args.resume, signing_key_file=args.signing_key_file,
         sitl_args=tuple(a for arg in args.sitl_arg for a in arg.split("=", 1)),
         ack_timeout_s=args.ack_timeout_s, tour_timeout_s=args.tour_timeout_s,
-        baud=check_baud(args.baud), command=tuple(argv))
+        baud=check_baud(args.baud), forward=args.forward,
+        forward_read_only=args.forward_read_only, command=tuple(argv))
 
 
-def tour_line(s: TrialSummary, total: int) -> str:
-    """One line per tour: energy and length vs Reference, overrun flag."""
+def tour_line(s: TrialSummary, total: int, *, mean_energy_ratio: float | None = None) -> str:
+    """One line per tour (trial numbers from 1): energy and length vs Reference, the run's
+    mean energy so far vs Reference, overrun flag."""
     flag = "  OVERRUN" if s.overrun else ""
     retry = f"  ({s.attempts} attempts)" if s.attempts > 1 else ""
-    return (f"tour {s.trial + 1:>4}/{total}: energy {s.energy_ratio:6.3f}x Ref  "
+    so_far = (f" (session mean {mean_energy_ratio:5.3f}x)" if mean_energy_ratio is not None
+              else "")
+    return (f"tour {s.trial + 1:>4}/{total}: energy {s.energy_ratio:6.3f}x Ref{so_far}  "
             f"length {s.length_ratio:5.3f}x Ref  reward {s.reward:12.1f}{flag}{retry}")
 
 
@@ -109,15 +126,23 @@ def summary_table(outcome: RunOutcome) -> str:
 def execute(opts: RunOptions, *, quiet: bool) -> RunOutcome:
     """Run with the per-tour lines and the tqdm bar (unless quiet); print the summary."""
     bar: Any = None
+    if not opts.resume:
+        load_mission(opts.mission_path)  # a bad mission is one line, with no bar drawn first
     if not quiet:
         from tqdm import tqdm
 
         bar = tqdm(total=opts.trials, unit="tour", file=sys.stderr, leave=False)
 
+    energies: list[float] = []
+
     def on_trial(s: TrialSummary) -> None:
+        energies.append(s.energy_ratio)
         if bar is not None:
+            mean = sum(energies) / len(energies)
             bar.n = s.trial + 1
-            bar.write(tour_line(s, opts.trials), file=sys.stdout)
+            bar.write(tour_line(s, opts.trials, mean_energy_ratio=mean), file=sys.stdout)
+            bar.set_postfix_str(f"last {s.energy_ratio:.3f}x, mean {mean:.3f}x Ref energy",
+                                refresh=False)
             bar.refresh()
 
     try:

@@ -42,6 +42,7 @@ def fly_one(world_path: Path, mission_path: Path, *, algorithm: str, seed: int) 
     d_max comes from the mission (or reference_factor × a Reference tour, flown first). The
     tour itself draws from ``default_rng(seed)``.
     """
+    _check_not_swapped(world_path, mission_path)
     loaded, mission = bridge.load_pair(world_path, mission_path)
     world = loaded.world
     ref_length_m = bridge.reference_length_m(mission, world)
@@ -76,6 +77,20 @@ def fly_one(world_path: Path, mission_path: Path, *, algorithm: str, seed: int) 
         "aborted": report.aborted,
         "nodes": nodes,
     }
+
+
+def _check_not_swapped(world_path: Path, mission_path: Path) -> None:
+    """A hint instead of an unknown-key error when WORLD and MISSION come the wrong way round."""
+    from ferry_gcs.commands.validate import file_kind
+    from ferry_yaml.fields import FieldError, read_yaml_mapping
+
+    try:
+        kinds = [file_kind(read_yaml_mapping(p)) for p in (world_path, mission_path)]
+    except (FieldError, OSError):
+        return  # the loaders below name the problem
+    if kinds == ["mission", "world"]:
+        raise ConfigError(f"{world_path}: is a mission and {mission_path} a world: the "
+                          "arguments are swapped (ferry-gcs tour WORLD MISSION)")
 
 
 def _table(s: dict[str, Any]) -> str:

@@ -99,7 +99,9 @@ def mission_from_dict(data: Mapping[str, Any], *, base_dir: Path) -> MissionSpec
 def check_nodes_in_world(
     spec: MissionSpec, world_node_ids: Sequence[str], *, mission_file: str | Path
 ) -> None:
-    """Raise ``ConfigError`` on the first mission node whose id the world does not have."""
+    """Raise ``ConfigError`` on the first mission node whose id the world does not have, or
+    on the first world node the mission does not list (the radio serves every node of its
+    field, so ``ferry-gcs run`` refuses such a mission too)."""
     known = set(world_node_ids)
     for i, node in enumerate(spec.nodes):
         if node.id not in known:
@@ -107,6 +109,11 @@ def check_nodes_in_world(
                 f"{mission_file}: nodes[{i}].id: {node.id!r} is not a node of the world "
                 f"(world nodes: {', '.join(world_node_ids) or 'none'})"
             )
+    listed = set(spec.node_ids)
+    for node_id in world_node_ids:
+        if node_id not in listed:
+            raise ConfigError(f"{mission_file}: nodes: the world's node {node_id!r} is not in "
+                              "the mission; list every node of the world")
 
 
 def mission_to_dict(spec: MissionSpec) -> dict[str, Any]:

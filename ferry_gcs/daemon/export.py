@@ -1,9 +1,14 @@
 """Mission files for other ground stations: QGC WPL 110 and QGroundControl ``.plan``.
 
 Input is the codec's MISSION_ITEM_INT records as dicts (seq 0 = home, lat/lon degE7, frame 6 =
-GLOBAL_RELATIVE_ALT_INT). MAVLINK.md §5.2: WPL line 0 is home (CURRENT=1, frame 0 absolute),
-the mission follows in frame 3 (GLOBAL_RELATIVE_ALT) with lat/lon in plain degrees. §5.3: a
-``.plan`` carries home as ``plannedHomePosition`` and lists the items without it.
+GLOBAL_RELATIVE_ALT_INT). WPL line 0 is home (CURRENT=1, frame 0 absolute), the mission follows
+in frame 3 (GLOBAL_RELATIVE_ALT) with lat/lon in plain degrees. A ``.plan`` carries home as
+``plannedHomePosition``, lists the items without it, names the firmware and vehicle type of the
+autopilot that flew the run (its HEARTBEAT in traffic.tlog) and carries the mission's geofence
+in QGroundControl's ``geoFence`` section (inclusion polygon and circle).
+
+Flown without ferry, the NAV_LOITER_UNLIM items circle until something releases them (in a ferry
+tour the field releases each one when the node's data is in): ``LOITER_WARNING``.
 """
 
 from __future__ import annotations
@@ -13,14 +18,23 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ferry_gcs.config import load_mission
+from ferry_gcs.config import MissionSpec, load_mission
 from ferry_gcs.daemon.records import ReferenceTour
-from ferry_gcs.daemon.store import MISSION, RunStore
+from ferry_gcs.daemon.store import MISSION, TLOG, RunStore
 from ferry_gcs.daemon.tour_setup import items_to_dicts
 from ferry_gcs.errors import ConfigError
+from ferry_gcs.geo import enu_to_lat_lon_deg
 from ferry_gcs.mavlink.codec import MissionTour, tour_to_items
+from ferry_gcs.mavlink.messages import Heartbeat
+from ferry_gcs.mavlink.tlog import read_tlog
 
-__all__ = ["LearnedMission", "learned_mission_items", "learned_tour", "plan_json", "wpl_text"]
+__all__ = ["LOITER_WARNING", "LearnedMission", "PlanFence", "VehicleIdentity",
+           "learned_mission_items",
+           "learned_tour", "plan_fence", "plan_json", "vehicle_identity", "wpl_text"]
+
+LOITER_WARNING = ("the tour's NAV_LOITER_UNLIM items circle until released: flown without ferry "
+                  "(no field to release them) the aircraft stays in the first loiter until you "
+                  "advance the mission (e.g. MAV_CMD_DO_SET_MISSION_CURRENT, or 'next waypoint')")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -74,7 +88,54 @@ def _reference(store: RunStore) -> ReferenceTour:
 MAV_FRAME_GLOBAL = 0
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+MAV_AUTOPILOT_PX4 = 12
 MAV_TYPE_FIXED_WING = 1
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class VehicleIdentity:
+    """The autopilot that flew the run, as its HEARTBEAT said."""
+
+    firmware_type: int = MAV_AUTOPILOT_ARDUPILOTMEGA
+    """MAV_AUTOPILOT (3 ArduPilot, 12 PX4): QGC's ``firmwareType``."""
+    vehicle_type: int = MAV_TYPE_FIXED_WING
+    """MAV_TYPE (1 fixed wing): QGC's ``vehicleType``."""
+    known: bool = False
+    """False: no HEARTBEAT in the run's tlog; the ArduPilot fixed-wing default."""
+
+
+def vehicle_identity(store: RunStore, *, system: int = 1, component: int = 1
+                     ) -> VehicleIdentity:
+    """The first HEARTBEAT the GCS received from the autopilot in traffic.tlog."""
+    if not store.file(TLOG).exists():
+        return VehicleIdentity()
+    for rec in read_tlog(store.file(TLOG), types=(Heartbeat,)):
+        msg = rec.msg
+        if not rec.sent and (msg.src_system, msg.src_component) == (system, component):
+            return VehicleIdentity(firmware_type=int(msg.autopilot),  # type: ignore[attr-defined]
+                                   vehicle_type=int(msg.type), known=True)  # type: ignore[attr-defined]
+    return VehicleIdentity()
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PlanFence:
+    """A geofence in degrees: inclusion polygon [(lat, lon)] and circle about the origin."""
+
+    polygon_deg: tuple[tuple[float, float], ...] = ()
+    circle_center_deg: tuple[float, float] | None = None
+    circle_radius_m: float | None = None
+
+
+def plan_fence(mission: MissionSpec) -> PlanFence:
+    """The mission's geofence (x, y about the origin) as QGC wants it, in degrees."""
+    fence = mission.geofence
+    if fence is None:
+        return PlanFence()
+    return PlanFence(
+        polygon_deg=tuple(enu_to_lat_lon_deg(mission.origin, x, y) for x, y in fence.polygon_m),
+        circle_center_deg=(mission.origin.lat_deg, mission.origin.lon_deg)
+        if fence.max_radius_m is not None else None,
+        circle_radius_m=fence.max_radius_m)
 
 
 def _deg(e7: int) -> float:
@@ -100,8 +161,18 @@ def _wpl_line(index: int, current: int, frame: int, it: dict[str, Any], *, alt_m
 
 
 def plan_json(items: Sequence[dict[str, Any]], *, home_alt_amsl_m: float,
-              cruise_speed_mps: float) -> str:
+              cruise_speed_mps: float, fence: PlanFence | None = None,
+              vehicle: VehicleIdentity | None = None) -> str:
     """A QGroundControl ``.plan`` (JSON) of a tour mission (``items[0]`` is home)."""
+    vehicle = vehicle or VehicleIdentity()
+    fence = fence or PlanFence()
+    polygons = [{"inclusion": True, "version": 1,
+                 "polygon": [[lat, lon] for lat, lon in fence.polygon_deg]}
+                ] if fence.polygon_deg else []
+    circles = [{"inclusion": True, "version": 1,
+                "circle": {"center": list(fence.circle_center_deg),
+                           "radius": float(fence.circle_radius_m or 0.0)}}
+               ] if fence.circle_center_deg is not None else []
     home = items[0]
     simple = [
         {
@@ -124,14 +195,14 @@ def plan_json(items: Sequence[dict[str, Any]], *, home_alt_amsl_m: float,
         "groundStation": "ferry-gcs",
         "mission": {
             "version": 2,
-            "firmwareType": MAV_AUTOPILOT_ARDUPILOTMEGA,
-            "vehicleType": MAV_TYPE_FIXED_WING,
+            "firmwareType": vehicle.firmware_type,
+            "vehicleType": vehicle.vehicle_type,
             "cruiseSpeed": float(cruise_speed_mps),
             "hoverSpeed": 0.0,
             "plannedHomePosition": [_deg(home["x"]), _deg(home["y"]), float(home_alt_amsl_m)],
             "items": simple,
         },
-        "geoFence": {"version": 2, "circles": [], "polygons": []},
+        "geoFence": {"version": 2, "circles": circles, "polygons": polygons},
         "rallyPoints": {"version": 2, "points": []},
     }
     return json.dumps(plan, indent=2) + "\n"

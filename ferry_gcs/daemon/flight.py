@@ -49,11 +49,12 @@ def step(what: str, fn: Callable[[], T], *, named_already: bool = False) -> T:
     """``fn()``, its ``LinkError``/``ValueError`` re-raised as a ``LinkError`` whose ``step`` is
     ``what`` and whose message starts "what: " (the operator reads "mission upload: ..." and
     not a bare timeout). ``named_already``: an error that already names ``what`` as its step
-    passes unchanged."""
+    passes unchanged; so does one whose message already starts "what:" (no "mission upload:
+    mission upload: ..." stutter)."""
     try:
         return fn()
     except LinkError as exc:
-        if named_already and exc.step == what:
+        if (named_already and exc.step == what) or str(exc).startswith(f"{what}:"):
             raise
         raise LinkError(f"{what}: {exc}", step=what) from exc
     except ValueError as exc:

@@ -114,6 +114,17 @@ def _normalised(x: Any) -> Any:
     return json.loads(json.dumps(x))
 
 
+def refeed_trial(agent: Agent, record: TrialRecord) -> tuple[Any, Any]:
+    """Feed one logged trial through ``agent`` as the daemon did: propose, observe its logged
+    report, discard a d_hardmax trial. Returns (proposal, update) as trials.jsonl holds them,
+    for the caller to compare with ``record.to_dict()`` (resume, extension and replay)."""
+    proposal = _normalised(proposal_to_dict(agent.propose()))
+    update = agent.observe(record.report)
+    if record.report.aborted:
+        agent.discard()  # a d_hardmax trial: logged, never learned
+    return proposal, _normalised(update.as_dict())
+
+
 class LearningDaemon:
     """Flies ``settings.trials`` learning tours of ``mission`` on ``vehicle``, persisting each.
 
@@ -218,11 +229,11 @@ class LearningDaemon:
             accept_hardmax=True)
         for c in setup.clamps:
             log.warning("trial %d: waypoint %d clamped into the geofence: %s -> %s",
-                        index, c.visit, c.proposed_m, c.clamped_m)
+                        index + 1, c.visit + 1, c.proposed_m, c.clamped_m)
         update = self.agent.observe(flight.report)
         if flight.report.aborted:
             log.warning("trial %d: the autopilot cut the tour short at d_hardmax (%.1f m >= "
-                        "%.1f m): logged, not learned; the next trial is a fresh draw", index,
+                        "%.1f m): logged, not learned; the next trial is a fresh draw", index + 1,
                         flight.report.length_m, self.mission.d_hardmax_m)
             self.agent.discard()
         record = self._record(index, proposal, setup, flight, update, attempts, theta_before)
@@ -338,8 +349,15 @@ class LearningDaemon:
             agent = Agent.from_state(cp.agent)
             done = int(cp.trials_done)
             if cp.run_ended and self.settings.trials > done:
-                raise ConfigError(f"{self.store.path}: the run ended after {done} trials; "
-                                  f"--trials {self.settings.trials} cannot extend it")
+                # Extending a finished run: the checkpoint holds the agent after its end-of-run
+                # update, so the run is rebuilt from the log (the state before that update)
+                # and ends again after the last of the new trials.
+                if len(trials) != done:
+                    raise ConfigError(f"{self.store.path}: trials.jsonl holds {len(trials)} "
+                                      f"trials but the ended checkpoint {done}")
+                log.info("%s: extending the run from %d to %d trials", self.store.path, done,
+                         self.settings.trials)
+                return self._rebuilt(trials)
         if len(trials) not in (done, done + 1):
             raise ConfigError(f"{self.store.path}: trials.jsonl holds {len(trials)} trials but "
                               f"the checkpoint {done}: the run folder is inconsistent")
@@ -348,21 +366,31 @@ class LearningDaemon:
             self._rederive(trials[-1])
         return agent
 
-    def _rederive(self, record: TrialRecord) -> None:
-        """Re-observe the last logged trial whose checkpoint was lost in a crash."""
+    def _rebuilt(self, trials: Sequence[TrialRecord]) -> Agent:
+        """A fresh agent fed every logged trial: the state the run had before it ended."""
+        self.agent = make_agent(self.settings.algorithm, self.mission.learner,
+                                seed=self.settings.seed)
+        self.agent.start_run(self._problem())
+        for record in trials:
+            self._refeed(record)
+        return self.agent
+
+    def _refeed(self, record: TrialRecord) -> None:
         assert self.agent is not None
         logged = record.to_dict()
-        proposal = self.agent.propose()
-        if _normalised(proposal_to_dict(proposal)) != logged["proposal"]:
-            raise ConfigError(f"{self.store.path}: trial {record.trial}: the restored agent "
+        proposal, update = refeed_trial(self.agent, record)
+        if proposal != logged["proposal"]:
+            raise ConfigError(f"{self.store.path}: trial {record.trial + 1}: the restored agent "
                               "proposes another tour than the one logged")
-        update = self.agent.observe(record.report)
-        if record.report.aborted:
-            self.agent.discard()  # a d_hardmax trial: logged, never learned
-        if _normalised(update.as_dict()) != logged["update"]:
-            raise ConfigError(f"{self.store.path}: trial {record.trial}: re-observing the "
+        if update != logged["update"]:
+            raise ConfigError(f"{self.store.path}: trial {record.trial + 1}: re-observing the "
                               "logged report gives another update than the one logged")
-        log.info("resume: re-derived the checkpoint of trial %d from trials.jsonl", record.trial)
+
+    def _rederive(self, record: TrialRecord) -> None:
+        """Re-observe the last logged trial whose checkpoint was lost in a crash."""
+        self._refeed(record)
+        log.info("resume: re-derived the checkpoint of trial %d from trials.jsonl",
+                 record.trial + 1)
         self._checkpoint(int(record.trial) + 1, ended=False)
 
     def _dump_metrics(self, rec: TrialRecord) -> None:

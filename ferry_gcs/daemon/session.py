@@ -68,6 +68,10 @@ class RunOptions:
     """Wait for each mission item during a download [s]."""
     baud: int = DEFAULT_BAUD
     """Serial line rate of ``--connect``/``--field-connect`` device links [bit/s]."""
+    forward: str | None = None
+    """Relay the autopilot link here for a live view (QGroundControl, MAVProxy)."""
+    forward_read_only: bool = False
+    """Drop what the forward peer sends instead of passing it to the vehicle."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -164,7 +168,8 @@ def _links(opts: RunOptions, mission: MissionSpec, store: RunStore, seeds: dict[
             port = free_udp_port()
             url = f"udpin:127.0.0.1:{port}"
         link = MavLink(url, signing_key=key, tlog_path=_tlog_path(store, "autopilot"),
-                       baud=opts.baud)
+                       baud=opts.baud, forward=opts.forward,
+                       forward_read_only=opts.forward_read_only)
         stack.callback(link.close)
         if not opts.connect:
             extra = list(opts.sitl_args)
@@ -262,6 +267,7 @@ def draw_plots(store: RunStore, mission: MissionSpec, trials: Sequence[TrialReco
     ``world``: the world file the bundled SITL flew (default: the mission's ``world:``), read
     for the true node positions only; a run against a real vehicle has none to draw.
     """
+    from ferry_gcs.daemon.maps import true_node_positions
     from ferry_gcs.daemon.plots import (  # matplotlib: slow import
         LearningSeries,
         TrajectoryView,
@@ -304,23 +310,3 @@ def draw_plots(store: RunStore, mission: MissionSpec, trials: Sequence[TrialReco
         fence_polygon_m=fence.polygon_m if fence is not None else (),
         fence_radius_m=fence.max_radius_m if fence is not None else None,
         title=title, node_ids=mission.node_ids))
-
-
-def true_node_positions(world: Path | None, mission: MissionSpec
-                        ) -> list[tuple[float, float]] | None:
-    """The true (x, y) [m] of the mission's nodes (mission order) from a world file, or None.
-
-    Read as plain YAML for the figure only (the learner never sees it); None when the file is
-    missing, unreadable or lacks one of the mission's nodes.
-    """
-    if world is None or not Path(world).is_file():
-        return None
-    import yaml
-
-    try:
-        data = yaml.safe_load(Path(world).read_text(encoding="utf-8"))
-        by_id = {str(n["id"]): (float(n["position_m"][0]), float(n["position_m"][1]))
-                 for n in data["nodes"]}
-        return [by_id[i] for i in mission.node_ids]
-    except (OSError, yaml.YAMLError, KeyError, TypeError, IndexError, ValueError):
-        return None

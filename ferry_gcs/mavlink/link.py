@@ -3,7 +3,14 @@
 Wraps ``mavutil.mavlink_connection(url, dialect="ferry")``; the URL is exactly what mavutil
 takes (``udpin:127.0.0.1:14550``, ``udpout:HOST:PORT``, ``tcp:HOST:PORT``, ``/dev/ttyUSB0`` ...).
 Everything sent and received goes to the optional tlog as ``>Q`` µs since 1970 + the raw packet
-(MAVLINK.md §5.1); like MAVProxy, sent records carry 3 in the timestamp's low two bits.
+(the tlog layout of MAVProxy and QGroundControl); like MAVProxy, sent records carry 3 in the
+timestamp's low two bits.
+
+``forward=URL`` relays the link to a second connection for a live view (QGroundControl,
+MAVProxy): every packet received from the vehicle is written there unchanged, and the packets
+that peer sends are written to the vehicle unchanged (logged as sent), unless
+``forward_read_only``, when they are read and dropped. The peer is untrusted: nothing it sends
+reaches ferry's own protocol machines, only the vehicle.
 """
 
 from __future__ import annotations
@@ -66,7 +73,8 @@ class MavLink:
                  signing_key: bytes | None = None, tlog_path: str | Path | None = None,
                  clock: Callable[[], float] = time.monotonic,
                  wall_clock: Callable[[], float] = time.time, heartbeat_period_s: float = 1.0,
-                 vehicle: Target = AUTOPILOT, baud: int = DEFAULT_BAUD) -> None:
+                 vehicle: Target = AUTOPILOT, baud: int = DEFAULT_BAUD,
+                 forward: str | None = None, forward_read_only: bool = False) -> None:
         from pymavlink import mavutil
 
         ferry_dialect.install()
@@ -86,6 +94,18 @@ class MavLink:
         self._conn.mav.set_send_callback(self._log_sent)
         if signing_key is not None:
             self.setup_signing(signing_key)
+        self._forward: Any = None
+        self._forward_read_only = forward_read_only
+        self.forwarded = [0, 0]
+        """Packets relayed [vehicle -> forward peer, forward peer -> vehicle]."""
+        if forward is not None:
+            try:
+                self._forward = mavutil.mavlink_connection(
+                    forward, dialect=ferry_dialect.DIALECT, source_system=source_system,
+                    source_component=source_component, baud=baud)
+            except (OSError, ValueError) as exc:
+                self.close()
+                raise ConfigError(f"--forward: {forward}: cannot open: {exc}") from None
 
     @property
     def local_address(self) -> tuple[str, int] | None:
@@ -122,7 +142,22 @@ class MavLink:
         for msg in msgs:
             self.send(msg)
 
+    def _relay_from_peer(self, limit: int = 32) -> None:
+        # Bounded per call, so a flooding peer cannot starve the vehicle link.
+        for _ in range(limit):
+            raw = self._forward.recv_msg()
+            if raw is None:
+                return
+            if raw.get_type() == "BAD_DATA" or self._forward_read_only:
+                continue
+            packet = bytes(raw.get_msgbuf())
+            self._conn.write(packet)
+            self._log(packet, 3)
+            self.forwarded[1] += 1
+
     def _tick(self) -> None:
+        if self._forward is not None:
+            self._relay_from_peer()
         now = self._clock()
         if now < self._next_heartbeat_s:
             return
@@ -145,7 +180,14 @@ class MavLink:
         if raw.get_type() == "BAD_DATA":
             log.debug("dropped bad/unsigned data from %s", self.url)
             return True, None
-        self._log(bytes(raw.get_msgbuf()), 0)
+        packet = bytes(raw.get_msgbuf())
+        self._log(packet, 0)
+        if self._forward is not None:
+            try:
+                self._forward.write(packet)
+                self.forwarded[0] += 1
+            except OSError as exc:  # nobody listening yet (ICMP refused): the view waits
+                log.debug("forward: %s", exc)
         msg = from_pymavlink(raw)
         if msg is None:
             return True, None
@@ -220,7 +262,10 @@ class MavLink:
 
     # -- lifetime -----------------------------------------------------------------------------
     def close(self) -> None:
-        """Close the connection and the tlog."""
+        """Close the connection, the forward and the tlog."""
+        if getattr(self, "_forward", None) is not None:
+            self._forward.close()
+            self._forward = None
         self._conn.close()
         if self._tlog is not None:
             self._tlog.close()

@@ -1,8 +1,10 @@
-"""Reading a ``.tlog`` back as records, through pymavlink like a live link (MAVLINK.md §5.1).
+"""Reading a ``.tlog`` back, through pymavlink like a live link.
 
 ``MavLink`` writes each packet as ``>Q`` µs since 1970 + the raw packet, with 3 in the low two
 timestamp bits for packets it sent and 0 for packets it received; ``read_tlog`` returns that
-direction with every record it knows (``messages.BY_NAME``), in file order.
+direction with every record it knows (``messages.BY_NAME``), in file order. ``dump_tlog``
+returns every packet, decoded with the ferry dialect (FERRY_* by name, not UNKNOWN_534xx), as
+plain fields for ``ferry-gcs log``.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import ferry_dialect
 from ferry_gcs.mavlink.convert import from_pymavlink
 from ferry_gcs.mavlink.messages import Message
 
-__all__ = ["TlogRecord", "read_tlog"]
+__all__ = ["TlogPacket", "TlogRecord", "dump_tlog", "read_tlog"]
 
 _SENT_LINK_BITS = 3
 _MAX_RECORDS = 50_000_000
@@ -54,5 +56,44 @@ def read_tlog(path: str | Path, *, types: Iterable[type[Message]] | None = None
             usec = round(raw._timestamp * 1e6)
             yield TlogRecord(time_s=(usec & ~3) / 1e6,
                              sent=getattr(raw, "_link", 0) == _SENT_LINK_BITS, msg=msg)
+    finally:
+        log.close()
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class TlogPacket:
+    """One logged packet as plain values (any message type the dialect knows)."""
+
+    time_s: float
+    sent: bool
+    name: str
+    """The message name (``FERRY_TOUR_SUMMARY``; ``BAD_DATA`` for bytes that did not parse)."""
+    src_system: int
+    src_component: int
+    fields: dict[str, object]
+
+
+def dump_tlog(path: str | Path, *, names: Iterable[str] | None = None) -> Iterator[TlogPacket]:
+    """Every packet in ``path`` (only those named in ``names`` when given), in file order."""
+    from pymavlink import mavutil
+
+    os.environ.setdefault("MAVLINK20", "1")
+    ferry_dialect.install()
+    wanted = None if names is None else {n.upper() for n in names}
+    log = mavutil.mavlink_connection(str(path), dialect=ferry_dialect.DIALECT)
+    try:
+        for _ in range(_MAX_RECORDS):
+            raw = log.recv_match(blocking=False)
+            if raw is None:
+                return
+            name = raw.get_type()
+            if wanted is not None and name not in wanted:
+                continue
+            fields = {k: v for k, v in raw.to_dict().items() if k != "mavpackettype"}
+            usec = round(raw._timestamp * 1e6)
+            yield TlogPacket(time_s=(usec & ~3) / 1e6,
+                             sent=getattr(raw, "_link", 0) == _SENT_LINK_BITS, name=name,
+                             src_system=int(raw.get_srcSystem()),
+                             src_component=int(raw.get_srcComponent()), fields=fields)
     finally:
         log.close()

@@ -90,7 +90,7 @@ def test_replay_catches_a_doctored_log(clean_run: tuple[RunStore, list[Any]],
     copy.file("trials.jsonl").write_text("\n".join(lines) + "\n")
     result = replay_run(copy.path)
     assert not result.ok
-    assert result.mismatches[0].startswith("trial 5: update: reward")
+    assert result.mismatches[0].startswith("trial 6: update: reward")  # lines[5]: 1-based 6
 
 
 def test_faults_are_retried_and_learn_nothing(tmp_path: Path, mission: MissionSpec,
@@ -177,3 +177,21 @@ def test_daemon_learns_what_the_lab_learns(mission: MissionSpec, world: World,
     moved_m = np.linalg.norm(np.subtract(update.theta_waypoints_after_m,
                                          update.theta_waypoints_before_m))
     assert moved_m == pytest.approx(mission.learner.waypoint_step_m)
+
+
+def test_a_finished_run_extends_to_the_run_it_would_have_been(
+        clean_run: tuple[RunStore, list[Any]], tmp_path: Path, mission: MissionSpec,
+        world: World) -> None:
+    """--resume --trials 12 on a run that ended at 7 flies trials 8-12 as a 12-trial run does."""
+    store, _ = _run(tmp_path, "short", mission, world, trials=7)[:2]
+    assert store.read_json("checkpoint.json")["run_ended"] is True
+    point = store.resume(command=["t", "--resume", "--trials", "12"])
+    daemon = LearningDaemon(mission, store, LabVehicle(world, mission, seed=SEED),
+                            DaemonSettings(algorithm="pgrl", trials=12, seed=SEED))
+    daemon.run(point)
+    clean, _ = clean_run
+    assert [_stable(r) for r in store.trials()] == [_stable(r) for r in clean.trials()]
+    ended, want = store.read_json("checkpoint.json"), clean.read_json("checkpoint.json")
+    assert ended["run_ended"] is True and ended["trials_done"] == 12
+    assert ended["agent"] == want["agent"] and ended["run_update"] == want["run_update"]
+    assert replay_run(store.path).ok

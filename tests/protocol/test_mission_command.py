@@ -27,9 +27,11 @@ def vehicle() -> Iterator[LoopbackVehicle]:
     v.stop()
 
 
-def _run(vehicle: LoopbackVehicle, capsys, *argv: str) -> tuple[int, str, str]:
+def _run(vehicle: LoopbackVehicle, capsys, *argv: str, as_json: bool = True
+         ) -> tuple[int, str, str]:
     code = main(["mission", *argv, str(MISSION), "--connect",
-                 f"udpout:127.0.0.1:{vehicle.port}", "--timeout", "5", "--json"])
+                 f"udpout:127.0.0.1:{vehicle.port}", "--timeout", "5",
+                 *(["--json"] if as_json else [])])
     out = capsys.readouterr()
     return code, out.out, out.err
 
@@ -52,6 +54,15 @@ def test_upload_download_clear(vehicle: LoopbackVehicle, capsys) -> None:
 
     code, out, _ = _run(vehicle, capsys, "clear")
     assert code == 0 and json.loads(out)["count"] == 0 and vehicle.stored == []
+
+
+def test_clear_says_it_cleared_and_nothing_that_reads_like_an_error(
+        vehicle: LoopbackVehicle, capsys) -> None:
+    assert _run(vehicle, capsys, "upload")[0] == 0
+    code, out, err = _run(vehicle, capsys, "clear", as_json=False)
+    assert code == 0 and err == ""
+    assert out == (f"cleared the mission on udpout:127.0.0.1:{vehicle.port}: the vehicle now "
+                   "holds 0 items\n")
 
 
 def test_bad_mission_file_exits_2_with_one_line(tmp_path: Path, capsys) -> None:
