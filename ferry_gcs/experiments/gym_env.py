@@ -1,10 +1,11 @@
 """A Gymnasium environment of the paper's data-ferry problem: one step = one tour.
 
-``import ferry_gcs.experiments.gym_env`` registers ``ferry/DataFerry-v0``; then
-``gymnasium.make("ferry/DataFerry-v0", preset="single-node" | "five-node")``. Without the import,
-``gymnasium.make("ferry_gcs.experiments.gym_env:ferry/DataFerry-v0")`` imports the module first
-(Gymnasium ≥ 1.0 no longer loads ``gymnasium.envs`` entry-point plugins, so a pyproject entry
-point would not register it).
+``gymnasium.make("ferry_gcs:ferry/DataFerry-v0", preset="single-node" | "five-node")`` works
+from a bare interpreter: Gymnasium imports ``ferry_gcs`` first, and ``import ferry_gcs``
+registers ``ferry/DataFerry-v0`` whenever gymnasium is already imported (so ``import gymnasium;
+import ferry_gcs`` registers it too). ``import ferry_gcs.experiments.gym_env`` always registers
+it. (Gymnasium ≥ 1.0 no longer loads entry-point plugins, so a pyproject entry point would not;
+``ferry_gcs`` does not import gymnasium itself: it costs ≈ 1 s at every CLI start.)
 
 - ``reset(seed=…)`` draws a new problem of the preset (``sitl_sim.core.problems``) from the env's
   generator and flies its Reference tour once: d_max = ``reference_factor`` × its length, and its
@@ -20,7 +21,13 @@ point would not register it).
 - Observation (flat ``Box``, float32): ``[d/d_max, E_j / E_ref,j per node (mission order), the
   action just flown (clipped)]``. After ``reset`` it describes the Reference tour (d/d_max = 1 /
   reference_factor, energies 1, R_T at its lower bound, P_target 1).
-- Reward: eq. (7), ``ferry_gcs.learning.reward`` (ρ = 3 by default).
+- Reward: ``reward="eq7"`` (default) is eq. (7), ``ferry_gcs.learning.reward`` (ρ = 3 by
+  default): −(Σ E_j [J] + max(0, d − d_max)[m]^ρ), so a random action that overruns badly scores
+  ≈ −1e7 at paper scale. ``reward="relative"`` is the same two terms made scale-free:
+  −(Σ E_j / E_ref + (max(0, d − d_max) / d_max)^ρ), E_ref = the Reference tour's total energy:
+  the Reference tour scores −1 (when d ≤ d_max), random actions ≈ −1 to −100 instead of ≈ −1e7.
+  It weighs the overrun in units of d_max rather than metres, so it is a different trade-off
+  from the paper's, not a rescaling of it.
 - An episode is ``n_tours`` tours on one problem, then ``truncated``; it never terminates.
   ``info`` carries ``energy_j``, ``length_m``, ``d_max_m``, ``reference_energy_j``,
   ``energy_ratio`` and ``failsafe``.
@@ -37,16 +44,19 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from ferry_gcs import GYM_ENV_ID, register_gym_env
 from ferry_gcs.experiments import lanes
 from ferry_gcs.experiments.cmaes import SearchBox, proposal_from_params
+from ferry_gcs.experiments.runner import warn_if_no_kernel
 from ferry_gcs.learning import LearnerConfig, ProblemInfo, tour_reward
 from ferry_gcs.learning.types import FloatArray
 from sitl_sim.core import fly_tours
 from sitl_sim.core.problems import PRESETS, Problem, generate_problem
 
-__all__ = ["ENV_ID", "DataFerryEnv"]
+__all__ = ["ENV_ID", "REWARDS", "DataFerryEnv"]
 
-ENV_ID = "ferry/DataFerry-v0"
+ENV_ID = GYM_ENV_ID
+REWARDS = ("eq7", "relative")
 _N_NODES = {"single-node": 1, "five-node": 5}
 
 
@@ -65,6 +75,7 @@ class DataFerryEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         power_sigma_frac: float = 0.2,
         reference_factor: float = 2.0,
         rho: float = 3.0,
+        reward: str = "eq7",
     ) -> None:
         if preset not in PRESETS:
             raise ValueError(f"unknown preset {preset!r}; expected one of {', '.join(PRESETS)}")
@@ -74,6 +85,10 @@ class DataFerryEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             raise ValueError("exploration noise must be ≥ 0")
         if reference_factor <= 0.0:
             raise ValueError(f"reference_factor must be > 0, got {reference_factor}")
+        if reward not in REWARDS:
+            raise ValueError(f"unknown reward {reward!r}; expected one of {', '.join(REWARDS)}")
+        self.reward = reward
+        warn_if_no_kernel()
         self.preset, self.n_tours = preset, n_tours
         self.reference_factor = reference_factor
         self.config = LearnerConfig(waypoint_sigma_m=waypoint_sigma_m,
@@ -127,7 +142,12 @@ class DataFerryEnv(gymnasium.Env[np.ndarray, np.ndarray]):
                                         d_max_m=self.info.d_max_m)
         batch = fly_tours([self.problem.world], [plan], [self.np_random])
         report = lanes.reports(batch, [self.problem.req_bits], [self._tours])[0]
-        r = tour_reward(report, self.info.d_max_m, rho=self.config.rho)
+        if self.reward == "eq7":
+            r = tour_reward(report, self.info.d_max_m, rho=self.config.rho)
+        else:
+            over = max(0.0, report.length_m - self.info.d_max_m) / self.info.d_max_m
+            energy = sum(n.energy_j for n in report.nodes) / self.info.reference_energy_j
+            r = -(energy + over**self.config.rho)
         self._tours += 1
         length_m, energy_j = float(batch.length_m[0]), batch.energy_j[0]
         obs = self._observation(length_m, energy_j, x)
@@ -150,5 +170,4 @@ class DataFerryEnv(gymnasium.Env[np.ndarray, np.ndarray]):
                 "failsafe": bool(failsafe)}  # fmt: skip
 
 
-if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="ferry_gcs.experiments.gym_env:DataFerryEnv")
+register_gym_env()

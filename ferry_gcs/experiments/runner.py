@@ -8,7 +8,9 @@ step. Results depend only on the seed (``job.py``), so any ``jobs`` gives the sa
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
+import os
 import queue
 from collections.abc import Callable
 from typing import Any
@@ -16,8 +18,11 @@ from typing import Any
 from ferry_gcs.experiments.job import JobSpec, run_job
 from ferry_gcs.experiments.protocols import Protocol
 from ferry_gcs.experiments.results import ExperimentRecord, LabResults, stack
+from sitl_sim.core import batch
 
-__all__ = ["run_lab", "split_experiments"]
+__all__ = ["NO_KERNEL_WARNING", "run_lab", "split_experiments", "warn_if_no_kernel"]
+
+log = logging.getLogger(__name__)
 
 _POLL_S = 0.2
 
@@ -56,6 +61,26 @@ def _run_pool(specs: list[JobSpec], progress: Callable[[int], None]) -> list[Exp
         return [rec for p in pending for rec in p.get()]
 
 
+_KERNEL_WARNED = False
+NO_KERNEL_WARNING = (
+    "numba is not installed: the lab flies its tours on the numpy path, about 50x slower at "
+    "small sizes (a 2 x 10 x 100 experiment: 8 s with the compiled kernel, 398 s without). "
+    "Install it with: pip install 'ferry[fast]' (in this repo: .venv/bin/pip install -e "
+    "'.[fast]'); FERRY_JIT=0 chooses the numpy path on purpose and silences this.")
+
+
+def warn_if_no_kernel() -> bool:
+    """Warn once per process when ``fly_tours`` has no compiled kernel (numba missing) and
+    FERRY_JIT does not ask for the numpy path. Returns whether the kernel is there."""
+    global _KERNEL_WARNED
+    if batch.compiled_available():
+        return True
+    if os.environ.get(batch.JIT_ENV, "") != "0" and not _KERNEL_WARNED:
+        _KERNEL_WARNED = True
+        log.warning("%s", NO_KERNEL_WARNING)
+    return False
+
+
 def run_lab(
     protocol: Protocol,
     *,
@@ -86,6 +111,7 @@ def run_lab(
     """
     if n_runs < 1 or n_trials < 1:
         raise ValueError(f"need ≥ 1 run and ≥ 1 trial, got {n_runs}, {n_trials}")
+    warn_if_no_kernel()
     specs = [JobSpec(protocol=protocol, seed=seed, n_experiments=n_experiments, experiments=g,
                      n_runs=n_runs, n_trials=n_trials, search_runs=search_runs)
              for g in split_experiments(n_experiments, jobs)]  # fmt: skip

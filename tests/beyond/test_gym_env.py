@@ -4,6 +4,8 @@ stock optimiser (CMA-ES from ``cma``) beating Reference through it."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import warnings
 
 import cma
@@ -35,6 +37,41 @@ def test_registered_and_checked_single_node() -> None:
 def test_module_prefixed_id_needs_no_import() -> None:
     env = gymnasium.make("ferry_gcs.experiments.gym_env:ferry/DataFerry-v0", preset="five-node")
     assert env.unwrapped.preset == "five-node" and env.action_space.shape == (20,)
+
+
+def test_importing_ferry_gcs_registers_the_env_in_a_bare_interpreter() -> None:
+    # A fresh interpreter: nothing of ferry imported before gymnasium.make resolves the id.
+    code = ("import sys, gymnasium\n"
+            "env = gymnasium.make('ferry_gcs:ferry/DataFerry-v0', n_tours=2)\n"
+            "assert 'ferry_gcs.experiments.gym_env' in sys.modules\n"
+            "print(type(env.unwrapped).__name__, env.action_space.shape)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=True).stdout
+    assert out == "DataFerryEnv (4,)\n"
+    code = ("import sys, gymnasium, ferry_gcs\n"
+            "print('ferry/DataFerry-v0' in gymnasium.registry, "
+            "'ferry_gcs.experiments.gym_env' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=True).stdout
+    assert out == "True False\n"  # registered, and the env module (sitl_sim) not loaded yet
+
+
+def test_relative_reward_scores_the_reference_tour_minus_one() -> None:
+    kw: dict = {"preset": "single-node", "waypoint_sigma_m": 0.0, "power_sigma_frac": 0.0}
+    for reward in ("relative", "eq7"):
+        env = DataFerryEnv(reward=reward, **kw)
+        _, info = env.reset(seed=4)
+        _, r, *_ = env.step(env.reference_action)
+        e_ref = info["reference_energy_j"]
+        want = -1.0 if reward == "relative" else -e_ref
+        assert r == pytest.approx(want, rel=1e-6), reward
+    env = DataFerryEnv(reward="relative", preset="single-node")
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    rewards = [env.step(env.action_space.sample())[1] for _ in range(30)]
+    assert -1000.0 < min(rewards) and max(rewards) < 0.0  # eq. 7 gives ≈ -1e7 here
+    with pytest.raises(ValueError, match="unknown reward"):
+        DataFerryEnv(reward="log")
 
 
 @pytest.mark.slow
