@@ -119,7 +119,7 @@ def test_sitl_killed_mid_tour_is_retried(baseline: RunStore, tmp_path: Path) -> 
         done.set()
     for t in faults:
         t.join(timeout=10)
-    assert [r["attempts"] for r in outcome.trials][2] >= 2
+    assert [r.attempts for r in outcome.trials][2] >= 2
     assert [_stable(r) for r in outcome.trials] == [_stable(r) for r in baseline.trials()[:4]]
 
 
