@@ -13,6 +13,7 @@ import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import ferry_dialect
 from ferry_gcs.mavlink.convert import from_pymavlink
@@ -36,28 +37,33 @@ class TlogRecord:
     msg: Message
 
 
-def read_tlog(path: str | Path, *, types: Iterable[type[Message]] | None = None
-              ) -> Iterator[TlogRecord]:
-    """The records in ``path`` (only of ``types`` when given); unknown packet types skipped."""
+def _packets(path: str | Path) -> Iterator[tuple[Any, float, bool]]:
+    """(pymavlink message, unix time [s], sent) of every packet in ``path``, in file order."""
     from pymavlink import mavutil
 
     os.environ.setdefault("MAVLINK20", "1")
     ferry_dialect.install()
-    wanted = None if types is None else tuple(types)
     log = mavutil.mavlink_connection(str(path), dialect=ferry_dialect.DIALECT)
     try:
         for _ in range(_MAX_RECORDS):
             raw = log.recv_match(blocking=False)
             if raw is None:
                 return
-            msg = from_pymavlink(raw) if raw.get_type() != "BAD_DATA" else None
-            if msg is None or (wanted is not None and not isinstance(msg, wanted)):
-                continue
             usec = round(raw._timestamp * 1e6)
-            yield TlogRecord(time_s=(usec & ~3) / 1e6,
-                             sent=getattr(raw, "_link", 0) == _SENT_LINK_BITS, msg=msg)
+            yield raw, (usec & ~3) / 1e6, getattr(raw, "_link", 0) == _SENT_LINK_BITS
     finally:
         log.close()
+
+
+def read_tlog(path: str | Path, *, types: Iterable[type[Message]] | None = None
+              ) -> Iterator[TlogRecord]:
+    """The records in ``path`` (only of ``types`` when given); unknown packet types skipped."""
+    wanted = None if types is None else tuple(types)
+    for raw, time_s, sent in _packets(path):
+        msg = from_pymavlink(raw) if raw.get_type() != "BAD_DATA" else None
+        if msg is None or (wanted is not None and not isinstance(msg, wanted)):
+            continue
+        yield TlogRecord(time_s=time_s, sent=sent, msg=msg)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -75,25 +81,12 @@ class TlogPacket:
 
 def dump_tlog(path: str | Path, *, names: Iterable[str] | None = None) -> Iterator[TlogPacket]:
     """Every packet in ``path`` (only those named in ``names`` when given), in file order."""
-    from pymavlink import mavutil
-
-    os.environ.setdefault("MAVLINK20", "1")
-    ferry_dialect.install()
     wanted = None if names is None else {n.upper() for n in names}
-    log = mavutil.mavlink_connection(str(path), dialect=ferry_dialect.DIALECT)
-    try:
-        for _ in range(_MAX_RECORDS):
-            raw = log.recv_match(blocking=False)
-            if raw is None:
-                return
-            name = raw.get_type()
-            if wanted is not None and name not in wanted:
-                continue
-            fields = {k: v for k, v in raw.to_dict().items() if k != "mavpackettype"}
-            usec = round(raw._timestamp * 1e6)
-            yield TlogPacket(time_s=(usec & ~3) / 1e6,
-                             sent=getattr(raw, "_link", 0) == _SENT_LINK_BITS, name=name,
-                             src_system=int(raw.get_srcSystem()),
-                             src_component=int(raw.get_srcComponent()), fields=fields)
-    finally:
-        log.close()
+    for raw, time_s, sent in _packets(path):
+        name = raw.get_type()
+        if wanted is not None and name not in wanted:
+            continue
+        fields = {k: v for k, v in raw.to_dict().items() if k != "mavpackettype"}
+        yield TlogPacket(time_s=time_s, sent=sent, name=name,
+                         src_system=int(raw.get_srcSystem()),
+                         src_component=int(raw.get_srcComponent()), fields=fields)
