@@ -20,7 +20,6 @@ import numpy as np
 from matplotlib.ticker import (
     FixedLocator,
     FuncFormatter,
-    MaxNLocator,
     NullFormatter,
     NullLocator,
 )
@@ -126,7 +125,10 @@ def legend_beside(ax: Any, **kw: Any) -> Any:
 
 
 def count_axis(ax: Any, *, label: str, last: int) -> None:
-    """The x axis as trial (or run) numbers 1..``last``: integer ticks only."""
+    """The x axis as trial (or run) numbers 1..``last``: integer ticks, 1 always among them."""
+    last = max(1, int(last))
     ax.set_xlabel(label)
-    ax.set_xlim(0.5, max(1, last) + 0.5)
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlim(0.5, last + 0.5)
+    step = next(m * 10**k for k in range(7) for m in (1, 2, 5) if m * 10**k * 8 >= last)
+    ax.xaxis.set_major_locator(FixedLocator([1, *range(step, last + 1, step)] if step > 1
+                                            else list(range(1, last + 1))))

@@ -19,7 +19,9 @@ __all__ = [
     "FieldError",
     "check_keys",
     "describe",
+    "looks_like",
     "read_yaml_mapping",
+    "swapped_hint",
     "to_bool",
     "to_int",
     "to_number",
@@ -211,3 +213,34 @@ def describe(value: object) -> str:
 
 def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
+
+
+_WORLD_KEYS = frozenset({"radio", "aircraft", "noise_sources"})
+_WORLD_NODE_KEYS = frozenset({"position_m", "dipole"})
+_MISSION_KEYS = frozenset({"altitude_m", "reference_factor", "d_max_m", "d_hardmax_m",
+                           "loiter_radius_m", "learner", "order", "geofence", "world", "reward"})
+_MISSION_NODE_KEYS = frozenset({"assumed_position_m"})
+
+
+def looks_like(data: Any) -> str | None:
+    """``"world"`` or ``"mission"`` when a parsed file has a key only that kind has, else None
+    (both kinds share version, name, origin, start_m, end_m, nodes)."""
+    if not isinstance(data, dict):
+        return None
+    nodes = data.get("nodes")
+    node_keys = set().union(*(n for n in nodes if isinstance(n, dict))) if isinstance(
+        nodes, list) else set()
+    if _WORLD_KEYS & set(data) or _WORLD_NODE_KEYS & node_keys:
+        return "world"
+    if _MISSION_KEYS & set(data) or _MISSION_NODE_KEYS & node_keys:
+        return "mission"
+    return None
+
+
+def swapped_hint(data: Any, expected: str) -> str:
+    """" (a mission file, not a world: arguments swapped?)" when ``data`` is plainly the other
+    kind of file than ``expected``; "" otherwise."""
+    kind = looks_like(data)
+    if kind is None or kind == expected:
+        return ""
+    return f" (this is a {kind} file, not a {expected}: arguments swapped?)"

@@ -19,6 +19,7 @@ from ferry_yaml.fields import (
     check_keys,
     describe,
     read_yaml_mapping,
+    swapped_hint,
     to_bool,
     to_int,
     to_number,
@@ -62,8 +63,18 @@ class LoadedWorld:
 def load_world(path: str | Path) -> LoadedWorld:
     """Read and check a world file; dipoles come back as unit vectors."""
     path = Path(path)
+    data = read_yaml_mapping_or_raise(path)
     try:
-        return world_from_dict(read_yaml_mapping(path))
+        return world_from_dict(data)
+    except FieldError as exc:
+        raise SimInputError(f"{path}: {exc.path}: {exc.problem}"
+                            f"{swapped_hint(data, 'world')}") from None
+
+
+def read_yaml_mapping_or_raise(path: Path) -> dict[str, Any]:
+    """The file's top-level mapping; ``SimInputError`` naming the file otherwise."""
+    try:
+        return read_yaml_mapping(path)
     except FieldError as exc:
         raise SimInputError(f"{path}: {exc.path}: {exc.problem}") from None
 

@@ -27,6 +27,7 @@ from ferry_yaml.fields import (
     FieldError,
     check_keys,
     read_yaml_mapping,
+    swapped_hint,
     to_bool,
     to_int,
     to_number,
@@ -55,9 +56,14 @@ def load_mission(path: str | Path) -> MissionSpec:
     """Read and check a mission file; ``world:`` is resolved relative to the file."""
     path = Path(path)
     try:
-        return mission_from_dict(read_yaml_mapping(path), base_dir=path.parent)
+        data = read_yaml_mapping(path)
     except FieldError as exc:
         raise ConfigError(f"{path}: {exc.path}: {exc.problem}") from None
+    try:
+        return mission_from_dict(data, base_dir=path.parent)
+    except FieldError as exc:
+        raise ConfigError(f"{path}: {exc.path}: {exc.problem}"
+                          f"{swapped_hint(data, 'mission')}") from None
 
 
 def mission_from_dict(data: Mapping[str, Any], *, base_dir: Path) -> MissionSpec:

@@ -94,6 +94,18 @@ def test_tour_with_world_and_mission_swapped_says_so(capsys: pytest.CaptureFixtu
         capsys.readouterr().err)
 
 
+def test_a_world_given_for_a_mission_and_back_gets_a_hint(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["run", str(SINGLE / "world.yaml"), "--algorithm", "pgrl", "--trials", "1",
+                 "--out", str(tmp_path / "run")])
+    assert code == 2 and not (tmp_path / "run").exists()
+    assert _one_error_line(capsys.readouterr().err).endswith(
+        "(this is a world file, not a mission: arguments swapped?)")
+    assert sitl_cli.main(["serve", str(SINGLE / "mission.yaml")]) == 2
+    assert _one_error_line(capsys.readouterr().err).endswith(
+        "(this is a mission file, not a world: arguments swapped?)")
+
+
 def test_tour_and_validate_refuse_a_mission_missing_a_world_node(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     data = yaml.safe_load((FIVE / "mission.yaml").read_text())

@@ -59,6 +59,7 @@ def test_learning_figure_names_the_run_and_numbers_trials_from_one() -> None:
     assert "trial" in ax_d.get_xlabel() and "from 1" in ax_d.get_xlabel()
     x = ax_e.lines[0].get_xdata()
     assert x[0] == 1 and x[-1] == 40
+    assert [int(t) for t in ax_d.get_xticks()] == [1, 5, 10, 15, 20, 25, 30, 35, 40]
     # plain ratios on the tick labels, not log2 exponents
     labels = _tick_labels(ax_e)
     assert "1" in labels and all(float(t) > 0 for t in labels)
