@@ -31,9 +31,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from ferry_gcs.config import MissionSpec
+from ferry_gcs.config.problem import problem_info, reference_proposal
 from ferry_gcs.daemon.flight import FlightResult, HeartbeatWatch, TourAborted, fly_tour, step
 from ferry_gcs.daemon.metrics import MetricsWriter
 from ferry_gcs.daemon.node_checks import ReportComponents, req_mismatches, req_warning
@@ -59,13 +58,13 @@ from ferry_gcs.daemon.vehicle import Vehicle
 from ferry_gcs.errors import ConfigError, FerryError, LinkError
 from ferry_gcs.learning import Agent, ProblemInfo, TrialUpdate, make_agent
 from ferry_gcs.learning.records import Rows, RunUpdate, rows
-from ferry_gcs.learning.trial import PowerParams, Proposal, TourReport
+from ferry_gcs.learning.trial import Proposal, TourReport
 from ferry_gcs.mavlink.flavour import Flavour
 from ferry_gcs.mavlink.messages import FerryTourNode, Message, MissionItemInt
 from ferry_gcs.mavlink.nodes import NodeDirectory
 from ferry_gcs.mavlink.vehicle import TourProgress
 
-__all__ = ["DaemonSettings", "LearningDaemon", "RunFailed", "reference_proposal"]
+__all__ = ["DaemonSettings", "LearningDaemon", "RunFailed"]
 
 log = logging.getLogger(__name__)
 
@@ -89,24 +88,6 @@ class DaemonSettings:
     """Watchdog on following one tour [s wall]."""
     vehicle_return_s: float = 30.0
     """How long to wait for the vehicle's HEARTBEAT after a link failure [s]."""
-
-
-def reference_proposal(mission: MissionSpec) -> Proposal:
-    """The Reference tour: waypoints at the assumed positions, full power, target node only."""
-    full = PowerParams(p_target_frac=1.0, rt_db=float("-inf"), sigma_frac=0.0)
-    return Proposal(
-        waypoints_m=tuple(mission.nodes[i].assumed_position_m for i in mission.tour_order),
-        power=(full,) * len(mission.nodes), learning_autopilot=False)
-
-
-def problem_info(mission: MissionSpec, *, d_max_m: float, reference_energy_j: float) -> ProblemInfo:
-    """What the agent is told about the mission."""
-    return ProblemInfo(
-        node_ids=mission.node_ids, tour_order=mission.tour_order,
-        initial_waypoints_m=np.array([mission.nodes[i].assumed_position_m
-                                      for i in mission.tour_order], dtype=np.float64),
-        d_max_m=d_max_m, reference_energy_j=reference_energy_j,
-        node_weights=tuple(mission.node_weights))
 
 
 def _normalised(x: Any) -> Any:

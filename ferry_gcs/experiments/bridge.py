@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from ferry_gcs.config import MissionSpec, check_nodes_in_world, load_mission
+from ferry_gcs.config.problem import half_power_proposal, reference_proposal
 from ferry_gcs.errors import ConfigError, FerryError
-from ferry_gcs.learning.trial import NodeReport, PowerParams, Proposal, TourReport
+from ferry_gcs.learning.trial import NodeReport, Proposal, TourReport
 from sitl_sim import SimInputError
 from sitl_sim.core.batch import TourOutcome, fly_tours
 from sitl_sim.core.spec import World
@@ -99,16 +100,6 @@ def plan_from_proposal(
     )  # fmt: skip
 
 
-def reference_proposal(mission: MissionSpec) -> Proposal:
-    """Reference autopilot: waypoints at the assumed positions, full power, target node only."""
-    return _fixed_power_proposal(mission, 1.0, learning_autopilot=False)
-
-
-def half_power_proposal(mission: MissionSpec) -> Proposal:
-    """Half-power at the assumed positions: learning autopilot, power fixed at half_power_frac."""
-    return _fixed_power_proposal(mission, mission.learner.half_power_frac, learning_autopilot=True)
-
-
 def reference_plan(mission: MissionSpec, world: World, *, d_max_m: float = math.inf) -> TourPlan:
     """The Reference tour's plan (no failsafe unless ``d_max_m`` is given)."""
     return plan_from_proposal(mission, world, reference_proposal(mission), d_max_m=d_max_m)
@@ -161,15 +152,4 @@ def report_from_outcome(
     return TourReport(
         tour_id=tour_id, length_m=outcome.length_m, duration_s=outcome.duration_s, nodes=nodes,
         failsafe=outcome.failsafe, aborted=outcome.aborted,
-    )  # fmt: skip
-
-
-def _fixed_power_proposal(
-    mission: MissionSpec, p_frac: float, *, learning_autopilot: bool
-) -> Proposal:
-    waypoints = tuple(mission.nodes[i].assumed_position_m for i in mission.tour_order)
-    power = PowerParams(p_target_frac=p_frac, rt_db=-math.inf, sigma_frac=0.0, phi_per_db=1.0)
-    return Proposal(
-        waypoints_m=waypoints, power=(power,) * len(mission.nodes),
-        learning_autopilot=learning_autopilot,
     )  # fmt: skip

@@ -30,11 +30,10 @@ def tour_order(problem: Problem) -> tuple[int, ...]:
 
 def problem_info(problem: Problem, *, d_max_m: float, reference_energy_j: float) -> ProblemInfo:
     """What the learner is told: ids, order, the assumed positions as initial θ_w, d_max, E_ref."""
-    order = tour_order(problem)
-    assumed = np.array(problem.assumed_positions_m, dtype=np.float64)
-    return ProblemInfo(node_ids=tuple(n.id for n in problem.world.nodes), tour_order=order,
-                       initial_waypoints_m=assumed[list(order)], d_max_m=d_max_m,
-                       reference_energy_j=reference_energy_j)  # fmt: skip
+    return ProblemInfo.at_assumed_positions(
+        node_ids=tuple(n.id for n in problem.world.nodes), tour_order=tour_order(problem),
+        assumed_positions_m=np.array(problem.assumed_positions_m, dtype=np.float64),
+        d_max_m=d_max_m, reference_energy_j=reference_energy_j)
 
 
 def reference_plan(problem: Problem) -> TourPlan:

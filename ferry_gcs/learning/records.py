@@ -74,6 +74,18 @@ class ProblemInfo:
                                  f"per node ({len(self.node_ids)})")
             object.__setattr__(self, "node_weights", weights)
 
+    @classmethod
+    def at_assumed_positions(cls, *, node_ids: tuple[str, ...], tour_order: tuple[int, ...],
+                             assumed_positions_m: FloatArray, d_max_m: float,
+                             reference_energy_j: float,
+                             node_weights: tuple[float, ...] | None = None) -> ProblemInfo:
+        """The problem with θ_w starting at the assumed node positions (given in node order),
+        as the daemon (from a mission) and the lab (from a generated problem) both start."""
+        assumed = np.asarray(assumed_positions_m, dtype=np.float64)
+        return cls(node_ids=node_ids, tour_order=tour_order,
+                   initial_waypoints_m=assumed[list(tour_order)], d_max_m=d_max_m,
+                   reference_energy_j=reference_energy_j, node_weights=node_weights)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form; `from_dict` inverts it exactly."""
         return {

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ferry_gcs.config import MissionSpec
-from ferry_gcs.daemon.service import problem_info
+from ferry_gcs.config.problem import problem_info
 from ferry_gcs.experiments.bridge import (
     fly_plan,
     plan_from_proposal,

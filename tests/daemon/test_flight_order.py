@@ -8,8 +8,8 @@ import pytest
 
 from daemon.lab_vehicle import LabVehicle
 from ferry_gcs.config import MissionSpec
+from ferry_gcs.config.problem import reference_proposal
 from ferry_gcs.daemon.flight import fly_tour
-from ferry_gcs.daemon.service import reference_proposal
 from ferry_gcs.daemon.tour_setup import tour_setup
 from ferry_gcs.errors import LinkError
 from sitl_sim.core.spec import World

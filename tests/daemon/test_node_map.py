@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from ferry_gcs.config import load_mission
-from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, problem_info
+from ferry_gcs.config.problem import problem_info
+from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon
 from ferry_gcs.daemon.store import ResumePoint, RunStore
 from ferry_gcs.daemon.tour_setup import NodeMap, map_nodes, tour_setup
 from ferry_gcs.errors import NodeMapError

@@ -48,7 +48,7 @@ def test_params_and_radio_order(mission: MissionSpec) -> None:
 
 
 def test_reference_tour_has_no_failsafe_and_no_service_draws(mission: MissionSpec) -> None:
-    from ferry_gcs.daemon.service import reference_proposal
+    from ferry_gcs.config.problem import reference_proposal
 
     setup = tour_setup(mission, reference_proposal(mission), tour_id=REFERENCE_TOUR_ID,
                        d_max_m=None)
