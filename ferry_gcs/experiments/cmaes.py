@@ -26,8 +26,7 @@ from typing import Any
 import cma
 import numpy as np
 
-from ferry_gcs.experiments import lanes
-from ferry_gcs.experiments.protocols import ALGORITHM_ORDER, Protocol
+from ferry_gcs.experiments.protocols import ALGORITHM_ORDER
 from ferry_gcs.learning import (
     Agent,
     LearnerConfig,
@@ -42,22 +41,16 @@ from ferry_gcs.learning import (
 )
 from ferry_gcs.learning.records import observed_problem, rows
 from ferry_gcs.learning.types import FloatArray
-from sitl_sim.core import fly_tours
-from sitl_sim.core.problems import generate_problem
 
 __all__ = [
     "ALGORITHM",
     "LAB_ALGORITHM_ORDER",
     "CmaesAgent",
     "CmaesConfig",
-    "CmaesLab",
-    "CmaesStreams",
     "SearchBox",
-    "cmaes_streams",
     "initial_params",
     "make_lab_agent",
     "proposal_from_params",
-    "run_cmaes_lab",
     "search_box",
 ]
 
@@ -309,109 +302,3 @@ def make_lab_agent(
     if algorithm == ALGORITHM:
         return CmaesAgent(config, seed=seed, cma_config=cma_config)
     return make_agent(algorithm, config, seed=seed)
-
-
-# -- the lab without a runner hook: cma-es lanes on exactly the problems run_lab flies ---------
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class CmaesLab:
-    """Every trial of the cma-es lanes of a lab run; axes e = experiment, r = run, t = trial."""
-
-    energy_j: FloatArray
-    """(E, R, T) total node energy of each trial [J]."""
-    length_m: FloatArray
-    """(E, R, T) flown length of each trial [m]."""
-    reference_energy_j: FloatArray
-    """(E, R) the problem's Reference tour energy [J] (equal to run_lab's for the same seed)."""
-    reference_length_m: FloatArray
-    """(E, R) the problem's Reference tour length [m]."""
-    d_max_m: FloatArray
-    """(E, R) soft range limit of each run [m]."""
-
-    @property
-    def energy_ratio(self) -> FloatArray:
-        """(E, R, T) trial energy over the same problem's Reference energy."""
-        return self.energy_j / self.reference_energy_j[:, :, None]
-
-    @property
-    def length_ratio(self) -> FloatArray:
-        """(E, R, T) trial length over the same problem's Reference length."""
-        return self.length_m / self.reference_length_m[:, :, None]
-
-    @property
-    def overrun(self) -> np.ndarray:
-        """(E, R, T) bool: the trial flew further than d_max."""
-        return self.length_m > self.d_max_m[:, :, None]
-
-
-@dataclass(frozen=True, slots=True)
-class CmaesStreams:
-    """The seed tree of experiment e's cma-es lane, as ``job.experiment_streams`` spawns it."""
-
-    problems: list[np.random.SeedSequence]
-    """Run r's problem seed (the same problems every lab algorithm flies)."""
-    agent: np.random.SeedSequence
-    flight: np.random.SeedSequence
-    """Every tour flies with a fresh generator, this stream's next ``spawn(1)`` child."""
-    reference: np.random.SeedSequence
-
-
-def cmaes_streams(seed: int, n_experiments: int, e: int, n_runs: int) -> CmaesStreams:
-    """``SeedSequence(seed).spawn(E)[e]`` → (problems, learners, flights), as in ``job.py``.
-
-    The agent and flight streams are the children ``job.py`` gives the algorithm at index
-    ``LAB_ALGORITHM_ORDER.index("cma-es")`` once the runner seeds by ``LAB_ALGORITHM_ORDER``, so
-    the numbers here are then the ones the integrated runner produces. (SeedSequence children
-    depend on their index only, so appending "cma-es" moves no other algorithm's streams.)
-    """
-    problems, learners, flights = np.random.SeedSequence(seed).spawn(n_experiments)[e].spawn(3)
-    n = len(LAB_ALGORITHM_ORDER)
-    i = LAB_ALGORITHM_ORDER.index(ALGORITHM)
-    fly = flights.spawn(n + 1)
-    return CmaesStreams(problems=problems.spawn(n_runs), agent=learners.spawn(n)[i],
-                        flight=fly[i], reference=fly[n])
-
-
-def _tour_rng(stream: np.random.SeedSequence) -> np.random.Generator:
-    return np.random.Generator(np.random.PCG64(stream.spawn(1)[0]))
-
-
-def run_cmaes_lab(protocol: Protocol, *, seed: int, n_experiments: int, n_runs: int,
-                  n_trials: int, cma_config: CmaesConfig | None = None) -> CmaesLab:
-    """Fly cma-es on the problems of ``run_lab(protocol, seed=seed, ...)``, all experiments in
-    lock-step (one ``fly_tours`` batch per trial step), as ``job.py`` flies its lanes.
-
-    The lab's measurement path until the runner flies ``cma-es`` itself (``make_lab_agent``).
-    """
-    streams = [cmaes_streams(seed, n_experiments, e, n_runs) for e in range(n_experiments)]
-    agents = [CmaesAgent(protocol.config, seed=s.agent, cma_config=cma_config) for s in streams]
-    shape = (n_experiments, n_runs, n_trials)
-    energy_j, length_m = np.zeros(shape), np.zeros(shape)
-    ref_e, ref_l, d_max = (np.zeros(shape[:2]) for _ in range(3))
-    for r in range(n_runs):
-        problems = [generate_problem(protocol.preset,
-                                     rng=np.random.Generator(np.random.PCG64(s.problems[r])))
-                    for s in streams]  # fmt: skip
-        worlds = [p.world for p in problems]
-        ref = fly_tours(worlds, [lanes.reference_plan(p) for p in problems],
-                        [_tour_rng(s.reference) for s in streams])
-        ref_e[:, r], ref_l[:, r] = ref.energy_j.sum(axis=1), ref.length_m
-        d_max[:, r] = protocol.reference_factor * ref.length_m
-        for e, (agent, p) in enumerate(zip(agents, problems, strict=True)):
-            agent.start_run(lanes.problem_info(p, d_max_m=float(d_max[e, r]),
-                                               reference_energy_j=float(ref_e[e, r])))
-        orders = [lanes.tour_order(p) for p in problems]
-        reqs = [[n.req_bits for n in w.nodes] for w in worlds]
-        for t in range(n_trials):
-            plans = [lanes.plan_from_proposal(a.propose(), o, d_max_m=float(d_max[e, r]))
-                     for e, (a, o) in enumerate(zip(agents, orders, strict=True))]
-            batch = fly_tours(worlds, plans, [_tour_rng(s.flight) for s in streams])
-            for agent, report in zip(agents, lanes.reports(batch, reqs, [r * n_trials + t] *
-                                                            n_experiments), strict=True):
-                agent.observe(report)
-            energy_j[:, r, t], length_m[:, r, t] = batch.energy_j.sum(axis=1), batch.length_m
-        for agent in agents:
-            agent.end_run()
-    return CmaesLab(energy_j=energy_j, length_m=length_m, reference_energy_j=ref_e,
-                    reference_length_m=ref_l, d_max_m=d_max)

@@ -1,4 +1,4 @@
-"""CMA-ES baseline: the search box layout, proposals, the Agent protocol and the lab driver."""
+"""CMA-ES baseline: the search box layout, proposals, the Agent protocol and its lab lanes."""
 
 from __future__ import annotations
 
@@ -16,7 +16,6 @@ from ferry_gcs.experiments.cmaes import (
     initial_params,
     make_lab_agent,
     proposal_from_params,
-    run_cmaes_lab,
     search_box,
 )
 from ferry_gcs.experiments.protocols import ALGORITHM_ORDER, protocol
@@ -164,20 +163,23 @@ def test_make_lab_agent_dispatches() -> None:
         make_lab_agent("cma", LearnerConfig(), seed=0)
 
 
-def test_lab_driver_flies_run_labs_problems_deterministically() -> None:
-    spec = dataclasses.replace(protocol("single-node"), algorithms=("reference",))
+def test_the_lab_flies_cma_es_on_the_lab_s_problems_deterministically() -> None:
+    spec = dataclasses.replace(protocol("single-node"), algorithms=("reference", "cma-es"))
     kw = {"seed": 4, "n_experiments": 2, "n_runs": 1, "n_trials": 3}
     lab = run_lab(spec, search_runs=0, **kw)
-    cm = run_cmaes_lab(spec, **kw)
-    # Same problems: the Reference tours are identical to the lab's, bit for bit.
-    np.testing.assert_array_equal(cm.reference_energy_j, lab.reference_energy_j)
-    np.testing.assert_array_equal(cm.d_max_m, lab.d_max_m)
-    assert cm.energy_j.shape == (2, 1, 3) and np.all(cm.energy_j > 0)
+    ref_only = run_lab(dataclasses.replace(spec, algorithms=("reference",)), search_runs=0, **kw)
+    # Same problems: the Reference tours are identical to a Reference-only lab's, bit for bit.
+    np.testing.assert_array_equal(lab.reference_energy_j, ref_only.reference_energy_j)
+    np.testing.assert_array_equal(lab.d_max_m, ref_only.d_max_m)
+    cma_e = lab.energy_j[:, 1]
+    assert cma_e.shape == (2, 1, 3) and np.all(cma_e > 0)
+    # cma-es searches: its three tours are not the Reference's tour three times over.
+    assert not np.allclose(cma_e, lab.energy_j[:, 0])
     # Experiment 0 does not depend on which other experiments share its batches (and a second
     # call with the same seed repeats it exactly).
-    alone = run_cmaes_lab(spec, **{**kw, "n_experiments": 1})
-    np.testing.assert_array_equal(alone.energy_j[0], cm.energy_j[0])
-    np.testing.assert_array_equal(alone.length_m[0], cm.length_m[0])
+    alone = run_lab(spec, search_runs=0, **{**kw, "n_experiments": 1})
+    np.testing.assert_array_equal(alone.energy_j[0], lab.energy_j[0])
+    np.testing.assert_array_equal(alone.length_m[0], lab.length_m[0])
 
 
 def test_config_is_checked() -> None:
@@ -189,27 +191,26 @@ def test_config_is_checked() -> None:
         CmaesConfig(waypoint_box_m=math.inf)
 
 
-def test_streams_are_job_py_s_tree_with_cma_es_appended() -> None:
-    from ferry_gcs.experiments.cmaes import cmaes_streams
+def test_cma_es_seeds_are_the_job_tree_s_last_algorithm_child() -> None:
     from ferry_gcs.experiments.job import experiment_streams
 
-    cs, js = cmaes_streams(3, 4, 2, 5), experiment_streams(3, 4, 2, 5)
-    assert [s.spawn_key for s in cs.problems] == [s.spawn_key for s in js.problems]
-    # SeedSequence(3).spawn(4)[2] → children (problems 0, learners 1, flights 2); cma-es is
-    # index 6 of LAB_ALGORITHM_ORDER and the Reference takes the one after the 7 algorithms.
-    assert cs.agent.spawn_key == (2, 1, 6) and cs.flight.spawn_key == (2, 2, 6)
-    assert cs.reference.spawn_key == (2, 2, 7)
-    assert js.learners[5].spawn_key == (2, 1, 5)  # the others' children are untouched
+    js = experiment_streams(3, 4, 2, 5)
+    i, n = LAB_ALGORITHM_ORDER.index("cma-es"), len(LAB_ALGORITHM_ORDER)
+    # SeedSequence(3).spawn(4)[2] → children (problems 0, learners 1, flights 2); cma-es comes
+    # after the paper's algorithms and the Reference flight stream after every algorithm's.
+    assert i == len(ALGORITHM_ORDER) == n - 1
+    assert js.learners[i].spawn_key == (2, 1, i) and js.flights[i].spawn_key == (2, 2, i)
+    assert js.reference.spawn_key == (2, 2, n)
+    assert [s.spawn_key for s in js.problems] == [(2, 0, r) for r in range(5)]
 
 
-def test_the_runner_flies_cma_es_as_the_driver_does() -> None:
-    # The lab runner seeds by LAB_ALGORITHM_ORDER and builds agents with make_lab_agent: its
-    # cma-es lane equals run_cmaes_lab bit for bit, and adding cma-es moves no other lane.
+def test_adding_cma_es_moves_no_other_lane() -> None:
+    # The lab runner seeds by LAB_ALGORITHM_ORDER and builds agents with make_lab_agent.
     spec = dataclasses.replace(protocol("single-node"), algorithms=("reference", "pgrl", "cma-es"))
     kw = {"seed": 6, "n_experiments": 2, "n_runs": 1, "n_trials": 3}
     before = run_lab(dataclasses.replace(spec, algorithms=("reference", "pgrl")), search_runs=0,
                      **kw)
     lab = run_lab(spec, search_runs=0, **kw)
-    np.testing.assert_array_equal(lab.energy_j[:, 2], run_cmaes_lab(spec, **kw).energy_j)
+    assert np.all(lab.energy_j[:, 2] > 0)
     np.testing.assert_array_equal(lab.energy_j[:, :2], before.energy_j)
     np.testing.assert_array_equal(lab.reference_energy_j, before.reference_energy_j)
