@@ -11,8 +11,8 @@ overrun term is the cliff.
 from __future__ import annotations
 
 import numpy as np
+import power_policy as power
 
-from ferry_gcs.learning.policies import power
 from ferry_gcs.learning.records import ProblemInfo
 from ferry_gcs.learning.trial import NodeReport, Proposal, TourReport
 

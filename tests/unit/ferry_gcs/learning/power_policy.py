@@ -1,4 +1,8 @@
-"""Node transmit-power policy, eqs. (13)-(14).
+"""Node transmit-power policy, eqs. (13)-(14): the tests' scalar transcription (not package code).
+
+The nodes draw it in ``sitl_sim.core.field`` (numpy) and ``sitl_sim.core.compiled`` (numba);
+this copy serves the finite-difference checks of eq. (14) and the learner's toy world
+(``learning_toy.py``), which must not depend on the simulator's sampling.
 
 θ_p = [P_target, R_T]: P_target is a fraction of P_max [-], R_T a probe-SNR threshold [dB]. In
 state s (probe SNR [dB]) the node draws u ~ N(m, σ) truncated to [0, 1] with the sigmoid mean
@@ -7,8 +11,7 @@ state s (probe SNR [dB]) the node draws u ~ N(m, σ) truncated to [0, 1] with th
 
 and transmits u·P_max. The eligibility is eq. (14) exactly as printed: the gradient of the
 UNtruncated Gaussian log density (no truncation normaliser), so `log_prob` here is that density
-too. The nodes (simulator / SITL) sum eq. (14) over their draws themselves; these functions are the
-learner-side reference the tests check against finite differences.
+too. The nodes (simulator / SITL) sum eq. (14) over their draws themselves.
 
 `truncated_log_prob` / `truncated_grad_log_prob` are the EXACT score of the truncated draw (eq. 14
 minus the normaliser's derivative). The nodes do not use them (MODEL.md: eq. 14 as printed); they

@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import power_policy as power
 import pytest
 
 from ferry_gcs.learning.check import check_policy
 from ferry_gcs.learning.learners import metalearner
-from ferry_gcs.learning.policies import power, waypoint
+from ferry_gcs.learning.policies import waypoint
 
 
 def test_waypoint_gradient_matches_finite_differences() -> None:
