@@ -53,13 +53,12 @@ def _cases(kind: str, policy: str, n: int, seed: int):
 
 def _time_batch(worlds, plans, repeats: int, *, jit: bool) -> tuple[float, float, float]:
     """Best wall time, best CPU time of this process (the machine is shared) and mean steps."""
-    os.environ[JIT_ENV] = "1" if jit else "0"
     best, best_cpu = np.inf, np.inf
     steps = 0.0
     for r in range(repeats):
         rngs = [np.random.default_rng(10_000 * r + i) for i in range(len(worlds))]
         t0, c0 = time.perf_counter(), time.process_time()
-        out = fly_tours(worlds, plans, rngs)
+        out = fly_tours(worlds, plans, rngs, jit=jit)
         best = min(best, time.perf_counter() - t0)
         best_cpu = min(best_cpu, time.process_time() - c0)
         steps = float(out.steps.mean())

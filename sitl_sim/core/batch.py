@@ -5,8 +5,9 @@ Two implementations of one model. The numpy path is built only from ``start_tour
 step and compacted out of the arrays every ``_COMPACT_EVERY`` steps once at most half the rows are
 still flying, so a batch's cost follows its live lanes. The compiled path (``compiled.py``,
 numba, the ``fast`` extra) flies whole tours lane by lane and is what ``fly_tours`` uses when
-numba imports, the environment variable ``FERRY_JIT`` is not ``"0"`` and every lane's generator
-has the same BitGenerator class; the numpy path is its reference in the tests.
+numba imports, ``jit`` is on (default: the environment variable ``FERRY_JIT``, read once at
+import, is not ``"0"``) and every lane's generator has the same BitGenerator class; the numpy
+path is its reference in the tests.
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ DEFAULT_MAX_STEPS = 200_000
 _COMPACT_EVERY = 16
 JIT_ENV = "FERRY_JIT"
 """Environment variable: ``"0"`` makes ``fly_tours`` use the numpy path even when numba imports."""
+JIT_DEFAULT: bool = os.environ.get(JIT_ENV, "") != "0"
+"""``FERRY_JIT``, read once when the module is imported: ``fly_tours``' default for ``jit``."""
 _compiled: ModuleType | bool | None = False
 """``compiled`` once imported, None when numba is missing, False before the first try."""
 
@@ -56,9 +59,10 @@ def _compiled_module() -> ModuleType | None:
     return _compiled if isinstance(_compiled, ModuleType) else None
 
 
-def compiled_available() -> bool:
-    """The compiled path would be used: numba imports and ``FERRY_JIT`` is not ``"0"``."""
-    return os.environ.get(JIT_ENV, "") != "0" and _compiled_module() is not None
+def compiled_available(jit: bool | None = None) -> bool:
+    """The compiled path would be used: numba imports and ``jit`` is on (default
+    ``JIT_DEFAULT``: ``FERRY_JIT`` is not ``"0"``)."""
+    return (JIT_DEFAULT if jit is None else jit) and _compiled_module() is not None
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -213,7 +217,7 @@ class _Recorder:
 
 def fly_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
               rngs: Sequence[np.random.Generator], *, record: bool = False,
-              max_steps: int | None = None) -> TourBatch:
+              max_steps: int | None = None, jit: bool | None = None) -> TourBatch:
     """Fly L tours to completion (compiled lane by lane, or numpy vectorised over lanes).
 
     Parameters
@@ -226,6 +230,9 @@ def fly_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
     max_steps : int, optional
         Stop after this many steps; unfinished lanes are marked aborted (default
         ``DEFAULT_MAX_STEPS``).
+    jit : bool, optional
+        Fly compiled when numba imports (True) or the numpy path (False); default
+        ``JIT_DEFAULT`` (the ``FERRY_JIT`` environment variable when the module was imported).
 
     Returns
     -------
@@ -234,7 +241,7 @@ def fly_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
         and exactly in the integers and flags.
     """
     cap = DEFAULT_MAX_STEPS if max_steps is None else int(max_steps)
-    if rngs and len({type(r.bit_generator) for r in rngs}) == 1 and compiled_available():
+    if rngs and len({type(r.bit_generator) for r in rngs}) == 1 and compiled_available(jit):
         return _fly_compiled(worlds, plans, rngs, record=record, cap=cap)
     return _fly_numpy(worlds, plans, rngs, record=record, cap=cap)
 

@@ -68,14 +68,14 @@ def _njit(fn: Callable[..., Any]) -> Any:
 (_C_GUARD_ENTER, _C_GUARD_LEAVE, _C_EXP_CLIP, _C_BLOCK, _C_X_MAX, _C_WIDTH, _C_PIECES, _C_P_LOW,
  _C_SQRT_2PI, _C_NEG_INV_SQRT2, _C_INV_SQRT_2PI) = range(11)
 _CONSTS = np.array([
-    _guidance.GUARD_ENTER_FRAC, _guidance.GUARD_LEAVE_FRAC, _field._EXP_CLIP,
-    float(_field.UNIFORM_BLOCK), _sampling._X_MAX, _sampling._WIDTH, float(_sampling._N_PIECES),
-    _sampling._P_LOW, math.sqrt(2.0 * math.pi), -1.0 / math.sqrt(2.0),
-    1.0 / math.sqrt(2.0 * math.pi)])
-_ERFCX_COEF_T = np.ascontiguousarray(_sampling._ERFCX_COEF_T)
+    _guidance.GUARD_ENTER_FRAC, _guidance.GUARD_LEAVE_FRAC, _field.EXP_CLIP,
+    float(_field.UNIFORM_BLOCK), _sampling.ERFCX_X_MAX, _sampling.ERFCX_WIDTH,
+    float(_sampling.ERFCX_PIECES), _sampling.PPF_P_LOW, math.sqrt(2.0 * math.pi),
+    -1.0 / math.sqrt(2.0), 1.0 / math.sqrt(2.0 * math.pi)])
+_ERFCX_COEF_T = np.ascontiguousarray(_sampling.ERFCX_COEF_T)
 """(degree+1, pieces) erfcx polynomial table of sampling.py."""
-_ACKLAM = (np.array(_sampling._A), np.array((*_sampling._B, 1.0)), np.array(_sampling._C),
-           np.array((*_sampling._D, 1.0)))
+_ACKLAM = (np.array(_sampling.ACKLAM_A), np.array((*_sampling.ACKLAM_B, 1.0)),
+           np.array(_sampling.ACKLAM_C), np.array((*_sampling.ACKLAM_D, 1.0)))
 """Acklam's numerator/denominator coefficients as sampling.py evaluates them (B, D end in 1)."""
 
 
@@ -420,7 +420,7 @@ def fly_lanes(worlds: Sequence[World], plans: Sequence[_tour.TourPlan],
     """
     if not (len(worlds) == len(plans) == len(rngs)) or not worlds:
         raise ValueError("need equally many (>= 1) worlds, plans and rngs")
-    ln = _tour._tour_lanes(worlds, plans)
+    ln = _tour.tour_lanes(worlds, plans)
     f = ln.field
     n_lanes, n = f.req_bits.shape
     bit_generators = [r.bit_generator for r in rngs]

@@ -41,7 +41,7 @@ from sitl_sim.core.kinematics import dorsal_axis
 from sitl_sim.core.sampling import truncated_normal, truncated_normal_mean_score
 from sitl_sim.core.spec import World
 
-__all__ = ["UNIFORM_BLOCK", "FieldLanes", "FieldState", "Pose", "field_lanes", "pick",
+__all__ = ["EXP_CLIP", "UNIFORM_BLOCK", "FieldLanes", "FieldState", "Pose", "field_lanes", "pick",
            "start_field", "step_field"]
 
 FloatArray = npt.NDArray[np.float64]
@@ -50,7 +50,7 @@ BoolArray = npt.NDArray[np.bool_]
 
 UNIFORM_BLOCK = 128
 """Uniforms each lane draws from its rng at once (one is consumed per step) [-]."""
-_EXP_CLIP = 700.0
+EXP_CLIP = 700.0
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -273,7 +273,7 @@ def _power_and_eligibility(lanes: FieldLanes, idx: IntArray, s_db: FloatArray,
     """Eq. (13) draw u [fraction of P_max] and eq. (14) terms, per lane for node ``idx``."""
     p_t = pick(lanes.p_target_frac, idx)
     phi = pick(lanes.phi_per_db, idx)
-    z = np.minimum(phi * (pick(lanes.rt_db, idx) - s_db), _EXP_CLIP)
+    z = np.minimum(phi * (pick(lanes.rt_db, idx) - s_db), EXP_CLIP)
     sig = 1.0 / (1.0 + np.exp(z))
     mean = p_t * sig
     if not lanes.any_random:

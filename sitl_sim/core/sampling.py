@@ -2,7 +2,7 @@
 
 numpy has no ``erf``. We build ``erfc`` at import time from the scaled function
 ``erfcx(x) = exp(x²)·erfc(x)``, which is smooth on [0, ∞): ``[0, 26]`` is split into
-``_N_PIECES`` = 416 intervals of width 1/16, each interpolated by a degree-7 polynomial at
+``ERFCX_PIECES`` = 416 intervals of width 1/16, each interpolated by a degree-7 polynomial at
 Chebyshev nodes from the stdlib's ``math.erfc``
 (accurate to ~1 ulp) and stored as power-basis coefficients in the interval's local variable
 ``t`` in [-1, 1]. ``erfc = erfcx·exp(-x²)`` is then accurate RELATIVE to its value (< 1e-14, the
@@ -21,13 +21,16 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["erf", "erfc", "norm_cdf", "norm_ppf", "truncated_normal", "truncated_normal_mean_score"]
+__all__ = ["ACKLAM_A", "ACKLAM_B", "ACKLAM_C", "ACKLAM_D", "ERFCX_COEF_T", "ERFCX_PIECES",
+           "ERFCX_WIDTH", "ERFCX_X_MAX", "PPF_P_LOW", "erf", "erfc", "norm_cdf", "norm_ppf",
+           "truncated_normal", "truncated_normal_mean_score"]
+# The tables and coefficients are public: the compiled kernel (compiled.py) evaluates the same.
 
 FloatArray = npt.NDArray[np.float64]
 
-_X_MAX = 26.0
-_N_PIECES = 416
-_WIDTH = _X_MAX / _N_PIECES
+ERFCX_X_MAX = 26.0
+ERFCX_PIECES = 416
+ERFCX_WIDTH = ERFCX_X_MAX / ERFCX_PIECES
 _DEGREE = 7
 
 
@@ -36,9 +39,9 @@ def _erfcx_table() -> FloatArray:
     k = np.arange(_DEGREE + 1)
     nodes_t = np.cos(np.pi * (k + 0.5) / (_DEGREE + 1))
     rows = []
-    for i in range(_N_PIECES):
-        centre = (i + 0.5) * _WIDTH
-        xs = [centre + 0.5 * _WIDTH * t for t in nodes_t]
+    for i in range(ERFCX_PIECES):
+        centre = (i + 0.5) * ERFCX_WIDTH
+        xs = [centre + 0.5 * ERFCX_WIDTH * t for t in nodes_t]
         values = [math.erfc(v) * math.exp(v * v) for v in xs]
         cheb = np.polynomial.chebyshev.chebfit(nodes_t, values, _DEGREE)
         rows.append(np.polynomial.chebyshev.cheb2poly(cheb)[::-1])
@@ -46,38 +49,38 @@ def _erfcx_table() -> FloatArray:
 
 
 _ERFCX_COEF = _erfcx_table()
-_ERFCX_COEF_T = np.ascontiguousarray(_ERFCX_COEF.T)
+ERFCX_COEF_T = np.ascontiguousarray(_ERFCX_COEF.T)
 """(degree+1, pieces): one row per power, so a gather gives each power's coefficients in a row."""
 
 # Acklam's inverse-normal coefficients (central region a/b, tails c/d).
-_A = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02,
+ACKLAM_A = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02,
       1.383577518672690e02, -3.066479806614716e01, 2.506628277459239e00)
-_B = (-5.447609879822406e01, 1.615858368580409e02, -1.556989798598866e02,
+ACKLAM_B = (-5.447609879822406e01, 1.615858368580409e02, -1.556989798598866e02,
       6.680131188771972e01, -1.328068155288572e01)
-_C = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e00,
+ACKLAM_C = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e00,
       -2.549732539343734e00, 4.374664141464968e00, 2.938163982698783e00)
-_D = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e00,
+ACKLAM_D = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e00,
       3.754408661907416e00)
-_P_LOW = 0.02425
+PPF_P_LOW = 0.02425
 
 
 def _erfc_nonneg(ax: FloatArray) -> FloatArray:
     """erfc for ax >= 0 via the erfcx table (relative error < 1e-14)."""
-    scaled = ax * (1.0 / _WIDTH)
-    idx = np.minimum(scaled.astype(np.intp), _N_PIECES - 1)
+    scaled = ax * (1.0 / ERFCX_WIDTH)
+    idx = np.minimum(scaled.astype(np.intp), ERFCX_PIECES - 1)
     # Local variable t = 2·(x − centre)/width, computed as 2·(x/width − idx) − 1.
     t = scaled - idx
     t *= 2.0
     t -= 1.0
-    coef = _ERFCX_COEF_T[:, idx]
+    coef = ERFCX_COEF_T[:, idx]
     acc = coef[0] * t
     acc += coef[1]
     for j in range(2, _DEGREE + 1):
         acc *= t
         acc += coef[j]
     # exp(-x²) underflows harmlessly to 0 beyond the table; keep the argument bounded anyway.
-    acc *= np.exp(-np.square(np.minimum(ax, _X_MAX)))
-    return np.where(ax < _X_MAX, acc, 0.0)
+    acc *= np.exp(-np.square(np.minimum(ax, ERFCX_X_MAX)))
+    return np.where(ax < ERFCX_X_MAX, acc, 0.0)
 
 
 def erfc(x: npt.ArrayLike) -> FloatArray:
@@ -123,12 +126,12 @@ def _ppf_lower(p: FloatArray) -> FloatArray:
     """Φ⁻¹(p) for p in (0, 0.5]: Acklam's rational form, then one Halley step."""
     q = p - 0.5
     r = q * q
-    x = q * _poly(_A, r) / _poly((*_B, 1.0), r)
-    tail = p < _P_LOW
+    x = q * _poly(ACKLAM_A, r) / _poly((*ACKLAM_B, 1.0), r)
+    tail = p < PPF_P_LOW
     if tail.any():
         # The tail form only where needed: typically a few percent of the draws.
         s = np.sqrt(-2.0 * np.log(p[tail]))
-        x[tail] = _poly(_C, s) / _poly((*_D, 1.0), s)
+        x[tail] = _poly(ACKLAM_C, s) / _poly((*ACKLAM_D, 1.0), s)
     # Halley: e = Φ(x) - p relative to p is accurate here because Φ is accurate in its lower tail.
     e = norm_cdf(x) - p
     u = e * math.sqrt(2.0 * math.pi) * np.exp(0.5 * np.minimum(x * x, 1400.0))

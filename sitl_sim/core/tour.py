@@ -40,7 +40,8 @@ import numpy.typing as npt
 from sitl_sim.core import field, guidance, kinematics
 from sitl_sim.core.spec import World
 
-__all__ = ["ServiceMode", "TourLanes", "TourPlan", "TourState", "start_tours", "step_tours"]
+__all__ = ["ServiceMode", "TourLanes", "TourPlan", "TourState", "start_tours", "step_tours",
+           "tour_lanes"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -164,7 +165,8 @@ class TourState:
         return node_done & (self.assigned_node >= 0)
 
 
-def _tour_lanes(worlds: Sequence[World], plans: Sequence[TourPlan]) -> TourLanes:
+def tour_lanes(worlds: Sequence[World], plans: Sequence[TourPlan]) -> TourLanes:
+    """The lanes' static arrays (geometry, policy, limits) for ``start_tours`` and the kernel."""
     n_lanes = len(worlds)
     n_nodes = len(worlds[0].nodes)
     if n_nodes == 0 or any(len(w.nodes) != n_nodes for w in worlds):
@@ -223,7 +225,7 @@ def start_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
     """
     if not (len(worlds) == len(plans) == len(rngs)) or not worlds:
         raise ValueError("need equally many (>= 1) worlds, plans and rngs")
-    lanes = _tour_lanes(worlds, plans)
+    lanes = tour_lanes(worlds, plans)
     n_lanes = len(worlds)
     start = np.array([w.start_m for w in worlds], dtype=np.float64)
     leg = np.zeros(n_lanes, dtype=np.intp)

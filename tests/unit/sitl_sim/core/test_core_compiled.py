@@ -8,6 +8,7 @@ integer, flag and the path length (sums of v·Δt, no transcendental) exactly.
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import os
 import subprocess
 import sys
@@ -32,7 +33,12 @@ from sitl_sim.core import (
 )
 from sitl_sim.core import batch as batch_module
 
-pytest.importorskip("numba")
+# The compiled path is expected wherever numba is installed, and always in CI: there a missing or
+# broken numba fails this module (the import below) instead of skipping the parity tests.
+if importlib.util.find_spec("numba") is None and os.environ.get("CI") != "true":
+    pytest.skip("numba is not installed (the `fast` extra): no compiled path to check",
+                allow_module_level=True)
+import numba  # noqa: F401
 
 EXACT = ("steps", "duration_s", "length_m", "failsafe", "aborted", "reached_end")
 CLOSE = ("energy_j", "delivered_bits", "eligibility")
@@ -70,14 +76,10 @@ def test_the_kernel_knows_every_model_option() -> None:
                                 f"gone {sorted(known - fields)}"
 
 
-def _fly(worlds, plans, seeds, *, jit: bool, monkeypatch: pytest.MonkeyPatch,
+def _fly(worlds, plans, seeds, *, jit: bool, monkeypatch: pytest.MonkeyPatch | None = None,
          bit_generator=np.random.PCG64, **kw) -> TourBatch:
-    if jit:
-        monkeypatch.delenv("FERRY_JIT", raising=False)
-    else:
-        monkeypatch.setenv("FERRY_JIT", "0")
     rngs = [np.random.Generator(bit_generator(s)) for s in seeds]
-    return fly_tours(worlds, plans, rngs, **kw)
+    return fly_tours(worlds, plans, rngs, jit=jit, **kw)
 
 
 def _compare(worlds, plans, monkeypatch, *, seeds=None, **kw) -> TourBatch:
@@ -226,21 +228,19 @@ def test_generators_end_where_one_numpy_lane_leaves_them(monkeypatch: pytest.Mon
     worlds = [single_node(rng, req_bits=req) for req in (5.0, 20.0, 60.0, 120.0, 200.0)]
     plans = [plan(w, "learning") for w in worlds]
     jit = [np.random.default_rng(40 + i) for i in range(5)]
-    monkeypatch.delenv("FERRY_JIT", raising=False)
-    steps = fly_tours(worlds, plans, jit).steps
+    steps = fly_tours(worlds, plans, jit, jit=True).steps
     assert len(set((steps // 128).tolist())) > 1  # lanes end in different blocks
-    monkeypatch.setenv("FERRY_JIT", "0")
     for i in range(5):
         after = jit[i].random()
         alone = np.random.default_rng(40 + i)
-        fly_tours([worlds[i]], [plans[i]], [alone])
+        fly_tours([worlds[i]], [plans[i]], [alone], jit=False)
         assert alone.random() == after
         by_hand = np.random.default_rng(40 + i)
         by_hand.random(128 * (1 + (int(steps[i]) - 1) // 128))
         assert by_hand.random() == after
 
 
-def test_ferry_jit_0_selects_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_jit_false_selects_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
     compiled = batch_module._compiled_module()
     assert compiled is not None
     calls = []
@@ -254,15 +254,14 @@ def test_ferry_jit_0_selects_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
     rng = np.random.default_rng(17)
     worlds = [single_node(rng) for _ in range(3)]
     plans = [plan(w, "learning") for w in worlds]
-    _fly(worlds, plans, range(3), jit=False, monkeypatch=monkeypatch)
-    assert calls == [] and not batch_module.compiled_available()
-    _fly(worlds, plans, range(3), jit=True, monkeypatch=monkeypatch)
-    assert calls == [3]
+    _fly(worlds, plans, range(3), jit=False)
+    assert calls == [] and not batch_module.compiled_available(False)
+    _fly(worlds, plans, range(3), jit=True)
+    assert calls == [3] and batch_module.compiled_available(True)
     # Mixed BitGenerator classes (one ctypes next_double per batch) take the numpy path ...
-    monkeypatch.delenv("FERRY_JIT", raising=False)
     mixed = [np.random.Generator(np.random.PCG64(1)), np.random.Generator(np.random.MT19937(1)),
              np.random.Generator(np.random.PCG64(2))]
-    fly_tours(worlds, plans, mixed)
+    fly_tours(worlds, plans, mixed, jit=True)
     assert calls == [3]
 
 

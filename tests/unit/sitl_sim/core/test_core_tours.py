@@ -90,9 +90,8 @@ def test_batch_of_n_equals_n_single_lanes_exactly(kind: str) -> None:
 def test_step_api_and_external_field_reproduce_fly_tours(monkeypatch: pytest.MonkeyPatch) -> None:
     # fly_tours' numpy path is built from the step API: exact equality (the compiled kernel
     # agrees to ~1 ulp; test_core_compiled.py holds it to that).
-    monkeypatch.setenv("FERRY_JIT", "0")
     worlds, plans = _problems("five-learning", 2, 4)
-    batch = fly_tours(worlds, plans, [np.random.default_rng(i) for i in range(2)])
+    batch = fly_tours(worlds, plans, [np.random.default_rng(i) for i in range(2)], jit=False)
     for i in range(2):
         state = start_tours([worlds[i]], [plans[i]], [np.random.default_rng(i)])
         # The SITL's external-autopilot mode: its own field fed with the pose, assigned node
