@@ -45,11 +45,10 @@ __all__ = [
     "wire_fields",
 ]
 
-_FROZEN = {"frozen": True, "slots": True, "kw_only": True}
 MAV_PARAM_TYPE_REAL32 = 9
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Target:
     """A MAVLink endpoint: system id and component id (component 0 = every component)."""
 
@@ -57,7 +56,7 @@ class Target:
     component: int
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Message:
     """Base of all wire records: who sent it (filled in on receipt only)."""
 
@@ -66,7 +65,7 @@ class Message:
     src_component: int = 0
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Heartbeat(Message):
     """HEARTBEAT (0)."""
 
@@ -79,7 +78,7 @@ class Heartbeat(Message):
     mavlink_version: int = 3
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class StatusText(Message):
     """STATUSTEXT (253): the vehicle's human-readable complaints."""
 
@@ -88,7 +87,7 @@ class StatusText(Message):
     text: str
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class MissionCount(Message):
     """MISSION_COUNT (44)."""
 
@@ -99,7 +98,7 @@ class MissionCount(Message):
     mission_type: int = 0
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class MissionRequestInt(Message):
     """MISSION_REQUEST_INT (51)."""
 
@@ -110,7 +109,7 @@ class MissionRequestInt(Message):
     mission_type: int = 0
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class MissionRequest(Message):
     """MISSION_REQUEST (40), deprecated: answered exactly like MISSION_REQUEST_INT (spec)."""
 
@@ -121,7 +120,7 @@ class MissionRequest(Message):
     mission_type: int = 0
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class MissionItemInt(Message):
     """MISSION_ITEM_INT (73): also the codec's mission item record.
 
@@ -146,7 +145,7 @@ class MissionItemInt(Message):
     target_component: int = 0
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class MissionAck(Message):
     """MISSION_ACK (47); ``type`` is a MAV_MISSION_RESULT."""
 
@@ -157,7 +156,7 @@ class MissionAck(Message):
     mission_type: int = 0
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class MissionRequestList(Message):
     """MISSION_REQUEST_LIST (43)."""
 
@@ -167,7 +166,7 @@ class MissionRequestList(Message):
     mission_type: int = 0
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class MissionClearAll(Message):
     """MISSION_CLEAR_ALL (45)."""
 
@@ -177,7 +176,7 @@ class MissionClearAll(Message):
     mission_type: int = 0
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class MissionCurrent(Message):
     """MISSION_CURRENT (42): the seq the vehicle flies to next; ``mission_state`` 5 = COMPLETE."""
 
@@ -188,7 +187,7 @@ class MissionCurrent(Message):
     mission_mode: int = 0
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class MissionItemReached(Message):
     """MISSION_ITEM_REACHED (46)."""
 
@@ -196,7 +195,7 @@ class MissionItemReached(Message):
     seq: int
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class ParamSet(Message):
     """PARAM_SET (23)."""
 
@@ -208,7 +207,7 @@ class ParamSet(Message):
     param_type: int = MAV_PARAM_TYPE_REAL32
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class ParamValue(Message):
     """PARAM_VALUE (22): the answer to every PARAM_* request (and the echo of a set)."""
 
@@ -220,7 +219,7 @@ class ParamValue(Message):
     param_index: int
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class ParamRequestRead(Message):
     """PARAM_REQUEST_READ (20): by name when ``param_index`` is -1, else by index."""
 
@@ -231,7 +230,7 @@ class ParamRequestRead(Message):
     param_index: int = -1
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class ParamRequestList(Message):
     """PARAM_REQUEST_LIST (21)."""
 
@@ -240,7 +239,7 @@ class ParamRequestList(Message):
     target_component: int
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class CommandLong(Message):
     """COMMAND_LONG (76); ``confirmation`` counts re-sends (0 first)."""
 
@@ -258,7 +257,7 @@ class CommandLong(Message):
     param7: float = 0.0
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class CommandAck(Message):
     """COMMAND_ACK (77); ``result`` is a MAV_RESULT."""
 
@@ -271,7 +270,7 @@ class CommandAck(Message):
     target_component: int = 0
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class SetMode(Message):
     """SET_MODE (11), deprecated but what ArduPilot and our SITL take besides DO_SET_MODE."""
 
@@ -281,7 +280,7 @@ class SetMode(Message):
     custom_mode: int
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class GlobalPositionInt(Message):
     """GLOBAL_POSITION_INT (33): lat/lon [degE7], alt/relative_alt [mm], v [cm/s], hdg [cdeg]."""
 
@@ -297,7 +296,7 @@ class GlobalPositionInt(Message):
     hdg: int = 0
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Attitude(Message):
     """ATTITUDE (30): roll/pitch/yaw [rad] and their rates [rad/s]."""
 
@@ -311,7 +310,7 @@ class Attitude(Message):
     yawspeed: float = 0.0
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class FerryTourSummary(Message):
     """FERRY_TOUR_SUMMARY (53400); ``d_max_m`` is -1 when there is none."""
 
@@ -326,7 +325,7 @@ class FerryTourSummary(Message):
     node_count: int
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class FerryTourNode(Message):
     """FERRY_TOUR_NODE (53401): one node's part of a tour report."""
 
@@ -344,7 +343,7 @@ class FerryTourNode(Message):
     eligibility_rt: float
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class FerryTourReportRequest(Message):
     """FERRY_TOUR_REPORT_REQUEST (53402)."""
 
@@ -354,7 +353,7 @@ class FerryTourReportRequest(Message):
     tour_id: int
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class FerryTourReportAck(Message):
     """FERRY_TOUR_REPORT_ACK (53403)."""
 
@@ -364,7 +363,7 @@ class FerryTourReportAck(Message):
     tour_id: int
 
 
-@dataclass(**_FROZEN)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class FerryNodeInfo(Message):
     """FERRY_NODE_INFO (53404): the identity of the node component that sends it."""
 
