@@ -27,5 +27,5 @@ def install() -> str:
     import pymavlink.dialects.v20 as v20
 
     if not hasattr(v20, "ferry"):
-        v20.ferry = module  # type: ignore[attr-defined]
+        v20.ferry = module
     return DIALECT

@@ -87,7 +87,7 @@ def _report(action: str, url: str, items: tuple[MissionItemInt, ...], mission: M
     print(f"{action}: {len(items)} items on {url}")
     tour = info["tour"]
     if isinstance(tour, dict):
-        for k, (x, y) in enumerate(tour["waypoints_m"], start=1):  # type: ignore[arg-type]
+        for k, (x, y) in enumerate(tour["waypoints_m"], start=1):
             print(f"  loiter {k}: ({x:.2f}, {y:.2f}) m, radius {tour['loiter_radius_m']:g} m")
     elif items:
         print(f"  not a tour mission: {info['not_a_tour']}")

@@ -61,6 +61,10 @@ def step(what: str, fn: Callable[[], T], *, named_already: bool = False) -> T:
         raise LinkError(f"{what}: {exc}", step=what) from exc
 
 
+def _push_node(vehicle: Vehicle, component: int, values: dict[str, float]) -> dict[str, float]:
+    return step(f"node {component} params", lambda: vehicle.push_node_params(component, values))
+
+
 class HeartbeatWatch:
     """The longest gap between the autopilot's HEARTBEATs since ``reset`` [s].
 
@@ -110,9 +114,7 @@ def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
     """
     # Park the aircraft (LOITER) before anything of the next tour changes on board.
     step("hold", vehicle.hold)
-    nodes = {comp: step(f"node {comp} params",
-                        lambda comp=comp, values=values: vehicle.push_node_params(comp, values))
-             for comp, values in setup.node_params.items()}
+    nodes = {comp: _push_node(vehicle, comp, values) for comp, values in setup.node_params.items()}
     radio = step("radio params", lambda: vehicle.push_radio_params(setup.radio_params))
     step("mission upload", lambda: vehicle.upload_mission(setup.items))
     wall_start_s = wall_clock()

@@ -87,9 +87,10 @@ def total_energy_j(report: TourReport) -> float:
     return float(sum(n.energy_j for n in report.nodes))
 
 
-def _json(x: Any) -> Any:
+def _json(x: dict[str, Any]) -> dict[str, Any]:
     """``x`` as it reads back from a JSON file (tuples become lists, numpy floats floats)."""
-    return json.loads(json.dumps(x))
+    back: dict[str, Any] = json.loads(json.dumps(x))
+    return back
 
 
 def _rows(x: Any) -> Rows:

@@ -394,7 +394,7 @@ def _generator(state: dict[str, Any]) -> np.random.Generator:
     if state.get("bit_generator") != "PCG64":
         raise ValueError(f"unsupported bit generator {state.get('bit_generator')!r}")
     bit_gen = np.random.PCG64()
-    bit_gen.state = state
+    bit_gen.state = state  # type: ignore[assignment]  # numpy types it as its TypedDict
     return np.random.Generator(bit_gen)
 
 

@@ -112,7 +112,7 @@ class MavLink:
         """The bound (host, port) of a UDP/TCP link, e.g. after ``udpin:127.0.0.1:0``."""
         port = getattr(self._conn, "port", None)
         getsockname = getattr(port, "getsockname", None)
-        return None if getsockname is None else tuple(getsockname()[:2])  # type: ignore[return-value]
+        return None if getsockname is None else tuple(getsockname()[:2])
 
     # -- signing, tlog ------------------------------------------------------------------------
     def setup_signing(self, key: bytes, sign_outgoing: bool = True) -> None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import replace
+from typing import TypeVar
 
 from ferry_gcs.errors import MissionRejected, ProtocolViolation
 from ferry_gcs.mavlink.commands import MAV_CMD_DO_SET_MISSION_CURRENT, CommandTransaction
@@ -53,8 +54,10 @@ def _strip(item: MissionItemInt) -> MissionItemInt:
     """The item as a record: no addressing, no source."""
     return replace(item, target_system=0, target_component=0, src_system=0, src_component=0)
 
+R = TypeVar("R")
 
-class _MissionMachine(Machine[object]):
+
+class _MissionMachine(Machine[R]):
     def __init__(self, *, target: Target, mission_type: int, gcs: Target,
                  timeouts: Timeouts | None, what: str) -> None:
         super().__init__(target=target, gcs=gcs, timeouts=timeouts, what=what)
@@ -70,7 +73,7 @@ class _MissionMachine(Machine[object]):
                           mission_type=self.mission_type)
 
 
-class MissionUpload(_MissionMachine):
+class MissionUpload(_MissionMachine[int]):
     """MISSION_COUNT -> (MISSION_REQUEST_INT -> MISSION_ITEM_INT)* -> MISSION_ACK.
 
     ``result`` is the number of items the vehicle accepted. ``items`` must have seq 0..n-1 in
@@ -133,7 +136,7 @@ class MissionUpload(_MissionMachine):
         raise MissionRejected(result, stage)
 
 
-class MissionDownload(_MissionMachine):
+class MissionDownload(_MissionMachine[tuple[MissionItemInt, ...]]):
     """MISSION_REQUEST_LIST -> MISSION_COUNT -> (MISSION_REQUEST_INT -> ITEM)* -> MISSION_ACK.
 
     ``result`` is the tuple of items in seq order, without addressing. The GCS drives: it always
@@ -192,7 +195,7 @@ class MissionDownload(_MissionMachine):
         return self._send([ask], wait_s=self.timeouts.item_s)
 
 
-class MissionClear(_MissionMachine):
+class MissionClear(_MissionMachine[None]):
     """MISSION_CLEAR_ALL -> MISSION_ACK; ``result`` is None."""
 
     accepts = frozenset({MissionAck})
