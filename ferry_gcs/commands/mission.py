@@ -17,6 +17,7 @@ from ferry_gcs.commands.run import add_baud, check_baud
 from ferry_gcs.config import MissionSpec, load_mission
 from ferry_gcs.daemon.export import learned_tour
 from ferry_gcs.daemon.store import RunStore
+from ferry_gcs.daemon.tour_setup import mission_tour
 from ferry_gcs.errors import ConfigError
 from ferry_gcs.mavlink.codec import MissionTour, items_to_tour, tour_to_items
 from ferry_gcs.mavlink.flavour import Flavour
@@ -49,15 +50,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def nominal_tour(mission: MissionSpec) -> MissionTour:
     """The mission's tour before any learning: loiters at the assumed node positions."""
     waypoints_m = tuple(mission.nodes[j].assumed_position_m for j in mission.tour_order)
-    return MissionTour(origin=mission.origin, start_m=mission.start_m, waypoints_m=waypoints_m,
-                       end_m=mission.end_m, loiter_radius_m=mission.loiter_radius_m,
-                       altitude_m=mission.altitude_m, clockwise=mission.loiter_clockwise)
+    return mission_tour(mission, waypoints_m)
 
 
 def _tour_dict(tour: MissionTour) -> dict[str, object]:
     return {"start_m": list(tour.start_m), "waypoints_m": [list(w) for w in tour.waypoints_m],
             "end_m": list(tour.end_m), "loiter_radius_m": tour.loiter_radius_m,
-            "altitude_m": tour.altitude_m, "clockwise": tour.clockwise}
+            "altitude_m": tour.altitude_m, "clockwise": tour.clockwise,
+            "acceptance_radius_m": tour.acceptance_radius_m}
 
 
 def _describe(items: tuple[MissionItemInt, ...], mission: MissionSpec,

@@ -21,7 +21,7 @@ from typing import Any
 from ferry_gcs.config import MissionSpec, load_mission
 from ferry_gcs.daemon.records import ReferenceTour
 from ferry_gcs.daemon.store import MISSION, TLOG, RunStore
-from ferry_gcs.daemon.tour_setup import items_to_dicts
+from ferry_gcs.daemon.tour_setup import items_to_dicts, mission_tour
 from ferry_gcs.errors import ConfigError
 from ferry_gcs.geo import enu_to_lat_lon_deg
 from ferry_gcs.mavlink.codec import MissionTour, tour_to_items
@@ -62,10 +62,7 @@ def learned_tour(store: RunStore) -> tuple[MissionTour, str]:
     pts = [(float(x), float(y)) for x, y in waypoints]
     if mission.geofence is not None:
         pts = [(float(x), float(y)) for x, y in mission.geofence.clamp(pts)]
-    tour = MissionTour(origin=mission.origin, start_m=mission.start_m, waypoints_m=tuple(pts),
-                       end_m=mission.end_m, loiter_radius_m=mission.loiter_radius_m,
-                       altitude_m=mission.altitude_m, clockwise=mission.loiter_clockwise)
-    return tour, source
+    return mission_tour(mission, tuple(pts)), source
 
 
 def learned_mission_items(store: RunStore) -> LearnedMission:

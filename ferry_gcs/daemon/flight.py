@@ -100,7 +100,7 @@ def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
              wall_clock: Callable[[], float] = time.time, watch: HeartbeatWatch | None = None,
              heartbeat_loss_s: float = 3.0, components: ReportComponents | None = None
              ) -> FlightResult:
-    """Hold, push, upload (verified), start, follow and collect one tour.
+    """Take off if on the ground, hold, push, upload (verified), start, follow, collect.
 
     ``components`` (attached to the report's link) checks each FERRY_TOUR_NODE's
     ``node_component`` against ``setup.nodes``; a mismatch is a ``LinkError``.
@@ -112,6 +112,11 @@ def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
     TourAborted
         The report came back with the ABORTED flag.
     """
+    # A tour starts airborne: from the ground, NAV_TAKEOFF to the tour altitude first. It is
+    # not part of the tour (the field counts from the start point a on).
+    altitude_m = setup.items[1].z
+    if step("takeoff", lambda: vehicle.take_off(altitude_m, tour_timeout_s)):
+        log.info("tour %d: took off to %.0f m", setup.tour_id, altitude_m)
     # Park the aircraft (LOITER) before anything of the next tour changes on board.
     step("hold", vehicle.hold)
     nodes = {comp: _push_node(vehicle, comp, values) for comp, values in setup.node_params.items()}

@@ -451,6 +451,9 @@ class _Tap:
     def discover_nodes(self) -> NodeDirectory | None:
         return self._vehicle.discover_nodes()
 
+    def take_off(self, altitude_m: float, timeout_s: float) -> bool:
+        return self._vehicle.take_off(altitude_m, timeout_s)
+
     def hold(self) -> None:
         self._vehicle.hold()
 

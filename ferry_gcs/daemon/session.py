@@ -60,8 +60,11 @@ class RunOptions:
     vehicle_return_s: float = 30.0
     connect_timeout_s: float = 20.0
     """Wait for the first autopilot HEARTBEAT [s]."""
-    position_interval_s: float = 0.02
-    """Requested GLOBAL_POSITION_INT interval (SET_MESSAGE_INTERVAL) for trajectory.png [s]."""
+    position_interval_s: float = 0.1
+    """Requested GLOBAL_POSITION_INT interval (SET_MESSAGE_INTERVAL) for trajectory.png [s].
+
+    10 Hz: ArduPlane refuses intervals shorter than 1.25 main-loop periods (25 ms at its
+    50 Hz SCHED_LOOP_RATE), and its SITL's rates run in simulated time (× the speed-up)."""
     ack_timeout_s: float = 1.5
     """Wait for an answer before re-sending (mission spec: 1.5 s; loopback can use less) [s]."""
     item_timeout_s: float = 0.25
@@ -249,15 +252,37 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
                       store=store)
 
 
-def _request_position_stream(vehicle: VehicleClient | SplitVehicle, interval_s: float) -> None:
-    """Ask for GLOBAL_POSITION_INT every ``interval_s`` (the trajectory plot's fixes)."""
+POSITION_FALLBACK_S = 0.25
+"""The interval asked for when the vehicle refuses the first one (4 Hz, any main loop)."""
+
+
+def _request_position_stream(vehicle: VehicleClient | SplitVehicle,
+                             interval_s: float) -> float | None:
+    """Ask for GLOBAL_POSITION_INT every ``interval_s`` (the trajectory plot's fixes).
+
+    The COMMAND_ACK is checked: a refused interval (ArduPlane: DENIED when faster than its
+    loop allows) is asked again at ``POSITION_FALLBACK_S``. Returns the accepted interval,
+    None (one warning) when neither was accepted.
+    """
     client = vehicle.autopilot if isinstance(vehicle, SplitVehicle) else vehicle
-    try:
-        client.link.run(commands.set_message_interval(
-            GLOBAL_POSITION_INT, interval_s, target=client.autopilot, timeouts=client.timeouts),
-            timeout_s=10.0)
-    except LinkError as exc:
-        log.warning("position stream not set (the trajectory plot will be sparse): %s", exc)
+    tries = [interval_s] + ([POSITION_FALLBACK_S] if interval_s < POSITION_FALLBACK_S else [])
+    problem: LinkError | None = None
+    for k, ask_s in enumerate(tries):
+        try:
+            client.link.run(commands.set_message_interval(
+                GLOBAL_POSITION_INT, ask_s, target=client.autopilot, timeouts=client.timeouts),
+                timeout_s=10.0)
+            if k:
+                log.info("position stream: %g s refused (%s); %g s accepted", interval_s,
+                         problem, ask_s)
+            return ask_s
+        except commands.CommandRejected as exc:
+            problem = exc
+        except LinkError as exc:
+            problem = exc
+            break
+    log.warning("position stream not set (the trajectory plot will be sparse): %s", problem)
+    return None
 
 
 def draw_plots(store: RunStore, mission: MissionSpec, trials: Sequence[TrialRecord],

@@ -44,6 +44,9 @@ class SplitVehicle:
     def push_radio_params(self, values: Mapping[str, float]) -> dict[str, float]:
         return self.field.push_radio_params(values)
 
+    def take_off(self, altitude_m: float, timeout_s: float) -> bool:
+        return self.autopilot.take_off(altitude_m, timeout_s)
+
     def hold(self) -> None:
         self.autopilot.hold()
 
@@ -51,6 +54,10 @@ class SplitVehicle:
         return self.autopilot.upload_mission(items)
 
     def start_tour(self) -> str:
+        # The field link is not read while the autopilot flies: whatever waits in it now is
+        # from before this tour (a killed run's report, heartbeats); read it away so that the
+        # report fetched after the flight can only be this flight's.
+        self.field.drain_link()
         return self.autopilot.start_tour()
 
     def follow_tour(self, timeout_s: float, on_event: Callable[[Message], None] | None = None,

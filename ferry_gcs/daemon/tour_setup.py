@@ -29,7 +29,7 @@ from ferry_gcs.mavlink.messages import MissionItemInt, wire_fields
 from ferry_gcs.mavlink.nodes import NodeDirectory
 
 __all__ = ["NODE_COMPONENT_BASE", "RT_DB_BOUNDS", "NodeMap", "TourSetup", "items_to_dicts",
-           "map_nodes", "tour_setup"]
+           "map_nodes", "mission_tour", "tour_setup"]
 
 NODE_COMPONENT_BASE = 25
 RT_DB_BOUNDS = (-40.0, 40.0)
@@ -174,6 +174,16 @@ def node_param_values(power: PowerParams) -> dict[str, float]:
     }
 
 
+def mission_tour(mission: MissionSpec,
+                 waypoints_m: tuple[tuple[float, float], ...]) -> MissionTour:
+    """The tour mission through ``waypoints_m``: the mission's a, c, altitude, loiter radius and
+    direction, and its acceptance radius in the NAV_WAYPOINTs (param2)."""
+    return MissionTour(origin=mission.origin, start_m=mission.start_m, waypoints_m=waypoints_m,
+                       end_m=mission.end_m, loiter_radius_m=mission.loiter_radius_m,
+                       altitude_m=mission.altitude_m, clockwise=mission.loiter_clockwise,
+                       acceptance_radius_m=mission.acceptance_radius_m)
+
+
 def tour_setup(mission: MissionSpec, proposal: Proposal, *, tour_id: int,
                d_max_m: float | None, nodes: NodeMap | None = None) -> TourSetup:
     """The tour to push for ``proposal``; ``d_max_m`` None = no failsafe range (Reference).
@@ -187,9 +197,7 @@ def tour_setup(mission: MissionSpec, proposal: Proposal, *, tour_id: int,
         raise ValueError(f"node map of {len(nodes.components)} nodes for a mission of "
                          f"{len(mission.nodes)}")
     waypoints_m, clamps = _clamp(mission, proposal.waypoints_m)
-    tour = MissionTour(origin=mission.origin, start_m=mission.start_m, waypoints_m=waypoints_m,
-                       end_m=mission.end_m, loiter_radius_m=mission.loiter_radius_m,
-                       altitude_m=mission.altitude_m, clockwise=mission.loiter_clockwise)
+    tour = mission_tour(mission, waypoints_m)
     node_params = {nodes.components[j]: node_param_values(p)
                    for j, p in enumerate(proposal.power)}
     radio: dict[str, float] = {

@@ -39,6 +39,10 @@ class Vehicle(Protocol):
         """Node id → component (FERRY_NODE_INFO); None when no node answers (map by position)."""
         ...
 
+    def take_off(self, altitude_m: float, timeout_s: float) -> bool:
+        """From the ground: NAV_TAKEOFF to ``altitude_m``; False (nothing done) if airborne."""
+        ...
+
     def hold(self) -> None:
         """Park the aircraft (LOITER) before anything of the next tour changes on board."""
         ...

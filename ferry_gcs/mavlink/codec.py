@@ -4,9 +4,11 @@ Layout (``Flavour.ARDUPILOT``, the canonical one the trial log stores): seq 0 ho
 overwrites it with the vehicle's home, so it is written as the origin and ignored on decode);
 seq 1 NAV_WAYPOINT at the tour start a; one NAV_LOITER_UNLIM per node at its waypoint, in tour
 order, param3 = radius [m], + clockwise / - counter-clockwise; last NAV_WAYPOINT at the tour
-end c. ``Flavour.PX4`` has no home item: a, loiters, c from seq 0 (``vehicle_items``).
-Frame MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (6), x/y degE7 from the origin through local ENU
-(``ferry_gcs.geo``), z = flight altitude above home [m].
+end c. The two NAV_WAYPOINTs carry the mission's acceptance radius in param2 (ArduPlane's
+per-item override of WP_RADIUS, whose 50 m default would end a leg 50 m early; 0 = the
+autopilot's default). ``Flavour.PX4`` has no home item: a, loiters, c from seq 0
+(``vehicle_items``). Frame MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (6), x/y degE7 from the origin
+through local ENU (``ferry_gcs.geo``), z = flight altitude above home [m].
 """
 
 from __future__ import annotations
@@ -21,21 +23,40 @@ from ferry_gcs.mavlink.messages import MissionItemInt
 
 __all__ = [
     "MAV_CMD_NAV_LOITER_UNLIM",
+    "MAV_CMD_NAV_TAKEOFF",
     "MAV_CMD_NAV_WAYPOINT",
+    "MAV_FRAME_GLOBAL",
+    "MAV_FRAME_GLOBAL_INT",
     "MAV_FRAME_GLOBAL_RELATIVE_ALT",
     "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT",
     "MissionTour",
     "items_to_tour",
     "mismatches",
+    "same_frame",
+    "stored_param",
     "tour_to_items",
     "vehicle_items",
 ]
 
 MAV_CMD_NAV_WAYPOINT = 16
 MAV_CMD_NAV_LOITER_UNLIM = 17
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_FRAME_GLOBAL = 0
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+MAV_FRAME_GLOBAL_INT = 5
 MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+MAV_FRAME_GLOBAL_TERRAIN_ALT = 10
+MAV_FRAME_GLOBAL_TERRAIN_ALT_INT = 11
 _RELATIVE_FRAMES = (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV_FRAME_GLOBAL_RELATIVE_ALT)
+_NON_INT_FRAME = {MAV_FRAME_GLOBAL_INT: MAV_FRAME_GLOBAL,
+                  MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                  MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: MAV_FRAME_GLOBAL_TERRAIN_ALT}
+"""An _INT frame -> its non-INT twin: the same frame, lat/lon as degE7 integers or as degrees.
+ArduPlane 4.6 answers a MISSION_ITEM_INT download with the non-INT number (ARDUPLANE.md)."""
+_BYTE_PARAMS = {MAV_CMD_NAV_WAYPOINT: ("param2", "param3")}
+"""ArduPlane stores NAV_WAYPOINT's acceptance and pass radii as whole metres in a byte."""
+_WHOLE_METRE_PARAMS = {MAV_CMD_NAV_LOITER_UNLIM: ("param3",)}
+"""ArduPlane stores a NAV_LOITER_UNLIM radius as whole metres (51.566 reads back as 51)."""
 _ALT_STORAGE_M = 0.01
 """ArduPilot stores altitude in cm: downloads differ from uploads by up to this [m]."""
 
@@ -60,6 +81,8 @@ class MissionTour:
     """Flight altitude above home [m]."""
     clockwise: bool = True
     """Loiter direction (ArduPlane's default: clockwise)."""
+    acceptance_radius_m: float = 0.0
+    """NAV_WAYPOINT param2 of a and c [m] (0 = the autopilot's WP_RADIUS)."""
 
     def __post_init__(self) -> None:
         if not self.loiter_radius_m > 0 or not math.isfinite(self.loiter_radius_m):
@@ -69,10 +92,11 @@ class MissionTour:
 
 
 def _item(seq: int, command: int, origin: HasOrigin, xy_m: XY, z_m: float,
-          param3: float = 0.0) -> MissionItemInt:
+          param2: float = 0.0, param3: float = 0.0) -> MissionItemInt:
     lat_e7, lon_e7 = enu_to_lat_lon_e7(origin, xy_m[0], xy_m[1])
     return MissionItemInt(seq=seq, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command=command,
-                          x=lat_e7, y=lon_e7, z=z_m, param3=param3, autocontinue=1)
+                          x=lat_e7, y=lon_e7, z=z_m, param2=param2, param3=param3,
+                          autocontinue=1)
 
 
 def tour_to_items(tour: MissionTour, *,
@@ -82,13 +106,15 @@ def tour_to_items(tour: MissionTour, *,
     ``Flavour.PX4``: the same without home, a at seq 0 (seq 0..n+1).
     """
     signed_r_m = tour.loiter_radius_m if tour.clockwise else -tour.loiter_radius_m
+    accept_m = tour.acceptance_radius_m
     items = [_item(0, MAV_CMD_NAV_WAYPOINT, tour.origin, (0.0, 0.0), 0.0),
-             _item(1, MAV_CMD_NAV_WAYPOINT, tour.origin, tour.start_m, tour.altitude_m)]
+             _item(1, MAV_CMD_NAV_WAYPOINT, tour.origin, tour.start_m, tour.altitude_m,
+                   param2=accept_m)]
     for k, xy_m in enumerate(tour.waypoints_m):
         items.append(_item(2 + k, MAV_CMD_NAV_LOITER_UNLIM, tour.origin, xy_m, tour.altitude_m,
                            param3=signed_r_m))
     items.append(_item(len(items), MAV_CMD_NAV_WAYPOINT, tour.origin, tour.end_m,
-                       tour.altitude_m))
+                       tour.altitude_m, param2=accept_m))
     return vehicle_items(items, flavour)
 
 
@@ -147,7 +173,7 @@ def items_to_tour(items: Sequence[MissionItemInt], *, origin: HasOrigin,
     return MissionTour(origin=origin, start_m=xy(items[first]),
                        waypoints_m=tuple(xy(it) for it in loiters), end_m=xy(items[-1]),
                        loiter_radius_m=radii_m.pop(), altitude_m=items[first].z,
-                       clockwise=signs.pop())
+                       clockwise=signs.pop(), acceptance_radius_m=max(items[first].param2, 0.0))
 
 
 def _close(a: float, b: float, tol: float) -> bool:
@@ -156,21 +182,44 @@ def _close(a: float, b: float, tol: float) -> bool:
     return abs(a - b) <= tol
 
 
+def same_frame(sent: int, got: int) -> bool:
+    """True when ``got`` is the frame ``sent`` or its non-INT twin (ArduPlane's read-back)."""
+    return got == sent or got == _NON_INT_FRAME.get(sent)
+
+
+def stored_param(command: int, name: str, value: float) -> float:
+    """``value`` as ArduPlane stores param ``name`` of ``command`` (whole metres; bytes clip).
+
+    The sign of a loiter radius (the direction) is kept; NaN and other params pass unchanged.
+    """
+    if math.isnan(value):
+        return value
+    if name in _BYTE_PARAMS.get(command, ()):
+        return float(min(max(math.trunc(value), 0), 255))
+    if name in _WHOLE_METRE_PARAMS.get(command, ()):
+        return math.copysign(math.trunc(abs(value)), value) if value else 0.0
+    return value
+
+
 def mismatches(sent: Sequence[MissionItemInt], got: Sequence[MissionItemInt], *,
                e7_tol: int = 1, param_tol: float = 1e-4, z_tol_m: float = _ALT_STORAGE_M,
                flavour: Flavour = Flavour.ARDUPILOT) -> list[str]:
     """Differences between an uploaded and a downloaded mission, one line each (empty = same).
 
     Both are in ``flavour``'s layout; for ArduPilot seq 0 is skipped (it stores home there).
-    ``e7_tol`` allows for GCSs and autopilots that truncate instead of rounding; raise
-    ``param_tol`` for ArduPlane, which stores loiter radii as whole metres (MAVLINK.md §2.2).
+    What the autopilot's storage does to an item is not a difference: a frame may come back as
+    its non-INT twin (3 for 6, 0 for 5), a param may come back at ArduPlane's storage precision
+    (``stored_param``: loiter radius, NAV_WAYPOINT radii in whole metres), and ``e7_tol``
+    allows for GCSs and autopilots that truncate degE7 instead of rounding.
     """
     if len(sent) != len(got):
         return [f"item count: sent {len(sent)}, vehicle holds {len(got)}"]
     out = []
     first = first_tour_seq(flavour)
     for a, b in zip(sent[first:], got[first:], strict=True):
-        for name in ("frame", "command", "autocontinue"):
+        if not same_frame(a.frame, b.frame):
+            out.append(f"item {a.seq} frame: sent {a.frame}, got {b.frame}")
+        for name in ("command", "autocontinue"):
             if getattr(a, name) != getattr(b, name):
                 out.append(f"item {a.seq} {name}: sent {getattr(a, name)}, got {getattr(b, name)}")
         for name in ("x", "y"):
@@ -179,6 +228,8 @@ def mismatches(sent: Sequence[MissionItemInt], got: Sequence[MissionItemInt], *,
         if not _close(a.z, b.z, z_tol_m):
             out.append(f"item {a.seq} z: sent {a.z}, got {b.z}")
         for name in ("param1", "param2", "param3", "param4"):
-            if not _close(getattr(a, name), getattr(b, name), param_tol):
-                out.append(f"item {a.seq} {name}: sent {getattr(a, name)}, got {getattr(b, name)}")
+            value, held = getattr(a, name), getattr(b, name)
+            if not (_close(value, held, param_tol)
+                    or _close(stored_param(a.command, name, value), held, param_tol)):
+                out.append(f"item {a.seq} {name}: sent {value}, got {held}")
     return out

@@ -39,6 +39,7 @@ __all__ = [
     "ParamValue",
     "SetMode",
     "StatusText",
+    "SysStatus",
     "Target",
     "addressed_to",
     "from_target",
@@ -85,6 +86,20 @@ class StatusText(Message):
     NAME: ClassVar[str] = "STATUSTEXT"
     severity: int
     text: str
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SysStatus(Message):
+    """SYS_STATUS (1), the sensor bit fields only (MAV_SYS_STATUS_SENSOR).
+
+    ArduPilot reports its pre-arm checks as bit 0x10000000 (MAV_SYS_STATUS_PREARM_CHECK):
+    present, enabled when arming checks are on, healthy once they pass (or when armed).
+    """
+
+    NAME: ClassVar[str] = "SYS_STATUS"
+    onboard_control_sensors_present: int
+    onboard_control_sensors_enabled: int
+    onboard_control_sensors_health: int
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -379,8 +394,9 @@ class FerryNodeInfo(Message):
 BY_NAME: dict[str, type[Message]] = {
     cls.NAME: cls
     for cls in (
-        Heartbeat, StatusText, MissionCount, MissionRequestInt, MissionRequest, MissionItemInt,
-        MissionAck, MissionRequestList, MissionClearAll, MissionCurrent, MissionItemReached,
+        Heartbeat, StatusText, SysStatus, MissionCount, MissionRequestInt, MissionRequest,
+        MissionItemInt, MissionAck, MissionRequestList, MissionClearAll, MissionCurrent,
+        MissionItemReached,
         ParamSet, ParamValue, ParamRequestRead, ParamRequestList, CommandLong, CommandAck,
         SetMode, GlobalPositionInt, Attitude, FerryTourSummary, FerryTourNode,
         FerryTourReportRequest, FerryTourReportAck, FerryNodeInfo,

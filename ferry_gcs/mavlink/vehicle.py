@@ -16,10 +16,15 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TypeVar
 
-from ferry_gcs.errors import LinkError, LinkTimeout, ProtocolViolation
+from ferry_gcs.errors import LinkError, LinkTimeout, MissionRejected, ProtocolViolation
 from ferry_gcs.learning.trial import TourReport
 from ferry_gcs.mavlink import commands
-from ferry_gcs.mavlink.codec import mismatches, vehicle_items
+from ferry_gcs.mavlink.codec import (
+    MAV_CMD_NAV_TAKEOFF,
+    MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    mismatches,
+    vehicle_items,
+)
 from ferry_gcs.mavlink.flavour import Flavour, FlightMode, custom_mode, first_tour_seq, flavour_of
 from ferry_gcs.mavlink.link import MavLink
 from ferry_gcs.mavlink.machine import Machine, Timeouts
@@ -27,11 +32,14 @@ from ferry_gcs.mavlink.messages import (
     FerryTourNode,
     FerryTourReportAck,
     FerryTourSummary,
+    GlobalPositionInt,
     Heartbeat,
     Message,
     MissionCurrent,
     MissionItemInt,
     MissionItemReached,
+    StatusText,
+    SysStatus,
     Target,
     from_target,
 )
@@ -56,7 +64,19 @@ NODE_COMPONENT_BASE = 25
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 MISSION_STATE_ACTIVE = 3
 MISSION_STATE_COMPLETE = 5
+MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
+"""SYS_STATUS sensor bit of ArduPilot's pre-arm checks (healthy = they pass)."""
+MAV_MISSION_NO_SPACE = 4
+MAV_RESULT_TEMPORARILY_REJECTED = 1
+MAV_RESULT_FAILED = 4
+ON_GROUND_ALT_M = 5.0
+"""Disarmed and below this height above home [m]: the aircraft is on the ground."""
+TAKEOFF_PITCH_DEG = 15.0
+"""NAV_TAKEOFF param1, the minimum climb pitch [deg] (ArduPlane's usual value)."""
 _FOLLOW_POLL_S = 0.25
+_RETRY_PAUSE_S = 1.0
+_SYS_STATUS_WAIT_S = 3.0
+"""How long to wait for a first SYS_STATUS before arming without knowing the pre-arm state."""
 
 
 def node_component(node_index: int) -> int:
@@ -86,6 +106,7 @@ class VehicleClient:
     def __init__(self, link: MavLink, *, system: int = 1, autopilot_component: int = 1,
                  radio_component: int = RADIO_COMPONENT, timeouts: Timeouts | None = None,
                  transaction_timeout_s: float = 60.0, heartbeat_loss_s: float = 3.0,
+                 prearm_timeout_s: float = 60.0, busy_retry_s: float = 10.0,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.link = link
         self.autopilot = Target(system=system, component=autopilot_component)
@@ -93,8 +114,17 @@ class VehicleClient:
         self.timeouts = timeouts or Timeouts()
         self.transaction_timeout_s = transaction_timeout_s
         self.heartbeat_loss_s = heartbeat_loss_s
+        self.prearm_timeout_s = prearm_timeout_s
+        """Longest wait for the autopilot's pre-arm checks to pass before arming [s]."""
+        self.busy_retry_s = busy_retry_s
+        """How long a MISSION_COUNT refused with NO_SPACE (ArduPlane settling after boot) is
+        retried, once a second [s]."""
         self._clock = clock
         self.last_heartbeat: Heartbeat | None = None
+        self.last_sys_status: SysStatus | None = None
+        self.last_position: GlobalPositionInt | None = None
+        self.last_prearm_text = ""
+        """The autopilot's latest "PreArm: …" STATUSTEXT (why it refuses to arm)."""
         self.flavour = Flavour.ARDUPILOT
         """Read from every autopilot HEARTBEAT (``autopilot`` 12 = PX4); ArduPilot until then."""
         self.mission_count: int | None = None
@@ -110,6 +140,13 @@ class VehicleClient:
         if isinstance(msg, Heartbeat) and from_target(msg, self.autopilot):
             self.last_heartbeat = msg
             self.flavour = flavour_of(msg.autopilot)
+        elif isinstance(msg, SysStatus) and from_target(msg, self.autopilot):
+            self.last_sys_status = msg
+        elif isinstance(msg, GlobalPositionInt) and from_target(msg, self.autopilot):
+            self.last_position = msg
+        elif (isinstance(msg, StatusText) and from_target(msg, self.autopilot)
+              and msg.text.startswith("PreArm")):
+            self.last_prearm_text = msg.text
         elif (isinstance(msg, FerryTourSummary) and from_target(msg, self.radio)
               and msg.tour_id in self._acked_tours and msg.node_count > 0):
             # Our ACK was lost and the radio is still re-sending: acknowledge again.
@@ -156,6 +193,13 @@ class VehicleClient:
                 return msg
         raise LinkTimeout(f"no HEARTBEAT from autopilot {self.autopilot.system}/"
                           f"{self.autopilot.component} on {self.link.url} within {timeout_s:g} s")
+
+    def drain_link(self, limit: int = 100_000) -> int:
+        """Read away everything buffered on the link now (at most ``limit`` packets)."""
+        total = 0
+        while total < limit and (n := self.link.drain(min(4096, limit - total))):
+            total += n
+        return total
 
     # -- nodes --------------------------------------------------------------------------------
     def discover_nodes(self) -> NodeDirectory | None:
@@ -206,7 +250,7 @@ class VehicleClient:
         vehicle holds, in its layout.
         """
         sent = vehicle_items(items, self.flavour)
-        self._run(MissionUpload(sent, target=self.autopilot, timeouts=self.timeouts))
+        self._upload(sent)
         self.mission_count = len(sent)
         if not verify:
             return sent
@@ -216,6 +260,30 @@ class VehicleClient:
             raise ProtocolViolation(f"mission read-back differs: {diff[0]}"
                                     + (f" (+{len(diff) - 1} more)" if len(diff) > 1 else ""))
         return held
+
+    def _upload(self, sent: tuple[MissionItemInt, ...]) -> None:
+        """MissionUpload; a COUNT refused with NO_SPACE is retried for ``busy_retry_s``.
+
+        ArduPlane 4.6 refuses a MISSION_COUNT with MAV_MISSION_NO_SPACE for about a second
+        after boot (ARDUPLANE.md); the retry waits for it to settle. A vehicle that is really
+        full keeps refusing and the last refusal is raised.
+        """
+        end_s = self._clock() + self.busy_retry_s
+        while True:
+            try:
+                self._run(MissionUpload(sent, target=self.autopilot, timeouts=self.timeouts))
+                return
+            except MissionRejected as exc:
+                if exc.result != MAV_MISSION_NO_SPACE or self._clock() >= end_s:
+                    raise
+                log.info("%s (vehicle settling?); retrying in %g s", exc, _RETRY_PAUSE_S)
+                self._pause(_RETRY_PAUSE_S)
+
+    def _pause(self, seconds: float) -> None:
+        """Wait ``seconds`` while the link keeps being read (listeners, GCS heartbeat)."""
+        end_s = self._clock() + seconds
+        while (remaining_s := end_s - self._clock()) > 0:
+            self.link.recv((), remaining_s)
 
     def download_mission(self) -> tuple[MissionItemInt, ...]:
         """The mission the autopilot holds, in its layout (ArduPilot: seq 0 = its home)."""
@@ -234,10 +302,115 @@ class VehicleClient:
         self._run(MissionSetCurrent(seq, target=self.autopilot, timeouts=self.timeouts))
 
     # -- flying -------------------------------------------------------------------------------
+    def _armed(self) -> bool:
+        hb = self.last_heartbeat
+        return hb is not None and bool(hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+
     def _armed_in_auto(self) -> bool:
         hb = self.last_heartbeat
-        return (hb is not None and bool(hb.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        return (self._armed() and hb is not None
                 and hb.custom_mode == custom_mode(self.flavour, FlightMode.AUTO))
+
+    def on_ground(self, altitude_m: float) -> bool:
+        """Disarmed, and the last GLOBAL_POSITION_INT is below ``ON_GROUND_ALT_M`` (or half
+        the tour altitude ``altitude_m``, if lower) above home.
+
+        False when no position has been seen (an aircraft of unknown height is treated as
+        airborne, as before takeoff support existed).
+        """
+        pos = self.last_position
+        below_m = min(ON_GROUND_ALT_M, 0.5 * altitude_m)
+        return (not self._armed() and pos is not None
+                and pos.relative_alt < below_m * 1000.0)
+
+    def wait_prearm(self) -> bool:
+        """Wait until the autopilot's pre-arm checks pass (SYS_STATUS bit 0x10000000).
+
+        Returns True when they pass, False when the vehicle does not report them (no
+        SYS_STATUS within 3 s, or the bit not present/enabled: arm and see). Raises
+        ``LinkTimeout`` with the autopilot's last "PreArm: …" text after ``prearm_timeout_s``.
+        ArduPlane 4.6 needs ≈ 23 s of simulated time after boot (GPS fix, EKF).
+        """
+        start_s = self._clock()
+        end_s = start_s + self.prearm_timeout_s
+        while True:
+            st = self.last_sys_status
+            if st is None and self._clock() - start_s >= _SYS_STATUS_WAIT_S:
+                return False
+            if st is not None:
+                if not (st.onboard_control_sensors_present
+                        & st.onboard_control_sensors_enabled & MAV_SYS_STATUS_PREARM_CHECK):
+                    return False
+                if st.onboard_control_sensors_health & MAV_SYS_STATUS_PREARM_CHECK:
+                    return True
+            if self._clock() >= end_s:
+                why = f"; last: {self.last_prearm_text!r}" if self.last_prearm_text else ""
+                raise LinkTimeout(f"arm: the autopilot's pre-arm checks did not pass within "
+                                  f"{self.prearm_timeout_s:g} s (SYS_STATUS pre-arm bit clear"
+                                  f"{why})")
+            self.link.recv((SysStatus,), min(_FOLLOW_POLL_S, end_s - self._clock()))
+
+    def arm(self) -> None:
+        """Arm once the pre-arm checks pass; a refusal (FAILED, TEMPORARILY_REJECTED) is
+        retried once a second until ``prearm_timeout_s`` (checks can fail again briefly)."""
+        if self._armed():
+            return
+        self.wait_prearm()
+        end_s = self._clock() + self.prearm_timeout_s
+        while True:
+            try:
+                self._run(commands.arm(target=self.autopilot, timeouts=self.timeouts))
+                return
+            except commands.CommandRejected as exc:
+                retry = exc.result in (MAV_RESULT_FAILED, MAV_RESULT_TEMPORARILY_REJECTED)
+                if not retry or self._clock() >= end_s:
+                    why = f" ({self.last_prearm_text})" if self.last_prearm_text else ""
+                    raise commands.CommandRejected(exc.command, exc.result,
+                                                   f"arm{why}") from exc
+                self._pause(_RETRY_PAUSE_S)
+
+    def take_off(self, altitude_m: float, timeout_s: float) -> bool:
+        """From the ground: fly a NAV_TAKEOFF to ``altitude_m``; False (nothing done) if airborne.
+
+        The takeoff mission is home + NAV_TAKEOFF (x = y = 0: from where it stands). ArduPlane
+        climbs out, then ends the mission and circles home in RTL: the same state as after a
+        tour, from which ``hold`` / ``start_tour`` go on. Done on MISSION_ITEM_REACHED of the
+        takeoff, or when the armed aircraft leaves AUTO (mission end). Raises ``LinkTimeout``
+        after ``timeout_s``.
+        """
+        if not self.on_ground(altitude_m):
+            return False
+        home = MissionItemInt(seq=0, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command=16,
+                              x=0, y=0, z=0.0, autocontinue=1)
+        takeoff = MissionItemInt(seq=1, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                 command=MAV_CMD_NAV_TAKEOFF, param1=TAKEOFF_PITCH_DEG,
+                                 x=0, y=0, z=float(altitude_m), autocontinue=1)
+        sent = vehicle_items((home, takeoff), self.flavour)
+        self._upload(sent)
+        self.mission_count = len(sent)
+        seq = first_tour_seq(self.flavour)
+        log_start = len(self._flight_log or [])
+        self._flight_log = self._flight_log or []
+        self.set_current(seq)
+        self._set_mode(FlightMode.AUTO)
+        self.arm()
+        end_s = self._clock() + timeout_s
+        auto = custom_mode(self.flavour, FlightMode.AUTO)
+        while True:
+            for msg in self._flight_log[log_start:]:
+                if isinstance(msg, MissionItemReached) and msg.seq == seq:
+                    self._flight_log = None
+                    return True
+            log_start = len(self._flight_log)
+            hb = self.last_heartbeat
+            if self._armed() and hb is not None and hb.custom_mode != auto:
+                self._flight_log = None
+                return True  # mission end: ArduPlane switched itself to RTL
+            if self._clock() >= end_s:
+                self._flight_log = None
+                raise LinkTimeout(f"takeoff: not done within {timeout_s:g} s")
+            self.link.recv((MissionItemReached, Heartbeat),
+                           min(_FOLLOW_POLL_S, end_s - self._clock()))
 
     def _set_mode(self, mode: FlightMode) -> None:
         self._run(commands.set_flight_mode(mode, self.flavour, target=self.autopilot,
@@ -265,7 +438,7 @@ class VehicleClient:
             return "mission_start"
         self.set_current(first_tour_seq(self.flavour))
         self._set_mode(FlightMode.AUTO)
-        self._run(commands.arm(target=self.autopilot, timeouts=self.timeouts))
+        self.arm()
         return "auto_arm"
 
     def follow_tour(self, timeout_s: float, on_event: Callable[[Message], None] | None = None,

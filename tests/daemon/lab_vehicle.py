@@ -72,6 +72,9 @@ class LabVehicle:
     def wait_vehicle(self, timeout_s: float) -> None:
         return None
 
+    def take_off(self, altitude_m: float, timeout_s: float) -> bool:
+        return False  # always airborne, as the lab's aircraft
+
     def hold(self) -> None:
         return None
 

@@ -23,6 +23,11 @@ from ferry_gcs.mavlink.messages import (
 
 VEHICLE = (1, 1)
 GCS = (255, 190)
+PREARM_CHECK = 0x10000000
+READY = {"onboard_control_sensors_present": PREARM_CHECK,
+         "onboard_control_sensors_enabled": PREARM_CHECK,
+         "onboard_control_sensors_health": PREARM_CHECK}
+"""SYS_STATUS fields of an ArduPilot whose pre-arm checks pass."""
 
 
 def vmsg(cls: type[Message], *, src: tuple[int, int] = VEHICLE,

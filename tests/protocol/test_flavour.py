@@ -28,9 +28,16 @@ from ferry_gcs.mavlink.flavour import (
     px4_custom_mode,
 )
 from ferry_gcs.mavlink.machine import Machine, Timeouts
-from ferry_gcs.mavlink.messages import CommandLong, Heartbeat, Message, MissionCount, Target
+from ferry_gcs.mavlink.messages import (
+    CommandLong,
+    Heartbeat,
+    Message,
+    MissionCount,
+    SysStatus,
+    Target,
+)
 from ferry_gcs.mavlink.vehicle import VehicleClient
-from protocol.peer import vmsg
+from protocol.peer import READY, vmsg
 
 AP = Target(system=1, component=1)
 ORIGIN = GeoOrigin(lat_deg=-27.4698, lon_deg=153.0251, alt_m=100.0)
@@ -134,6 +141,7 @@ def _client(autopilot: int, custom: int, *, armed: bool) -> tuple[VehicleClient,
     client = VehicleClient(link, timeouts=Timeouts(ack_s=0.3))  # type: ignore[arg-type]
     link.deliver(vmsg(Heartbeat, type=1, autopilot=autopilot, base_mode=1 | (128 if armed else 0),
                       custom_mode=custom))
+    link.deliver(vmsg(SysStatus, **READY))  # pre-arm checks passed: arming needs no wait
     return client, link
 
 

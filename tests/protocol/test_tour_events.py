@@ -22,9 +22,10 @@ from ferry_gcs.mavlink.messages import (
     Message,
     MissionCurrent,
     MissionItemReached,
+    SysStatus,
 )
 from ferry_gcs.mavlink.vehicle import VehicleClient
-from protocol.peer import vmsg
+from protocol.peer import READY, vmsg
 
 RADIO = (1, 191)
 
@@ -84,6 +85,8 @@ def _client(events: list[Message]) -> tuple[VehicleClient, _ScriptedLink]:
     link = _ScriptedLink(events)
     client = VehicleClient(link, timeouts=Timeouts(ack_s=0.3))  # type: ignore[arg-type]
     client.mission_count = 4  # home, a, one loiter, c
+    for listener in link.listeners:  # pre-arm checks passed: arming needs no wait
+        listener(vmsg(SysStatus, **READY))
     return client, link
 
 
