@@ -12,6 +12,7 @@ from types import FrameType
 import numpy as np
 
 from sitl_sim import SimInputError
+from sitl_sim.vehicle.autopilot import Boot
 from sitl_sim.vehicle.geo import Origin
 from sitl_sim.vehicle.link import DEFAULT_BAUD, Link, read_signing_key
 from sitl_sim.vehicle.personality import PERSONALITIES
@@ -46,6 +47,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--autopilot", choices=sorted(PERSONALITIES), default="ardupilot",
                         help="wire personality: ardupilot (home at seq 0, ArduPlane modes) or "
                              "px4 (mission from seq 0, PX4 custom modes)")
+    boot = parser.add_argument_group("boot like a real ArduPlane (ARDUPLANE.md; default off)")
+    boot.add_argument("--prearm-delay", type=float, default=0.0, metavar="S",
+                      help="refuse ARM (pre-arm checks failing) for S wall seconds after start")
+    boot.add_argument("--count-refused", type=float, default=0.0, metavar="S",
+                      help="answer MISSION_COUNT with NO_SPACE for S wall seconds after start")
+    boot.add_argument("--on-ground", action="store_true",
+                      help="start on the ground: only a NAV_TAKEOFF flown in AUTO gets airborne")
     add_baud(parser)
 
 
@@ -94,16 +102,27 @@ def install_stop() -> list[bool]:
     return flag
 
 
+def boot_of(args: argparse.Namespace) -> Boot:
+    """``--prearm-delay``, ``--count-refused``, ``--on-ground``; raises SimInputError."""
+    for name in ("prearm_delay", "count_refused"):
+        value = getattr(args, name)
+        if not 0.0 <= value < float("inf"):
+            raise SimInputError(f"--{name.replace('_', '-')}: must be >= 0 s, got {value}")
+    return Boot(prearm_delay_s=args.prearm_delay, count_refused_s=args.count_refused,
+                on_ground=args.on_ground)
+
+
 def main(args: argparse.Namespace) -> int:
     """Load the world, open the link, serve until a signal."""
     check_common(args)
+    boot = boot_of(args)
     speedup = parse_speedup(args.speedup)
     key = signing_key(args.signing_key_file)
     loaded = load_world(args.world)
     o = loaded.origin
     origin = Origin(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
     vehicle = Vehicle(loaded.world, origin, seed=args.seed, field_on=not args.no_field,
-                      personality=PERSONALITIES[args.autopilot])
+                      personality=PERSONALITIES[args.autopilot], boot=boot)
     stop = install_stop()
     try:
         link = Link(args.link, components=vehicle.components, loss=args.loss, signing_key=key,

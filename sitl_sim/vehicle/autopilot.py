@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Protocol
 
 from sitl_sim.core.batch import DEFAULT_MAX_STEPS
@@ -25,7 +26,7 @@ from sitl_sim.vehicle.navigator import Pose, circle_step, goto_step
 from sitl_sim.vehicle.outgoing import Outgoing, Source, statustext
 from sitl_sim.vehicle.personality import ARDUPLANE, Personality
 
-__all__ = ["MODES", "Autopilot", "TourRun"]
+__all__ = ["MODES", "Autopilot", "Boot", "TourRun"]
 
 MODES = {"MANUAL": 0, "AUTO": 10, "RTL": 11, "LOITER": 12, "GUIDED": 15}
 AUTO, RTL, LOITER, GUIDED = 10, 11, 12, 15
@@ -53,6 +54,25 @@ class TourRun(Protocol):
 TourFactory = Callable[[tuple[MissionItem, ...], Pose], "TourRun | None"]
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Boot:
+    """How the autopilot comes up (ArduPlane 4.6.2, ARDUPLANE.md); off by default, for tests.
+
+    ArduPlane needs ≈ 23 s of simulated time after boot before its pre-arm checks pass (GPS
+    fix, EKF), refuses a MISSION_COUNT for about a second after boot, and starts on the ground:
+    armed in AUTO it only moves on a NAV_TAKEOFF. Times here are wall seconds from start.
+    """
+
+    prearm_delay_s: float = 0.0
+    """ARM is refused (FAILED, "PreArm: ..." STATUSTEXT) and SYS_STATUS shows the pre-arm bit
+    unhealthy until this long after start."""
+    count_refused_s: float = 0.0
+    """MISSION_COUNT is answered NO_SPACE until this long after start."""
+    on_ground: bool = False
+    """Start on the ground at home height (relative altitude 0), airborne only after a
+    NAV_TAKEOFF flown armed in AUTO; otherwise armed in AUTO it stays where it is."""
+
+
 class Autopilot:
     """Modes, arming, commands, mission, flight.
 
@@ -70,19 +90,29 @@ class Autopilot:
         Gives a ``TourRun`` for a ferry-tour mission, or None to fly it item by item.
     personality : Personality
         ArduPlane (default) or PX4 on the wire (``personality.py``).
+    boot : Boot
+        Pre-arm delay, refused COUNT after boot, start on the ground (all off by default).
     """
 
     def __init__(self, spec: AircraftSpec, origin: Origin, *, start_m: tuple[float, float],
                  clock: Callable[[], float], tour_factory: TourFactory | None = None,
-                 personality: Personality = ARDUPLANE) -> None:
+                 personality: Personality = ARDUPLANE, boot: Boot | None = None) -> None:
         self.spec = spec
         self.origin = origin
         self.personality = personality
+        self.boot = boot or Boot()
+        self._clock = clock
+        self._ready_s = clock() + self.boot.prearm_delay_s
         self._off = personality.seq_offset
         self.mission = MissionServer(home=self._home_item, clock=clock,
-                                     home_item=personality.home_item)
+                                     home_item=personality.home_item,
+                                     legacy_request=personality.legacy_upload_request,
+                                     arduplane_storage=personality.whole_metre_radii,
+                                     busy_until_s=clock() + self.boot.count_refused_s)
         self.mode = LOITER
         self.armed = False
+        self.airborne = not self.boot.on_ground
+        """False until a NAV_TAKEOFF is flown when the autopilot booted on the ground."""
         self.pose = Pose(x_m=start_m[0], y_m=start_m[1], heading_rad=0.0,
                          speed_mps=spec.speed_mps)
         self.time_s = 0.0
@@ -194,8 +224,15 @@ class Autopilot:
         return [ack, *out]
 
     # ---------------------------------------------------------------- commands
+    @property
+    def prearm_ok(self) -> bool:
+        """The (simulated) pre-arm checks pass: ``Boot.prearm_delay_s`` after start."""
+        return self._clock() >= self._ready_s
+
     def _arm(self, p: list[float], msg: object) -> tuple[int, list[Outgoing]]:
         if p[0] == 1.0:
+            if not self.armed and not self.prearm_ok:
+                return _FAILED, [statustext("PreArm: waiting for the EKF (simulated boot)")]
             self.armed = True
             return _ACCEPTED, self._maybe_start()
         if p[0] == 0.0:
@@ -259,6 +296,12 @@ class Autopilot:
         return _ACCEPTED, self._message_by_id(242)
 
     def _set_interval(self, p: list[float], msg: object) -> tuple[int, list[Outgoing]]:
+        loop_hz = self.personality.loop_rate_hz
+        interval_ms = max(int(p[1] // 1000), 1) if p[1] > 0 else 0
+        if loop_hz and interval_ms and interval_ms * 800 < 1e6 / loop_hz:
+            # ArduPilot's cap_message_interval: faster than 1.25 loop periods is refused.
+            return _DENIED, [statustext(f"Requested rate for message ID {int(p[0])} too fast. "
+                                        "Increase SCHED_LOOP_RATE")]
         self.intervals_us[int(p[0])] = p[1]
         return _ACCEPTED, []
 
@@ -277,6 +320,8 @@ class Autopilot:
         items = self.mission.items
         if len(items) < 2:
             return []
+        if not self.airborne and items[1].command != CMD.NAV_TAKEOFF:
+            return []  # on the ground, throttle held: only a takeoff gets it going
         self._exec = Executor(items, self.origin, self.spec)
         self._put_at_start(items)
         self.flight_steps = 0
@@ -309,8 +354,15 @@ class Autopilot:
         if not self.armed:
             return []
         self.time_s += self.spec.dt_s
+        if not self.airborne:
+            flying_takeoff = (self.mode == AUTO and self._tour is None and not self._exec.finished
+                              and self.mission.items[self._exec.seq].command == CMD.NAV_TAKEOFF)
+            if not flying_takeoff:
+                return self._pose_messages()  # sits on the ground
+            self.airborne = True
         reached, self._start_events = self._start_events, []
         out: list[Outgoing] = []
+        ended: list[Outgoing] = []
         if self.mission_state == 3 or self._tour is not None:
             self.flight_steps += 1
             if self.flight_steps > self.max_steps:
@@ -322,13 +374,25 @@ class Autopilot:
             if finished:
                 self._exec.set_current(len(self.mission.items))
                 out += self._end_tour(aborted=False)
+                ended = self._mission_end()
         else:
+            was_finished = self._exec.finished
             reached += self._fly_mode()
+            if self.mode == AUTO and self._exec.finished and not was_finished:
+                ended = self._mission_end()
         events = [Outgoing(name="mission_item_reached", fields={"seq": s - self._off})
                   for s in reached]
-        # The pose comes last: a field companion treats GLOBAL_POSITION_INT as "end of step".
+        # The pose comes last: a field companion treats GLOBAL_POSITION_INT as "end of step";
+        # only the mode change at the mission's end (RTL) follows it.
         return (events + ([self.mission_current()] if reached else []) + out
-                + self._pose_messages())
+                + self._pose_messages() + ended)
+
+    def _mission_end(self) -> list[Outgoing]:
+        """After the last item: ArduPlane switches itself to RTL (and circles home)."""
+        if not self.personality.rtl_at_mission_end:
+            return []
+        self.mode = RTL
+        return [self.heartbeat()]
 
     def _cap_reached(self) -> list[Outgoing]:
         # As fly_tours: a flight that hits the cap is aborted; the aircraft then circles home.
@@ -381,6 +445,11 @@ class Autopilot:
             "type": 1, "autopilot": self.personality.mav_autopilot, "base_mode": base,
             "custom_mode": self.personality.custom_mode(self.mode),
             "system_status": 4 if self.armed else 3, "mavlink_version": 3})
+
+    @property
+    def relative_alt_m(self) -> float:
+        """Height above home [m]: the world's flight altitude, 0 on the ground."""
+        return self.spec.altitude_m if self.airborne else 0.0
 
 
 _COMMANDS: dict[int, Callable[..., tuple[int, list[Outgoing]]]] = {

@@ -3,20 +3,27 @@
 A companion on system 1 (component 191, HEARTBEAT ONBOARD_CONTROLLER / INVALID: never a
 vehicle) with two faces, sans-I/O:
 
-- toward the autopilot (1/1): it reads HEARTBEAT, MISSION_CURRENT, MISSION_ITEM_REACHED,
-  ATTITUDE and GLOBAL_POSITION_INT, downloads the mission (at connect, when MISSION_CURRENT's
-  total changes and at every tour start), and releases a NAV_LOITER_UNLIM with
-  DO_SET_MISSION_CURRENT(seq + 1) (COMMAND_LONG 224, ACK checked, re-sent, STATUSTEXT on
-  failure). After each GLOBAL_POSITION_INT it has used it sends NAMED_VALUE_INT "FIELD_STEP"
-  (value = that time_boot_ms): ``serve --no-field --speedup max`` waits for it before its next
-  step (the lock-step, docs/SITL.md); other autopilots ignore it.
+- toward the autopilot (1/1): it asks for GLOBAL_POSITION_INT and ATTITUDE at 10 Hz
+  (SET_MESSAGE_INTERVAL, re-asked each second until ACCEPTED), reads HEARTBEAT,
+  MISSION_CURRENT, MISSION_ITEM_REACHED, ATTITUDE and GLOBAL_POSITION_INT, downloads the
+  mission (at connect, when MISSION_CURRENT's total changes and at every tour start), and
+  releases a NAV_LOITER_UNLIM with DO_SET_MISSION_CURRENT(seq + 1) (COMMAND_LONG 224, ACK
+  checked, re-sent, STATUSTEXT on failure). Paired with ``serve --no-field``, which announces
+  itself with NAMED_VALUE_INT "FIELD_LOCK" (in answer to our HEARTBEAT), after each
+  GLOBAL_POSITION_INT it has used it sends NAMED_VALUE_INT "FIELD_STEP" (value = that
+  time_boot_ms): ``--speedup max`` waits for it before its next step (the lock-step,
+  docs/SITL.md). A real autopilot never announces it, so
+  it never gets one: ArduPilot forwards such broadcasts to every port (the GCS's radio too).
 - toward the GCS: the radio (191) and node (25 + j) components, their params and the tour report,
   exactly as ``serve`` presents them.
 
 Tour lifecycle: MISSION_CURRENT goes to 1 (started in AUTO) -> the next change away from 1 means
 the aircraft left a: the field tour starts, t0 = the last pose sample (the aircraft at a) ->
 MISSION_ITEM_REACHED of the last item: the next pose sample is the tour's last step, then the
-report. A restart at 1, disarm or leaving AUTO during a tour aborts it (flag ABORTED).
+report. ArduPlane switches itself to RTL at the mission's end, and that HEARTBEAT can come before
+the last pose of the leg or before MISSION_ITEM_REACHED: leaving AUTO with the last item c
+current (or reached) ends the tour as completed. A restart at 1, disarm or leaving AUTO before c
+aborts it (flag ABORTED).
 
 Autopilot flavour, from HEARTBEAT.autopilot (ArduPlane until the first HEARTBEAT says 12):
 ArduPlane (AUTO = custom mode 10, home at seq 0, tour items from seq 1) or PX4 (AUTO.MISSION =
@@ -41,6 +48,7 @@ from sitl_sim.vehicle.geo import Origin
 from sitl_sim.vehicle.mission_client import MissionDownload
 from sitl_sim.vehicle.mission_items import MissionItem
 from sitl_sim.vehicle.outgoing import Outgoing, statustext
+from sitl_sim.vehicle.params import text_field
 from sitl_sim.vehicle.personality import ARDUPLANE, PX4, Personality
 from sitl_sim.vehicle.radio import RADIO_COMPONENT, FerryRadio, node_component
 from sitl_sim.vehicle.telemetry import component_heartbeat
@@ -55,6 +63,14 @@ _AUTO = 10
 _ARMED = 128
 _SET_CURRENT = 224
 _HEARTBEAT_S = 1.0
+_SET_INTERVAL = 511
+STREAMS_US = {33: 100_000.0, 30: 100_000.0}
+"""GLOBAL_POSITION_INT and ATTITUDE every 100 ms (10 Hz): the field steps on the world's Δt
+grid (0.25 s at field scale) and ArduPlane's default on a port is 1 Hz (SRn_POSITION)."""
+FIELD_LOCK = "FIELD_LOCK"
+"""NAMED_VALUE_INT name by which ``serve --no-field`` asks for FIELD_STEP acknowledgements."""
+_LOCK_HEARD_S = 3.0
+"""FIELD_STEP is sent while the last FIELD_LOCK is at most this old [s wall]."""
 
 
 def flavour_of(mav_autopilot: int, current: Personality) -> Personality:
@@ -190,6 +206,11 @@ class FieldCompanion:
         self._start: _Start | None = None
         self._end_pending = False
         self._next_hb_s = -math.inf
+        self._lock_heard_s = -math.inf
+        self._rates_acked = 0
+        """SET_MESSAGE_INTERVAL requests ACCEPTED so far (re-asked at 1 Hz until all are)."""
+        self.step_acks = 0
+        """FIELD_STEP acknowledgements sent (only to an autopilot that asked: FIELD_LOCK)."""
 
     # ---------------------------------------------------------------- GCS face
     def on_gcs(self, msg: object) -> list[Outgoing]:
@@ -208,12 +229,24 @@ class FieldCompanion:
         if now_s >= self._next_hb_s:
             self._next_hb_s = now_s + _HEARTBEAT_S
             sends.autopilot.append(component_heartbeat(RADIO_COMPONENT))
+            sends.autopilot += self._stream_requests()
             sends.gcs += [component_heartbeat(c) for c in self.components]
         return sends
 
     def connect(self) -> Sends:
-        """First contact: announce ourselves and learn the mission."""
-        return Sends(autopilot=[component_heartbeat(RADIO_COMPONENT), *self.download.start()])
+        """First contact: announce ourselves, ask for the pose streams, learn the mission."""
+        return Sends(autopilot=[component_heartbeat(RADIO_COMPONENT), *self._stream_requests(),
+                                *self.download.start()])
+
+    def _stream_requests(self) -> list[Outgoing]:
+        """SET_MESSAGE_INTERVAL for the pose streams, until the autopilot has accepted them."""
+        if self._rates_acked >= len(STREAMS_US):
+            return []
+        return [Outgoing(name="command_long", component=RADIO_COMPONENT, fields={
+            "target_system": AUTOPILOT[0], "target_component": AUTOPILOT[1],
+            "command": _SET_INTERVAL, "confirmation": 0, "param1": float(msg_id),
+            "param2": interval_us, "param3": 0.0, "param4": 0.0, "param5": 0.0, "param6": 0.0,
+            "param7": 0.0}) for msg_id, interval_us in STREAMS_US.items()]
 
     # ---------------------------------------------------------------- autopilot face
     def on_autopilot(self, msg: object) -> Sends:
@@ -225,9 +258,12 @@ class FieldCompanion:
         if kind in ("MISSION_COUNT", "MISSION_ITEM_INT"):
             return Sends(autopilot=self.download.on_message(msg)).add(self._maybe_begin())
         if kind == "COMMAND_ACK":
-            if (msg.target_system, msg.target_component) == US:  # type: ignore[attr-defined]
-                return self.release.on_ack(msg)
-            return Sends()
+            if (msg.target_system, msg.target_component) != US:  # type: ignore[attr-defined]
+                return Sends()
+            if int(msg.command) == _SET_INTERVAL:  # type: ignore[attr-defined]
+                self._rates_acked += int(msg.result) == 0  # type: ignore[attr-defined]
+                return Sends()
+            return self.release.on_ack(msg)
         handler = _HANDLERS.get(kind)
         return Sends() if handler is None else handler(self, msg)
 
@@ -238,8 +274,21 @@ class FieldCompanion:
         mode = self.flavour.mode_of_custom(int(msg.custom_mode))  # type: ignore[attr-defined]
         self._armed_auto = armed and mode == _AUTO
         if self.tour is not None and not self._armed_auto:
+            if armed and (self._end_pending or self._seq == len(self._items) - 1):
+                # ArduPlane's own RTL at the mission's end: c was current, the tour is done.
+                return self._finish(reached_end=True)
             return self._finish(reached_end=False, why="autopilot left AUTO or disarmed")
         return Sends()
+
+    def _on_named_int(self, msg: object) -> Sends:
+        if text_field(msg.name) == FIELD_LOCK:  # type: ignore[attr-defined]
+            self._lock_heard_s = self._clock()
+        return Sends()
+
+    @property
+    def lock_step(self) -> bool:
+        """The autopilot is ``serve --no-field`` asking for FIELD_STEP (heard recently)."""
+        return self._clock() - self._lock_heard_s <= _LOCK_HEARD_S
 
     def _on_current(self, msg: object) -> Sends:
         seq = int(msg.seq) + self.flavour.seq_offset  # type: ignore[attr-defined]
@@ -280,15 +329,23 @@ class FieldCompanion:
         sample = PoseSample(time_s=t_ms * 1e-3, x_m=x_m, y_m=y_m,
                             z_m=int(msg.relative_alt) * 1e-3,  # type: ignore[attr-defined]
                             heading_rad=self._attitude[0], roll_rad=self._attitude[1])
-        if self._last is not None and sample.time_s <= self._last.time_s:
+        last = self._last
+        if last is not None and (sample.time_s < last.time_s or (
+                sample.time_s == last.time_s and (sample.x_m, sample.y_m) == (last.x_m, last.y_m))):
             return Sends()  # a periodic repeat of a pose already seen
         self._last = sample
+        if last is not None and sample.time_s == last.time_s:
+            # Moved without time passing: the bundled SITL puts the aircraft at a when a tour
+            # starts. The new place replaces the old (the tour starts there), nothing is flown.
+            if self.tour is not None:
+                self.tour.replace_last(sample)
+            return Sends()
         start = self._start
         if start is not None and start.left_a:
             start.buffered.append(sample)
             return self._maybe_begin()
         sends = self._use(sample) if self.tour is not None else Sends()
-        return sends.add(Sends(autopilot=[_step_ack(sample)]))
+        return sends.add(Sends(autopilot=self._step_ack(sample)))
 
     # ---------------------------------------------------------------- tours
     def _maybe_begin(self) -> Sends:
@@ -304,7 +361,7 @@ class FieldCompanion:
         for sample in start.buffered:
             if self.tour is not None:
                 sends.add(self._use(sample))
-            sends.autopilot.append(_step_ack(sample))
+            sends.autopilot += self._step_ack(sample)
         return sends
 
     def _begin(self, start: _Start) -> Sends:
@@ -359,10 +416,15 @@ class FieldCompanion:
         return sends
 
 
-def _step_ack(sample: PoseSample) -> Outgoing:
-    t_ms = int(round(sample.time_s * 1e3))
-    return Outgoing(name="named_value_int", component=RADIO_COMPONENT, fields={
-        "time_boot_ms": t_ms, "name": b"FIELD_STEP", "value": t_ms})
+    def _step_ack(self, sample: PoseSample) -> list[Outgoing]:
+        """FIELD_STEP for ``sample``, only to an autopilot that asked for them."""
+        if not self.lock_step:
+            return []
+        self.step_acks += 1
+        t_ms = int(round(sample.time_s * 1e3))
+        return [Outgoing(name="named_value_int", component=RADIO_COMPONENT, fields={
+            "time_boot_ms": t_ms, "name": b"FIELD_STEP", "value": t_ms})]
+
 
 
 _HANDLERS: dict[str, Callable[[FieldCompanion, object], Sends]] = {
@@ -371,4 +433,5 @@ _HANDLERS: dict[str, Callable[[FieldCompanion, object], Sends]] = {
     "MISSION_ITEM_REACHED": FieldCompanion._on_reached,
     "ATTITUDE": FieldCompanion._on_attitude,
     "GLOBAL_POSITION_INT": FieldCompanion._on_position,
+    "NAMED_VALUE_INT": FieldCompanion._on_named_int,
 }

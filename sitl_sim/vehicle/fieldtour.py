@@ -7,9 +7,18 @@ core's field steps (``sitl_sim.core.field.step_field``) on the world's grid t0 +
 - the pose at each grid time is interpolated linearly between the two telemetry samples around
   it (heading along the shorter arc), or held at the last sample when the grid time lies past it
   by at most ``_SLACK_S`` (the 1 ms resolution of ``time_boot_ms``);
-- d (the failsafe's flown distance) grows by v·Δt per step, as in the core (d = v·t);
-- the on-circle latch of a NAV_LOITER_UNLIM: after the item became current, the first grid pose
-  within radius + v·Δt/2 of its centre (``guidance.on_circle``, the core's test);
+- d, the distance flown (the report's length and the failsafe's range), is what the aircraft
+  really flew: the sum of the horizontal distances between consecutive grid poses. A real
+  aircraft's ground speed is not the world's v (ArduPlane holds an equivalent airspeed, wind
+  adds to it), so d = v·t would not be its range. Against the bundled SITL, whose steps are
+  the grid, this is the core's v·Δt per step up to the chord of a circle step and the degE7
+  rounding of the positions (docs/MODEL.md);
+- the on-circle latch of a NAV_LOITER_UNLIM follows the autopilot: after the item became
+  current, the first grid pose within radius + v·Δt/2 of its centre (``guidance.on_circle``,
+  the core's test, which the paper kinematics always meet), or, the first of two consecutive
+  grid poses within ``WIDE_CIRCLE`` × radius of the centre whose distance to it changes by
+  less than ``SETTLED_RADIAL`` × v: the aircraft is circling the centre on whatever circle it
+  really flies (ArduPlane flies a commanded 51 m at 18 m/s on ≈ 76 m, ARDUPLANE.md);
 - release: on the circle with the assigned node's data all in, the loiter is to be left
   (the caller sends DO_SET_MISSION_CURRENT seq + 1);
 - d > d_hardmax: the tour is aborted toward c (the caller sets the last item current), as the
@@ -34,10 +43,15 @@ from sitl_sim.vehicle.radio import (
     node_reports,
 )
 
-__all__ = ["FieldTour", "Loiter", "PoseSample", "interpolate"]
+__all__ = ["SETTLED_RADIAL", "WIDE_CIRCLE", "FieldTour", "Loiter", "PoseSample", "interpolate"]
 
 _SLACK_S = 0.0015
 """A grid time this close past the newest sample is stepped with that sample [s]."""
+WIDE_CIRCLE = 2.0
+"""A loiter is joined on a circle of at most this many commanded radii (ArduPlane: ≈ 1.5)."""
+SETTLED_RADIAL = 0.1
+"""Circling: the distance to the centre changes by less than this × v per unit time. On the
+paper kinematics' tangent approach that happens only within 1.005 r, after the exact latch."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -103,6 +117,8 @@ class FieldTour:
         self.flown_m = 0.0
         self.seq = seq
         self.on_circle = False
+        self._settled_steps = 0
+        self._last_dist_m: float | None = None
         self.aborted = False
         self.reached_end = False
         self._loiters = loiters
@@ -114,6 +130,7 @@ class FieldTour:
         self._max_steps = max_steps
         self._t0_s = anchor.time_s
         self._last = anchor
+        self._last_grid = anchor
 
     @property
     def next_time_s(self) -> float:
@@ -125,6 +142,8 @@ class FieldTour:
         if seq != self.seq:
             self.seq = seq
             self.on_circle = False
+            self._settled_steps = 0
+            self._last_dist_m = None
 
     def advance(self, sample: PoseSample) -> list[str]:
         """Step every grid time the new sample covers; returns what the caller must do.
@@ -139,12 +158,17 @@ class FieldTour:
         self._last = sample
         return actions
 
+    def replace_last(self, sample: PoseSample) -> None:
+        """The aircraft is at ``sample`` at the time of the last sample: interpolate from here."""
+        self._last = sample
+
     def _step(self, pose: PoseSample) -> list[str]:
         if self.steps >= self._max_steps:
             self.aborted = True
             return ["cap"]
         self.steps += 1
-        self.flown_m += self._v_mps * self._dt_s
+        self.flown_m += math.hypot(pose.x_m - self._last_grid.x_m, pose.y_m - self._last_grid.y_m)
+        self._last_grid = pose
         actions: list[str] = []
         if not self.aborted and self.flown_m > self._hardmax_m:
             self.aborted = True
@@ -154,7 +178,8 @@ class FieldTour:
         if loiter is not None and not self.on_circle:
             self.on_circle = bool(guidance.on_circle(
                 np.float64(pose.x_m), np.float64(pose.y_m), np.float64(loiter.centre_m[0]),
-                np.float64(loiter.centre_m[1]), radius_m=loiter.radius_m, step_m=step_m))
+                np.float64(loiter.centre_m[1]), radius_m=loiter.radius_m, step_m=step_m)
+            ) or self._settled(pose, loiter, step_m)
         node = -1 if loiter is None else loiter.node
         on = loiter is not None and self.on_circle
         lane_pose = field.Pose(x_m=np.array([pose.x_m]), y_m=np.array([pose.y_m]),
@@ -167,6 +192,15 @@ class FieldTour:
             self._released.add(self.seq)
             actions.append("release")
         return actions
+
+    def _settled(self, pose: PoseSample, loiter: Loiter, step_m: float) -> bool:
+        """Circling the loiter's centre on a wider circle (two grid steps in a row)."""
+        dist_m = math.hypot(pose.x_m - loiter.centre_m[0], pose.y_m - loiter.centre_m[1])
+        last_m, self._last_dist_m = self._last_dist_m, dist_m
+        steady = (last_m is not None and dist_m <= WIDE_CIRCLE * loiter.radius_m
+                  and abs(dist_m - last_m) < SETTLED_RADIAL * step_m)
+        self._settled_steps = self._settled_steps + 1 if steady else 0
+        return self._settled_steps >= 2
 
     def report(self) -> RadioTourReport:
         """The tour report (same fields and flags as a serve-mode tour)."""

@@ -8,7 +8,7 @@ SITL cannot fly, UNSUPPORTED_FRAME, INVALID_PARAMn for NaN or out-of-range value
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 __all__ = [
     "CMD",
@@ -17,6 +17,8 @@ __all__ = [
     "Result",
     "check_item",
     "item_from_legacy",
+    "readback_frame",
+    "stored_as_arduplane",
 ]
 
 
@@ -104,6 +106,29 @@ class MissionItem:
         out = self.fields(target)
         out["x"], out["y"] = self.x * 1e-7, self.y * 1e-7
         return out
+
+
+_LOITERS = frozenset({CMD.NAV_LOITER_UNLIM, CMD.NAV_LOITER_TURNS, CMD.NAV_LOITER_TIME})
+_NON_INT_FRAME = {5: 0, 6: 3, 11: 10}
+"""GLOBAL_INT -> GLOBAL, GLOBAL_RELATIVE_ALT_INT -> GLOBAL_RELATIVE_ALT, TERRAIN_ALT likewise."""
+
+
+def stored_as_arduplane(item: MissionItem) -> MissionItem:
+    """``item`` as ArduPlane's AP_Mission keeps it: a loiter radius (param3) in whole metres
+    with its sign (the direction), NAV_WAYPOINT acceptance/pass radii (param2/3) in a byte."""
+    if item.command in _LOITERS and math.isfinite(item.param3):
+        return replace(item, param3=math.copysign(math.trunc(abs(item.param3)), item.param3)
+                       if item.param3 else 0.0)
+    if item.command == CMD.NAV_WAYPOINT:
+        def byte(v: float) -> float:
+            return float(min(max(math.trunc(v), 0), 255)) if math.isfinite(v) else v
+        return replace(item, param2=byte(item.param2), param3=byte(item.param3))
+    return item
+
+
+def readback_frame(frame: int) -> int:
+    """The frame number ArduPlane 4.6 answers a MISSION_ITEM_INT download with (non-INT twin)."""
+    return _NON_INT_FRAME.get(frame, frame)
 
 
 def item_from_legacy(msg: object) -> MissionItem:

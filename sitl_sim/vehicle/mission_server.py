@@ -1,6 +1,7 @@
 """Vehicle side of the MAVLink mission protocol, sans-I/O, with an injected clock (MAVLINK.md §1).
 
-Upload: MISSION_COUNT -> (MISSION_REQUEST_INT -> MISSION_ITEM_INT)* -> MISSION_ACK. The vehicle
+Upload: MISSION_COUNT -> (MISSION_REQUEST_INT -> MISSION_ITEM_INT)* -> MISSION_ACK (as ArduPlane:
+the legacy MISSION_REQUEST, answered with MISSION_ITEM_INT or MISSION_ITEM alike). The vehicle
 drives it and owns the timeouts: the pending request is re-sent every ``retry_s`` and the upload is
 abandoned (OPERATION_CANCELLED) after ``abandon_s`` without progress. Following the PX4 choices
 recommended in MAVLINK.md §1.4: an out-of-sequence or duplicate item is dropped and the expected
@@ -15,10 +16,18 @@ Fence and rally are not supported.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
-from sitl_sim.vehicle.mission_items import MissionItem, Result, check_item, item_from_legacy
+from sitl_sim.vehicle.mission_items import (
+    MissionItem,
+    Result,
+    check_item,
+    item_from_legacy,
+    readback_frame,
+    stored_as_arduplane,
+)
 from sitl_sim.vehicle.outgoing import Outgoing, Source
 
 __all__ = ["MAX_ITEMS", "MissionServer"]
@@ -52,11 +61,20 @@ class MissionServer:
         Cancel an upload after this long without a new item [s].
     home_item : bool
         Wire seq 0 is home (ArduPilot); False: the wire mission starts at the first item (PX4).
+    legacy_request : bool
+        Ask for upload items with MISSION_REQUEST (ArduPilot) instead of MISSION_REQUEST_INT.
+    arduplane_storage : bool
+        Keep items as ArduPlane does (whole-metre radii, ``stored_as_arduplane``) and answer a
+        MISSION_REQUEST_INT with the non-INT frame number (``readback_frame``).
+    busy_until_s : float
+        Until this clock time a MISSION_COUNT is refused with NO_SPACE (ArduPlane just after
+        boot, ARDUPLANE.md).
     """
 
     def __init__(self, *, home: Callable[[], MissionItem], clock: Callable[[], float],
                  retry_s: float = 0.25, abandon_s: float = 5.0, component: int = 1,
-                 home_item: bool = True) -> None:
+                 home_item: bool = True, legacy_request: bool = False,
+                 arduplane_storage: bool = False, busy_until_s: float = -math.inf) -> None:
         self._home = home
         self._offset = 0 if home_item else 1
         """Internal index − wire seq."""
@@ -64,6 +82,9 @@ class MissionServer:
         self._retry_s = retry_s
         self._abandon_s = abandon_s
         self._comp = component
+        self._legacy_request = legacy_request
+        self._arduplane = arduplane_storage
+        self.busy_until_s = busy_until_s
         self._items: tuple[MissionItem, ...] = ()
         self._upload: _Upload | None = None
         self._last_accepted: tuple[Source, int] | None = None
@@ -114,6 +135,8 @@ class MissionServer:
         if self._upload is not None and self._upload.peer != src:
             return [self._ack(src, Result.DENIED)]
         count = int(msg.count)  # type: ignore[attr-defined]
+        if self._clock() < self.busy_until_s:
+            return [self._ack(src, Result.NO_SPACE)]
         self._upload = None
         if count == 0:
             self.clear()
@@ -142,7 +165,7 @@ class MissionServer:
         if result != Result.ACCEPTED:
             self._upload = None
             return [self._ack(src, result)]
-        up.items.append(item)
+        up.items.append(stored_as_arduplane(item) if self._arduplane else item)
         up.last_progress_s = self._clock()
         if len(up.items) < up.count:
             return [self._request(up)]
@@ -174,6 +197,8 @@ class MissionServer:
         if legacy:
             return [Outgoing(name="mission_item", component=self._comp,
                              fields=item.legacy_fields(src))]
+        if self._arduplane:
+            item = replace(item, frame=readback_frame(item.frame))
         return [Outgoing(name="mission_item_int", component=self._comp, fields=item.fields(src))]
 
     def _on_clear(self, msg: object, src: Source) -> list[Outgoing]:
@@ -198,7 +223,8 @@ class MissionServer:
     # ---------------------------------------------------------------- helpers
     def _request(self, up: _Upload) -> Outgoing:
         up.last_tx_s = self._clock()
-        return Outgoing(name="mission_request_int", component=self._comp,
+        return Outgoing(name="mission_request" if self._legacy_request else "mission_request_int",
+                        component=self._comp,
                         fields={"target_system": up.peer[0], "target_component": up.peer[1],
                                 "seq": len(up.items), "mission_type": _MISSION})
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from sitl_sim.vehicle.outgoing import Outgoing, statustext
 
-__all__ = ["REAL32", "ParamSpec", "ParamTable"]
+__all__ = ["REAL32", "ParamSpec", "ParamTable", "text_field"]
 
 REAL32 = 9
 
@@ -82,13 +82,13 @@ class ParamTable:
         if kind == "PARAM_REQUEST_READ":
             return self._read(msg)
         if kind == "PARAM_SET":
-            return self._set(_name(msg.param_id), float(msg.param_value))  # type: ignore[attr-defined]
+            return self._set(text_field(msg.param_id), float(msg.param_value))  # type: ignore[attr-defined]
         return []
 
     def _read(self, msg: object) -> list[Outgoing]:
         index = int(msg.param_index)  # type: ignore[attr-defined]
         if index < 0:
-            index = self._index.get(_name(msg.param_id), -1)  # type: ignore[attr-defined]
+            index = self._index.get(text_field(msg.param_id), -1)  # type: ignore[attr-defined]
         if not 0 <= index < len(self._specs):
             return []
         return [self._value(index)]
@@ -117,7 +117,8 @@ def _f32(value: float) -> float:
     return float(struct.unpack("<f", struct.pack("<f", value))[0])
 
 
-def _name(raw: object) -> str:
+def text_field(raw: object) -> str:
+    """A char[] field (param_id, NAMED_VALUE name) as text: bytes decoded, cut at the NUL."""
     if isinstance(raw, bytes):
         raw = raw.decode("ascii", "replace")
     return str(raw).split("\x00", 1)[0]

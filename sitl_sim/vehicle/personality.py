@@ -4,7 +4,11 @@ Inside, the autopilot is one and the same (ArduPlane mode numbers, the mission s
 at index 0): a personality only translates at the wire.
 
 - **ArduPlane**: HEARTBEAT autopilot ARDUPILOTMEGA (3); custom_mode = the ArduPlane mode
-  number; mission seq 0 is home (MAVLINK.md §1.6, §2.1).
+  number; mission seq 0 is home (MAVLINK.md §1.6, §2.1). As ArduPlane 4.6.2 on the wire
+  (ARDUPLANE.md): an upload asks with the legacy MISSION_REQUEST (40); a download answers
+  MISSION_ITEM_INT with the non-INT frame numbers (3 for 6, 0 for 5); loiter radii are stored as
+  whole metres and NAV_WAYPOINT radii as bytes; at the mission's end it switches to RTL;
+  SET_MESSAGE_INTERVAL faster than 1.25 main-loop periods (25 ms at 50 Hz) is DENIED.
 - **PX4**: HEARTBEAT autopilot PX4 (12); custom_mode = ``main_mode << 16 | sub_mode << 24``
   (AUTO.MISSION, AUTO.LOITER, AUTO.RTL, MANUAL); DO_SET_MODE param2 = main mode, param3 = sub
   mode; the mission is stored from seq 0 with no home item, so every wire seq (uploads,
@@ -46,6 +50,16 @@ class Personality:
     """HEARTBEAT.autopilot: 3 ARDUPILOTMEGA, 12 PX4."""
     home_item: bool
     """Mission seq 0 is home (ArduPilot) or the first mission item (PX4)."""
+    legacy_upload_request: bool = False
+    """Uploads ask with MISSION_REQUEST (40), as ArduPilot, instead of MISSION_REQUEST_INT."""
+    non_int_readback: bool = False
+    """Downloads answer MISSION_ITEM_INT with the non-INT frame numbers (ArduPilot)."""
+    whole_metre_radii: bool = False
+    """Loiter radii stored as whole metres, NAV_WAYPOINT radii as bytes (ArduPilot)."""
+    rtl_at_mission_end: bool = False
+    """After the mission's last item the mode becomes RTL (ArduPlane)."""
+    loop_rate_hz: float = 0.0
+    """Main loop rate [Hz]: shorter message intervals than 1.25 periods are DENIED (0: none)."""
 
     @property
     def seq_offset(self) -> int:
@@ -73,7 +87,9 @@ class Personality:
         return _FROM_PX4.get((int(param2), int(param3)), _NO_MODE)
 
 
-ARDUPLANE = Personality(name="ardupilot", mav_autopilot=3, home_item=True)
+ARDUPLANE = Personality(name="ardupilot", mav_autopilot=3, home_item=True,
+                        legacy_upload_request=True, non_int_readback=True,
+                        whole_metre_radii=True, rtl_at_mission_end=True, loop_rate_hz=50.0)
 PX4 = Personality(name="px4", mav_autopilot=12, home_item=False)
 PERSONALITIES = {p.name: p for p in (ARDUPLANE, PX4)}
 """``ferry-sitl serve --autopilot NAME``."""

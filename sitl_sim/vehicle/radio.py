@@ -173,7 +173,8 @@ class FerryRadio:
     """
 
     def __init__(self, world: World, *, clock: Callable[[], float], resend_s: float = 1.0) -> None:
-        self.params = ParamTable(_radio_specs(world), component=RADIO_COMPONENT)
+        self.params = ParamTable(_radio_specs(world), component=RADIO_COMPONENT,
+                                 on_set=self._on_param_set)
         n = len(world.nodes)
         self.sensors = [SensorNode(node_id=node.id, index=j, count=n, req_bits=node.req_bits)
                         for j, node in enumerate(world.nodes)]
@@ -214,6 +215,14 @@ class FerryRadio:
         """D_MAX_M or D_HARDMAX_M as a range [m]; 0 on the wire means none (inf)."""
         value = self.params[name]
         return math.inf if value == 0.0 else value
+
+    def _on_param_set(self, name: str, value: float) -> None:
+        if name == "TOUR_ID":
+            # A tour with this id is about to fly (again): a report kept from an earlier flight
+            # under the same id (a retry, a GCS that was killed and resumed) is stale. It is
+            # neither re-sent nor served any more, so the GCS can only get the new flight's.
+            self._reports.pop(int(value), None)
+            self._unacked.pop(int(value), None)
 
     # ---------------------------------------------------------------- reports
     def finish(self, report: RadioTourReport) -> list[Outgoing]:

@@ -15,13 +15,13 @@ import time
 from collections.abc import Callable
 
 from sitl_sim.core.spec import World
-from sitl_sim.vehicle.autopilot import Autopilot
+from sitl_sim.vehicle.autopilot import Autopilot, Boot
 from sitl_sim.vehicle.geo import Origin
 from sitl_sim.vehicle.link import Link
 from sitl_sim.vehicle.mission_items import MissionItem
 from sitl_sim.vehicle.navigator import Pose
 from sitl_sim.vehicle.outgoing import Outgoing
-from sitl_sim.vehicle.params import ParamSpec, ParamTable
+from sitl_sim.vehicle.params import ParamSpec, ParamTable, text_field
 from sitl_sim.vehicle.personality import ARDUPLANE, Personality
 from sitl_sim.vehicle.radio import RADIO_COMPONENT, FerryRadio, node_component
 from sitl_sim.vehicle.telemetry import Streams, boot_ms_of
@@ -35,6 +35,9 @@ _MAX_BURST_S = 0.005
 """Lock-step mode: fly at most this long [s wall] before serving the link again."""
 FIELD_STEP = "FIELD_STEP"
 """NAMED_VALUE_INT name of a field companion's step acknowledgement (lock-step, docs/SITL.md)."""
+FIELD_LOCK = "FIELD_LOCK"
+"""NAMED_VALUE_INT name of our answer to a field companion's HEARTBEAT (``--no-field``): "send
+me FIELD_STEPs". A real autopilot never sends it, so the field never floods one with them."""
 _PEER_TIMEOUT_S = 3.0
 """A field companion silent (no HEARTBEAT) this long [s wall] no longer holds the lock-step."""
 _ACK_TIMEOUT_S = 1.0
@@ -58,18 +61,20 @@ class Vehicle:
         Wall clock [s] for protocol timeouts and stream rates.
     personality : Personality
         The autopilot's face on the wire: ArduPlane (default) or PX4 (``serve --autopilot``).
+    boot : Boot, optional
+        ArduPlane's boot behaviours (pre-arm delay, refused COUNT, on the ground); off.
     """
 
     def __init__(self, world: World, origin: Origin, *, seed: int, field_on: bool = True,
                  clock: Callable[[], float] = time.monotonic,
-                 personality: Personality = ARDUPLANE) -> None:
+                 personality: Personality = ARDUPLANE, boot: Boot | None = None) -> None:
         self.world = world
         self.origin = origin
         self.seed = seed
         self.radio = FerryRadio(world, clock=clock) if field_on else None
         factory = self._tour_factory if field_on else None
         self.autopilot = Autopilot(world.aircraft, origin, start_m=world.start_m, clock=clock,
-                                   tour_factory=factory, personality=personality)
+                                   tour_factory=factory, personality=personality, boot=boot)
         self.ap_params = ParamTable([
             ParamSpec(name="SYSID_THISMAV", default=1.0, read_only=True),
             ParamSpec(name="WP_LOITER_RAD", default=world.aircraft.turn_radius_m,
@@ -85,6 +90,7 @@ class Vehicle:
         self._peer_heard_s = -math.inf
         self._awaiting: tuple[int, float] | None = None
         """Lock-step: (time_boot_ms of the last step, wall time it was sent) until its ack."""
+        self._lock_offer_due = False
 
     def _tour_factory(self, items: tuple[MissionItem, ...], pose: Pose) -> CoreTour | None:
         radio = self.radio
@@ -98,7 +104,7 @@ class Vehicle:
     def on_message(self, msg: object) -> list[Outgoing]:
         """Route one incoming message to the components it addresses."""
         if self.radio is None and self._from_field(msg):
-            return []
+            return self._lock_offer()
         target = getattr(msg, "target_system", None)
         if target not in (0, 1):
             return []
@@ -123,15 +129,24 @@ class Vehicle:
         kind = msg.get_type()  # type: ignore[attr-defined]
         if kind == "HEARTBEAT":
             self._peer_heard_s = self._clock()
+            self._lock_offer_due = True
             return True
         # Only NAMED_VALUE_INT has a `name` field; pymavlink logs an error when `.name` is read
         # on other messages (it means the message's name there), so look at the type first.
-        if kind == "NAMED_VALUE_INT" and _text(msg.name) == FIELD_STEP:  # type: ignore[attr-defined]
+        if kind == "NAMED_VALUE_INT" and text_field(msg.name) == FIELD_STEP:  # type: ignore[attr-defined]
             acked_ms = int(msg.value)  # type: ignore[attr-defined]
             if self._awaiting is not None and acked_ms == self._awaiting[0]:
                 self._awaiting = None
             return True
         return False
+
+    def _lock_offer(self) -> list[Outgoing]:
+        if not self._lock_offer_due:
+            return []
+        self._lock_offer_due = False
+        return [Outgoing(name="named_value_int", component=1, fields={
+            "time_boot_ms": boot_ms_of(self.autopilot.time_s), "name": FIELD_LOCK.encode(),
+            "value": 1})]
 
     @property
     def field_peer(self) -> bool:
@@ -175,11 +190,6 @@ class Vehicle:
         ap = self.autopilot
         return ap.armed and (ap.touring or ap.mission_state == 3)
 
-
-def _text(raw: object) -> str:
-    if isinstance(raw, bytes):
-        raw = raw.decode("ascii", "replace")
-    return str(raw).split("\x00", 1)[0]
 
 
 def run(vehicle: Vehicle, link: Link, *, speedup: float | None,

@@ -88,10 +88,12 @@ class Streams:
         if msg_id == SYS_STATUS:
             sensors = 0x0020 | 0x0008  # GPS + differential pressure: enough to look healthy
             fence_ok = 0x100000  # GEOFENCE healthy (not breached), as ArduPilot with no fence
+            prearm = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK: healthy once armable (ArduPilot)
+            ready = prearm if (ap.prearm_ok or ap.armed) else 0
             return [Outgoing(name="sys_status", fields={
-                "onboard_control_sensors_present": sensors,
-                "onboard_control_sensors_enabled": sensors,
-                "onboard_control_sensors_health": sensors | fence_ok, "load": 100,
+                "onboard_control_sensors_present": sensors | prearm,
+                "onboard_control_sensors_enabled": sensors | prearm,
+                "onboard_control_sensors_health": sensors | fence_ok | ready, "load": 100,
                 "voltage_battery": 12600, "current_battery": -1, "battery_remaining": 100,
                 "drop_rate_comm": 0, "errors_comm": 0, "errors_count1": 0, "errors_count2": 0,
                 "errors_count3": 0, "errors_count4": 0})]
@@ -109,7 +111,7 @@ class Streams:
         ap = self._ap
         p = ap.pose
         lat_e7, lon_e7 = ap.origin.to_e7(p.x_m, p.y_m)
-        alt_m = ap.spec.altitude_m
+        alt_m = ap.relative_alt_m
         vx = int(round(100 * p.speed_mps * math.cos(p.heading_rad)))  # north [cm/s]
         vy = int(round(100 * p.speed_mps * math.sin(p.heading_rad)))  # east [cm/s]
         hdg_cdeg = int(round(math.degrees(p.heading_rad) * 100)) % 36000

@@ -40,7 +40,7 @@ def world_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return world
 
 
-def start_sitl(args: list[str], *, ready_s: float = 10.0) -> subprocess.Popen[str]:
+def start_sitl(args: list[str], *, ready_s: float = 30.0) -> subprocess.Popen[str]:
     """Start ``python -m sitl_sim ARGS`` and wait for its one readiness line on stderr."""
     proc = subprocess.Popen([sys.executable, "-m", "sitl_sim", *args], cwd=ROOT,
                             stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,

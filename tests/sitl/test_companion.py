@@ -54,7 +54,8 @@ def upload(v: Vehicle, items: list[dict]) -> None:
     out = v.on_message(msg("MISSION_COUNT", GCS, target_system=1, target_component=1,
                            count=len(items), mission_type=0))
     for _ in range(len(items)):
-        req = next(o for o in out if o.name == "mission_request_int")
+        # ArduPlane asks with the legacy MISSION_REQUEST, PX4 with MISSION_REQUEST_INT.
+        req = next(o for o in out if o.name in ("mission_request", "mission_request_int"))
         out = v.on_message(msg("MISSION_ITEM_INT", GCS, **items[req.fields["seq"]]))
     assert next(o for o in out if o.name == "mission_ack").fields["type"] == 0
 
@@ -151,8 +152,11 @@ def test_five_node_lock_step_equals_serve_field() -> None:
     got = comp.last_report
     assert got is not None and comp.radio.pending() == [3]
     # Same steps: the loiters are released at the same steps, the path is the core's path.
-    assert got.length_m == pytest.approx(ref.length_m, rel=1e-12)
     assert got.duration_s == ref.duration_s
+    # The field's length is the flown path (grid poses through degE7 rounding, chords on the
+    # circles), the core's is v·t: measured +1.5e-4 at paper scale (1 cm in 0.25 m steps).
+    assert got.length_m == pytest.approx(ref.length_m, rel=1e-3)
+    assert got.length_m != ref.length_m
     assert got.flags == ref.flags == 4
     for g, r in zip(got.nodes, ref.nodes, strict=True):
         assert g.delivered_bits == r.delivered_bits == r.req_bits
@@ -214,13 +218,54 @@ def test_failed_download_gives_up_the_tour_and_acks_every_step() -> None:
     def current(seq: int):
         return msg("MISSION_CURRENT", ap, seq=seq, total=7, mission_state=3, mission_mode=1)
 
+    comp.on_autopilot(msg("NAMED_VALUE_INT", ap, time_boot_ms=0, name=b"FIELD_LOCK", value=1))
     comp.on_autopilot(current(1))
     assert comp.on_autopilot(gpi(0)).autopilot[0].fields["value"] == 0  # not touring: acked
     comp.on_autopilot(current(2))  # left a; the download (never answered) is still running
     assert comp.on_autopilot(gpi(250)).autopilot == []  # held until the mission is known
     clock.t_s += 6.0
     assert comp.poll().gcs and not comp.download.busy and comp.download.failed == 1
+    # (serve --no-field answers each of our 1 Hz HEARTBEATs with FIELD_LOCK)
+    comp.on_autopilot(msg("NAMED_VALUE_INT", ap, time_boot_ms=250, name=b"FIELD_LOCK", value=1))
     sends = comp.on_autopilot(gpi(500))
     assert [o.fields["value"] for o in sends.autopilot] == [250, 500]
     assert sends.gcs[0].fields["text"] == b"field: mission download failed; no field tour"
     assert comp.tour is None
+
+
+def test_no_step_acks_to_an_autopilot_that_did_not_ask_for_them() -> None:
+    # A real ArduPilot forwards NAMED_VALUE_INT to every port: the field sends FIELD_STEP only
+    # to `serve --no-field`, which asks with FIELD_LOCK, and stops 3 s after the last ask.
+    world, _, _ = five_node_world()
+    clock = Clock()
+    comp = FieldCompanion(world, ORIGIN, seed=4, clock=clock)
+    ap = (1, 1)
+    lat, lon = ORIGIN.to_e7(*world.start_m)
+
+    def gpi(t_ms: int):
+        return msg("GLOBAL_POSITION_INT", ap, time_boot_ms=t_ms, lat=lat, lon=lon,
+                   relative_alt=3000)
+
+    assert [comp.on_autopilot(gpi(t)).autopilot for t in (0, 100, 200)] == [[], [], []]
+    comp.on_autopilot(msg("NAMED_VALUE_INT", ap, time_boot_ms=250, name=b"FIELD_LOCK", value=1))
+    acks = comp.on_autopilot(gpi(300)).autopilot
+    assert [(o.name, o.fields["name"], o.fields["value"]) for o in acks] == [
+        ("named_value_int", b"FIELD_STEP", 300)]
+    clock.t_s += 3.5
+    assert comp.on_autopilot(gpi(400)).autopilot == [] and comp.step_acks == 1
+
+
+def test_setting_a_tour_id_again_drops_its_stale_report() -> None:
+    # A GCS killed mid-tour and resumed re-flies the tour under the same TOUR_ID: the report
+    # the field kept (and kept re-sending) from the killed flight must not be taken for it.
+    world, wps, order = five_node_world()
+    comp, _ = split_report(world, tour_items(world, wps), order, tour_id=7)
+    radio = comp.radio
+    assert radio.pending() == [7]
+    ask = msg("FERRY_TOUR_REPORT_REQUEST", GCS, target_system=1, target_component=191,
+              tour_id=7)
+    assert radio.on_message(ask)[0].fields["node_count"] == 5  # the kept report, served
+    set_params(radio, 7)
+    assert radio.pending() == [] and radio.poll() == []  # neither re-sent ...
+    summary = radio.on_message(ask)[0].fields
+    assert (summary["tour_id"], summary["node_count"]) == (7, 0)  # ... nor served: not ready

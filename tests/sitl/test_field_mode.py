@@ -84,7 +84,8 @@ def test_field_lock_step_equals_serve(sitl, world_path) -> None:
     print(f"\nlock-step field tour: {got.duration_s:.2f} s simulated in {wall_s:.2f} s wall; "
           f"length {got.length_m:.6f} vs {ref.length_m:.6f} m, energy {got_nodes[0].energy_j:.6f}"
           f" vs {ref_nodes[0].energy_j:.6f} J (rel {energy_rel:.2e})")
-    assert got.length_m == pytest.approx(ref.length_m, rel=1e-9)
+    # The field measures the flown path (degE7 positions), the core v·t (test_companion).
+    assert got.length_m == pytest.approx(ref.length_m, rel=1e-3)
     assert got.duration_s == pytest.approx(ref.duration_s, rel=1e-9)
     assert (got.flags, got.node_count, got.d_max_m) == (ref.flags, 1, 120.0) == (4, 1, 120.0)
     assert got_nodes[0].delivered_bits == ref_nodes[0].delivered_bits
@@ -110,6 +111,7 @@ def test_field_at_20x_within_release_latency(sitl, world_path) -> None:
     # The node's data are in when the loiter is released, so the late steps circle on without
     # transmitting: energy is the lock-step one; the path to c changes by the extra arc.
     assert 0 <= extra <= SPEEDUP_EXTRA_STEPS
-    assert got.length_m == pytest.approx(got.duration_s * loaded.world.aircraft.speed_mps)
+    assert got.length_m == pytest.approx(got.duration_s * loaded.world.aircraft.speed_mps,
+                                         rel=1e-3)
     assert energy_rel < ENERGY_REL_TOL and got.flags == 4
     assert wall_s < 2.0 * ref.duration_s / 20.0 + 2.0

@@ -119,4 +119,6 @@ def test_field_follows_px4_with_the_ardupilot_report(world_path) -> None:
     assert got.length_m == pytest.approx(ref.length_m, rel=1e-12)
     assert got.duration_s == pytest.approx(ref.duration_s, rel=1e-12)
     assert got_nodes[0].delivered_bits == ref_nodes[0].delivered_bits
-    assert got_nodes[0].energy_j == pytest.approx(ref_nodes[0].energy_j, rel=1e-12)
+    # ArduPlane stores the loiter radius in whole metres (the SITL then flies r), PX4 keeps
+    # param3's float32 of r: the loiter approach differs by that rounding (measured 2.7e-12).
+    assert got_nodes[0].energy_j == pytest.approx(ref_nodes[0].energy_j, rel=1e-9)

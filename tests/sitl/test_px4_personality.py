@@ -120,13 +120,26 @@ def test_px4_mission_start_and_set_current_take_wire_seqs() -> None:
     assert _ack(out) == 2
 
 
-def _finished(personality=ARDUPLANE) -> tuple[Vehicle, list[dict]]:
+STAYS_IN_AUTO = replace(ARDUPLANE, rtl_at_mission_end=False)
+"""ArduPlane's wire face on an autopilot that stays in AUTO after the mission's end (ArduPlane
+itself switches to RTL there: then the next tour is started from RTL, test_arduplane_boot)."""
+
+
+def _finished(personality=STAYS_IN_AUTO) -> tuple[Vehicle, list[dict]]:
     world, wps, order = five_node_world()
     items = tour_items(world, wps)
     v = _vehicle(personality, items, order)
     _fly(v, [(224, 1), (176, 1, 10), (400, 1)])
     assert v.autopilot.mission_state == 5 and v.autopilot.armed and v.autopilot.mode == 10
     return v, items
+
+
+def test_arduplane_switches_to_rtl_at_the_end_of_a_tour() -> None:
+    world, wps, order = five_node_world()
+    v = _vehicle(ARDUPLANE, tour_items(world, wps), order)
+    _fly(v, [(224, 1), (176, 1, 10), (400, 1)])
+    ap = v.autopilot
+    assert (ap.mission_state, ap.armed, ap.mode) == (5, True, 11)  # RTL, circling home
 
 
 def test_upload_while_armed_in_auto_after_a_tour_waits_for_the_start() -> None:

@@ -38,7 +38,7 @@ def test_second_uploader_denied_and_bad_item_keeps_old_mission(sitl) -> None:
     assert upload(conn, items(3)) == 0
     # GCS 255 starts an upload and stalls; GCS 254 is DENIED meanwhile.
     conn.mav.mission_count_send(1, 1, 5, 0)
-    assert conn.recv_match(type="MISSION_REQUEST_INT", blocking=True, timeout=2).seq == 0
+    assert conn.recv_match(type="MISSION_REQUEST", blocking=True, timeout=2).seq == 0
     # One udpin socket answers the last sender (pymavlink), so both GCSs share one port here
     # and the test reads the answer addressed to system 254.
     other.mav.mission_count_send(1, 1, 2, 0)
@@ -47,8 +47,8 @@ def test_second_uploader_denied_and_bad_item_keeps_old_mission(sitl) -> None:
     assert ack is not None and ack.type == 14  # DENIED
     # The stalled uploader sends a NaN altitude at seq 1: INVALID_PARAM7, transfer over.
     conn.mav.mission_item_int_send(1, 1, **items(1)[0])
-    req = conn.recv_match(type="MISSION_REQUEST_INT", blocking=True, timeout=2,
-                          condition="MISSION_REQUEST_INT.seq==1")
+    req = conn.recv_match(type="MISSION_REQUEST", blocking=True, timeout=2,
+                          condition="MISSION_REQUEST.seq==1")
     assert req is not None
     conn.mav.mission_item_int_send(1, 1, **{**items(2, z=math.nan)[1]})
     ack = conn.recv_match(type="MISSION_ACK", blocking=True, timeout=2)
@@ -68,7 +68,7 @@ def test_duplicate_and_out_of_order_items(sitl) -> None:
     conn = gcs(port)
     sent = items(4)
     conn.mav.mission_count_send(1, 1, 4, 0)
-    assert conn.recv_match(type="MISSION_REQUEST_INT", blocking=True, timeout=2).seq == 0
+    assert conn.recv_match(type="MISSION_REQUEST", blocking=True, timeout=2).seq == 0
     for seq in (0, 0, 2, 1, 3, 2, 3):  # duplicates and a jump ahead; vehicle re-requests
         conn.mav.mission_item_int_send(1, 1, **sent[seq])
     acks = [conn.recv_match(type="MISSION_ACK", blocking=True, timeout=2)]
@@ -136,7 +136,7 @@ def test_signing_refuses_unsigned_upload_and_accepts_signed(sitl, tmp_path) -> N
     conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", dialect="ferry",
                                       source_system=255, source_component=190)
     conn.mav.mission_count_send(1, 1, 2, 0)
-    assert conn.recv_match(type=["MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True,
+    assert conn.recv_match(type=["MISSION_REQUEST", "MISSION_ACK"], blocking=True,
                            timeout=1.5) is None
     conn.setup_signing(key, sign_outgoing=True)
     hb = None

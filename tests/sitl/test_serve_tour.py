@@ -73,9 +73,10 @@ def test_tour_report_equals_fly_tours(sitl, world_path) -> None:
     items = tour_items(loaded, waypoint_m)
     assert upload(conn, items) == 0
     got = download(conn)
-    assert [(g.command, g.frame) for g in got[1:]] == [(16, 6), (17, 6), (16, 6)]
+    # As ArduPlane 4.6 reads back: frame 3 for the uploaded 6, the radius in whole metres.
+    assert [(g.command, g.frame) for g in got[1:]] == [(16, 3), (17, 3), (16, 3)]
     assert [(g.x, g.y) for g in got[1:]] == [(i["x"], i["y"]) for i in items[1:]]
-    assert got[2].param3 == pytest.approx(items[2]["param3"])
+    assert got[2].param3 == float(int(items[2]["param3"]))
 
     assert command(conn, 176, 1, 10) == 0  # DO_SET_MODE AUTO
     t0 = time.monotonic()
