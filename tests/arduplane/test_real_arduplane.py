@@ -1,0 +1,225 @@
+"""End to end against the real ArduPlane SITL firmware, when it is on this machine.
+
+Runs only when ``ARDUPLANE_SITL`` names an ``arduplane`` binary built for the ``sitl`` board
+(ArduPilot's own C++ SITL; ``ARDUPLANE_DEFAULTS`` its defaults file, by default ``plane.parm``
+beside it; ``ARDUPLANE_SPEEDUP`` its ``--speedup``, default 10). Nothing of ArduPilot is part of
+this project: build it yourself (docs/OPERATIONS.md, "Against ArduPlane's own SITL").
+
+One ArduPlane, fresh working directory (its eeprom.bin, logs/, terrain/) per test, on the ground
+at the field-scale mission's origin. The GCS talks to SERIAL0 (UDP), ``ferry-sitl field`` to
+SERIAL1 (TCP 5762 + 10·instance): the split layout of docs/OPERATIONS.md. Reference + 3 pgrl
+tours from the ground, with no manual step; then the learned .plan and .waypoints exports are
+uploaded to the same ArduPlane and read back equal. Every process is stopped by its PID.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from ferry_gcs.config import load_mission
+from ferry_gcs.daemon.store import REFERENCE, RunStore
+from ferry_gcs.mavlink.codec import mismatches
+from ferry_gcs.mavlink.link import MavLink
+from ferry_gcs.mavlink.messages import Heartbeat, MissionItemInt
+from ferry_gcs.mavlink.tlog import read_tlog
+from ferry_gcs.mavlink.vehicle import VehicleClient
+
+ROOT = Path(__file__).resolve().parents[2]
+MISSION = ROOT / "missions" / "field_scale" / "mission.yaml"
+WORLD = ROOT / "missions" / "field_scale" / "world.yaml"
+BINARY = os.environ.get("ARDUPLANE_SITL", "")
+SPEEDUP = os.environ.get("ARDUPLANE_SPEEDUP", "10")
+TRIALS = 3
+
+pytestmark = [
+    pytest.mark.integration,
+    pytest.mark.skipif(not (BINARY and os.access(BINARY, os.X_OK)),
+                       reason="ARDUPLANE_SITL does not name an arduplane SITL binary"),
+]
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _tcp_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("0.0.0.0", port))
+        except OSError:
+            return False
+    return True
+
+
+def _instance() -> int:
+    """An ``-I`` whose TCP ports 5760..5763 (+ 10·I) are free."""
+    for k in range(1, 60):
+        if all(_tcp_free(5760 + 10 * k + d) for d in range(4)):
+            return k
+    raise RuntimeError("no free ArduPilot SITL instance ports")
+
+
+def _stop(proc: subprocess.Popen[bytes], timeout_s: float = 10.0) -> None:
+    """SIGTERM (SIGINT for the GCS children is theirs), then SIGKILL, by PID."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout_s)
+
+
+class Plane:
+    """One ArduPlane SITL process and the ports of its links."""
+
+    def __init__(self, workdir: Path) -> None:
+        defaults = os.environ.get("ARDUPLANE_DEFAULTS") or str(Path(BINARY).with_name(
+            "plane.parm"))
+        mission = load_mission(MISSION)
+        o = mission.origin
+        self.instance = _instance()
+        self.gcs_port = _free_udp_port()
+        self.field_tcp = 5762 + 10 * self.instance
+        self.log = open(workdir / "arduplane.log", "wb")
+        self.proc = subprocess.Popen(
+            [BINARY, "--model", "plane", "--speedup", SPEEDUP, "-I", str(self.instance),
+             "--defaults", defaults, "-w", "--home", f"{o.lat_deg},{o.lon_deg},{o.alt_m},90",
+             "--serial0", f"udpclient:127.0.0.1:{self.gcs_port}"],
+            cwd=workdir, stdout=self.log, stderr=subprocess.STDOUT)
+
+    def stop(self) -> None:
+        _stop(self.proc)
+        self.log.close()
+
+
+@pytest.fixture
+def plane(tmp_path: Path) -> Iterator[Plane]:
+    p = Plane(tmp_path)
+    try:
+        yield p
+    finally:
+        p.stop()
+
+
+def _field(port: int, plane: Plane, workdir: Path) -> subprocess.Popen[bytes]:
+    err = open(workdir / "field.log", "wb")
+    deadline_s = time.monotonic() + 60.0
+    while not _listening(plane.field_tcp) and time.monotonic() < deadline_s:
+        time.sleep(0.5)  # SERIAL1's TCP listener opens once ArduPlane is up
+    return subprocess.Popen(
+        [sys.executable, "-m", "sitl_sim", "field", str(WORLD), "--seed", "1", "--autopilot",
+         f"tcp:127.0.0.1:{plane.field_tcp}", "--link", f"udpin:127.0.0.1:{port}"],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err)
+
+
+def _listening(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.settimeout(0.5)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def _gcs(out: Path, plane: Plane, field_port: int, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "ferry_gcs.cli", "run", str(MISSION), "--connect",
+         f"udpin:127.0.0.1:{plane.gcs_port}", "--field-connect",
+         f"udpout:127.0.0.1:{field_port}", "--algorithm", "pgrl", "--trials", str(TRIALS),
+         "--out", str(out), "--seed", "1", "--tour-timeout-s", "1200", "--quiet", *extra],
+        cwd=ROOT, capture_output=True, timeout=3600)
+
+
+def _named_values(tlog: Path, name: bytes) -> int:
+    """How many NAMED_VALUE_INT ``name`` the GCS received (pymavlink reads every type)."""
+    from pymavlink import mavutil
+
+    import ferry_dialect
+
+    ferry_dialect.install()
+    log = mavutil.mavlink_connection(str(tlog), dialect=ferry_dialect.DIALECT)
+    n = 0
+    while (msg := log.recv_match(type="NAMED_VALUE_INT", blocking=False)) is not None:
+        raw = msg.name if isinstance(msg.name, bytes) else str(msg.name).encode()
+        n += raw.split(b"\0", 1)[0] == name
+    log.close()
+    return n
+
+
+def _plan_items(path: Path) -> tuple[MissionItemInt, ...]:
+    """A QGroundControl .plan as ArduPilot missions are uploaded: home, then its items."""
+    plan = json.loads(path.read_text())["mission"]
+    lat, lon, alt = plan["plannedHomePosition"]
+    items = [MissionItemInt(seq=0, frame=0, command=16, x=round(lat * 1e7),
+                            y=round(lon * 1e7), z=alt, autocontinue=1)]
+    for it in plan["items"]:
+        p = it["params"]
+        items.append(MissionItemInt(seq=len(items), frame=it["frame"], command=it["command"],
+                                    param1=p[0], param2=p[1], param3=p[2], param4=p[3],
+                                    x=round(p[4] * 1e7), y=round(p[5] * 1e7), z=p[6],
+                                    autocontinue=int(it["autoContinue"])))
+    return tuple(items)
+
+
+def _wpl_items(path: Path) -> tuple[MissionItemInt, ...]:
+    """A QGC WPL 110 file, read with pymavlink's own loader (what MAVProxy's ``wp load`` uses)."""
+    from pymavlink import mavwp
+
+    loader = mavwp.MAVWPLoader()
+    loader.load(str(path))
+    return tuple(MissionItemInt(seq=k, frame=w.frame, command=w.command, param1=w.param1,
+                                param2=w.param2, param3=w.param3, param4=w.param4,
+                                x=round(w.x * 1e7), y=round(w.y * 1e7), z=w.z,
+                                autocontinue=w.autocontinue)
+                 for k, w in enumerate(loader.wpoints))
+
+
+def test_reference_and_three_tours_from_the_ground_then_exports_read_back(
+        plane: Plane, tmp_path: Path) -> None:
+    field_port = _free_udp_port()
+    field = _field(field_port, plane, tmp_path)
+    try:
+        run = _gcs(tmp_path / "run", plane, field_port)
+        assert run.returncode == 0, run.stderr.decode()[-2000:]
+        store = RunStore(tmp_path / "run")
+        trials = store.trials()
+        assert len(trials) == TRIALS and all(t["attempts"] == 1 for t in trials)
+        ref = store.read_json(REFERENCE)
+        assert ref is not None
+        # Field scale: the Reference tour is ≈ 3.4 km on paper; a real ArduPlane flies more
+        # (its wider circle, the turns at a and c): it must at least fly the straight legs.
+        assert 2 * 360.0 < ref["length_m"] < 3 * 3400.0
+        for t in trials:
+            assert not t["report"]["aborted"] and t["report"]["length_m"] > 720.0
+        # The field's lock-step markers never left the bundled SITL pairing: none reached the
+        # GCS's autopilot link through ArduPilot's forwarding of broadcasts.
+        assert _named_values(store.file("traffic.tlog"), b"FIELD_STEP") == 0
+        # ... and it was the real firmware on the other end.
+        heartbeats = [r for r in read_tlog(store.file("traffic.tlog"), types=(Heartbeat,))
+                      if not r.sent and r.msg.src_component == 1]
+        assert heartbeats and heartbeats[0].msg.autopilot == 3  # ArduPilot, not our SITL
+    finally:
+        _stop(field)
+    for fmt, reader in (("plan", _plan_items), ("wpl", _wpl_items)):
+        path = tmp_path / f"learned.{fmt}"
+        export = subprocess.run([sys.executable, "-m", "ferry_gcs.cli", "export",
+                                 str(tmp_path / "run"), "--format", fmt, "--out", str(path)],
+                                cwd=ROOT, capture_output=True, timeout=120)
+        assert export.returncode == 0, export.stderr.decode()
+        items = reader(path)
+        with MavLink(f"udpin:127.0.0.1:{plane.gcs_port}") as link:
+            client = VehicleClient(link)
+            client.wait_vehicle(30.0)
+            held = client.upload_mission(items)  # verified by read-back (mismatches)
+            assert mismatches(items, held) == [] and len(held) == len(items)
