@@ -76,7 +76,8 @@ TAKEOFF_PITCH_DEG = 15.0
 _FOLLOW_POLL_S = 0.25
 _RETRY_PAUSE_S = 1.0
 _SYS_STATUS_WAIT_S = 3.0
-"""How long to wait for a first SYS_STATUS before arming without knowing the pre-arm state."""
+"""How long to wait for a first SYS_STATUS (before arming without knowing the pre-arm state) or
+a first GLOBAL_POSITION_INT (before deciding whether a takeoff is needed) [s]."""
 
 
 def node_component(node_index: int) -> int:
@@ -378,6 +379,9 @@ class VehicleClient:
         takeoff, or when the armed aircraft leaves AUTO (mission end). Raises ``LinkTimeout``
         after ``timeout_s``.
         """
+        end_s = self._clock() + _SYS_STATUS_WAIT_S
+        while self.last_position is None and (left_s := end_s - self._clock()) > 0:
+            self.link.recv((GlobalPositionInt,), min(_FOLLOW_POLL_S, left_s))  # a first fix
         if not self.on_ground(altitude_m):
             return False
         home = MissionItemInt(seq=0, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command=16,
