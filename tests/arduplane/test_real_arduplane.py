@@ -194,14 +194,15 @@ def test_reference_and_three_tours_from_the_ground_then_exports_read_back(
         assert run.returncode == 0, run.stderr.decode()[-2000:]
         store = RunStore(tmp_path / "run")
         trials = store.trials()
-        assert len(trials) == TRIALS and all(t["attempts"] == 1 for t in trials)
+        assert len(trials) == TRIALS and all(t.attempts == 1 for t in trials)
         ref = store.read_json(REFERENCE)
         assert ref is not None
         # Field scale: the Reference tour is ≈ 3.4 km on paper; a real ArduPlane flies more
         # (its wider circle, the turns at a and c): it must at least fly the straight legs.
         assert 2 * 360.0 < ref["length_m"] < 3 * 3400.0
         for t in trials:
-            assert not t["report"]["aborted"] and t["report"]["length_m"] > 720.0
+            rep = t.to_dict()["report"]
+            assert not rep["aborted"] and rep["length_m"] > 720.0
         # The field's lock-step markers never left the bundled SITL pairing: none reached the
         # GCS's autopilot link through ArduPilot's forwarding of broadcasts.
         assert _named_values(store.file("traffic.tlog"), b"FIELD_STEP") == 0

@@ -44,8 +44,9 @@ def test_a_run_from_the_ground_takes_off_waits_for_prearm_and_flies_the_same_tou
     airborne = _run(tmp_path / "airborne")
     ground = _run(tmp_path / "ground", "--sitl-arg=--on-ground", "--sitl-arg=--prearm-delay=4")
     # Same tours, same reports, same learning; every tour flown once (attempts == 1).
-    assert [_stable(t) for t in ground.trials()] == [_stable(t) for t in airborne.trials()]
-    assert all(t["attempts"] == 1 for t in ground.trials())
+    assert [_stable(t.to_dict()) for t in ground.trials()] == [
+        _stable(t.to_dict()) for t in airborne.trials()]
+    assert all(t.attempts == 1 for t in ground.trials())
     ref_g, ref_a = ground.read_json(REFERENCE), airborne.read_json(REFERENCE)
     assert ref_g is not None and ref_a is not None and _stable(ref_g) == _stable(ref_a)
     recs = list(read_tlog(ground.file("traffic.tlog"), types=(
