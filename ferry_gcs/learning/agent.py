@@ -39,6 +39,7 @@ from ferry_gcs.learning.policies.waypoint import sample_waypoints
 from ferry_gcs.learning.records import (
     Algorithm,
     ProblemInfo,
+    Rows,
     RunUpdate,
     TrialUpdate,
     observed_problem,
@@ -181,7 +182,7 @@ class Agent:
                 u_m=rows(u_m), grad_w=tuple(float(x) for x in grad.ravel())))
         assert run.pending is not None
         return Proposal(
-            waypoints_m=run.pending.u_m,
+            waypoints_m=_pairs(run.pending.u_m),
             power=self._power_params(run),
             learning_autopilot=self.algorithm is not Algorithm.REFERENCE,
         )
@@ -196,7 +197,7 @@ class Agent:
         """
         run = self._active()
         power = tuple(dataclasses.replace(pp, sigma_frac=0.0) for pp in self._power_params(run))
-        return Proposal(waypoints_m=run.theta_w, power=power,
+        return Proposal(waypoints_m=_pairs(run.theta_w), power=power,
                         learning_autopilot=self.algorithm is not Algorithm.REFERENCE)
 
     def observe(self, report: TourReport) -> TrialUpdate:
@@ -282,8 +283,9 @@ class Agent:
             raise ValueError(f"agent state version {d.get('version')!r}, expected {_STATE_VERSION}")
         # A state written before Θ's step rule was a setting was stepped by the plain rule.
         saved = {"meta_step_rule": "plain", **d["config"]}
-        cfg = LearnerConfig(**{k: tuple(v) if isinstance(v, list) else v
-                               for k, v in saved.items()})
+        fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
+                                  for k, v in saved.items()}
+        cfg = LearnerConfig(**fields)
         explore, meta = (_generator(d["rng"][k]) for k in ("explore", "meta"))
         agent = cls(Algorithm(d["algorithm"]), cfg, explore=explore, meta=meta,
                     theta_meta=np.array(d["theta_meta"], dtype=np.float64), quality=d["quality"])
@@ -388,6 +390,11 @@ class Agent:
             meta_step=None if learned.meta_step is None else rows(learned.meta_step),
             scores=learned.scores, quality=self._quality, steering=bool(after.steering),
         )
+
+
+def _pairs(rows_m: Rows) -> tuple[tuple[float, float], ...]:
+    """Waypoint rows as (x, y) pairs (the ``Proposal`` field's type)."""
+    return tuple((x, y) for x, y in rows_m)
 
 
 def _generator(state: dict[str, Any]) -> np.random.Generator:

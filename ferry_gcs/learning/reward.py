@@ -46,7 +46,8 @@ def reward(
     if weights.shape != energy.shape:
         raise ValueError(f"phi has shape {weights.shape}, energies {energy.shape}")
     overrun_m = max(0.0, float(length_m) - float(d_max_m))
-    return -(overrun_m**rho + float(np.dot(weights, energy)))
+    overrun_cost: float = overrun_m**rho
+    return -(overrun_cost + float(np.dot(weights, energy)))
 
 
 def tour_reward(

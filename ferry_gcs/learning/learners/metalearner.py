@@ -160,7 +160,8 @@ def gpomdp_gradient(
     safe = np.where(w_sum > 0.0, w_sum, 1.0)
     baseline = np.where(w_sum > 0.0, np.sum(w * credit[..., None], axis=0) / safe, 0.0)
     terms = cum * (credit[..., None] - baseline[None]) * valid[..., None]
-    return (terms.sum(axis=(0, 1)) / n_steps).reshape(grads.shape[1:])
+    gradient: FloatArray = (terms.sum(axis=(0, 1)) / n_steps).reshape(grads.shape[1:])
+    return gradient
 
 
 def fisher_information(
@@ -191,7 +192,8 @@ def fisher_information(
     weight = n[:, None] * (1.0 - m**2) ** 2 / sigma**2  # (L, 2)
     x = np.stack([s, np.ones_like(s)], axis=1)  # (L, 2)
     outer = x[:, :, None] * x[:, None, :]  # (L, 2, 2)
-    return np.einsum("li,ljk->ijk", weight, outer) / s.size
+    fisher: FloatArray = np.einsum("li,ljk->ijk", weight, outer) / s.size
+    return fisher
 
 
 def natural_gradient(grad: FloatArray, fisher: FloatArray, *, ridge: float) -> FloatArray:
