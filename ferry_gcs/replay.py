@@ -22,9 +22,11 @@ from ferry_gcs.config import MissionSpec, load_mission
 from ferry_gcs.config.problem import problem_info
 from ferry_gcs.daemon.records import ReferenceTour, TrialRecord, total_energy_j
 from ferry_gcs.daemon.service import refeed_trial
+from ferry_gcs.daemon.exploit import exploit_agent
 from ferry_gcs.daemon.store import MISSION, RunStore
 from ferry_gcs.errors import ConfigError
-from ferry_gcs.learning import make_agent, tour_reward
+from ferry_gcs.learning import Agent, make_agent, tour_reward
+from ferry_gcs.learning.exploit import ExploitAgent
 
 __all__ = ["ReplayResult", "Rescored", "parse_rescore", "replay_run", "rescore"]
 
@@ -76,7 +78,11 @@ def replay_run(run_dir: Path) -> ReplayResult:
         raise ConfigError(f"{ref}: missing: the run flew no Reference tour")
     mission = load_mission(store.file(MISSION))
     records = store.trials()
-    agent = make_agent(str(seeds["algorithm"]), mission.learner, seed=int(seeds["gcs"]))
+    agent: Agent | ExploitAgent
+    if seeds.get("exploit") is not None:  # an exploit run: the policy it flew, learning nothing
+        agent = exploit_agent(seeds["exploit"], mission.learner)
+    else:
+        agent = make_agent(str(seeds["algorithm"]), mission.learner, seed=int(seeds["gcs"]))
     agent.start_run(problem_info(mission, d_max_m=float(reference.d_max_m),
                                  reference_energy_j=float(reference.energy_j)))
     bad: list[str] = []

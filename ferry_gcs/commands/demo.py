@@ -8,14 +8,16 @@ import sys
 from pathlib import Path
 
 from ferry_gcs.commands.run import add_forward, execute
-from ferry_gcs.daemon.session import RunOptions
+from ferry_gcs.daemon.session import RunOptions, RunOutcome, run_session
 from ferry_gcs.errors import ConfigError
 
-HELP = "fly 40 learning tours (transfer metapolicy) against the bundled SITL into runs/demo/"
+HELP = ("fly 40 learning tours (transfer metapolicy) against the bundled SITL into runs/demo/, "
+        "then 5 tours of the learned mean policy (exploit) into runs/demo/exploit/")
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 DEMO_TRIALS = 40
 DEMO_SEED = 1
+DEMO_EXPLOIT_TOURS = 5
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,4 +42,20 @@ def main(args: argparse.Namespace) -> int:
                       forward_read_only=args.forward_read_only,
                       command=("ferry-gcs", *sys.argv[1:]))
     execute(opts, quiet=args.quiet)
+    # Exploit mode (beyond the paper): the learned mean policy, no exploration, no learning.
+    exploit = RunOptions(mission_path=mission, out=args.out / "exploit", algorithm=None,
+                         trials=DEMO_EXPLOIT_TOURS, seed=DEMO_SEED, exploit_from=args.out,
+                         command=("ferry-gcs", *sys.argv[1:], "(exploit)"))
+    print(exploit_line(run_session(exploit)))
     return 0
+
+
+def exploit_line(outcome: RunOutcome) -> str:
+    """The demo's exploit summary: mean energy and length vs Reference, tours over d_max."""
+    trials = outcome.trials
+    e = sum(t.summary.energy_ratio for t in trials) / len(trials)
+    d = sum(t.summary.length_ratio for t in trials) / len(trials)
+    over = sum(bool(t.summary.overrun) for t in trials)
+    return (f"exploit (learned mean policy, no exploration, {len(trials)} tours): energy "
+            f"{e:.3f}x Ref, length {d:.3f}x Ref, {over} over d_max; run folder: "
+            f"{outcome.store.path}")

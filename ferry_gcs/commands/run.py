@@ -26,7 +26,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="separate link to a `ferry-sitl field` (radio and nodes)")
     parser.add_argument("--world", type=Path, help="world for the bundled SITL "
                         "(default: the mission's world:)")
-    parser.add_argument("--algorithm", required=True, choices=[a.value for a in Algorithm])
+    parser.add_argument("--algorithm", choices=[a.value for a in Algorithm],
+                        help="the learner (required unless --exploit or --resume)")
+    parser.add_argument("--exploit", type=Path, metavar="RUN_DIR",
+                        help="fly RUN_DIR's learned mean policy (waypoints and power policy "
+                             "after its last trial, no exploration) on every tour, learning "
+                             "nothing; --out is a new run folder")
     parser.add_argument("--trials", type=int, required=True, help="the run's total trials")
     parser.add_argument("--out", type=Path, required=True, help="run folder")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
@@ -75,6 +80,8 @@ def options_from_args(args: argparse.Namespace, argv: Sequence[str]) -> RunOptio
     """The session options of a parsed ``run`` command line."""
     if args.trials < 1:
         raise ConfigError(f"--trials: expected a positive count, got {args.trials}")
+    if args.algorithm is None and args.exploit is None and not args.resume:
+        raise ConfigError("--algorithm: required (unless --exploit RUN_DIR or --resume)")
     if not args.ack_timeout_s > 0:
         raise ConfigError(f"--ack-timeout-s: expected a positive time, got {args.ack_timeout_s}")
     if not args.tour_timeout_s > 0:
@@ -86,7 +93,8 @@ def options_from_args(args: argparse.Namespace, argv: Sequence[str]) -> RunOptio
         sitl_args=tuple(a for arg in args.sitl_arg for a in arg.split("=", 1)),
         ack_timeout_s=args.ack_timeout_s, tour_timeout_s=args.tour_timeout_s,
         baud=check_baud(args.baud), forward=args.forward,
-        forward_read_only=args.forward_read_only, command=tuple(argv))
+        forward_read_only=args.forward_read_only, command=tuple(argv),
+        exploit_from=args.exploit)
 
 
 def tour_line(s: TrialSummary, total: int, *, mean_energy_ratio: float | None = None) -> str:

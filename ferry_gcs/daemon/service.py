@@ -33,6 +33,7 @@ from typing import Any
 
 from ferry_gcs.config import MissionSpec
 from ferry_gcs.config.problem import problem_info, reference_proposal
+from ferry_gcs.daemon.exploit import agent_from_state, exploit_agent
 from ferry_gcs.daemon.flight import FlightResult, HeartbeatWatch, TourAborted, fly_tour, step
 from ferry_gcs.daemon.metrics import MetricsWriter
 from ferry_gcs.daemon.node_checks import ReportComponents, req_mismatches, req_warning
@@ -57,6 +58,7 @@ from ferry_gcs.daemon.tour_setup import (
 from ferry_gcs.daemon.vehicle import Vehicle
 from ferry_gcs.errors import ConfigError, FerryError, LinkError
 from ferry_gcs.learning import Agent, ProblemInfo, TrialUpdate, make_agent
+from ferry_gcs.learning.exploit import ExploitAgent
 from ferry_gcs.learning.records import Rows, RunUpdate, rows
 from ferry_gcs.learning.trial import Proposal, TourReport
 from ferry_gcs.mavlink.flavour import Flavour
@@ -88,6 +90,8 @@ class DaemonSettings:
     """Watchdog on following one tour [s wall]."""
     vehicle_return_s: float = 30.0
     """How long to wait for the vehicle's HEARTBEAT after a link failure [s]."""
+    exploit: dict[str, Any] | None = None
+    """Exploit mode: the learned mean policy to fly on every trial (``daemon.exploit``)."""
 
 
 def _normalised(x: Any) -> Any:
@@ -95,7 +99,7 @@ def _normalised(x: Any) -> Any:
     return json.loads(json.dumps(x))
 
 
-def refeed_trial(agent: Agent, record: TrialRecord) -> tuple[Any, Any]:
+def refeed_trial(agent: Agent | ExploitAgent, record: TrialRecord) -> tuple[Any, Any]:
     """Feed one logged trial through ``agent`` as the daemon did: propose, observe its logged
     report, discard a d_hardmax trial. Returns (proposal, update) as trials.jsonl holds them,
     for the caller to compare with ``record.to_dict()`` (resume, extension and replay)."""
@@ -143,7 +147,7 @@ class LearningDaemon:
         self.before_attempt = before_attempt
         self.wall_clock = wall_clock
         self.reference: ReferenceTour | None = None
-        self.agent: Agent | None = None
+        self.agent: Agent | ExploitAgent | None = None
         self.d_max_m = float("nan")
         self.metrics = MetricsWriter(store.file(METRICS))
         self._watch = HeartbeatWatch(vehicle)
@@ -316,18 +320,23 @@ class LearningDaemon:
         return problem_info(self.mission, d_max_m=self.d_max_m,
                             reference_energy_j=float(self.reference.energy_j))
 
-    def _restore(self, point: ResumePoint, trials: Sequence[TrialRecord]) -> Agent:
+    def _restore(self, point: ResumePoint, trials: Sequence[TrialRecord]
+                 ) -> Agent | ExploitAgent:
         cp = point.checkpoint
+        agent: Agent | ExploitAgent
         if cp is None:
-            agent = make_agent(self.settings.algorithm, self.mission.learner,
-                               seed=self.settings.seed)
+            if self.settings.exploit is not None:
+                agent = exploit_agent(self.settings.exploit, self.mission.learner)
+            else:
+                agent = make_agent(self.settings.algorithm, self.mission.learner,
+                                   seed=self.settings.seed)
             agent.start_run(self._problem())
             done = 0
         else:
             if cp.algorithm != self.settings.algorithm:
                 raise ConfigError(f"{self.store.path}: the run uses --algorithm {cp.algorithm},"
                                   f" not {self.settings.algorithm}")
-            agent = Agent.from_state(cp.agent)
+            agent = agent_from_state(cp.agent)
             done = int(cp.trials_done)
             if cp.run_ended and self.settings.trials > done:
                 # Extending a finished run: the checkpoint holds the agent after its end-of-run

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from ferry_gcs.config import MissionSpec, load_mission
+from ferry_gcs.daemon.exploit import learned_policy
 from ferry_gcs.daemon.records import ReferenceTour, TrialRecord, TrialSummary
 from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon
 from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
@@ -43,7 +44,8 @@ class RunOptions:
 
     mission_path: Path
     out: Path
-    algorithm: str
+    algorithm: str | None
+    """None only with ``exploit_from`` (the source run's algorithm)."""
     trials: int
     seed: int | None = None
     connect: str | None = None
@@ -75,6 +77,8 @@ class RunOptions:
     """Relay the autopilot link here for a live view (QGroundControl, MAVProxy)."""
     forward_read_only: bool = False
     """Drop what the forward peer sends instead of passing it to the vehicle."""
+    exploit_from: Path | None = None
+    """Exploit mode: fly this run folder's learned mean policy, learning nothing."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -142,8 +146,16 @@ def _open_store(opts: RunOptions
         return mission, store, point, store.seeds(), store.file(MISSION), None
     mission = load_mission(opts.mission_path)
     seed = opts.seed if opts.seed is not None else (mission.seed or 0)
-    seeds = {"gcs": seed, "sitl": None if opts.connect else seed, "algorithm": opts.algorithm,
-             "trials": opts.trials}
+    seeds: dict[str, Any] = {"gcs": seed, "sitl": None if opts.connect else seed,
+                             "algorithm": opts.algorithm, "trials": opts.trials}
+    if opts.exploit_from is not None:
+        policy = learned_policy(opts.exploit_from, mission)
+        if opts.algorithm is not None and opts.algorithm != policy["algorithm"]:
+            raise ConfigError(f"{opts.exploit_from}: --exploit: the run learned "
+                              f"--algorithm {policy['algorithm']}, not {opts.algorithm}")
+        seeds.update(algorithm=policy["algorithm"], exploit=policy)
+    elif opts.algorithm is None:
+        raise ConfigError("--algorithm: required (unless --exploit RUN_DIR)")
     new = _NewRun(store, mission=mission, command=opts.command, seeds=seeds)
     return (mission, store, ResumePoint(trials=(), checkpoint=None, reference=None), seeds,
             opts.mission_path, new)
@@ -227,8 +239,9 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
     settings = DaemonSettings(algorithm=str(seeds["algorithm"]), trials=opts.trials,
                               seed=int(seeds["gcs"]), max_attempts=opts.max_attempts,
                               tour_timeout_s=opts.tour_timeout_s,
-                              vehicle_return_s=opts.vehicle_return_s)
-    if opts.resume and opts.algorithm != settings.algorithm:
+                              vehicle_return_s=opts.vehicle_return_s,
+                              exploit=seeds.get("exploit"))
+    if opts.resume and opts.algorithm is not None and opts.algorithm != settings.algorithm:
         raise ConfigError(f"{opts.out}: the run uses --algorithm {settings.algorithm}, "
                           f"not {opts.algorithm}")
     try:
