@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from ferry_gcs.learning.config import LearnerConfig
+from ferry_gcs.learning.exploit import mean_policy
 from ferry_gcs.learning.learners import autodetect, metalearner, reinforce
 from ferry_gcs.learning.policies.waypoint import sample_waypoints
 from ferry_gcs.learning.records import (
@@ -196,9 +197,7 @@ class Agent:
         proposal and every rng stream stay as they were.
         """
         run = self._active()
-        power = tuple(dataclasses.replace(pp, sigma_frac=0.0) for pp in self._power_params(run))
-        return Proposal(waypoints_m=_pairs(run.theta_w), power=power,
-                        learning_autopilot=self.algorithm is not Algorithm.REFERENCE)
+        return mean_policy(self.algorithm, self.config, run.theta_w, run.theta_p)
 
     def observe(self, report: TourReport) -> TrialUpdate:
         """Learn from the report of the pending proposal (nothing is learned if it was aborted)."""
@@ -254,7 +253,12 @@ class Agent:
                 ridge=cfg.meta_fisher_ridge)
         q_run = autodetect.run_quality(list(run.scores))
         if self.algorithm in _META:
-            self._quality = autodetect.smooth_quality(self._quality, q_run, cfg.quality_smoothing)
+            quality = autodetect.smooth_quality(self._quality, q_run, cfg.quality_smoothing)
+            if (cfg.transfer_freeze_on_quality_drop and self.algorithm is Algorithm.TRANSFER
+                    and quality < self._quality):
+                # The monitor scored the transferred Θ worse on this run: keep it (MODEL.md).
+                self._theta_meta = theta_before
+            self._quality = quality
         self._run = None
         return RunUpdate(run=self._runs, trials=run.trial, mu_steps=len(steps),
                          theta_meta_before=rows(theta_before),

@@ -70,6 +70,9 @@ class LearnerConfig:
     """Exponential smoothing of the Autodetect run quality across runs: q ← s·q + (1−s)·q_run."""
     quality_threshold: float = 0.0
     """The metapolicy steers only while the smoothed quality exceeds this."""
+    transfer_freeze_on_quality_drop: bool = False
+    """Transfer only: keep Θ (skip the run's G(PO)MDP step) when the run lowers the smoothed
+    Autodetect quality q (docs/MODEL.md "Transfer that stays safe")."""
     transfer_quality_init: float = 0.1
     """Initial quality of the transferred metapolicy (eq. 22), > threshold so it steers at once."""
 

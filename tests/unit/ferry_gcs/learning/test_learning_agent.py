@@ -275,3 +275,20 @@ def test_a_state_saved_before_the_step_rule_setting_resumes_plain() -> None:
     assert Agent.from_state(agent.state()).config.meta_step_rule == "natural"
     with pytest.raises(ValueError, match="meta_step_rule: 'newton' is not one of natural, plain"):
         LearnerConfig(meta_step_rule="newton")
+
+
+@pytest.mark.parametrize(("q0", "freeze"), [(0.9, True), (0.9, False), (-1.0, True)])
+def test_transfer_keeps_theta_when_a_run_lowers_its_quality(q0: float, freeze: bool) -> None:
+    prob = toy.problem()
+    cfg = LearnerConfig(transfer_freeze_on_quality_drop=freeze)
+    agent = Agent.from_state({**make_agent("transfer", cfg, seed=4).state(), "quality": q0})
+    agent.start_run(prob)
+    _drive(agent, prob, np.random.default_rng(7), 40)
+    run = agent.end_run()
+    dropped = run.quality < q0  # q = 0.9·q0 + 0.1·q_run, q_run in [-1, 1]: never below -1
+    assert dropped == (q0 > 0)
+    assert run.mu_steps > 0
+    kept = run.theta_meta_after == run.theta_meta_before
+    assert kept == (freeze and dropped)
+    if kept:
+        np.testing.assert_array_equal(agent.theta_meta, [[1.70, -1.16], [-1.61, 1.34]])
