@@ -70,9 +70,10 @@ class LearnerConfig:
     """Exponential smoothing of the Autodetect run quality across runs: q ← s·q + (1−s)·q_run."""
     quality_threshold: float = 0.0
     """The metapolicy steers only while the smoothed quality exceeds this."""
-    transfer_freeze_on_quality_drop: bool = False
+    transfer_freeze_on_quality_drop: bool = True
     """Transfer only: keep Θ (skip the run's G(PO)MDP step) when the run lowers the smoothed
-    Autodetect quality q (docs/MODEL.md "Transfer that stays safe")."""
+    Autodetect quality q (docs/MODEL.md "Transfer that stays safe"); False = the paper's
+    Autodetect, which keeps learning either way."""
     transfer_quality_init: float = 0.1
     """Initial quality of the transferred metapolicy (eq. 22), > threshold so it steers at once."""
 
@@ -86,6 +87,7 @@ class LearnerConfig:
             raise ValueError(f"meta_fisher_ridge: must be ≥ 0, got {self.meta_fisher_ridge}")
 
 
-PAPER_LITERAL: dict[str, object] = {"meta_step_rule": "plain"}
+PAPER_LITERAL: dict[str, object] = {"meta_step_rule": "plain",
+                                     "transfer_freeze_on_quality_drop": False}
 """The LearnerConfig fields where the defaults depart from the paper-literal reading (the
 session-2 defaults of docs/MODEL.md): ``dataclasses.replace(config, **PAPER_LITERAL)``."""
