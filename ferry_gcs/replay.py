@@ -20,9 +20,9 @@ from typing import Any
 
 from ferry_gcs.config import MissionSpec, load_mission
 from ferry_gcs.config.problem import problem_info
+from ferry_gcs.daemon.exploit import exploit_agent
 from ferry_gcs.daemon.records import ReferenceTour, TrialRecord, total_energy_j
 from ferry_gcs.daemon.service import refeed_trial
-from ferry_gcs.daemon.exploit import exploit_agent
 from ferry_gcs.daemon.store import MISSION, RunStore
 from ferry_gcs.errors import ConfigError
 from ferry_gcs.learning import Agent, make_agent, tour_reward

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 from ferry_gcs.learning import LearnerConfig
 from ferry_gcs.learning.config import PAPER_LITERAL
@@ -31,7 +32,7 @@ ALGORITHM_ORDER: tuple[str, ...] = tuple(a.value for a in Algorithm)
 other algorithms an experiment compares."""
 
 
-VARIANTS: dict[str, dict[str, object]] = {
+VARIANTS: dict[str, dict[str, Any]] = {
     "plain": {"meta_step_rule": "plain"},
     "paper": dict(PAPER_LITERAL),
 }
@@ -111,7 +112,7 @@ PROTOCOLS: dict[str, Protocol] = {
 }
 
 
-def protocol(name: str, **config_overrides: object) -> Protocol:
+def protocol(name: str, **config_overrides: Any) -> Protocol:
     """The protocol ``name``, optionally with some LearnerConfig fields replaced."""
     try:
         base = PROTOCOLS[name]

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Any
 
 from ferry_gcs.learning.learners.metalearner import STEP_RULES
 
@@ -87,7 +88,7 @@ class LearnerConfig:
             raise ValueError(f"meta_fisher_ridge: must be ≥ 0, got {self.meta_fisher_ridge}")
 
 
-PAPER_LITERAL: dict[str, object] = {"meta_step_rule": "plain",
+PAPER_LITERAL: dict[str, Any] = {"meta_step_rule": "plain",
                                      "transfer_freeze_on_quality_drop": False}
 """The LearnerConfig fields where the defaults depart from the paper-literal reading (the
 session-2 defaults of docs/MODEL.md): ``dataclasses.replace(config, **PAPER_LITERAL)``."""

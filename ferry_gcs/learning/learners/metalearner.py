@@ -244,4 +244,5 @@ def meta_update(
         direction = natural_gradient(grad, fisher, ridge=ridge)
     else:
         raise ValueError(f"unknown metapolicy step rule {rule!r}; one of {', '.join(STEP_RULES)}")
-    return ascend(theta, direction, step_size=step)
+    stepped: FloatArray = ascend(theta, direction, step_size=step)
+    return stepped
