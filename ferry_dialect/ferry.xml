@@ -31,6 +31,8 @@
       <field type="double" name="d_max_m" units="m">Soft range limit the radio applied for the failsafe (inf encoded as -1).</field>
       <field type="uint8_t" name="flags" enum="FERRY_TOUR_FLAGS" display="bitmask">Outcome flags.</field>
       <field type="uint8_t" name="node_count">Number of FERRY_TOUR_NODE messages that belong to this report.</field>
+      <extensions/>
+      <field type="uint64_t" name="nonce">The attempt's nonce: radio params NONCE_HI * 2^24 + NONCE_LO as set before the tour (0 = none set). The GCS refuses a report whose nonce is not the one it pushed for this attempt.</field>
     </message>
     <message id="53401" name="FERRY_TOUR_NODE">
       <description>Ferry radio to GCS: one sensor node's part of a tour report.</description>
@@ -45,6 +47,8 @@
       <field type="double" name="req_bits" units="bit">Data the node had to deliver.</field>
       <field type="double" name="eligibility_p_target">Sum over the tour's policy draws of d log pi / d P_target (eq. 14, first row).</field>
       <field type="double" name="eligibility_rt">Sum over the tour's policy draws of d log pi / d R_T (eq. 14, second row).</field>
+      <extensions/>
+      <field type="uint64_t" name="nonce">The attempt's nonce, as in FERRY_TOUR_SUMMARY.</field>
     </message>
     <message id="53402" name="FERRY_TOUR_REPORT_REQUEST">
       <description>GCS to ferry radio: (re)send the report of a tour. Answered with FERRY_TOUR_SUMMARY + FERRY_TOUR_NODE messages, or FERRY_TOUR_SUMMARY with node_count 0 and no flags if the tour is unknown or not finished.</description>

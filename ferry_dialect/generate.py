@@ -16,8 +16,8 @@ XML = HERE / "ferry.xml"
 OUT = HERE / "v20" / "ferry.py"
 
 
-def generate(out_path: Path = OUT) -> Path:
-    """Generate the MAVLink 2 Python module for ferry.xml into ``out_path``."""
+def generate(out_path: Path = OUT, xml_path: Path = XML) -> Path:
+    """Generate the MAVLink 2 Python module for ``xml_path`` (ferry.xml) into ``out_path``."""
     import pymavlink
     from pymavlink.generator import mavgen
 
@@ -27,7 +27,7 @@ def generate(out_path: Path = OUT) -> Path:
         for name in ("common.xml", "standard.xml", "minimal.xml"):
             shutil.copy(defs / name, Path(tmp) / name)
         xml = Path(tmp) / "ferry.xml"
-        shutil.copy(XML, xml)
+        shutil.copy(xml_path, xml)
         opts = mavgen.Opts(str(Path(tmp) / "ferry"), wire_protocol="2.0", language="Python3",
                            validate=False)
         mavgen.mavgen(opts, [str(xml)])

@@ -21,6 +21,7 @@ from typing import Any
 from ferry_gcs.config import MissionSpec, load_mission
 from ferry_gcs.config.problem import problem_info
 from ferry_gcs.daemon.exploit import exploit_agent
+from ferry_gcs.daemon.plausibility import check_logged
 from ferry_gcs.daemon.records import ReferenceTour, TrialRecord, total_energy_j
 from ferry_gcs.daemon.service import refeed_trial
 from ferry_gcs.daemon.store import MISSION, RunStore
@@ -78,6 +79,7 @@ def replay_run(run_dir: Path) -> ReplayResult:
         raise ConfigError(f"{ref}: missing: the run flew no Reference tour")
     mission = load_mission(store.file(MISSION))
     records = store.trials()
+    check_logged(store.path, reference, records, n_nodes=len(mission.nodes))
     agent: Agent | ExploitAgent
     if seeds.get("exploit") is not None:  # an exploit run: the policy it flew, learning nothing
         agent = exploit_agent(seeds["exploit"], mission.learner)

@@ -6555,22 +6555,22 @@ class MAVLink_ferry_tour_summary_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_FERRY_TOUR_SUMMARY
     msgname = "FERRY_TOUR_SUMMARY"
-    fieldnames = ["target_system", "target_component", "tour_id", "length_m", "duration_s", "d_max_m", "flags", "node_count"]
-    ordered_fieldnames = ["length_m", "duration_s", "d_max_m", "tour_id", "target_system", "target_component", "flags", "node_count"]
-    fieldtypes = ["uint8_t", "uint8_t", "uint32_t", "double", "double", "double", "uint8_t", "uint8_t"]
+    fieldnames = ["target_system", "target_component", "tour_id", "length_m", "duration_s", "d_max_m", "flags", "node_count", "nonce"]
+    ordered_fieldnames = ["length_m", "duration_s", "d_max_m", "tour_id", "target_system", "target_component", "flags", "node_count", "nonce"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint32_t", "double", "double", "double", "uint8_t", "uint8_t", "uint64_t"]
     fielddisplays_by_name: Dict[str, str] = {"flags": "bitmask"}
     fieldenums_by_name: Dict[str, str] = {"flags": "FERRY_TOUR_FLAGS"}
     fieldunits_by_name: Dict[str, str] = {"length_m": "m", "duration_s": "s", "d_max_m": "m"}
-    native_format = bytearray(b"<dddIBBBB")
-    orders = [4, 5, 3, 0, 1, 2, 6, 7]
-    lengths = [1, 1, 1, 1, 1, 1, 1, 1]
-    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0]
+    native_format = bytearray(b"<dddIBBBBQ")
+    orders = [4, 5, 3, 0, 1, 2, 6, 7, 8]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0]
     crc_extra = 117
-    unpacker = struct.Struct("<dddIBBBB")
+    unpacker = struct.Struct("<dddIBBBBQ")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, target_system: int, target_component: int, tour_id: int, length_m: float, duration_s: float, d_max_m: float, flags: int, node_count: int):
+    def __init__(self, target_system: int, target_component: int, tour_id: int, length_m: float, duration_s: float, d_max_m: float, flags: int, node_count: int, nonce: int = 0):
         MAVLink_message.__init__(self, MAVLink_ferry_tour_summary_message.id, MAVLink_ferry_tour_summary_message.msgname)
         self._fieldnames = MAVLink_ferry_tour_summary_message.fieldnames
         self._instance_field = MAVLink_ferry_tour_summary_message.instance_field
@@ -6583,9 +6583,10 @@ class MAVLink_ferry_tour_summary_message(MAVLink_message):
         self.d_max_m = d_max_m
         self.flags = flags
         self.node_count = node_count
+        self.nonce = nonce
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.length_m, self.duration_s, self.d_max_m, self.tour_id, self.target_system, self.target_component, self.flags, self.node_count), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.length_m, self.duration_s, self.d_max_m, self.tour_id, self.target_system, self.target_component, self.flags, self.node_count, self.nonce), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -6600,22 +6601,22 @@ class MAVLink_ferry_tour_node_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_FERRY_TOUR_NODE
     msgname = "FERRY_TOUR_NODE"
-    fieldnames = ["target_system", "target_component", "tour_id", "node_index", "node_count", "node_component", "energy_j", "delivered_bits", "req_bits", "eligibility_p_target", "eligibility_rt"]
-    ordered_fieldnames = ["energy_j", "delivered_bits", "req_bits", "eligibility_p_target", "eligibility_rt", "tour_id", "target_system", "target_component", "node_index", "node_count", "node_component"]
-    fieldtypes = ["uint8_t", "uint8_t", "uint32_t", "uint8_t", "uint8_t", "uint8_t", "double", "double", "double", "double", "double"]
+    fieldnames = ["target_system", "target_component", "tour_id", "node_index", "node_count", "node_component", "energy_j", "delivered_bits", "req_bits", "eligibility_p_target", "eligibility_rt", "nonce"]
+    ordered_fieldnames = ["energy_j", "delivered_bits", "req_bits", "eligibility_p_target", "eligibility_rt", "tour_id", "target_system", "target_component", "node_index", "node_count", "node_component", "nonce"]
+    fieldtypes = ["uint8_t", "uint8_t", "uint32_t", "uint8_t", "uint8_t", "uint8_t", "double", "double", "double", "double", "double", "uint64_t"]
     fielddisplays_by_name: Dict[str, str] = {}
     fieldenums_by_name: Dict[str, str] = {}
     fieldunits_by_name: Dict[str, str] = {"energy_j": "J", "delivered_bits": "bit", "req_bits": "bit"}
-    native_format = bytearray(b"<dddddIBBBBB")
-    orders = [6, 7, 5, 8, 9, 10, 0, 1, 2, 3, 4]
-    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
-    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
+    native_format = bytearray(b"<dddddIBBBBBQ")
+    orders = [6, 7, 5, 8, 9, 10, 0, 1, 2, 3, 4, 11]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
     crc_extra = 36
-    unpacker = struct.Struct("<dddddIBBBBB")
+    unpacker = struct.Struct("<dddddIBBBBBQ")
     instance_field = None
     instance_offset = -1
 
-    def __init__(self, target_system: int, target_component: int, tour_id: int, node_index: int, node_count: int, node_component: int, energy_j: float, delivered_bits: float, req_bits: float, eligibility_p_target: float, eligibility_rt: float):
+    def __init__(self, target_system: int, target_component: int, tour_id: int, node_index: int, node_count: int, node_component: int, energy_j: float, delivered_bits: float, req_bits: float, eligibility_p_target: float, eligibility_rt: float, nonce: int = 0):
         MAVLink_message.__init__(self, MAVLink_ferry_tour_node_message.id, MAVLink_ferry_tour_node_message.msgname)
         self._fieldnames = MAVLink_ferry_tour_node_message.fieldnames
         self._instance_field = MAVLink_ferry_tour_node_message.instance_field
@@ -6631,9 +6632,10 @@ class MAVLink_ferry_tour_node_message(MAVLink_message):
         self.req_bits = req_bits
         self.eligibility_p_target = eligibility_p_target
         self.eligibility_rt = eligibility_rt
+        self.nonce = nonce
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.energy_j, self.delivered_bits, self.req_bits, self.eligibility_p_target, self.eligibility_rt, self.tour_id, self.target_system, self.target_component, self.node_index, self.node_count, self.node_component), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.energy_j, self.delivered_bits, self.req_bits, self.eligibility_p_target, self.eligibility_rt, self.tour_id, self.target_system, self.target_component, self.node_index, self.node_count, self.node_component, self.nonce), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -17457,7 +17459,7 @@ class MAVLink(object):
         m._header = MAVLink_header(msgId, incompat_flags, compat_flags, mlen, seq, srcSystem, srcComponent)
         return m
 
-    def ferry_tour_summary_encode(self, target_system: int, target_component: int, tour_id: int, length_m: float, duration_s: float, d_max_m: float, flags: int, node_count: int) -> MAVLink_ferry_tour_summary_message:
+    def ferry_tour_summary_encode(self, target_system: int, target_component: int, tour_id: int, length_m: float, duration_s: float, d_max_m: float, flags: int, node_count: int, nonce: int = 0) -> MAVLink_ferry_tour_summary_message:
         """
         Ferry radio to GCS: the whole-tour part of a tour report. Sent at the
         end of a tour and again on FERRY_TOUR_REPORT_REQUEST, followed
@@ -17472,11 +17474,12 @@ class MAVLink(object):
         d_max_m                   : Soft range limit the radio applied for the failsafe (inf encoded as -1). [m] (type:double)
         flags                     : Outcome flags. (type:uint8_t, values:FERRY_TOUR_FLAGS)
         node_count                : Number of FERRY_TOUR_NODE messages that belong to this report. (type:uint8_t)
+        nonce                     : The attempt's nonce: radio params NONCE_HI * 2^24 + NONCE_LO as set before the tour (0 = none set). The GCS refuses a report whose nonce is not the one it pushed for this attempt. (type:uint64_t)
 
         """
-        return MAVLink_ferry_tour_summary_message(target_system, target_component, tour_id, length_m, duration_s, d_max_m, flags, node_count)
+        return MAVLink_ferry_tour_summary_message(target_system, target_component, tour_id, length_m, duration_s, d_max_m, flags, node_count, nonce)
 
-    def ferry_tour_summary_send(self, target_system: int, target_component: int, tour_id: int, length_m: float, duration_s: float, d_max_m: float, flags: int, node_count: int, force_mavlink1: bool = False) -> None:
+    def ferry_tour_summary_send(self, target_system: int, target_component: int, tour_id: int, length_m: float, duration_s: float, d_max_m: float, flags: int, node_count: int, nonce: int = 0, force_mavlink1: bool = False) -> None:
         """
         Ferry radio to GCS: the whole-tour part of a tour report. Sent at the
         end of a tour and again on FERRY_TOUR_REPORT_REQUEST, followed
@@ -17491,30 +17494,12 @@ class MAVLink(object):
         d_max_m                   : Soft range limit the radio applied for the failsafe (inf encoded as -1). [m] (type:double)
         flags                     : Outcome flags. (type:uint8_t, values:FERRY_TOUR_FLAGS)
         node_count                : Number of FERRY_TOUR_NODE messages that belong to this report. (type:uint8_t)
+        nonce                     : The attempt's nonce: radio params NONCE_HI * 2^24 + NONCE_LO as set before the tour (0 = none set). The GCS refuses a report whose nonce is not the one it pushed for this attempt. (type:uint64_t)
 
         """
-        self.send(self.ferry_tour_summary_encode(target_system, target_component, tour_id, length_m, duration_s, d_max_m, flags, node_count), force_mavlink1=force_mavlink1)
+        self.send(self.ferry_tour_summary_encode(target_system, target_component, tour_id, length_m, duration_s, d_max_m, flags, node_count, nonce), force_mavlink1=force_mavlink1)
 
-    def ferry_tour_node_encode(self, target_system: int, target_component: int, tour_id: int, node_index: int, node_count: int, node_component: int, energy_j: float, delivered_bits: float, req_bits: float, eligibility_p_target: float, eligibility_rt: float) -> MAVLink_ferry_tour_node_message:
-        """
-        Ferry radio to GCS: one sensor node's part of a tour report.
-
-        target_system             : System ID of the GCS (0 = broadcast). (type:uint8_t)
-        target_component          : Component ID of the GCS (0 = broadcast). (type:uint8_t)
-        tour_id                   : Tour id this record belongs to. (type:uint32_t)
-        node_index                : Index of the node (0-based, in the radio's node order). (type:uint8_t)
-        node_count                : Number of nodes in the report. (type:uint8_t)
-        node_component            : MAVLink component id of the node. (type:uint8_t)
-        energy_j                  : Transmit energy sum(P dt) the node spent in this tour. [J] (type:double)
-        delivered_bits            : Data the node delivered to the aircraft. [bit] (type:double)
-        req_bits                  : Data the node had to deliver. [bit] (type:double)
-        eligibility_p_target        : Sum over the tour's policy draws of d log pi / d P_target (eq. 14, first row). (type:double)
-        eligibility_rt            : Sum over the tour's policy draws of d log pi / d R_T (eq. 14, second row). (type:double)
-
-        """
-        return MAVLink_ferry_tour_node_message(target_system, target_component, tour_id, node_index, node_count, node_component, energy_j, delivered_bits, req_bits, eligibility_p_target, eligibility_rt)
-
-    def ferry_tour_node_send(self, target_system: int, target_component: int, tour_id: int, node_index: int, node_count: int, node_component: int, energy_j: float, delivered_bits: float, req_bits: float, eligibility_p_target: float, eligibility_rt: float, force_mavlink1: bool = False) -> None:
+    def ferry_tour_node_encode(self, target_system: int, target_component: int, tour_id: int, node_index: int, node_count: int, node_component: int, energy_j: float, delivered_bits: float, req_bits: float, eligibility_p_target: float, eligibility_rt: float, nonce: int = 0) -> MAVLink_ferry_tour_node_message:
         """
         Ferry radio to GCS: one sensor node's part of a tour report.
 
@@ -17529,9 +17514,30 @@ class MAVLink(object):
         req_bits                  : Data the node had to deliver. [bit] (type:double)
         eligibility_p_target        : Sum over the tour's policy draws of d log pi / d P_target (eq. 14, first row). (type:double)
         eligibility_rt            : Sum over the tour's policy draws of d log pi / d R_T (eq. 14, second row). (type:double)
+        nonce                     : The attempt's nonce, as in FERRY_TOUR_SUMMARY. (type:uint64_t)
 
         """
-        self.send(self.ferry_tour_node_encode(target_system, target_component, tour_id, node_index, node_count, node_component, energy_j, delivered_bits, req_bits, eligibility_p_target, eligibility_rt), force_mavlink1=force_mavlink1)
+        return MAVLink_ferry_tour_node_message(target_system, target_component, tour_id, node_index, node_count, node_component, energy_j, delivered_bits, req_bits, eligibility_p_target, eligibility_rt, nonce)
+
+    def ferry_tour_node_send(self, target_system: int, target_component: int, tour_id: int, node_index: int, node_count: int, node_component: int, energy_j: float, delivered_bits: float, req_bits: float, eligibility_p_target: float, eligibility_rt: float, nonce: int = 0, force_mavlink1: bool = False) -> None:
+        """
+        Ferry radio to GCS: one sensor node's part of a tour report.
+
+        target_system             : System ID of the GCS (0 = broadcast). (type:uint8_t)
+        target_component          : Component ID of the GCS (0 = broadcast). (type:uint8_t)
+        tour_id                   : Tour id this record belongs to. (type:uint32_t)
+        node_index                : Index of the node (0-based, in the radio's node order). (type:uint8_t)
+        node_count                : Number of nodes in the report. (type:uint8_t)
+        node_component            : MAVLink component id of the node. (type:uint8_t)
+        energy_j                  : Transmit energy sum(P dt) the node spent in this tour. [J] (type:double)
+        delivered_bits            : Data the node delivered to the aircraft. [bit] (type:double)
+        req_bits                  : Data the node had to deliver. [bit] (type:double)
+        eligibility_p_target        : Sum over the tour's policy draws of d log pi / d P_target (eq. 14, first row). (type:double)
+        eligibility_rt            : Sum over the tour's policy draws of d log pi / d R_T (eq. 14, second row). (type:double)
+        nonce                     : The attempt's nonce, as in FERRY_TOUR_SUMMARY. (type:uint64_t)
+
+        """
+        self.send(self.ferry_tour_node_encode(target_system, target_component, tour_id, node_index, node_count, node_component, energy_j, delivered_bits, req_bits, eligibility_p_target, eligibility_rt, nonce), force_mavlink1=force_mavlink1)
 
     def ferry_tour_report_request_encode(self, target_system: int, target_component: int, tour_id: int) -> MAVLink_ferry_tour_report_request_message:
         """

@@ -6,6 +6,8 @@
   belong to different nodes: the report is not learned from (``LinkError``, the attempt is
   retried like any other fault). ``TourReport`` keeps no components, so the records are read
   as they arrive (``Vehicle.on_report_node``, as ``flight.HeartbeatWatch`` hears heartbeats).
+  The same records refuse an attempt whose records of one node differ (a conflicting
+  duplicate), also when the second came after the report was assembled.
 - ``req_mismatches``: FERRY_NODE_INFO's ``req_bits`` is the node's own requirement, which is
   informative: the radio is told the mission's (REQi) before every tour, and that is what the
   tour is judged by. A difference is a one-line warning at session start, not an error.
@@ -41,20 +43,31 @@ class ReportComponents:
     def __init__(self, vehicle: Vehicle) -> None:
         self._seen: dict[tuple[int, int], set[int]] = {}
         """(tour_id, node_index) -> every node_component a record of it carried."""
+        self._records: dict[tuple[int, int, int], FerryTourNode] = {}
+        """(tour_id, nonce, node_index) -> the first record of it."""
+        self._conflicts: set[tuple[int, int, int]] = set()
         self.attached = vehicle.on_report_node(self._on_record)
 
     def _on_record(self, msg: FerryTourNode) -> None:
         self._seen.setdefault((msg.tour_id, msg.node_index), set()).add(msg.node_component)
+        key = (msg.tour_id, msg.nonce, msg.node_index)
+        if self._records.setdefault(key, msg) != msg:
+            self._conflicts.add(key)
 
     def reset(self) -> None:
         """Forget earlier records (called when the attempt's tour starts)."""
         self._seen = {}
+        self._records = {}
+        self._conflicts = set()
 
-    def check(self, tour_id: int, nodes: NodeMap, node_ids: tuple[str, ...]) -> None:
-        """``LinkError`` if a record of ``tour_id`` names another component than the map.
+    def check(self, tour_id: int, nodes: NodeMap, node_ids: tuple[str, ...], *,
+              nonce: int | None = None) -> None:
+        """``LinkError`` if a record of ``tour_id`` names another component than the map, or
+        if two records of one node of one attempt (``nonce``; None: any) differ.
 
         Every record counts, not just the one the report was assembled from: a radio that
-        changes its mind within one tour is not believed either.
+        changes its mind within one tour is not believed either (a re-send repeats a record
+        bit for bit; a conflicting duplicate after the report was assembled is refused here).
         """
         expected = {r: (c, node_ids[j] if j < len(node_ids) else f"#{j}")
                     for j, (c, r) in enumerate(zip(nodes.components, nodes.radio_index,
@@ -70,6 +83,10 @@ class ReportComponents:
             if wrong:
                 raise LinkError(f"tour report: radio node {index} ({node_id!r}) is reported as "
                                 f"component {wrong[0]}, but its params went to component {want}")
+        for tour, record_nonce, index in sorted(self._conflicts):
+            if tour == tour_id and nonce in (None, record_nonce):
+                raise LinkError(f"tour report: two different FERRY_TOUR_NODE {index} records "
+                                "for one attempt (conflicting duplicate): refused")
 
 
 def req_mismatches(mission: MissionSpec, directory: NodeDirectory

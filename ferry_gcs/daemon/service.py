@@ -34,9 +34,18 @@ from typing import Any
 from ferry_gcs.config import MissionSpec
 from ferry_gcs.config.problem import problem_info, reference_proposal
 from ferry_gcs.daemon.exploit import agent_from_state, exploit_agent
-from ferry_gcs.daemon.flight import FlightResult, HeartbeatWatch, TourAborted, fly_tour, step
+from ferry_gcs.daemon.flight import (
+    FlightResult,
+    HeartbeatWatch,
+    TourAborted,
+    fly_tour,
+    step,
+    without_nonce,
+)
+from ferry_gcs.daemon.flight_watch import FlightWatch
 from ferry_gcs.daemon.metrics import MetricsWriter
 from ferry_gcs.daemon.node_checks import ReportComponents, req_mismatches, req_warning
+from ferry_gcs.daemon.plausibility import ImplausibleReport, ReportBounds, check_logged
 from ferry_gcs.daemon.records import (
     CHECKPOINT_VERSION,
     Checkpoint,
@@ -152,6 +161,10 @@ class LearningDaemon:
         self.metrics = MetricsWriter(store.file(METRICS))
         self._watch = HeartbeatWatch(vehicle)
         self._components = ReportComponents(vehicle)
+        self._flight_watch = FlightWatch(vehicle)
+        self._bounds = ReportBounds(
+            n_nodes=len(mission.nodes), acceptance_m=mission.acceptance_radius_m,
+            straight_m=math.dist(mission.start_m, mission.end_m))
         self._silent_nodes = False
         """No node answered FERRY_NODE_INFO this session: retries keep the positional map
         instead of paying the silent discovery (ack_s x (retries + 1)) again."""
@@ -168,6 +181,8 @@ class LearningDaemon:
         self.nodes = self.discover_nodes()
         if on_mapped is not None:
             on_mapped(self.nodes)
+        check_logged(self.store.path, point.reference, point.trials,
+                     n_nodes=len(self.mission.nodes))
         self.reference = point.reference or self.fly_reference()
         self.d_max_m = float(self.reference.d_max_m)
         trials = list(point.trials)
@@ -187,13 +202,26 @@ class LearningDaemon:
     def fly_reference(self) -> ReferenceTour:
         """Fly and record the Reference tour (radio OPPORTUNISTIC=0, nodes at full power)."""
         proposal = reference_proposal(self.mission)
+        factor = self.mission.reference_factor
+
+        def d_max_of(rep: TourReport) -> float:
+            return float(self.mission.d_max_m if self.mission.d_max_m is not None
+                         else factor * rep.length_m)
+
+        def usable(rep: TourReport) -> None:
+            # Plausible already; it must also scale the run: energy and d_max > 0, finite.
+            if not (math.isfinite(d_max_of(rep)) and d_max_of(rep) > 0):
+                raise ImplausibleReport(f"Reference tour: d_max {d_max_of(rep)!r} from "
+                                        f"length {rep.length_m!r} is not a usable range")
+            if not total_energy_j(rep) > 0:
+                raise ImplausibleReport(f"Reference tour: total energy {total_energy_j(rep)!r}"
+                                        " J: nodes at full power spent nothing")
+
         flight, attempts, setup = self.fly(lambda nodes: tour_setup(
             self.mission, proposal, tour_id=REFERENCE_TOUR_ID, d_max_m=self.mission.d_max_m,
-            nodes=nodes))
+            nodes=nodes), accept=usable)
         rep = flight.report
-        factor = self.mission.reference_factor
-        d_max_m = (self.mission.d_max_m if self.mission.d_max_m is not None
-                   else factor * rep.length_m)
+        d_max_m = d_max_of(rep)
         reference = ReferenceTour.from_dict(ReferenceTour(
             tour_id=REFERENCE_TOUR_ID, length_m=rep.length_m, duration_s=rep.duration_s,
             energy_j=total_energy_j(rep), d_max_m=float(d_max_m), reference_factor=factor,
@@ -260,7 +288,8 @@ class LearningDaemon:
                         nodes.as_dict(self.mission.node_ids)["nodes"])
         return nodes
 
-    def fly(self, make_setup: Callable[[NodeMap], TourSetup], *, accept_hardmax: bool = False
+    def fly(self, make_setup: Callable[[NodeMap], TourSetup], *, accept_hardmax: bool = False,
+            accept: Callable[[TourReport], None] | None = None
             ) -> tuple[FlightResult, int, TourSetup]:
         """Fly ``make_setup(node map)`` until one attempt completes; ``RunFailed`` after
         ``max_attempts``. Returns the flight, its attempt number and the setup it flew.
@@ -268,7 +297,8 @@ class LearningDaemon:
         After a failed attempt the vehicle may have restarted (or been replaced): the nodes
         are discovered again and the setup rebuilt on the new map before the next attempt.
         With ``accept_hardmax`` a tour aborted at d_hardmax completes the attempt (its
-        ``FlightResult`` holds the ABORTED report, ``ended_by`` "d_hardmax").
+        ``FlightResult`` holds the ABORTED report, ``ended_by`` "d_hardmax"). ``accept(report)``
+        may refuse a flown report with a ``LinkError`` (a fault like any other).
         """
         if self.nodes is None:
             self.nodes = self.discover_nodes()
@@ -286,14 +316,20 @@ class LearningDaemon:
                     self.nodes = step("node discovery", self.discover_nodes,
                                       named_already=True)
                     setup = make_setup(self.nodes)
-                return fly_tour(tap, setup, tour_timeout_s=self.settings.tour_timeout_s,
-                                wall_clock=self.wall_clock, watch=self._watch,
-                                components=self._components), attempt, setup
+                flight = fly_tour(tap, setup, tour_timeout_s=self.settings.tour_timeout_s,
+                                  wall_clock=self.wall_clock, watch=self._watch,
+                                  components=self._components,
+                                  flight_watch=self._flight_watch, bounds=self._bounds)
+                if accept is not None:
+                    accept(flight.report)
+                return flight, attempt, setup
             except LinkError as exc:  # TourAborted included
                 hardmax = isinstance(exc, TourAborted) and accept_hardmax
                 if hardmax and self._hit_hardmax(tap.report, setup.tour_id):
                     return tap.result(setup, wall_start_s, self.wall_clock()), attempt, setup
                 reasons.append(str(exc))
+                self.store.append_fault({"tour_id": setup.tour_id, "attempt": attempt,
+                                         "kind": type(exc).__name__, "reason": str(exc)})
                 log.error("tour %d attempt %d/%d aborted, nothing learned: %s", setup.tour_id,
                           attempt, self.settings.max_attempts, exc)
             if attempt < self.settings.max_attempts:
@@ -482,11 +518,11 @@ class _Tap:
         return self._vehicle.start_tour()
 
     def follow_tour(self, timeout_s: float, on_event: Callable[[Message], None] | None = None,
-                    *, tour_id: int | None = None) -> TourProgress:
-        return self._vehicle.follow_tour(timeout_s, on_event, tour_id=tour_id)
+                    *, tour_id: int | None = None, nonce: int | None = None) -> TourProgress:
+        return self._vehicle.follow_tour(timeout_s, on_event, tour_id=tour_id, nonce=nonce)
 
-    def fetch_report(self, tour_id: int) -> TourReport:
-        self.report = self._vehicle.fetch_report(tour_id)
+    def fetch_report(self, tour_id: int, *, nonce: int | None = None) -> TourReport:
+        self.report = self._vehicle.fetch_report(tour_id, nonce=nonce)
         return self.report
 
     def on_heartbeat(self, callback: Callable[[], None]) -> bool:
@@ -495,10 +531,17 @@ class _Tap:
     def on_report_node(self, callback: Callable[[FerryTourNode], None]) -> bool:
         return self._vehicle.on_report_node(callback)
 
+    def on_autopilot(self, callback: Callable[[Message], None]) -> bool:
+        return self._vehicle.on_autopilot(callback)
+
+    def drain(self) -> None:
+        self._vehicle.drain()
+
     def result(self, setup: TourSetup, wall_start_s: float, wall_end_s: float) -> FlightResult:
         """The aborted flight as a ``FlightResult`` (wall times around the whole attempt)."""
         assert self.report is not None
         return FlightResult(report=setup.nodes.in_mission_order(self.report),
                             pushed_node_params=dict(self.nodes),
-                            pushed_radio_params=dict(self.radio), wall_start_s=wall_start_s,
+                            pushed_radio_params=without_nonce(self.radio),
+                            wall_start_s=wall_start_s,
                             wall_end_s=wall_end_s, ended_by="d_hardmax")

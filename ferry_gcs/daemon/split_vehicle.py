@@ -61,12 +61,21 @@ class SplitVehicle:
         return self.autopilot.start_tour()
 
     def follow_tour(self, timeout_s: float, on_event: Callable[[Message], None] | None = None,
-                    *, tour_id: int | None = None) -> TourProgress:
+                    *, tour_id: int | None = None, nonce: int | None = None) -> TourProgress:
         # The report arrives on the field link, so the autopilot link ends on the last item.
         return self.autopilot.follow_tour(timeout_s, on_event, tour_id=None)
 
-    def fetch_report(self, tour_id: int) -> TourReport:
-        return self.field.fetch_report(tour_id)
+    def fetch_report(self, tour_id: int, *, nonce: int | None = None) -> TourReport:
+        return self.field.fetch_report(tour_id, nonce=nonce)
+
+    def drain(self) -> None:
+        """Both links."""
+        self.autopilot.drain()
+        self.field.drain()
+
+    def on_autopilot(self, callback: Callable[[Message], None]) -> bool:
+        """The autopilot's messages (on the autopilot link)."""
+        return self.autopilot.on_autopilot(callback)
 
     def on_heartbeat(self, callback: Callable[[], None]) -> bool:
         """The autopilot's heartbeats (on the autopilot link)."""

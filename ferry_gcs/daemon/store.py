@@ -8,6 +8,8 @@ Layout (DESIGN.md "The run folder")::
     RUN_DIR/reference.json    the Reference tour flown first (not a trial)
     RUN_DIR/trials.jsonl      one JSON object per completed trial, appended then fsync'd
     RUN_DIR/checkpoint.json   the agent state after the last trial, written tmp+fsync+rename
+    RUN_DIR/faults.jsonl      one line per failed attempt (tour id, attempt, kind, reason):
+                              implausible reports, replays and link faults, never learned
     RUN_DIR/traffic.tlog      every MAVLink packet both ways
     RUN_DIR/metrics.csv       one row per trial
     RUN_DIR/learning.png, trajectory.png
@@ -39,7 +41,7 @@ from ferry_gcs.config import MissionSpec, dump_mission
 from ferry_gcs.daemon.records import Checkpoint, ReferenceTour, TrialRecord
 from ferry_gcs.errors import ConfigError
 
-__all__ = ["ResumePoint", "RunStore", "atomic_write_text", "read_trials"]
+__all__ = ["ResumePoint", "RunStore", "atomic_write_text", "first_nan", "read_trials"]
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -51,6 +53,7 @@ SEEDS = "seeds.json"
 COMMAND = "command.txt"
 MISSION = "mission.yaml"
 TLOG = "traffic.tlog"
+FAULTS = "faults.jsonl"
 METRICS = "metrics.csv"
 
 
@@ -223,12 +226,28 @@ class RunStore:
             fh.flush()
             os.fsync(fh.fileno())
 
+    def append_fault(self, fault: Mapping[str, Any]) -> None:
+        """Append one failed attempt to faults.jsonl (why nothing was learned from it)."""
+        line = json.dumps(dict(fault), separators=(",", ":"), allow_nan=False) + "\n"
+        self.flush()
+        with open(self.file(FAULTS), "a", encoding="utf-8") as fh:
+            fh.write(line)
+            fh.flush()
+            os.fsync(fh.fileno())
+
     def write_checkpoint(self, checkpoint: Checkpoint, *, background: bool = False) -> None:
         """Replace checkpoint.json atomically; ``background``: return before it is on disk.
 
         The text is made now either way, so later changes of the agent state do not reach it.
+        A NaN anywhere in it is refused (``ValueError`` naming where: a bug, since reports are
+        checked before they are learned): a NaN θ would resume as NaN for good. Infinities
+        stay legal (Half-power's R_T is −inf).
         """
-        text = json.dumps(checkpoint.to_dict(), indent=1) + "\n"
+        data = checkpoint.to_dict()
+        where = first_nan(data)
+        if where is not None:
+            raise ValueError(f"{self.file(CHECKPOINT)}: refusing to write NaN at {where}")
+        text = json.dumps(data, indent=1) + "\n"
         self.flush()
         if background:
             self._write_in_background(self.file(CHECKPOINT), text)
@@ -280,6 +299,23 @@ def _typed(from_dict: Callable[[dict[str, Any]], T], data: dict[str, Any], path:
         raise ConfigError(f"{path}: not a {what} (no {exc})") from None
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{path}: {exc}") from None
+
+
+def first_nan(x: Any, path: str = "") -> str | None:
+    """The JSON path of the first NaN in ``x`` (dicts, lists, floats), or None."""
+    if isinstance(x, float):
+        return path or "." if x != x else None
+    if isinstance(x, Mapping):
+        items: Any = ((f"{path}.{k}", v) for k, v in x.items())
+    elif isinstance(x, list | tuple):
+        items = ((f"{path}[{i}]", v) for i, v in enumerate(x))
+    else:
+        return None
+    for sub, v in items:
+        found = first_nan(v, sub)
+        if found is not None:
+            return found
+    return None
 
 
 def _command_line(argv: Sequence[str]) -> str:

@@ -65,12 +65,24 @@ class Vehicle(Protocol):
         ...
 
     def follow_tour(self, timeout_s: float, on_event: Callable[[Message], None] | None = None,
-                    *, tour_id: int | None = None) -> TourProgress:
-        """Return once the tour's last item is reached (``LinkTimeout`` after ``timeout_s``)."""
+                    *, tour_id: int | None = None, nonce: int | None = None) -> TourProgress:
+        """Return once the tour's last item is reached (``LinkTimeout`` after ``timeout_s``);
+        a FERRY_TOUR_SUMMARY of ``tour_id`` carrying ``nonce`` may end it once the tour was
+        seen in progress and heading for its last item."""
         ...
 
-    def fetch_report(self, tour_id: int) -> TourReport:
-        """The radio's report of ``tour_id`` (nodes in radio order)."""
+    def fetch_report(self, tour_id: int, *, nonce: int | None = None) -> TourReport:
+        """The radio's report of ``tour_id`` (nodes in radio order), assembled only from
+        records carrying the attempt's ``nonce`` (None: any)."""
+        ...
+
+    def drain(self) -> None:
+        """Read what the links already hold, without waiting (the listeners see each)."""
+        ...
+
+    def on_autopilot(self, callback: Callable[[Message], None]) -> bool:
+        """Call ``callback(msg)`` on every message of the autopilot (the daemon's flight
+        watch); False when the vehicle has no link to hear one on."""
         ...
 
     def on_heartbeat(self, callback: Callable[[], None]) -> bool:

@@ -207,6 +207,7 @@ class Agent:
             return self._update(before, before, report, _Learned())
         assert before.pending is not None
         r = tour_reward(report, problem.d_max_m, rho=self.config.rho, phi=problem.node_weights)
+        _require_finite(report, r)
         run, metareward, scores = self._close_open_step(before, r)
         run = replace(run, trial=run.trial + 1, epoch_w=(*run.epoch_w, before.pending.grad_w),
                       epoch_p=(*run.epoch_p, tuple(tuple(n.eligibility) for n in report.nodes)),
@@ -416,3 +417,20 @@ def _jsonable(x: Any) -> Any:
     if isinstance(x, list | tuple):
         return [_jsonable(v) for v in x]
     return x
+
+
+def _require_finite(report: TourReport, reward: float) -> None:
+    # A non-finite reward, length or eligibility would turn θ into NaN for good (and eq. 7's
+    # max(0, NaN - d_max) is 0: a NaN length alone leaves the reward finite). The ground
+    # station refuses such reports before they get here (daemon.plausibility), so one arriving
+    # is a bug in the caller, not a fault of the vehicle: refuse it loudly, learn nothing.
+    bad = [f"node {j} eligibility {tuple(n.eligibility)!r}" for j, n in enumerate(report.nodes)
+           if not all(math.isfinite(e) for e in n.eligibility)]
+    if not math.isfinite(report.length_m):
+        bad.insert(0, f"length_m {report.length_m!r}")
+    if not math.isfinite(reward):
+        bad.insert(0, f"reward {reward!r} (length {report.length_m!r}, energies "
+                      f"{[n.energy_j for n in report.nodes]!r})")
+    if bad:
+        raise ValueError(f"tour {report.tour_id}: non-finite {bad[0]}: refusing to learn "
+                         "from it (reports must pass the plausibility check first)")

@@ -338,6 +338,8 @@ class FerryTourSummary(Message):
     d_max_m: float
     flags: int
     node_count: int
+    nonce: int = 0
+    """Extension: the attempt's nonce (radio params NONCE_HI·2^24 + NONCE_LO); 0 = none."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -356,6 +358,8 @@ class FerryTourNode(Message):
     req_bits: float
     eligibility_p_target: float
     eligibility_rt: float
+    nonce: int = 0
+    """Extension: the attempt's nonce, as in FERRY_TOUR_SUMMARY."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -2,7 +2,8 @@
 
 A component answers PARAM_SET by broadcasting PARAM_VALUE with the value it now holds, also
 when it refused the set (then the old value). So a set is confirmed when the echo equals the
-wanted value in REAL32, and refused when the echo differs: ``ParamRefused`` names the param.
+wanted value in REAL32, and refused when the echo differs: ``ParamRefused`` names the param. An
+echo whose ``param_type`` is not REAL32 is a ``ProtocolViolation``.
 ``ParamSetBatch`` sends every set at once and collects the echoes in any order, re-sending only
 the unconfirmed ones on a timeout (one round trip instead of one per param). Nothing counts as
 set until echoed; a param that must come last (the ferry radio's TOUR_ID) goes in a batch of its
@@ -90,6 +91,12 @@ class ParamSetBatch(Machine[dict[str, float]]):
         if name not in self._wanted or name in self._confirmed:
             return []
         wanted = self._wanted[name]
+        if msg.param_type != MAV_PARAM_TYPE_REAL32:
+            # Every ferry param is REAL32: an echo of another type is not our set confirmed
+            # (an INT32 echo's param_value holds the integer's bytes, not the value).
+            raise ProtocolViolation(f"param {name} on component {self.target.component}: "
+                                    f"echoed with param_type {msg.param_type}, not REAL32 "
+                                    f"({MAV_PARAM_TYPE_REAL32}): refused")
         if as_real32(msg.param_value) != as_real32(wanted):
             raise ParamRefused(name, self.target.component, wanted, msg.param_value)
         self._confirmed[name] = msg.param_value

@@ -2,9 +2,11 @@
 
 The ferry radio (component 191) sends the report when a tour ends and re-sends it every second
 and on request until it gets FERRY_TOUR_REPORT_ACK(tour_id). Records of other tours and
-duplicates are ignored; NODE records may arrive before their SUMMARY. A SUMMARY with
-node_count 0 and flags 0 means "unknown or unfinished tour": the machine keeps asking and, when
-the retries run out, says so in its ``LinkTimeout``.
+bit-identical duplicates (the re-sends) are ignored, a duplicate that differs is a
+``ProtocolViolation``; records carrying another nonce than the attempt's are never assembled
+(an earlier attempt's report, a replay); NODE records may arrive before their SUMMARY. A
+SUMMARY with node_count 0 and flags 0 means "unknown or unfinished tour": the machine keeps
+asking and, when the retries run out, says so in its ``LinkTimeout``.
 """
 
 from __future__ import annotations
@@ -50,6 +52,13 @@ def tour_report(summary: FerryTourSummary, nodes: dict[int, FerryTourNode]) -> T
         aborted=bool(summary.flags & FERRY_TOUR_FLAG_ABORTED))
 
 
+def _same_or_conflict(what: str, name: str, kept: Message, again: Message) -> None:
+    # A re-send repeats the record bit for bit; a record that changes its mind is a liar.
+    if again != kept:
+        raise ProtocolViolation(f"{what}: two different {name} records for one attempt "
+                                "(conflicting duplicate): refused")
+
+
 class TourReportCollect(Machine[TourReport]):
     """Request, assemble and ACK the report of one tour; ``result`` is its ``TourReport``.
 
@@ -58,16 +67,20 @@ class TourReportCollect(Machine[TourReport]):
 
     accepts = frozenset({FerryTourSummary, FerryTourNode})
 
-    def __init__(self, tour_id: int, *, target: Target = RADIO, gcs: Target = GCS,
-                 timeouts: Timeouts | None = None) -> None:
+    def __init__(self, tour_id: int, *, nonce: int | None = None, target: Target = RADIO,
+                 gcs: Target = GCS, timeouts: Timeouts | None = None) -> None:
         if not 0 <= tour_id <= 0xFFFFFFFF:
             raise ValueError(f"tour_id must fit uint32, got {tour_id}")
         super().__init__(target=target, gcs=gcs, timeouts=timeouts,
                          what=f"report of tour {tour_id}")
         self.tour_id = tour_id
+        self.nonce = nonce
+        """The attempt's nonce: records carrying another are not this attempt's (None: any)."""
         self.summary: FerryTourSummary | None = None
         self._nodes: dict[int, FerryTourNode] = {}
         self._not_ready = False
+        self.stale = 0
+        """Records of this tour id with another nonce (an earlier attempt's, or a replay)."""
 
     def start(self) -> list[Message]:
         """Send FERRY_TOUR_REPORT_REQUEST."""
@@ -80,15 +93,21 @@ class TourReportCollect(Machine[TourReport]):
         """Keep the first SUMMARY and each node's first NODE; ACK once all are in."""
         if self.done or not self.relevant(msg) or getattr(msg, "tour_id", None) != self.tour_id:
             return []
+        if isinstance(msg, FerryTourSummary) and msg.node_count == 0 and msg.flags == 0:
+            self._not_ready = True  # no progress: the retries keep counting down
+            return []
+        if self.nonce is not None and getattr(msg, "nonce", None) != self.nonce:
+            self.stale += 1  # not this attempt's record, however like it: never assembled
+            return []
         if isinstance(msg, FerryTourSummary):
-            if msg.node_count == 0 and msg.flags == 0:
-                self._not_ready = True  # no progress: the retries keep counting down
-                return []
             if self.summary is not None:
+                _same_or_conflict(self.what, "FERRY_TOUR_SUMMARY", self.summary, msg)
                 return []
             self.summary = msg
         elif isinstance(msg, FerryTourNode):
             if msg.node_index in self._nodes:
+                _same_or_conflict(self.what, f"FERRY_TOUR_NODE {msg.node_index}",
+                                  self._nodes[msg.node_index], msg)
                 return []
             if not 0 <= msg.node_index < msg.node_count:
                 raise self._error(ProtocolViolation, f"node_index {msg.node_index} outside "
@@ -113,6 +132,9 @@ class TourReportCollect(Machine[TourReport]):
         return self._finish(tour_report(summary, self._nodes), [ack])
 
     def _waiting_for(self) -> str:
+        if self.stale and self.summary is None:
+            return (f"{self.stale} records of it carried another nonce than this attempt's "
+                    "(an earlier attempt's report, or a replay): refused")
         if self._not_ready and self.summary is None:
             return "radio reports the tour unknown or unfinished"
         have = "no summary" if self.summary is None else (

@@ -174,6 +174,19 @@ class VehicleClient:
         self.link.add_listener(listener)
         return True
 
+    def on_autopilot(self, callback: Callable[[Message], None]) -> bool:
+        """Call ``callback(msg)`` on every message of the autopilot; True (it is registered)."""
+        def listener(msg: Message) -> None:
+            if from_target(msg, self.autopilot):
+                callback(msg)
+
+        self.link.add_listener(listener)
+        return True
+
+    def drain(self) -> None:
+        """Read the packets the link already holds (the listeners see each), no waiting."""
+        self.link.drain()
+
     def on_report_node(self, callback: Callable[[FerryTourNode], None]) -> bool:
         """Call ``callback(record)`` on every FERRY_TOUR_NODE of the ferry radio; True."""
         def listener(msg: Message) -> None:
@@ -428,6 +441,8 @@ class VehicleClient:
         ``start_tour`` puts it back in AUTO at the tour start.
         """
         self._set_mode(FlightMode.LOITER)
+        # The last HEARTBEAT (up to 1 s old) still says AUTO: it no longer tells how to start.
+        self.last_heartbeat = None
 
     def start_tour(self) -> str:
         """Start the uploaded tour; returns how (``mission_start`` or ``auto_arm``).
@@ -446,11 +461,12 @@ class VehicleClient:
         return "auto_arm"
 
     def follow_tour(self, timeout_s: float, on_event: Callable[[Message], None] | None = None,
-                    *, tour_id: int | None = None) -> TourProgress:
+                    *, tour_id: int | None = None, nonce: int | None = None) -> TourProgress:
         """Watch the tour until its last item is reached.
 
         Ends on MISSION_ITEM_REACHED(last), on MISSION_CURRENT(last, COMPLETE) after the tour
-        was seen in progress, or on a FERRY_TOUR_SUMMARY of ``tour_id``; events since
+        was seen in progress, or on a FERRY_TOUR_SUMMARY of ``tour_id`` (and ``nonce``) once
+        the tour was seen in progress and heading for its last item; events since
         ``start_tour`` count, also those that came in during the start commands. Raises
         ``LinkTimeout`` after ``timeout_s`` (the watchdog) and ``LinkError`` when the
         autopilot's HEARTBEAT stops for ``heartbeat_loss_s``.
@@ -459,7 +475,8 @@ class VehicleClient:
             raise ValueError("follow_tour needs an uploaded (or downloaded) tour mission")
         if self._flight_log is None:
             self._flight_log = []
-        watch = _TourWatch(last=self.mission_count - 1, tour_id=tour_id, on_event=on_event)
+        watch = _TourWatch(last=self.mission_count - 1, tour_id=tour_id, on_event=on_event,
+                           nonce=nonce)
         start_s = self._clock()
         seen = 0
         while True:
@@ -481,15 +498,27 @@ class VehicleClient:
             self.link.recv((MissionCurrent, MissionItemReached, FerryTourSummary),
                            min(_FOLLOW_POLL_S, timeout_s - elapsed_s))
 
-    def fetch_report(self, tour_id: int) -> TourReport:
-        """Assemble and acknowledge the report of ``tour_id``; request it if not all in yet."""
-        machine = TourReportCollect(tour_id, target=self.radio, timeouts=self.timeouts)
+    def fetch_report(self, tour_id: int, *, nonce: int | None = None) -> TourReport:
+        """Assemble and acknowledge the report of ``tour_id``; request it if not all in yet.
+
+        ``nonce``: the attempt's (radio params NONCE_HI/NONCE_LO); records carrying another
+        are not assembled. Records that came in before this link saw the tour flown (in
+        progress, then its last item) are dropped: a report cannot precede its flight.
+        """
+        machine = TourReportCollect(tour_id, nonce=nonce, target=self.radio,
+                                    timeouts=self.timeouts)
         if self._flight_log is not None:
             # The records the radio sent at the tour's end may still sit in the socket.
             self.link.drain()
         logged, self._flight_log = self._flight_log or [], None
+        early = _before_flown(logged, self.mission_count)
+        refused = sum(1 for m in logged[:early] if isinstance(m, FerryTourSummary | FerryTourNode)
+                      and m.tour_id == tour_id and getattr(m, "node_count", 1) > 0)
+        if refused:
+            log.warning("tour %d: %d of its report records came before the tour was seen "
+                        "flown: refused", tour_id, refused)
         ack: list[Message] = []
-        for msg in logged:
+        for msg in logged[early:]:
             if isinstance(msg, FerryTourSummary | FerryTourNode) and not machine.done:
                 ack += machine.on_message(msg)
         if machine.done:
@@ -502,13 +531,34 @@ class VehicleClient:
         return report
 
 
+def _before_flown(logged: Sequence[Message], mission_count: int | None) -> int:
+    """How many leading entries of a flight log precede the end of the tour (0: none to drop).
+
+    Only a log holding the autopilot's events can tell; the end is where ``_TourWatch``
+    would have ended ``follow_tour`` on items alone. A log without that end drops every
+    report record in it that precedes the autopilot's last event.
+    """
+    if not mission_count or mission_count < 3:
+        return 0
+    watch = _TourWatch(last=mission_count - 1, tour_id=None, on_event=None)
+    radio = Target(system=-1, component=-1)  # items only: no report may end the watch
+    last_event = 0
+    for i, msg in enumerate(logged):
+        if isinstance(msg, MissionCurrent | MissionItemReached):
+            last_event = i + 1
+            if watch.see(msg, radio):
+                return i + 1
+    return last_event
+
+
 class _TourWatch:
     """The end-of-tour rule of ``follow_tour``, fed one logged event at a time."""
 
     def __init__(self, *, last: int, tour_id: int | None,
-                 on_event: Callable[[Message], None] | None) -> None:
+                 on_event: Callable[[Message], None] | None, nonce: int | None = None) -> None:
         self.last = last
         self.tour_id = tour_id
+        self.nonce = nonce
         self.on_event = on_event
         self.reached: list[int] = []
         self.current = -1
@@ -517,8 +567,12 @@ class _TourWatch:
     def see(self, msg: Message, radio: Target) -> str:
         """How the tour ended (``tour_report``, ``item_reached``, ``mission_complete``) or ''."""
         if isinstance(msg, FerryTourSummary):
+            # The radio's word ends the tour only once the aircraft was seen in progress and
+            # heading for c (its ITEM_REACHED lost): a report cannot come before its flight.
             done = (from_target(msg, radio) and self.tour_id is not None
-                    and msg.tour_id == self.tour_id and msg.node_count > 0)
+                    and msg.tour_id == self.tour_id and msg.node_count > 0
+                    and (self.nonce is None or msg.nonce == self.nonce)
+                    and self._seen_active and self.current == self.last)
             return "tour_report" if done else ""
         if not isinstance(msg, MissionCurrent | MissionItemReached):
             return ""

@@ -2,9 +2,11 @@
 
 Parameters follow the wire contract: nodes hold their power policy (P_TARGET, RT_DB, SIGMA, PHI);
 the radio holds TOUR_ID, D_MAX_M, D_HARDMAX_M, OPPORTUNISTIC, NODE_COUNT (read-only), SERVEk (node
-served by the k-th NAV_LOITER_UNLIM) and REQj (node j−1's requirement [bit]). The tour report is
-delivered reliably: FERRY_TOUR_SUMMARY + one FERRY_TOUR_NODE per node at the end of a tour, again
-every ``resend_s`` and on FERRY_TOUR_REPORT_REQUEST, until FERRY_TOUR_REPORT_ACK(tour_id).
+served by the k-th NAV_LOITER_UNLIM), REQj (node j−1's requirement [bit]) and NONCE_HI/NONCE_LO
+(the GCS's 48-bit nonce for the attempt, echoed in every record of the tour's report). The tour
+report is delivered reliably: FERRY_TOUR_SUMMARY + one FERRY_TOUR_NODE per node at the end of a
+tour, again every ``resend_s`` and on FERRY_TOUR_REPORT_REQUEST, until
+FERRY_TOUR_REPORT_ACK(tour_id).
 
 Each node component also says who it is: MAV_CMD_REQUEST_MESSAGE(FERRY_NODE_INFO), addressed to
 it or broadcast, is answered with COMMAND_ACK and FERRY_NODE_INFO (the world's node id, its
@@ -153,6 +155,8 @@ def _radio_specs(world: World) -> list[ParamSpec]:
         ParamSpec(name="D_HARDMAX_M", default=0.0, lo=1e-9, allow_zero=True),
         ParamSpec(name="OPPORTUNISTIC", default=1.0, lo=0.0, hi=1.0, integer=True),
         ParamSpec(name="NODE_COUNT", default=float(n), read_only=True),
+        ParamSpec(name="NONCE_HI", default=0.0, lo=0.0, hi=_MAX_TOUR_ID, integer=True),
+        ParamSpec(name="NONCE_LO", default=0.0, lo=0.0, hi=_MAX_TOUR_ID, integer=True),
     ]
     specs += [ParamSpec(name=f"SERVE{k + 1}", default=float(k), lo=0.0, hi=float(n - 1),
                         integer=True) for k in range(n)]
@@ -183,6 +187,8 @@ class FerryRadio:
         self._clock = clock
         self._resend_s = resend_s
         self._reports: dict[int, RadioTourReport] = {}
+        self._nonces: dict[int, int] = {}
+        """tour_id -> the nonce (NONCE_HI·2^24 + NONCE_LO) its report echoes."""
         self._unacked: dict[int, float] = {}
         """tour_id -> wall time of the last send."""
 
@@ -211,6 +217,10 @@ class FerryRadio:
         """The id the next tour will carry."""
         return int(self.params["TOUR_ID"])
 
+    def nonce(self) -> int:
+        """The GCS's nonce for the next tour: NONCE_HI·2^24 + NONCE_LO (48 bits; 0 = none)."""
+        return int(self.params["NONCE_HI"]) << 24 | int(self.params["NONCE_LO"])
+
     def limit_m(self, name: str) -> float:
         """D_MAX_M or D_HARDMAX_M as a range [m]; 0 on the wire means none (inf)."""
         value = self.params[name]
@@ -228,6 +238,9 @@ class FerryRadio:
     def finish(self, report: RadioTourReport) -> list[Outgoing]:
         """A tour ended: keep its report, send it now and until it is acknowledged."""
         self._reports[report.tour_id] = report
+        # The report echoes the nonce the GCS set for this attempt (a retry of the tour gets a
+        # fresh one, so the earlier attempt's report cannot pass for this one's).
+        self._nonces[report.tour_id] = self.nonce()
         self._unacked[report.tour_id] = self._clock()
         return self._report_msgs(report.tour_id)
 
@@ -260,8 +273,9 @@ class FerryRadio:
         if report is None:
             return [_summary(tour_id, 0.0, 0.0, -1.0, 0, 0)]
         d_max = -1.0 if math.isinf(report.d_max_m) else report.d_max_m
+        nonce = self._nonces.get(tour_id, 0)
         out = [_summary(tour_id, report.length_m, report.duration_s, d_max, report.flags,
-                        len(report.nodes))]
+                        len(report.nodes), nonce)]
         for j, node in enumerate(report.nodes):
             out.append(Outgoing(name="ferry_tour_node", component=RADIO_COMPONENT, fields={
                 "target_system": 0, "target_component": 0, "tour_id": tour_id,
@@ -269,12 +283,13 @@ class FerryRadio:
                 "node_component": node_component(j), "energy_j": node.energy_j,
                 "delivered_bits": node.delivered_bits, "req_bits": node.req_bits,
                 "eligibility_p_target": node.eligibility_p_target,
-                "eligibility_rt": node.eligibility_rt}))
+                "eligibility_rt": node.eligibility_rt, "nonce": nonce}))
         return out
 
 
 def _summary(tour_id: int, length_m: float, duration_s: float, d_max_m: float, flags: int,
-             count: int) -> Outgoing:
+             count: int, nonce: int = 0) -> Outgoing:
     return Outgoing(name="ferry_tour_summary", component=RADIO_COMPONENT, fields={
         "target_system": 0, "target_component": 0, "tour_id": tour_id, "length_m": length_m,
-        "duration_s": duration_s, "d_max_m": d_max_m, "flags": flags, "node_count": count})
+        "duration_s": duration_s, "d_max_m": d_max_m, "flags": flags, "node_count": count,
+        "nonce": nonce})

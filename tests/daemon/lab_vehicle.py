@@ -81,6 +81,12 @@ class LabVehicle:
     def on_heartbeat(self, callback: Callable[[], None]) -> bool:
         return False
 
+    def on_autopilot(self, callback: Callable[[Message], None]) -> bool:
+        return False  # no autopilot link: the flight is not watched (values checks only)
+
+    def drain(self) -> None:
+        return None
+
     def on_report_node(self, callback: Callable[[FerryTourNode], None]) -> bool:
         def listener(msg: Message) -> None:
             if isinstance(msg, FerryTourNode) and from_target(msg, self.radio):
@@ -136,7 +142,7 @@ class LabVehicle:
                         d_hardmax_m=hard)
 
     def follow_tour(self, timeout_s: float, on_event: Any = None, *,
-                    tour_id: int | None = None) -> TourProgress:
+                    tour_id: int | None = None, nonce: int | None = None) -> TourProgress:
         self._fault("follow")
         tour = int(self.radio_params["TOUR_ID"])
         rng = np.random.default_rng([self.seed, tour])
@@ -155,7 +161,7 @@ class LabVehicle:
         return TourProgress(reached=tuple(range(1, last + 1)), last_seq=last,
                             ended_by="item_reached", duration_s=out.duration_s)
 
-    def fetch_report(self, tour_id: int) -> TourReport:
+    def fetch_report(self, tour_id: int, *, nonce: int | None = None) -> TourReport:
         self._fault("report")
         if self._report is None or self._report.tour_id != tour_id:
             raise LinkError(f"no report for tour {tour_id}")

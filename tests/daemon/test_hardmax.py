@@ -123,8 +123,8 @@ def test_resume_across_aborted_trials(tmp_path: Path, short_mission: MissionSpec
 class _ShortAbortVehicle(LabVehicle):
     """Reports tour 3's first attempt ABORTED well short of d_hardmax (an RTL: a fault)."""
 
-    def fetch_report(self, tour_id: int) -> TourReport:
-        report = super().fetch_report(tour_id)
+    def fetch_report(self, tour_id: int, *, nonce: int | None = None) -> TourReport:
+        report = super().fetch_report(tour_id, nonce=nonce)
         if tour_id == 3 and self.attempts[3] == 1:
             return dataclasses.replace(report, aborted=True, length_m=30.0)
         return report

@@ -13,6 +13,7 @@ The five-node world lists n1..n5 (components 25..29); the missions here list the
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from pathlib import Path
 from typing import Any
@@ -216,3 +217,20 @@ def test_a_folder_holding_a_run_is_refused_before_any_link(tmp_path: Path,
     with pytest.raises(ConfigError, match=r"run folder already holds a run \(use --resume\)$"):
         _NewRun(RunStore(tmp_path / "run"), mission=reversed_mission, command=["t"],
                 seeds={"gcs": 1})
+
+
+def test_a_conflicting_duplicate_of_the_attempt_is_refused_even_after_assembly() -> None:
+    link = ListenerLink()
+    check = ReportComponents(VehicleClient(link))  # type: ignore[arg-type]
+    nodes = NodeMap(components=(25, 26), radio_index=(0, 1), by_id=True)
+    honest = _node(7, 0, 25)
+    link.deliver(honest)
+    link.deliver(honest)  # a re-send, bit for bit
+    # An earlier attempt's record (another nonce) with other values is not this attempt's.
+    link.deliver(dataclasses.replace(honest, nonce=5, energy_j=9.0))
+    check.check(7, nodes, ("a", "b"), nonce=0)
+    link.deliver(dataclasses.replace(honest, energy_j=2.0))
+    with pytest.raises(LinkError, match=r"^tour report: two different FERRY_TOUR_NODE 0 records "
+                                        r"for one attempt \(conflicting duplicate\): refused$"):
+        check.check(7, nodes, ("a", "b"), nonce=0)
+    check.check(7, nodes, ("a", "b"), nonce=5)  # the other attempt's records agree

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from ferry_gcs.errors import LinkTimeout
+from ferry_gcs.errors import LinkTimeout, ProtocolViolation
 from ferry_gcs.mavlink.machine import Timeouts
 from ferry_gcs.mavlink.messages import ParamSet, ParamValue, Target
 from ferry_gcs.mavlink.params import ParamRefused, ParamSetBatch, as_real32
@@ -82,3 +82,15 @@ def test_empty_batch_is_done_at_once_and_bad_values_are_refused_up_front() -> No
         ParamSetBatch({"PHI": float("nan")}, target=NODE)
     with pytest.raises(ValueError, match=r"1..16 ASCII"):
         ParamSetBatch({"A_NAME_LONGER_THAN_16": 1.0}, target=NODE)
+
+
+def test_an_echo_of_another_param_type_is_refused() -> None:
+    # An INT32 (6) echo: its param_value carries the integer's bytes, not our REAL32 value.
+    machine = ParamSetBatch({"TOUR_ID": 7.0}, target=Target(system=1, component=191))
+    machine.start()
+    int32_echo = vmsg(ParamValue, src=(1, 191), param_id="TOUR_ID", param_value=7.0,
+                      param_type=6, param_count=1, param_index=0)
+    with pytest.raises(ProtocolViolation, match=r"param TOUR_ID on component 191: echoed with "
+                                                r"param_type 6, not REAL32 \(9\): refused"):
+        machine.on_message(int32_echo)
+    assert not machine.done

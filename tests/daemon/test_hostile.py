@@ -1,0 +1,150 @@
+"""A vehicle that lies once per tour, over real UDP loopback: nothing it says wrong is learned.
+
+``ferry-gcs run --connect`` (a subprocess, as an operator runs it) flies the shipped single-node
+mission against the real ``ferry-sitl serve`` behind ``HostileProxy``, which tells one lie on
+the first attempt of every tour (the Reference included): NaN / inf / negative / absurd values,
+an earlier report relabelled and sent as the tour starts, a conflicting duplicate node record
+followed, on the retry, by a bit-identical re-send of that first attempt, an INT32-typed param
+echo, silence, a garbage flood. The same mission through an honest proxy is the yardstick:
+every trial record (but wall times and attempt counts) is the same, no traceback is printed,
+the run ends within its timeouts, and the run folder then resumes against an honest vehicle.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from ferry_gcs.daemon.sitl_process import free_udp_port
+from ferry_gcs.daemon.tour_setup import REFERENCE_TOUR_ID
+from ferry_gcs.replay import replay_run
+from tests.daemon.conftest import MISSION_PATH, WORLD_PATH
+from tests.daemon.hostile_proxy import HostileProxy
+from tests.sitl.conftest import ROOT, stop
+
+pytestmark = pytest.mark.integration
+
+SEED = 3
+SCRIPT = {
+    (REFERENCE_TOUR_ID, 1): "absurd_length",
+    (0, 1): "nan_energy",
+    (1, 1): "relabel_early",
+    (2, 1): "inf_length",
+    (3, 1): "negative_energy",
+    (4, 1): "conflicting_node",
+    (4, 2): "replay_previous_attempt",
+    (5, 1): "nan_eligibility",
+    (6, 1): "int32_echo",
+    (7, 1): "negative_duration",
+    (8, 1): "silence",
+    (9, 1): "garbage_flood",
+}
+TRIALS = 10
+RUN_BOUND_S = 300.0
+"""No hang: the whole lying run (its faults' timeouts included) ends well within this [s]."""
+
+
+def _start_sitl(port: int, log_path: Path) -> subprocess.Popen[str]:
+    # stderr to a file (a long run's warnings must not fill a pipe nobody reads); ready once
+    # its one "listening" line is there. The bound is generous: the machine may be busy.
+    with open(log_path, "w") as log:
+        proc = subprocess.Popen([sys.executable, "-m", "sitl_sim", "serve", str(WORLD_PATH),
+                                 "--link", f"udpout:127.0.0.1:{port}", "--speedup", "max",
+                                 "--seed", str(SEED)], cwd=ROOT, stderr=log,
+                                stdout=subprocess.DEVNULL, text=True)
+    end_s = time.monotonic() + 120.0
+    while "listening" not in log_path.read_text() and time.monotonic() < end_s:
+        assert proc.poll() is None, log_path.read_text()
+        time.sleep(0.05)
+    return proc
+
+
+def _fly(out: Path, script: dict[tuple[int, int], str], *extra: str, trials: int = TRIALS
+         ) -> tuple[int, str, HostileProxy, float]:
+    gcs_port = free_udp_port()
+    proxy = HostileProxy(gcs_port=gcs_port, script=script)
+    proxy.start()
+    sitl = _start_sitl(proxy.sitl_port, out.parent / f"{out.name}.sitl.log")
+    start_s = time.monotonic()
+    try:
+        gcs = subprocess.run(
+            [sys.executable, "-m", "ferry_gcs.cli", "run", str(MISSION_PATH), "--connect",
+             f"udpin:127.0.0.1:{gcs_port}", "--algorithm", "pgrl", "--trials", str(trials),
+             "--out", str(out), "--seed", str(SEED), "--quiet", *extra],
+            capture_output=True, text=True, timeout=RUN_BOUND_S)
+    finally:
+        stop(sitl)
+        proxy.stop()
+    return gcs.returncode, gcs.stderr, proxy, time.monotonic() - start_s
+
+
+def _stable(rec: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in rec.items() if k not in ("wall_s", "attempts")} | {
+        "summary": {k: v for k, v in rec["summary"].items() if k != "attempts"}}
+
+
+def _trials(out: Path) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
+
+
+def _numbers(x: Any) -> list[float]:
+    if isinstance(x, float):
+        return [x]
+    if isinstance(x, dict):
+        return [v for value in x.values() for v in _numbers(value)]
+    if isinstance(x, list):
+        return [v for value in x for v in _numbers(value)]
+    return []
+
+
+def test_no_lie_is_learned_and_the_run_resumes_honestly(tmp_path: Path) -> None:
+    code, err, _, _ = _fly(tmp_path / "honest", {})
+    assert code == 0, err
+    honest = _trials(tmp_path / "honest")
+
+    code, err, proxy, took_s = _fly(tmp_path / "lied", SCRIPT)
+    assert code == 0, err
+    assert "Traceback" not in err
+    assert took_s < RUN_BOUND_S
+    assert sorted(proxy.told) == sorted((*k, v) for k, v in SCRIPT.items())
+    lied = _trials(tmp_path / "lied")
+    assert [_stable(r) for r in lied] == [_stable(r) for r in honest]
+    # Refused on attempt 1 and flown again: all but the early relabel (dropped, the honest
+    # report taken in the same attempt), the garbage (nothing to refuse) and the conflict
+    # (retried, then its bit-identical replay ignored on attempt 2).
+    assert {r["trial"]: r["attempts"] for r in lied} == {
+        0: 2, 1: 1, 2: 2, 3: 2, 4: 2, 5: 2, 6: 2, 7: 2, 8: 2, 9: 1}
+    ref = json.loads((tmp_path / "lied" / "reference.json").read_text())
+    honest_ref = json.loads((tmp_path / "honest" / "reference.json").read_text())
+    assert ref["attempts"] == 2
+    assert ref["d_max_m"] == honest_ref["d_max_m"] == 2 * ref["length_m"]
+    assert all(math.isfinite(v) and abs(v) < 1e6
+               for r in lied for v in _numbers(r["report"]) + _numbers(r["update"])
+               if v is not None)
+    faults = [json.loads(line) for line in
+              (tmp_path / "lied" / "faults.jsonl").read_text().splitlines()]
+    why = {f["tour_id"]: f["reason"] for f in faults}
+    assert "farther than the aircraft can fly" in why[REFERENCE_TOUR_ID]
+    assert "node 0 energy_j nan is not a finite number" in why[0]
+    assert "length_m inf is not a finite number" in why[2]
+    assert "energy_j" in why[3] and "is negative" in why[3]
+    assert "conflicting duplicate" in why[4]
+    assert "node 0 eligibility[0] nan is not a finite number" in why[5]
+    assert "echoed with param_type 6, not REAL32 (9)" in why[6]
+    assert "duration_s -1.0 is not positive" in why[7]
+    assert "report of tour 8" in why[8]
+    assert set(why) == {REFERENCE_TOUR_ID, 0, 2, 3, 4, 5, 6, 7, 8}
+
+    # The lied-to run folder resumes against an honest vehicle and replays exactly.
+    code, err, _, _ = _fly(tmp_path / "lied", {}, "--resume", trials=TRIALS + 2)
+    assert code == 0, err
+    resumed = _trials(tmp_path / "lied")
+    assert len(resumed) == TRIALS + 2
+    assert replay_run(tmp_path / "lied").ok
