@@ -21,6 +21,7 @@ from ferry_gcs.daemon.export import (
     wpl_text,
 )
 from ferry_gcs.daemon.store import MISSION, RunStore
+from ferry_gcs.errors import ConfigError
 
 HELP = ("write the latest learned tour of a run: mission (QGC WPL 110, QGroundControl .plan) "
         "or map (GeoJSON, KML)")
@@ -34,13 +35,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    out: Path = args.out
+    if out.is_dir():
+        raise ConfigError(f"--out {out}: is a directory; give the file to write")
+    if not out.parent.is_dir():
+        raise ConfigError(f"--out {out}: directory {out.parent} does not exist")
     store = RunStore(args.run_dir)
     if args.format in ("geojson", "kml"):
         from ferry_gcs.daemon.maps import geojson_text, kml_text, run_features
 
         features = run_features(store)
         text = (geojson_text if args.format == "geojson" else kml_text)(features)
-        args.out.write_text(text, encoding="utf-8")
+        _write(out, text)
         kinds = sorted({f["properties"]["kind"] for f in features["features"]})
         print(f"{args.out}: {len(features['features'])} features ({', '.join(kinds)})")
         return 0
@@ -52,7 +58,14 @@ def main(args: argparse.Namespace) -> int:
                          cruise_speed_mps=learned.cruise_speed_mps,
                          fence=plan_fence(load_mission(store.file(MISSION))),
                          vehicle=vehicle_identity(store))
-    args.out.write_text(text, encoding="utf-8")
+    _write(out, text)
     print(f"{args.out}: {len(learned.items) - 1} items ({learned.source})")
     print(f"ferry-gcs: warning: {LOITER_WARNING}", file=sys.stderr)
     return 0
+
+
+def _write(out: Path, text: str) -> None:
+    try:
+        out.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot write it ({exc.strerror})") from None

@@ -11,12 +11,15 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ferry_dialect.connection import connection_problem
 from ferry_gcs.config import MissionSpec, load_mission
+from ferry_gcs.config.home import home_problem
 from ferry_gcs.daemon.exploit import learned_policy
 from ferry_gcs.daemon.records import ReferenceTour, TrialRecord, TrialSummary
 from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon
@@ -28,6 +31,7 @@ from ferry_gcs.errors import ConfigError, LinkError, NodeMapError
 from ferry_gcs.mavlink import commands
 from ferry_gcs.mavlink.link import DEFAULT_BAUD, MavLink, read_signing_key
 from ferry_gcs.mavlink.machine import Timeouts
+from ferry_gcs.mavlink.messages import HomePosition, Message, from_target
 from ferry_gcs.mavlink.vehicle import VehicleClient
 
 __all__ = ["RunOptions", "RunOutcome", "draw_plots", "run_session"]
@@ -235,6 +239,11 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
                 before_attempt: Callable[[int, int], None] | None = None,
                 on_sitl: Callable[[BundledSitl | None], None] | None = None) -> RunOutcome:
     """Open (or resume) the run folder, connect, fly the remaining trials, draw the plots."""
+    for flag, url in (("--connect", opts.connect), ("--field-connect", opts.field_connect)):
+        # Checked before anything opens: a typo is one line and exit 2, not a traceback.
+        problem = None if url is None else connection_problem(url)
+        if problem is not None:
+            raise ConfigError(f"{flag}: {problem}")
     mission, store, point, seeds, mission_file, new = _open_store(opts)
     settings = DaemonSettings(algorithm=str(seeds["algorithm"]), trials=opts.trials,
                               seed=int(seeds["gcs"]), max_attempts=opts.max_attempts,
@@ -249,6 +258,7 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
             if on_sitl is not None:
                 on_sitl(sitl)
             vehicle.wait_vehicle(opts.connect_timeout_s)
+            _check_home(vehicle, mission, mission_file)
             _request_position_stream(vehicle, opts.position_interval_s)
             daemon = LearningDaemon(mission, store, vehicle, settings, on_trial=on_trial,
                                     before_attempt=before_attempt,
@@ -263,6 +273,43 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
     draw_plots(store, mission, trials, daemon.reference)
     return RunOutcome(trials=trials, reference=daemon.reference, d_max_m=daemon.d_max_m,
                       store=store)
+
+
+HOME_WAIT_S = 5.0
+"""How long a session waits for the vehicle's HOME_POSITION [s] (the SITL streams it every 5 s)."""
+HOME_POSITION = 242
+
+
+def _check_home(vehicle: VehicleClient | SplitVehicle, mission: MissionSpec,
+                mission_file: Path) -> None:
+    """``ConfigError`` (exit 2, both positions and the distance) when the vehicle's home is
+    far from the mission's origin (``config.home``); a vehicle that reports no home within
+    ``HOME_WAIT_S`` is flown with one warning."""
+    client = vehicle.autopilot if isinstance(vehicle, SplitVehicle) else vehicle
+    homes: list[HomePosition] = []
+
+    def listener(msg: Message) -> None:
+        if isinstance(msg, HomePosition) and from_target(msg, client.autopilot):
+            homes.append(msg)
+
+    client.link.add_listener(listener)
+    try:
+        client.link.run(commands.request_message(HOME_POSITION, target=client.autopilot,
+                                                 timeouts=client.timeouts), timeout_s=10.0)
+    except LinkError:
+        pass  # not every autopilot answers the request; it may still stream HOME_POSITION
+    end_s = time.monotonic() + HOME_WAIT_S
+    while not homes and (left_s := end_s - time.monotonic()) > 0:
+        client.link.recv((HomePosition,), left_s)
+    if not homes:
+        log.warning("the vehicle sent no HOME_POSITION within %.0f s: its home is not checked "
+                    "against the mission's origin", HOME_WAIT_S)
+        return
+    home = homes[-1]
+    problem = home_problem(mission, home.latitude * 1e-7, home.longitude * 1e-7,
+                           where=str(mission_file))
+    if problem is not None:
+        raise ConfigError(problem)
 
 
 POSITION_FALLBACK_S = 0.25

@@ -15,6 +15,7 @@ unpickle the job specs).
 
 from __future__ import annotations
 
+import re
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -38,6 +39,8 @@ __all__ = [
 
 LOCAL_PREFIX = "local:"
 _CONNECT_TIMEOUT_S = 30
+_SCHEDULER = re.compile(r"(tcp|tls)://[A-Za-z0-9_.\-\[\]:]+:\d{1,5}")
+"""A dask scheduler address as ``Client`` takes it."""
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -48,6 +51,9 @@ def local_workers(address: str) -> int | None:
     if not address.startswith(LOCAL_PREFIX):
         if not address.strip():
             raise ConfigError("--cluster: empty address; give local:N or tcp://HOST:PORT")
+        if _SCHEDULER.fullmatch(address) is None:
+            raise ConfigError(f"--cluster: {address!r}: expected local:N (N workers here) or a "
+                              "scheduler address tcp://HOST:PORT (or tls://HOST:PORT)")
         return None
     text = address[len(LOCAL_PREFIX):]
     if not text.isdigit() or int(text) < 1:
@@ -75,7 +81,11 @@ def _client(address: str) -> Iterator[Client]:
     client = None
     try:
         if n is None:
-            client = Client(address, timeout=_CONNECT_TIMEOUT_S)
+            try:
+                client = Client(address, timeout=_CONNECT_TIMEOUT_S)
+            except (OSError, TimeoutError) as exc:
+                raise ConfigError(f"--cluster: {address!r}: no scheduler answered within "
+                                  f"{_CONNECT_TIMEOUT_S} s ({type(exc).__name__})") from None
         else:
             cluster = local_cluster(n)
             client = Client(cluster, timeout=_CONNECT_TIMEOUT_S)

@@ -25,6 +25,7 @@ from types import TracebackType
 from typing import Any, BinaryIO, TypeVar
 
 import ferry_dialect
+from ferry_dialect.connection import connection_problem
 from ferry_gcs.errors import ConfigError, LinkTimeout
 from ferry_gcs.mavlink.convert import from_pymavlink, to_pymavlink
 from ferry_gcs.mavlink.machine import Machine
@@ -88,9 +89,15 @@ class MavLink:
         self._last_heartbeat_s: dict[tuple[int, int], float] = {}
         self._listeners: list[Callable[[Message], None]] = []
         self._tlog: BinaryIO | None = open(tlog_path, "wb") if tlog_path else None
-        self._conn: Any = mavutil.mavlink_connection(
-            url, dialect=ferry_dialect.DIALECT, source_system=source_system,
-            source_component=source_component, baud=baud)
+        problem = connection_problem(url)
+        if problem is not None:
+            raise ConfigError(f"connection {problem}")
+        try:
+            self._conn: Any = mavutil.mavlink_connection(
+                url, dialect=ferry_dialect.DIALECT, source_system=source_system,
+                source_component=source_component, baud=baud)
+        except (OSError, ValueError) as exc:  # serial.SerialException is an OSError
+            raise ConfigError(f"connection {url!r}: cannot open it: {exc}") from None
         self._conn.mav.set_send_callback(self._log_sent)
         if signing_key is not None:
             self.setup_signing(signing_key)

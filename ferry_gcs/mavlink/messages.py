@@ -23,6 +23,7 @@ __all__ = [
     "FerryTourSummary",
     "GlobalPositionInt",
     "Heartbeat",
+    "HomePosition",
     "Message",
     "MissionAck",
     "MissionClearAll",
@@ -312,6 +313,16 @@ class GlobalPositionInt(Message):
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class HomePosition(Message):
+    """HOME_POSITION (242): the vehicle's home, latitude/longitude [degE7], altitude [mm]."""
+
+    NAME: ClassVar[str] = "HOME_POSITION"
+    latitude: int
+    longitude: int
+    altitude: int
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class Attitude(Message):
     """ATTITUDE (30): roll/pitch/yaw [rad] and their rates [rad/s]."""
 
@@ -402,7 +413,7 @@ BY_NAME: dict[str, type[Message]] = {
         MissionItemInt, MissionAck, MissionRequestList, MissionClearAll, MissionCurrent,
         MissionItemReached,
         ParamSet, ParamValue, ParamRequestRead, ParamRequestList, CommandLong, CommandAck,
-        SetMode, GlobalPositionInt, Attitude, FerryTourSummary, FerryTourNode,
+        SetMode, GlobalPositionInt, HomePosition, Attitude, FerryTourSummary, FerryTourNode,
         FerryTourReportRequest, FerryTourReportAck, FerryNodeInfo,
     )
 }

@@ -20,6 +20,8 @@ ferry_dialect.install()
 from pymavlink import mavutil  # noqa: E402  (MAVLINK20 must be set by ferry_dialect first)
 from pymavlink.dialects.v20 import ferry  # noqa: E402
 
+from ferry_dialect.connection import connection_problem  # noqa: E402
+from sitl_sim import SimInputError  # noqa: E402
 from sitl_sim.vehicle.outgoing import Outgoing  # noqa: E402
 
 __all__ = ["Link", "read_signing_key"]
@@ -75,9 +77,15 @@ class Link:
                  loss: float = 0.0, signing_key: bytes | None = None,
                  baud: int = DEFAULT_BAUD) -> None:
         self.url = url
-        self.conn = mavutil.mavlink_connection(url, dialect=ferry_dialect.DIALECT,
-                                               source_system=SYSTEM_ID, source_component=1,
-                                               autoreconnect=True, baud=baud)
+        problem = connection_problem(url)
+        if problem is not None:
+            raise SimInputError(f"connection {problem}")
+        try:
+            self.conn = mavutil.mavlink_connection(url, dialect=ferry_dialect.DIALECT,
+                                                   source_system=SYSTEM_ID, source_component=1,
+                                                   autoreconnect=True, baud=baud)
+        except (OSError, ValueError) as exc:  # serial.SerialException is an OSError
+            raise SimInputError(f"connection {url!r}: cannot open it: {exc}") from None
         self._rng = rng
         self._loss = loss
         writer = _LossyWriter(self.conn, rng, loss)

@@ -116,11 +116,12 @@ def test_no_lie_is_learned_and_the_run_resumes_honestly(tmp_path: Path) -> None:
     assert sorted(proxy.told) == sorted((*k, v) for k, v in SCRIPT.items())
     lied = _trials(tmp_path / "lied")
     assert [_stable(r) for r in lied] == [_stable(r) for r in honest]
-    # Refused on attempt 1 and flown again: all but the early relabel (dropped, the honest
-    # report taken in the same attempt), the garbage (nothing to refuse) and the conflict
-    # (retried, then its bit-identical replay ignored on attempt 2).
+    # Refused on attempt 1 and flown again: all but the garbage (nothing to refuse). The early
+    # relabelled report is not assembled (it came before the flight), and the honest report
+    # that follows it disagrees with it: a conflicting duplicate, refused. Tour 4's retry
+    # ignores the bit-identical replay of its first attempt (another nonce).
     assert {r["trial"]: r["attempts"] for r in lied} == {
-        0: 2, 1: 1, 2: 2, 3: 2, 4: 2, 5: 2, 6: 2, 7: 2, 8: 2, 9: 1}
+        0: 2, 1: 2, 2: 2, 3: 2, 4: 2, 5: 2, 6: 2, 7: 2, 8: 2, 9: 1}
     ref = json.loads((tmp_path / "lied" / "reference.json").read_text())
     honest_ref = json.loads((tmp_path / "honest" / "reference.json").read_text())
     assert ref["attempts"] == 2
@@ -133,6 +134,7 @@ def test_no_lie_is_learned_and_the_run_resumes_honestly(tmp_path: Path) -> None:
     why = {f["tour_id"]: f["reason"] for f in faults}
     assert "farther than the aircraft can fly" in why[REFERENCE_TOUR_ID]
     assert "node 0 energy_j nan is not a finite number" in why[0]
+    assert "conflicting duplicate" in why[1]
     assert "length_m inf is not a finite number" in why[2]
     assert "energy_j" in why[3] and "is negative" in why[3]
     assert "conflicting duplicate" in why[4]
@@ -140,7 +142,7 @@ def test_no_lie_is_learned_and_the_run_resumes_honestly(tmp_path: Path) -> None:
     assert "echoed with param_type 6, not REAL32 (9)" in why[6]
     assert "duration_s -1.0 is not positive" in why[7]
     assert "report of tour 8" in why[8]
-    assert set(why) == {REFERENCE_TOUR_ID, 0, 2, 3, 4, 5, 6, 7, 8}
+    assert set(why) == {REFERENCE_TOUR_ID, 0, 1, 2, 3, 4, 5, 6, 7, 8}
 
     # The lied-to run folder resumes against an honest vehicle and replays exactly.
     code, err, _, _ = _fly(tmp_path / "lied", {}, "--resume", trials=TRIALS + 2)
