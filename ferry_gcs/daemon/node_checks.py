@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 from ferry_gcs.config import MissionSpec
 from ferry_gcs.daemon.tour_setup import NodeMap
 from ferry_gcs.errors import LinkError
-from ferry_gcs.mavlink.messages import FerryTourNode
+from ferry_gcs.mavlink.messages import FerryTourNode, same_record
 from ferry_gcs.mavlink.nodes import NodeDirectory
 from ferry_gcs.mavlink.params import as_real32
 
@@ -51,7 +51,7 @@ class ReportComponents:
     def _on_record(self, msg: FerryTourNode) -> None:
         self._seen.setdefault((msg.tour_id, msg.node_index), set()).add(msg.node_component)
         key = (msg.tour_id, msg.nonce, msg.node_index)
-        if self._records.setdefault(key, msg) != msg:
+        if not same_record(self._records.setdefault(key, msg), msg):
             self._conflicts.add(key)
 
     def reset(self) -> None:

@@ -44,6 +44,7 @@ __all__ = [
     "Target",
     "addressed_to",
     "from_target",
+    "same_record",
     "wire_fields",
 ]
 
@@ -418,6 +419,18 @@ BY_NAME: dict[str, type[Message]] = {
     )
 }
 """MAVLink message name -> record class, for the conversion at the edge."""
+
+
+def same_record(a: Message, b: Message) -> bool:
+    """``a`` and ``b`` carry the same values (a re-send): as ``==``, but a NaN equals a NaN
+    (a NaN re-sent is the same record, not a conflicting one)."""
+    if type(a) is not type(b):
+        return False
+    for name in (f.name for f in fields(a)):
+        x, y = getattr(a, name), getattr(b, name)
+        if x != y and not (isinstance(x, float) and isinstance(y, float) and x != x and y != y):
+            return False
+    return True
 
 
 def wire_fields(msg: Message) -> dict[str, object]:

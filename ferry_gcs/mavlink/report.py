@@ -21,6 +21,7 @@ from ferry_gcs.mavlink.messages import (
     FerryTourSummary,
     Message,
     Target,
+    same_record,
 )
 
 __all__ = [
@@ -54,7 +55,7 @@ def tour_report(summary: FerryTourSummary, nodes: dict[int, FerryTourNode]) -> T
 
 def _same_or_conflict(what: str, name: str, kept: Message, again: Message) -> None:
     # A re-send repeats the record bit for bit; a record that changes its mind is a liar.
-    if again != kept:
+    if not same_record(again, kept):
         raise ProtocolViolation(f"{what}: two different {name} records for one attempt "
                                 "(conflicting duplicate): refused")
 

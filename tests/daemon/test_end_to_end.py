@@ -151,6 +151,14 @@ def _logged(out: Path) -> int:
     return path.read_bytes().count(b"\n") if path.exists() else 0
 
 
+def _wait_bound_s(baseline: RunStore, n: int) -> float:
+    """How long n trials may take here: 30 s of start-up plus 10x what the baseline run (the
+    same machine, just before) took per trial: a busy machine stretches both alike."""
+    trials = baseline.trials()
+    per_trial_s = (trials[-1].wall_s[1] - trials[0].wall_s[0]) / len(trials)
+    return 30.0 + 10.0 * n * per_trial_s
+
+
 def test_gcs_sigkilled_three_times_resumes_to_the_same_state(baseline: RunStore,
                                                              tmp_path: Path) -> None:
     out = tmp_path / "killed"
@@ -163,7 +171,7 @@ def test_gcs_sigkilled_three_times_resumes_to_the_same_state(baseline: RunStore,
     for k, (n, wait_s) in enumerate(zip(after, extra_s, strict=True)):
         proc = _gcs(out, *(["--resume"] if k else []))
         try:
-            deadline_s = time.monotonic() + 30
+            deadline_s = time.monotonic() + _wait_bound_s(baseline, n)
             while _logged(out) < n and proc.poll() is None and time.monotonic() < deadline_s:
                 time.sleep(0.02)
             time.sleep(wait_s)
@@ -175,7 +183,7 @@ def test_gcs_sigkilled_three_times_resumes_to_the_same_state(baseline: RunStore,
     assert seen == sorted(seen) and 0 < seen[0] and seen[-1] < 12, seen
     proc = _gcs(out, "--resume")
     try:
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=_wait_bound_s(baseline, 12) + 30.0)
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -124,8 +125,12 @@ def test_follow_tour_detects_heartbeat_loss(tmp_path: Path) -> None:
         s.vehicle.tour_steps = []  # the scripted aircraft never flies: only silence follows
         s.client.start_tour()
         s.vehicle.tour_steps.clear()
+        # The watchdog is far beyond the loss limit, so only the silence can end the follow
+        # however slow this machine is; it must have waited out the limit by the clock.
+        start_s = time.monotonic()
         with pytest.raises(LinkError, match=r"no HEARTBEAT from autopilot for 0.6 s"):
-            s.client.follow_tour(5.0)
+            s.client.follow_tour(120.0)
+        assert time.monotonic() - start_s >= 0.6
     finally:
         s.close()
 

@@ -142,3 +142,17 @@ def test_records_from_other_components_are_ignored() -> None:
     machine.on_message(vmsg(FerryTourSummary, src=(1, 1), tour_id=4, length_m=1.0,
                             duration_s=1.0, d_max_m=-1.0, flags=4, node_count=0))
     assert not machine.done
+
+
+def test_a_nan_record_resent_is_a_resend_not_a_conflict() -> None:
+    # NaN != NaN, but the same bytes again are a re-send: the report's value check (not a
+    # conflict) is what refuses it later, with the reason that names the NaN.
+    machine = TourReportCollect(7)
+    machine.start()
+    machine.on_message(summary(7, n=1))
+    machine.on_message(node(7, 0, n=1, energy_j=float("nan")))
+    assert machine.done
+    fresh = TourReportCollect(7)
+    fresh.start()
+    fresh.on_message(node(7, 0, n=1, energy_j=float("nan")))
+    assert fresh.on_message(node(7, 0, n=1, energy_j=float("nan"))) == []

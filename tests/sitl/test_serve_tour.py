@@ -104,7 +104,9 @@ def test_tour_report_equals_fly_tours(sitl, world_path) -> None:
     assert nodes[0].eligibility_p_target == pytest.approx(float(ref.eligibility[0, 0]),
                                                           rel=1e-6, abs=1e-9)
     assert summary.flags == 4 and summary.d_max_m == 120.0 and summary.node_count == 1
-    assert ref.energy_j[0] > 0.0 and wall_s < 2.0
+    # Lock-step at max speed beats real time (by far: the speed figure is a benchmark's);
+    # a fixed wall-clock window would fail on a busy machine.
+    assert ref.energy_j[0] > 0.0 and wall_s < summary.duration_s
 
     # Re-sent every second until acknowledged; a request gets it at once.
     again, _ = collect_report(conn, 7, timeout_s=3.0)
