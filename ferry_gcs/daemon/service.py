@@ -205,8 +205,10 @@ class LearningDaemon:
         factor = self.mission.reference_factor
 
         def d_max_of(rep: TourReport) -> float:
-            return float(self.mission.d_max_m if self.mission.d_max_m is not None
-                         else factor * rep.length_m)
+            if self.mission.d_max_m is not None:
+                return float(self.mission.d_max_m)
+            assert factor is not None  # the mission loader requires one of the two
+            return float(factor * rep.length_m)
 
         def usable(rep: TourReport) -> None:
             # Plausible already; it must also scale the run: energy and d_max > 0, finite.
