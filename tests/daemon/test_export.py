@@ -5,8 +5,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from pymavlink import mavwp
-
 from ferry_gcs.daemon.export import plan_json, wpl_text  # sets MAVLINK20=1 before pymavlink
 
 # A hand-made tour: home, a, one loiter (radius 2.5 m, clockwise), c; lat/lon degE7.
@@ -27,6 +25,10 @@ def test_wpl_loads_with_mavwp(tmp_path: Path) -> None:
     path.write_text(wpl_text(ITEMS, home_alt_amsl_m=584.0))
     assert path.read_text().splitlines()[1] == \
         "0\t1\t0\t16\t0\t0\t0\t0\t-35.3632621\t149.1652374\t584.000000\t1"
+    # Imported here, after ferry_gcs: mavutil picks MAVLink 1 or 2 once, when it is first
+    # imported, and mavwp builds MISSION_ITEM with the MAVLink 2 field count only under 2.
+    from pymavlink import mavwp
+
     loader = mavwp.MAVWPLoader()
     assert loader.load(str(path)) == 4
     home, a, loiter, c = (loader.wp(i) for i in range(4))
