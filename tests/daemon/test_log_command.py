@@ -43,7 +43,7 @@ def test_ferry_messages_by_name_with_direction_and_time(
         "{target_system=1, target_component=191, tour_id=7}",
         "2027-01-15T08:00:00.500000+00:00 < 1/191 FERRY_TOUR_SUMMARY {target_system=255, "
         "target_component=190, tour_id=7, length_m=61.25, duration_s=60.0, d_max_m=119.0, "
-        "flags=4, node_count=1}",
+        "flags=4, node_count=1, nonce=0}",
         "2027-01-15T08:00:00.600000+00:00 > 255/190 HEARTBEAT {type=6, autopilot=8, "
         "base_mode=0, custom_mode=0, system_status=4, mavlink_version=3}",
     ]

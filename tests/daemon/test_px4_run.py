@@ -4,6 +4,8 @@ it learns against the ArduPlane one; ``--baud`` reaches ``mavutil.mavlink_connec
 from __future__ import annotations
 
 import argparse
+import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -61,10 +63,26 @@ class _Stop(Exception):
     """Raised by the fake mavlink_connection once it has seen its arguments."""
 
 
+@pytest.fixture
+def serial_paths() -> Iterator[list[str]]:
+    """Two real serial-like devices (pseudo-terminals under /dev/pts): the CLIs check that a
+    serial device exists before they connect, and these tests fake only the connection."""
+    fds = [os.openpty() for _ in range(2)]
+    try:
+        yield [os.ttyname(follower) for _, follower in fds]
+    finally:
+        for pair in fds:
+            for fd in pair:
+                os.close(fd)
+
+
 @pytest.mark.parametrize("argv, want", [([], 57600), (["--baud", "921600"], 921600)])
 def test_baud_reaches_mavlink_connection(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
-                                         argv: list[str], want: int) -> None:
+                                         serial_paths: list[str], argv: list[str],
+                                         want: int) -> None:
     from pymavlink import mavutil
+
+    device = serial_paths[0]
 
     seen: list[dict[str, Any]] = []
 
@@ -74,11 +92,11 @@ def test_baud_reaches_mavlink_connection(monkeypatch: pytest.MonkeyPatch, tmp_pa
 
     monkeypatch.setattr(mavutil, "mavlink_connection", fake)
     with pytest.raises(_Stop):
-        gcs_main(["mission", "download", str(MISSION_PATH), "--connect", "/dev/ttyUSB0", *argv])
+        gcs_main(["mission", "download", str(MISSION_PATH), "--connect", device, *argv])
     with pytest.raises(_Stop):
         gcs_main(["run", str(MISSION_PATH), "--algorithm", "pgrl", "--trials", "1",
-                  "--out", str(tmp_path / "run"), "--connect", "/dev/ttyUSB0", "--quiet", *argv])
-    assert [(s["url"], s["baud"]) for s in seen] == [("/dev/ttyUSB0", want)] * 2
+                  "--out", str(tmp_path / "run"), "--connect", device, "--quiet", *argv])
+    assert [(s["url"], s["baud"]) for s in seen] == [(device, want)] * 2
 
 
 def test_bad_baud_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
@@ -108,7 +126,8 @@ def test_sitl_serve_passes_baud(monkeypatch: pytest.MonkeyPatch, tmp_path: Path)
         assert (seen[-1]["url"], seen[-1]["baud"]) == ("/dev/ttyS0", want)
 
 
-def test_sitl_field_passes_baud_to_both_links(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_sitl_field_passes_baud_to_both_links(monkeypatch: pytest.MonkeyPatch,
+                                              serial_paths: list[str]) -> None:
     from sitl_sim.commands import field
     from sitl_sim.vehicle import link as sitl_link
 
@@ -128,9 +147,9 @@ def test_sitl_field_passes_baud_to_both_links(monkeypatch: pytest.MonkeyPatch) -
     parser = argparse.ArgumentParser()
     field.add_arguments(parser)
     world = MISSION_PATH.parent / "world.yaml"
-    args = parser.parse_args([str(world), "--autopilot", "/dev/ttyACM0", "--link", "/dev/ttyS1",
+    autopilot, link = serial_paths
+    args = parser.parse_args([str(world), "--autopilot", autopilot, "--link", link,
                               "--baud", "921600"])
     with pytest.raises(_Stop):
         field.main(args)
-    assert [(s["url"], s["baud"]) for s in seen] == [("/dev/ttyACM0", 921600),
-                                                       ("/dev/ttyS1", 921600)]
+    assert [(s["url"], s["baud"]) for s in seen] == [(autopilot, 921600), (link, 921600)]
