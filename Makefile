@@ -22,6 +22,7 @@ demo: $(STAMP)
 # worker processes would otherwise each compile it at the same time (~6 s each, cold).
 test: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 	$(BIN)/python -m sitl_sim.core.compiled
 	$(BIN)/python -m pytest -q
 

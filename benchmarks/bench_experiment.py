@@ -70,28 +70,41 @@ def main() -> None:
     out = {
         "fly_path": "compiled" if compiled_available() else "numpy",
         "rows": rows,
-        "paper_scale": {**PAPER, "algorithms": 5, "tours": tours,
-                        "projected_wall_s": projected_s,
-                        "projected_wall_idle_s": projected_idle_s, "target_s": TARGET_S,
-                        "projected_tours_per_s": tours / projected_s},
-        "cli_protocol": {**cli, "projected_wall_s": cli_projected_s,
-                         "projected_wall_idle_s": PAPER["runs"] * PAPER["trials"]
-                         * cli["cpu_s_per_trial_step"]},
+        "paper_scale": {
+            **PAPER,
+            "algorithms": 5,
+            "tours": tours,
+            "projected_wall_s": projected_s,
+            "projected_wall_idle_s": projected_idle_s,
+            "target_s": TARGET_S,
+            "projected_tours_per_s": tours / projected_s,
+        },
+        "cli_protocol": {
+            **cli,
+            "projected_wall_s": cli_projected_s,
+            "projected_wall_idle_s": PAPER["runs"] * PAPER["trials"] * cli["cpu_s_per_trial_step"],
+        },
         "load_average": os.getloadavg(),
         "cpu_count": os.cpu_count(),
         "python": platform.python_version(),
     }
     print(f"fly_tours path: {out['fly_path']}")
     for r in [*rows, cli]:
-        print(f"{r['algorithms']} algorithms, {r['lanes']:4d} lanes: {r['tours_per_s']:8.1f} "
-              f"tours/s wall, {r['tours_per_cpu_s']:8.1f} tours/CPU-s, "
-              f"{r['s_per_trial_step']:.3f} s per step")
-    print(f"paper scale (50 × 100 × 100, 5 algorithms, --jobs 2): projected {projected_s:.0f} s "
-          f"wall at this load (average {out['load_average'][0]:.1f}), {projected_idle_s:.0f} s "
-          f"({projected_idle_s / 60:.1f} min) with a free core per job; target "
-          f"{TARGET_S / 60:.0f} min")
-    print(f"the CLI's single-node (+ cma-es, {cli['lanes']} lanes per job): projected "
-          f"{cli_projected_s:.0f} s wall at this load")
+        print(
+            f"{r['algorithms']} algorithms, {r['lanes']:4d} lanes: {r['tours_per_s']:8.1f} "
+            f"tours/s wall, {r['tours_per_cpu_s']:8.1f} tours/CPU-s, "
+            f"{r['s_per_trial_step']:.3f} s per step"
+        )
+    print(
+        f"paper scale (50 × 100 × 100, 5 algorithms, --jobs 2): projected {projected_s:.0f} s "
+        f"wall at this load (average {out['load_average'][0]:.1f}), {projected_idle_s:.0f} s "
+        f"({projected_idle_s / 60:.1f} min) with a free core per job; target "
+        f"{TARGET_S / 60:.0f} min"
+    )
+    print(
+        f"the CLI's single-node (+ cma-es, {cli['lanes']} lanes per job): projected "
+        f"{cli_projected_s:.0f} s wall at this load"
+    )
     path = Path(__file__).resolve().parent / "results" / "bench_experiment.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1) + "\n")

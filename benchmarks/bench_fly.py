@@ -46,8 +46,9 @@ def _cases(kind: str, policy: str, n: int, seed: int):
     plans = [plan(w, "reference") for w in worlds]
     if policy == "learning":
         ref = fly_tours(worlds, plans, [np.random.default_rng(0) for _ in worlds])
-        plans = [plan(w, "learning", d_max_m=2.0 * d) for w, d in
-                 zip(worlds, ref.length_m, strict=True)]
+        plans = [
+            plan(w, "learning", d_max_m=2.0 * d) for w, d in zip(worlds, ref.length_m, strict=True)
+        ]
     return worlds, plans
 
 
@@ -85,10 +86,12 @@ def _jit_seconds(cache_dir: str | None, *, jit: bool = True) -> float:
         env[JIT_ENV] = "0"
     if cache_dir is not None:
         # Only the user-provided locator: an empty directory is a cold cache.
-        env.update(NUMBA_CACHE_DIR=cache_dir,
-                   NUMBA_CACHE_LOCATOR_CLASSES="UserProvidedCacheLocator")
-    out = subprocess.run([sys.executable, "-c", _JIT_PROBE], env=env, capture_output=True,
-                         text=True, check=True)
+        env.update(
+            NUMBA_CACHE_DIR=cache_dir, NUMBA_CACHE_LOCATOR_CLASSES="UserProvidedCacheLocator"
+        )
+    out = subprocess.run(
+        [sys.executable, "-c", _JIT_PROBE], env=env, capture_output=True, text=True, check=True
+    )
     return float(out.stdout.strip())
 
 
@@ -108,10 +111,15 @@ def main() -> None:
         raise SystemExit("bench_fly: numba is not installed (pip install '.[fast]')")
     repeats = 1 if args.quick else 3
     with tempfile.TemporaryDirectory() as tmp:
-        jit = {"cold_s": _jit_seconds(tmp), "cached_s": _jit_seconds(tmp),
-               "numpy_path_s": _jit_seconds(None, jit=False)}
-    print(f"import + one tour in a fresh interpreter: compiled cold {jit['cold_s']:.2f} s, "
-          f"cached {jit['cached_s']:.2f} s; numpy path {jit['numpy_path_s']:.2f} s")
+        jit = {
+            "cold_s": _jit_seconds(tmp),
+            "cached_s": _jit_seconds(tmp),
+            "numpy_path_s": _jit_seconds(None, jit=False),
+        }
+    print(
+        f"import + one tour in a fresh interpreter: compiled cold {jit['cold_s']:.2f} s, "
+        f"cached {jit['cached_s']:.2f} s; numpy path {jit['numpy_path_s']:.2f} s"
+    )
     fly_tours(*_cases("single", "learning", 1, seed=0), [np.random.default_rng(0)])  # load
     rows = []
     for kind in ("single", "five"):
@@ -119,30 +127,48 @@ def main() -> None:
             worlds, plans = _cases(kind, policy, 1024, seed=42)
             oracle_s = _time_oracle(worlds, plans, 4 if args.quick else 16)
             for lanes in (1, 64, 1024):
-                row = {"problem": kind, "policy": policy, "lanes": lanes,
-                       "oracle_cpu_s_per_tour": oracle_s}
+                row = {
+                    "problem": kind,
+                    "policy": policy,
+                    "lanes": lanes,
+                    "oracle_cpu_s_per_tour": oracle_s,
+                }
                 for path, on in (("numpy", False), ("compiled", True)):
-                    wall_s, cpu_s, steps = _time_batch(worlds[:lanes], plans[:lanes], repeats,
-                                                       jit=on)
-                    row[path] = {"wall_s": wall_s, "cpu_s": cpu_s,
-                                 "tours_per_s": lanes / wall_s, "tours_per_cpu_s": lanes / cpu_s,
-                                 "ns_per_lane_step": cpu_s / (lanes * steps) * 1e9,
-                                 "speedup_vs_oracle_cpu": oracle_s * lanes / cpu_s}
+                    wall_s, cpu_s, steps = _time_batch(
+                        worlds[:lanes], plans[:lanes], repeats, jit=on
+                    )
+                    row[path] = {
+                        "wall_s": wall_s,
+                        "cpu_s": cpu_s,
+                        "tours_per_s": lanes / wall_s,
+                        "tours_per_cpu_s": lanes / cpu_s,
+                        "ns_per_lane_step": cpu_s / (lanes * steps) * 1e9,
+                        "speedup_vs_oracle_cpu": oracle_s * lanes / cpu_s,
+                    }
                     row["mean_steps"] = steps
-                row["compiled_speedup_vs_numpy_cpu"] = (row["numpy"]["cpu_s"]
-                                                        / row["compiled"]["cpu_s"])
+                row["compiled_speedup_vs_numpy_cpu"] = (
+                    row["numpy"]["cpu_s"] / row["compiled"]["cpu_s"]
+                )
                 rows.append(row)
-                print(f"{kind:6} {policy:9} lanes={lanes:5d} steps={steps:6.1f}  numpy "
-                      f"{row['numpy']['cpu_s']:7.4f} s ({row['numpy']['ns_per_lane_step']:5.0f} "
-                      f"ns/lane-step)  compiled {row['compiled']['cpu_s']:7.4f} s "
-                      f"({row['compiled']['ns_per_lane_step']:4.0f} ns/lane-step)  "
-                      f"x{row['compiled_speedup_vs_numpy_cpu']:5.1f}  oracle "
-                      f"{oracle_s * 1e3:5.1f} ms/tour")
+                print(
+                    f"{kind:6} {policy:9} lanes={lanes:5d} steps={steps:6.1f}  numpy "
+                    f"{row['numpy']['cpu_s']:7.4f} s ({row['numpy']['ns_per_lane_step']:5.0f} "
+                    f"ns/lane-step)  compiled {row['compiled']['cpu_s']:7.4f} s "
+                    f"({row['compiled']['ns_per_lane_step']:4.0f} ns/lane-step)  "
+                    f"x{row['compiled_speedup_vs_numpy_cpu']:5.1f}  oracle "
+                    f"{oracle_s * 1e3:5.1f} ms/tour"
+                )
     os.environ.pop(JIT_ENV, None)
     OUT.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"python": platform.python_version(), "numpy": np.__version__,
-            "numba": _numba_version(), "machine": platform.machine(), "cpus": os.cpu_count(),
-            "load_avg_1m": os.getloadavg()[0], "jit": jit}
+    meta = {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": _numba_version(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "load_avg_1m": os.getloadavg()[0],
+        "jit": jit,
+    }
     OUT.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
     print(f"wrote {OUT.relative_to(ROOT)}")
 

@@ -60,11 +60,25 @@ def main() -> None:
     algorithms = ("reference", *[a for a in args.algorithms.split(",") if a != "reference"])
     config = LearnerConfig(**dict(args.overrides))
     radio = RadioSpec(truncated_eligibility=args.eligibility == "truncated")
-    proto = Protocol(name="calibration", figure="-", preset=args.preset, algorithms=algorithms,
-                     config=config, default_trials=args.trials, radio=radio)
+    proto = Protocol(
+        name="calibration",
+        figure="-",
+        preset=args.preset,
+        algorithms=algorithms,
+        config=config,
+        default_trials=args.trials,
+        radio=radio,
+    )
     t0 = time.perf_counter()
-    lab = run_lab(proto, seed=args.seed, n_experiments=args.experiments, n_runs=args.runs,
-                  n_trials=args.trials, jobs=args.jobs, search_runs=0)
+    lab = run_lab(
+        proto,
+        seed=args.seed,
+        n_experiments=args.experiments,
+        n_runs=args.runs,
+        n_trials=args.trials,
+        jobs=args.jobs,
+        search_runs=0,
+    )
     wall_s = time.perf_counter() - t0
     runs, trials = run_windows(args.runs), trial_windows(args.trials)
     late, early, last = runs["late"].index, runs["early"].index, trials["last21"].index
@@ -74,19 +88,27 @@ def main() -> None:
         "eligibility": args.eligibility, "overrides": dict(args.overrides),
         "wall_s": round(wall_s, 1), "algorithms": {}}  # fmt: skip
     for a, name in enumerate(algorithms[1:], start=1):
+
         def window(rs: slice, a: int = a) -> dict[str, float]:
             sel = (slice(None), a, rs, last)
-            return {"energy_ratio": round(float(lab.energy_ratio[sel].mean()), 3),
-                    "overrun_fraction": round(float(lab.overrun[sel].mean()), 3),
-                    "length_ratio": round(float(lab.length_ratio[sel].mean()), 3)}
+            return {
+                "energy_ratio": round(float(lab.energy_ratio[sel].mean()), 3),
+                "overrun_fraction": round(float(lab.overrun[sel].mean()), 3),
+                "length_ratio": round(float(lab.length_ratio[sel].mean()), 3),
+            }
+
         out["algorithms"][name] = {
-            "late_last21": window(late), "early_last21": window(early),
-            "theta_meta_after_last_run":
-                np.round(lab.theta_meta[:, a, -1].mean(axis=0), 2).tolist(),
+            "late_last21": window(late),
+            "early_last21": window(early),
+            "theta_meta_after_last_run": np.round(
+                lab.theta_meta[:, a, -1].mean(axis=0), 2
+            ).tolist(),
         }
         w = out["algorithms"][name]["late_last21"]
-        print(f"{name:>11}: late runs, last 21 trials: energy {w['energy_ratio']:.3f}, "
-              f"overrun {w['overrun_fraction']:.3f}, length {w['length_ratio']:.2f}")
+        print(
+            f"{name:>11}: late runs, last 21 trials: energy {w['energy_ratio']:.3f}, "
+            f"overrun {w['overrun_fraction']:.3f}, length {w['length_ratio']:.2f}"
+        )
     print(f"wall {wall_s:.1f} s")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     with args.json.open("a") as f:

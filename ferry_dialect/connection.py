@@ -23,8 +23,10 @@ import socket
 
 __all__ = ["ACCEPTED", "connection_problem"]
 
-ACCEPTED = ("udpin:HOST:PORT, udpout:HOST:PORT, udp:HOST:PORT, udpbcast:HOST:PORT, "
-            "tcp:HOST:PORT, tcpin:HOST:PORT or a serial device (/dev/ttyUSB0, COM3)")
+ACCEPTED = (
+    "udpin:HOST:PORT, udpout:HOST:PORT, udp:HOST:PORT, udpbcast:HOST:PORT, "
+    "tcp:HOST:PORT, tcpin:HOST:PORT or a serial device (/dev/ttyUSB0, COM3)"
+)
 _NET = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
 _LISTEN = ("udpin", "udp", "tcpin")
 
@@ -72,8 +74,7 @@ def _serial_problem(url: str) -> str | None:
     if baud and not baud.isdigit():
         return f"{url!r}: baud {baud!r} is not a number (use DEVICE or DEVICE,BAUD)"
     if importlib.util.find_spec("serial") is None:
-        return (f"{url!r}: serial links need pyserial, which is not installed "
-                "(pip install pyserial)")
+        return f"{url!r}: serial links need pyserial, which is not installed (pip install pyserial)"
     if device.startswith("/dev/") and not os.path.exists(device):
         return f"{url!r}: no such serial device {device}"
     return None

@@ -28,8 +28,9 @@ def generate(out_path: Path = OUT, xml_path: Path = XML) -> Path:
             shutil.copy(defs / name, Path(tmp) / name)
         xml = Path(tmp) / "ferry.xml"
         shutil.copy(xml_path, xml)
-        opts = mavgen.Opts(str(Path(tmp) / "ferry"), wire_protocol="2.0", language="Python3",
-                           validate=False)
+        opts = mavgen.Opts(
+            str(Path(tmp) / "ferry"), wire_protocol="2.0", language="Python3", validate=False
+        )
         mavgen.mavgen(opts, [str(xml)])
         out_path.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(Path(tmp) / "ferry.py", out_path)

@@ -19,8 +19,7 @@ def register_gym_env() -> None:
     if gymnasium is None:
         import gymnasium
     if GYM_ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=GYM_ENV_ID,
-                           entry_point="ferry_gcs.experiments.gym_env:DataFerryEnv")
+        gymnasium.register(id=GYM_ENV_ID, entry_point="ferry_gcs.experiments.gym_env:DataFerryEnv")
 
 
 if "gymnasium" in sys.modules:  # never import gymnasium here: ≈ 1 s at every CLI start

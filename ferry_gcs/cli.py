@@ -55,21 +55,33 @@ def _available() -> dict[str, object]:
 
 def _global_options(parser: argparse.ArgumentParser, *, after: bool) -> None:
     # After the subcommand the defaults are SUPPRESS, so an option given before it stays.
-    parser.add_argument("-v", "--verbose", action="count",
-                        default=argparse.SUPPRESS if after else 0,
-                        help="more log output (-v info, -vv debug)")
-    parser.add_argument("--log-file", type=Path, metavar="FILE",
-                        default=argparse.SUPPRESS if after else None,
-                        help="also append the log to FILE (the console keeps its one-line "
-                             "errors)")
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="count",
+        default=argparse.SUPPRESS if after else 0,
+        help="more log output (-v info, -vv debug)",
+    )
+    parser.add_argument(
+        "--log-file",
+        type=Path,
+        metavar="FILE",
+        default=argparse.SUPPRESS if after else None,
+        help="also append the log to FILE (the console keeps its one-line errors)",
+    )
 
 
 def env_option(action: argparse.Action) -> str | None:
     """The environment variable of a long option (``--field-connect`` ->
     ``FERRY_GCS_FIELD_CONNECT``), or None for positionals, help and repeatable options."""
     longs = [o for o in action.option_strings if o.startswith("--")]
-    if not longs or isinstance(action, argparse._HelpAction | argparse._AppendAction
-                                      | argparse._CountAction | argparse._VersionAction):
+    if not longs or isinstance(
+        action,
+        argparse._HelpAction
+        | argparse._AppendAction
+        | argparse._CountAction
+        | argparse._VersionAction,
+    ):
         return None
     return ENV_PREFIX + longs[0][2:].upper().replace("-", "_")
 
@@ -97,8 +109,7 @@ def _env_defaults(parser: argparse.ArgumentParser, env: Mapping[str, str]) -> li
             problems.append(f"{name}={text!r}: not a valid {action.dest} value")
             continue
         if action.choices is not None and value not in action.choices:
-            problems.append(f"{name}={text!r}: choose from "
-                            f"{', '.join(map(str, action.choices))}")
+            problems.append(f"{name}={text!r}: choose from {', '.join(map(str, action.choices))}")
             continue
         action.default = value
     return problems
@@ -112,8 +123,9 @@ def build_parser(env: Mapping[str, str] | None = None) -> argparse.ArgumentParse
     env = os.environ if env is None else env
     parser = argparse.ArgumentParser(
         prog="ferry-gcs",
-        description=("ferry ground station: learn data-ferry tours over MAVLink, in the lab, "
-                     "or replay them."),
+        description=(
+            "ferry ground station: learn data-ferry tours over MAVLink, in the lab, or replay them."
+        ),
     )
     parser.add_argument("--version", action="version", version=f"ferry-gcs {__version__}")
     _global_options(parser, after=False)
@@ -142,10 +154,12 @@ def configure_logging(verbose: int, log_file: Path | None) -> logging.Handler | 
         try:
             file_handler = logging.FileHandler(log_file, encoding="utf-8")
         except OSError as exc:
-            raise ConfigError(f"{log_file}: --log-file: cannot open: "
-                              f"{exc.strerror or exc}") from exc
-        file_handler.setFormatter(logging.Formatter(
-            "%(asctime)s %(levelname)s %(name)s: %(message)s"))
+            raise ConfigError(
+                f"{log_file}: --log-file: cannot open: {exc.strerror or exc}"
+            ) from exc
+        file_handler.setFormatter(
+            logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s")
+        )
         handlers.append(file_handler)
     handlers[0].setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
     logging.basicConfig(level=level, handlers=handlers, force=True)
@@ -156,8 +170,9 @@ def _fail(text: str, file_handler: logging.Handler | None) -> None:
     """The one-line error on stderr, and in the log file when there is one."""
     print(f"ferry-gcs: error: {text}", file=sys.stderr)
     if file_handler is not None:
-        file_handler.emit(logging.LogRecord("ferry_gcs", logging.ERROR, __file__, 0, text,
-                                            None, None))
+        file_handler.emit(
+            logging.LogRecord("ferry_gcs", logging.ERROR, __file__, 0, text, None, None)
+        )
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -13,8 +13,7 @@ from typing import Protocol
 
 import pymap3d
 
-__all__ = ["GeoOrigin", "HasOrigin", "enu_to_lat_lon_deg", "enu_to_lat_lon_e7",
-           "lat_lon_e7_to_enu"]
+__all__ = ["GeoOrigin", "HasOrigin", "enu_to_lat_lon_deg", "enu_to_lat_lon_e7", "lat_lon_e7_to_enu"]
 
 _E7 = 1e7
 _PLANE_ITERATIONS = 8
@@ -50,8 +49,7 @@ class GeoOrigin:
 
 def enu_to_lat_lon_deg(origin: HasOrigin, x_m: float, y_m: float) -> tuple[float, float]:
     """Latitude and longitude [deg] of the point ``x_m`` east, ``y_m`` north of ``origin``."""
-    lat, lon, _h = pymap3d.enu2geodetic(x_m, y_m, 0.0, origin.lat_deg, origin.lon_deg,
-                                        origin.alt_m)
+    lat, lon, _h = pymap3d.enu2geodetic(x_m, y_m, 0.0, origin.lat_deg, origin.lon_deg, origin.alt_m)
     return float(lat), float(lon)
 
 
@@ -68,8 +66,7 @@ def lat_lon_e7_to_enu(origin: HasOrigin, lat_e7: int, lon_e7: int) -> tuple[floa
     # The tangent plane (u = 0) lies above the ellipsoid away from the origin: raise the point
     # along its normal until it is back on the plane (converges to 1e-6 m in a few steps).
     for _ in range(_PLANE_ITERATIONS):
-        e, n, u = pymap3d.geodetic2enu(lat, lon, h, origin.lat_deg, origin.lon_deg,
-                                       origin.alt_m)
+        e, n, u = pymap3d.geodetic2enu(lat, lon, h, origin.lat_deg, origin.lon_deg, origin.alt_m)
         if abs(u) < _PLANE_TOL_M:
             break
         h -= float(u)

@@ -24,8 +24,16 @@ from matplotlib.ticker import (
     NullLocator,
 )
 
-__all__ = ["CLIP_MARK", "DPI", "clip_limits", "count_axis", "legend_beside", "plot_clipped",
-           "ratio_axis", "save"]
+__all__ = [
+    "CLIP_MARK",
+    "DPI",
+    "clip_limits",
+    "count_axis",
+    "legend_beside",
+    "plot_clipped",
+    "ratio_axis",
+    "save",
+]
 
 DPI = 110
 CLIP_MARK = {"top": "^", "bottom": "v"}
@@ -39,8 +47,13 @@ def save(fig: Any, path: Path) -> Path:
     return path
 
 
-def clip_limits(values: Sequence[float] | np.ndarray, *, log: bool,
-                include: Sequence[float] = (1.0,), fence: float = 2.0) -> tuple[float, float]:
+def clip_limits(
+    values: Sequence[float] | np.ndarray,
+    *,
+    log: bool,
+    include: Sequence[float] = (1.0,),
+    fence: float = 2.0,
+) -> tuple[float, float]:
     """Axis limits that show the bulk of ``values`` and ``include``, not their far outliers.
 
     The limits are the data's range cut at a fence ``fence`` interquartile ranges beyond the
@@ -76,8 +89,14 @@ def clip_limits(values: Sequence[float] | np.ndarray, *, log: bool,
     return (math.exp(lo_t), math.exp(hi_t)) if log else (lo_t, hi_t)
 
 
-def plot_clipped(ax: Any, x: Sequence[float] | np.ndarray, y: Sequence[float] | np.ndarray,
-                 limits: tuple[float, float], fmt: str = "-", **kw: Any) -> int:
+def plot_clipped(
+    ax: Any,
+    x: Sequence[float] | np.ndarray,
+    y: Sequence[float] | np.ndarray,
+    limits: tuple[float, float],
+    fmt: str = "-",
+    **kw: Any,
+) -> int:
     """Plot ``y`` with values beyond ``limits`` drawn at the edge as ▲/▼; return how many."""
     xs, ys = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     lo, hi = limits
@@ -87,8 +106,15 @@ def plot_clipped(ax: Any, x: Sequence[float] | np.ndarray, y: Sequence[float] | 
     n = 0
     for side, mask, edge in (("top", ys > hi, hi), ("bottom", ys < lo, lo)):
         if mask.any():
-            ax.plot(xs[mask], np.full(int(mask.sum()), edge), CLIP_MARK[side], color=color,
-                    ms=6, clip_on=False, zorder=5)
+            ax.plot(
+                xs[mask],
+                np.full(int(mask.sum()), edge),
+                CLIP_MARK[side],
+                color=color,
+                ms=6,
+                clip_on=False,
+                zorder=5,
+            )
             n += int(mask.sum())
     return n
 
@@ -120,8 +146,13 @@ def ratio_axis(ax: Any, *, label: str, limits: tuple[float, float], log: bool = 
 
 def legend_beside(ax: Any, **kw: Any) -> Any:
     """The legend right of the axes, off the data."""
-    return ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
-                     fontsize=kw.pop("fontsize", 8), **kw)
+    return ax.legend(
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        borderaxespad=0.0,
+        fontsize=kw.pop("fontsize", 8),
+        **kw,
+    )
 
 
 def count_axis(ax: Any, *, label: str, last: int) -> None:
@@ -130,5 +161,6 @@ def count_axis(ax: Any, *, label: str, last: int) -> None:
     ax.set_xlabel(label)
     ax.set_xlim(0.5, last + 0.5)
     step = next(m * 10**k for k in range(7) for m in (1, 2, 5) if m * 10**k * 8 >= last)
-    ax.xaxis.set_major_locator(FixedLocator([1, *range(step, last + 1, step)] if step > 1
-                                            else list(range(1, last + 1))))
+    ax.xaxis.set_major_locator(
+        FixedLocator([1, *range(step, last + 1, step)] if step > 1 else list(range(1, last + 1)))
+    )

@@ -85,18 +85,24 @@ def replay_run(run_dir: Path) -> ReplayResult:
         agent = exploit_agent(seeds["exploit"], mission.learner)
     else:
         agent = make_agent(str(seeds["algorithm"]), mission.learner, seed=int(seeds["gcs"]))
-    agent.start_run(problem_info(mission, d_max_m=float(reference.d_max_m),
-                                 reference_energy_j=float(reference.energy_j)))
+    agent.start_run(
+        problem_info(
+            mission, d_max_m=float(reference.d_max_m), reference_energy_j=float(reference.energy_j)
+        )
+    )
     bad: list[str] = []
     for rec in records:
         logged = rec.to_dict()
         proposal, update = refeed_trial(agent, rec)
         if proposal != logged["proposal"]:
-            bad.append(f"trial {rec.trial + 1}: proposal: "
-                       + _first_difference(proposal, logged["proposal"]))
+            bad.append(
+                f"trial {rec.trial + 1}: proposal: "
+                + _first_difference(proposal, logged["proposal"])
+            )
         if update != logged["update"]:
-            bad.append(f"trial {rec.trial + 1}: update: "
-                       + _first_difference(update, logged["update"]))
+            bad.append(
+                f"trial {rec.trial + 1}: update: " + _first_difference(update, logged["update"])
+            )
     cp = store.checkpoint()
     matches: bool | None = None
     if cp is not None:
@@ -106,8 +112,14 @@ def replay_run(run_dir: Path) -> ReplayResult:
             if run_update != logged_end:
                 bad.append("end of run: " + _first_difference(run_update, logged_end))
         matches = _norm(agent.state()) == cp.agent and int(cp.trials_done) == len(records)
-    return ReplayResult(trials=len(records), mismatches=tuple(bad), final_state_matches=matches,
-                        records=tuple(records), reference=reference, mission=mission)
+    return ReplayResult(
+        trials=len(records),
+        mismatches=tuple(bad),
+        final_state_matches=matches,
+        records=tuple(records),
+        reference=reference,
+        mission=mission,
+    )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -142,9 +154,12 @@ def parse_rescore(text: str, *, d_max_m: float, rho: float) -> tuple[float, floa
 def rescore(records: Sequence[TrialRecord], *, d_max_m: float, rho: float) -> Rescored:
     """Eq. (7) for every logged tour under (d_max_m, ρ)."""
     reports = [r.report for r in records]
-    return Rescored(d_max_m=d_max_m, rho=rho,
-                    rewards=tuple(tour_reward(rep, d_max_m, rho=rho) for rep in reports),
-                    overruns=sum(rep.length_m > d_max_m for rep in reports))
+    return Rescored(
+        d_max_m=d_max_m,
+        rho=rho,
+        rewards=tuple(tour_reward(rep, d_max_m, rho=rho) for rep in reports),
+        overruns=sum(rep.length_m > d_max_m for rep in reports),
+    )
 
 
 def energy_ratios(records: Sequence[TrialRecord], reference: ReferenceTour) -> list[float]:

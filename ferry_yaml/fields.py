@@ -217,8 +217,20 @@ def _join(path: str, key: str) -> str:
 
 _WORLD_KEYS = frozenset({"radio", "aircraft", "noise_sources"})
 _WORLD_NODE_KEYS = frozenset({"position_m", "dipole"})
-_MISSION_KEYS = frozenset({"altitude_m", "reference_factor", "d_max_m", "d_hardmax_m",
-                           "loiter_radius_m", "learner", "order", "geofence", "world", "reward"})
+_MISSION_KEYS = frozenset(
+    {
+        "altitude_m",
+        "reference_factor",
+        "d_max_m",
+        "d_hardmax_m",
+        "loiter_radius_m",
+        "learner",
+        "order",
+        "geofence",
+        "world",
+        "reward",
+    }
+)
 _MISSION_NODE_KEYS = frozenset({"assumed_position_m"})
 
 
@@ -228,8 +240,11 @@ def looks_like(data: Any) -> str | None:
     if not isinstance(data, dict):
         return None
     nodes = data.get("nodes")
-    node_keys = set().union(*(n for n in nodes if isinstance(n, dict))) if isinstance(
-        nodes, list) else set()
+    node_keys = (
+        set().union(*(n for n in nodes if isinstance(n, dict)))
+        if isinstance(nodes, list)
+        else set()
+    )
     if _WORLD_KEYS & set(data) or _WORLD_NODE_KEYS & node_keys:
         return "world"
     if _MISSION_KEYS & set(data) or _MISSION_NODE_KEYS & node_keys:
@@ -238,7 +253,7 @@ def looks_like(data: Any) -> str | None:
 
 
 def swapped_hint(data: Any, expected: str) -> str:
-    """" (a mission file, not a world: arguments swapped?)" when ``data`` is plainly the other
+    """ " (a mission file, not a world: arguments swapped?)" when ``data`` is plainly the other
     kind of file than ``expected``; "" otherwise."""
     kind = looks_like(data)
     if kind is None or kind == expected:

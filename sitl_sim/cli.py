@@ -39,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ferry-sitl",
         description="ferry SITL: the paper's aircraft, ferry radio and sensor nodes behind "
-                    "MAVLink.",
+        "MAVLink.",
     )
     parser.add_argument("--version", action="version", version=f"ferry-sitl {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
@@ -48,8 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)  # type: ignore[attr-defined]
         module.add_arguments(p)  # type: ignore[attr-defined]
         # also after the subcommand (SUPPRESS keeps a -v given before it)
-        p.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
-                       help="more log output")
+        p.add_argument(
+            "-v", "--verbose", action="count", default=argparse.SUPPRESS, help="more log output"
+        )
         p.set_defaults(_main=module.main)  # type: ignore[attr-defined]
     return parser
 

@@ -67,8 +67,9 @@ def load_world(path: str | Path) -> LoadedWorld:
     try:
         return world_from_dict(data)
     except FieldError as exc:
-        raise SimInputError(f"{path}: {exc.path}: {exc.problem}"
-                            f"{swapped_hint(data, 'world')}") from None
+        raise SimInputError(
+            f"{path}: {exc.path}: {exc.problem}{swapped_hint(data, 'world')}"
+        ) from None
 
 
 def read_yaml_mapping_or_raise(path: Path) -> dict[str, Any]:
@@ -109,8 +110,12 @@ def world_to_dict(world: World, origin: GeoOrigin) -> dict[str, Any]:
         "start_m": list(world.start_m),
         "end_m": list(world.end_m),
         "nodes": [
-            {"id": n.id, "position_m": list(n.position_m), "dipole": list(n.dipole),
-             "req_bits": n.req_bits}
+            {
+                "id": n.id,
+                "position_m": list(n.position_m),
+                "dipole": list(n.dipole),
+                "req_bits": n.req_bits,
+            }
             for n in world.nodes
         ],
         "noise_sources": [

@@ -33,8 +33,9 @@ def _far_mission(tmp_path: Path) -> Path:
     return path
 
 
-def _run(main: Callable[[list[str]], int], argv: list[str],
-         capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+def _run(
+    main: Callable[[list[str]], int], argv: list[str], capsys: pytest.CaptureFixture[str]
+) -> tuple[int, str]:
     try:
         code = main(argv)
     except SystemExit as exc:  # argparse
@@ -48,59 +49,156 @@ RUN = ["run", str(MISSION), "--algorithm", "pgrl", "--trials", "1", "--quiet", "
 def _cases(tmp: Path) -> list[tuple[str, Callable[[list[str]], int], list[str], str]]:
     run_out = str(tmp / "run")
     return [
-        ("gcs run bad scheme", gcs_main, [*RUN, run_out, "--connect", "bogus://x"],
-         f"--connect: 'bogus://x' is not a connection string (expected {ACCEPTED}"),
-        ("gcs run no port", gcs_main, [*RUN, run_out, "--connect", "udp:bogus"],
-         "--connect: 'udp:bogus': expected udp:HOST:PORT"),
-        ("gcs run port range", gcs_main, [*RUN, run_out, "--connect", "udpin:127.0.0.1:99999"],
-         "--connect: 'udpin:127.0.0.1:99999': port 99999 is outside 0..65535"),
-        ("gcs run no device", gcs_main, [*RUN, run_out, "--connect", "/dev/ttyFERRYNONE0"],
-         "--connect: '/dev/ttyFERRYNONE0': no such serial device /dev/ttyFERRYNONE0"),
-        ("gcs run field link", gcs_main,
-         [*RUN, run_out, "--connect", "udpin:127.0.0.1:0", "--field-connect", "udpout:x"],
-         "--field-connect: 'udpout:x': expected udpout:HOST:PORT"),
-        ("gcs run missing mission", gcs_main,
-         ["run", str(tmp / "none.yaml"), "--algorithm", "pgrl", "--trials", "1", "--quiet", "--out",
-          run_out], "none.yaml"),
-        ("gcs mission bad link", gcs_main, ["mission", "download", str(MISSION), "--connect",
-                                            "tcp:127.0.0.1:port"],
-         "'tcp:127.0.0.1:port': port 'port' is not a number"),
+        (
+            "gcs run bad scheme",
+            gcs_main,
+            [*RUN, run_out, "--connect", "bogus://x"],
+            f"--connect: 'bogus://x' is not a connection string (expected {ACCEPTED}",
+        ),
+        (
+            "gcs run no port",
+            gcs_main,
+            [*RUN, run_out, "--connect", "udp:bogus"],
+            "--connect: 'udp:bogus': expected udp:HOST:PORT",
+        ),
+        (
+            "gcs run port range",
+            gcs_main,
+            [*RUN, run_out, "--connect", "udpin:127.0.0.1:99999"],
+            "--connect: 'udpin:127.0.0.1:99999': port 99999 is outside 0..65535",
+        ),
+        (
+            "gcs run no device",
+            gcs_main,
+            [*RUN, run_out, "--connect", "/dev/ttyFERRYNONE0"],
+            "--connect: '/dev/ttyFERRYNONE0': no such serial device /dev/ttyFERRYNONE0",
+        ),
+        (
+            "gcs run field link",
+            gcs_main,
+            [*RUN, run_out, "--connect", "udpin:127.0.0.1:0", "--field-connect", "udpout:x"],
+            "--field-connect: 'udpout:x': expected udpout:HOST:PORT",
+        ),
+        (
+            "gcs run missing mission",
+            gcs_main,
+            [
+                "run",
+                str(tmp / "none.yaml"),
+                "--algorithm",
+                "pgrl",
+                "--trials",
+                "1",
+                "--quiet",
+                "--out",
+                run_out,
+            ],
+            "none.yaml",
+        ),
+        (
+            "gcs mission bad link",
+            gcs_main,
+            ["mission", "download", str(MISSION), "--connect", "tcp:127.0.0.1:port"],
+            "'tcp:127.0.0.1:port': port 'port' is not a number",
+        ),
         ("gcs replay no run", gcs_main, ["replay", str(tmp / "norun")], "norun"),
-        ("gcs export into a missing dir", gcs_main,
-         ["export", str(tmp / "norun"), "--format", "wpl", "--out", str(tmp / "no" / "t.wpl")],
-         f"--out {tmp / 'no' / 't.wpl'}: directory {tmp / 'no'} does not exist"),
-        ("gcs export onto a dir", gcs_main,
-         ["export", str(tmp / "norun"), "--format", "plan", "--out", str(tmp)],
-         f"--out {tmp}: is a directory; give the file to write"),
-        ("gcs validate far origin", gcs_main,
-         ["validate", str(tmp / "far.yaml"), "--world", str(WORLD)],
-         "origin: the world's origin"),
-        ("gcs tour missing world", gcs_main, ["tour", str(tmp / "w.yaml"), str(MISSION),
-                                              "--algorithm", "reference"], "w.yaml"),
-        ("gcs experiment bad cluster", gcs_main,
-         ["experiment", "single-node", "--experiments", "1", "--runs", "1", "--trials", "1",
-          "--seed", "1", "--out", str(tmp / "lab"), "--cluster", "bogus"],
-         "--cluster: 'bogus': expected local:N (N workers here) or a scheduler address"),
-        ("gcs experiment cluster zero", gcs_main,
-         ["experiment", "single-node", "--experiments", "1", "--runs", "1", "--trials", "1",
-          "--seed", "1", "--out", str(tmp / "lab"), "--cluster", "local:0"],
-         "--cluster: 'local:0': expected local:N with N ≥ 1 workers"),
-        ("sitl serve bad link", sitl_main, ["serve", str(WORLD), "--link", "udpout:127.0.0.1"],
-         "connection 'udpout:127.0.0.1': expected udpout:HOST:PORT"),
-        ("sitl serve no device", sitl_main, ["serve", str(WORLD), "--link", "/dev/ttyFERRYNONE0"],
-         "no such serial device /dev/ttyFERRYNONE0"),
+        (
+            "gcs export into a missing dir",
+            gcs_main,
+            ["export", str(tmp / "norun"), "--format", "wpl", "--out", str(tmp / "no" / "t.wpl")],
+            f"--out {tmp / 'no' / 't.wpl'}: directory {tmp / 'no'} does not exist",
+        ),
+        (
+            "gcs export onto a dir",
+            gcs_main,
+            ["export", str(tmp / "norun"), "--format", "plan", "--out", str(tmp)],
+            f"--out {tmp}: is a directory; give the file to write",
+        ),
+        (
+            "gcs validate far origin",
+            gcs_main,
+            ["validate", str(tmp / "far.yaml"), "--world", str(WORLD)],
+            "origin: the world's origin",
+        ),
+        (
+            "gcs tour missing world",
+            gcs_main,
+            ["tour", str(tmp / "w.yaml"), str(MISSION), "--algorithm", "reference"],
+            "w.yaml",
+        ),
+        (
+            "gcs experiment bad cluster",
+            gcs_main,
+            [
+                "experiment",
+                "single-node",
+                "--experiments",
+                "1",
+                "--runs",
+                "1",
+                "--trials",
+                "1",
+                "--seed",
+                "1",
+                "--out",
+                str(tmp / "lab"),
+                "--cluster",
+                "bogus",
+            ],
+            "--cluster: 'bogus': expected local:N (N workers here) or a scheduler address",
+        ),
+        (
+            "gcs experiment cluster zero",
+            gcs_main,
+            [
+                "experiment",
+                "single-node",
+                "--experiments",
+                "1",
+                "--runs",
+                "1",
+                "--trials",
+                "1",
+                "--seed",
+                "1",
+                "--out",
+                str(tmp / "lab"),
+                "--cluster",
+                "local:0",
+            ],
+            "--cluster: 'local:0': expected local:N with N ≥ 1 workers",
+        ),
+        (
+            "sitl serve bad link",
+            sitl_main,
+            ["serve", str(WORLD), "--link", "udpout:127.0.0.1"],
+            "connection 'udpout:127.0.0.1': expected udpout:HOST:PORT",
+        ),
+        (
+            "sitl serve no device",
+            sitl_main,
+            ["serve", str(WORLD), "--link", "/dev/ttyFERRYNONE0"],
+            "no such serial device /dev/ttyFERRYNONE0",
+        ),
         ("sitl serve missing world", sitl_main, ["serve", str(tmp / "w.yaml")], "w.yaml"),
-        ("sitl field bad autopilot", sitl_main,
-         ["field", str(WORLD), "--autopilot", "udp:nowhere"],
-         "connection 'udp:nowhere': expected udp:HOST:PORT"),
-        ("sitl generate onto a file", sitl_main,
-         ["generate", "--preset", "single-node", "--seed", "1", "--out", str(MISSION)],
-         str(MISSION)),
+        (
+            "sitl field bad autopilot",
+            sitl_main,
+            ["field", str(WORLD), "--autopilot", "udp:nowhere"],
+            "connection 'udp:nowhere': expected udp:HOST:PORT",
+        ),
+        (
+            "sitl generate onto a file",
+            sitl_main,
+            ["generate", "--preset", "single-node", "--seed", "1", "--out", str(MISSION)],
+            str(MISSION),
+        ),
     ]
 
 
 def test_every_subcommand_answers_a_bad_argument_with_one_line_and_exit_2(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     _far_mission(tmp_path)
     failures = []
     for name, main, argv, expected in _cases(tmp_path):
@@ -113,15 +211,32 @@ def test_every_subcommand_answers_a_bad_argument_with_one_line_and_exit_2(
 
 
 def test_a_mission_far_from_the_vehicles_home_stops_at_session_start(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     far = _far_mission(tmp_path)
-    code, err = _run(gcs_main, ["run", str(far), "--algorithm", "pgrl", "--trials", "1",
-                                "--out", str(tmp_path / "run"), "--quiet"], capsys)
+    code, err = _run(
+        gcs_main,
+        [
+            "run",
+            str(far),
+            "--algorithm",
+            "pgrl",
+            "--trials",
+            "1",
+            "--out",
+            str(tmp_path / "run"),
+            "--quiet",
+        ],
+        capsys,
+    )
     line = err.strip().splitlines()[-1]
     assert code == 2, err
     # 1.35° of latitude: 149.9-150.0 km (the home's degE7 rounding decides the last digit).
-    assert re.match(rf"ferry-gcs: error: {re.escape(str(far))}: origin: the vehicle's home "
-                    r"\(40\.130000, -105\.240000\) is 1(49\.9|50\.0) km from the mission's "
-                    r"origin \(41\.480000, -105\.240000\); at most 2\.0 km is flown", line), line
+    assert re.match(
+        rf"ferry-gcs: error: {re.escape(str(far))}: origin: the vehicle's home "
+        r"\(40\.130000, -105\.240000\) is 1(49\.9|50\.0) km from the mission's "
+        r"origin \(41\.480000, -105\.240000\); at most 2\.0 km is flown",
+        line,
+    ), line
     assert "Traceback" not in err
     assert not (tmp_path / "run" / "trials.jsonl").exists()

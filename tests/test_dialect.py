@@ -20,8 +20,9 @@ def test_tour_node_roundtrip_keeps_doubles_exact() -> None:
 
     mav = ferry.MAVLink(None, srcSystem=1, srcComponent=191)
     energy = 1234.5678901234567
-    msg = mav.ferry_tour_node_encode(255, 0, 42, 3, 5, 192, energy, 20.000000001, 20.0,
-                                     -0.123456789012345, 7.5e-3)
+    msg = mav.ferry_tour_node_encode(
+        255, 0, 42, 3, 5, 192, energy, 20.000000001, 20.0, -0.123456789012345, 7.5e-3
+    )
     buf = msg.pack(mav)
     out = ferry.MAVLink(None).parse_char(bytearray(buf))
     assert out.get_type() == "FERRY_TOUR_NODE"
@@ -49,8 +50,9 @@ def _pre_nonce_module(tmp_path: Path) -> Any:
 
     old_xml = tmp_path / "ferry.xml"
     text = (Path(ferry_dialect.__file__).parent / "ferry.xml").read_text()
-    old_xml.write_text(re.sub(r"\s*<extensions/>\s*<field[^>]*name=\"nonce\">[^<]*</field>", "",
-                              text))
+    old_xml.write_text(
+        re.sub(r"\s*<extensions/>\s*<field[^>]*name=\"nonce\">[^<]*</field>", "", text)
+    )
     assert "nonce" not in old_xml.read_text()
     path = generate(tmp_path / "ferry_old.py", xml_path=old_xml)
     spec = importlib.util.spec_from_file_location("ferry_old", path)
@@ -71,19 +73,20 @@ def test_the_nonce_extension_stays_readable_both_ways(tmp_path: Path) -> None:
         assert new_cls.crc_extra == old_cls.crc_extra
     nonce = 0xFEDCBA987654
     new_mav = ferry.MAVLink(None, srcSystem=1, srcComponent=191)
-    buf = new_mav.ferry_tour_summary_encode(255, 0, 42, 59.5, 59.5, -1.0, 4, 1,
-                                            nonce).pack(new_mav)
+    buf = new_mav.ferry_tour_summary_encode(255, 0, 42, 59.5, 59.5, -1.0, 4, 1, nonce).pack(new_mav)
     # An old reader takes the new frame and sees every field it knows.
     seen = old.MAVLink(None).parse_char(bytearray(buf))
     assert seen.get_type() == "FERRY_TOUR_SUMMARY" and seen.tour_id == 42
     assert (seen.length_m, seen.node_count) == (59.5, 1)
     # A new reader takes an old frame: the nonce reads 0 ("none set").
     old_mav = old.MAVLink(None, srcSystem=1, srcComponent=191)
-    buf = old_mav.ferry_tour_node_encode(255, 0, 42, 0, 1, 25, 12.5, 20.0, 20.0, 0.25,
-                                         -0.5).pack(old_mav)
+    buf = old_mav.ferry_tour_node_encode(255, 0, 42, 0, 1, 25, 12.5, 20.0, 20.0, 0.25, -0.5).pack(
+        old_mav
+    )
     got = ferry.MAVLink(None).parse_char(bytearray(buf))
     assert got.get_type() == "FERRY_TOUR_NODE" and got.energy_j == 12.5 and got.nonce == 0
     # And the new frame round-trips its nonce (48 bits, exact).
-    buf = new_mav.ferry_tour_node_encode(255, 0, 42, 0, 1, 25, 12.5, 20.0, 20.0, 0.25, -0.5,
-                                         nonce).pack(new_mav)
+    buf = new_mav.ferry_tour_node_encode(
+        255, 0, 42, 0, 1, 25, 12.5, 20.0, 20.0, 0.25, -0.5, nonce
+    ).pack(new_mav)
     assert ferry.MAVLink(None).parse_char(bytearray(buf)).nonce == nonce

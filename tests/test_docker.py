@@ -31,8 +31,9 @@ def _interpolate(value: object, env: dict[str, str]) -> object:
     if isinstance(value, list):
         return [_interpolate(v, env) for v in value]
     if isinstance(value, str):
-        return re.sub(r"\$\{(\w+)(?::-([^}]*))?\}",
-                      lambda m: env.get(m.group(1)) or (m.group(2) or ""), value)
+        return re.sub(
+            r"\$\{(\w+)(?::-([^}]*))?\}", lambda m: env.get(m.group(1)) or (m.group(2) or ""), value
+        )
     return value
 
 

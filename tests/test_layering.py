@@ -17,8 +17,19 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PURE = ["sitl_sim/core", "ferry_gcs/learning"]
-FORBIDDEN_IN_PURE = {"pymavlink", "yaml", "socket", "logging", "time", "torch", "random",
-                     "ferry_dialect", "subprocess", "threading", "asyncio"}
+FORBIDDEN_IN_PURE = {
+    "pymavlink",
+    "yaml",
+    "socket",
+    "logging",
+    "time",
+    "torch",
+    "random",
+    "ferry_dialect",
+    "subprocess",
+    "threading",
+    "asyncio",
+}
 
 
 def _imports(path: Path) -> set[str]:
@@ -44,8 +55,12 @@ def _top(name: str) -> str:
 def test_pure_packages_do_no_io(folder: str) -> None:
     files = _files(folder)
     assert files, f"{folder} has no modules"
-    bad = {f"{p.relative_to(ROOT)}: {n}" for p in files for n in _imports(p)
-           if _top(n) in FORBIDDEN_IN_PURE}
+    bad = {
+        f"{p.relative_to(ROOT)}: {n}"
+        for p in files
+        for n in _imports(p)
+        if _top(n) in FORBIDDEN_IN_PURE
+    }
     assert not bad, sorted(bad)
 
 
@@ -59,8 +74,12 @@ def test_learning_never_imports_the_simulator() -> None:
 
 
 def test_simulator_never_imports_the_gcs() -> None:
-    bad = [f"{p.relative_to(ROOT)}: {n}" for p in _files("sitl_sim") for n in _imports(p)
-           if _top(n) == "ferry_gcs"]
+    bad = [
+        f"{p.relative_to(ROOT)}: {n}"
+        for p in _files("sitl_sim")
+        for n in _imports(p)
+        if _top(n) == "ferry_gcs"
+    ]
     assert not bad, bad
 
 
@@ -80,8 +99,11 @@ def _is_compiled_kernel(p: Path) -> bool:
 
 
 def test_only_the_compiled_kernel_imports_numba() -> None:
-    files = [p for folder in ("sitl_sim", "ferry_gcs", "ferry_yaml", "ferry_dialect")
-             for p in _files(folder)]
+    files = [
+        p
+        for folder in ("sitl_sim", "ferry_gcs", "ferry_yaml", "ferry_dialect")
+        for p in _files(folder)
+    ]
     users = {str(p.relative_to(ROOT)) for p in files if "numba" in map(_top, _imports(p))}
     bad = {u for u in users if not _is_compiled_kernel(ROOT / u)}
     assert not bad, sorted(bad)
@@ -98,6 +120,10 @@ def test_checker_sees_a_violation(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("folder", ["ferry_yaml", "ferry_dialect"])
 def test_neutral_packages_belong_to_neither_side(folder: str) -> None:
-    bad = [f"{p.relative_to(ROOT)}: {n}" for p in _files(folder) for n in _imports(p)
-           if _top(n) in {"ferry_gcs", "sitl_sim"}]
+    bad = [
+        f"{p.relative_to(ROOT)}: {n}"
+        for p in _files(folder)
+        for n in _imports(p)
+        if _top(n) in {"ferry_gcs", "sitl_sim"}
+    ]
     assert not bad, bad

@@ -26,24 +26,41 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("name", choices=sorted(PROTOCOLS), help="which experiment (figure)")
     parser.add_argument("--experiments", type=int, default=50, help="E: experiments (default 50)")
     parser.add_argument("--runs", type=int, default=100, help="R: runs per experiment (100)")
-    parser.add_argument("--trials", type=int, default=None,
-                        help="T: trials per run (100; 200 for transfer)")
+    parser.add_argument(
+        "--trials", type=int, default=None, help="T: trials per run (100; 200 for transfer)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="root seed of every stream")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
-    parser.add_argument("--search-runs", type=int, default=1,
-                        help="runs per experiment that also get the best-policy search (1)")
-    parser.add_argument("--cluster", metavar="ADDRESS", default=None,
-                        help="run the experiments as Dask tasks: local:N (a LocalCluster of N "
-                             "workers on 127.0.0.1) or tcp://HOST:PORT (needs the cluster extra)")
-    parser.add_argument("--algorithms", metavar="A,B,...", default=None,
-                        help="fly only these of the experiment's algorithms (Reference is always "
-                             "flown: every ratio is taken against it); an algorithm's numbers do "
-                             "not depend on which others fly")
-    parser.add_argument("--config", choices=("default", "paper"), default="default",
-                        help="learner settings: the defaults, or the paper-literal ones "
-                             "(Θ's plain step; docs/MODEL.md); ALGO/paper and ALGO/plain in "
-                             "--algorithms fly a variant beside the default lanes")
+    parser.add_argument(
+        "--search-runs",
+        type=int,
+        default=1,
+        help="runs per experiment that also get the best-policy search (1)",
+    )
+    parser.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        default=None,
+        help="run the experiments as Dask tasks: local:N (a LocalCluster of N "
+        "workers on 127.0.0.1) or tcp://HOST:PORT (needs the cluster extra)",
+    )
+    parser.add_argument(
+        "--algorithms",
+        metavar="A,B,...",
+        default=None,
+        help="fly only these of the experiment's algorithms (Reference is always "
+        "flown: every ratio is taken against it); an algorithm's numbers do "
+        "not depend on which others fly",
+    )
+    parser.add_argument(
+        "--config",
+        choices=("default", "paper"),
+        default="default",
+        help="learner settings: the defaults, or the paper-literal ones "
+        "(Θ's plain step; docs/MODEL.md); ALGO/paper and ALGO/plain in "
+        "--algorithms fly a variant beside the default lanes",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -74,12 +91,22 @@ def _algorithms(name: str, wanted: str) -> tuple[str, ...]:
         except ValueError as exc:
             raise ConfigError(f"--algorithms: {exc}") from None
         if base not in offered or (base == "reference" and a != base):
-            raise ConfigError(f"--algorithms: {a!r} is not an algorithm of {name} "
-                              f"({', '.join(offered)}; variants ALGO/{'|'.join(VARIANTS)})")
-    return tuple(a for base in offered
-                 for a in ([base] if base == "reference" else
-                           sorted(dict.fromkeys(x for x in asked if split_variant(x)[0] == base),
-                                  key=lambda x: x != base)))
+            raise ConfigError(
+                f"--algorithms: {a!r} is not an algorithm of {name} "
+                f"({', '.join(offered)}; variants ALGO/{'|'.join(VARIANTS)})"
+            )
+    return tuple(
+        a
+        for base in offered
+        for a in (
+            [base]
+            if base == "reference"
+            else sorted(
+                dict.fromkeys(x for x in asked if split_variant(x)[0] == base),
+                key=lambda x: x != base,
+            )
+        )
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -90,13 +117,28 @@ def main(args: argparse.Namespace) -> int:
         spec = dataclasses.replace(spec, algorithms=_algorithms(args.name, args.algorithms))
     trials = args.trials if args.trials is not None else spec.default_trials
     total = args.experiments * args.runs * trials
-    command = "ferry-gcs experiment " + shlex.join([
-        args.name, "--experiments", str(args.experiments), "--runs", str(args.runs),
-        "--trials", str(trials), "--seed", str(args.seed), "--out", str(args.out),
-        "--jobs", str(args.jobs), "--search-runs", str(args.search_runs),
-        *(["--cluster", args.cluster] if args.cluster else []),
-        *(["--algorithms", ",".join(spec.algorithms)] if args.algorithms is not None else []),
-        *(["--config", args.config] if args.config != "default" else [])])
+    command = "ferry-gcs experiment " + shlex.join(
+        [
+            args.name,
+            "--experiments",
+            str(args.experiments),
+            "--runs",
+            str(args.runs),
+            "--trials",
+            str(trials),
+            "--seed",
+            str(args.seed),
+            "--out",
+            str(args.out),
+            "--jobs",
+            str(args.jobs),
+            "--search-runs",
+            str(args.search_runs),
+            *(["--cluster", args.cluster] if args.cluster else []),
+            *(["--algorithms", ",".join(spec.algorithms)] if args.algorithms is not None else []),
+            *(["--config", args.config] if args.config != "default" else []),
+        ]
+    )
     bar = None
     if not args.quiet:
         from tqdm import tqdm
@@ -113,14 +155,27 @@ def main(args: argparse.Namespace) -> int:
             # Dask logs every worker start/stop at INFO; the CLI shows warnings and up.
             logging.getLogger("distributed").setLevel(logging.WARNING)
 
-            lab = run_lab_on_cluster(spec, address=args.cluster, seed=args.seed,
-                                     n_experiments=args.experiments, n_runs=args.runs,
-                                     n_trials=trials, search_runs=args.search_runs,
-                                     progress=progress)
+            lab = run_lab_on_cluster(
+                spec,
+                address=args.cluster,
+                seed=args.seed,
+                n_experiments=args.experiments,
+                n_runs=args.runs,
+                n_trials=trials,
+                search_runs=args.search_runs,
+                progress=progress,
+            )
         else:
-            lab = run_lab(spec, seed=args.seed, n_experiments=args.experiments, n_runs=args.runs,
-                          n_trials=trials, jobs=args.jobs, search_runs=args.search_runs,
-                          progress=progress)
+            lab = run_lab(
+                spec,
+                seed=args.seed,
+                n_experiments=args.experiments,
+                n_runs=args.runs,
+                n_trials=trials,
+                jobs=args.jobs,
+                search_runs=args.search_runs,
+                progress=progress,
+            )
     finally:
         if bar is not None:
             bar.close()
@@ -129,13 +184,17 @@ def main(args: argparse.Namespace) -> int:
     # The summary is printed with --quiet too: it hides the progress bar only.
     late = window_title("late", body["windows"]["runs"]["late"])
     last = window_title("last21", body["windows"]["trials"]["last21"])
-    print(f"{args.name}: {total} experiment-trials in {wall_s:.1f} s; {late}, {last} "
-          f"(energy/Ref, length/Ref, overrun fraction):")
+    print(
+        f"{args.name}: {total} experiment-trials in {wall_s:.1f} s; {late}, {last} "
+        f"(energy/Ref, length/Ref, overrun fraction):"
+    )
     for algo in body["algorithms"]:
         s = body["summary"][algo]["late"]["last21"]
         x = body["exploit"][algo]["late"]
-        print(f"  {algo:<11} {s['energy_ratio']:.3f}  {s['length_ratio']:.3f}  "
-              f"{s['overrun_fraction']:.3f}   exploit {x['energy_ratio']:.3f}  "
-              f"{x['length_ratio']:.3f}  {x['overruns']}/{x['tours']} over")
+        print(
+            f"  {algo:<11} {s['energy_ratio']:.3f}  {s['length_ratio']:.3f}  "
+            f"{s['overrun_fraction']:.3f}   exploit {x['energy_ratio']:.3f}  "
+            f"{x['length_ratio']:.3f}  {x['overruns']}/{x['tours']} over"
+        )
     print(f"wrote {args.out / 'results.json'}, summary.md, {len(body['plots'])} plots")
     return 0

@@ -23,8 +23,10 @@ from ferry_gcs.daemon.export import (
 from ferry_gcs.daemon.store import MISSION, RunStore
 from ferry_gcs.errors import ConfigError
 
-HELP = ("write the latest learned tour of a run: mission (QGC WPL 110, QGroundControl .plan) "
-        "or map (GeoJSON, KML)")
+HELP = (
+    "write the latest learned tour of a run: mission (QGC WPL 110, QGroundControl .plan) "
+    "or map (GeoJSON, KML)"
+)
 FORMATS = ("wpl", "plan", "geojson", "kml")
 
 
@@ -54,10 +56,13 @@ def main(args: argparse.Namespace) -> int:
     if args.format == "wpl":
         text = wpl_text(learned.items, home_alt_amsl_m=learned.home_alt_amsl_m)
     else:
-        text = plan_json(learned.items, home_alt_amsl_m=learned.home_alt_amsl_m,
-                         cruise_speed_mps=learned.cruise_speed_mps,
-                         fence=plan_fence(load_mission(store.file(MISSION))),
-                         vehicle=vehicle_identity(store))
+        text = plan_json(
+            learned.items,
+            home_alt_amsl_m=learned.home_alt_amsl_m,
+            cruise_speed_mps=learned.cruise_speed_mps,
+            fence=plan_fence(load_mission(store.file(MISSION))),
+            vehicle=vehicle_identity(store),
+        )
     _write(out, text)
     print(f"{args.out}: {len(learned.items) - 1} items ({learned.source})")
     print(f"ferry-gcs: warning: {LOITER_WARNING}", file=sys.stderr)

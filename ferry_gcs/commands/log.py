@@ -27,11 +27,18 @@ LINKS = {"autopilot": TLOG, "field": "traffic-field.tlog"}
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``ferry-gcs log``."""
     parser.add_argument("run_dir", type=Path, help="run folder of `ferry-gcs run` (or a .tlog)")
-    parser.add_argument("--link", choices=tuple(LINKS), default="autopilot",
-                        help="which link's log: autopilot (traffic.tlog, default) or field "
-                             "(traffic-field.tlog of a --field-connect run)")
-    parser.add_argument("--types", metavar="NAME,NAME",
-                        help="only these messages, e.g. FERRY_TOUR_SUMMARY,FERRY_TOUR_NODE")
+    parser.add_argument(
+        "--link",
+        choices=tuple(LINKS),
+        default="autopilot",
+        help="which link's log: autopilot (traffic.tlog, default) or field "
+        "(traffic-field.tlog of a --field-connect run)",
+    )
+    parser.add_argument(
+        "--types",
+        metavar="NAME,NAME",
+        help="only these messages, e.g. FERRY_TOUR_SUMMARY,FERRY_TOUR_NODE",
+    )
     parser.add_argument("--json", action="store_true", help="one JSON object per line")
 
 
@@ -47,12 +54,20 @@ def format_packet(p: TlogPacket, *, as_json: bool = False) -> str:
     """One packet as a line (text or JSON)."""
     when = datetime.fromtimestamp(p.time_s, tz=UTC).isoformat(timespec="microseconds")
     if as_json:
-        return json.dumps({"time": when, "sent": p.sent, "src": [p.src_system, p.src_component],
-                           "type": p.name, **{k: _value(v) for k, v in p.fields.items()}})
-    body = ", ".join(f"{k}={_value(v)!r}" if isinstance(v, str) else f"{k}={_value(v)}"
-                     for k, v in p.fields.items())
-    return (f"{when} {'>' if p.sent else '<'} {p.src_system}/{p.src_component} "
-            f"{p.name} {{{body}}}")
+        return json.dumps(
+            {
+                "time": when,
+                "sent": p.sent,
+                "src": [p.src_system, p.src_component],
+                "type": p.name,
+                **{k: _value(v) for k, v in p.fields.items()},
+            }
+        )
+    body = ", ".join(
+        f"{k}={_value(v)!r}" if isinstance(v, str) else f"{k}={_value(v)}"
+        for k, v in p.fields.items()
+    )
+    return f"{when} {'>' if p.sent else '<'} {p.src_system}/{p.src_component} {p.name} {{{body}}}"
 
 
 def main(args: argparse.Namespace) -> int:

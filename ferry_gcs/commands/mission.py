@@ -35,14 +35,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``ferry-gcs mission``."""
     parser.add_argument("action", choices=("upload", "download", "clear"))
     parser.add_argument("mission", type=Path, help="mission.yaml (origin, a, c, nodes)")
-    parser.add_argument("--connect", default=DEFAULT_CONNECT, metavar="URL",
-                        help=f"autopilot link (pymavlink URL; default {DEFAULT_CONNECT})")
+    parser.add_argument(
+        "--connect",
+        default=DEFAULT_CONNECT,
+        metavar="URL",
+        help=f"autopilot link (pymavlink URL; default {DEFAULT_CONNECT})",
+    )
     parser.add_argument("--signing-key-file", type=Path, help="MAVLink 2 signing key (64 hex)")
-    parser.add_argument("--timeout", type=float, default=20.0, metavar="S",
-                        help="wait this long for the vehicle's HEARTBEAT [s]")
-    parser.add_argument("--from", dest="from_run", type=Path, metavar="RUN_DIR",
-                        help="upload: the latest learned tour of this `ferry-gcs run` folder "
-                             "instead of the mission's nominal one")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=20.0,
+        metavar="S",
+        help="wait this long for the vehicle's HEARTBEAT [s]",
+    )
+    parser.add_argument(
+        "--from",
+        dest="from_run",
+        type=Path,
+        metavar="RUN_DIR",
+        help="upload: the latest learned tour of this `ferry-gcs run` folder "
+        "instead of the mission's nominal one",
+    )
     parser.add_argument("--json", action="store_true", help="machine-readable output")
     add_baud(parser)
 
@@ -54,35 +68,55 @@ def nominal_tour(mission: MissionSpec) -> MissionTour:
 
 
 def _tour_dict(tour: MissionTour) -> dict[str, object]:
-    return {"start_m": list(tour.start_m), "waypoints_m": [list(w) for w in tour.waypoints_m],
-            "end_m": list(tour.end_m), "loiter_radius_m": tour.loiter_radius_m,
-            "altitude_m": tour.altitude_m, "clockwise": tour.clockwise,
-            "acceptance_radius_m": tour.acceptance_radius_m}
+    return {
+        "start_m": list(tour.start_m),
+        "waypoints_m": [list(w) for w in tour.waypoints_m],
+        "end_m": list(tour.end_m),
+        "loiter_radius_m": tour.loiter_radius_m,
+        "altitude_m": tour.altitude_m,
+        "clockwise": tour.clockwise,
+        "acceptance_radius_m": tour.acceptance_radius_m,
+    }
 
 
-def _describe(items: tuple[MissionItemInt, ...], mission: MissionSpec,
-              flavour: Flavour) -> dict[str, object]:
+def _describe(
+    items: tuple[MissionItemInt, ...], mission: MissionSpec, flavour: Flavour
+) -> dict[str, object]:
     try:
         tour: dict[str, object] | None = _tour_dict(
-            items_to_tour(items, origin=mission.origin, flavour=flavour))
+            items_to_tour(items, origin=mission.origin, flavour=flavour)
+        )
         problem = None
     except ValueError as exc:
         tour, problem = None, str(exc)
     return {"items": [wire_fields(it) for it in items], "tour": tour, "not_a_tour": problem}
 
 
-def _report(action: str, url: str, items: tuple[MissionItemInt, ...], mission: MissionSpec,
-            flavour: Flavour, as_json: bool) -> None:
-    info = {"action": action, "connect": url, "autopilot": flavour.value, "count": len(items),
-            **_describe(items, mission, flavour)}
+def _report(
+    action: str,
+    url: str,
+    items: tuple[MissionItemInt, ...],
+    mission: MissionSpec,
+    flavour: Flavour,
+    as_json: bool,
+) -> None:
+    info = {
+        "action": action,
+        "connect": url,
+        "autopilot": flavour.value,
+        "count": len(items),
+        **_describe(items, mission, flavour),
+    }
     if as_json:
         print(json.dumps(info))
         return
     if action == "clear":
         # ArduPilot keeps its home at seq 0 after MISSION_CLEAR_ALL; that is not a tour.
         home = " (only its home position, seq 0)" if items else ""
-        print(f"cleared the mission on {url}: the vehicle now holds {len(items)} "
-              f"item{'s' if len(items) != 1 else ''}{home}")
+        print(
+            f"cleared the mission on {url}: the vehicle now holds {len(items)} "
+            f"item{'s' if len(items) != 1 else ''}{home}"
+        )
         return
     print(f"{action}: {len(items)} items on {url}")
     tour = info["tour"]
@@ -99,9 +133,12 @@ def tour_to_upload(mission: MissionSpec, from_run: Path | None) -> MissionTour:
         return nominal_tour(mission)
     tour, _source = learned_tour(RunStore(from_run))
     if (tour.start_m, tour.end_m) != (mission.start_m, mission.end_m) or len(
-            tour.waypoints_m) != len(mission.nodes):
-        raise ConfigError(f"{from_run}: --from: the run flies another mission than "
-                          f"{mission.name!r} (start, end or node count differ)")
+        tour.waypoints_m
+    ) != len(mission.nodes):
+        raise ConfigError(
+            f"{from_run}: --from: the run flies another mission than "
+            f"{mission.name!r} (start, end or node count differ)"
+        )
     return tour
 
 

@@ -14,8 +14,11 @@ HELP = "re-run the learner over a run folder's logged tours; check, summarise, r
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run_dir", type=Path, help="run folder of `ferry-gcs run`")
-    parser.add_argument("--rescore", metavar="d_max=M,rho=R",
-                        help="also score the logged tours under another reward (eq. 7)")
+    parser.add_argument(
+        "--rescore",
+        metavar="d_max=M,rho=R",
+        help="also score the logged tours under another reward (eq. 7)",
+    )
     parser.add_argument("--no-plots", action="store_true", help="do not redraw the plots")
 
 
@@ -26,22 +29,29 @@ def main(args: argparse.Namespace) -> int:
     ratios = energy_ratios(result.records, result.reference)
     n = len(ratios)
     w = max(1, min(20, n // 2 or 1))
-    print(f"replayed {result.trials} trials of {args.run_dir}: "
-          f"{'every update reproduced exactly' if result.ok else 'MISMATCH'}")
+    print(
+        f"replayed {result.trials} trials of {args.run_dir}: "
+        f"{'every update reproduced exactly' if result.ok else 'MISMATCH'}"
+    )
     for line in result.mismatches[:20]:
         print(f"  {line}")
     if result.final_state_matches is not None:
         print(f"final agent state equals the checkpoint: {result.final_state_matches}")
     if n:
-        print(f"energy/Reference: trials 1-{w} {sum(ratios[:w]) / w:.3f}, "
-              f"trials {n - w + 1}-{n} {sum(ratios[-w:]) / w:.3f}")
+        print(
+            f"energy/Reference: trials 1-{w} {sum(ratios[:w]) / w:.3f}, "
+            f"trials {n - w + 1}-{n} {sum(ratios[-w:]) / w:.3f}"
+        )
     if args.rescore:
-        d_max_m, rho = parse_rescore(args.rescore, d_max_m=float(result.reference.d_max_m),
-                                     rho=result.mission.learner.rho)
+        d_max_m, rho = parse_rescore(
+            args.rescore, d_max_m=float(result.reference.d_max_m), rho=result.mission.learner.rho
+        )
         scored = rescore(result.records, d_max_m=d_max_m, rho=rho)
         mean = sum(scored.rewards) / max(1, len(scored.rewards))
-        print(f"rescored with d_max={d_max_m:g} m, rho={rho:g}: mean reward {mean:.1f}, "
-              f"{scored.overruns} of {len(scored.rewards)} tours over d_max")
+        print(
+            f"rescored with d_max={d_max_m:g} m, rho={rho:g}: mean reward {mean:.1f}, "
+            f"{scored.overruns} of {len(scored.rewards)} tours over d_max"
+        )
         for rec, r in zip(result.records, scored.rewards, strict=True):
             before = rec.update.reward
             print(f"  trial {rec.trial + 1:>4}: reward {before:12.1f} -> {r:12.1f}")

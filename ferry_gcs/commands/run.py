@@ -20,31 +20,64 @@ HELP = "fly learning tours over MAVLink, persisting every trial (bundled SITL un
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("mission", type=Path, help="mission.yaml")
-    parser.add_argument("--connect", metavar="URL", help="autopilot link (pymavlink URL); "
-                        "default: start the bundled ferry-sitl serve on a free loopback port")
-    parser.add_argument("--field-connect", metavar="URL",
-                        help="separate link to a `ferry-sitl field` (radio and nodes)")
-    parser.add_argument("--world", type=Path, help="world for the bundled SITL "
-                        "(default: the mission's world:)")
-    parser.add_argument("--algorithm", choices=[a.value for a in Algorithm],
-                        help="the learner (required unless --exploit or --resume)")
-    parser.add_argument("--exploit", type=Path, metavar="RUN_DIR",
-                        help="fly RUN_DIR's learned mean policy (waypoints and power policy "
-                             "after its last trial, no exploration) on every tour, learning "
-                             "nothing; --out is a new run folder")
+    parser.add_argument(
+        "--connect",
+        metavar="URL",
+        help="autopilot link (pymavlink URL); "
+        "default: start the bundled ferry-sitl serve on a free loopback port",
+    )
+    parser.add_argument(
+        "--field-connect",
+        metavar="URL",
+        help="separate link to a `ferry-sitl field` (radio and nodes)",
+    )
+    parser.add_argument(
+        "--world", type=Path, help="world for the bundled SITL (default: the mission's world:)"
+    )
+    parser.add_argument(
+        "--algorithm",
+        choices=[a.value for a in Algorithm],
+        help="the learner (required unless --exploit or --resume)",
+    )
+    parser.add_argument(
+        "--exploit",
+        type=Path,
+        metavar="RUN_DIR",
+        help="fly RUN_DIR's learned mean policy (waypoints and power policy "
+        "after its last trial, no exploration) on every tour, learning "
+        "nothing; --out is a new run folder",
+    )
     parser.add_argument("--trials", type=int, required=True, help="the run's total trials")
     parser.add_argument("--out", type=Path, required=True, help="run folder")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out")
-    parser.add_argument("--seed", type=int, help="seed of the agent and the bundled SITL "
-                        "(default: the mission's seed, else 0)")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        help="seed of the agent and the bundled SITL (default: the mission's seed, else 0)",
+    )
     parser.add_argument("--signing-key-file", type=Path, help="MAVLink 2 signing key (64 hex)")
-    parser.add_argument("--sitl-arg", action="append", default=[], metavar="ARG",
-                        help="extra flag for the bundled SITL, e.g. --sitl-arg=--loss=0.2")
-    parser.add_argument("--ack-timeout-s", type=float, default=1.5, metavar="S",
-                        help="MAVLink answer timeout before a retry (default 1.5 s, the spec's)")
-    parser.add_argument("--tour-timeout-s", type=float, default=120.0, metavar="S",
-                        help="watchdog on one tour's flight, start to end (default 120 s; a real "
-                             "aircraft at field scale needs several minutes)")
+    parser.add_argument(
+        "--sitl-arg",
+        action="append",
+        default=[],
+        metavar="ARG",
+        help="extra flag for the bundled SITL, e.g. --sitl-arg=--loss=0.2",
+    )
+    parser.add_argument(
+        "--ack-timeout-s",
+        type=float,
+        default=1.5,
+        metavar="S",
+        help="MAVLink answer timeout before a retry (default 1.5 s, the spec's)",
+    )
+    parser.add_argument(
+        "--tour-timeout-s",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="watchdog on one tour's flight, start to end (default 120 s; a real "
+        "aircraft at field scale needs several minutes)",
+    )
     add_baud(parser)
     add_forward(parser)
     parser.add_argument("--quiet", action="store_true", help="no per-tour lines or progress bar")
@@ -52,21 +85,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_forward(parser: argparse.ArgumentParser) -> None:
     """``--forward URL [--forward-read-only]`` (run and demo): the live view."""
-    parser.add_argument("--forward", metavar="URL",
-                        help="relay the autopilot link to URL for a live view, e.g. "
-                             "udpout:127.0.0.1:14550 for QGroundControl or MAVProxy "
-                             "(docs/OPERATIONS.md)")
-    parser.add_argument("--forward-read-only", action="store_true",
-                        help="drop what the --forward peer sends instead of passing it to "
-                             "the vehicle")
+    parser.add_argument(
+        "--forward",
+        metavar="URL",
+        help="relay the autopilot link to URL for a live view, e.g. "
+        "udpout:127.0.0.1:14550 for QGroundControl or MAVProxy "
+        "(docs/OPERATIONS.md)",
+    )
+    parser.add_argument(
+        "--forward-read-only",
+        action="store_true",
+        help="drop what the --forward peer sends instead of passing it to the vehicle",
+    )
 
 
 def add_baud(parser: argparse.ArgumentParser) -> None:
     """``--baud N`` (run and mission): the serial line rate of device links."""
-    parser.add_argument("--baud", type=int, default=DEFAULT_BAUD, metavar="N",
-                        help=f"serial line rate for /dev/tty* links [bit/s] (default "
-                             f"{DEFAULT_BAUD}, the telemetry-radio rate; pymavlink's 115200 "
-                             f"is for USB; UDP/TCP ignore it)")
+    parser.add_argument(
+        "--baud",
+        type=int,
+        default=DEFAULT_BAUD,
+        metavar="N",
+        help=f"serial line rate for /dev/tty* links [bit/s] (default "
+        f"{DEFAULT_BAUD}, the telemetry-radio rate; pymavlink's 115200 "
+        f"is for USB; UDP/TCP ignore it)",
+    )
 
 
 def check_baud(baud: int) -> int:
@@ -87,14 +130,25 @@ def options_from_args(args: argparse.Namespace, argv: Sequence[str]) -> RunOptio
     if not args.tour_timeout_s > 0:
         raise ConfigError(f"--tour-timeout-s: expected a positive time, got {args.tour_timeout_s}")
     return RunOptions(
-        mission_path=args.mission, out=args.out, algorithm=args.algorithm, trials=args.trials,
-        seed=args.seed, connect=args.connect, field_connect=args.field_connect, world=args.world,
-        resume=args.resume, signing_key_file=args.signing_key_file,
+        mission_path=args.mission,
+        out=args.out,
+        algorithm=args.algorithm,
+        trials=args.trials,
+        seed=args.seed,
+        connect=args.connect,
+        field_connect=args.field_connect,
+        world=args.world,
+        resume=args.resume,
+        signing_key_file=args.signing_key_file,
         sitl_args=tuple(a for arg in args.sitl_arg for a in arg.split("=", 1)),
-        ack_timeout_s=args.ack_timeout_s, tour_timeout_s=args.tour_timeout_s,
-        baud=check_baud(args.baud), forward=args.forward,
-        forward_read_only=args.forward_read_only, command=tuple(argv),
-        exploit_from=args.exploit)
+        ack_timeout_s=args.ack_timeout_s,
+        tour_timeout_s=args.tour_timeout_s,
+        baud=check_baud(args.baud),
+        forward=args.forward,
+        forward_read_only=args.forward_read_only,
+        command=tuple(argv),
+        exploit_from=args.exploit,
+    )
 
 
 def tour_line(s: TrialSummary, total: int, *, mean_energy_ratio: float | None = None) -> str:
@@ -102,10 +156,11 @@ def tour_line(s: TrialSummary, total: int, *, mean_energy_ratio: float | None = 
     mean energy so far vs Reference, overrun flag."""
     flag = "  OVERRUN" if s.overrun else ""
     retry = f"  ({s.attempts} attempts)" if s.attempts > 1 else ""
-    so_far = (f" (session mean {mean_energy_ratio:5.3f}x)" if mean_energy_ratio is not None
-              else "")
-    return (f"tour {s.trial + 1:>4}/{total}: energy {s.energy_ratio:6.3f}x Ref{so_far}  "
-            f"length {s.length_ratio:5.3f}x Ref  reward {s.reward:12.1f}{flag}{retry}")
+    so_far = f" (session mean {mean_energy_ratio:5.3f}x)" if mean_energy_ratio is not None else ""
+    return (
+        f"tour {s.trial + 1:>4}/{total}: energy {s.energy_ratio:6.3f}x Ref{so_far}  "
+        f"length {s.length_ratio:5.3f}x Ref  reward {s.reward:12.1f}{flag}{retry}"
+    )
 
 
 def summary_table(outcome: RunOutcome) -> str:
@@ -116,12 +171,14 @@ def summary_table(outcome: RunOutcome) -> str:
     w = max(1, min(20, n // 2 or 1))
     rows: list[tuple[str, list[tuple[float, float, bool]]]] = [("Reference", [(1.0, 1.0, False)])]
     if trials:
-        ratios = [(t.summary.energy_ratio, t.summary.length_ratio, t.summary.overrun)
-                  for t in trials]
+        ratios = [
+            (t.summary.energy_ratio, t.summary.length_ratio, t.summary.overrun) for t in trials
+        ]
         rows += [(f"trials 1-{w}", ratios[:w]), (f"trials {n - w + 1}-{n}", ratios[-w:])]
-    lines = [f"Reference: {ref.energy_j:.1f} J, {ref.length_m:.2f} m; "
-             f"d_max {outcome.d_max_m:.2f} m",
-             f"{'window':<16}{'energy/Ref':>12}{'length/Ref':>12}{'overruns':>10}"]
+    lines = [
+        f"Reference: {ref.energy_j:.1f} J, {ref.length_m:.2f} m; d_max {outcome.d_max_m:.2f} m",
+        f"{'window':<16}{'energy/Ref':>12}{'length/Ref':>12}{'overruns':>10}",
+    ]
     for label, chunk in rows:
         e = sum(c[0] for c in chunk) / len(chunk)
         d = sum(c[1] for c in chunk) / len(chunk)
@@ -149,8 +206,9 @@ def execute(opts: RunOptions, *, quiet: bool) -> RunOutcome:
             mean = sum(energies) / len(energies)
             bar.n = s.trial + 1
             bar.write(tour_line(s, opts.trials, mean_energy_ratio=mean), file=sys.stdout)
-            bar.set_postfix_str(f"last {s.energy_ratio:.3f}x, mean {mean:.3f}x Ref energy",
-                                refresh=False)
+            bar.set_postfix_str(
+                f"last {s.energy_ratio:.3f}x, mean {mean:.3f}x Ref energy", refresh=False
+            )
             bar.refresh()
 
     try:

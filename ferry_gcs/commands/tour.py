@@ -89,8 +89,10 @@ def _check_not_swapped(world_path: Path, mission_path: Path) -> None:
     except (FieldError, OSError):
         return  # the loaders below name the problem
     if kinds == ["mission", "world"]:
-        raise ConfigError(f"{world_path}: is a mission and {mission_path} a world: the "
-                          "arguments are swapped (ferry-gcs tour WORLD MISSION)")
+        raise ConfigError(
+            f"{world_path}: is a mission and {mission_path} a world: the "
+            "arguments are swapped (ferry-gcs tour WORLD MISSION)"
+        )
 
 
 def _table(s: dict[str, Any]) -> str:

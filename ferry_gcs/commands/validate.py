@@ -25,9 +25,14 @@ _WORLD_NODE_KEYS = frozenset({"position_m", "dipole"})
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``ferry-gcs validate``."""
     parser.add_argument("files", nargs="+", type=Path, metavar="FILE", help="mission or world")
-    parser.add_argument("--world", type=Path, default=None, metavar="WORLD",
-                        help="check each mission against this world too (node ids, and its "
-                             "origin near the world's: where the vehicle will be)")
+    parser.add_argument(
+        "--world",
+        type=Path,
+        default=None,
+        metavar="WORLD",
+        help="check each mission against this world too (node ids, and its "
+        "origin near the world's: where the vehicle will be)",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -63,8 +68,13 @@ def validate_file(path: Path, *, world: Path | None = None) -> str:
     for world_path in dict.fromkeys(p for p in (mission.world_path, world) if p is not None):
         loaded = load_world_file(world_path)
         check_nodes_in_world(mission, [n.id for n in loaded.world.nodes], mission_file=path)
-        problem = home_problem(mission, loaded.origin.lat_deg, loaded.origin.lon_deg,
-                               where=str(path), whose=f"the world's origin ({world_path})")
+        problem = home_problem(
+            mission,
+            loaded.origin.lat_deg,
+            loaded.origin.lon_deg,
+            where=str(path),
+            whose=f"the world's origin ({world_path})",
+        )
         if problem is not None:
             raise ConfigError(problem)
     return kind

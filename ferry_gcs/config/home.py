@@ -27,8 +27,14 @@ def _extent_m(mission: MissionSpec) -> float:
     return max(math.hypot(x, y) for x, y in points)
 
 
-def home_problem(mission: MissionSpec, lat_deg: float, lon_deg: float, *, where: str,
-                 whose: str = "the vehicle's home") -> str | None:
+def home_problem(
+    mission: MissionSpec,
+    lat_deg: float,
+    lon_deg: float,
+    *,
+    where: str,
+    whose: str = "the vehicle's home",
+) -> str | None:
     """One line when ``whose`` position is too far from the mission's origin; None if near."""
     x_m, y_m = lat_lon_e7_to_enu(mission.origin, round(lat_deg * 1e7), round(lon_deg * 1e7))
     dist_m = math.hypot(x_m, y_m)
@@ -36,6 +42,8 @@ def home_problem(mission: MissionSpec, lat_deg: float, lon_deg: float, *, where:
     if dist_m <= limit_m:
         return None
     o = mission.origin
-    return (f"{where}: origin: {whose} ({lat_deg:.6f}, {lon_deg:.6f}) is {dist_m / 1000:.1f} km "
-            f"from the mission's origin ({o.lat_deg:.6f}, {o.lon_deg:.6f}); at most "
-            f"{limit_m / 1000:.1f} km is flown (a mission for another field, or a typo?)")
+    return (
+        f"{where}: origin: {whose} ({lat_deg:.6f}, {lon_deg:.6f}) is {dist_m / 1000:.1f} km "
+        f"from the mission's origin ({o.lat_deg:.6f}, {o.lon_deg:.6f}); at most "
+        f"{limit_m / 1000:.1f} km is flown (a mission for another field, or a typo?)"
+    )

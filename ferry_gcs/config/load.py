@@ -62,8 +62,9 @@ def load_mission(path: str | Path) -> MissionSpec:
     try:
         return mission_from_dict(data, base_dir=path.parent)
     except FieldError as exc:
-        raise ConfigError(f"{path}: {exc.path}: {exc.problem}"
-                          f"{swapped_hint(data, 'mission')}") from None
+        raise ConfigError(
+            f"{path}: {exc.path}: {exc.problem}{swapped_hint(data, 'mission')}"
+        ) from None
 
 
 def mission_from_dict(data: Mapping[str, Any], *, base_dir: Path) -> MissionSpec:
@@ -118,8 +119,10 @@ def check_nodes_in_world(
     listed = set(spec.node_ids)
     for node_id in world_node_ids:
         if node_id not in listed:
-            raise ConfigError(f"{mission_file}: nodes: the world's node {node_id!r} is not in "
-                              "the mission; list every node of the world")
+            raise ConfigError(
+                f"{mission_file}: nodes: the world's node {node_id!r} is not in "
+                "the mission; list every node of the world"
+            )
 
 
 def mission_to_dict(spec: MissionSpec) -> dict[str, Any]:
@@ -253,9 +256,7 @@ def _node_weights(data: object, ids: list[str]) -> tuple[float, ...]:
         return ()
     check_keys(data, "reward.node_weights", optional=ids)
     assert isinstance(data, dict)
-    return tuple(
-        to_number(data.get(i, 1.0), f"reward.node_weights.{i}", lo=0.0) for i in ids
-    )
+    return tuple(to_number(data.get(i, 1.0), f"reward.node_weights.{i}", lo=0.0) for i in ids)
 
 
 def _none_as_empty(value: object) -> object:
@@ -338,4 +339,3 @@ def _positive(value: object, path: str) -> float:
 
 def _optional_positive(data: Mapping[str, Any], key: str) -> float | None:
     return None if data.get(key) is None else _positive(data[key], key)
-

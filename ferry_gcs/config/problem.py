@@ -15,13 +15,17 @@ from ferry_gcs.learning.trial import PowerParams, Proposal
 __all__ = ["half_power_proposal", "problem_info", "reference_proposal"]
 
 
-def _fixed_power_proposal(mission: MissionSpec, p_frac: float, *,
-                          learning_autopilot: bool) -> Proposal:
+def _fixed_power_proposal(
+    mission: MissionSpec, p_frac: float, *, learning_autopilot: bool
+) -> Proposal:
     # Waypoints at the assumed positions (tour order), every node at p_frac, no threshold.
     waypoints = tuple(mission.nodes[i].assumed_position_m for i in mission.tour_order)
     power = PowerParams(p_target_frac=p_frac, rt_db=-math.inf, sigma_frac=0.0, phi_per_db=1.0)
-    return Proposal(waypoints_m=waypoints, power=(power,) * len(mission.nodes),
-                    learning_autopilot=learning_autopilot)
+    return Proposal(
+        waypoints_m=waypoints,
+        power=(power,) * len(mission.nodes),
+        learning_autopilot=learning_autopilot,
+    )
 
 
 def reference_proposal(mission: MissionSpec) -> Proposal:
@@ -38,6 +42,10 @@ def problem_info(mission: MissionSpec, *, d_max_m: float, reference_energy_j: fl
     """What the agent is told about the mission."""
     assumed = np.array([n.assumed_position_m for n in mission.nodes], dtype=np.float64)
     return ProblemInfo.at_assumed_positions(
-        node_ids=mission.node_ids, tour_order=mission.tour_order, assumed_positions_m=assumed,
-        d_max_m=d_max_m, reference_energy_j=reference_energy_j,
-        node_weights=tuple(mission.node_weights))
+        node_ids=mission.node_ids,
+        tour_order=mission.tour_order,
+        assumed_positions_m=assumed,
+        d_max_m=d_max_m,
+        reference_energy_j=reference_energy_j,
+        node_weights=tuple(mission.node_weights),
+    )

@@ -155,9 +155,7 @@ class MissionSpec:
     def tour_order(self) -> tuple[int, ...]:
         """Mission node indices in the order the tour visits them."""
         if self.order is TourOrder.NEAREST:
-            return nearest_neighbour_order(
-                self.start_m, [n.assumed_position_m for n in self.nodes]
-            )
+            return nearest_neighbour_order(self.start_m, [n.assumed_position_m for n in self.nodes])
         return tuple(range(len(self.nodes)))
 
 

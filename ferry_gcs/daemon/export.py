@@ -28,13 +28,24 @@ from ferry_gcs.mavlink.codec import MissionTour, tour_to_items
 from ferry_gcs.mavlink.messages import Heartbeat
 from ferry_gcs.mavlink.tlog import read_tlog
 
-__all__ = ["LOITER_WARNING", "LearnedMission", "PlanFence", "VehicleIdentity",
-           "learned_mission_items",
-           "learned_tour", "plan_fence", "plan_json", "vehicle_identity", "wpl_text"]
+__all__ = [
+    "LOITER_WARNING",
+    "LearnedMission",
+    "PlanFence",
+    "VehicleIdentity",
+    "learned_mission_items",
+    "learned_tour",
+    "plan_fence",
+    "plan_json",
+    "vehicle_identity",
+    "wpl_text",
+]
 
-LOITER_WARNING = ("the tour's NAV_LOITER_UNLIM items circle until released: flown without ferry "
-                  "(no field to release them) the aircraft stays in the first loiter until you "
-                  "advance the mission (e.g. MAV_CMD_DO_SET_MISSION_CURRENT, or 'next waypoint')")
+LOITER_WARNING = (
+    "the tour's NAV_LOITER_UNLIM items circle until released: flown without ferry "
+    "(no field to release them) the aircraft stays in the first loiter until you "
+    "advance the mission (e.g. MAV_CMD_DO_SET_MISSION_CURRENT, or 'next waypoint')"
+)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -70,9 +81,12 @@ def learned_mission_items(store: RunStore) -> LearnedMission:
     tour, source = learned_tour(store)
     reference = _reference(store)
     speed = reference.length_m / reference.duration_s if reference.duration_s else 0.0
-    return LearnedMission(items=items_to_dicts(tour_to_items(tour)),
-                          home_alt_amsl_m=tour.origin.alt_m, cruise_speed_mps=speed,
-                          source=source)
+    return LearnedMission(
+        items=items_to_dicts(tour_to_items(tour)),
+        home_alt_amsl_m=tour.origin.alt_m,
+        cruise_speed_mps=speed,
+        source=source,
+    )
 
 
 def _reference(store: RunStore) -> ReferenceTour:
@@ -101,16 +115,18 @@ class VehicleIdentity:
     """False: no HEARTBEAT in the run's tlog; the ArduPilot fixed-wing default."""
 
 
-def vehicle_identity(store: RunStore, *, system: int = 1, component: int = 1
-                     ) -> VehicleIdentity:
+def vehicle_identity(store: RunStore, *, system: int = 1, component: int = 1) -> VehicleIdentity:
     """The first HEARTBEAT the GCS received from the autopilot in traffic.tlog."""
     if not store.file(TLOG).exists():
         return VehicleIdentity()
     for rec in read_tlog(store.file(TLOG), types=(Heartbeat,)):
         msg = rec.msg
         if not rec.sent and (msg.src_system, msg.src_component) == (system, component):
-            return VehicleIdentity(firmware_type=int(msg.autopilot),  # type: ignore[attr-defined]
-                                   vehicle_type=int(msg.type), known=True)  # type: ignore[attr-defined]
+            return VehicleIdentity(
+                firmware_type=int(msg.autopilot),  # type: ignore[attr-defined]
+                vehicle_type=int(msg.type),
+                known=True,
+            )  # type: ignore[attr-defined]
     return VehicleIdentity()
 
 
@@ -131,8 +147,10 @@ def plan_fence(mission: MissionSpec) -> PlanFence:
     return PlanFence(
         polygon_deg=tuple(enu_to_lat_lon_deg(mission.origin, x, y) for x, y in fence.polygon_m),
         circle_center_deg=(mission.origin.lat_deg, mission.origin.lon_deg)
-        if fence.max_radius_m is not None else None,
-        circle_radius_m=fence.max_radius_m)
+        if fence.max_radius_m is not None
+        else None,
+        circle_radius_m=fence.max_radius_m,
+    )
 
 
 def _deg(e7: int) -> float:
@@ -142,34 +160,65 @@ def _deg(e7: int) -> float:
 def wpl_text(items: Sequence[dict[str, Any]], *, home_alt_amsl_m: float) -> str:
     """A QGC WPL 110 file of a tour mission (``items[0]`` is home)."""
     home, rest = items[0], items[1:]
-    lines = ["QGC WPL 110",
-             _wpl_line(0, 1, MAV_FRAME_GLOBAL, home, alt_m=home_alt_amsl_m)]
-    lines += [_wpl_line(i, 0, MAV_FRAME_GLOBAL_RELATIVE_ALT, it, alt_m=float(it["z"]))
-              for i, it in enumerate(rest, start=1)]
+    lines = ["QGC WPL 110", _wpl_line(0, 1, MAV_FRAME_GLOBAL, home, alt_m=home_alt_amsl_m)]
+    lines += [
+        _wpl_line(i, 0, MAV_FRAME_GLOBAL_RELATIVE_ALT, it, alt_m=float(it["z"]))
+        for i, it in enumerate(rest, start=1)
+    ]
     return "\n".join(lines) + "\n"
 
 
 def _wpl_line(index: int, current: int, frame: int, it: dict[str, Any], *, alt_m: float) -> str:
-    fields = [str(index), str(current), str(frame), str(int(it["command"])),
-              *(f"{float(it[f'param{k}']):.8g}" for k in range(1, 5)),
-              f"{_deg(it['x']):.7f}", f"{_deg(it['y']):.7f}", f"{alt_m:.6f}",
-              str(int(it.get("autocontinue", 1)))]
+    fields = [
+        str(index),
+        str(current),
+        str(frame),
+        str(int(it["command"])),
+        *(f"{float(it[f'param{k}']):.8g}" for k in range(1, 5)),
+        f"{_deg(it['x']):.7f}",
+        f"{_deg(it['y']):.7f}",
+        f"{alt_m:.6f}",
+        str(int(it.get("autocontinue", 1))),
+    ]
     return "\t".join(fields)
 
 
-def plan_json(items: Sequence[dict[str, Any]], *, home_alt_amsl_m: float,
-              cruise_speed_mps: float, fence: PlanFence | None = None,
-              vehicle: VehicleIdentity | None = None) -> str:
+def plan_json(
+    items: Sequence[dict[str, Any]],
+    *,
+    home_alt_amsl_m: float,
+    cruise_speed_mps: float,
+    fence: PlanFence | None = None,
+    vehicle: VehicleIdentity | None = None,
+) -> str:
     """A QGroundControl ``.plan`` (JSON) of a tour mission (``items[0]`` is home)."""
     vehicle = vehicle or VehicleIdentity()
     fence = fence or PlanFence()
-    polygons = [{"inclusion": True, "version": 1,
-                 "polygon": [[lat, lon] for lat, lon in fence.polygon_deg]}
-                ] if fence.polygon_deg else []
-    circles = [{"inclusion": True, "version": 1,
-                "circle": {"center": list(fence.circle_center_deg),
-                           "radius": float(fence.circle_radius_m or 0.0)}}
-               ] if fence.circle_center_deg is not None else []
+    polygons = (
+        [
+            {
+                "inclusion": True,
+                "version": 1,
+                "polygon": [[lat, lon] for lat, lon in fence.polygon_deg],
+            }
+        ]
+        if fence.polygon_deg
+        else []
+    )
+    circles = (
+        [
+            {
+                "inclusion": True,
+                "version": 1,
+                "circle": {
+                    "center": list(fence.circle_center_deg),
+                    "radius": float(fence.circle_radius_m or 0.0),
+                },
+            }
+        ]
+        if fence.circle_center_deg is not None
+        else []
+    )
     home = items[0]
     simple = [
         {

@@ -24,8 +24,17 @@ from ferry_gcs.errors import LinkError
 from ferry_gcs.learning.trial import TourReport
 from ferry_gcs.mavlink.flavour import first_tour_seq
 
-__all__ = ["NONCE_PARAMS", "FlightResult", "HeartbeatWatch", "TourAborted", "Vehicle",
-           "fly_tour", "new_nonce", "with_nonce", "without_nonce"]
+__all__ = [
+    "NONCE_PARAMS",
+    "FlightResult",
+    "HeartbeatWatch",
+    "TourAborted",
+    "Vehicle",
+    "fly_tour",
+    "new_nonce",
+    "with_nonce",
+    "without_nonce",
+]
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -133,11 +142,18 @@ def _tour_seqs(vehicle: Vehicle, setup: TourSetup) -> tuple[int, int]:
     return first, first + len(setup.items) - 2
 
 
-def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
-             wall_clock: Callable[[], float] = time.time, watch: HeartbeatWatch | None = None,
-             heartbeat_loss_s: float = 3.0, components: ReportComponents | None = None,
-             flight_watch: FlightWatch | None = None, bounds: ReportBounds | None = None
-             ) -> FlightResult:
+def fly_tour(
+    vehicle: Vehicle,
+    setup: TourSetup,
+    *,
+    tour_timeout_s: float,
+    wall_clock: Callable[[], float] = time.time,
+    watch: HeartbeatWatch | None = None,
+    heartbeat_loss_s: float = 3.0,
+    components: ReportComponents | None = None,
+    flight_watch: FlightWatch | None = None,
+    bounds: ReportBounds | None = None,
+) -> FlightResult:
     """Take off if on the ground, hold, push, upload (verified), start, follow, collect.
 
     ``components`` (attached to the report's link) checks each FERRY_TOUR_NODE's
@@ -163,8 +179,11 @@ def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
     step("hold", vehicle.hold)
     nodes = {comp: _push_node(vehicle, comp, values) for comp, values in setup.node_params.items()}
     nonce = new_nonce()
-    radio = without_nonce(step("radio params", lambda: vehicle.push_radio_params(
-        with_nonce(setup.radio_params, nonce))))
+    radio = without_nonce(
+        step(
+            "radio params", lambda: vehicle.push_radio_params(with_nonce(setup.radio_params, nonce))
+        )
+    )
     step("mission upload", lambda: vehicle.upload_mission(setup.items))
     wall_start_s = wall_clock()
     if components is not None:
@@ -174,8 +193,9 @@ def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
         flight_watch.start(*_tour_seqs(vehicle, setup))
     how = step("start", vehicle.start_tour)
     log.debug("tour %d started (%s)", setup.tour_id, how)
-    progress = step("follow", lambda: vehicle.follow_tour(tour_timeout_s, tour_id=setup.tour_id,
-                                                          nonce=nonce))
+    progress = step(
+        "follow", lambda: vehicle.follow_tour(tour_timeout_s, tour_id=setup.tour_id, nonce=nonce)
+    )
     wall_end_s = wall_clock()
     report = step("tour report", lambda: vehicle.fetch_report(setup.tour_id, nonce=nonce))
     if flight_watch is not None:
@@ -183,27 +203,41 @@ def fly_tour(vehicle: Vehicle, setup: TourSetup, *, tour_timeout_s: float,
     # A record sent right behind the ones the report was assembled from is checked too.
     vehicle.drain()
     if watch is not None and watch.gap_s() > heartbeat_loss_s:
-        raise LinkError(f"tour {setup.tour_id}: the autopilot's HEARTBEAT stopped for "
-                        f"{watch.gap_s():.1f} s during the attempt (vehicle restarted?)",
-                        step="heartbeat")
+        raise LinkError(
+            f"tour {setup.tour_id}: the autopilot's HEARTBEAT stopped for "
+            f"{watch.gap_s():.1f} s during the attempt (vehicle restarted?)",
+            step="heartbeat",
+        )
     if report.tour_id != setup.tour_id:
-        raise LinkError(f"tour report: asked for tour {setup.tour_id}, got {report.tour_id}",
-                        step="tour report")
+        raise LinkError(
+            f"tour report: asked for tour {setup.tour_id}, got {report.tour_id}", step="tour report"
+        )
     check_node_count(report, len(setup.node_params))
     if components is not None:
         components.check(setup.tour_id, setup.nodes, setup.node_ids, nonce=nonce)
     if flight_watch is not None and not flight_watch.flown:
-        raise LinkError(f"tour report: tour {setup.tour_id} reported before the GCS saw it "
-                        "flown (no MISSION_ITEM_REACHED / MISSION_CURRENT of the tour start "
-                        "and end): refused", step="tour report")
+        raise LinkError(
+            f"tour report: tour {setup.tour_id} reported before the GCS saw it "
+            "flown (no MISSION_ITEM_REACHED / MISSION_CURRENT of the tour start "
+            "and end): refused",
+            step="tour report",
+        )
     # The radio reports nodes in its own order; the learner reads them in the mission's.
     report = setup.nodes.in_mission_order(report)
     if bounds is not None:
-        check_report(report, bounds,
-                     flight_watch.observation() if flight_watch is not None else None)
+        check_report(
+            report, bounds, flight_watch.observation() if flight_watch is not None else None
+        )
     if report.aborted:
-        raise TourAborted(f"tour {setup.tour_id}: the vehicle aborted it "
-                          f"(length {report.length_m:.1f} m)", step="tour report")
-    return FlightResult(report=report, pushed_node_params=nodes, pushed_radio_params=radio,
-                        wall_start_s=wall_start_s, wall_end_s=wall_end_s,
-                        ended_by=progress.ended_by)
+        raise TourAborted(
+            f"tour {setup.tour_id}: the vehicle aborted it (length {report.length_m:.1f} m)",
+            step="tour report",
+        )
+    return FlightResult(
+        report=report,
+        pushed_node_params=nodes,
+        pushed_radio_params=radio,
+        wall_start_s=wall_start_s,
+        wall_end_s=wall_end_s,
+        ended_by=progress.ended_by,
+    )

@@ -91,8 +91,12 @@ class FlightWatch:
 
     def _on_message(self, msg: Message) -> None:
         if isinstance(msg, GlobalPositionInt):
-            fix = _Fix(t_s=msg.time_boot_ms / 1000.0, lat_e7=msg.lat, lon_e7=msg.lon,
-                       speed_mps=math.hypot(msg.vx, msg.vy) / 100.0)
+            fix = _Fix(
+                t_s=msg.time_boot_ms / 1000.0,
+                lat_e7=msg.lat,
+                lon_e7=msg.lon,
+                speed_mps=math.hypot(msg.vx, msg.vy) / 100.0,
+            )
             prev = self._last_fix()
             if prev is not None and fix.t_s < prev.t_s:
                 # The autopilot's clock went back: it restarted; nothing before counts.
@@ -126,7 +130,7 @@ class FlightWatch:
         return self._before
 
     def _fix_after(self, i: int) -> _Fix | None:
-        for e in self._log[i + 1:]:
+        for e in self._log[i + 1 :]:
             if isinstance(e, _Fix):
                 return e
         return None
@@ -139,15 +143,26 @@ class FlightWatch:
         command went out) does not count, and neither does anything of c before it.
         """
         first, last = self._first, self._last
-        started = self._index(lambda e: first <= e.seq <= last and (
-            e.reached or (e.state == MISSION_STATE_ACTIVE and e.seq > first)))
+        started = self._index(
+            lambda e: (
+                first <= e.seq <= last
+                and (e.reached or (e.state == MISSION_STATE_ACTIVE and e.seq > first))
+            )
+        )
         if started is None:
             return None, None, None, None
         at_a = self._index(lambda e: e.reached and e.seq == first)
-        to_c = self._index(lambda e: e.seq == last and (e.reached or e.state in (
-            MISSION_STATE_ACTIVE, MISSION_STATE_COMPLETE)), since=started)
-        at_c = self._index(lambda e: e.seq == last and (
-            e.reached or e.state == MISSION_STATE_COMPLETE), since=started)
+        to_c = self._index(
+            lambda e: (
+                e.seq == last
+                and (e.reached or e.state in (MISSION_STATE_ACTIVE, MISSION_STATE_COMPLETE))
+            ),
+            since=started,
+        )
+        at_c = self._index(
+            lambda e: e.seq == last and (e.reached or e.state == MISSION_STATE_COMPLETE),
+            since=started,
+        )
         return at_a, started, to_c, at_c
 
     @property
@@ -183,18 +198,25 @@ class FlightWatch:
         # Without a fix before the start: time_boot_ms counts from the autopilot's boot.
         start_lo_s = before_a.t_s if before_a is not None else 0.0
         start_hi = self._fix_after(started) if started is not None else None
-        end_lo = (self._fix_before(at_c) if at_c is not None else
-                  self._fix_before(to_c) if to_c is not None else None)
+        end_lo = (
+            self._fix_before(at_c)
+            if at_c is not None
+            else self._fix_before(to_c)
+            if to_c is not None
+            else None
+        )
         end_hi = self._fix_after(at_c) if at_c is not None else None
-        min_s = (end_lo.t_s - start_hi.t_s
-                 if end_lo is not None and start_hi is not None else None)
+        min_s = end_lo.t_s - start_hi.t_s if end_lo is not None and start_hi is not None else None
         max_s = end_hi.t_s - start_lo_s if end_hi is not None else None
         lo_i = at_a if at_a is not None else (started or 0)
         hi_i = len(self._log) if at_c is None else at_c + 1
-        window = [e for e in self._log[max(lo_i - 1, 0):hi_i + 1] if isinstance(e, _Fix)]
-        return FlightObservation(min_s=None if min_s is None else max(min_s, 0.0),
-                                 max_s=max_s, max_speed_mps=_max_speed(window),
-                                 fixes=len(window))
+        window = [e for e in self._log[max(lo_i - 1, 0) : hi_i + 1] if isinstance(e, _Fix)]
+        return FlightObservation(
+            min_s=None if min_s is None else max(min_s, 0.0),
+            max_s=max_s,
+            max_speed_mps=_max_speed(window),
+            fixes=len(window),
+        )
 
 
 def _max_speed(fixes: list[_Fix]) -> float | None:

@@ -25,8 +25,7 @@ from ferry_gcs.daemon.store import MISSION, TLOG, RunStore
 from ferry_gcs.daemon.track import position_fixes, track_between
 from ferry_gcs.geo import enu_to_lat_lon_deg
 
-__all__ = ["CIRCLE_VERTICES", "geojson_text", "kml_text", "run_features",
-           "true_node_positions"]
+__all__ = ["CIRCLE_VERTICES", "geojson_text", "kml_text", "run_features", "true_node_positions"]
 
 CIRCLE_VERTICES = 72
 """A fence circle as a polygon of this many vertices (GeoJSON has no circle)."""
@@ -44,16 +43,16 @@ def _feature(geometry: dict[str, Any], **props: Any) -> dict[str, Any]:
 def _ring(mission: MissionSpec, pts_m: Sequence[Sequence[float]]) -> list[list[float]]:
     pts = [tuple(map(float, p)) for p in pts_m]
     # Shoelace in ENU (x east, y north): a negative area is clockwise; make it CCW.
-    area = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(pts, pts[1:] + pts[:1],
-                                                                strict=True))
+    area = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(pts, pts[1:] + pts[:1], strict=True))
     if area < 0:
         pts.reverse()
     ring = [_pos(mission, p) for p in pts]
     return [*ring, ring[0]]
 
 
-def true_node_positions(world: Path | None, mission: MissionSpec
-                        ) -> list[tuple[float, float]] | None:
+def true_node_positions(
+    world: Path | None, mission: MissionSpec
+) -> list[tuple[float, float]] | None:
     """The true (x, y) [m] of the mission's nodes (mission order) from a world file, or None.
 
     Read as plain YAML for the figure only (the learner never sees it); None when the file is
@@ -65,8 +64,10 @@ def true_node_positions(world: Path | None, mission: MissionSpec
 
     try:
         data = yaml.safe_load(Path(world).read_text(encoding="utf-8"))
-        by_id = {str(n["id"]): (float(n["position_m"][0]), float(n["position_m"][1]))
-                 for n in data["nodes"]}
+        by_id = {
+            str(n["id"]): (float(n["position_m"][0]), float(n["position_m"][1]))
+            for n in data["nodes"]
+        }
         return [by_id[i] for i in mission.node_ids]
     except (OSError, yaml.YAMLError, KeyError, TypeError, IndexError, ValueError):
         return None
@@ -78,52 +79,93 @@ def run_features(store: RunStore) -> dict[str, Any]:
     tour, source = learned_tour(store)
     feats: list[dict[str, Any]] = []
     for node in mission.nodes:
-        feats.append(_feature({"type": "Point", "coordinates": _pos(mission,
-                                                                  node.assumed_position_m)},
-                              kind="node", id=node.id, position="assumed",
-                              req_bits=node.req_bits))
+        feats.append(
+            _feature(
+                {"type": "Point", "coordinates": _pos(mission, node.assumed_position_m)},
+                kind="node",
+                id=node.id,
+                position="assumed",
+                req_bits=node.req_bits,
+            )
+        )
     seeds = store.read_json("seeds.json") or {}
-    true_m = (true_node_positions(mission.world_path, mission)
-              if seeds.get("sitl") is not None else None)
+    true_m = (
+        true_node_positions(mission.world_path, mission) if seeds.get("sitl") is not None else None
+    )
     for node, xy in zip(mission.nodes, true_m or (), strict=False):
-        feats.append(_feature({"type": "Point", "coordinates": _pos(mission, xy)},
-                              kind="node", id=node.id, position="true"))
+        feats.append(
+            _feature(
+                {"type": "Point", "coordinates": _pos(mission, xy)},
+                kind="node",
+                id=node.id,
+                position="true",
+            )
+        )
     path = [tour.start_m, *tour.waypoints_m, tour.end_m]
-    feats.append(_feature({"type": "LineString",
-                           "coordinates": [_pos(mission, p) for p in path]},
-                          kind="tour", source=source, altitude_m=tour.altitude_m))
-    feats.append(_feature({"type": "Point", "coordinates": _pos(mission, tour.start_m)},
-                          kind="start"))
+    feats.append(
+        _feature(
+            {"type": "LineString", "coordinates": [_pos(mission, p) for p in path]},
+            kind="tour",
+            source=source,
+            altitude_m=tour.altitude_m,
+        )
+    )
+    feats.append(
+        _feature({"type": "Point", "coordinates": _pos(mission, tour.start_m)}, kind="start")
+    )
     for k, w in enumerate(tour.waypoints_m, start=1):
-        feats.append(_feature({"type": "Point", "coordinates": _pos(mission, w)},
-                              kind="waypoint", visit=k, loiter_radius_m=tour.loiter_radius_m,
-                              clockwise=tour.clockwise))
-    feats.append(_feature({"type": "Point", "coordinates": _pos(mission, tour.end_m)},
-                          kind="end"))
+        feats.append(
+            _feature(
+                {"type": "Point", "coordinates": _pos(mission, w)},
+                kind="waypoint",
+                visit=k,
+                loiter_radius_m=tour.loiter_radius_m,
+                clockwise=tour.clockwise,
+            )
+        )
+    feats.append(_feature({"type": "Point", "coordinates": _pos(mission, tour.end_m)}, kind="end"))
     flown = _last_flown(store, mission)
     if flown is not None:
         label, track = flown
-        feats.append(_feature({"type": "LineString",
-                               "coordinates": [_pos(mission, p) for p in track]},
-                              kind="flown", tour=label, fixes=len(track)))
+        feats.append(
+            _feature(
+                {"type": "LineString", "coordinates": [_pos(mission, p) for p in track]},
+                kind="flown",
+                tour=label,
+                fixes=len(track),
+            )
+        )
     fence = mission.geofence
     if fence is not None and fence.polygon_m:
-        feats.append(_feature({"type": "Polygon",
-                               "coordinates": [_ring(mission, fence.polygon_m)]},
-                              kind="geofence", shape="polygon"))
+        feats.append(
+            _feature(
+                {"type": "Polygon", "coordinates": [_ring(mission, fence.polygon_m)]},
+                kind="geofence",
+                shape="polygon",
+            )
+        )
     if fence is not None and fence.max_radius_m is not None:
         r = fence.max_radius_m
-        circle = [(r * math.cos(2 * math.pi * k / CIRCLE_VERTICES),
-                   r * math.sin(2 * math.pi * k / CIRCLE_VERTICES))
-                  for k in range(CIRCLE_VERTICES)]
-        feats.append(_feature({"type": "Polygon", "coordinates": [_ring(mission, circle)]},
-                              kind="geofence", shape="circle", radius_m=r,
-                              center=_pos(mission, (0.0, 0.0))))
+        circle = [
+            (
+                r * math.cos(2 * math.pi * k / CIRCLE_VERTICES),
+                r * math.sin(2 * math.pi * k / CIRCLE_VERTICES),
+            )
+            for k in range(CIRCLE_VERTICES)
+        ]
+        feats.append(
+            _feature(
+                {"type": "Polygon", "coordinates": [_ring(mission, circle)]},
+                kind="geofence",
+                shape="circle",
+                radius_m=r,
+                center=_pos(mission, (0.0, 0.0)),
+            )
+        )
     return {"type": "FeatureCollection", "name": mission.name, "features": feats}
 
 
-def _last_flown(store: RunStore, mission: MissionSpec
-                ) -> tuple[str, list[list[float]]] | None:
+def _last_flown(store: RunStore, mission: MissionSpec) -> tuple[str, list[list[float]]] | None:
     trials = store.trials()
     last = trials[-1] if trials else store.reference()
     if last is None:
@@ -139,8 +181,15 @@ def geojson_text(collection: dict[str, Any]) -> str:
     return json.dumps(collection, indent=1) + "\n"
 
 
-_KML_STYLE = {"node": "node", "waypoint": "waypoint", "start": "endpoint", "end": "endpoint",
-              "tour": "tour", "flown": "flown", "geofence": "fence"}
+_KML_STYLE = {
+    "node": "node",
+    "waypoint": "waypoint",
+    "start": "endpoint",
+    "end": "endpoint",
+    "tour": "tour",
+    "flown": "flown",
+    "geofence": "fence",
+}
 _KML_STYLES = """  <Style id="node"><IconStyle><color>ff000000</color></IconStyle></Style>
   <Style id="waypoint"><IconStyle><color>ff0000ff</color></IconStyle></Style>
   <Style id="endpoint"><IconStyle><color>ff00aa00</color></IconStyle></Style>
@@ -178,18 +227,29 @@ def kml_text(collection: dict[str, Any]) -> str:
         if g["type"] == "Point":
             geom = f"<Point><coordinates>{_kml_coords([g['coordinates']])}</coordinates></Point>"
         elif g["type"] == "LineString":
-            geom = (f"<LineString><tessellate>1</tessellate><coordinates>"
-                    f"{_kml_coords(g['coordinates'])}</coordinates></LineString>")
+            geom = (
+                f"<LineString><tessellate>1</tessellate><coordinates>"
+                f"{_kml_coords(g['coordinates'])}</coordinates></LineString>"
+            )
         else:
-            geom = (f"<Polygon><outerBoundaryIs><LinearRing><coordinates>"
-                    f"{_kml_coords(g['coordinates'][0])}</coordinates></LinearRing>"
-                    f"</outerBoundaryIs></Polygon>")
-        data = "".join(f'<Data name="{escape(str(k))}"><value>{escape(str(v))}</value></Data>'
-                       for k, v in props.items())
-        marks.append(f"  <Placemark><name>{escape(_kml_name(props))}</name>"
-                     f"<styleUrl>#{_KML_STYLE[props['kind']]}</styleUrl>"
-                     f"<ExtendedData>{data}</ExtendedData>{geom}</Placemark>")
-    return ('<?xml version="1.0" encoding="UTF-8"?>\n'
-            '<kml xmlns="http://www.opengis.net/kml/2.2">\n<Document>\n'
-            f"  <name>{escape(str(collection['name']))}</name>\n{_KML_STYLES}"
-            + "\n".join(marks) + "\n</Document>\n</kml>\n")
+            geom = (
+                f"<Polygon><outerBoundaryIs><LinearRing><coordinates>"
+                f"{_kml_coords(g['coordinates'][0])}</coordinates></LinearRing>"
+                f"</outerBoundaryIs></Polygon>"
+            )
+        data = "".join(
+            f'<Data name="{escape(str(k))}"><value>{escape(str(v))}</value></Data>'
+            for k, v in props.items()
+        )
+        marks.append(
+            f"  <Placemark><name>{escape(_kml_name(props))}</name>"
+            f"<styleUrl>#{_KML_STYLE[props['kind']]}</styleUrl>"
+            f"<ExtendedData>{data}</ExtendedData>{geom}</Placemark>"
+        )
+    return (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        '<kml xmlns="http://www.opengis.net/kml/2.2">\n<Document>\n'
+        f"  <name>{escape(str(collection['name']))}</name>\n{_KML_STYLES}"
+        + "\n".join(marks)
+        + "\n</Document>\n</kml>\n"
+    )

@@ -60,8 +60,9 @@ class ReportComponents:
         self._records = {}
         self._conflicts = set()
 
-    def check(self, tour_id: int, nodes: NodeMap, node_ids: tuple[str, ...], *,
-              nonce: int | None = None) -> None:
+    def check(
+        self, tour_id: int, nodes: NodeMap, node_ids: tuple[str, ...], *, nonce: int | None = None
+    ) -> None:
         """``LinkError`` if a record of ``tour_id`` names another component than the map, or
         if two records of one node of one attempt (``nonce``; None: any) differ.
 
@@ -69,41 +70,53 @@ class ReportComponents:
         changes its mind within one tour is not believed either (a re-send repeats a record
         bit for bit; a conflicting duplicate after the report was assembled is refused here).
         """
-        expected = {r: (c, node_ids[j] if j < len(node_ids) else f"#{j}")
-                    for j, (c, r) in enumerate(zip(nodes.components, nodes.radio_index,
-                                                   strict=True))}
+        expected = {
+            r: (c, node_ids[j] if j < len(node_ids) else f"#{j}")
+            for j, (c, r) in enumerate(zip(nodes.components, nodes.radio_index, strict=True))
+        }
         for (tour, index), components in sorted(self._seen.items()):
             if tour != tour_id:
                 continue
             if index not in expected:
-                raise LinkError(f"tour report: radio node {index} is not in the node map "
-                                f"(radio indices {sorted(expected)})")
+                raise LinkError(
+                    f"tour report: radio node {index} is not in the node map "
+                    f"(radio indices {sorted(expected)})"
+                )
             want, node_id = expected[index]
             wrong = sorted(components - {want})
             if wrong:
-                raise LinkError(f"tour report: radio node {index} ({node_id!r}) is reported as "
-                                f"component {wrong[0]}, but its params went to component {want}")
+                raise LinkError(
+                    f"tour report: radio node {index} ({node_id!r}) is reported as "
+                    f"component {wrong[0]}, but its params went to component {want}"
+                )
         for tour, record_nonce, index in sorted(self._conflicts):
             if tour == tour_id and nonce in (None, record_nonce):
-                raise LinkError(f"tour report: two different FERRY_TOUR_NODE {index} records "
-                                "for one attempt (conflicting duplicate): refused")
+                raise LinkError(
+                    f"tour report: two different FERRY_TOUR_NODE {index} records "
+                    "for one attempt (conflicting duplicate): refused"
+                )
 
 
-def req_mismatches(mission: MissionSpec, directory: NodeDirectory
-                   ) -> tuple[tuple[str, float, float], ...]:
+def req_mismatches(
+    mission: MissionSpec, directory: NodeDirectory
+) -> tuple[tuple[str, float, float], ...]:
     """(id, mission req, node's own req) [bit] of each mapped node whose two differ in REAL32.
 
     REAL32 on both sides: the node's value came as REAL32, and the mission's goes out as one.
     """
     own = {n.node_id: n.req_bits for n in directory.nodes}
-    return tuple((spec.id, float(spec.req_bits), float(own[spec.id]))
-                 for spec in mission.nodes
-                 if spec.id in own and as_real32(spec.req_bits) != as_real32(own[spec.id]))
+    return tuple(
+        (spec.id, float(spec.req_bits), float(own[spec.id]))
+        for spec in mission.nodes
+        if spec.id in own and as_real32(spec.req_bits) != as_real32(own[spec.id])
+    )
 
 
 def req_warning(mismatches: tuple[tuple[str, float, float], ...]) -> str:
     """The one warning line for ``req_mismatches``."""
     parts = "; ".join(f"{i}: mission {m:g} bit, node {n:g} bit" for i, m, n in mismatches)
-    return (f"the nodes' own data requirements (FERRY_NODE_INFO req_bits) differ from the "
-            f"mission's: {parts}; the radio is told the mission's (REQi) and judges the tour "
-            "by it")
+    return (
+        f"the nodes' own data requirements (FERRY_NODE_INFO req_bits) differ from the "
+        f"mission's: {parts}; the radio is told the mission's (REQi) and judges the tour "
+        "by it"
+    )

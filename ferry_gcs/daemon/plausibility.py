@@ -37,10 +37,20 @@ from ferry_gcs.daemon.records import ReferenceTour, TrialRecord
 from ferry_gcs.errors import ConfigError, LinkError
 from ferry_gcs.learning.trial import TourReport
 
-__all__ = ["DURATION_TOL_FRAC", "DURATION_TOL_S", "LENGTH_TOL_M", "SPEED_TOL_FRAC",
-           "FlightObservation", "ImplausibleReport", "ReportBounds", "check_logged",
-           "check_node_count", "check_report",
-           "report_problems", "value_problems"]
+__all__ = [
+    "DURATION_TOL_FRAC",
+    "DURATION_TOL_S",
+    "LENGTH_TOL_M",
+    "SPEED_TOL_FRAC",
+    "FlightObservation",
+    "ImplausibleReport",
+    "ReportBounds",
+    "check_logged",
+    "check_node_count",
+    "check_report",
+    "report_problems",
+    "value_problems",
+]
 
 DURATION_TOL_S = 1.0
 """Absolute slack on the duration bounds [s]."""
@@ -98,9 +108,13 @@ def value_problems(report: TourReport, *, n_nodes: int | None = None) -> list[st
         if not _finite(value):
             out.append(f"{name} {value!r} is not a finite number")
     for j, node in enumerate(report.nodes):
-        fields = (("energy_j", node.energy_j), ("delivered_bits", node.delivered_bits),
-                  ("req_bits", node.req_bits), ("eligibility[0]", node.eligibility[0]),
-                  ("eligibility[1]", node.eligibility[1]))
+        fields = (
+            ("energy_j", node.energy_j),
+            ("delivered_bits", node.delivered_bits),
+            ("req_bits", node.req_bits),
+            ("eligibility[0]", node.eligibility[0]),
+            ("eligibility[1]", node.eligibility[1]),
+        )
         for name, value in fields:
             if not _finite(value):
                 out.append(f"node {j} {name} {value!r} is not a finite number")
@@ -125,12 +139,14 @@ def check_node_count(report: TourReport, n_nodes: int) -> None:
     """``ImplausibleReport`` unless the report holds one record per mission node (check 3,
     made before the records are put in mission order)."""
     if len(report.nodes) != n_nodes:
-        raise ImplausibleReport(f"tour {report.tour_id}: implausible report: "
-                                f"{_count_problem(report, n_nodes)}")
+        raise ImplausibleReport(
+            f"tour {report.tour_id}: implausible report: {_count_problem(report, n_nodes)}"
+        )
 
 
-def report_problems(report: TourReport, bounds: ReportBounds,
-                    observed: FlightObservation | None = None) -> list[str]:
+def report_problems(
+    report: TourReport, bounds: ReportBounds, observed: FlightObservation | None = None
+) -> list[str]:
     """Every reason the report is implausible (empty: plausible)."""
     out = value_problems(report, n_nodes=bounds.n_nodes)
     if out:
@@ -139,47 +155,61 @@ def report_problems(report: TourReport, bounds: ReportBounds,
     # An ABORTED tour (RTL, step cap) may stop short of c; one cut at d_hardmax still flew on
     # to c, and is the only aborted report ever recorded (a short one is a fault anyway).
     if report.length_m < floor_m and not report.aborted:
-        out.append(f"length_m {report.length_m:.3f} is shorter than the straight distance "
-                   f"a -> c ({bounds.straight_m:.3f} m, less {bounds.acceptance_m:g} m "
-                   "acceptance)")
+        out.append(
+            f"length_m {report.length_m:.3f} is shorter than the straight distance "
+            f"a -> c ({bounds.straight_m:.3f} m, less {bounds.acceptance_m:g} m "
+            "acceptance)"
+        )
     if observed is None:
         return out
     if observed.fixes and observed.max_s is None:
-        out.append("the GCS received no position fix after the tour's end: the report's "
-                   "duration and length cannot be checked")
+        out.append(
+            "the GCS received no position fix after the tour's end: the report's "
+            "duration and length cannot be checked"
+        )
     longest_s = observed.max_s
-    tol_s = DURATION_TOL_S + DURATION_TOL_FRAC * (longest_s if longest_s is not None else
-                                                  (observed.min_s or 0.0))
+    tol_s = DURATION_TOL_S + DURATION_TOL_FRAC * (
+        longest_s if longest_s is not None else (observed.min_s or 0.0)
+    )
     if observed.min_s is not None and report.duration_s < observed.min_s - tol_s:
-        out.append(f"duration_s {report.duration_s:.3f} is shorter than the flight the GCS "
-                   f"watched (at least {observed.min_s:.3f} s by the autopilot's clock, "
-                   f"tolerance {tol_s:.2f} s)")
+        out.append(
+            f"duration_s {report.duration_s:.3f} is shorter than the flight the GCS "
+            f"watched (at least {observed.min_s:.3f} s by the autopilot's clock, "
+            f"tolerance {tol_s:.2f} s)"
+        )
     if longest_s is not None and report.duration_s > longest_s + tol_s:
-        out.append(f"duration_s {report.duration_s:.3f} is longer than the flight the GCS "
-                   f"watched (at most {longest_s:.3f} s by the autopilot's clock, tolerance "
-                   f"{tol_s:.2f} s)")
+        out.append(
+            f"duration_s {report.duration_s:.3f} is longer than the flight the GCS "
+            f"watched (at most {longest_s:.3f} s by the autopilot's clock, tolerance "
+            f"{tol_s:.2f} s)"
+        )
     if longest_s is not None and observed.max_speed_mps is not None:
-        reach_m = (observed.max_speed_mps * (1.0 + SPEED_TOL_FRAC) * (longest_s + tol_s)
-                   + bounds.acceptance_m)
+        reach_m = (
+            observed.max_speed_mps * (1.0 + SPEED_TOL_FRAC) * (longest_s + tol_s)
+            + bounds.acceptance_m
+        )
         if report.length_m > reach_m:
-            out.append(f"length_m {report.length_m:.3f} is farther than the aircraft can fly "
-                       f"in the watched flight ({observed.max_speed_mps:.3f} m/s at most for "
-                       f"{longest_s:.3f} s: {reach_m:.3f} m with tolerances)")
+            out.append(
+                f"length_m {report.length_m:.3f} is farther than the aircraft can fly "
+                f"in the watched flight ({observed.max_speed_mps:.3f} m/s at most for "
+                f"{longest_s:.3f} s: {reach_m:.3f} m with tolerances)"
+            )
     return out
 
 
-def check_report(report: TourReport, bounds: ReportBounds,
-                 observed: FlightObservation | None = None) -> None:
+def check_report(
+    report: TourReport, bounds: ReportBounds, observed: FlightObservation | None = None
+) -> None:
     """``ImplausibleReport`` naming the first problem (and how many more) of ``report``."""
     problems = report_problems(report, bounds, observed)
     if problems:
         more = f" (+{len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise ImplausibleReport(f"tour {report.tour_id}: implausible report: "
-                                f"{problems[0]}{more}")
+        raise ImplausibleReport(f"tour {report.tour_id}: implausible report: {problems[0]}{more}")
 
 
-def check_logged(run_dir: Path, reference: ReferenceTour | None,
-                 trials: Sequence[TrialRecord], *, n_nodes: int) -> None:
+def check_logged(
+    run_dir: Path, reference: ReferenceTour | None, trials: Sequence[TrialRecord], *, n_nodes: int
+) -> None:
     """``ConfigError`` (one line naming the file and trial) for a logged record that could
     never have passed ``check_report`` (written by an older ferry that learned anything).
 
@@ -190,17 +220,22 @@ def check_logged(run_dir: Path, reference: ReferenceTour | None,
         for key in ("d_max_m", "energy_j", "length_m"):
             value = getattr(reference, key)
             if not (_finite(value) and value > 0):
-                raise ConfigError(f"{where}: {key} {value!r} is not a positive finite number "
-                                  "(recorded by an older version?); this run folder cannot be "
-                                  "resumed or replayed")
+                raise ConfigError(
+                    f"{where}: {key} {value!r} is not a positive finite number "
+                    "(recorded by an older version?); this run folder cannot be "
+                    "resumed or replayed"
+                )
         _check_logged_report(where, reference.report, n_nodes)
     for rec in trials:
-        _check_logged_report(f"{Path(run_dir) / 'trials.jsonl'}: trial {rec.trial!r}",
-                             rec.report, n_nodes)
+        _check_logged_report(
+            f"{Path(run_dir) / 'trials.jsonl'}: trial {rec.trial!r}", rec.report, n_nodes
+        )
 
 
 def _check_logged_report(where: str, report: TourReport, n_nodes: int) -> None:
     problems = value_problems(report, n_nodes=n_nodes)
     if problems:
-        raise ConfigError(f"{where}: report: {problems[0]} (recorded by an older version?); "
-                          "this run folder cannot be resumed or replayed")
+        raise ConfigError(
+            f"{where}: report: {problems[0]} (recorded by an older version?); "
+            "this run folder cannot be resumed or replayed"
+        )

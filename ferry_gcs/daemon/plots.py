@@ -28,8 +28,14 @@ from ferry_gcs.plotstyle import (
     save,
 )
 
-__all__ = ["LearningSeries", "TrajectoryView", "learning_figure", "plot_learning",
-           "plot_trajectory", "trajectory_figure"]
+__all__ = [
+    "LearningSeries",
+    "TrajectoryView",
+    "learning_figure",
+    "plot_learning",
+    "plot_trajectory",
+    "trajectory_figure",
+]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -62,17 +68,30 @@ def learning_figure(s: LearningSeries) -> Any:
     ax_e.plot([], [], "k-", lw=0.6, label="Reference = 1")
     if n_e:
         ax_e.plot([], [], "^", color="C0", label=f"{n_e} beyond the axis")
-    ax_e.set_title(f"{s.algorithm} on {s.mission}: {len(idx)} tours vs Reference "
-                   f"({s.reference_energy_j:.4g} J, {s.reference_length_m:.4g} m)")
+    ax_e.set_title(
+        f"{s.algorithm} on {s.mission}: {len(idx)} tours vs Reference "
+        f"({s.reference_energy_j:.4g} J, {s.reference_length_m:.4g} m)"
+    )
     legend_beside(ax_e)
     lim_d = clip_limits(length, log=False, include=(1.0, s.d_max_ratio))
     n_d = plot_clipped(ax_d, idx, length, lim_d, ".-", lw=0.8, color="tab:green", label="tour")
     ratio_axis(ax_d, label="length / Reference", limits=lim_d, log=False)
-    ax_d.axhline(s.d_max_ratio, color="tab:red", lw=0.8, ls="--",
-                 label=f"d_max = {s.d_max_ratio:.3g} × Reference")
+    ax_d.axhline(
+        s.d_max_ratio,
+        color="tab:red",
+        lw=0.8,
+        ls="--",
+        label=f"d_max = {s.d_max_ratio:.3g} × Reference",
+    )
     if over.any():
-        ax_d.plot(idx[over], np.clip(length[over], *lim_d), "x", color="tab:red", ms=8,
-                  label=f"overrun ({int(over.sum())})")
+        ax_d.plot(
+            idx[over],
+            np.clip(length[over], *lim_d),
+            "x",
+            color="tab:red",
+            ms=8,
+            label=f"overrun ({int(over.sum())})",
+        )
     if n_d:
         ax_d.plot([], [], "^", color="tab:green", label=f"{n_d} beyond the axis")
     count_axis(ax_d, label="trial (tour number, from 1)", last=int(idx.max()) if len(idx) else 1)
@@ -117,8 +136,11 @@ def trajectory_figure(v: TrajectoryView) -> Any:
     flown = np.asarray(v.flown_m, dtype=float).reshape(-1, 2)
     learned = np.asarray(v.learned_m, dtype=float).reshape(-1, 2)
     assumed = np.asarray(v.nodes_assumed_m, dtype=float).reshape(-1, 2)
-    true = (np.asarray(v.nodes_true_m, dtype=float).reshape(-1, 2)
-            if v.nodes_true_m is not None else np.empty((0, 2)))
+    true = (
+        np.asarray(v.nodes_true_m, dtype=float).reshape(-1, 2)
+        if v.nodes_true_m is not None
+        else np.empty((0, 2))
+    )
     tracks = [np.asarray(t, dtype=float).reshape(-1, 2) for t in v.tracks.values()]
     every = np.vstack([flown, learned, assumed, true, [v.start_m, v.end_m], *tracks])
     lo, hi = every.min(axis=0), every.max(axis=0)
@@ -126,12 +148,23 @@ def trajectory_figure(v: TrajectoryView) -> Any:
     f_lo = focus.min(axis=0) - 1.6 * v.loiter_radius_m
     f_hi = focus.max(axis=0) + 1.6 * v.loiter_radius_m
     zoom = bool(np.max(f_hi - f_lo) < 0.4 * np.max(hi - lo))
-    fig, axes = plt.subplots(1, 2 if zoom else 1, figsize=(13 if zoom else 8.5, 5.5),
-                             squeeze=False, gridspec_kw={"width_ratios": [1.6, 1]} if zoom
-                             else None)
+    fig, axes = plt.subplots(
+        1,
+        2 if zoom else 1,
+        figsize=(13 if zoom else 8.5, 5.5),
+        squeeze=False,
+        gridspec_kw={"width_ratios": [1.6, 1]} if zoom else None,
+    )
     for k, ax in enumerate(axes[0]):
-        _draw_trajectory(ax, v, flown=flown, learned=learned, assumed=assumed,
-                         true=true if v.nodes_true_m is not None else None, labels=k == 0)
+        _draw_trajectory(
+            ax,
+            v,
+            flown=flown,
+            learned=learned,
+            assumed=assumed,
+            true=true if v.nodes_true_m is not None else None,
+            labels=k == 0,
+        )
         if k == 0:
             # The short side at least half the long one: a one-node strip stays readable.
             mid, half = 0.5 * (lo + hi), 0.53 * (hi - lo)
@@ -144,8 +177,9 @@ def trajectory_figure(v: TrajectoryView) -> Any:
             ax.set_xlim(mid[0] - half, mid[0] + half)
             ax.set_ylim(mid[1] - half, mid[1] + half)
             ax.set_title("zoom on the loiters")
-            axes[0][0].indicate_inset([mid[0] - half, mid[1] - half, 2 * half, 2 * half], ax,
-                                      edgecolor="0.4")
+            axes[0][0].indicate_inset(
+                [mid[0] - half, mid[1] - half, 2 * half, 2 * half], ax, edgecolor="0.4"
+            )
     fig.suptitle(v.title)
     handles, labels = axes[0][0].get_legend_handles_labels()
     legend_beside(axes[0][-1], handles=handles, labels=labels)
@@ -153,8 +187,16 @@ def trajectory_figure(v: TrajectoryView) -> Any:
     return fig
 
 
-def _draw_trajectory(ax: Any, v: TrajectoryView, *, flown: np.ndarray, learned: np.ndarray,
-                     assumed: np.ndarray, true: np.ndarray | None, labels: bool) -> None:
+def _draw_trajectory(
+    ax: Any,
+    v: TrajectoryView,
+    *,
+    flown: np.ndarray,
+    learned: np.ndarray,
+    assumed: np.ndarray,
+    true: np.ndarray | None,
+    labels: bool,
+) -> None:
     def lab(text: str) -> str | None:
         return text if labels else None
 
@@ -163,32 +205,82 @@ def _draw_trajectory(ax: Any, v: TrajectoryView, *, flown: np.ndarray, learned: 
         xy = np.asarray(track, dtype=float).reshape(-1, 2)
         color, lw = styles[min(k, len(styles) - 1)]
         if len(xy):
-            ax.plot(xy[:, 0], xy[:, 1], lw=lw, color=color,
-                    label=lab(f"{name}: flown path ({len(xy)} fixes)"))
+            ax.plot(
+                xy[:, 0],
+                xy[:, 1],
+                lw=lw,
+                color=color,
+                label=lab(f"{name}: flown path ({len(xy)} fixes)"),
+            )
     for k, (x, y) in enumerate(flown):
-        ax.add_patch(plt.Circle((x, y), v.loiter_radius_m, fill=False, ls=":", color="tab:blue",
-                                lw=0.8, label=lab("commanded loiter circle") if k == 0 else None))
-    ax.plot(assumed[:, 0], assumed[:, 1], "^", mfc="none", mec="k", ms=10,
-            label=lab("node, assumed position (mission)"))
+        ax.add_patch(
+            plt.Circle(
+                (x, y),
+                v.loiter_radius_m,
+                fill=False,
+                ls=":",
+                color="tab:blue",
+                lw=0.8,
+                label=lab("commanded loiter circle") if k == 0 else None,
+            )
+        )
+    ax.plot(
+        assumed[:, 0],
+        assumed[:, 1],
+        "^",
+        mfc="none",
+        mec="k",
+        ms=10,
+        label=lab("node, assumed position (mission)"),
+    )
     if true is not None:
-        ax.plot(true[:, 0], true[:, 1], "^", color="k", ms=6,
-                label=lab("node, true position (world)"))
+        ax.plot(
+            true[:, 0], true[:, 1], "^", color="k", ms=6, label=lab("node, true position (world)")
+        )
     for nid, (x, y) in zip(v.node_ids, assumed, strict=False):
         ax.annotate(nid, (x, y), textcoords="offset points", xytext=(6, 6), fontsize=8)
-    ax.plot(learned[:, 0], learned[:, 1], "r+", ms=12, mew=1.5,
-            label=lab("learned waypoint θ_w (after the last tour)"))
-    ax.plot(flown[:, 0], flown[:, 1], "x", color="tab:blue", ms=8, mew=1.5,
-            label=lab("flown waypoint (θ_w + exploration noise)"))
+    ax.plot(
+        learned[:, 0],
+        learned[:, 1],
+        "r+",
+        ms=12,
+        mew=1.5,
+        label=lab("learned waypoint θ_w (after the last tour)"),
+    )
+    ax.plot(
+        flown[:, 0],
+        flown[:, 1],
+        "x",
+        color="tab:blue",
+        ms=8,
+        mew=1.5,
+        label=lab("flown waypoint (θ_w + exploration noise)"),
+    )
     ax.plot(*v.start_m, "gs", label=lab("start a"))
     ax.plot(*v.end_m, "bs", label=lab("end c"))
     if len(v.fence_polygon_m):
         poly = np.asarray(v.fence_polygon_m, dtype=float).reshape(-1, 2)
         closed = np.vstack([poly, poly[:1]])
-        ax.plot(closed[:, 0], closed[:, 1], "-", color="tab:orange", lw=1.0,
-                label=lab("geofence polygon"))
+        ax.plot(
+            closed[:, 0],
+            closed[:, 1],
+            "-",
+            color="tab:orange",
+            lw=1.0,
+            label=lab("geofence polygon"),
+        )
     if v.fence_radius_m is not None:
-        ax.add_patch(plt.Circle((0.0, 0.0), v.fence_radius_m, fill=False, color="tab:orange",
-                                ls="--", lw=1.0, label=lab("geofence radius")))
+        ax.add_patch(
+            plt.Circle(
+                (0.0, 0.0),
+                v.fence_radius_m,
+                fill=False,
+                color="tab:orange",
+                ls="--",
+                lw=1.0,
+                label=lab("geofence radius"),
+            )
+        )
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("east of the mission origin [m]")
     ax.set_ylabel("north of the mission origin [m]")

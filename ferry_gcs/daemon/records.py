@@ -20,9 +20,19 @@ from typing import Any
 from ferry_gcs.learning.records import Rows, RunUpdate, TrialUpdate
 from ferry_gcs.learning.trial import NodeReport, PowerParams, Proposal, TourReport
 
-__all__ = ["CHECKPOINT_VERSION", "Checkpoint", "PushedParams", "ReferenceTour", "TrialRecord",
-           "TrialSummary", "proposal_from_dict", "proposal_to_dict", "report_from_dict",
-           "report_to_dict", "total_energy_j"]
+__all__ = [
+    "CHECKPOINT_VERSION",
+    "Checkpoint",
+    "PushedParams",
+    "ReferenceTour",
+    "TrialRecord",
+    "TrialSummary",
+    "proposal_from_dict",
+    "proposal_to_dict",
+    "report_from_dict",
+    "report_to_dict",
+    "total_energy_j",
+]
 
 CHECKPOINT_VERSION = 1
 
@@ -32,8 +42,12 @@ def proposal_to_dict(p: Proposal) -> dict[str, Any]:
     return {
         "waypoints_m": [[float(x), float(y)] for x, y in p.waypoints_m],
         "power": [
-            {"p_target_frac": float(q.p_target_frac), "rt_db": float(q.rt_db),
-             "sigma_frac": float(q.sigma_frac), "phi_per_db": float(q.phi_per_db)}
+            {
+                "p_target_frac": float(q.p_target_frac),
+                "rt_db": float(q.rt_db),
+                "sigma_frac": float(q.sigma_frac),
+                "phi_per_db": float(q.phi_per_db),
+            }
             for q in p.power
         ],
         "learning_autopilot": bool(p.learning_autopilot),
@@ -58,8 +72,12 @@ def report_to_dict(r: TourReport) -> dict[str, Any]:
         "failsafe": bool(r.failsafe),
         "aborted": bool(r.aborted),
         "nodes": [
-            {"energy_j": float(n.energy_j), "delivered_bits": float(n.delivered_bits),
-             "req_bits": float(n.req_bits), "eligibility": [float(e) for e in n.eligibility]}
+            {
+                "energy_j": float(n.energy_j),
+                "delivered_bits": float(n.delivered_bits),
+                "req_bits": float(n.req_bits),
+                "eligibility": [float(e) for e in n.eligibility],
+            }
             for n in r.nodes
         ],
     }
@@ -74,9 +92,12 @@ def report_from_dict(d: dict[str, Any]) -> TourReport:
         failsafe=bool(d["failsafe"]),
         aborted=bool(d["aborted"]),
         nodes=tuple(
-            NodeReport(energy_j=float(n["energy_j"]), delivered_bits=float(n["delivered_bits"]),
-                       req_bits=float(n["req_bits"]),
-                       eligibility=(float(n["eligibility"][0]), float(n["eligibility"][1])))
+            NodeReport(
+                energy_j=float(n["energy_j"]),
+                delivered_bits=float(n["delivered_bits"]),
+                req_bits=float(n["req_bits"]),
+                eligibility=(float(n["eligibility"][0]), float(n["eligibility"][1])),
+            )
             for n in d["nodes"]
         ),
     )
@@ -177,16 +198,24 @@ class TrialRecord:
 
     def to_dict(self) -> dict[str, Any]:
         """The trials.jsonl object (JSON types only)."""
-        return _json({
-            "trial": self.trial, "tour_id": self.tour_id, "attempts": self.attempts,
-            "theta_waypoints_before_m": self.theta_waypoints_before_m,
-            "proposal": proposal_to_dict(self.proposal), "setup": self.setup,
-            "pushed": self.pushed.to_dict(), "report": report_to_dict(self.report),
-            "update": self.update.as_dict(),
-            "theta_waypoints_after_m": self.theta_waypoints_after_m,
-            "meta": {"theta_meta": self.theta_meta, "quality": self.quality},
-            "summary": self.summary.as_dict(), "wall_s": self.wall_s, "ended_by": self.ended_by,
-        })
+        return _json(
+            {
+                "trial": self.trial,
+                "tour_id": self.tour_id,
+                "attempts": self.attempts,
+                "theta_waypoints_before_m": self.theta_waypoints_before_m,
+                "proposal": proposal_to_dict(self.proposal),
+                "setup": self.setup,
+                "pushed": self.pushed.to_dict(),
+                "report": report_to_dict(self.report),
+                "update": self.update.as_dict(),
+                "theta_waypoints_after_m": self.theta_waypoints_after_m,
+                "meta": {"theta_meta": self.theta_meta, "quality": self.quality},
+                "summary": self.summary.as_dict(),
+                "wall_s": self.wall_s,
+                "ended_by": self.ended_by,
+            }
+        )
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrialRecord:
@@ -195,15 +224,22 @@ class TrialRecord:
         theta_meta = meta["theta_meta"]
         start, end = d["wall_s"]
         return cls(
-            trial=d["trial"], tour_id=d["tour_id"], attempts=d["attempts"],
+            trial=d["trial"],
+            tour_id=d["tour_id"],
+            attempts=d["attempts"],
             theta_waypoints_before_m=_rows(d["theta_waypoints_before_m"]),
-            proposal=proposal_from_dict(d["proposal"]), setup=d["setup"],
-            pushed=PushedParams.from_dict(d["pushed"]), report=report_from_dict(d["report"]),
+            proposal=proposal_from_dict(d["proposal"]),
+            setup=d["setup"],
+            pushed=PushedParams.from_dict(d["pushed"]),
+            report=report_from_dict(d["report"]),
             update=TrialUpdate.from_dict(d["update"]),
             theta_waypoints_after_m=_rows(d["theta_waypoints_after_m"]),
             theta_meta=None if theta_meta is None else _rows(theta_meta),
-            quality=meta["quality"], summary=TrialSummary.from_dict(d["summary"]),
-            wall_s=(start, end), ended_by=d["ended_by"])
+            quality=meta["quality"],
+            summary=TrialSummary.from_dict(d["summary"]),
+            wall_s=(start, end),
+            ended_by=d["ended_by"],
+        )
 
     @classmethod
     def logged(cls, **fields: Any) -> TrialRecord:
@@ -237,21 +273,37 @@ class ReferenceTour:
 
     def to_dict(self) -> dict[str, Any]:
         """reference.json's object (JSON types only)."""
-        return _json({
-            "tour_id": self.tour_id, "length_m": self.length_m, "duration_s": self.duration_s,
-            "energy_j": self.energy_j, "d_max_m": self.d_max_m,
-            "reference_factor": self.reference_factor, "attempts": self.attempts,
-            "report": report_to_dict(self.report), "setup": self.setup, "wall_s": self.wall_s,
-        })
+        return _json(
+            {
+                "tour_id": self.tour_id,
+                "length_m": self.length_m,
+                "duration_s": self.duration_s,
+                "energy_j": self.energy_j,
+                "d_max_m": self.d_max_m,
+                "reference_factor": self.reference_factor,
+                "attempts": self.attempts,
+                "report": report_to_dict(self.report),
+                "setup": self.setup,
+                "wall_s": self.wall_s,
+            }
+        )
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ReferenceTour:
         """Inverse of ``to_dict``."""
         start, end = d["wall_s"]
-        return cls(tour_id=d["tour_id"], length_m=d["length_m"], duration_s=d["duration_s"],
-                   energy_j=d["energy_j"], d_max_m=d["d_max_m"],
-                   reference_factor=d["reference_factor"], attempts=d["attempts"],
-                   report=report_from_dict(d["report"]), setup=d["setup"], wall_s=(start, end))
+        return cls(
+            tour_id=d["tour_id"],
+            length_m=d["length_m"],
+            duration_s=d["duration_s"],
+            energy_j=d["energy_j"],
+            d_max_m=d["d_max_m"],
+            reference_factor=d["reference_factor"],
+            attempts=d["attempts"],
+            report=report_from_dict(d["report"]),
+            setup=d["setup"],
+            wall_s=(start, end),
+        )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -272,9 +324,12 @@ class Checkpoint:
     def to_dict(self) -> dict[str, Any]:
         """checkpoint.json's object."""
         return {
-            "version": self.version, "algorithm": self.algorithm,
-            "trials_done": self.trials_done, "run_ended": self.run_ended,
-            "d_max_m": self.d_max_m, "agent": self.agent,
+            "version": self.version,
+            "algorithm": self.algorithm,
+            "trials_done": self.trials_done,
+            "run_ended": self.run_ended,
+            "d_max_m": self.d_max_m,
+            "agent": self.agent,
             "run_update": None if self.run_update is None else self.run_update.as_dict(),
         }
 
@@ -285,6 +340,12 @@ class Checkpoint:
         if d.get("version") != CHECKPOINT_VERSION:
             raise ValueError(f"checkpoint version {d.get('version')!r}")
         run_update = d["run_update"]
-        return cls(version=d["version"], algorithm=d["algorithm"], trials_done=d["trials_done"],
-                   run_ended=d["run_ended"], d_max_m=d["d_max_m"], agent=d["agent"],
-                   run_update=None if run_update is None else RunUpdate.from_dict(run_update))
+        return cls(
+            version=d["version"],
+            algorithm=d["algorithm"],
+            trials_done=d["trials_done"],
+            run_ended=d["run_ended"],
+            d_max_m=d["d_max_m"],
+            agent=d["agent"],
+            run_update=None if run_update is None else RunUpdate.from_dict(run_update),
+        )

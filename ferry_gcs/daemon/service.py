@@ -138,12 +138,18 @@ class LearningDaemon:
         How node-map errors name the mission (``FILE: nodes[i].id: ...``).
     """
 
-    def __init__(self, mission: MissionSpec, store: RunStore, vehicle: Vehicle,
-                 settings: DaemonSettings, *,
-                 on_trial: Callable[[TrialSummary], None] | None = None,
-                 before_attempt: Callable[[int, int], None] | None = None,
-                 wall_clock: Callable[[], float] = time.time,
-                 mission_file: str = "mission") -> None:
+    def __init__(
+        self,
+        mission: MissionSpec,
+        store: RunStore,
+        vehicle: Vehicle,
+        settings: DaemonSettings,
+        *,
+        on_trial: Callable[[TrialSummary], None] | None = None,
+        before_attempt: Callable[[int, int], None] | None = None,
+        wall_clock: Callable[[], float] = time.time,
+        mission_file: str = "mission",
+    ) -> None:
         self.mission = mission
         self.mission_file = mission_file
         self.nodes: NodeMap | None = None
@@ -163,16 +169,19 @@ class LearningDaemon:
         self._components = ReportComponents(vehicle)
         self._flight_watch = FlightWatch(vehicle)
         self._bounds = ReportBounds(
-            n_nodes=len(mission.nodes), acceptance_m=mission.acceptance_radius_m,
-            straight_m=math.dist(mission.start_m, mission.end_m))
+            n_nodes=len(mission.nodes),
+            acceptance_m=mission.acceptance_radius_m,
+            straight_m=math.dist(mission.start_m, mission.end_m),
+        )
         self._silent_nodes = False
         """No node answered FERRY_NODE_INFO this session: retries keep the positional map
         instead of paying the silent discovery (ack_s x (retries + 1)) again."""
         self._req_warned: tuple[tuple[str, float, float], ...] = ()
 
     # -- the run ----------------------------------------------------------------------------
-    def run(self, point: ResumePoint, *, on_mapped: Callable[[NodeMap], None] | None = None
-            ) -> list[TrialRecord]:
+    def run(
+        self, point: ResumePoint, *, on_mapped: Callable[[NodeMap], None] | None = None
+    ) -> list[TrialRecord]:
         """Fly the Reference tour if needed, then trials until the total; return all records.
 
         ``on_mapped(node map)`` runs once the nodes are mapped, before anything flies (a fresh
@@ -181,8 +190,9 @@ class LearningDaemon:
         self.nodes = self.discover_nodes()
         if on_mapped is not None:
             on_mapped(self.nodes)
-        check_logged(self.store.path, point.reference, point.trials,
-                     n_nodes=len(self.mission.nodes))
+        check_logged(
+            self.store.path, point.reference, point.trials, n_nodes=len(self.mission.nodes)
+        )
         self.reference = point.reference or self.fly_reference()
         self.d_max_m = float(self.reference.d_max_m)
         trials = list(point.trials)
@@ -213,25 +223,49 @@ class LearningDaemon:
         def usable(rep: TourReport) -> None:
             # Plausible already; it must also scale the run: energy and d_max > 0, finite.
             if not (math.isfinite(d_max_of(rep)) and d_max_of(rep) > 0):
-                raise ImplausibleReport(f"Reference tour: d_max {d_max_of(rep)!r} from "
-                                        f"length {rep.length_m!r} is not a usable range")
+                raise ImplausibleReport(
+                    f"Reference tour: d_max {d_max_of(rep)!r} from "
+                    f"length {rep.length_m!r} is not a usable range"
+                )
             if not total_energy_j(rep) > 0:
-                raise ImplausibleReport(f"Reference tour: total energy {total_energy_j(rep)!r}"
-                                        " J: nodes at full power spent nothing")
+                raise ImplausibleReport(
+                    f"Reference tour: total energy {total_energy_j(rep)!r}"
+                    " J: nodes at full power spent nothing"
+                )
 
-        flight, attempts, setup = self.fly(lambda nodes: tour_setup(
-            self.mission, proposal, tour_id=REFERENCE_TOUR_ID, d_max_m=self.mission.d_max_m,
-            nodes=nodes), accept=usable)
+        flight, attempts, setup = self.fly(
+            lambda nodes: tour_setup(
+                self.mission,
+                proposal,
+                tour_id=REFERENCE_TOUR_ID,
+                d_max_m=self.mission.d_max_m,
+                nodes=nodes,
+            ),
+            accept=usable,
+        )
         rep = flight.report
         d_max_m = d_max_of(rep)
-        reference = ReferenceTour.from_dict(ReferenceTour(
-            tour_id=REFERENCE_TOUR_ID, length_m=rep.length_m, duration_s=rep.duration_s,
-            energy_j=total_energy_j(rep), d_max_m=float(d_max_m), reference_factor=factor,
-            attempts=attempts, report=rep, setup=setup.as_dict(),
-            wall_s=(flight.wall_start_s, flight.wall_end_s)).to_dict())
+        reference = ReferenceTour.from_dict(
+            ReferenceTour(
+                tour_id=REFERENCE_TOUR_ID,
+                length_m=rep.length_m,
+                duration_s=rep.duration_s,
+                energy_j=total_energy_j(rep),
+                d_max_m=float(d_max_m),
+                reference_factor=factor,
+                attempts=attempts,
+                report=rep,
+                setup=setup.as_dict(),
+                wall_s=(flight.wall_start_s, flight.wall_end_s),
+            ).to_dict()
+        )
         self.store.write_reference(reference)
-        log.info("Reference tour: %.2f m, %.1f J; d_max = %.2f m", rep.length_m,
-                 reference.energy_j, d_max_m)
+        log.info(
+            "Reference tour: %.2f m, %.1f J; d_max = %.2f m",
+            rep.length_m,
+            reference.energy_j,
+            d_max_m,
+        )
         return reference
 
     def run_trial(self, index: int) -> TrialRecord:
@@ -239,17 +273,29 @@ class LearningDaemon:
         assert self.agent is not None
         theta_before = self._learned_waypoints()
         proposal = self.agent.propose()
-        flight, attempts, setup = self.fly(lambda nodes: tour_setup(
-            self.mission, proposal, tour_id=index, d_max_m=self.d_max_m, nodes=nodes),
-            accept_hardmax=True)
+        flight, attempts, setup = self.fly(
+            lambda nodes: tour_setup(
+                self.mission, proposal, tour_id=index, d_max_m=self.d_max_m, nodes=nodes
+            ),
+            accept_hardmax=True,
+        )
         for c in setup.clamps:
-            log.warning("trial %d: waypoint %d clamped into the geofence: %s -> %s",
-                        index + 1, c.visit + 1, c.proposed_m, c.clamped_m)
+            log.warning(
+                "trial %d: waypoint %d clamped into the geofence: %s -> %s",
+                index + 1,
+                c.visit + 1,
+                c.proposed_m,
+                c.clamped_m,
+            )
         update = self.agent.observe(flight.report)
         if flight.report.aborted:
-            log.warning("trial %d: the autopilot cut the tour short at d_hardmax (%.1f m >= "
-                        "%.1f m): logged, not learned; the next trial is a fresh draw", index + 1,
-                        flight.report.length_m, self.mission.d_hardmax_m)
+            log.warning(
+                "trial %d: the autopilot cut the tour short at d_hardmax (%.1f m >= "
+                "%.1f m): logged, not learned; the next trial is a fresh draw",
+                index + 1,
+                flight.report.length_m,
+                self.mission.d_hardmax_m,
+            )
             self.agent.discard()
         record = self._record(index, proposal, setup, flight, update, attempts, theta_before)
         self.store.append_trial(record)
@@ -275,9 +321,11 @@ class LearningDaemon:
         directory = None if self._silent_nodes else self.vehicle.discover_nodes()
         if directory is None:
             if not self._silent_nodes:
-                log.warning("the vehicle's nodes do not report their ids (no FERRY_NODE_INFO):"
-                            " mission node j goes to component 25 + j, so the mission must list"
-                            " the nodes in the world's order")
+                log.warning(
+                    "the vehicle's nodes do not report their ids (no FERRY_NODE_INFO):"
+                    " mission node j goes to component 25 + j, so the mission must list"
+                    " the nodes in the world's order"
+                )
             self._silent_nodes = True
             return NodeMap.positional(len(self.mission.nodes))
         nodes = map_nodes(self.mission, directory, where=self.mission_file)
@@ -286,13 +334,19 @@ class LearningDaemon:
             log.warning("%s", req_warning(reqs))
         self._req_warned = reqs
         if self.nodes is not None and nodes != self.nodes:
-            log.warning("the vehicle's node components changed after the reconnect: %s",
-                        nodes.as_dict(self.mission.node_ids)["nodes"])
+            log.warning(
+                "the vehicle's node components changed after the reconnect: %s",
+                nodes.as_dict(self.mission.node_ids)["nodes"],
+            )
         return nodes
 
-    def fly(self, make_setup: Callable[[NodeMap], TourSetup], *, accept_hardmax: bool = False,
-            accept: Callable[[TourReport], None] | None = None
-            ) -> tuple[FlightResult, int, TourSetup]:
+    def fly(
+        self,
+        make_setup: Callable[[NodeMap], TourSetup],
+        *,
+        accept_hardmax: bool = False,
+        accept: Callable[[TourReport], None] | None = None,
+    ) -> tuple[FlightResult, int, TourSetup]:
         """Fly ``make_setup(node map)`` until one attempt completes; ``RunFailed`` after
         ``max_attempts``. Returns the flight, its attempt number and the setup it flew.
 
@@ -315,13 +369,18 @@ class LearningDaemon:
             try:
                 if attempt > 1:
                     # Named as fly_tour names its steps: the reason reads "node discovery: ...".
-                    self.nodes = step("node discovery", self.discover_nodes,
-                                      named_already=True)
+                    self.nodes = step("node discovery", self.discover_nodes, named_already=True)
                     setup = make_setup(self.nodes)
-                flight = fly_tour(tap, setup, tour_timeout_s=self.settings.tour_timeout_s,
-                                  wall_clock=self.wall_clock, watch=self._watch,
-                                  components=self._components,
-                                  flight_watch=self._flight_watch, bounds=self._bounds)
+                flight = fly_tour(
+                    tap,
+                    setup,
+                    tour_timeout_s=self.settings.tour_timeout_s,
+                    wall_clock=self.wall_clock,
+                    watch=self._watch,
+                    components=self._components,
+                    flight_watch=self._flight_watch,
+                    bounds=self._bounds,
+                )
                 if accept is not None:
                     accept(flight.report)
                 return flight, attempt, setup
@@ -330,21 +389,38 @@ class LearningDaemon:
                 if hardmax and self._hit_hardmax(tap.report, setup.tour_id):
                     return tap.result(setup, wall_start_s, self.wall_clock()), attempt, setup
                 reasons.append(str(exc))
-                self.store.append_fault({"tour_id": setup.tour_id, "attempt": attempt,
-                                         "kind": type(exc).__name__, "reason": str(exc)})
-                log.error("tour %d attempt %d/%d aborted, nothing learned: %s", setup.tour_id,
-                          attempt, self.settings.max_attempts, exc)
+                self.store.append_fault(
+                    {
+                        "tour_id": setup.tour_id,
+                        "attempt": attempt,
+                        "kind": type(exc).__name__,
+                        "reason": str(exc),
+                    }
+                )
+                log.error(
+                    "tour %d attempt %d/%d aborted, nothing learned: %s",
+                    setup.tour_id,
+                    attempt,
+                    self.settings.max_attempts,
+                    exc,
+                )
             if attempt < self.settings.max_attempts:
                 self._await_vehicle(setup.tour_id)
-        raise RunFailed(f"tour {setup.tour_id} failed {self.settings.max_attempts} times; "
-                        f"last: {reasons[-1]}")
+        raise RunFailed(
+            f"tour {setup.tour_id} failed {self.settings.max_attempts} times; last: {reasons[-1]}"
+        )
 
     def _hit_hardmax(self, report: TourReport | None, tour_id: int) -> bool:
         # The SITL aborts once d > d_hardmax (then flies straight to c): the range limit, not a
         # fault. An ABORTED report short of it (step cap, RTL) is a fault and is retried.
         hard_m = self.mission.d_hardmax_m
-        return (report is not None and report.aborted and report.tour_id == tour_id
-                and hard_m is not None and report.length_m >= hard_m)
+        return (
+            report is not None
+            and report.aborted
+            and report.tour_id == tour_id
+            and hard_m is not None
+            and report.length_m >= hard_m
+        )
 
     def _await_vehicle(self, tour_id: int) -> None:
         try:
@@ -355,25 +431,28 @@ class LearningDaemon:
     # -- learning state ---------------------------------------------------------------------
     def _problem(self) -> ProblemInfo:
         assert self.reference is not None
-        return problem_info(self.mission, d_max_m=self.d_max_m,
-                            reference_energy_j=float(self.reference.energy_j))
+        return problem_info(
+            self.mission, d_max_m=self.d_max_m, reference_energy_j=float(self.reference.energy_j)
+        )
 
-    def _restore(self, point: ResumePoint, trials: Sequence[TrialRecord]
-                 ) -> Agent | ExploitAgent:
+    def _restore(self, point: ResumePoint, trials: Sequence[TrialRecord]) -> Agent | ExploitAgent:
         cp = point.checkpoint
         agent: Agent | ExploitAgent
         if cp is None:
             if self.settings.exploit is not None:
                 agent = exploit_agent(self.settings.exploit, self.mission.learner)
             else:
-                agent = make_agent(self.settings.algorithm, self.mission.learner,
-                                   seed=self.settings.seed)
+                agent = make_agent(
+                    self.settings.algorithm, self.mission.learner, seed=self.settings.seed
+                )
             agent.start_run(self._problem())
             done = 0
         else:
             if cp.algorithm != self.settings.algorithm:
-                raise ConfigError(f"{self.store.path}: the run uses --algorithm {cp.algorithm},"
-                                  f" not {self.settings.algorithm}")
+                raise ConfigError(
+                    f"{self.store.path}: the run uses --algorithm {cp.algorithm},"
+                    f" not {self.settings.algorithm}"
+                )
             agent = agent_from_state(cp.agent)
             done = int(cp.trials_done)
             if cp.run_ended and self.settings.trials > done:
@@ -381,14 +460,22 @@ class LearningDaemon:
                 # update, so the run is rebuilt from the log (the state before that update)
                 # and ends again after the last of the new trials.
                 if len(trials) != done:
-                    raise ConfigError(f"{self.store.path}: trials.jsonl holds {len(trials)} "
-                                      f"trials but the ended checkpoint {done}")
-                log.info("%s: extending the run from %d to %d trials", self.store.path, done,
-                         self.settings.trials)
+                    raise ConfigError(
+                        f"{self.store.path}: trials.jsonl holds {len(trials)} "
+                        f"trials but the ended checkpoint {done}"
+                    )
+                log.info(
+                    "%s: extending the run from %d to %d trials",
+                    self.store.path,
+                    done,
+                    self.settings.trials,
+                )
                 return self._rebuilt(trials)
         if len(trials) not in (done, done + 1):
-            raise ConfigError(f"{self.store.path}: trials.jsonl holds {len(trials)} trials but "
-                              f"the checkpoint {done}: the run folder is inconsistent")
+            raise ConfigError(
+                f"{self.store.path}: trials.jsonl holds {len(trials)} trials but "
+                f"the checkpoint {done}: the run folder is inconsistent"
+            )
         if len(trials) == done + 1:
             self.agent = agent
             self._rederive(trials[-1])
@@ -396,8 +483,9 @@ class LearningDaemon:
 
     def _rebuilt(self, trials: Sequence[TrialRecord]) -> Agent:
         """A fresh agent fed every logged trial: the state the run had before it ended."""
-        self.agent = make_agent(self.settings.algorithm, self.mission.learner,
-                                seed=self.settings.seed)
+        self.agent = make_agent(
+            self.settings.algorithm, self.mission.learner, seed=self.settings.seed
+        )
         self.agent.start_run(self._problem())
         for record in trials:
             self._refeed(record)
@@ -408,17 +496,22 @@ class LearningDaemon:
         logged = record.to_dict()
         proposal, update = refeed_trial(self.agent, record)
         if proposal != logged["proposal"]:
-            raise ConfigError(f"{self.store.path}: trial {record.trial + 1}: the restored agent "
-                              "proposes another tour than the one logged")
+            raise ConfigError(
+                f"{self.store.path}: trial {record.trial + 1}: the restored agent "
+                "proposes another tour than the one logged"
+            )
         if update != logged["update"]:
-            raise ConfigError(f"{self.store.path}: trial {record.trial + 1}: re-observing the "
-                              "logged report gives another update than the one logged")
+            raise ConfigError(
+                f"{self.store.path}: trial {record.trial + 1}: re-observing the "
+                "logged report gives another update than the one logged"
+            )
 
     def _rederive(self, record: TrialRecord) -> None:
         """Re-observe the last logged trial whose checkpoint was lost in a crash."""
         self._refeed(record)
-        log.info("resume: re-derived the checkpoint of trial %d from trials.jsonl",
-                 record.trial + 1)
+        log.info(
+            "resume: re-derived the checkpoint of trial %d from trials.jsonl", record.trial + 1
+        )
         self._checkpoint(int(record.trial) + 1, ended=False)
 
     def _dump_metrics(self, rec: TrialRecord) -> None:
@@ -442,37 +535,75 @@ class LearningDaemon:
             return
         self._checkpoint(n_trials, ended=True, run_update=self.agent.end_run())
 
-    def _checkpoint(self, trials_done: int, *, ended: bool,
-                    run_update: RunUpdate | None = None, background: bool = False) -> None:
+    def _checkpoint(
+        self,
+        trials_done: int,
+        *,
+        ended: bool,
+        run_update: RunUpdate | None = None,
+        background: bool = False,
+    ) -> None:
         assert self.agent is not None
-        self.store.write_checkpoint(Checkpoint(
-            version=CHECKPOINT_VERSION, algorithm=self.settings.algorithm,
-            trials_done=trials_done, run_ended=ended, d_max_m=self.d_max_m,
-            agent=self.agent.state(), run_update=run_update), background=background)
+        self.store.write_checkpoint(
+            Checkpoint(
+                version=CHECKPOINT_VERSION,
+                algorithm=self.settings.algorithm,
+                trials_done=trials_done,
+                run_ended=ended,
+                d_max_m=self.d_max_m,
+                agent=self.agent.state(),
+                run_update=run_update,
+            ),
+            background=background,
+        )
 
     def _learned_waypoints(self) -> Rows:
         assert self.agent is not None
         return rows(self.agent.theta_waypoints_m)
 
-    def _record(self, index: int, proposal: Proposal, setup: TourSetup, flight: FlightResult,
-                update: TrialUpdate, attempts: int, theta_before: Rows) -> TrialRecord:
+    def _record(
+        self,
+        index: int,
+        proposal: Proposal,
+        setup: TourSetup,
+        flight: FlightResult,
+        update: TrialUpdate,
+        attempts: int,
+        theta_before: Rows,
+    ) -> TrialRecord:
         assert self.reference is not None and self.agent is not None
         rep: TourReport = flight.report
         energy_j = total_energy_j(rep)
         summary = TrialSummary(
-            trial=index, energy_j=energy_j, length_m=rep.length_m,
+            trial=index,
+            energy_j=energy_j,
+            length_m=rep.length_m,
             energy_ratio=energy_j / self.reference.energy_j,
             length_ratio=rep.length_m / self.reference.length_m,
-            overrun=rep.length_m > self.d_max_m, attempts=attempts,
-            reward=math.nan if update.reward is None else float(update.reward))
+            overrun=rep.length_m > self.d_max_m,
+            attempts=attempts,
+            reward=math.nan if update.reward is None else float(update.reward),
+        )
         return TrialRecord.logged(
-            trial=index, tour_id=setup.tour_id, attempts=attempts,
-            theta_waypoints_before_m=theta_before, proposal=proposal, setup=setup.as_dict(),
-            pushed=PushedParams(nodes={str(k): v for k, v in flight.pushed_node_params.items()},
-                                radio=flight.pushed_radio_params),
-            report=rep, update=update, theta_waypoints_after_m=self._learned_waypoints(),
-            theta_meta=rows(self.agent.theta_meta), quality=self.agent.quality, summary=summary,
-            wall_s=(flight.wall_start_s, flight.wall_end_s), ended_by=flight.ended_by)
+            trial=index,
+            tour_id=setup.tour_id,
+            attempts=attempts,
+            theta_waypoints_before_m=theta_before,
+            proposal=proposal,
+            setup=setup.as_dict(),
+            pushed=PushedParams(
+                nodes={str(k): v for k, v in flight.pushed_node_params.items()},
+                radio=flight.pushed_radio_params,
+            ),
+            report=rep,
+            update=update,
+            theta_waypoints_after_m=self._learned_waypoints(),
+            theta_meta=rows(self.agent.theta_meta),
+            quality=self.agent.quality,
+            summary=summary,
+            wall_s=(flight.wall_start_s, flight.wall_end_s),
+            ended_by=flight.ended_by,
+        )
 
 
 class _Tap:
@@ -504,8 +635,7 @@ class _Tap:
     def hold(self) -> None:
         self._vehicle.hold()
 
-    def push_node_params(self, component: int, values: Mapping[str, float]
-                         ) -> dict[str, float]:
+    def push_node_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
         self.nodes[component] = self._vehicle.push_node_params(component, values)
         return self.nodes[component]
 
@@ -519,8 +649,14 @@ class _Tap:
     def start_tour(self) -> str:
         return self._vehicle.start_tour()
 
-    def follow_tour(self, timeout_s: float, on_event: Callable[[Message], None] | None = None,
-                    *, tour_id: int | None = None, nonce: int | None = None) -> TourProgress:
+    def follow_tour(
+        self,
+        timeout_s: float,
+        on_event: Callable[[Message], None] | None = None,
+        *,
+        tour_id: int | None = None,
+        nonce: int | None = None,
+    ) -> TourProgress:
         return self._vehicle.follow_tour(timeout_s, on_event, tour_id=tour_id, nonce=nonce)
 
     def fetch_report(self, tour_id: int, *, nonce: int | None = None) -> TourReport:
@@ -542,8 +678,11 @@ class _Tap:
     def result(self, setup: TourSetup, wall_start_s: float, wall_end_s: float) -> FlightResult:
         """The aborted flight as a ``FlightResult`` (wall times around the whole attempt)."""
         assert self.report is not None
-        return FlightResult(report=setup.nodes.in_mission_order(self.report),
-                            pushed_node_params=dict(self.nodes),
-                            pushed_radio_params=without_nonce(self.radio),
-                            wall_start_s=wall_start_s,
-                            wall_end_s=wall_end_s, ended_by="d_hardmax")
+        return FlightResult(
+            report=setup.nodes.in_mission_order(self.report),
+            pushed_node_params=dict(self.nodes),
+            pushed_radio_params=without_nonce(self.radio),
+            wall_start_s=wall_start_s,
+            wall_end_s=wall_end_s,
+            ended_by="d_hardmax",
+        )

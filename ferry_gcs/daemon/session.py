@@ -105,8 +105,14 @@ class _NewRun:
     this session made it, so the operator fixes the mission and re-runs with the same --out.
     """
 
-    def __init__(self, store: RunStore, *, mission: MissionSpec, command: Sequence[str],
-                 seeds: dict[str, Any]) -> None:
+    def __init__(
+        self,
+        store: RunStore,
+        *,
+        mission: MissionSpec,
+        command: Sequence[str],
+        seeds: dict[str, Any],
+    ) -> None:
         store.check_new()  # refuse a folder holding a run before any link or SITL starts
         self.store = store
         self.mission = mission
@@ -136,8 +142,9 @@ class _NewRun:
         log.info("%s: no run started (the mission's nodes do not match the vehicle's)", path)
 
 
-def _open_store(opts: RunOptions
-                ) -> tuple[MissionSpec, RunStore, Any, dict[str, Any], Path, _NewRun | None]:
+def _open_store(
+    opts: RunOptions,
+) -> tuple[MissionSpec, RunStore, Any, dict[str, Any], Path, _NewRun | None]:
     """The mission, the store, where to resume, the seeds, the mission file flown, and for a
     fresh run the ``_NewRun`` that writes the folder once the nodes are mapped."""
     store = RunStore(opts.out)
@@ -150,32 +157,47 @@ def _open_store(opts: RunOptions
         return mission, store, point, store.seeds(), store.file(MISSION), None
     mission = load_mission(opts.mission_path)
     seed = opts.seed if opts.seed is not None else (mission.seed or 0)
-    seeds: dict[str, Any] = {"gcs": seed, "sitl": None if opts.connect else seed,
-                             "algorithm": opts.algorithm, "trials": opts.trials}
+    seeds: dict[str, Any] = {
+        "gcs": seed,
+        "sitl": None if opts.connect else seed,
+        "algorithm": opts.algorithm,
+        "trials": opts.trials,
+    }
     if opts.exploit_from is not None:
         policy = learned_policy(opts.exploit_from, mission)
         if opts.algorithm is not None and opts.algorithm != policy["algorithm"]:
-            raise ConfigError(f"{opts.exploit_from}: --exploit: the run learned "
-                              f"--algorithm {policy['algorithm']}, not {opts.algorithm}")
+            raise ConfigError(
+                f"{opts.exploit_from}: --exploit: the run learned "
+                f"--algorithm {policy['algorithm']}, not {opts.algorithm}"
+            )
         seeds.update(algorithm=policy["algorithm"], exploit=policy)
     elif opts.algorithm is None:
         raise ConfigError("--algorithm: required (unless --exploit RUN_DIR)")
     new = _NewRun(store, mission=mission, command=opts.command, seeds=seeds)
-    return (mission, store, ResumePoint(trials=(), checkpoint=None, reference=None), seeds,
-            opts.mission_path, new)
+    return (
+        mission,
+        store,
+        ResumePoint(trials=(), checkpoint=None, reference=None),
+        seeds,
+        opts.mission_path,
+        new,
+    )
 
 
 def _world_path(opts: RunOptions, mission: MissionSpec) -> Path:
     world = opts.world or mission.world_path
     if world is None:
-        raise ConfigError(f"{opts.mission_path}: world: the mission names no world; "
-                          "give --world WORLD or --connect URL")
+        raise ConfigError(
+            f"{opts.mission_path}: world: the mission names no world; "
+            "give --world WORLD or --connect URL"
+        )
     return Path(world)
 
 
 @contextlib.contextmanager
-def _links(opts: RunOptions, mission: MissionSpec, store: RunStore, seeds: dict[str, Any]
-           ) -> Iterator[tuple[VehicleClient | SplitVehicle, BundledSitl | None]]:
+def _links(
+    opts: RunOptions, mission: MissionSpec, store: RunStore, seeds: dict[str, Any]
+) -> Iterator[tuple[VehicleClient | SplitVehicle, BundledSitl | None]]:
     key = read_signing_key(opts.signing_key_file) if opts.signing_key_file else None
     with contextlib.ExitStack() as stack:
         _merge_session_tlogs(store)
@@ -186,28 +208,45 @@ def _links(opts: RunOptions, mission: MissionSpec, store: RunStore, seeds: dict[
         else:
             port = free_udp_port()
             url = f"udpin:127.0.0.1:{port}"
-        link = MavLink(url, signing_key=key, tlog_path=_tlog_path(store, "autopilot"),
-                       baud=opts.baud, forward=opts.forward,
-                       forward_read_only=opts.forward_read_only)
+        link = MavLink(
+            url,
+            signing_key=key,
+            tlog_path=_tlog_path(store, "autopilot"),
+            baud=opts.baud,
+            forward=opts.forward,
+            forward_read_only=opts.forward_read_only,
+        )
         stack.callback(link.close)
         if not opts.connect:
             extra = list(opts.sitl_args)
             if opts.signing_key_file:
                 extra += ["--signing-key-file", str(opts.signing_key_file)]
-            sitl = BundledSitl(_world_path(opts, mission), port=port, seed=int(seeds["sitl"]),
-                               extra_args=extra, log_path=store.file("sitl.log"))
+            sitl = BundledSitl(
+                _world_path(opts, mission),
+                port=port,
+                seed=int(seeds["sitl"]),
+                extra_args=extra,
+                log_path=store.file("sitl.log"),
+            )
             stack.callback(_stop_sitl, sitl, store)
             sitl.start()
             store.file(SITL_PID).write_text(f"{sitl.pid}\n", encoding="utf-8")
-        timeouts = Timeouts(ack_s=opts.ack_timeout_s,
-                            item_s=min(opts.item_timeout_s, opts.ack_timeout_s))
+        timeouts = Timeouts(
+            ack_s=opts.ack_timeout_s, item_s=min(opts.item_timeout_s, opts.ack_timeout_s)
+        )
         client = VehicleClient(link, timeouts=timeouts)
         if opts.field_connect:
-            field = MavLink(opts.field_connect, signing_key=key,
-                            tlog_path=_tlog_path(store, "field"), baud=opts.baud)
+            field = MavLink(
+                opts.field_connect,
+                signing_key=key,
+                tlog_path=_tlog_path(store, "field"),
+                baud=opts.baud,
+            )
             stack.callback(field.close)
-            yield SplitVehicle(autopilot=client,
-                               field=VehicleClient(field, timeouts=timeouts)), sitl
+            yield (
+                SplitVehicle(autopilot=client, field=VehicleClient(field, timeouts=timeouts)),
+                sitl,
+            )
         else:
             yield client, sitl
 
@@ -235,9 +274,13 @@ def _merge_session_tlogs(store: RunStore) -> None:
         part.unlink()
 
 
-def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | None = None,
-                before_attempt: Callable[[int, int], None] | None = None,
-                on_sitl: Callable[[BundledSitl | None], None] | None = None) -> RunOutcome:
+def run_session(
+    opts: RunOptions,
+    *,
+    on_trial: Callable[[TrialSummary], None] | None = None,
+    before_attempt: Callable[[int, int], None] | None = None,
+    on_sitl: Callable[[BundledSitl | None], None] | None = None,
+) -> RunOutcome:
     """Open (or resume) the run folder, connect, fly the remaining trials, draw the plots."""
     for flag, url in (("--connect", opts.connect), ("--field-connect", opts.field_connect)):
         # Checked before anything opens: a typo is one line and exit 2, not a traceback.
@@ -245,14 +288,19 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
         if problem is not None:
             raise ConfigError(f"{flag}: {problem}")
     mission, store, point, seeds, mission_file, new = _open_store(opts)
-    settings = DaemonSettings(algorithm=str(seeds["algorithm"]), trials=opts.trials,
-                              seed=int(seeds["gcs"]), max_attempts=opts.max_attempts,
-                              tour_timeout_s=opts.tour_timeout_s,
-                              vehicle_return_s=opts.vehicle_return_s,
-                              exploit=seeds.get("exploit"))
+    settings = DaemonSettings(
+        algorithm=str(seeds["algorithm"]),
+        trials=opts.trials,
+        seed=int(seeds["gcs"]),
+        max_attempts=opts.max_attempts,
+        tour_timeout_s=opts.tour_timeout_s,
+        vehicle_return_s=opts.vehicle_return_s,
+        exploit=seeds.get("exploit"),
+    )
     if opts.resume and opts.algorithm is not None and opts.algorithm != settings.algorithm:
-        raise ConfigError(f"{opts.out}: the run uses --algorithm {settings.algorithm}, "
-                          f"not {opts.algorithm}")
+        raise ConfigError(
+            f"{opts.out}: the run uses --algorithm {settings.algorithm}, not {opts.algorithm}"
+        )
     try:
         with _links(opts, mission, store, seeds) as (vehicle, sitl):
             if on_sitl is not None:
@@ -260,9 +308,15 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
             vehicle.wait_vehicle(opts.connect_timeout_s)
             _check_home(vehicle, mission, mission_file)
             _request_position_stream(vehicle, opts.position_interval_s)
-            daemon = LearningDaemon(mission, store, vehicle, settings, on_trial=on_trial,
-                                    before_attempt=before_attempt,
-                                    mission_file=str(mission_file))
+            daemon = LearningDaemon(
+                mission,
+                store,
+                vehicle,
+                settings,
+                on_trial=on_trial,
+                before_attempt=before_attempt,
+                mission_file=str(mission_file),
+            )
             trials = daemon.run(point, on_mapped=new.create if new is not None else None)
     except NodeMapError:
         # After the links closed (tlog merged, SITL stopped). A resume keeps everything.
@@ -271,8 +325,9 @@ def run_session(opts: RunOptions, *, on_trial: Callable[[TrialSummary], None] | 
         raise
     assert daemon.reference is not None
     draw_plots(store, mission, trials, daemon.reference)
-    return RunOutcome(trials=trials, reference=daemon.reference, d_max_m=daemon.d_max_m,
-                      store=store)
+    return RunOutcome(
+        trials=trials, reference=daemon.reference, d_max_m=daemon.d_max_m, store=store
+    )
 
 
 HOME_WAIT_S = 5.0
@@ -280,8 +335,9 @@ HOME_WAIT_S = 5.0
 HOME_POSITION = 242
 
 
-def _check_home(vehicle: VehicleClient | SplitVehicle, mission: MissionSpec,
-                mission_file: Path) -> None:
+def _check_home(
+    vehicle: VehicleClient | SplitVehicle, mission: MissionSpec, mission_file: Path
+) -> None:
     """``ConfigError`` (exit 2, both positions and the distance) when the vehicle's home is
     far from the mission's origin (``config.home``); a vehicle that reports no home within
     ``HOME_WAIT_S`` is flown with one warning."""
@@ -294,20 +350,28 @@ def _check_home(vehicle: VehicleClient | SplitVehicle, mission: MissionSpec,
 
     client.link.add_listener(listener)
     try:
-        client.link.run(commands.request_message(HOME_POSITION, target=client.autopilot,
-                                                 timeouts=client.timeouts), timeout_s=10.0)
+        client.link.run(
+            commands.request_message(
+                HOME_POSITION, target=client.autopilot, timeouts=client.timeouts
+            ),
+            timeout_s=10.0,
+        )
     except LinkError:
         pass  # not every autopilot answers the request; it may still stream HOME_POSITION
     end_s = time.monotonic() + HOME_WAIT_S
     while not homes and (left_s := end_s - time.monotonic()) > 0:
         client.link.recv((HomePosition,), left_s)
     if not homes:
-        log.warning("the vehicle sent no HOME_POSITION within %.0f s: its home is not checked "
-                    "against the mission's origin", HOME_WAIT_S)
+        log.warning(
+            "the vehicle sent no HOME_POSITION within %.0f s: its home is not checked "
+            "against the mission's origin",
+            HOME_WAIT_S,
+        )
         return
     home = homes[-1]
-    problem = home_problem(mission, home.latitude * 1e-7, home.longitude * 1e-7,
-                           where=str(mission_file))
+    problem = home_problem(
+        mission, home.latitude * 1e-7, home.longitude * 1e-7, where=str(mission_file)
+    )
     if problem is not None:
         raise ConfigError(problem)
 
@@ -316,8 +380,9 @@ POSITION_FALLBACK_S = 0.25
 """The interval asked for when the vehicle refuses the first one (4 Hz, any main loop)."""
 
 
-def _request_position_stream(vehicle: VehicleClient | SplitVehicle,
-                             interval_s: float) -> float | None:
+def _request_position_stream(
+    vehicle: VehicleClient | SplitVehicle, interval_s: float
+) -> float | None:
     """Ask for GLOBAL_POSITION_INT every ``interval_s`` (the trajectory plot's fixes).
 
     The COMMAND_ACK is checked: a refused interval (ArduPlane: DENIED when faster than its
@@ -329,12 +394,16 @@ def _request_position_stream(vehicle: VehicleClient | SplitVehicle,
     problem: LinkError | None = None
     for k, ask_s in enumerate(tries):
         try:
-            client.link.run(commands.set_message_interval(
-                GLOBAL_POSITION_INT, ask_s, target=client.autopilot, timeouts=client.timeouts),
-                timeout_s=10.0)
+            client.link.run(
+                commands.set_message_interval(
+                    GLOBAL_POSITION_INT, ask_s, target=client.autopilot, timeouts=client.timeouts
+                ),
+                timeout_s=10.0,
+            )
             if k:
-                log.info("position stream: %g s refused (%s); %g s accepted", interval_s,
-                         problem, ask_s)
+                log.info(
+                    "position stream: %g s refused (%s); %g s accepted", interval_s, problem, ask_s
+                )
             return ask_s
         except commands.CommandRejected as exc:
             problem = exc
@@ -345,8 +414,14 @@ def _request_position_stream(vehicle: VehicleClient | SplitVehicle,
     return None
 
 
-def draw_plots(store: RunStore, mission: MissionSpec, trials: Sequence[TrialRecord],
-               reference: ReferenceTour, *, world: Path | None = None) -> None:
+def draw_plots(
+    store: RunStore,
+    mission: MissionSpec,
+    trials: Sequence[TrialRecord],
+    reference: ReferenceTour,
+    *,
+    world: Path | None = None,
+) -> None:
     """learning.png and trajectory.png (Reference and last tour, from received telemetry).
 
     ``world``: the world file the bundled SITL flew (default: the mission's ``world:``), read
@@ -364,14 +439,20 @@ def draw_plots(store: RunStore, mission: MissionSpec, trials: Sequence[TrialReco
     algorithm = str(seeds.get("algorithm", "?"))
     ref_len = float(reference.length_m)
     if trials:
-        plot_learning(store.file("learning.png"), LearningSeries(
-            trial=[int(t.trial) + 1 for t in trials],
-            energy_ratio=[t.summary.energy_ratio for t in trials],
-            length_ratio=[t.summary.length_ratio for t in trials],
-            overrun=[bool(t.summary.overrun) for t in trials],
-            d_max_ratio=float(reference.d_max_m) / ref_len,
-            reference_energy_j=float(reference.energy_j), reference_length_m=ref_len,
-            algorithm=algorithm, mission=mission.name))
+        plot_learning(
+            store.file("learning.png"),
+            LearningSeries(
+                trial=[int(t.trial) + 1 for t in trials],
+                energy_ratio=[t.summary.energy_ratio for t in trials],
+                length_ratio=[t.summary.length_ratio for t in trials],
+                overrun=[bool(t.summary.overrun) for t in trials],
+                d_max_ratio=float(reference.d_max_m) / ref_len,
+                reference_energy_j=float(reference.energy_j),
+                reference_length_m=ref_len,
+                algorithm=algorithm,
+                mission=mission.name,
+            ),
+        )
     fixes = position_fixes(store.file(TLOG), mission.origin)
     tracks = {"Reference": track_between(fixes, *reference.wall_s)}
     learned = flown = reference.waypoints_m
@@ -382,16 +463,28 @@ def draw_plots(store: RunStore, mission: MissionSpec, trials: Sequence[TrialReco
         tracks[f"tour {n} (last)"] = track_between(fixes, *last.wall_s)
         learned = [list(w) for w in last.theta_waypoints_after_m]
         flown = [list(w) for w in last.setup["waypoints_m"]]
-        title = (f"{algorithm} on {mission.name}: tour {n} (last), energy "
-                 f"{last.summary.energy_ratio:.2f}, length "
-                 f"{last.summary.length_ratio:.2f} (× Reference)")
+        title = (
+            f"{algorithm} on {mission.name}: tour {n} (last), energy "
+            f"{last.summary.energy_ratio:.2f}, length "
+            f"{last.summary.length_ratio:.2f} (× Reference)"
+        )
     fence = mission.geofence
     bundled = seeds.get("sitl") is not None
     true_m = true_node_positions(world or mission.world_path, mission) if bundled else None
-    plot_trajectory(store.file("trajectory.png"), TrajectoryView(
-        tracks=tracks, nodes_assumed_m=[n.assumed_position_m for n in mission.nodes],
-        nodes_true_m=true_m, learned_m=learned, flown_m=flown,
-        loiter_radius_m=mission.loiter_radius_m, start_m=mission.start_m, end_m=mission.end_m,
-        fence_polygon_m=fence.polygon_m if fence is not None else (),
-        fence_radius_m=fence.max_radius_m if fence is not None else None,
-        title=title, node_ids=mission.node_ids))
+    plot_trajectory(
+        store.file("trajectory.png"),
+        TrajectoryView(
+            tracks=tracks,
+            nodes_assumed_m=[n.assumed_position_m for n in mission.nodes],
+            nodes_true_m=true_m,
+            learned_m=learned,
+            flown_m=flown,
+            loiter_radius_m=mission.loiter_radius_m,
+            start_m=mission.start_m,
+            end_m=mission.end_m,
+            fence_polygon_m=fence.polygon_m if fence is not None else (),
+            fence_radius_m=fence.max_radius_m if fence is not None else None,
+            title=title,
+            node_ids=mission.node_ids,
+        ),
+    )

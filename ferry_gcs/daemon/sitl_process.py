@@ -66,8 +66,15 @@ class BundledSitl:
         Where the child's stderr goes after the readiness line (None: discarded).
     """
 
-    def __init__(self, world: Path, *, port: int, seed: int, extra_args: Sequence[str] = (),
-                 log_path: Path | None = None) -> None:
+    def __init__(
+        self,
+        world: Path,
+        *,
+        port: int,
+        seed: int,
+        extra_args: Sequence[str] = (),
+        log_path: Path | None = None,
+    ) -> None:
         self.world = Path(world)
         self.port = port
         self.seed = seed
@@ -78,9 +85,20 @@ class BundledSitl:
     @property
     def argv(self) -> list[str]:
         """The child's command line."""
-        return [sys.executable, "-m", "sitl_sim", "serve", str(self.world),
-                "--link", f"udpout:127.0.0.1:{self.port}", "--speedup", "max",
-                "--seed", str(self.seed), *self.extra_args]
+        return [
+            sys.executable,
+            "-m",
+            "sitl_sim",
+            "serve",
+            str(self.world),
+            "--link",
+            f"udpout:127.0.0.1:{self.port}",
+            "--speedup",
+            "max",
+            "--seed",
+            str(self.seed),
+            *self.extra_args,
+        ]
 
     @property
     def pid(self) -> int | None:
@@ -90,9 +108,13 @@ class BundledSitl:
     def start(self, *, ready_timeout_s: float = READY_TIMEOUT_S) -> None:
         """Start the child and wait for its readiness line on stderr."""
         log.info("starting bundled SITL: %s", " ".join(self.argv))
-        self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL,
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                     preexec_fn=_die_with_parent)
+        self.proc = subprocess.Popen(
+            self.argv,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            preexec_fn=_die_with_parent,
+        )
         try:
             line = self._read_ready_line(ready_timeout_s)
         except BaseException:
@@ -170,6 +192,10 @@ class BundledSitl:
         self.start()
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.stop()

@@ -60,8 +60,14 @@ class SplitVehicle:
         self.field.drain_link()
         return self.autopilot.start_tour()
 
-    def follow_tour(self, timeout_s: float, on_event: Callable[[Message], None] | None = None,
-                    *, tour_id: int | None = None, nonce: int | None = None) -> TourProgress:
+    def follow_tour(
+        self,
+        timeout_s: float,
+        on_event: Callable[[Message], None] | None = None,
+        *,
+        tour_id: int | None = None,
+        nonce: int | None = None,
+    ) -> TourProgress:
         # The report arrives on the field link, so the autopilot link ends on the last item.
         return self.autopilot.follow_tour(timeout_s, on_event, tour_id=None)
 

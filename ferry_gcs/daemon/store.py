@@ -174,8 +174,9 @@ class RunStore:
         return self.path / name
 
     # -- starting --------------------------------------------------------------------------
-    def create(self, *, mission: MissionSpec, command: Sequence[str],
-               seeds: Mapping[str, Any]) -> None:
+    def create(
+        self, *, mission: MissionSpec, command: Sequence[str], seeds: Mapping[str, Any]
+    ) -> None:
         """Start a new run: refuse a folder that already holds one (that needs --resume).
 
         ``seeds`` holds ``gcs`` (the agent's seed), ``sitl`` (None when unknown), ``algorithm``.
@@ -202,12 +203,14 @@ class RunStore:
         """Open an existing run folder; cut a torn last trial line; note the command."""
         if not self.file(SEEDS).exists():
             raise ConfigError(
-                f"{self.path}: not a run folder (no {SEEDS}); start it without --resume")
+                f"{self.path}: not a run folder (no {SEEDS}); start it without --resume"
+            )
         with open(self.file(COMMAND), "a", encoding="utf-8") as fh:
             fh.write(_command_line(command) + "\n")
         trials = read_trials(self.file(TRIALS), repair=True)
-        return ResumePoint(trials=tuple(trials), checkpoint=self.checkpoint(),
-                           reference=self.reference())
+        return ResumePoint(
+            trials=tuple(trials), checkpoint=self.checkpoint(), reference=self.reference()
+        )
 
     def seeds(self) -> dict[str, Any]:
         """The run's seeds."""
@@ -267,14 +270,20 @@ class RunStore:
     def reference(self) -> ReferenceTour | None:
         """reference.json, or None before the Reference tour was flown."""
         data = self.read_json(REFERENCE)
-        return None if data is None else _typed(ReferenceTour.from_dict, data,
-                                                self.file(REFERENCE), "Reference tour")
+        return (
+            None
+            if data is None
+            else _typed(ReferenceTour.from_dict, data, self.file(REFERENCE), "Reference tour")
+        )
 
     def checkpoint(self) -> Checkpoint | None:
         """checkpoint.json, or None before the first trial."""
         data = self.read_json(CHECKPOINT)
-        return None if data is None else _typed(Checkpoint.from_dict, data,
-                                                self.file(CHECKPOINT), "checkpoint")
+        return (
+            None
+            if data is None
+            else _typed(Checkpoint.from_dict, data, self.file(CHECKPOINT), "checkpoint")
+        )
 
     def read_json(self, name: str) -> dict[str, Any] | None:
         """A JSON file of the run folder, or None when absent."""
@@ -291,8 +300,9 @@ class RunStore:
         return data
 
 
-def _typed(from_dict: Callable[[dict[str, Any]], T], data: dict[str, Any], path: Path,
-           what: str) -> T:
+def _typed(
+    from_dict: Callable[[dict[str, Any]], T], data: dict[str, Any], path: Path, what: str
+) -> T:
     try:
         return from_dict(data)
     except KeyError as exc:

@@ -28,8 +28,16 @@ from ferry_gcs.mavlink.codec import MissionTour, tour_to_items
 from ferry_gcs.mavlink.messages import MissionItemInt, wire_fields
 from ferry_gcs.mavlink.nodes import NodeDirectory
 
-__all__ = ["NODE_COMPONENT_BASE", "RT_DB_BOUNDS", "NodeMap", "TourSetup", "items_to_dicts",
-           "map_nodes", "mission_tour", "tour_setup"]
+__all__ = [
+    "NODE_COMPONENT_BASE",
+    "RT_DB_BOUNDS",
+    "NodeMap",
+    "TourSetup",
+    "items_to_dicts",
+    "map_nodes",
+    "mission_tour",
+    "tour_setup",
+]
 
 NODE_COMPONENT_BASE = 25
 RT_DB_BOUNDS = (-40.0, 40.0)
@@ -54,21 +62,29 @@ class NodeMap:
     @classmethod
     def positional(cls, n_nodes: int) -> NodeMap:
         """Node j = component 25 + j = radio index j (a vehicle without FERRY_NODE_INFO)."""
-        return cls(components=tuple(NODE_COMPONENT_BASE + j for j in range(n_nodes)),
-                   radio_index=tuple(range(n_nodes)), by_id=False)
+        return cls(
+            components=tuple(NODE_COMPONENT_BASE + j for j in range(n_nodes)),
+            radio_index=tuple(range(n_nodes)),
+            by_id=False,
+        )
 
     def in_mission_order(self, report: TourReport) -> TourReport:
         """The radio's report (nodes in radio order) with its nodes in mission order."""
         if len(report.nodes) != len(self.radio_index):
-            raise ValueError(f"the report has {len(report.nodes)} nodes, the mission "
-                             f"{len(self.radio_index)}")
+            raise ValueError(
+                f"the report has {len(report.nodes)} nodes, the mission {len(self.radio_index)}"
+            )
         return dataclasses.replace(report, nodes=tuple(report.nodes[i] for i in self.radio_index))
 
     def as_dict(self, node_ids: tuple[str, ...]) -> dict[str, Any]:
         """JSON form for trials.jsonl (``setup.nodes``)."""
-        return {"by_id": self.by_id, "nodes": [
-            {"id": i, "component": c, "radio_index": r}
-            for i, c, r in zip(node_ids, self.components, self.radio_index, strict=True)]}
+        return {
+            "by_id": self.by_id,
+            "nodes": [
+                {"id": i, "component": c, "radio_index": r}
+                for i, c, r in zip(node_ids, self.components, self.radio_index, strict=True)
+            ],
+        }
 
 
 def map_nodes(mission: MissionSpec, directory: NodeDirectory, *, where: str) -> NodeMap:
@@ -81,26 +97,38 @@ def map_nodes(mission: MissionSpec, directory: NodeDirectory, *, where: str) -> 
     for k, node in enumerate(directory.nodes):
         if node.node_id in by_id:
             first = directory.nodes[by_id[node.node_id]]
-            raise NodeMapError(f"{where}: nodes: node id {node.node_id!r} is reported by two "
-                               f"node components ({first.component} and {node.component})")
+            raise NodeMapError(
+                f"{where}: nodes: node id {node.node_id!r} is reported by two "
+                f"node components ({first.component} and {node.component})"
+            )
         by_id[node.node_id] = k
     vehicle = ", ".join(f"{n.node_id} (component {n.component})" for n in directory.nodes)
     silent = directory.silent_indices()
     for i, node_spec in enumerate(mission.nodes):
         if node_spec.id not in by_id:
-            note = (f"; radio node indices {', '.join(map(str, silent))} did not answer"
-                    if silent else "")
-            raise NodeMapError(f"{where}: nodes[{i}].id: {node_spec.id!r} has no node component "
-                               f"on the vehicle (the vehicle's nodes: {vehicle or 'none'}{note})")
+            note = (
+                f"; radio node indices {', '.join(map(str, silent))} did not answer"
+                if silent
+                else ""
+            )
+            raise NodeMapError(
+                f"{where}: nodes[{i}].id: {node_spec.id!r} has no node component "
+                f"on the vehicle (the vehicle's nodes: {vehicle or 'none'}{note})"
+            )
     listed = set(mission.node_ids)
     for node in directory.nodes:
         if node.node_id not in listed:
-            raise NodeMapError(f"{where}: nodes: the vehicle's node {node.node_id!r} (component "
-                               f"{node.component}) is not in the mission; list every node "
-                               "the ferry radio serves")
+            raise NodeMapError(
+                f"{where}: nodes: the vehicle's node {node.node_id!r} (component "
+                f"{node.component}) is not in the mission; list every node "
+                "the ferry radio serves"
+            )
     found = [directory.nodes[by_id[i]] for i in mission.node_ids]
-    return NodeMap(components=tuple(n.component for n in found),
-                   radio_index=tuple(n.node_index for n in found), by_id=True)
+    return NodeMap(
+        components=tuple(n.component for n in found),
+        radio_index=tuple(n.node_index for n in found),
+        by_id=True,
+    )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -136,8 +164,10 @@ class TourSetup:
         return {
             "tour_id": self.tour_id,
             "waypoints_m": [list(w) for w in self.waypoints_m],
-            "clamps": [{"visit": c.visit, "proposed_m": list(c.proposed_m),
-                        "clamped_m": list(c.clamped_m)} for c in self.clamps],
+            "clamps": [
+                {"visit": c.visit, "proposed_m": list(c.proposed_m), "clamped_m": list(c.clamped_m)}
+                for c in self.clamps
+            ],
             "items": items_to_dicts(self.items),
             "node_params": {str(k): v for k, v in self.node_params.items()},
             "radio_params": dict(self.radio_params),
@@ -150,16 +180,20 @@ def items_to_dicts(items: tuple[MissionItemInt, ...]) -> list[dict[str, Any]]:
     return [wire_fields(it) for it in items]
 
 
-def _clamp(mission: MissionSpec, waypoints_m: tuple[tuple[float, float], ...]
-           ) -> tuple[tuple[tuple[float, float], ...], tuple[Clamp, ...]]:
+def _clamp(
+    mission: MissionSpec, waypoints_m: tuple[tuple[float, float], ...]
+) -> tuple[tuple[tuple[float, float], ...], tuple[Clamp, ...]]:
     if mission.geofence is None:
         return waypoints_m, ()
     pts = np.asarray(waypoints_m, dtype=float).reshape(-1, 2)
     inside = mission.geofence.contains(pts)
     clamped = mission.geofence.clamp(pts)
     out = tuple((float(x), float(y)) for x, y in clamped)
-    clamps = tuple(Clamp(visit=k, proposed_m=waypoints_m[k], clamped_m=out[k])
-                   for k in range(len(out)) if not inside[k])
+    clamps = tuple(
+        Clamp(visit=k, proposed_m=waypoints_m[k], clamped_m=out[k])
+        for k in range(len(out))
+        if not inside[k]
+    )
     return out, clamps
 
 
@@ -174,18 +208,29 @@ def node_param_values(power: PowerParams) -> dict[str, float]:
     }
 
 
-def mission_tour(mission: MissionSpec,
-                 waypoints_m: tuple[tuple[float, float], ...]) -> MissionTour:
+def mission_tour(mission: MissionSpec, waypoints_m: tuple[tuple[float, float], ...]) -> MissionTour:
     """The tour mission through ``waypoints_m``: the mission's a, c, altitude, loiter radius and
     direction, and its acceptance radius in the NAV_WAYPOINTs (param2)."""
-    return MissionTour(origin=mission.origin, start_m=mission.start_m, waypoints_m=waypoints_m,
-                       end_m=mission.end_m, loiter_radius_m=mission.loiter_radius_m,
-                       altitude_m=mission.altitude_m, clockwise=mission.loiter_clockwise,
-                       acceptance_radius_m=mission.acceptance_radius_m)
+    return MissionTour(
+        origin=mission.origin,
+        start_m=mission.start_m,
+        waypoints_m=waypoints_m,
+        end_m=mission.end_m,
+        loiter_radius_m=mission.loiter_radius_m,
+        altitude_m=mission.altitude_m,
+        clockwise=mission.loiter_clockwise,
+        acceptance_radius_m=mission.acceptance_radius_m,
+    )
 
 
-def tour_setup(mission: MissionSpec, proposal: Proposal, *, tour_id: int,
-               d_max_m: float | None, nodes: NodeMap | None = None) -> TourSetup:
+def tour_setup(
+    mission: MissionSpec,
+    proposal: Proposal,
+    *,
+    tour_id: int,
+    d_max_m: float | None,
+    nodes: NodeMap | None = None,
+) -> TourSetup:
     """The tour to push for ``proposal``; ``d_max_m`` None = no failsafe range (Reference).
 
     ``nodes`` None = the positional map (mission node j = component 25 + j = radio index j).
@@ -194,12 +239,12 @@ def tour_setup(mission: MissionSpec, proposal: Proposal, *, tour_id: int,
         raise ValueError(f"tour_id {tour_id} outside 0..{MAX_TOUR_ID}")
     nodes = nodes or NodeMap.positional(len(mission.nodes))
     if len(nodes.components) != len(mission.nodes):
-        raise ValueError(f"node map of {len(nodes.components)} nodes for a mission of "
-                         f"{len(mission.nodes)}")
+        raise ValueError(
+            f"node map of {len(nodes.components)} nodes for a mission of {len(mission.nodes)}"
+        )
     waypoints_m, clamps = _clamp(mission, proposal.waypoints_m)
     tour = mission_tour(mission, waypoints_m)
-    node_params = {nodes.components[j]: node_param_values(p)
-                   for j, p in enumerate(proposal.power)}
+    node_params = {nodes.components[j]: node_param_values(p) for j, p in enumerate(proposal.power)}
     radio: dict[str, float] = {
         "D_MAX_M": float(d_max_m) if d_max_m is not None else 0.0,
         "D_HARDMAX_M": float(mission.d_hardmax_m or 0.0),
@@ -211,6 +256,13 @@ def tour_setup(mission: MissionSpec, proposal: Proposal, *, tour_id: int,
     for j in sorted(range(len(mission.nodes)), key=lambda j: nodes.radio_index[j]):
         radio[f"REQ{nodes.radio_index[j] + 1}"] = float(mission.nodes[j].req_bits)
     radio["TOUR_ID"] = float(tour_id)
-    return TourSetup(tour_id=tour_id, waypoints_m=waypoints_m, clamps=clamps,
-                     items=tour_to_items(tour), node_params=node_params, radio_params=radio,
-                     nodes=nodes, node_ids=mission.node_ids)
+    return TourSetup(
+        tour_id=tour_id,
+        waypoints_m=waypoints_m,
+        clamps=clamps,
+        items=tour_to_items(tour),
+        node_params=node_params,
+        radio_params=radio,
+        nodes=nodes,
+        node_ids=mission.node_ids,
+    )

@@ -21,8 +21,9 @@ Fix = tuple[float, float, float]
 """(unix time [s], east [m], north [m])."""
 
 
-def position_fixes(tlog: Path, origin: HasOrigin, *, system: int = 1, component: int = 1
-                   ) -> list[Fix]:
+def position_fixes(
+    tlog: Path, origin: HasOrigin, *, system: int = 1, component: int = 1
+) -> list[Fix]:
     """Every received GLOBAL_POSITION_INT of the autopilot, in the mission's ENU frame."""
     if not tlog.exists():
         return []

@@ -47,8 +47,7 @@ class Vehicle(Protocol):
         """Park the aircraft (LOITER) before anything of the next tour changes on board."""
         ...
 
-    def push_node_params(self, component: int, values: Mapping[str, float]
-                         ) -> dict[str, float]:
+    def push_node_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
         """Set a node's params; the values as echoed (REAL32)."""
         ...
 
@@ -64,8 +63,14 @@ class Vehicle(Protocol):
         """Start the uploaded tour; how it was started."""
         ...
 
-    def follow_tour(self, timeout_s: float, on_event: Callable[[Message], None] | None = None,
-                    *, tour_id: int | None = None, nonce: int | None = None) -> TourProgress:
+    def follow_tour(
+        self,
+        timeout_s: float,
+        on_event: Callable[[Message], None] | None = None,
+        *,
+        tour_id: int | None = None,
+        nonce: int | None = None,
+    ) -> TourProgress:
         """Return once the tour's last item is reached (``LinkTimeout`` after ``timeout_s``);
         a FERRY_TOUR_SUMMARY of ``tour_id`` carrying ``nonce`` may end it once the tour was
         seen in progress and heading for its last item."""

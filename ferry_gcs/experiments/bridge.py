@@ -49,9 +49,7 @@ def load_world_file(path: str | Path) -> LoadedWorld:
         raise ConfigError(str(exc)) from None
 
 
-def load_pair(
-    world_path: str | Path, mission_path: str | Path
-) -> tuple[LoadedWorld, MissionSpec]:
+def load_pair(world_path: str | Path, mission_path: str | Path) -> tuple[LoadedWorld, MissionSpec]:
     """Load a world and a mission and check that every mission node id is in the world."""
     loaded = load_world_file(world_path)
     mission = load_mission(mission_path)

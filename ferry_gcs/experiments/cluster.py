@@ -52,10 +52,12 @@ def local_workers(address: str) -> int | None:
         if not address.strip():
             raise ConfigError("--cluster: empty address; give local:N or tcp://HOST:PORT")
         if _SCHEDULER.fullmatch(address) is None:
-            raise ConfigError(f"--cluster: {address!r}: expected local:N (N workers here) or a "
-                              "scheduler address tcp://HOST:PORT (or tls://HOST:PORT)")
+            raise ConfigError(
+                f"--cluster: {address!r}: expected local:N (N workers here) or a "
+                "scheduler address tcp://HOST:PORT (or tls://HOST:PORT)"
+            )
         return None
-    text = address[len(LOCAL_PREFIX):]
+    text = address[len(LOCAL_PREFIX) :]
     if not text.isdigit() or int(text) < 1:
         raise ConfigError(f"--cluster: {address!r}: expected local:N with N ≥ 1 workers")
     return int(text)
@@ -84,8 +86,10 @@ def _client(address: str) -> Iterator[Client]:
             try:
                 client = Client(address, timeout=_CONNECT_TIMEOUT_S)
             except (OSError, TimeoutError) as exc:
-                raise ConfigError(f"--cluster: {address!r}: no scheduler answered within "
-                                  f"{_CONNECT_TIMEOUT_S} s ({type(exc).__name__})") from None
+                raise ConfigError(
+                    f"--cluster: {address!r}: no scheduler answered within "
+                    f"{_CONNECT_TIMEOUT_S} s ({type(exc).__name__})"
+                ) from None
         else:
             cluster = local_cluster(n)
             client = Client(cluster, timeout=_CONNECT_TIMEOUT_S)

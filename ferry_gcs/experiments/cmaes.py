@@ -121,7 +121,7 @@ class SearchBox:
         if x.shape != (self.size,):
             raise ValueError(f"parameter vector has shape {x.shape}, expected ({self.size},)")
         k = 2 * self.n_waypoints
-        return x[:k].reshape(-1, 2), x[k:k + self.n_nodes], x[k + self.n_nodes:]
+        return x[:k].reshape(-1, 2), x[k : k + self.n_nodes], x[k + self.n_nodes :]
 
     def clip(self, x: FloatArray) -> FloatArray:
         """The vector projected into the box."""
@@ -180,13 +180,19 @@ class CmaesAgent:
 
     algorithm = ALGORITHM
 
-    def __init__(self, config: LearnerConfig, *, seed: int | np.random.SeedSequence,
-                 cma_config: CmaesConfig | None = None) -> None:
+    def __init__(
+        self,
+        config: LearnerConfig,
+        *,
+        seed: int | np.random.SeedSequence,
+        cma_config: CmaesConfig | None = None,
+    ) -> None:
         self.config = config
         self.cma_config = cma_config if cma_config is not None else CmaesConfig()
         seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-        self._explore, self._search = (np.random.Generator(np.random.PCG64(s))
-                                       for s in seq.spawn(2))
+        self._explore, self._search = (
+            np.random.Generator(np.random.PCG64(s)) for s in seq.spawn(2)
+        )
         self._runs = 0
         self._run: dict[str, Any] | None = None
 
@@ -234,8 +240,9 @@ class CmaesAgent:
                 run["told"] = []
             z = run["asked"][len(run["told"])]
             x = run["box"].denormalise(z)
-            run["pending"] = proposal_from_params(x, run["box"], run["problem"], self.config,
-                                                  rng=self._explore)
+            run["pending"] = proposal_from_params(
+                x, run["box"], run["problem"], self.config, rng=self._explore
+            )
         return run["pending"]
 
     def greedy_proposal(self) -> Proposal:
@@ -256,8 +263,7 @@ class CmaesAgent:
         r: float | None = None
         told = False
         if not report.aborted:
-            r = tour_reward(report, problem.d_max_m, rho=self.config.rho,
-                            phi=problem.node_weights)
+            r = tour_reward(report, problem.d_max_m, rho=self.config.rho, phi=problem.node_weights)
             run["told"].append(-r)
             run["trial"] += 1
             run["pending"] = None
@@ -295,7 +301,10 @@ class CmaesAgent:
 
 
 def make_lab_agent(
-    algorithm: str, config: LearnerConfig, *, seed: int | np.random.SeedSequence,
+    algorithm: str,
+    config: LearnerConfig,
+    *,
+    seed: int | np.random.SeedSequence,
     cma_config: CmaesConfig | None = None,
 ) -> Agent | CmaesAgent:
     """``make_agent`` plus ``cma-es``: the factory the lab runner can call for every lane."""

@@ -91,14 +91,16 @@ class DataFerryEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         warn_if_no_kernel()
         self.preset, self.n_tours = preset, n_tours
         self.reference_factor = reference_factor
-        self.config = LearnerConfig(waypoint_sigma_m=waypoint_sigma_m,
-                                    power_sigma_frac=power_sigma_frac, rho=rho)
+        self.config = LearnerConfig(
+            waypoint_sigma_m=waypoint_sigma_m, power_sigma_frac=power_sigma_frac, rho=rho
+        )
         n = _N_NODES[preset]
         self.box = SearchBox(n_waypoints=n, n_nodes=n, waypoint_box_m=waypoint_box_m,
                              p_target_bounds=self.config.p_target_bounds,
                              rt_bounds_db=self.config.rt_bounds_db)  # fmt: skip
-        self.action_space = spaces.Box(self.box.lower.astype(np.float32),
-                                       self.box.upper.astype(np.float32), dtype=np.float32)
+        self.action_space = spaces.Box(
+            self.box.lower.astype(np.float32), self.box.upper.astype(np.float32), dtype=np.float32
+        )
         low = np.concatenate([np.zeros(1 + n), self.box.lower]).astype(np.float32)
         high = np.concatenate([np.full(1 + n, np.inf), self.box.upper]).astype(np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
@@ -124,22 +126,20 @@ class DataFerryEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         ref = fly_tours([self.problem.world], [lanes.reference_plan(self.problem)], [rng]).lane(0)
         d_max_m = self.reference_factor * ref.length_m
         self._ref_node_j = np.maximum(ref.energy_j, np.finfo(np.float64).tiny)
-        self.info = lanes.problem_info(self.problem, d_max_m=d_max_m,
-                                       reference_energy_j=float(ref.energy_j.sum()))
+        self.info = lanes.problem_info(
+            self.problem, d_max_m=d_max_m, reference_energy_j=float(ref.energy_j.sum())
+        )
         self._tours = 0
         obs = self._observation(ref.length_m, ref.energy_j, self.reference_action)
         return obs, self._info_dict(ref.length_m, ref.energy_j, ref.failsafe)
 
-    def step(
-        self, action: np.ndarray
-    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Fly one tour with the action's waypoints and power parameters (eq. 7 reward)."""
         if self.problem is None or self.info is None:
             raise RuntimeError("call reset() before step()")
         x = self.box.clip(np.asarray(action, dtype=np.float64).reshape(-1))
         proposal = proposal_from_params(x, self.box, self.info, self.config, rng=self.np_random)
-        plan = lanes.plan_from_proposal(proposal, self.info.tour_order,
-                                        d_max_m=self.info.d_max_m)
+        plan = lanes.plan_from_proposal(proposal, self.info.tour_order, d_max_m=self.info.d_max_m)
         batch = fly_tours([self.problem.world], [plan], [self.np_random])
         report = lanes.reports(batch, [self.problem.req_bits], [self._tours])[0]
         if self.reward == "eq7":

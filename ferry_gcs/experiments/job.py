@@ -86,14 +86,19 @@ def experiment_streams(seed: int, n_experiments: int, e: int, n_runs: int) -> _S
     problems, learners, flights = np.random.SeedSequence(seed).spawn(n_experiments)[e].spawn(3)
     n = len(LAB_ALGORITHM_ORDER)
     fly = flights.spawn(n + 1)
-    return _Streams(problems=problems.spawn(n_runs), learners=learners.spawn(n),
-                    flights=fly[:n], reference=fly[n])
+    return _Streams(
+        problems=problems.spawn(n_runs),
+        learners=learners.spawn(n),
+        flights=fly[:n],
+        reference=fly[n],
+    )
 
 
 def _copy(stream: np.random.SeedSequence) -> np.random.SeedSequence:
     """The same seed with no child spawned yet (its children equal the original's)."""
-    return np.random.SeedSequence(stream.entropy, spawn_key=stream.spawn_key,
-                                  pool_size=stream.pool_size)
+    return np.random.SeedSequence(
+        stream.entropy, spawn_key=stream.spawn_key, pool_size=stream.pool_size
+    )
 
 
 def _tour_rng(stream: np.random.SeedSequence) -> np.random.Generator:
@@ -111,9 +116,12 @@ class _Experiment:
         # A variant lane (ALGO/VARIANT) takes its base algorithm's streams (protocols.VARIANTS).
         idx = [LAB_ALGORITHM_ORDER.index(split_variant(a)[0]) for a in p.algorithms]
         # Each lane spawns from its OWN copy of the stream, so a variant never shifts its base.
-        self.agents: list[Agent] = [make_lab_agent(split_variant(a)[0], lane_config(p.config, a),
-                                                   seed=_copy(self.streams.learners[i]))
-                                    for a, i in zip(p.algorithms, idx, strict=True)]
+        self.agents: list[Agent] = [
+            make_lab_agent(
+                split_variant(a)[0], lane_config(p.config, a), seed=_copy(self.streams.learners[i])
+            )
+            for a, i in zip(p.algorithms, idx, strict=True)
+        ]
         self.flight_streams = [_copy(self.streams.flights[i]) for i in idx]
         shape = (len(p.algorithms), spec.n_runs, spec.n_trials)
         self.energy_j, self.length_m = np.zeros(shape), np.zeros(shape)
@@ -144,7 +152,8 @@ class _Experiment:
         problem = generate_problem(preset, rng=rng)
         if radio is not None:
             problem = dataclasses.replace(
-                problem, world=dataclasses.replace(problem.world, radio=radio))
+                problem, world=dataclasses.replace(problem.world, radio=radio)
+            )
         self._problem = problem
         self.order = lanes.tour_order(self._problem)
         self.flown = {}
@@ -166,8 +175,12 @@ def _start_runs(exps: list[_Experiment], spec: JobSpec, r: int) -> None:
     for x in exps:
         x.new_problem(spec.protocol.preset, r, spec.protocol.radio)
     worlds = [x.problem.world for x in exps]
-    ref = fly_tours(worlds, [lanes.reference_plan(x.problem) for x in exps],
-                    [_tour_rng(x.streams.reference) for x in exps], record=True)
+    ref = fly_tours(
+        worlds,
+        [lanes.reference_plan(x.problem) for x in exps],
+        [_tour_rng(x.streams.reference) for x in exps],
+        record=True,
+    )
     assert ref.trajectories is not None
     oracle = optimum.oracle_energy_j(ref.trajectories, worlds)
     for i, x in enumerate(exps):
@@ -191,10 +204,22 @@ def _deterministic(plan: TourPlan) -> bool:
 
 def _same_plan(a: TourPlan, b: TourPlan) -> bool:
     """Every field equal (arrays elementwise): the same tour for the same world."""
-    return (a.mode == b.mode and a.d_max_m == b.d_max_m and a.d_hardmax_m == b.d_hardmax_m
-            and all(np.array_equal(getattr(a, f), getattr(b, f))
-                    for f in ("waypoints_m", "served_node", "p_target_frac", "rt_db",
-                              "sigma_frac", "phi_per_db")))
+    return (
+        a.mode == b.mode
+        and a.d_max_m == b.d_max_m
+        and a.d_hardmax_m == b.d_hardmax_m
+        and all(
+            np.array_equal(getattr(a, f), getattr(b, f))
+            for f in (
+                "waypoints_m",
+                "served_node",
+                "p_target_frac",
+                "rt_db",
+                "sigma_frac",
+                "phi_per_db",
+            )
+        )
+    )
 
 
 def _fly_trial(exps: list[_Experiment], spec: JobSpec, r: int, t: int) -> None:
@@ -207,8 +232,7 @@ def _fly_trial(exps: list[_Experiment], spec: JobSpec, r: int, t: int) -> None:
         world = x.problem.world
         req = [n.req_bits for n in world.nodes]
         for a, agent in enumerate(x.agents):
-            plan = lanes.plan_from_proposal(agent.propose(), x.order,
-                                            d_max_m=float(x.d_max_m[r]))
+            plan = lanes.plan_from_proposal(agent.propose(), x.order, d_max_m=float(x.d_max_m[r]))
             before = x.flown.get(a)
             if reuse and before is not None and _same_plan(before[0], plan):
                 # Keep the stream's child count: later random tours get their usual generator.
@@ -223,8 +247,9 @@ def _fly_trial(exps: list[_Experiment], spec: JobSpec, r: int, t: int) -> None:
     flown = fly_tours(worlds, plans, rngs, record=last) if worlds else None
     batch = _merge(len(slots), kept, flown)
     tour_id = r * spec.n_trials + t
-    for i, ((x, a, plan), report) in enumerate(zip(
-            slots, lanes.reports(batch, reqs, [tour_id] * len(slots)), strict=True)):
+    for i, ((x, a, plan), report) in enumerate(
+        zip(slots, lanes.reports(batch, reqs, [tour_id] * len(slots)), strict=True)
+    ):
         if report.aborted:
             raise RuntimeError(f"experiment {x.index}: tour {tour_id} aborted (no d_hardmax set)")
         x.agents[a].observe(report)
@@ -234,8 +259,9 @@ def _fly_trial(exps: list[_Experiment], spec: JobSpec, r: int, t: int) -> None:
     for i, (x, a, _) in enumerate(slots):
         x.energy_j[a, r, t], x.length_m[a, r, t] = energy[i], batch.length_m[i]
     if last:
-        _record_last_trial(exps, [(x, a) for x, a, _ in slots], batch,
-                           [p for _, _, p in slots], energy, spec, r)
+        _record_last_trial(
+            exps, [(x, a) for x, a, _ in slots], batch, [p for _, _, p in slots], energy, spec, r
+        )
 
 
 def _merge(n_lanes: int, kept: dict[int, TourOutcome], flown: TourBatch | None) -> TourBatch:
@@ -260,12 +286,19 @@ def _merge(n_lanes: int, kept: dict[int, TourOutcome], flown: TourBatch | None) 
         eligibility=np.stack([o.eligibility for o in rows]),
         failsafe=np.array([o.failsafe for o in rows]),
         aborted=np.array([o.aborted for o in rows]),
-        reached_end=np.array([o.reached_end for o in rows]))
+        reached_end=np.array([o.reached_end for o in rows]),
+    )
 
 
-def _record_last_trial(exps: list[_Experiment], slots: Sequence[tuple[_Experiment, int]],
-                       batch: TourBatch, plans: Sequence[TourPlan], energy: np.ndarray,
-                       spec: JobSpec, r: int) -> None:
+def _record_last_trial(
+    exps: list[_Experiment],
+    slots: Sequence[tuple[_Experiment, int]],
+    batch: TourBatch,
+    plans: Sequence[TourPlan],
+    energy: np.ndarray,
+    spec: JobSpec,
+    r: int,
+) -> None:
     """Shannon efficiency of every lane; experiment 0's last run also keeps its trajectories."""
     assert batch.trajectories is not None
     worlds = [x.problem.world for x, _ in slots]
@@ -276,16 +309,22 @@ def _record_last_trial(exps: list[_Experiment], slots: Sequence[tuple[_Experimen
         return
     keep = [i for i, (x, _) in enumerate(slots) if x.index == 0]
     exps[0].samples = tuple(
-        _sample(exps[0], spec.protocol.algorithms[slots[i][1]], batch, plans[i], i) for i in keep)
+        _sample(exps[0], spec.protocol.algorithms[slots[i][1]], batch, plans[i], i) for i in keep
+    )
 
 
-def _sample(x: _Experiment, algorithm: str, batch: TourBatch, plan: TourPlan,
-            i: int) -> SampleTour:
+def _sample(x: _Experiment, algorithm: str, batch: TourBatch, plan: TourPlan, i: int) -> SampleTour:
     assert batch.trajectories is not None
     traj = batch.trajectories[i]
-    return SampleTour(algorithm=algorithm, x_m=traj.x_m, y_m=traj.y_m, power_w=traj.power_w,
-                      waypoints_m=np.array(plan.waypoints_m),
-                      assumed_m=np.array(x.problem.assumed_positions_m), world=x.problem.world)
+    return SampleTour(
+        algorithm=algorithm,
+        x_m=traj.x_m,
+        y_m=traj.y_m,
+        power_w=traj.power_w,
+        waypoints_m=np.array(plan.waypoints_m),
+        assumed_m=np.array(x.problem.assumed_positions_m),
+        world=x.problem.world,
+    )
 
 
 def _fly_exploit(exps: list[_Experiment], spec: JobSpec, r: int) -> None:
@@ -298,8 +337,11 @@ def _fly_exploit(exps: list[_Experiment], spec: JobSpec, r: int) -> None:
     for x in exps:
         for a, agent in enumerate(x.agents):
             worlds.append(x.problem.world)
-            plans.append(lanes.plan_from_proposal(agent.greedy_proposal(), x.order,
-                                                  d_max_m=float(x.d_max_m[r])))
+            plans.append(
+                lanes.plan_from_proposal(
+                    agent.greedy_proposal(), x.order, d_max_m=float(x.d_max_m[r])
+                )
+            )
             slots.append((x, a))
     batch = fly_tours(worlds, plans, [np.random.Generator(np.random.PCG64(0)) for _ in plans])
     energy = batch.energy_j.sum(axis=1)

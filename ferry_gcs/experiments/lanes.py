@@ -31,9 +31,12 @@ def tour_order(problem: Problem) -> tuple[int, ...]:
 def problem_info(problem: Problem, *, d_max_m: float, reference_energy_j: float) -> ProblemInfo:
     """What the learner is told: ids, order, the assumed positions as initial θ_w, d_max, E_ref."""
     return ProblemInfo.at_assumed_positions(
-        node_ids=tuple(n.id for n in problem.world.nodes), tour_order=tour_order(problem),
+        node_ids=tuple(n.id for n in problem.world.nodes),
+        tour_order=tour_order(problem),
         assumed_positions_m=np.array(problem.assumed_positions_m, dtype=np.float64),
-        d_max_m=d_max_m, reference_energy_j=reference_energy_j)
+        d_max_m=d_max_m,
+        reference_energy_j=reference_energy_j,
+    )
 
 
 def reference_plan(problem: Problem) -> TourPlan:
@@ -61,8 +64,9 @@ def plan_from_proposal(proposal: Proposal, order: Sequence[int], *, d_max_m: flo
         d_max_m=d_max_m)  # fmt: skip
 
 
-def reports(batch: TourBatch, req_bits: Sequence[Sequence[float]],
-            tour_ids: Sequence[int]) -> list[TourReport]:
+def reports(
+    batch: TourBatch, req_bits: Sequence[Sequence[float]], tour_ids: Sequence[int]
+) -> list[TourReport]:
     """One TourReport per lane of a flown batch (nodes in world = mission order)."""
     out = []
     energy, bits, elig = batch.energy_j.tolist(), batch.delivered_bits.tolist(), batch.eligibility
@@ -71,7 +75,14 @@ def reports(batch: TourBatch, req_bits: Sequence[Sequence[float]],
             NodeReport(energy_j=energy[i][j], delivered_bits=bits[i][j], req_bits=req,
                        eligibility=(float(elig[i, j, 0]), float(elig[i, j, 1])))
             for j, req in enumerate(req_bits[i]))  # fmt: skip
-        out.append(TourReport(tour_id=int(tid), length_m=float(batch.length_m[i]),
-                              duration_s=float(batch.duration_s[i]), nodes=nodes,
-                              failsafe=bool(batch.failsafe[i]), aborted=bool(batch.aborted[i])))
+        out.append(
+            TourReport(
+                tour_id=int(tid),
+                length_m=float(batch.length_m[i]),
+                duration_s=float(batch.duration_s[i]),
+                nodes=nodes,
+                failsafe=bool(batch.failsafe[i]),
+                aborted=bool(batch.aborted[i]),
+            )
+        )
     return out

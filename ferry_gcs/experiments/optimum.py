@@ -23,8 +23,13 @@ from ferry_gcs.learning.types import FloatArray
 from sitl_sim.core import ServiceMode, TourPlan, Trajectory, World, fly_tours
 from sitl_sim.core.problems import Problem
 
-__all__ = ["BestPolicy", "analytic_bounds_j", "best_policy_energy", "oracle_energy_j",
-           "shannon_efficiency"]
+__all__ = [
+    "BestPolicy",
+    "analytic_bounds_j",
+    "best_policy_energy",
+    "oracle_energy_j",
+    "shannon_efficiency",
+]
 
 _P_GRID = np.linspace(0.05, 1.0, 20)
 _RT_GRID_DB = np.linspace(-40.0, 20.0, 25)
@@ -40,16 +45,18 @@ def oracle_energy_j(trajectories: Sequence[Trajectory], worlds: Sequence[World])
     req = np.zeros(len(trajectories) * n)
     for i, (traj, world) in enumerate(zip(trajectories, worlds, strict=True)):
         k = len(traj.time_s)
-        snr_db[i * n:(i + 1) * n, :k] = traj.probe_snr_db.T
-        req[i * n:(i + 1) * n] = [node.req_bits for node in world.nodes]
+        snr_db[i * n : (i + 1) * n, :k] = traj.probe_snr_db.T
+        req[i * n : (i + 1) * n] = [node.req_bits for node in world.nodes]
     radio, dt_s = worlds[0].radio, worlds[0].aircraft.dt_s
-    out = bounds.water_filling_energy_j(snr_db, req, dt_s=dt_s, p_max_w=radio.p_max_w,
-                                        bandwidth_hz=radio.bandwidth_hz)
+    out = bounds.water_filling_energy_j(
+        snr_db, req, dt_s=dt_s, p_max_w=radio.p_max_w, bandwidth_hz=radio.bandwidth_hz
+    )
     return out.energy_j.reshape(len(trajectories), n).sum(axis=1)
 
 
-def shannon_efficiency(trajectories: Sequence[Trajectory], worlds: Sequence[World],
-                       flown_energy_j: FloatArray) -> FloatArray:
+def shannon_efficiency(
+    trajectories: Sequence[Trajectory], worlds: Sequence[World], flown_energy_j: FloatArray
+) -> FloatArray:
     """(L,) E_oracle/E_flown of each recorded flight (1 = nothing left to gain on that path)."""
     return oracle_energy_j(trajectories, worlds) / np.asarray(flown_energy_j)
 
@@ -61,8 +68,9 @@ def analytic_bounds_j(world: World, d_max_m: float) -> tuple[float, float]:
     kw = {"noise_w": radio.noise_w, "bandwidth_hz": radio.bandwidth_hz, "g_max": g_max}
     t_s = d_max_m / ac.speed_mps
     per_bit = sum(bounds.per_bit_bound_j(n.req_bits, **kw) for n in world.nodes)
-    flight = sum(bounds.flight_time_bound_j(n.req_bits, flight_time_s=t_s, **kw)
-                 for n in world.nodes)
+    flight = sum(
+        bounds.flight_time_bound_j(n.req_bits, flight_time_s=t_s, **kw) for n in world.nodes
+    )
     return per_bit, flight
 
 
@@ -77,8 +85,9 @@ class BestPolicy:
     rt_db: float
 
 
-def _fly_grid(problem: Problem, p_frac: FloatArray, rt_db: FloatArray,
-              d_max_m: float) -> tuple[FloatArray, FloatArray]:
+def _fly_grid(
+    problem: Problem, p_frac: FloatArray, rt_db: FloatArray, d_max_m: float
+) -> tuple[FloatArray, FloatArray]:
     world, order = problem.world, tour_order(problem)
     n = len(world.nodes)
     truth = np.array([node.position_m for node in world.nodes])[list(order)]
@@ -119,5 +128,9 @@ def best_policy_energy(problem: Problem, d_max_m: float) -> BestPolicy:
     cand_p, cand_r = np.concatenate([[pp[i]], fp]), np.concatenate([[rr[i]], fr])
     j = _best(cand_e, cand_l, d_max_m)
     assert j is not None  # the coarse best is among the candidates
-    return BestPolicy(energy_j=float(cand_e[j]), length_m=float(cand_l[j]),
-                      p_target_frac=float(cand_p[j]), rt_db=float(cand_r[j]))
+    return BestPolicy(
+        energy_j=float(cand_e[j]),
+        length_m=float(cand_l[j]),
+        p_target_frac=float(cand_p[j]),
+        rt_db=float(cand_r[j]),
+    )

@@ -27,8 +27,17 @@ from ferry_gcs.plotstyle import (
 )
 from sitl_sim.core import radio
 
-__all__ = ["curves_figure", "metapolicy_figure", "plot_all", "plot_curves", "plot_metapolicy",
-           "plot_runs", "plot_trajectories", "runs_figure", "trajectories_figure"]
+__all__ = [
+    "curves_figure",
+    "metapolicy_figure",
+    "plot_all",
+    "plot_curves",
+    "plot_metapolicy",
+    "plot_runs",
+    "plot_trajectories",
+    "runs_figure",
+    "trajectories_figure",
+]
 
 _STYLE = {"early": "--", "late": "-"}
 _WHAT = {"energy": "energy", "length": "length", "cost": "cost (−r of eq. 7)"}
@@ -50,22 +59,34 @@ def curves_figure(body: dict[str, Any], key: str) -> Any:
     w = body["windows"]["runs"]
     what = key.split("_")[0]
     log = what != "length"
-    ys = {(algo, win): np.exp2(np.asarray(body["curves"][algo][win][key], dtype=float))
-          for algo in body["algorithms"] for win in _STYLE}
+    ys = {
+        (algo, win): np.exp2(np.asarray(body["curves"][algo][win][key], dtype=float))
+        for algo in body["algorithms"]
+        for win in _STYLE
+    }
     limits = clip_limits(np.concatenate([y for y in ys.values()] or [np.ones(1)]), log=log)
     clipped = 0
     for i, algo in enumerate(body["algorithms"]):
         for win, style in _STYLE.items():
             y = ys[(algo, win)]
-            clipped += plot_clipped(ax, np.arange(1, len(y) + 1), y, limits, style,
-                                    color=f"C{i}", lw=1.3,
-                                    label=f"{algo}, {window_title(win, w[win])}")
+            clipped += plot_clipped(
+                ax,
+                np.arange(1, len(y) + 1),
+                y,
+                limits,
+                style,
+                color=f"C{i}",
+                lw=1.3,
+                label=f"{algo}, {window_title(win, w[win])}",
+            )
     ratio_axis(ax, label=f"{what} / Reference", limits=limits, log=log)
     if clipped:
         ax.plot([], [], "^", color="0.3", label=f"{clipped} points beyond the axis")
     count_axis(ax, label="trial (from 1)", last=int(body["trials"]))
-    ax.set_title(f"{body['name']}: {_WHAT[what]} vs trial, mean over "
-                 f"{body['experiments']} experiments × the window's runs")
+    ax.set_title(
+        f"{body['name']}: {_WHAT[what]} vs trial, mean over "
+        f"{body['experiments']} experiments × the window's runs"
+    )
     legend_beside(ax, fontsize=7)
     return fig
 
@@ -78,14 +99,15 @@ def plot_curves(body: dict[str, Any], key: str, path: Path) -> Path:
 def runs_figure(body: dict[str, Any]) -> Any:
     """Per run: energy of the last trials vs Reference, and the metapolicy quality (Fig. 4)."""
     fig, (ax_e, ax_q) = plt.subplots(1, 2, figsize=(12, 4.2))
-    per_algo = {algo: np.asarray(body["per_run"][algo]["energy_ratio_last"], dtype=float)
-                for algo in body["algorithms"]}
+    per_algo = {
+        algo: np.asarray(body["per_run"][algo]["energy_ratio_last"], dtype=float)
+        for algo in body["algorithms"]
+    }
     limits = clip_limits(np.concatenate(list(per_algo.values()) or [np.ones(1)]), log=True)
     for i, algo in enumerate(body["algorithms"]):
         y = per_algo[algo]
         runs = np.arange(1, len(y) + 1)
-        plot_clipped(ax_e, runs, y, limits, ".-" if len(y) < 30 else "-", color=f"C{i}",
-                     label=algo)
+        plot_clipped(ax_e, runs, y, limits, ".-" if len(y) < 30 else "-", color=f"C{i}", label=algo)
         if algo in body["metapolicy"]:
             ax_q.plot(runs, body["per_run"][algo]["quality"], color=f"C{i}", label=algo)
     ratio_axis(ax_e, label="energy / Reference", limits=limits)
@@ -144,11 +166,18 @@ def _rate_field(sample: SampleTour, xs: np.ndarray, ys: np.ndarray) -> np.ndarra
     nodes = np.array([n.position_m for n in world.nodes])
     dip = np.array([n.dipole for n in world.nodes])
     shape = (len(px), len(nodes))
-    node_xyz = tuple(np.broadcast_to(c, shape) for c in (nodes[:, 0], nodes[:, 1],
-                                                            np.zeros(len(nodes))))
+    node_xyz = tuple(
+        np.broadcast_to(c, shape) for c in (nodes[:, 0], nodes[:, 1], np.zeros(len(nodes)))
+    )
     node_axis = tuple(np.broadcast_to(dip[:, k], shape) for k in range(3))
-    gain = radio.link_gain((px, py, pz), up, node_xyz, node_axis,  # type: ignore[arg-type]
-                           path_loss_exp=world.radio.path_loss_exp, d0_m=world.radio.d0_m)
+    gain = radio.link_gain(
+        (px, py, pz),
+        up,
+        node_xyz,
+        node_axis,  # type: ignore[arg-type]
+        path_loss_exp=world.radio.path_loss_exp,
+        d0_m=world.radio.d0_m,
+    )
     snr = gain * world.radio.p_max_w / world.radio.noise_w
     rate = radio.shannon_rate_bps(snr, bandwidth_hz=world.radio.bandwidth_hz)
     return rate.max(axis=1).reshape(gx.shape)
@@ -177,14 +206,34 @@ def trajectories_figure(samples: tuple[SampleTour, ...], name: str = "") -> Any:
         mesh = ax.contourf(xs, ys, rate, levels=12, cmap="Greys", alpha=0.6)
         ax.plot(sample.x_m, sample.y_m, color="C0", lw=0.6, label="flown path")
         size = 12.0 * sample.power_w / world.radio.p_max_w
-        ax.scatter(sample.x_m, sample.y_m, s=size, color="C3", alpha=0.5, linewidths=0,
-                   label="transmitting (dot area ∝ power)")
+        ax.scatter(
+            sample.x_m,
+            sample.y_m,
+            s=size,
+            color="C3",
+            alpha=0.5,
+            linewidths=0,
+            label="transmitting (dot area ∝ power)",
+        )
         nodes = np.array([nd.position_m for nd in world.nodes])
         ax.plot(nodes[:, 0], nodes[:, 1], "^", color="k", label="node, true position")
-        ax.plot(sample.assumed_m[:, 0], sample.assumed_m[:, 1], "^", mfc="none", color="k",
-                ms=9, label="node, assumed position")
-        ax.plot(sample.waypoints_m[:, 0], sample.waypoints_m[:, 1], "x", color="C2", mew=1.5,
-                label="flown waypoint")
+        ax.plot(
+            sample.assumed_m[:, 0],
+            sample.assumed_m[:, 1],
+            "^",
+            mfc="none",
+            color="k",
+            ms=9,
+            label="node, assumed position",
+        )
+        ax.plot(
+            sample.waypoints_m[:, 0],
+            sample.waypoints_m[:, 1],
+            "x",
+            color="C2",
+            mew=1.5,
+            label="flown waypoint",
+        )
         ax.plot(*world.start_m, "*", color="C1", ms=10, label="start a")
         ax.plot(*world.end_m, "s", color="C1", ms=6, label="end c")
         ax.set_aspect("equal")
@@ -192,8 +241,10 @@ def trajectories_figure(samples: tuple[SampleTour, ...], name: str = "") -> Any:
         ax.set_ylim(lo[1], hi[1])
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
-        ax.set_title(f"{sample.algorithm}" + (f" on {name}" if name else "")
-                     + ", last tour of the last run", fontsize=9)
+        ax.set_title(
+            f"{sample.algorithm}" + (f" on {name}" if name else "") + ", last tour of the last run",
+            fontsize=9,
+        )
     fig.tight_layout(rect=(0.0, 0.0, 1.0 - 2.4 / fig.get_figwidth(), 1.0))
     if mesh is not None:
         bar = fig.colorbar(mesh, ax=axes.ravel().tolist(), fraction=0.025, pad=0.02)

@@ -158,7 +158,11 @@ _STACKED = [f.name for f in fields(ExperimentRecord) if f.name not in ("index", 
 
 
 def stack(
-    records: list[ExperimentRecord], *, name: str, algorithms: tuple[str, ...], seed: int,
+    records: list[ExperimentRecord],
+    *,
+    name: str,
+    algorithms: tuple[str, ...],
+    seed: int,
     rho: float = 3.0,
 ) -> LabResults:
     """Stack experiment records in index order (whatever order the jobs returned them in)."""
@@ -167,6 +171,12 @@ def stack(
         raise ValueError(f"experiment indices {[r.index for r in ordered]} are not 0..E-1")
     arrays: dict[str, Any] = {k: np.stack([getattr(r, k) for r in ordered]) for k in _STACKED}
     samples = tuple(s for r in ordered for s in r.samples)
-    return LabResults(name=name, algorithms=algorithms, seed=seed,
-                      n_trials=int(arrays["energy_j"].shape[-1]), samples=samples, rho=rho,
-                      **arrays)
+    return LabResults(
+        name=name,
+        algorithms=algorithms,
+        seed=seed,
+        n_trials=int(arrays["energy_j"].shape[-1]),
+        samples=samples,
+        rho=rho,
+        **arrays,
+    )

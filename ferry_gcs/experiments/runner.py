@@ -66,7 +66,8 @@ NO_KERNEL_WARNING = (
     "numba is not installed: the lab flies its tours on the numpy path, about 50x slower at "
     "small sizes (a 2 x 10 x 100 experiment: 8 s with the compiled kernel, 398 s without). "
     "Install it with: pip install 'ferry[fast]' (in this repo: .venv/bin/pip install -e "
-    "'.[fast]'); FERRY_JIT=0 chooses the numpy path on purpose and silences this.")
+    "'.[fast]'); FERRY_JIT=0 chooses the numpy path on purpose and silences this."
+)
 
 
 def warn_if_no_kernel() -> bool:
@@ -120,5 +121,10 @@ def run_lab(
         records = run_job(specs[0], report)
     else:
         records = _run_pool(specs, report)
-    return stack(records, name=protocol.name, algorithms=protocol.algorithms, seed=seed,
-                 rho=protocol.config.rho)
+    return stack(
+        records,
+        name=protocol.name,
+        algorithms=protocol.algorithms,
+        seed=seed,
+        rho=protocol.config.rho,
+    )

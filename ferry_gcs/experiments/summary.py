@@ -70,8 +70,12 @@ def trial_windows(n_trials: int) -> dict[str, Window]:
     return {"first20": Window(0, first), "last21": Window(n_trials - last, n_trials)}
 
 
-_WINDOW_NAMES = {"early": ("run", "early"), "late": ("run", "late"),
-                 "first20": ("trial", "first"), "last21": ("trial", "last")}
+_WINDOW_NAMES = {
+    "early": ("run", "early"),
+    "late": ("run", "late"),
+    "first20": ("trial", "first"),
+    "last21": ("trial", "last"),
+}
 
 
 def window_title(key: str, bounds: Sequence[int]) -> str:
@@ -139,8 +143,7 @@ def _per_run(lab: LabResults, a: int, last: Window) -> dict[str, list[float]]:
         "quality": [float(v) for v in lab.quality[:, a].mean(axis=0)],
         "shannon_efficiency": [float(v) for v in lab.shannon_efficiency[:, a].mean(axis=0)],
         "exploit_energy_ratio": [float(v) for v in lab.exploit_energy_ratio[:, a].mean(axis=0)],
-        "exploit_overrun_fraction": [float(v) for v in
-                                     lab.exploit_overrun[:, a].mean(axis=0)],
+        "exploit_overrun_fraction": [float(v) for v in lab.exploit_overrun[:, a].mean(axis=0)],
     }
 
 
@@ -159,17 +162,24 @@ def _exploit(lab: LabResults, a: int, runs: dict[str, Window]) -> dict[str, Any]
     return out
 
 
-def _spread(lab: LabResults, a: int, runs: dict[str, Window],
-            trials: dict[str, Window]) -> dict[str, Any]:
+def _spread(
+    lab: LabResults, a: int, runs: dict[str, Window], trials: dict[str, Window]
+) -> dict[str, Any]:
     """Per-experiment means in the late runs × last trials: their std, min and max over the
     experiments (the problem-to-problem spread the paper's error bars show)."""
     sel = (slice(None), a, runs["late"].index, trials["last21"].index)
     out: dict[str, Any] = {}
-    for key, x in (("energy_ratio", lab.energy_ratio[sel]),
-                   ("overrun_fraction", lab.overrun[sel].astype(np.float64))):
+    for key, x in (
+        ("energy_ratio", lab.energy_ratio[sel]),
+        ("overrun_fraction", lab.overrun[sel].astype(np.float64)),
+    ):
         per_exp = x.mean(axis=(1, 2))
-        out[key] = {"std": float(per_exp.std()), "min": float(per_exp.min()),
-                    "max": float(per_exp.max()), "per_experiment": [float(v) for v in per_exp]}
+        out[key] = {
+            "std": float(per_exp.std()),
+            "min": float(per_exp.min()),
+            "max": float(per_exp.max()),
+            "per_experiment": [float(v) for v in per_exp],
+        }
     return out
 
 
@@ -194,8 +204,9 @@ def zero_crossings(theta_meta: FloatArray) -> dict[str, Any]:
         "p_target_crossing": [float(v) for v in cross[:, 0]],
         "rt_crossing": [float(v) for v in cross[:, 1]],
         "p_target_shape": float(shape.mean()),
-        "p_target_crossing_median": float(np.nanmedian(cross[:, 0])) if np.isfinite(
-            cross[:, 0]).any() else math.nan,
+        "p_target_crossing_median": float(np.nanmedian(cross[:, 0]))
+        if np.isfinite(cross[:, 0]).any()
+        else math.nan,
     }
 
 
@@ -208,10 +219,10 @@ def _metapolicy(lab: LabResults, a: int) -> dict[str, Any]:
         "zero_crossings": zero_crossings(lab.theta_meta[:, a, -1]),
         "dist_ratio": list(_DIST_RATIOS),
         "runs": shown,
-        "mean_action": {str(r): [[float(v) for v in row] for row in actions[r - 1]]
-                        for r in shown},
-        "theta_meta_mean": {str(r): lab.theta_meta[:, a, r - 1].mean(axis=0).tolist()
-                            for r in shown},
+        "mean_action": {str(r): [[float(v) for v in row] for row in actions[r - 1]] for r in shown},
+        "theta_meta_mean": {
+            str(r): lab.theta_meta[:, a, r - 1].mean(axis=0).tolist() for r in shown
+        },
     }
 
 
@@ -244,12 +255,20 @@ def summarise(lab: LabResults) -> dict[str, Any]:
     gaps: dict[str, float] = {}
     best = bounds["best_policy_ratio"]
     for a, algo in enumerate(lab.algorithms):
-        summary[algo] = {rk: {tk: _window_means(lab, a, rw, tw) for tk, tw in trials.items()}
-                         for rk, rw in runs.items()}
-        shannon[algo] = {rk: float(lab.shannon_efficiency[:, a, rw.index].mean())
-                         for rk, rw in runs.items()}
-        cost[algo] = {rk: {tk: float(lab.cost_ratio[:, a, rw.index, tw.index].mean())
-                           for tk, tw in trials.items()} for rk, rw in runs.items()}
+        summary[algo] = {
+            rk: {tk: _window_means(lab, a, rw, tw) for tk, tw in trials.items()}
+            for rk, rw in runs.items()
+        }
+        shannon[algo] = {
+            rk: float(lab.shannon_efficiency[:, a, rw.index].mean()) for rk, rw in runs.items()
+        }
+        cost[algo] = {
+            rk: {
+                tk: float(lab.cost_ratio[:, a, rw.index, tw.index].mean())
+                for tk, tw in trials.items()
+            }
+            for rk, rw in runs.items()
+        }
         late = summary[algo]["late"]["last21"]["energy_ratio"]
         gaps[algo] = late / best if math.isfinite(best) and best > 0 else math.nan
     return {
@@ -259,18 +278,24 @@ def summarise(lab: LabResults) -> dict[str, Any]:
         "runs": n_runs,
         "trials": lab.n_trials,
         "algorithms": list(lab.algorithms),
-        "windows": {"runs": {k: w.label() for k, w in runs.items()},
-                    "trials": {k: w.label() for k, w in trials.items()}},
+        "windows": {
+            "runs": {k: w.label() for k, w in runs.items()},
+            "trials": {k: w.label() for k, w in trials.items()},
+        },
         "summary": summary,
         "shannon_efficiency": shannon,
         "cost_ratio": cost,
         "bounds": bounds,
         "gap_to_best_policy": gaps,
         "curves": {algo: _curves(lab, a, runs) for a, algo in enumerate(lab.algorithms)},
-        "per_run": {algo: _per_run(lab, a, trials["last21"])
-                    for a, algo in enumerate(lab.algorithms)},
+        "per_run": {
+            algo: _per_run(lab, a, trials["last21"]) for a, algo in enumerate(lab.algorithms)
+        },
         "exploit": {algo: _exploit(lab, a, runs) for a, algo in enumerate(lab.algorithms)},
         "spread": {algo: _spread(lab, a, runs, trials) for a, algo in enumerate(lab.algorithms)},
-        "metapolicy": {algo: _metapolicy(lab, a) for a, algo in enumerate(lab.algorithms)
-                       if algo in META_ALGORITHMS},
+        "metapolicy": {
+            algo: _metapolicy(lab, a)
+            for a, algo in enumerate(lab.algorithms)
+            if algo in META_ALGORITHMS
+        },
     }

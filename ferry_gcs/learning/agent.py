@@ -78,8 +78,9 @@ def make_agent(
     try:
         algo = Algorithm(algorithm)
     except ValueError:
-        raise ValueError(f"unknown algorithm {algorithm!r}; one of "
-                         f"{', '.join(a.value for a in Algorithm)}") from None
+        raise ValueError(
+            f"unknown algorithm {algorithm!r}; one of {', '.join(a.value for a in Algorithm)}"
+        ) from None
     seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
     explore, meta = (np.random.Generator(np.random.PCG64(s)) for s in seq.spawn(2))
     transfer = algo is Algorithm.TRANSFER
@@ -161,13 +162,18 @@ class Agent:
         steering = self.algorithm is Algorithm.PGRL_MU or (
             self.algorithm in _GATED and self._quality > cfg.quality_threshold
         )
-        tau = autodetect.resolve_tau(cfg.autodetect_tau, cfg.autodetect_tau_factor,
-                                     problem.reference_energy_j)
+        tau = autodetect.resolve_tau(
+            cfg.autodetect_tau, cfg.autodetect_tau_factor, problem.reference_energy_j
+        )
         self._runs += 1
         self._run = RunState(
-            problem=problem, steering=steering, tau=tau, trial=0,
+            problem=problem,
+            steering=steering,
+            tau=tau,
+            trial=0,
             theta_w=rows(problem.initial_waypoints_m),
-            theta_p=rows(np.tile([cfg.p_target_init_frac, cfg.rt_init_db], (n_nodes, 1))))
+            theta_p=rows(np.tile([cfg.p_target_init_frac, cfg.rt_init_db], (n_nodes, 1))),
+        )
 
     def propose(self) -> Proposal:
         """The next tour to fly; the same one again until a non-aborted report or `discard()`."""
@@ -179,8 +185,10 @@ class Agent:
                 u_m, grad = draw.u_m, draw.grad_log_prob
             else:
                 u_m, grad = theta_w, np.zeros_like(theta_w)
-            run = self._run = replace(run, pending=PendingDraw(
-                u_m=rows(u_m), grad_w=tuple(float(x) for x in grad.ravel())))
+            run = self._run = replace(
+                run,
+                pending=PendingDraw(u_m=rows(u_m), grad_w=tuple(float(x) for x in grad.ravel())),
+            )
         assert run.pending is not None
         return Proposal(
             waypoints_m=_pairs(run.pending.u_m),
@@ -209,9 +217,13 @@ class Agent:
         r = tour_reward(report, problem.d_max_m, rho=self.config.rho, phi=problem.node_weights)
         _require_finite(report, r)
         run, metareward, scores = self._close_open_step(before, r)
-        run = replace(run, trial=run.trial + 1, epoch_w=(*run.epoch_w, before.pending.grad_w),
-                      epoch_p=(*run.epoch_p, tuple(tuple(n.eligibility) for n in report.nodes)),
-                      epoch_r=(*run.epoch_r, r))
+        run = replace(
+            run,
+            trial=run.trial + 1,
+            epoch_w=(*run.epoch_w, before.pending.grad_w),
+            epoch_p=(*run.epoch_p, tuple(tuple(n.eligibility) for n in report.nodes)),
+            epoch_r=(*run.epoch_r, r),
+        )
         s_mu = report.length_m / problem.d_max_m
         pgrl_step = meta_step = None
         epoch_step = len(run.epoch_r) >= self.config.trials_per_epoch
@@ -220,9 +232,19 @@ class Agent:
         elif run.steering:
             run, meta_step = self._meta_step(run, s_mu)
         self._run = run = replace(run, prev_reward=r, pending=None)
-        return self._update(before, run, report, _Learned(
-            reward=r, metareward=metareward, epoch_step=epoch_step, pgrl_step=pgrl_step,
-            meta_step=meta_step, scores=scores))
+        return self._update(
+            before,
+            run,
+            report,
+            _Learned(
+                reward=r,
+                metareward=metareward,
+                epoch_step=epoch_step,
+                pgrl_step=pgrl_step,
+                meta_step=meta_step,
+                scores=scores,
+            ),
+        )
 
     def discard(self) -> None:
         """Drop the pending proposal WITHOUT learning: the next `propose()` draws a new tour.
@@ -242,29 +264,50 @@ class Agent:
         theta_before = self._theta_meta.copy()
         steps = run.mu_steps
         if self.algorithm in _META and steps:
-            grads = [metalearner.meta_grad_log_prob(self._theta_meta, st.s_mu,
-                                                    np.array(st.u), cfg.meta_sigma)
-                     for st in steps]
-            g = metalearner.gpomdp_gradient(np.array(grads), np.array([st.r_mu for st in steps]),
-                                            gamma=cfg.meta_gamma, window=cfg.meta_window)
+            grads = [
+                metalearner.meta_grad_log_prob(
+                    self._theta_meta, st.s_mu, np.array(st.u), cfg.meta_sigma
+                )
+                for st in steps
+            ]
+            g = metalearner.gpomdp_gradient(
+                np.array(grads),
+                np.array([st.r_mu for st in steps]),
+                gamma=cfg.meta_gamma,
+                window=cfg.meta_window,
+            )
             self._theta_meta = metalearner.meta_update(
-                self._theta_meta, g, rule=cfg.meta_step_rule, step=cfg.meta_step,
+                self._theta_meta,
+                g,
+                rule=cfg.meta_step_rule,
+                step=cfg.meta_step,
                 s_mu=np.array([st.s_mu for st in steps]),
-                n_actions=np.array([len(st.u) for st in steps]), sigma=cfg.meta_sigma,
-                ridge=cfg.meta_fisher_ridge)
+                n_actions=np.array([len(st.u) for st in steps]),
+                sigma=cfg.meta_sigma,
+                ridge=cfg.meta_fisher_ridge,
+            )
         q_run = autodetect.run_quality(list(run.scores))
         if self.algorithm in _META:
             quality = autodetect.smooth_quality(self._quality, q_run, cfg.quality_smoothing)
-            if (cfg.transfer_freeze_on_quality_drop and self.algorithm is Algorithm.TRANSFER
-                    and quality < self._quality):
+            if (
+                cfg.transfer_freeze_on_quality_drop
+                and self.algorithm is Algorithm.TRANSFER
+                and quality < self._quality
+            ):
                 # The monitor scored the transferred Θ worse on this run: keep it (MODEL.md).
                 self._theta_meta = theta_before
             self._quality = quality
         self._run = None
-        return RunUpdate(run=self._runs, trials=run.trial, mu_steps=len(steps),
-                         theta_meta_before=rows(theta_before),
-                         theta_meta_after=rows(self._theta_meta), run_quality=q_run,
-                         n_scores=len(run.scores), quality=self._quality)
+        return RunUpdate(
+            run=self._runs,
+            trials=run.trial,
+            mu_steps=len(steps),
+            theta_meta_before=rows(theta_before),
+            theta_meta_after=rows(self._theta_meta),
+            run_quality=q_run,
+            n_scores=len(run.scores),
+            quality=self._quality,
+        )
 
     # -- persistence ------------------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
@@ -273,8 +316,10 @@ class Agent:
             "version": _STATE_VERSION,
             "algorithm": self.algorithm.value,
             "config": _jsonable(dataclasses.asdict(self.config)),
-            "rng": {"explore": self._explore.bit_generator.state,
-                    "meta": self._meta.bit_generator.state},
+            "rng": {
+                "explore": self._explore.bit_generator.state,
+                "meta": self._meta.bit_generator.state,
+            },
             "theta_meta": [list(r) for r in rows(self._theta_meta)],
             "quality": self._quality,
             "runs": self._runs,
@@ -288,12 +333,19 @@ class Agent:
             raise ValueError(f"agent state version {d.get('version')!r}, expected {_STATE_VERSION}")
         # A state written before Θ's step rule was a setting was stepped by the plain rule.
         saved = {"meta_step_rule": "plain", **d["config"]}
-        fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
-                                  for k, v in saved.items()}
+        fields: dict[str, Any] = {
+            k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()
+        }
         cfg = LearnerConfig(**fields)
         explore, meta = (_generator(d["rng"][k]) for k in ("explore", "meta"))
-        agent = cls(Algorithm(d["algorithm"]), cfg, explore=explore, meta=meta,
-                    theta_meta=np.array(d["theta_meta"], dtype=np.float64), quality=d["quality"])
+        agent = cls(
+            Algorithm(d["algorithm"]),
+            cfg,
+            explore=explore,
+            meta=meta,
+            theta_meta=np.array(d["theta_meta"], dtype=np.float64),
+            quality=d["quality"],
+        )
         agent._runs = int(d["runs"])
         if d["run"] is not None:
             agent._run = RunState.from_dict(d["run"])
@@ -312,11 +364,14 @@ class Agent:
             fixed = PowerParams(p_target_frac=1.0, rt_db=-math.inf, sigma_frac=0.0, phi_per_db=phi)
             return (fixed,) * len(run.theta_p)
         if self.algorithm is Algorithm.HALF_POWER:
-            fixed = PowerParams(p_target_frac=cfg.half_power_frac, rt_db=-math.inf,
-                                sigma_frac=0.0, phi_per_db=phi)
+            fixed = PowerParams(
+                p_target_frac=cfg.half_power_frac, rt_db=-math.inf, sigma_frac=0.0, phi_per_db=phi
+            )
             return (fixed,) * len(run.theta_p)
-        return tuple(PowerParams(p_target_frac=p, rt_db=rt, sigma_frac=cfg.power_sigma_frac,
-                                 phi_per_db=phi) for p, rt in run.theta_p)
+        return tuple(
+            PowerParams(p_target_frac=p, rt_db=rt, sigma_frac=cfg.power_sigma_frac, phi_per_db=phi)
+            for p, rt in run.theta_p
+        )
 
     def _project_power(self, theta_p: FloatArray) -> FloatArray:
         lo = np.array([self.config.p_target_bounds[0], self.config.rt_bounds_db[0]])
@@ -330,7 +385,7 @@ class Agent:
         theta_w, theta_p, open_step = run.theta_w, run.theta_p, run.open_step
         if self.algorithm in _LEARNS_WAYPOINTS:
             g_w = reinforce.reinforce_gradient(np.array(run.epoch_w), rewards).gradient
-            alpha_w = cfg.waypoint_step_m * cfg.waypoint_step_decay ** run.trial
+            alpha_w = cfg.waypoint_step_m * cfg.waypoint_step_decay**run.trial
             flat_w = np.array(run.theta_w).ravel()
             theta_w = rows(reinforce.ascend(flat_w, g_w, step_size=alpha_w).reshape(-1, 2))
         step = None
@@ -340,8 +395,15 @@ class Agent:
             theta_p = rows(self._project_power(np.array(run.theta_p) + step))
             if self.algorithm in _META:
                 open_step = self._pgrl_mu_step(s_mu, step) or open_step
-        return replace(run, theta_w=theta_w, theta_p=theta_p, open_step=open_step,
-                       epoch_w=(), epoch_p=(), epoch_r=()), step
+        return replace(
+            run,
+            theta_w=theta_w,
+            theta_p=theta_p,
+            open_step=open_step,
+            epoch_w=(),
+            epoch_p=(),
+            epoch_r=(),
+        ), step
 
     def _pgrl_mu_step(self, s_mu: float, step: FloatArray) -> OpenMuStep | None:
         """§V-D: the PGRL step enters the μ-trajectory as a μ-action; §V-E compares it.
@@ -357,16 +419,18 @@ class Agent:
     def _meta_step(self, run: RunState, s_mu: float) -> tuple[RunState, FloatArray]:
         """§V-D: a metapolicy draw per node, applied rescaled to length α_e."""
         n_nodes = len(run.theta_p)
-        u = metalearner.sample_meta_action(self._theta_meta, s_mu, self.config.meta_sigma,
-                                           n_nodes, rng=self._meta)
+        u = metalearner.sample_meta_action(
+            self._theta_meta, s_mu, self.config.meta_sigma, n_nodes, rng=self._meta
+        )
         if self.config.meta_step_normalised:
             step = metalearner.scale_to_length(u, self.config.power_step)
         else:
             step = self.config.power_step * u
         step = step * np.array([1.0, self.config.meta_rt_scale_db])
         theta_p = rows(self._project_power(np.array(run.theta_p) + step))
-        return replace(run, theta_p=theta_p,
-                       open_step=OpenMuStep(s_mu=s_mu, u=rows(u), deltas=())), step
+        return replace(
+            run, theta_p=theta_p, open_step=OpenMuStep(s_mu=s_mu, u=rows(u), deltas=())
+        ), step
 
     def _close_open_step(
         self, run: RunState, r: float
@@ -377,23 +441,42 @@ class Agent:
             return run, None, ()
         assert run.prev_reward is not None
         r_mu = r - run.prev_reward
-        scores = tuple(s for s in (autodetect.score(dlt, r_mu, run.tau)
-                                   for dlt in open_step.deltas) if s is not None)
-        return replace(run, mu_steps=(*run.mu_steps, MuStep(s_mu=open_step.s_mu, u=open_step.u,
-                                                            r_mu=r_mu)),
-                       scores=(*run.scores, *scores), open_step=None), r_mu, scores
+        scores = tuple(
+            s
+            for s in (autodetect.score(dlt, r_mu, run.tau) for dlt in open_step.deltas)
+            if s is not None
+        )
+        return (
+            replace(
+                run,
+                mu_steps=(*run.mu_steps, MuStep(s_mu=open_step.s_mu, u=open_step.u, r_mu=r_mu)),
+                scores=(*run.scores, *scores),
+                open_step=None,
+            ),
+            r_mu,
+            scores,
+        )
 
-    def _update(self, before: RunState, after: RunState, report: TourReport,
-                learned: _Learned) -> TrialUpdate:
+    def _update(
+        self, before: RunState, after: RunState, report: TourReport, learned: _Learned
+    ) -> TrialUpdate:
         return TrialUpdate(
-            run=self._runs, trial=after.trial + (1 if report.aborted else 0),
-            tour_id=report.tour_id, aborted=report.aborted, reward=learned.reward,
-            metareward=learned.metareward, epoch_step=learned.epoch_step,
-            theta_waypoints_before_m=before.theta_w, theta_waypoints_after_m=after.theta_w,
-            theta_power_before=before.theta_p, theta_power_after=after.theta_p,
+            run=self._runs,
+            trial=after.trial + (1 if report.aborted else 0),
+            tour_id=report.tour_id,
+            aborted=report.aborted,
+            reward=learned.reward,
+            metareward=learned.metareward,
+            epoch_step=learned.epoch_step,
+            theta_waypoints_before_m=before.theta_w,
+            theta_waypoints_after_m=after.theta_w,
+            theta_power_before=before.theta_p,
+            theta_power_after=after.theta_p,
             pgrl_power_step=None if learned.pgrl_step is None else rows(learned.pgrl_step),
             meta_step=None if learned.meta_step is None else rows(learned.meta_step),
-            scores=learned.scores, quality=self._quality, steering=bool(after.steering),
+            scores=learned.scores,
+            quality=self._quality,
+            steering=bool(after.steering),
         )
 
 
@@ -424,13 +507,21 @@ def _require_finite(report: TourReport, reward: float) -> None:
     # max(0, NaN - d_max) is 0: a NaN length alone leaves the reward finite). The ground
     # station refuses such reports before they get here (daemon.plausibility), so one arriving
     # is a bug in the caller, not a fault of the vehicle: refuse it loudly, learn nothing.
-    bad = [f"node {j} eligibility {tuple(n.eligibility)!r}" for j, n in enumerate(report.nodes)
-           if not all(math.isfinite(e) for e in n.eligibility)]
+    bad = [
+        f"node {j} eligibility {tuple(n.eligibility)!r}"
+        for j, n in enumerate(report.nodes)
+        if not all(math.isfinite(e) for e in n.eligibility)
+    ]
     if not math.isfinite(report.length_m):
         bad.insert(0, f"length_m {report.length_m!r}")
     if not math.isfinite(reward):
-        bad.insert(0, f"reward {reward!r} (length {report.length_m!r}, energies "
-                      f"{[n.energy_j for n in report.nodes]!r})")
+        bad.insert(
+            0,
+            f"reward {reward!r} (length {report.length_m!r}, energies "
+            f"{[n.energy_j for n in report.nodes]!r})",
+        )
     if bad:
-        raise ValueError(f"tour {report.tour_id}: non-finite {bad[0]}: refusing to learn "
-                         "from it (reports must pass the plausibility check first)")
+        raise ValueError(
+            f"tour {report.tour_id}: non-finite {bad[0]}: refusing to learn "
+            "from it (reports must pass the plausibility check first)"
+        )

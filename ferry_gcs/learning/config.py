@@ -82,13 +82,16 @@ class LearnerConfig:
         for f in dataclasses.fields(self):
             choices = f.metadata.get("choices")
             if choices is not None and getattr(self, f.name) not in choices:
-                raise ValueError(f"{f.name}: {getattr(self, f.name)!r} is not one of "
-                                 f"{', '.join(choices)}")
+                raise ValueError(
+                    f"{f.name}: {getattr(self, f.name)!r} is not one of {', '.join(choices)}"
+                )
         if self.meta_fisher_ridge < 0.0:
             raise ValueError(f"meta_fisher_ridge: must be ≥ 0, got {self.meta_fisher_ridge}")
 
 
-PAPER_LITERAL: dict[str, Any] = {"meta_step_rule": "plain",
-                                     "transfer_freeze_on_quality_drop": False}
+PAPER_LITERAL: dict[str, Any] = {
+    "meta_step_rule": "plain",
+    "transfer_freeze_on_quality_drop": False,
+}
 """The LearnerConfig fields where the defaults depart from the paper-literal reading (the
 session-2 defaults of docs/MODEL.md): ``dataclasses.replace(config, **PAPER_LITERAL)``."""

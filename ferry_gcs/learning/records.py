@@ -11,8 +11,15 @@ import numpy as np
 
 from ferry_gcs.learning.types import FloatArray
 
-__all__ = ["Algorithm", "ProblemInfo", "Rows", "RunUpdate", "TrialUpdate", "observed_problem",
-           "rows"]
+__all__ = [
+    "Algorithm",
+    "ProblemInfo",
+    "Rows",
+    "RunUpdate",
+    "TrialUpdate",
+    "observed_problem",
+    "rows",
+]
 
 Rows = tuple[tuple[float, ...], ...]
 """A 2-D array as nested tuples of Python floats (JSON-able, exact under json round-trips)."""
@@ -55,8 +62,10 @@ class ProblemInfo:
         wp = np.array(self.initial_waypoints_m, dtype=np.float64)
         object.__setattr__(self, "initial_waypoints_m", wp)
         if wp.shape != (len(self.tour_order), 2):
-            raise ValueError(f"initial_waypoints_m has shape {wp.shape}, expected "
-                             f"({len(self.tour_order)}, 2) for the tour order")
+            raise ValueError(
+                f"initial_waypoints_m has shape {wp.shape}, expected "
+                f"({len(self.tour_order)}, 2) for the tour order"
+            )
         if sorted(self.tour_order) != sorted(set(self.tour_order)) or not all(
             0 <= i < len(self.node_ids) for i in self.tour_order
         ):
@@ -70,21 +79,34 @@ class ProblemInfo:
             if len(weights) != len(self.node_ids) or not all(
                 math.isfinite(w) and w >= 0.0 for w in weights
             ):
-                raise ValueError(f"node_weights {self.node_weights} must be one finite φ_j ≥ 0 "
-                                 f"per node ({len(self.node_ids)})")
+                raise ValueError(
+                    f"node_weights {self.node_weights} must be one finite φ_j ≥ 0 "
+                    f"per node ({len(self.node_ids)})"
+                )
             object.__setattr__(self, "node_weights", weights)
 
     @classmethod
-    def at_assumed_positions(cls, *, node_ids: tuple[str, ...], tour_order: tuple[int, ...],
-                             assumed_positions_m: FloatArray, d_max_m: float,
-                             reference_energy_j: float,
-                             node_weights: tuple[float, ...] | None = None) -> ProblemInfo:
+    def at_assumed_positions(
+        cls,
+        *,
+        node_ids: tuple[str, ...],
+        tour_order: tuple[int, ...],
+        assumed_positions_m: FloatArray,
+        d_max_m: float,
+        reference_energy_j: float,
+        node_weights: tuple[float, ...] | None = None,
+    ) -> ProblemInfo:
         """The problem with θ_w starting at the assumed node positions (given in node order),
         as the daemon (from a mission) and the lab (from a generated problem) both start."""
         assumed = np.asarray(assumed_positions_m, dtype=np.float64)
-        return cls(node_ids=node_ids, tour_order=tour_order,
-                   initial_waypoints_m=assumed[list(tour_order)], d_max_m=d_max_m,
-                   reference_energy_j=reference_energy_j, node_weights=node_weights)
+        return cls(
+            node_ids=node_ids,
+            tour_order=tour_order,
+            initial_waypoints_m=assumed[list(tour_order)],
+            d_max_m=d_max_m,
+            reference_energy_j=reference_energy_j,
+            node_weights=node_weights,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form; `from_dict` inverts it exactly."""
@@ -180,12 +202,23 @@ class RunUpdate:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> RunUpdate:
         """Inverse of `as_dict` (also after a json round-trip)."""
-        return cls(**{**d, "theta_meta_before": _opt_rows(d["theta_meta_before"]),
-                      "theta_meta_after": _opt_rows(d["theta_meta_after"])})
+        return cls(
+            **{
+                **d,
+                "theta_meta_before": _opt_rows(d["theta_meta_before"]),
+                "theta_meta_after": _opt_rows(d["theta_meta_after"]),
+            }
+        )
 
 
-_TRIAL_ROWS = ("theta_waypoints_before_m", "theta_waypoints_after_m", "theta_power_before",
-               "theta_power_after", "pgrl_power_step", "meta_step")
+_TRIAL_ROWS = (
+    "theta_waypoints_before_m",
+    "theta_waypoints_after_m",
+    "theta_power_before",
+    "theta_power_after",
+    "pgrl_power_step",
+    "meta_step",
+)
 
 
 def _opt_rows(x: Any) -> Any:

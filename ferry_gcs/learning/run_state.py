@@ -113,7 +113,9 @@ class RunState:
     def to_dict(self) -> dict[str, Any]:
         """JSON form (the checkpoint's ``agent.run``; ``problem`` last, as always)."""
         return {
-            "steering": self.steering, "tau": self.tau, "trial": self.trial,
+            "steering": self.steering,
+            "tau": self.tau,
+            "trial": self.trial,
             "theta_w": [list(r) for r in self.theta_w],
             "theta_p": [list(r) for r in self.theta_p],
             "epoch_w": [list(g) for g in self.epoch_w],
@@ -131,8 +133,12 @@ class RunState:
     def from_dict(cls, d: dict[str, Any]) -> RunState:
         """Inverse of ``to_dict`` (also after a json round trip)."""
         return cls(
-            problem=ProblemInfo.from_dict(d["problem"]), steering=d["steering"], tau=d["tau"],
-            trial=d["trial"], theta_w=_rows(d["theta_w"]), theta_p=_rows(d["theta_p"]),
+            problem=ProblemInfo.from_dict(d["problem"]),
+            steering=d["steering"],
+            tau=d["tau"],
+            trial=d["trial"],
+            theta_w=_rows(d["theta_w"]),
+            theta_p=_rows(d["theta_p"]),
             epoch_w=tuple(tuple(g) for g in d["epoch_w"]),
             epoch_p=tuple(tuple(tuple(n) for n in e) for e in d["epoch_p"]),
             epoch_r=tuple(d["epoch_r"]),
@@ -140,4 +146,5 @@ class RunState:
             prev_reward=d["prev_reward"],
             open_step=None if d["open_step"] is None else OpenMuStep.from_dict(d["open_step"]),
             mu_steps=tuple(MuStep.from_dict(s) for s in d["mu_steps"]),
-            scores=tuple(d["scores"]))
+            scores=tuple(d["scores"]),
+        )

@@ -48,9 +48,11 @@ MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
 MAV_FRAME_GLOBAL_TERRAIN_ALT = 10
 MAV_FRAME_GLOBAL_TERRAIN_ALT_INT = 11
 _RELATIVE_FRAMES = (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV_FRAME_GLOBAL_RELATIVE_ALT)
-_NON_INT_FRAME = {MAV_FRAME_GLOBAL_INT: MAV_FRAME_GLOBAL,
-                  MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                  MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: MAV_FRAME_GLOBAL_TERRAIN_ALT}
+_NON_INT_FRAME = {
+    MAV_FRAME_GLOBAL_INT: MAV_FRAME_GLOBAL,
+    MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: MAV_FRAME_GLOBAL_RELATIVE_ALT,
+    MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: MAV_FRAME_GLOBAL_TERRAIN_ALT,
+}
 """An _INT frame -> its non-INT twin: the same frame, lat/lon as degE7 integers or as degrees.
 ArduPlane 4.6 answers a MISSION_ITEM_INT download with the non-INT number (ARDUPLANE.md)."""
 _BYTE_PARAMS = {MAV_CMD_NAV_WAYPOINT: ("param2", "param3")}
@@ -91,35 +93,67 @@ class MissionTour:
             raise ValueError(f"altitude_m must be finite, got {self.altitude_m}")
 
 
-def _item(seq: int, command: int, origin: HasOrigin, xy_m: XY, z_m: float,
-          param2: float = 0.0, param3: float = 0.0) -> MissionItemInt:
+def _item(
+    seq: int,
+    command: int,
+    origin: HasOrigin,
+    xy_m: XY,
+    z_m: float,
+    param2: float = 0.0,
+    param3: float = 0.0,
+) -> MissionItemInt:
     lat_e7, lon_e7 = enu_to_lat_lon_e7(origin, xy_m[0], xy_m[1])
-    return MissionItemInt(seq=seq, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command=command,
-                          x=lat_e7, y=lon_e7, z=z_m, param2=param2, param3=param3,
-                          autocontinue=1)
+    return MissionItemInt(
+        seq=seq,
+        frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        command=command,
+        x=lat_e7,
+        y=lon_e7,
+        z=z_m,
+        param2=param2,
+        param3=param3,
+        autocontinue=1,
+    )
 
 
-def tour_to_items(tour: MissionTour, *,
-                  flavour: Flavour = Flavour.ARDUPILOT) -> tuple[MissionItemInt, ...]:
+def tour_to_items(
+    tour: MissionTour, *, flavour: Flavour = Flavour.ARDUPILOT
+) -> tuple[MissionItemInt, ...]:
     """The tour's mission: home, a, one NAV_LOITER_UNLIM per waypoint, c (seq 0..n+2).
 
     ``Flavour.PX4``: the same without home, a at seq 0 (seq 0..n+1).
     """
     signed_r_m = tour.loiter_radius_m if tour.clockwise else -tour.loiter_radius_m
     accept_m = tour.acceptance_radius_m
-    items = [_item(0, MAV_CMD_NAV_WAYPOINT, tour.origin, (0.0, 0.0), 0.0),
-             _item(1, MAV_CMD_NAV_WAYPOINT, tour.origin, tour.start_m, tour.altitude_m,
-                   param2=accept_m)]
+    items = [
+        _item(0, MAV_CMD_NAV_WAYPOINT, tour.origin, (0.0, 0.0), 0.0),
+        _item(1, MAV_CMD_NAV_WAYPOINT, tour.origin, tour.start_m, tour.altitude_m, param2=accept_m),
+    ]
     for k, xy_m in enumerate(tour.waypoints_m):
-        items.append(_item(2 + k, MAV_CMD_NAV_LOITER_UNLIM, tour.origin, xy_m, tour.altitude_m,
-                           param3=signed_r_m))
-    items.append(_item(len(items), MAV_CMD_NAV_WAYPOINT, tour.origin, tour.end_m,
-                       tour.altitude_m, param2=accept_m))
+        items.append(
+            _item(
+                2 + k,
+                MAV_CMD_NAV_LOITER_UNLIM,
+                tour.origin,
+                xy_m,
+                tour.altitude_m,
+                param3=signed_r_m,
+            )
+        )
+    items.append(
+        _item(
+            len(items),
+            MAV_CMD_NAV_WAYPOINT,
+            tour.origin,
+            tour.end_m,
+            tour.altitude_m,
+            param2=accept_m,
+        )
+    )
     return vehicle_items(items, flavour)
 
 
-def vehicle_items(items: Sequence[MissionItemInt],
-                  flavour: Flavour) -> tuple[MissionItemInt, ...]:
+def vehicle_items(items: Sequence[MissionItemInt], flavour: Flavour) -> tuple[MissionItemInt, ...]:
     """The canonical (home at seq 0) mission as ``flavour`` stores it.
 
     ArduPilot: unchanged. PX4: seq 0 (home) dropped and the rest renumbered from 0.
@@ -130,25 +164,30 @@ def vehicle_items(items: Sequence[MissionItemInt],
 
 def _check_shape(items: Sequence[MissionItemInt], first: int) -> None:
     if len(items) - first < 3:
-        raise ValueError(f"a tour mission has {'home, ' if first else ''}a, >= 1 loiter and c; "
-                         f"got {len(items)} items")
+        raise ValueError(
+            f"a tour mission has {'home, ' if first else ''}a, >= 1 loiter and c; "
+            f"got {len(items)} items"
+        )
     for k, it in enumerate(items):
         if it.seq != k:
             raise ValueError(f"item {k} has seq {it.seq}")
     for it in items[first:]:
         if it.frame not in _RELATIVE_FRAMES:
-            raise ValueError(f"item {it.seq}: frame {it.frame}, expected "
-                             f"{MAV_FRAME_GLOBAL_RELATIVE_ALT_INT} (GLOBAL_RELATIVE_ALT_INT)")
+            raise ValueError(
+                f"item {it.seq}: frame {it.frame}, expected "
+                f"{MAV_FRAME_GLOBAL_RELATIVE_ALT_INT} (GLOBAL_RELATIVE_ALT_INT)"
+            )
     ends = (items[first], items[-1])
     if any(it.command != MAV_CMD_NAV_WAYPOINT for it in ends):
         raise ValueError("the tour's first and last items must be NAV_WAYPOINT (16)")
-    odd = [it.seq for it in items[first + 1:-1] if it.command != MAV_CMD_NAV_LOITER_UNLIM]
+    odd = [it.seq for it in items[first + 1 : -1] if it.command != MAV_CMD_NAV_LOITER_UNLIM]
     if odd:
         raise ValueError(f"item {odd[0]}: expected NAV_LOITER_UNLIM (17)")
 
 
-def items_to_tour(items: Sequence[MissionItemInt], *, origin: HasOrigin,
-                  flavour: Flavour = Flavour.ARDUPILOT) -> MissionTour:
+def items_to_tour(
+    items: Sequence[MissionItemInt], *, origin: HasOrigin, flavour: Flavour = Flavour.ARDUPILOT
+) -> MissionTour:
     """Decode a (possibly downloaded) tour mission in ``flavour``'s layout.
 
     ArduPilot: seq 0 (home) is ignored, a is seq 1. PX4: a is seq 0. Raises ``ValueError``
@@ -157,12 +196,13 @@ def items_to_tour(items: Sequence[MissionItemInt], *, origin: HasOrigin,
     """
     first = first_tour_seq(flavour)
     _check_shape(items, first)
-    loiters = items[first + 1:-1]
+    loiters = items[first + 1 : -1]
     radii_m = {abs(it.param3) for it in loiters}
     signs = {it.param3 > 0 for it in loiters}
     if len(radii_m) != 1 or len(signs) != 1 or 0.0 in radii_m:
-        raise ValueError(f"loiters disagree on radius/direction: param3 = "
-                         f"{[it.param3 for it in loiters]}")
+        raise ValueError(
+            f"loiters disagree on radius/direction: param3 = {[it.param3 for it in loiters]}"
+        )
     alts_m = [it.z for it in items[first:]]
     if max(alts_m) - min(alts_m) > _ALT_STORAGE_M:
         raise ValueError(f"tour items disagree on altitude: {alts_m}")
@@ -170,10 +210,16 @@ def items_to_tour(items: Sequence[MissionItemInt], *, origin: HasOrigin,
     def xy(it: MissionItemInt) -> XY:
         return lat_lon_e7_to_enu(origin, it.x, it.y)
 
-    return MissionTour(origin=origin, start_m=xy(items[first]),
-                       waypoints_m=tuple(xy(it) for it in loiters), end_m=xy(items[-1]),
-                       loiter_radius_m=radii_m.pop(), altitude_m=items[first].z,
-                       clockwise=signs.pop(), acceptance_radius_m=max(items[first].param2, 0.0))
+    return MissionTour(
+        origin=origin,
+        start_m=xy(items[first]),
+        waypoints_m=tuple(xy(it) for it in loiters),
+        end_m=xy(items[-1]),
+        loiter_radius_m=radii_m.pop(),
+        altitude_m=items[first].z,
+        clockwise=signs.pop(),
+        acceptance_radius_m=max(items[first].param2, 0.0),
+    )
 
 
 def _close(a: float, b: float, tol: float) -> bool:
@@ -201,9 +247,15 @@ def stored_param(command: int, name: str, value: float) -> float:
     return value
 
 
-def mismatches(sent: Sequence[MissionItemInt], got: Sequence[MissionItemInt], *,
-               e7_tol: int = 1, param_tol: float = 1e-4, z_tol_m: float = _ALT_STORAGE_M,
-               flavour: Flavour = Flavour.ARDUPILOT) -> list[str]:
+def mismatches(
+    sent: Sequence[MissionItemInt],
+    got: Sequence[MissionItemInt],
+    *,
+    e7_tol: int = 1,
+    param_tol: float = 1e-4,
+    z_tol_m: float = _ALT_STORAGE_M,
+    flavour: Flavour = Flavour.ARDUPILOT,
+) -> list[str]:
     """Differences between an uploaded and a downloaded mission, one line each (empty = same).
 
     Both are in ``flavour``'s layout; for ArduPilot seq 0 is skipped (it stores home there).
@@ -229,7 +281,9 @@ def mismatches(sent: Sequence[MissionItemInt], got: Sequence[MissionItemInt], *,
             out.append(f"item {a.seq} z: sent {a.z}, got {b.z}")
         for name in ("param1", "param2", "param3", "param4"):
             value, held = getattr(a, name), getattr(b, name)
-            if not (_close(value, held, param_tol)
-                    or _close(stored_param(a.command, name, value), held, param_tol)):
+            if not (
+                _close(value, held, param_tol)
+                or _close(stored_param(a.command, name, value), held, param_tol)
+            ):
                 out.append(f"item {a.seq} {name}: sent {value}, got {held}")
     return out

@@ -47,8 +47,15 @@ PLANE_MODE_AUTO = 10
 PLANE_MODE_LOITER = 12
 """ArduPlane custom mode number of LOITER (MAVLINK.md §2.1)."""
 
-_RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
-                 4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
+_RESULT_NAMES = {
+    0: "ACCEPTED",
+    1: "TEMPORARILY_REJECTED",
+    2: "DENIED",
+    3: "UNSUPPORTED",
+    4: "FAILED",
+    5: "IN_PROGRESS",
+    6: "CANCELLED",
+}
 
 
 class CommandRejected(LinkError):
@@ -66,18 +73,29 @@ class CommandTransaction(Machine[int]):
 
     accepts = frozenset({CommandAck})
 
-    def __init__(self, command: int, params: tuple[float, ...] = (), *, target: Target,
-                 gcs: Target = GCS, timeouts: Timeouts | None = None,
-                 what: str | None = None) -> None:
+    def __init__(
+        self,
+        command: int,
+        params: tuple[float, ...] = (),
+        *,
+        target: Target,
+        gcs: Target = GCS,
+        timeouts: Timeouts | None = None,
+        what: str | None = None,
+    ) -> None:
         if len(params) > 7:
             raise ValueError(f"COMMAND_LONG has 7 params, got {len(params)}")
-        super().__init__(target=target, gcs=gcs, timeouts=timeouts,
-                         what=what or f"command {command}")
+        super().__init__(
+            target=target, gcs=gcs, timeouts=timeouts, what=what or f"command {command}"
+        )
         self.command = command
         padded = tuple(float(p) for p in params) + (0.0,) * (7 - len(params))
         self._message = CommandLong(
-            target_system=target.system, target_component=target.component, command=command,
-            **{f"param{i + 1}": p for i, p in enumerate(padded)})
+            target_system=target.system,
+            target_component=target.component,
+            command=command,
+            **{f"param{i + 1}": p for i, p in enumerate(padded)},
+        )
 
     def start(self) -> list[Message]:
         """Send the command (confirmation 0)."""
@@ -100,54 +118,79 @@ class CommandTransaction(Machine[int]):
     def on_timeout(self) -> list[Message]:
         """Re-send with the confirmation field counting the re-sends (spec)."""
         out = super().on_timeout()
-        return [replace(m, confirmation=min(self.retries, 255)) if isinstance(m, CommandLong)
-                else m for m in out]
+        return [
+            replace(m, confirmation=min(self.retries, 255)) if isinstance(m, CommandLong) else m
+            for m in out
+        ]
 
 
 def arm(*, target: Target, timeouts: Timeouts | None = None) -> CommandTransaction:
     """MAV_CMD_COMPONENT_ARM_DISARM (400), param1 = 1."""
-    return CommandTransaction(MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), target=target,
-                              timeouts=timeouts, what="arm")
+    return CommandTransaction(
+        MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), target=target, timeouts=timeouts, what="arm"
+    )
 
 
-def set_mode(custom_mode: int = PLANE_MODE_AUTO, *, target: Target,
-             timeouts: Timeouts | None = None) -> CommandTransaction:
+def set_mode(
+    custom_mode: int = PLANE_MODE_AUTO, *, target: Target, timeouts: Timeouts | None = None
+) -> CommandTransaction:
     """MAV_CMD_DO_SET_MODE (176): param1 = custom-mode flag, param2 = mode (AUTO 10)."""
-    return CommandTransaction(MAV_CMD_DO_SET_MODE,
-                              (float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(custom_mode)),
-                              target=target, timeouts=timeouts, what=f"set mode {custom_mode}")
+    return CommandTransaction(
+        MAV_CMD_DO_SET_MODE,
+        (float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(custom_mode)),
+        target=target,
+        timeouts=timeouts,
+        what=f"set mode {custom_mode}",
+    )
 
 
-def set_flight_mode(mode: FlightMode, flavour: Flavour, *, target: Target,
-                    timeouts: Timeouts | None = None) -> CommandTransaction:
+def set_flight_mode(
+    mode: FlightMode, flavour: Flavour, *, target: Target, timeouts: Timeouts | None = None
+) -> CommandTransaction:
     """MAV_CMD_DO_SET_MODE (176) for ``mode`` in ``flavour``'s encoding.
 
     ArduPlane: (1, 10 AUTO | 12 LOITER, 0); PX4: (1, main 4 AUTO, sub 4 MISSION | 3 LOITER).
     """
     params = do_set_mode_params(flavour, mode)
-    label = (f"{params[1]:g}" if flavour is Flavour.ARDUPILOT
-             else f"{params[1]:g}/{params[2]:g} (PX4 main/sub)")
-    return CommandTransaction(MAV_CMD_DO_SET_MODE, params, target=target, timeouts=timeouts,
-                              what=f"set mode {label}")
+    label = (
+        f"{params[1]:g}"
+        if flavour is Flavour.ARDUPILOT
+        else f"{params[1]:g}/{params[2]:g} (PX4 main/sub)"
+    )
+    return CommandTransaction(
+        MAV_CMD_DO_SET_MODE, params, target=target, timeouts=timeouts, what=f"set mode {label}"
+    )
 
 
 def mission_start(*, target: Target, timeouts: Timeouts | None = None) -> CommandTransaction:
     """MAV_CMD_MISSION_START (300) with first = last = 0 (the whole mission)."""
-    return CommandTransaction(MAV_CMD_MISSION_START, (0.0, 0.0), target=target,
-                              timeouts=timeouts, what="mission start")
+    return CommandTransaction(
+        MAV_CMD_MISSION_START, (0.0, 0.0), target=target, timeouts=timeouts, what="mission start"
+    )
 
 
-def request_message(message_id: int, *, target: Target,
-                    timeouts: Timeouts | None = None) -> CommandTransaction:
+def request_message(
+    message_id: int, *, target: Target, timeouts: Timeouts | None = None
+) -> CommandTransaction:
     """MAV_CMD_REQUEST_MESSAGE (512): ask for one message by id (param1)."""
-    return CommandTransaction(MAV_CMD_REQUEST_MESSAGE, (float(message_id),), target=target,
-                              timeouts=timeouts, what=f"request message {message_id}")
+    return CommandTransaction(
+        MAV_CMD_REQUEST_MESSAGE,
+        (float(message_id),),
+        target=target,
+        timeouts=timeouts,
+        what=f"request message {message_id}",
+    )
 
 
-def set_message_interval(message_id: int, interval_s: float, *, target: Target,
-                         timeouts: Timeouts | None = None) -> CommandTransaction:
+def set_message_interval(
+    message_id: int, interval_s: float, *, target: Target, timeouts: Timeouts | None = None
+) -> CommandTransaction:
     """MAV_CMD_SET_MESSAGE_INTERVAL (511): param2 is the interval [µs], -1 disables."""
     interval_us = -1.0 if interval_s < 0 else interval_s * 1e6
-    return CommandTransaction(MAV_CMD_SET_MESSAGE_INTERVAL, (float(message_id), interval_us),
-                              target=target, timeouts=timeouts,
-                              what=f"set interval of message {message_id}")
+    return CommandTransaction(
+        MAV_CMD_SET_MESSAGE_INTERVAL,
+        (float(message_id), interval_us),
+        target=target,
+        timeouts=timeouts,
+        what=f"set interval of message {message_id}",
+    )

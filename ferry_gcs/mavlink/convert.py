@@ -33,8 +33,11 @@ def from_pymavlink(raw: Any) -> Message | None:
     cls = BY_NAME.get(raw.get_type())
     if cls is None:
         return None
-    kwargs = {f.name: getattr(raw, f.name) for f in fields(cls)
-              if f.name not in ("src_system", "src_component")}
+    kwargs = {
+        f.name: getattr(raw, f.name)
+        for f in fields(cls)
+        if f.name not in ("src_system", "src_component")
+    }
     for name in _TEXT_FIELDS:
         if isinstance(kwargs.get(name), bytes):
             kwargs[name] = kwargs[name].split(b"\0", 1)[0].decode("ascii", errors="replace")

@@ -59,8 +59,10 @@ def read_signing_key(path: str | Path) -> bytes:
     except OSError as exc:
         raise ConfigError(f"{path}: signing key: cannot read ({exc.strerror})") from None
     if len(text) != _SIGNING_KEY_HEX_CHARS:
-        raise ConfigError(f"{path}: signing key: expected 64 hex characters (32 bytes), "
-                          f"got {len(text)} characters")
+        raise ConfigError(
+            f"{path}: signing key: expected 64 hex characters (32 bytes), "
+            f"got {len(text)} characters"
+        )
     try:
         return bytes.fromhex(text)
     except ValueError:
@@ -70,12 +72,22 @@ def read_signing_key(path: str | Path) -> bytes:
 class MavLink:
     """A MAVLink 2 connection of the ground station (system 255, component 190)."""
 
-    def __init__(self, url: str, *, source_system: int = 255, source_component: int = 190,
-                 signing_key: bytes | None = None, tlog_path: str | Path | None = None,
-                 clock: Callable[[], float] = time.monotonic,
-                 wall_clock: Callable[[], float] = time.time, heartbeat_period_s: float = 1.0,
-                 vehicle: Target = AUTOPILOT, baud: int = DEFAULT_BAUD,
-                 forward: str | None = None, forward_read_only: bool = False) -> None:
+    def __init__(
+        self,
+        url: str,
+        *,
+        source_system: int = 255,
+        source_component: int = 190,
+        signing_key: bytes | None = None,
+        tlog_path: str | Path | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        wall_clock: Callable[[], float] = time.time,
+        heartbeat_period_s: float = 1.0,
+        vehicle: Target = AUTOPILOT,
+        baud: int = DEFAULT_BAUD,
+        forward: str | None = None,
+        forward_read_only: bool = False,
+    ) -> None:
         from pymavlink import mavutil
 
         ferry_dialect.install()
@@ -94,8 +106,12 @@ class MavLink:
             raise ConfigError(f"connection {problem}")
         try:
             self._conn: Any = mavutil.mavlink_connection(
-                url, dialect=ferry_dialect.DIALECT, source_system=source_system,
-                source_component=source_component, baud=baud)
+                url,
+                dialect=ferry_dialect.DIALECT,
+                source_system=source_system,
+                source_component=source_component,
+                baud=baud,
+            )
         except (OSError, ValueError) as exc:  # serial.SerialException is an OSError
             raise ConfigError(f"connection {url!r}: cannot open it: {exc}") from None
         self._conn.mav.set_send_callback(self._log_sent)
@@ -108,8 +124,12 @@ class MavLink:
         if forward is not None:
             try:
                 self._forward = mavutil.mavlink_connection(
-                    forward, dialect=ferry_dialect.DIALECT, source_system=source_system,
-                    source_component=source_component, baud=baud)
+                    forward,
+                    dialect=ferry_dialect.DIALECT,
+                    source_system=source_system,
+                    source_component=source_component,
+                    baud=baud,
+                )
             except (OSError, ValueError) as exc:
                 self.close()
                 raise ConfigError(f"--forward: {forward}: cannot open: {exc}") from None
@@ -169,8 +189,11 @@ class MavLink:
         if now < self._next_heartbeat_s:
             return
         self._next_heartbeat_s = now + self._heartbeat_period_s
-        self.send(Heartbeat(type=MAV_TYPE_GCS, autopilot=MAV_AUTOPILOT_INVALID,
-                            system_status=MAV_STATE_ACTIVE))
+        self.send(
+            Heartbeat(
+                type=MAV_TYPE_GCS, autopilot=MAV_AUTOPILOT_INVALID, system_status=MAV_STATE_ACTIVE
+            )
+        )
         if self._tlog is not None:
             self._tlog.flush()
 
@@ -248,15 +271,20 @@ class MavLink:
         wait_until_s = self._clock() + machine.timeout_s
         while not machine.done:
             if self._clock() >= end_s:
-                raise LinkTimeout(f"{machine.what}: not finished within {timeout_s:g} s",
-                                  step=machine.what)
+                raise LinkTimeout(
+                    f"{machine.what}: not finished within {timeout_s:g} s", step=machine.what
+                )
             msg = self.recv(machine.accepts, min(wait_until_s, end_s) - self._clock())
             if msg is None:
                 if self._clock() < wait_until_s:
                     continue
                 out = machine.on_timeout()
-                log.log(logging.WARNING if machine.warn_on_timeout else logging.DEBUG,
-                        "%s: timeout, retry %d", machine.what, machine.retries)
+                log.log(
+                    logging.WARNING if machine.warn_on_timeout else logging.DEBUG,
+                    "%s: timeout, retry %d",
+                    machine.what,
+                    machine.retries,
+                )
             else:
                 before = machine.progress
                 out = machine.on_message(msg)
@@ -281,6 +309,10 @@ class MavLink:
     def __enter__(self) -> MavLink:
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
         self.close()

@@ -57,8 +57,9 @@ class Machine(ABC, Generic[R]):
     """The driver logs every re-send at WARNING; a machine for which silence is an expected
     answer (node discovery on a vehicle without FERRY_NODE_INFO) logs them at DEBUG."""
 
-    def __init__(self, *, target: Target, gcs: Target = GCS, timeouts: Timeouts | None = None,
-                 what: str) -> None:
+    def __init__(
+        self, *, target: Target, gcs: Target = GCS, timeouts: Timeouts | None = None, what: str
+    ) -> None:
         self.target = target
         self.gcs = gcs
         self.timeouts = timeouts or Timeouts()
@@ -121,9 +122,12 @@ class Machine(ABC, Generic[R]):
             return []
         self._retries += 1
         if self._retries > self.timeouts.max_retries:
-            raise self._error(LinkTimeout, f"{self._waiting_for()}: no answer from "
-                              f"{self.target.system}/{self.target.component} after "
-                              f"{self.timeouts.max_retries} retries of {self._wait_s:g} s")
+            raise self._error(
+                LinkTimeout,
+                f"{self._waiting_for()}: no answer from "
+                f"{self.target.system}/{self.target.component} after "
+                f"{self.timeouts.max_retries} retries of {self._wait_s:g} s",
+            )
         return self.resend
 
     def _error(self, kind: type[E], detail: str) -> E:

@@ -410,12 +410,33 @@ class FerryNodeInfo(Message):
 BY_NAME: dict[str, type[Message]] = {
     cls.NAME: cls
     for cls in (
-        Heartbeat, StatusText, SysStatus, MissionCount, MissionRequestInt, MissionRequest,
-        MissionItemInt, MissionAck, MissionRequestList, MissionClearAll, MissionCurrent,
+        Heartbeat,
+        StatusText,
+        SysStatus,
+        MissionCount,
+        MissionRequestInt,
+        MissionRequest,
+        MissionItemInt,
+        MissionAck,
+        MissionRequestList,
+        MissionClearAll,
+        MissionCurrent,
         MissionItemReached,
-        ParamSet, ParamValue, ParamRequestRead, ParamRequestList, CommandLong, CommandAck,
-        SetMode, GlobalPositionInt, HomePosition, Attitude, FerryTourSummary, FerryTourNode,
-        FerryTourReportRequest, FerryTourReportAck, FerryNodeInfo,
+        ParamSet,
+        ParamValue,
+        ParamRequestRead,
+        ParamRequestList,
+        CommandLong,
+        CommandAck,
+        SetMode,
+        GlobalPositionInt,
+        HomePosition,
+        Attitude,
+        FerryTourSummary,
+        FerryTourNode,
+        FerryTourReportRequest,
+        FerryTourReportAck,
+        FerryNodeInfo,
     )
 }
 """MAVLink message name -> record class, for the conversion at the edge."""
@@ -435,8 +456,11 @@ def same_record(a: Message, b: Message) -> bool:
 
 def wire_fields(msg: Message) -> dict[str, object]:
     """The fields that go on the wire (everything but the receipt-only source ids)."""
-    return {f.name: getattr(msg, f.name) for f in fields(msg)
-            if f.name not in ("src_system", "src_component")}
+    return {
+        f.name: getattr(msg, f.name)
+        for f in fields(msg)
+        if f.name not in ("src_system", "src_component")
+    }
 
 
 def from_target(msg: Message, target: Target) -> bool:

@@ -54,12 +54,20 @@ def _strip(item: MissionItemInt) -> MissionItemInt:
     """The item as a record: no addressing, no source."""
     return replace(item, target_system=0, target_component=0, src_system=0, src_component=0)
 
+
 R = TypeVar("R")
 
 
 class _MissionMachine(Machine[R]):
-    def __init__(self, *, target: Target, mission_type: int, gcs: Target,
-                 timeouts: Timeouts | None, what: str) -> None:
+    def __init__(
+        self,
+        *,
+        target: Target,
+        mission_type: int,
+        gcs: Target,
+        timeouts: Timeouts | None,
+        what: str,
+    ) -> None:
         super().__init__(target=target, gcs=gcs, timeouts=timeouts, what=what)
         self.mission_type = mission_type
 
@@ -68,9 +76,12 @@ class _MissionMachine(Machine[R]):
         return same_type and super().relevant(msg)
 
     def _ack(self, result: int = MAV_MISSION_ACCEPTED) -> MissionAck:
-        return MissionAck(target_system=self.target.system,
-                          target_component=self.target.component, type=result,
-                          mission_type=self.mission_type)
+        return MissionAck(
+            target_system=self.target.system,
+            target_component=self.target.component,
+            type=result,
+            mission_type=self.mission_type,
+        )
 
 
 class MissionUpload(_MissionMachine[int]):
@@ -82,25 +93,48 @@ class MissionUpload(_MissionMachine[int]):
 
     accepts = frozenset({MissionRequestInt, MissionRequest, MissionAck})
 
-    def __init__(self, items: Sequence[MissionItemInt], *, target: Target, mission_type: int = 0,
-                 gcs: Target = GCS, timeouts: Timeouts | None = None) -> None:
-        super().__init__(target=target, mission_type=mission_type, gcs=gcs, timeouts=timeouts,
-                         what="mission upload")
+    def __init__(
+        self,
+        items: Sequence[MissionItemInt],
+        *,
+        target: Target,
+        mission_type: int = 0,
+        gcs: Target = GCS,
+        timeouts: Timeouts | None = None,
+    ) -> None:
+        super().__init__(
+            target=target,
+            mission_type=mission_type,
+            gcs=gcs,
+            timeouts=timeouts,
+            what="mission upload",
+        )
         bad = [i for i, it in enumerate(items) if it.seq != i]
         if bad:
-            raise ValueError(f"mission items must have seq 0..n-1 in order; item {bad[0]} has "
-                             f"seq {items[bad[0]].seq}")
+            raise ValueError(
+                f"mission items must have seq 0..n-1 in order; item {bad[0]} has "
+                f"seq {items[bad[0]].seq}"
+            )
         self.items = tuple(
-            replace(it, target_system=target.system, target_component=target.component,
-                    mission_type=mission_type) for it in items)
+            replace(
+                it,
+                target_system=target.system,
+                target_component=target.component,
+                mission_type=mission_type,
+            )
+            for it in items
+        )
         self._highest_requested = -1
         self._last_sent: int | None = None
 
     def start(self) -> list[Message]:
         """Send MISSION_COUNT."""
-        count = MissionCount(target_system=self.target.system,
-                             target_component=self.target.component, count=len(self.items),
-                             mission_type=self.mission_type)
+        count = MissionCount(
+            target_system=self.target.system,
+            target_component=self.target.component,
+            count=len(self.items),
+            mission_type=self.mission_type,
+        )
         return self._send([count], wait_s=self.timeouts.ack_s)
 
     def on_message(self, msg: Message) -> list[Message]:
@@ -115,8 +149,9 @@ class MissionUpload(_MissionMachine[int]):
 
     def _on_request(self, seq: int) -> list[Message]:
         if not 0 <= seq < len(self.items):
-            raise ProtocolViolation(f"mission upload: vehicle requested seq {seq} of a "
-                                    f"{len(self.items)}-item mission")
+            raise ProtocolViolation(
+                f"mission upload: vehicle requested seq {seq} of a {len(self.items)}-item mission"
+            )
         self._highest_requested = max(self._highest_requested, seq)
         self._last_sent = seq
         return self._send([self.items[seq]], wait_s=self.timeouts.ack_s)
@@ -126,13 +161,17 @@ class MissionUpload(_MissionMachine[int]):
             if self._highest_requested < len(self.items) - 1:
                 raise ProtocolViolation(
                     f"mission upload: ACCEPTED after only {self._highest_requested + 1} of "
-                    f"{len(self.items)} items were requested")
+                    f"{len(self.items)} items were requested"
+                )
             return self._finish(len(self.items))
         if result == MAV_MISSION_INVALID_SEQUENCE:
             # Not final: ArduPilot NACKs a stray item and re-requests the one it wants.
             return []
-        stage = "mission upload: count" if self._last_sent is None else (
-            f"mission upload: item {self._last_sent}")
+        stage = (
+            "mission upload: count"
+            if self._last_sent is None
+            else (f"mission upload: item {self._last_sent}")
+        )
         raise MissionRejected(result, stage)
 
 
@@ -145,18 +184,31 @@ class MissionDownload(_MissionMachine[tuple[MissionItemInt, ...]]):
 
     accepts = frozenset({MissionCount, MissionItemInt, MissionAck})
 
-    def __init__(self, *, target: Target, mission_type: int = 0, gcs: Target = GCS,
-                 timeouts: Timeouts | None = None) -> None:
-        super().__init__(target=target, mission_type=mission_type, gcs=gcs, timeouts=timeouts,
-                         what="mission download")
+    def __init__(
+        self,
+        *,
+        target: Target,
+        mission_type: int = 0,
+        gcs: Target = GCS,
+        timeouts: Timeouts | None = None,
+    ) -> None:
+        super().__init__(
+            target=target,
+            mission_type=mission_type,
+            gcs=gcs,
+            timeouts=timeouts,
+            what="mission download",
+        )
         self._count: int | None = None
         self._items: dict[int, MissionItemInt] = {}
 
     def start(self) -> list[Message]:
         """Send MISSION_REQUEST_LIST."""
-        ask = MissionRequestList(target_system=self.target.system,
-                                 target_component=self.target.component,
-                                 mission_type=self.mission_type)
+        ask = MissionRequestList(
+            target_system=self.target.system,
+            target_component=self.target.component,
+            mission_type=self.mission_type,
+        )
         return self._send([ask], wait_s=self.timeouts.ack_s)
 
     def on_message(self, msg: Message) -> list[Message]:
@@ -178,8 +230,9 @@ class MissionDownload(_MissionMachine[tuple[MissionItemInt, ...]]):
         if self._count is None or item.seq in self._items:
             return []
         if not 0 <= item.seq < self._count:
-            raise ProtocolViolation(f"mission download: item seq {item.seq} outside the "
-                                    f"{self._count}-item mission")
+            raise ProtocolViolation(
+                f"mission download: item seq {item.seq} outside the {self._count}-item mission"
+            )
         self._items[item.seq] = _strip(item)
         return self._request_next()
 
@@ -189,9 +242,12 @@ class MissionDownload(_MissionMachine[tuple[MissionItemInt, ...]]):
         if missing is None:
             items = tuple(self._items[s] for s in range(self._count))
             return self._finish(items, [self._ack()])
-        ask = MissionRequestInt(target_system=self.target.system,
-                                target_component=self.target.component, seq=missing,
-                                mission_type=self.mission_type)
+        ask = MissionRequestInt(
+            target_system=self.target.system,
+            target_component=self.target.component,
+            seq=missing,
+            mission_type=self.mission_type,
+        )
         return self._send([ask], wait_s=self.timeouts.item_s)
 
 
@@ -200,16 +256,29 @@ class MissionClear(_MissionMachine[None]):
 
     accepts = frozenset({MissionAck})
 
-    def __init__(self, *, target: Target, mission_type: int = 0, gcs: Target = GCS,
-                 timeouts: Timeouts | None = None) -> None:
-        super().__init__(target=target, mission_type=mission_type, gcs=gcs, timeouts=timeouts,
-                         what="mission clear")
+    def __init__(
+        self,
+        *,
+        target: Target,
+        mission_type: int = 0,
+        gcs: Target = GCS,
+        timeouts: Timeouts | None = None,
+    ) -> None:
+        super().__init__(
+            target=target,
+            mission_type=mission_type,
+            gcs=gcs,
+            timeouts=timeouts,
+            what="mission clear",
+        )
 
     def start(self) -> list[Message]:
         """Send MISSION_CLEAR_ALL."""
-        clear = MissionClearAll(target_system=self.target.system,
-                                target_component=self.target.component,
-                                mission_type=self.mission_type)
+        clear = MissionClearAll(
+            target_system=self.target.system,
+            target_component=self.target.component,
+            mission_type=self.mission_type,
+        )
         return self._send([clear], wait_s=self.timeouts.ack_s)
 
     def on_message(self, msg: Message) -> list[Message]:
@@ -230,12 +299,19 @@ class MissionSetCurrent(CommandTransaction):
 
     accepts = frozenset({CommandAck, MissionCurrent})
 
-    def __init__(self, seq: int, *, target: Target, gcs: Target = GCS,
-                 timeouts: Timeouts | None = None) -> None:
+    def __init__(
+        self, seq: int, *, target: Target, gcs: Target = GCS, timeouts: Timeouts | None = None
+    ) -> None:
         if seq < 0:
             raise ValueError(f"mission seq must be >= 0, got {seq}")
-        super().__init__(MAV_CMD_DO_SET_MISSION_CURRENT, (float(seq), 0.0), target=target,
-                         gcs=gcs, timeouts=timeouts, what=f"set mission current {seq}")
+        super().__init__(
+            MAV_CMD_DO_SET_MISSION_CURRENT,
+            (float(seq), 0.0),
+            target=target,
+            gcs=gcs,
+            timeouts=timeouts,
+            what=f"set mission current {seq}",
+        )
         self.seq = seq
 
     def on_message(self, msg: Message) -> list[Message]:

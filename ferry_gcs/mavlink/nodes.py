@@ -68,12 +68,23 @@ class NodeDiscovery(Machine["NodeDirectory | None"]):
     accepts = frozenset({FerryNodeInfo})
     warn_on_timeout = False  # silence is the expected answer of a vehicle without the message
 
-    def __init__(self, *, system: int = 1, gcs: Target = GCS, timeouts: Timeouts | None = None,
-                 reserved: dict[int, str] | None = None) -> None:
-        super().__init__(target=Target(system=system, component=0), gcs=gcs, timeouts=timeouts,
-                         what="node discovery")
-        self.reserved = {1: "the autopilot", 191: "the ferry radio"} if reserved is None \
-            else dict(reserved)
+    def __init__(
+        self,
+        *,
+        system: int = 1,
+        gcs: Target = GCS,
+        timeouts: Timeouts | None = None,
+        reserved: dict[int, str] | None = None,
+    ) -> None:
+        super().__init__(
+            target=Target(system=system, component=0),
+            gcs=gcs,
+            timeouts=timeouts,
+            what="node discovery",
+        )
+        self.reserved = (
+            {1: "the autopilot", 191: "the ferry radio"} if reserved is None else dict(reserved)
+        )
         """Components that are never a node (params for a node must not land on them)."""
         self._by_component: dict[int, FerryNodeInfo] = {}
         self._count: int | None = None
@@ -81,8 +92,12 @@ class NodeDiscovery(Machine["NodeDirectory | None"]):
 
     def start(self) -> list[Message]:
         """Send the broadcast request."""
-        ask = CommandLong(target_system=self.target.system, target_component=0,
-                          command=MAV_CMD_REQUEST_MESSAGE, param1=float(FERRY_NODE_INFO_ID))
+        ask = CommandLong(
+            target_system=self.target.system,
+            target_component=0,
+            command=MAV_CMD_REQUEST_MESSAGE,
+            param1=float(FERRY_NODE_INFO_ID),
+        )
         return self._send([ask], wait_s=self.timeouts.ack_s)
 
     def on_message(self, msg: Message) -> list[Message]:
@@ -93,11 +108,16 @@ class NodeDiscovery(Machine["NodeDirectory | None"]):
         earlier = self._by_component.get(comp)
         if earlier is not None:
             if (earlier.node_id, earlier.node_index, earlier.node_count) != (
-                    msg.node_id, msg.node_index, msg.node_count):
+                msg.node_id,
+                msg.node_index,
+                msg.node_count,
+            ):
                 raise self._error(
-                    ProtocolViolation, f"component {comp} reported node {earlier.node_id!r} "
+                    ProtocolViolation,
+                    f"component {comp} reported node {earlier.node_id!r} "
                     f"(index {earlier.node_index} of {earlier.node_count}), then {msg.node_id!r} "
-                    f"(index {msg.node_index} of {msg.node_count})")
+                    f"(index {msg.node_index} of {msg.node_count})",
+                )
             return []  # the answer to a re-sent request
         self._check(msg)
         self._by_component[comp] = msg
@@ -109,26 +129,39 @@ class NodeDiscovery(Machine["NodeDirectory | None"]):
     def _check(self, msg: FerryNodeInfo) -> None:
         comp = msg.src_component
         if comp in self.reserved:
-            raise self._error(ProtocolViolation, f"component {comp} ({self.reserved[comp]}) "
-                                    f"claims to be node {msg.node_id!r}")
+            raise self._error(
+                ProtocolViolation,
+                f"component {comp} ({self.reserved[comp]}) claims to be node {msg.node_id!r}",
+            )
         if not msg.node_id.strip() or not msg.node_id.isprintable():
-            raise self._error(ProtocolViolation, f"component {comp} reported an empty or "
-                                    f"unprintable node id {msg.node_id!r}")
+            raise self._error(
+                ProtocolViolation,
+                f"component {comp} reported an empty or unprintable node id {msg.node_id!r}",
+            )
         if not 0 <= msg.node_index < msg.node_count:
-            raise self._error(ProtocolViolation, f"component {comp} reported node "
-                                    f"{msg.node_id!r} at index {msg.node_index} of "
-                                    f"node_count {msg.node_count}")
+            raise self._error(
+                ProtocolViolation,
+                f"component {comp} reported node "
+                f"{msg.node_id!r} at index {msg.node_index} of "
+                f"node_count {msg.node_count}",
+            )
         if self._count is None:
             self._count, self._count_from = msg.node_count, comp
         elif msg.node_count != self._count:
-            raise self._error(ProtocolViolation, f"component {comp} ({msg.node_id!r}) reported "
-                                    f"node_count {msg.node_count}, component "
-                                    f"{self._count_from} {self._count}")
+            raise self._error(
+                ProtocolViolation,
+                f"component {comp} ({msg.node_id!r}) reported "
+                f"node_count {msg.node_count}, component "
+                f"{self._count_from} {self._count}",
+            )
         for other, info in self._by_component.items():
             if info.node_index == msg.node_index:
-                raise self._error(ProtocolViolation, f"components {other} ({info.node_id!r}) "
-                                        f"and {comp} ({msg.node_id!r}) both reported node "
-                                        f"index {msg.node_index}")
+                raise self._error(
+                    ProtocolViolation,
+                    f"components {other} ({info.node_id!r}) "
+                    f"and {comp} ({msg.node_id!r}) both reported node "
+                    f"index {msg.node_index}",
+                )
 
     def on_timeout(self) -> list[Message]:
         """Re-send the request; once the retries are spent, finish with what was heard."""
@@ -139,7 +172,16 @@ class NodeDiscovery(Machine["NodeDirectory | None"]):
         return self.resend
 
     def _directory(self) -> NodeDirectory:
-        nodes = sorted((NodeInfo(node_id=m.node_id, component=c, node_index=m.node_index,
-                                 req_bits=float(m.req_bits))
-                        for c, m in self._by_component.items()), key=lambda n: n.node_index)
+        nodes = sorted(
+            (
+                NodeInfo(
+                    node_id=m.node_id,
+                    component=c,
+                    node_index=m.node_index,
+                    req_bits=float(m.req_bits),
+                )
+                for c, m in self._by_component.items()
+            ),
+            key=lambda n: n.node_index,
+        )
         return NodeDirectory(nodes=tuple(nodes), node_count=int(self._count or 0))

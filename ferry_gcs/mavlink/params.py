@@ -39,8 +39,10 @@ class ParamRefused(LinkError):
     """A component echoed a value other than the one set: it refused the set."""
 
     def __init__(self, name: str, component: int, wanted: float, echoed: float) -> None:
-        super().__init__(f"param {name} on component {component}: set {wanted:g}, "
-                         f"component kept {echoed:g} (refused or out of range)")
+        super().__init__(
+            f"param {name} on component {component}: set {wanted:g}, "
+            f"component kept {echoed:g} (refused or out of range)"
+        )
         self.name = name
         self.component = component
         self.wanted = wanted
@@ -66,10 +68,20 @@ class ParamSetBatch(Machine[dict[str, float]]):
 
     accepts = frozenset({ParamValue})
 
-    def __init__(self, values: Mapping[str, float], *, target: Target, gcs: Target = GCS,
-                 timeouts: Timeouts | None = None) -> None:
-        super().__init__(target=target, gcs=gcs, timeouts=timeouts,
-                         what=f"param set on component {target.component}")
+    def __init__(
+        self,
+        values: Mapping[str, float],
+        *,
+        target: Target,
+        gcs: Target = GCS,
+        timeouts: Timeouts | None = None,
+    ) -> None:
+        super().__init__(
+            target=target,
+            gcs=gcs,
+            timeouts=timeouts,
+            what=f"param set on component {target.component}",
+        )
         for name, value in values.items():
             _check_name(name)
             if math.isnan(value):
@@ -94,9 +106,11 @@ class ParamSetBatch(Machine[dict[str, float]]):
         if msg.param_type != MAV_PARAM_TYPE_REAL32:
             # Every ferry param is REAL32: an echo of another type is not our set confirmed
             # (an INT32 echo's param_value holds the integer's bytes, not the value).
-            raise ProtocolViolation(f"param {name} on component {self.target.component}: "
-                                    f"echoed with param_type {msg.param_type}, not REAL32 "
-                                    f"({MAV_PARAM_TYPE_REAL32}): refused")
+            raise ProtocolViolation(
+                f"param {name} on component {self.target.component}: "
+                f"echoed with param_type {msg.param_type}, not REAL32 "
+                f"({MAV_PARAM_TYPE_REAL32}): refused"
+            )
         if as_real32(msg.param_value) != as_real32(wanted):
             raise ParamRefused(name, self.target.component, wanted, msg.param_value)
         self._confirmed[name] = msg.param_value
@@ -106,10 +120,17 @@ class ParamSetBatch(Machine[dict[str, float]]):
         return []
 
     def _sets(self) -> list[Message]:
-        return [ParamSet(target_system=self.target.system,
-                         target_component=self.target.component, param_id=name,
-                         param_value=float(value), param_type=MAV_PARAM_TYPE_REAL32)
-                for name, value in self._wanted.items() if name not in self._confirmed]
+        return [
+            ParamSet(
+                target_system=self.target.system,
+                target_component=self.target.component,
+                param_id=name,
+                param_value=float(value),
+                param_type=MAV_PARAM_TYPE_REAL32,
+            )
+            for name, value in self._wanted.items()
+            if name not in self._confirmed
+        ]
 
     def _waiting_for(self) -> str:
         missing = [n for n in self._wanted if n not in self._confirmed]
@@ -121,18 +142,26 @@ class ParamRead(Machine[float]):
 
     accepts = frozenset({ParamValue})
 
-    def __init__(self, name: str, *, target: Target, gcs: Target = GCS,
-                 timeouts: Timeouts | None = None) -> None:
+    def __init__(
+        self, name: str, *, target: Target, gcs: Target = GCS, timeouts: Timeouts | None = None
+    ) -> None:
         _check_name(name)
-        super().__init__(target=target, gcs=gcs, timeouts=timeouts,
-                         what=f"param read {name} on component {target.component}")
+        super().__init__(
+            target=target,
+            gcs=gcs,
+            timeouts=timeouts,
+            what=f"param read {name} on component {target.component}",
+        )
         self.name = name
 
     def start(self) -> list[Message]:
         """Send PARAM_REQUEST_READ (param_index -1: by name)."""
-        ask = ParamRequestRead(target_system=self.target.system,
-                               target_component=self.target.component, param_id=self.name,
-                               param_index=-1)
+        ask = ParamRequestRead(
+            target_system=self.target.system,
+            target_component=self.target.component,
+            param_id=self.name,
+            param_index=-1,
+        )
         return self._send([ask], wait_s=self.timeouts.ack_s)
 
     def on_message(self, msg: Message) -> list[Message]:
@@ -150,17 +179,23 @@ class ParamFetchAll(Machine[dict[str, float]]):
 
     accepts = frozenset({ParamValue})
 
-    def __init__(self, *, target: Target, gcs: Target = GCS,
-                 timeouts: Timeouts | None = None) -> None:
-        super().__init__(target=target, gcs=gcs, timeouts=timeouts,
-                         what=f"param fetch on component {target.component}")
+    def __init__(
+        self, *, target: Target, gcs: Target = GCS, timeouts: Timeouts | None = None
+    ) -> None:
+        super().__init__(
+            target=target,
+            gcs=gcs,
+            timeouts=timeouts,
+            what=f"param fetch on component {target.component}",
+        )
         self._count: int | None = None
         self._by_index: dict[int, tuple[str, float]] = {}
 
     def start(self) -> list[Message]:
         """Send PARAM_REQUEST_LIST."""
-        ask = ParamRequestList(target_system=self.target.system,
-                               target_component=self.target.component)
+        ask = ParamRequestList(
+            target_system=self.target.system, target_component=self.target.component
+        )
         return self._send([ask], wait_s=self.timeouts.ack_s)
 
     def on_message(self, msg: Message) -> list[Message]:
@@ -170,8 +205,9 @@ class ParamFetchAll(Machine[dict[str, float]]):
         if self._count is None:
             self._count = msg.param_count
         elif msg.param_count != self._count:
-            raise self._error(ProtocolViolation, f"param_count changed from {self._count} to "
-                                    f"{msg.param_count}")
+            raise self._error(
+                ProtocolViolation, f"param_count changed from {self._count} to {msg.param_count}"
+            )
         if not 0 <= msg.param_index < self._count or msg.param_index in self._by_index:
             return []
         self._by_index[msg.param_index] = (msg.param_id, msg.param_value)
@@ -184,8 +220,15 @@ class ParamFetchAll(Machine[dict[str, float]]):
         """Re-send the list request, or once the count is known re-read the missing indices."""
         if self._count is not None:
             missing = [i for i in range(self._count) if i not in self._by_index]
-            self._resend_instead([
-                ParamRequestRead(target_system=self.target.system,
-                                 target_component=self.target.component, param_id="",
-                                 param_index=i) for i in missing[:_READS_PER_RETRY]])
+            self._resend_instead(
+                [
+                    ParamRequestRead(
+                        target_system=self.target.system,
+                        target_component=self.target.component,
+                        param_id="",
+                        param_index=i,
+                    )
+                    for i in missing[:_READS_PER_RETRY]
+                ]
+            )
         return super().on_timeout()

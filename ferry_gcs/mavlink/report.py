@@ -43,21 +43,29 @@ RADIO = Target(system=1, component=191)
 def tour_report(summary: FerryTourSummary, nodes: dict[int, FerryTourNode]) -> TourReport:
     """The learner's record of a complete report; node order = the radio's node index."""
     return TourReport(
-        tour_id=summary.tour_id, length_m=summary.length_m, duration_s=summary.duration_s,
+        tour_id=summary.tour_id,
+        length_m=summary.length_m,
+        duration_s=summary.duration_s,
         nodes=tuple(
-            NodeReport(energy_j=n.energy_j, delivered_bits=n.delivered_bits,
-                       req_bits=n.req_bits,
-                       eligibility=(n.eligibility_p_target, n.eligibility_rt))
-            for n in (nodes[i] for i in range(summary.node_count))),
+            NodeReport(
+                energy_j=n.energy_j,
+                delivered_bits=n.delivered_bits,
+                req_bits=n.req_bits,
+                eligibility=(n.eligibility_p_target, n.eligibility_rt),
+            )
+            for n in (nodes[i] for i in range(summary.node_count))
+        ),
         failsafe=bool(summary.flags & FERRY_TOUR_FLAG_FAILSAFE),
-        aborted=bool(summary.flags & FERRY_TOUR_FLAG_ABORTED))
+        aborted=bool(summary.flags & FERRY_TOUR_FLAG_ABORTED),
+    )
 
 
 def _same_or_conflict(what: str, name: str, kept: Message, again: Message) -> None:
     # A re-send repeats the record bit for bit; a record that changes its mind is a liar.
     if not same_record(again, kept):
-        raise ProtocolViolation(f"{what}: two different {name} records for one attempt "
-                                "(conflicting duplicate): refused")
+        raise ProtocolViolation(
+            f"{what}: two different {name} records for one attempt (conflicting duplicate): refused"
+        )
 
 
 class TourReportCollect(Machine[TourReport]):
@@ -68,12 +76,20 @@ class TourReportCollect(Machine[TourReport]):
 
     accepts = frozenset({FerryTourSummary, FerryTourNode})
 
-    def __init__(self, tour_id: int, *, nonce: int | None = None, target: Target = RADIO,
-                 gcs: Target = GCS, timeouts: Timeouts | None = None) -> None:
+    def __init__(
+        self,
+        tour_id: int,
+        *,
+        nonce: int | None = None,
+        target: Target = RADIO,
+        gcs: Target = GCS,
+        timeouts: Timeouts | None = None,
+    ) -> None:
         if not 0 <= tour_id <= 0xFFFFFFFF:
             raise ValueError(f"tour_id must fit uint32, got {tour_id}")
-        super().__init__(target=target, gcs=gcs, timeouts=timeouts,
-                         what=f"report of tour {tour_id}")
+        super().__init__(
+            target=target, gcs=gcs, timeouts=timeouts, what=f"report of tour {tour_id}"
+        )
         self.tour_id = tour_id
         self.nonce = nonce
         """The attempt's nonce: records carrying another are not this attempt's (None: any)."""
@@ -85,9 +101,11 @@ class TourReportCollect(Machine[TourReport]):
 
     def start(self) -> list[Message]:
         """Send FERRY_TOUR_REPORT_REQUEST."""
-        ask = FerryTourReportRequest(target_system=self.target.system,
-                                     target_component=self.target.component,
-                                     tour_id=self.tour_id)
+        ask = FerryTourReportRequest(
+            target_system=self.target.system,
+            target_component=self.target.component,
+            tour_id=self.tour_id,
+        )
         return self._send([ask], wait_s=self.timeouts.ack_s)
 
     def on_message(self, msg: Message) -> list[Message]:
@@ -107,12 +125,15 @@ class TourReportCollect(Machine[TourReport]):
             self.summary = msg
         elif isinstance(msg, FerryTourNode):
             if msg.node_index in self._nodes:
-                _same_or_conflict(self.what, f"FERRY_TOUR_NODE {msg.node_index}",
-                                  self._nodes[msg.node_index], msg)
+                _same_or_conflict(
+                    self.what, f"FERRY_TOUR_NODE {msg.node_index}", self._nodes[msg.node_index], msg
+                )
                 return []
             if not 0 <= msg.node_index < msg.node_count:
-                raise self._error(ProtocolViolation, f"node_index {msg.node_index} outside "
-                                        f"node_count {msg.node_count}")
+                raise self._error(
+                    ProtocolViolation,
+                    f"node_index {msg.node_index} outside node_count {msg.node_count}",
+                )
             self._nodes[msg.node_index] = msg
         else:
             return []
@@ -123,21 +144,35 @@ class TourReportCollect(Machine[TourReport]):
         summary = self.summary
         if summary is None or len(self._nodes) < summary.node_count:
             return []
-        stray = [i for i, n in self._nodes.items()
-                 if n.node_count != summary.node_count or i >= summary.node_count]
+        stray = [
+            i
+            for i, n in self._nodes.items()
+            if n.node_count != summary.node_count or i >= summary.node_count
+        ]
         if stray:
-            raise self._error(ProtocolViolation, f"node record {stray[0]} disagrees with the "
-                                    f"summary's node_count {summary.node_count}")
-        ack = FerryTourReportAck(target_system=self.target.system,
-                                 target_component=self.target.component, tour_id=self.tour_id)
+            raise self._error(
+                ProtocolViolation,
+                f"node record {stray[0]} disagrees with the "
+                f"summary's node_count {summary.node_count}",
+            )
+        ack = FerryTourReportAck(
+            target_system=self.target.system,
+            target_component=self.target.component,
+            tour_id=self.tour_id,
+        )
         return self._finish(tour_report(summary, self._nodes), [ack])
 
     def _waiting_for(self) -> str:
         if self.stale and self.summary is None:
-            return (f"{self.stale} records of it carried another nonce than this attempt's "
-                    "(an earlier attempt's report, or a replay): refused")
+            return (
+                f"{self.stale} records of it carried another nonce than this attempt's "
+                "(an earlier attempt's report, or a replay): refused"
+            )
         if self._not_ready and self.summary is None:
             return "radio reports the tour unknown or unfinished"
-        have = "no summary" if self.summary is None else (
-            f"{len(self._nodes)} of {self.summary.node_count} node records")
+        have = (
+            "no summary"
+            if self.summary is None
+            else (f"{len(self._nodes)} of {self.summary.node_count} node records")
+        )
         return f"incomplete ({have})"

@@ -55,8 +55,9 @@ def _packets(path: str | Path) -> Iterator[tuple[Any, float, bool]]:
         log.close()
 
 
-def read_tlog(path: str | Path, *, types: Iterable[type[Message]] | None = None
-              ) -> Iterator[TlogRecord]:
+def read_tlog(
+    path: str | Path, *, types: Iterable[type[Message]] | None = None
+) -> Iterator[TlogRecord]:
     """The records in ``path`` (only of ``types`` when given); unknown packet types skipped."""
     wanted = None if types is None else tuple(types)
     for raw, time_s, sent in _packets(path):
@@ -87,6 +88,11 @@ def dump_tlog(path: str | Path, *, names: Iterable[str] | None = None) -> Iterat
         if wanted is not None and name not in wanted:
             continue
         fields = {k: v for k, v in raw.to_dict().items() if k != "mavpackettype"}
-        yield TlogPacket(time_s=time_s, sent=sent, name=name,
-                         src_system=int(raw.get_srcSystem()),
-                         src_component=int(raw.get_srcComponent()), fields=fields)
+        yield TlogPacket(
+            time_s=time_s,
+            sent=sent,
+            name=name,
+            src_system=int(raw.get_srcSystem()),
+            src_component=int(raw.get_srcComponent()),
+            fields=fields,
+        )

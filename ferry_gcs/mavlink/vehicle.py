@@ -53,8 +53,13 @@ from ferry_gcs.mavlink.nodes import NodeDirectory, NodeDiscovery
 from ferry_gcs.mavlink.params import ParamFetchAll, ParamSetBatch
 from ferry_gcs.mavlink.report import TourReportCollect
 
-__all__ = ["NODE_COMPONENT_BASE", "RADIO_COMPONENT", "TourProgress", "VehicleClient",
-           "node_component"]
+__all__ = [
+    "NODE_COMPONENT_BASE",
+    "RADIO_COMPONENT",
+    "TourProgress",
+    "VehicleClient",
+    "node_component",
+]
 
 log = logging.getLogger(__name__)
 R = TypeVar("R")
@@ -104,11 +109,20 @@ class TourProgress:
 class VehicleClient:
     """The ground station's view of one ferry system (autopilot 1/1, radio 1/191, nodes 1/25+j)."""
 
-    def __init__(self, link: MavLink, *, system: int = 1, autopilot_component: int = 1,
-                 radio_component: int = RADIO_COMPONENT, timeouts: Timeouts | None = None,
-                 transaction_timeout_s: float = 60.0, heartbeat_loss_s: float = 3.0,
-                 prearm_timeout_s: float = 60.0, busy_retry_s: float = 10.0,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        link: MavLink,
+        *,
+        system: int = 1,
+        autopilot_component: int = 1,
+        radio_component: int = RADIO_COMPONENT,
+        timeouts: Timeouts | None = None,
+        transaction_timeout_s: float = 60.0,
+        heartbeat_loss_s: float = 3.0,
+        prearm_timeout_s: float = 60.0,
+        busy_retry_s: float = 10.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.link = link
         self.autopilot = Target(system=system, component=autopilot_component)
         self.radio = Target(system=system, component=radio_component)
@@ -145,20 +159,33 @@ class VehicleClient:
             self.last_sys_status = msg
         elif isinstance(msg, GlobalPositionInt) and from_target(msg, self.autopilot):
             self.last_position = msg
-        elif (isinstance(msg, StatusText) and from_target(msg, self.autopilot)
-              and msg.text.startswith("PreArm")):
+        elif (
+            isinstance(msg, StatusText)
+            and from_target(msg, self.autopilot)
+            and msg.text.startswith("PreArm")
+        ):
             self.last_prearm_text = msg.text
-        elif (isinstance(msg, FerryTourSummary) and from_target(msg, self.radio)
-              and msg.tour_id in self._acked_tours and msg.node_count > 0):
+        elif (
+            isinstance(msg, FerryTourSummary)
+            and from_target(msg, self.radio)
+            and msg.tour_id in self._acked_tours
+            and msg.node_count > 0
+        ):
             # Our ACK was lost and the radio is still re-sending: acknowledge again.
-            self.link.send(FerryTourReportAck(target_system=self.radio.system,
-                                              target_component=self.radio.component,
-                                              tour_id=msg.tour_id))
+            self.link.send(
+                FerryTourReportAck(
+                    target_system=self.radio.system,
+                    target_component=self.radio.component,
+                    tour_id=msg.tour_id,
+                )
+            )
         if self._flight_log is not None and (
-                (isinstance(msg, MissionCurrent | MissionItemReached)
-                 and from_target(msg, self.autopilot))
-                or (isinstance(msg, FerryTourSummary | FerryTourNode)
-                    and from_target(msg, self.radio))):
+            (
+                isinstance(msg, MissionCurrent | MissionItemReached)
+                and from_target(msg, self.autopilot)
+            )
+            or (isinstance(msg, FerryTourSummary | FerryTourNode) and from_target(msg, self.radio))
+        ):
             self._flight_log.append(msg)
 
     def _run(self, machine: Machine[R]) -> R:
@@ -167,6 +194,7 @@ class VehicleClient:
     # -- listeners (the daemon's heartbeat watch and report-component check) -------------------
     def on_heartbeat(self, callback: Callable[[], None]) -> bool:
         """Call ``callback()`` on every HEARTBEAT of the autopilot; True (it is registered)."""
+
         def listener(msg: Message) -> None:
             if isinstance(msg, Heartbeat) and from_target(msg, self.autopilot):
                 callback()
@@ -176,6 +204,7 @@ class VehicleClient:
 
     def on_autopilot(self, callback: Callable[[Message], None]) -> bool:
         """Call ``callback(msg)`` on every message of the autopilot; True (it is registered)."""
+
         def listener(msg: Message) -> None:
             if from_target(msg, self.autopilot):
                 callback(msg)
@@ -189,6 +218,7 @@ class VehicleClient:
 
     def on_report_node(self, callback: Callable[[FerryTourNode], None]) -> bool:
         """Call ``callback(record)`` on every FERRY_TOUR_NODE of the ferry radio; True."""
+
         def listener(msg: Message) -> None:
             if isinstance(msg, FerryTourNode) and from_target(msg, self.radio):
                 callback(msg)
@@ -205,8 +235,10 @@ class VehicleClient:
             if msg is not None and from_target(msg, self.autopilot):
                 assert isinstance(msg, Heartbeat)
                 return msg
-        raise LinkTimeout(f"no HEARTBEAT from autopilot {self.autopilot.system}/"
-                          f"{self.autopilot.component} on {self.link.url} within {timeout_s:g} s")
+        raise LinkTimeout(
+            f"no HEARTBEAT from autopilot {self.autopilot.system}/"
+            f"{self.autopilot.component} on {self.link.url} within {timeout_s:g} s"
+        )
 
     def drain_link(self, limit: int = 100_000) -> int:
         """Read away everything buffered on the link now (at most ``limit`` packets)."""
@@ -222,9 +254,14 @@ class VehicleClient:
         ``None`` when no component answered within the retries: the vehicle does not speak
         the message, and the caller falls back to node j = component 25 + j.
         """
-        machine = NodeDiscovery(system=self.autopilot.system, timeouts=self.timeouts,
-                                reserved={self.autopilot.component: "the autopilot",
-                                          self.radio.component: "the ferry radio"})
+        machine = NodeDiscovery(
+            system=self.autopilot.system,
+            timeouts=self.timeouts,
+            reserved={
+                self.autopilot.component: "the autopilot",
+                self.radio.component: "the ferry radio",
+            },
+        )
         return self._run(machine)
 
     # -- params -------------------------------------------------------------------------------
@@ -243,8 +280,9 @@ class VehicleClient:
 
         The others go as one batch; TOUR_ID is sent once all of them are echoed.
         """
-        confirmed = self.push_params(self.radio.component,
-                                     {k: v for k, v in values.items() if k != "TOUR_ID"})
+        confirmed = self.push_params(
+            self.radio.component, {k: v for k, v in values.items() if k != "TOUR_ID"}
+        )
         if "TOUR_ID" in values:
             confirmed |= self.push_params(self.radio.component, {"TOUR_ID": values["TOUR_ID"]})
         return confirmed
@@ -255,8 +293,9 @@ class VehicleClient:
         return self._run(ParamFetchAll(target=target, timeouts=self.timeouts))
 
     # -- mission ------------------------------------------------------------------------------
-    def upload_mission(self, items: Sequence[MissionItemInt], *, verify: bool = True,
-                       param_tol: float = 1e-4) -> tuple[MissionItemInt, ...]:
+    def upload_mission(
+        self, items: Sequence[MissionItemInt], *, verify: bool = True, param_tol: float = 1e-4
+    ) -> tuple[MissionItemInt, ...]:
         """Upload ``items`` (home at seq 0, as ``tour_to_items`` makes them) in the vehicle's
         layout: as they are for ArduPilot, without seq 0 for PX4 (``codec.vehicle_items``).
 
@@ -271,8 +310,10 @@ class VehicleClient:
         held = self.download_mission()
         diff = mismatches(sent, held, param_tol=param_tol, flavour=self.flavour)
         if diff:
-            raise ProtocolViolation(f"mission read-back differs: {diff[0]}"
-                                    + (f" (+{len(diff) - 1} more)" if len(diff) > 1 else ""))
+            raise ProtocolViolation(
+                f"mission read-back differs: {diff[0]}"
+                + (f" (+{len(diff) - 1} more)" if len(diff) > 1 else "")
+            )
         return held
 
     def _upload(self, sent: tuple[MissionItemInt, ...]) -> None:
@@ -302,7 +343,8 @@ class VehicleClient:
     def download_mission(self) -> tuple[MissionItemInt, ...]:
         """The mission the autopilot holds, in its layout (ArduPilot: seq 0 = its home)."""
         held: tuple[MissionItemInt, ...] = self._run(
-            MissionDownload(target=self.autopilot, timeouts=self.timeouts))
+            MissionDownload(target=self.autopilot, timeouts=self.timeouts)
+        )
         self.mission_count = len(held)
         return held
 
@@ -322,8 +364,11 @@ class VehicleClient:
 
     def _armed_in_auto(self) -> bool:
         hb = self.last_heartbeat
-        return (self._armed() and hb is not None
-                and hb.custom_mode == custom_mode(self.flavour, FlightMode.AUTO))
+        return (
+            self._armed()
+            and hb is not None
+            and hb.custom_mode == custom_mode(self.flavour, FlightMode.AUTO)
+        )
 
     def on_ground(self, altitude_m: float) -> bool:
         """Disarmed, and the last GLOBAL_POSITION_INT is below ``ON_GROUND_ALT_M`` (or half
@@ -334,8 +379,7 @@ class VehicleClient:
         """
         pos = self.last_position
         below_m = min(ON_GROUND_ALT_M, 0.5 * altitude_m)
-        return (not self._armed() and pos is not None
-                and pos.relative_alt < below_m * 1000.0)
+        return not self._armed() and pos is not None and pos.relative_alt < below_m * 1000.0
 
     def wait_prearm(self) -> bool:
         """Wait until the autopilot's pre-arm checks pass (SYS_STATUS bit 0x10000000).
@@ -352,16 +396,21 @@ class VehicleClient:
             if st is None and self._clock() - start_s >= _SYS_STATUS_WAIT_S:
                 return False
             if st is not None:
-                if not (st.onboard_control_sensors_present
-                        & st.onboard_control_sensors_enabled & MAV_SYS_STATUS_PREARM_CHECK):
+                if not (
+                    st.onboard_control_sensors_present
+                    & st.onboard_control_sensors_enabled
+                    & MAV_SYS_STATUS_PREARM_CHECK
+                ):
                     return False
                 if st.onboard_control_sensors_health & MAV_SYS_STATUS_PREARM_CHECK:
                     return True
             if self._clock() >= end_s:
                 why = f"; last: {self.last_prearm_text!r}" if self.last_prearm_text else ""
-                raise LinkTimeout(f"arm: the autopilot's pre-arm checks did not pass within "
-                                  f"{self.prearm_timeout_s:g} s (SYS_STATUS pre-arm bit clear"
-                                  f"{why})")
+                raise LinkTimeout(
+                    f"arm: the autopilot's pre-arm checks did not pass within "
+                    f"{self.prearm_timeout_s:g} s (SYS_STATUS pre-arm bit clear"
+                    f"{why})"
+                )
             self.link.recv((SysStatus,), min(_FOLLOW_POLL_S, end_s - self._clock()))
 
     def arm(self) -> None:
@@ -379,8 +428,7 @@ class VehicleClient:
                 retry = exc.result in (MAV_RESULT_FAILED, MAV_RESULT_TEMPORARILY_REJECTED)
                 if not retry or self._clock() >= end_s:
                     why = f" ({self.last_prearm_text})" if self.last_prearm_text else ""
-                    raise commands.CommandRejected(exc.command, exc.result,
-                                                   f"arm{why}") from exc
+                    raise commands.CommandRejected(exc.command, exc.result, f"arm{why}") from exc
                 self._pause(_RETRY_PAUSE_S)
 
     def take_off(self, altitude_m: float, timeout_s: float) -> bool:
@@ -397,11 +445,25 @@ class VehicleClient:
             self.link.recv((GlobalPositionInt,), min(_FOLLOW_POLL_S, left_s))  # a first fix
         if not self.on_ground(altitude_m):
             return False
-        home = MissionItemInt(seq=0, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command=16,
-                              x=0, y=0, z=0.0, autocontinue=1)
-        takeoff = MissionItemInt(seq=1, frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                 command=MAV_CMD_NAV_TAKEOFF, param1=TAKEOFF_PITCH_DEG,
-                                 x=0, y=0, z=float(altitude_m), autocontinue=1)
+        home = MissionItemInt(
+            seq=0,
+            frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            command=16,
+            x=0,
+            y=0,
+            z=0.0,
+            autocontinue=1,
+        )
+        takeoff = MissionItemInt(
+            seq=1,
+            frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            command=MAV_CMD_NAV_TAKEOFF,
+            param1=TAKEOFF_PITCH_DEG,
+            x=0,
+            y=0,
+            z=float(altitude_m),
+            autocontinue=1,
+        )
         sent = vehicle_items((home, takeoff), self.flavour)
         self._upload(sent)
         self.mission_count = len(sent)
@@ -426,12 +488,16 @@ class VehicleClient:
             if self._clock() >= end_s:
                 self._flight_log = None
                 raise LinkTimeout(f"takeoff: not done within {timeout_s:g} s")
-            self.link.recv((MissionItemReached, Heartbeat),
-                           min(_FOLLOW_POLL_S, end_s - self._clock()))
+            self.link.recv(
+                (MissionItemReached, Heartbeat), min(_FOLLOW_POLL_S, end_s - self._clock())
+            )
 
     def _set_mode(self, mode: FlightMode) -> None:
-        self._run(commands.set_flight_mode(mode, self.flavour, target=self.autopilot,
-                                           timeouts=self.timeouts))
+        self._run(
+            commands.set_flight_mode(
+                mode, self.flavour, target=self.autopilot, timeouts=self.timeouts
+            )
+        )
 
     def hold(self) -> None:
         """Mode LOITER (PX4: AUTO.LOITER), before the next tour's mission goes up.
@@ -460,8 +526,14 @@ class VehicleClient:
         self.arm()
         return "auto_arm"
 
-    def follow_tour(self, timeout_s: float, on_event: Callable[[Message], None] | None = None,
-                    *, tour_id: int | None = None, nonce: int | None = None) -> TourProgress:
+    def follow_tour(
+        self,
+        timeout_s: float,
+        on_event: Callable[[Message], None] | None = None,
+        *,
+        tour_id: int | None = None,
+        nonce: int | None = None,
+    ) -> TourProgress:
         """Watch the tour until its last item is reached.
 
         Ends on MISSION_ITEM_REACHED(last), on MISSION_CURRENT(last, COMPLETE) after the tour
@@ -475,8 +547,9 @@ class VehicleClient:
             raise ValueError("follow_tour needs an uploaded (or downloaded) tour mission")
         if self._flight_log is None:
             self._flight_log = []
-        watch = _TourWatch(last=self.mission_count - 1, tour_id=tour_id, on_event=on_event,
-                           nonce=nonce)
+        watch = _TourWatch(
+            last=self.mission_count - 1, tour_id=tour_id, on_event=on_event, nonce=nonce
+        )
         start_s = self._clock()
         seen = 0
         while True:
@@ -484,19 +557,30 @@ class VehicleClient:
                 seen += 1
                 ended_by = watch.see(msg, self.radio)
                 if ended_by:
-                    return TourProgress(reached=tuple(watch.reached), last_seq=watch.last,
-                                        ended_by=ended_by, duration_s=self._clock() - start_s)
+                    return TourProgress(
+                        reached=tuple(watch.reached),
+                        last_seq=watch.last,
+                        ended_by=ended_by,
+                        duration_s=self._clock() - start_s,
+                    )
             elapsed_s = self._clock() - start_s
             if elapsed_s >= timeout_s:
-                raise LinkTimeout(f"tour: item {watch.last} not reached within {timeout_s:g} s "
-                                  f"(current item {watch.current})")
+                raise LinkTimeout(
+                    f"tour: item {watch.last} not reached within {timeout_s:g} s "
+                    f"(current item {watch.current})"
+                )
             if elapsed_s > self.heartbeat_loss_s and not self.link.vehicle_alive(
-                    self.heartbeat_loss_s, self.autopilot):
-                raise LinkError(f"tour: no HEARTBEAT from autopilot for {self.heartbeat_loss_s:g} "
-                                f"s (current item {watch.current})")
+                self.heartbeat_loss_s, self.autopilot
+            ):
+                raise LinkError(
+                    f"tour: no HEARTBEAT from autopilot for {self.heartbeat_loss_s:g} "
+                    f"s (current item {watch.current})"
+                )
             # The listener logs what arrives; recv only pumps the link (and the heartbeat).
-            self.link.recv((MissionCurrent, MissionItemReached, FerryTourSummary),
-                           min(_FOLLOW_POLL_S, timeout_s - elapsed_s))
+            self.link.recv(
+                (MissionCurrent, MissionItemReached, FerryTourSummary),
+                min(_FOLLOW_POLL_S, timeout_s - elapsed_s),
+            )
 
     def fetch_report(self, tour_id: int, *, nonce: int | None = None) -> TourReport:
         """Assemble and acknowledge the report of ``tour_id``; request it if not all in yet.
@@ -505,18 +589,25 @@ class VehicleClient:
         are not assembled. Records that came in before this link saw the tour flown (in
         progress, then its last item) are dropped: a report cannot precede its flight.
         """
-        machine = TourReportCollect(tour_id, nonce=nonce, target=self.radio,
-                                    timeouts=self.timeouts)
+        machine = TourReportCollect(tour_id, nonce=nonce, target=self.radio, timeouts=self.timeouts)
         if self._flight_log is not None:
             # The records the radio sent at the tour's end may still sit in the socket.
             self.link.drain()
         logged, self._flight_log = self._flight_log or [], None
         early = _before_flown(logged, self.mission_count)
-        refused = sum(1 for m in logged[:early] if isinstance(m, FerryTourSummary | FerryTourNode)
-                      and m.tour_id == tour_id and getattr(m, "node_count", 1) > 0)
+        refused = sum(
+            1
+            for m in logged[:early]
+            if isinstance(m, FerryTourSummary | FerryTourNode)
+            and m.tour_id == tour_id
+            and getattr(m, "node_count", 1) > 0
+        )
         if refused:
-            log.warning("tour %d: %d of its report records came before the tour was seen "
-                        "flown: refused", tour_id, refused)
+            log.warning(
+                "tour %d: %d of its report records came before the tour was seen flown: refused",
+                tour_id,
+                refused,
+            )
         ack: list[Message] = []
         for msg in logged[early:]:
             if isinstance(msg, FerryTourSummary | FerryTourNode) and not machine.done:
@@ -554,8 +645,14 @@ def _before_flown(logged: Sequence[Message], mission_count: int | None) -> int:
 class _TourWatch:
     """The end-of-tour rule of ``follow_tour``, fed one logged event at a time."""
 
-    def __init__(self, *, last: int, tour_id: int | None,
-                 on_event: Callable[[Message], None] | None, nonce: int | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        last: int,
+        tour_id: int | None,
+        on_event: Callable[[Message], None] | None,
+        nonce: int | None = None,
+    ) -> None:
         self.last = last
         self.tour_id = tour_id
         self.nonce = nonce
@@ -569,10 +666,15 @@ class _TourWatch:
         if isinstance(msg, FerryTourSummary):
             # The radio's word ends the tour only once the aircraft was seen in progress and
             # heading for c (its ITEM_REACHED lost): a report cannot come before its flight.
-            done = (from_target(msg, radio) and self.tour_id is not None
-                    and msg.tour_id == self.tour_id and msg.node_count > 0
-                    and (self.nonce is None or msg.nonce == self.nonce)
-                    and self._seen_active and self.current == self.last)
+            done = (
+                from_target(msg, radio)
+                and self.tour_id is not None
+                and msg.tour_id == self.tour_id
+                and msg.node_count > 0
+                and (self.nonce is None or msg.nonce == self.nonce)
+                and self._seen_active
+                and self.current == self.last
+            )
             return "tour_report" if done else ""
         if not isinstance(msg, MissionCurrent | MissionItemReached):
             return ""

@@ -27,8 +27,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", required=True, choices=PRESETS, help="problem family")
     parser.add_argument("--seed", required=True, type=int, help="seed of numpy's default_rng")
     parser.add_argument("--out", required=True, type=Path, help="folder to write into")
-    parser.add_argument("--force", action="store_true",
-                        help="overwrite world.yaml and mission.yaml already in --out")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="overwrite world.yaml and mission.yaml already in --out",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -40,8 +43,10 @@ def main(args: argparse.Namespace) -> int:
         raise SimInputError(f"{out}: --out: exists and is not a folder")
     held = [n for n in ("world.yaml", "mission.yaml") if (out / n).exists()]
     if held and not args.force:
-        raise SimInputError(f"{out / held[0]}: exists; not overwriting it (give --force to "
-                            f"replace {' and '.join(held)})")
+        raise SimInputError(
+            f"{out / held[0]}: exists; not overwriting it (give --force to "
+            f"replace {' and '.join(held)})"
+        )
     problem = generate_problem(args.preset, rng=np.random.default_rng(args.seed))
     world_path, mission_path = write_problem(problem, out, preset=args.preset, seed=args.seed)
     print(world_path)
@@ -78,8 +83,9 @@ def mission_dict(
         "end_m": list(world.end_m),
         "nodes": [
             {"id": node.id, "assumed_position_m": list(xy), "req_bits": req}
-            for node, xy, req in zip(world.nodes, problem.assumed_positions_m, problem.req_bits,
-                                     strict=True)
+            for node, xy, req in zip(
+                world.nodes, problem.assumed_positions_m, problem.req_bits, strict=True
+            )
         ],
         "order": problem.order,
         "reference_factor": _REFERENCE_FACTOR,

@@ -26,34 +26,69 @@ HELP = "serve a world over MAVLink: ArduPlane-like (or PX4) autopilot, ferry rad
 
 def add_baud(parser: argparse.ArgumentParser) -> None:
     """``--baud N``: serial line rate of the links (shared by serve and field)."""
-    parser.add_argument("--baud", type=int, default=DEFAULT_BAUD, metavar="N",
-                        help=f"serial line rate for /dev/tty* links [bit/s] (default "
-                             f"{DEFAULT_BAUD}, the telemetry-radio rate; UDP/TCP ignore it)")
+    parser.add_argument(
+        "--baud",
+        type=int,
+        default=DEFAULT_BAUD,
+        metavar="N",
+        help=f"serial line rate for /dev/tty* links [bit/s] (default "
+        f"{DEFAULT_BAUD}, the telemetry-radio rate; UDP/TCP ignore it)",
+    )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``ferry-sitl serve``."""
     parser.add_argument("world", type=Path, help="world file (world.yaml)")
-    parser.add_argument("--link", default="udpout:127.0.0.1:14550",
-                        help="pymavlink connection string (udpin:, udpout:, tcp:, tcpin:, serial)")
+    parser.add_argument(
+        "--link",
+        default="udpout:127.0.0.1:14550",
+        help="pymavlink connection string (udpin:, udpout:, tcp:, tcpin:, serial)",
+    )
     parser.add_argument("--speedup", default="1", help="X times real time, or 'max' (lock-step)")
     parser.add_argument("--seed", type=int, default=0, help="SITL seed (tour draws, packet loss)")
-    parser.add_argument("--no-field", action="store_true",
-                        help="autopilot only: loiters wait for an external release")
-    parser.add_argument("--signing-key-file", type=Path,
-                        help="file with 64 hex chars: MAVLink 2 signing on, unsigned refused")
-    parser.add_argument("--loss", type=float, default=0.0,
-                        help="share of incoming and outgoing packets dropped (seeded)")
-    parser.add_argument("--autopilot", choices=sorted(PERSONALITIES), default="ardupilot",
-                        help="wire personality: ardupilot (home at seq 0, ArduPlane modes) or "
-                             "px4 (mission from seq 0, PX4 custom modes)")
+    parser.add_argument(
+        "--no-field",
+        action="store_true",
+        help="autopilot only: loiters wait for an external release",
+    )
+    parser.add_argument(
+        "--signing-key-file",
+        type=Path,
+        help="file with 64 hex chars: MAVLink 2 signing on, unsigned refused",
+    )
+    parser.add_argument(
+        "--loss",
+        type=float,
+        default=0.0,
+        help="share of incoming and outgoing packets dropped (seeded)",
+    )
+    parser.add_argument(
+        "--autopilot",
+        choices=sorted(PERSONALITIES),
+        default="ardupilot",
+        help="wire personality: ardupilot (home at seq 0, ArduPlane modes) or "
+        "px4 (mission from seq 0, PX4 custom modes)",
+    )
     boot = parser.add_argument_group("boot like a real ArduPlane (ARDUPLANE.md; default off)")
-    boot.add_argument("--prearm-delay", type=float, default=0.0, metavar="S",
-                      help="refuse ARM (pre-arm checks failing) for S wall seconds after start")
-    boot.add_argument("--count-refused", type=float, default=0.0, metavar="S",
-                      help="answer MISSION_COUNT with NO_SPACE for S wall seconds after start")
-    boot.add_argument("--on-ground", action="store_true",
-                      help="start on the ground: only a NAV_TAKEOFF flown in AUTO gets airborne")
+    boot.add_argument(
+        "--prearm-delay",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="refuse ARM (pre-arm checks failing) for S wall seconds after start",
+    )
+    boot.add_argument(
+        "--count-refused",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="answer MISSION_COUNT with NO_SPACE for S wall seconds after start",
+    )
+    boot.add_argument(
+        "--on-ground",
+        action="store_true",
+        help="start on the ground: only a NAV_TAKEOFF flown in AUTO gets airborne",
+    )
     add_baud(parser)
 
 
@@ -108,8 +143,11 @@ def boot_of(args: argparse.Namespace) -> Boot:
         value = getattr(args, name)
         if not 0.0 <= value < float("inf"):
             raise SimInputError(f"--{name.replace('_', '-')}: must be >= 0 s, got {value}")
-    return Boot(prearm_delay_s=args.prearm_delay, count_refused_s=args.count_refused,
-                on_ground=args.on_ground)
+    return Boot(
+        prearm_delay_s=args.prearm_delay,
+        count_refused_s=args.count_refused,
+        on_ground=args.on_ground,
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -121,12 +159,24 @@ def main(args: argparse.Namespace) -> int:
     loaded = load_world(args.world)
     o = loaded.origin
     origin = Origin(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
-    vehicle = Vehicle(loaded.world, origin, seed=args.seed, field_on=not args.no_field,
-                      personality=PERSONALITIES[args.autopilot], boot=boot)
+    vehicle = Vehicle(
+        loaded.world,
+        origin,
+        seed=args.seed,
+        field_on=not args.no_field,
+        personality=PERSONALITIES[args.autopilot],
+        boot=boot,
+    )
     stop = install_stop()
     try:
-        link = Link(args.link, components=vehicle.components, loss=args.loss, signing_key=key,
-                    rng=np.random.default_rng([args.seed, 0x1055]), baud=args.baud)
+        link = Link(
+            args.link,
+            components=vehicle.components,
+            loss=args.loss,
+            signing_key=key,
+            rng=np.random.default_rng([args.seed, 0x1055]),
+            baud=args.baud,
+        )
     except OSError as exc:
         raise SimInputError(f"--link: {args.link}: {exc}") from exc
     print(f"ferry-sitl serve: listening on {args.link}", file=sys.stderr, flush=True)

@@ -27,8 +27,16 @@ from sitl_sim.core.field import FieldState
 from sitl_sim.core.spec import World
 from sitl_sim.core.tour import TourPlan, TourState
 
-__all__ = ["DEFAULT_MAX_STEPS", "JIT_ENV", "TourBatch", "TourOutcome", "Trajectory", "compact",
-           "compiled_available", "fly_tours"]
+__all__ = [
+    "DEFAULT_MAX_STEPS",
+    "JIT_ENV",
+    "TourBatch",
+    "TourOutcome",
+    "Trajectory",
+    "compact",
+    "compiled_available",
+    "fly_tours",
+]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -125,12 +133,17 @@ class TourBatch:
     def lane(self, i: int) -> TourOutcome:
         """Lane ``i`` as a :class:`TourOutcome`."""
         return TourOutcome(
-            length_m=float(self.length_m[i]), duration_s=float(self.duration_s[i]),
-            steps=int(self.steps[i]), energy_j=self.energy_j[i],
-            delivered_bits=self.delivered_bits[i], eligibility=self.eligibility[i],
-            failsafe=bool(self.failsafe[i]), aborted=bool(self.aborted[i]),
+            length_m=float(self.length_m[i]),
+            duration_s=float(self.duration_s[i]),
+            steps=int(self.steps[i]),
+            energy_j=self.energy_j[i],
+            delivered_bits=self.delivered_bits[i],
+            eligibility=self.eligibility[i],
+            failsafe=bool(self.failsafe[i]),
+            aborted=bool(self.aborted[i]),
             reached_end=bool(self.reached_end[i]),
-            trajectory=None if self.trajectories is None else self.trajectories[i])
+            trajectory=None if self.trajectories is None else self.trajectories[i],
+        )
 
 
 class _Results:
@@ -196,9 +209,19 @@ class _Recorder:
     def add(self, s: TourState, live: BoolArray) -> None:
         rows = np.flatnonzero(live)
         f = s.field
-        self.chunks.append((s.lane_index[rows], s.steps[rows], s.x_m[rows],
-                            s.y_m[rows], s.heading_rad[rows], s.roll_rad[rows],
-                            f.served_node[rows], f.power_w[rows], f.probe_snr[rows]))
+        self.chunks.append(
+            (
+                s.lane_index[rows],
+                s.steps[rows],
+                s.x_m[rows],
+                s.y_m[rows],
+                s.heading_rad[rows],
+                s.roll_rad[rows],
+                f.served_node[rows],
+                f.power_w[rows],
+                f.probe_snr[rows],
+            )
+        )
 
     def trajectories(self, n_lanes: int, dt_s: float) -> tuple[Trajectory, ...]:
         cols = [np.concatenate(c) for c in zip(*self.chunks, strict=True)]
@@ -208,16 +231,30 @@ class _Recorder:
         out = []
         for i in range(n_lanes):
             s = slice(bounds[i], bounds[i + 1])
-            out.append(Trajectory(
-                time_s=cols[1][s] * dt_s, x_m=cols[2][s], y_m=cols[3][s],
-                heading_rad=cols[4][s], roll_rad=cols[5][s], served_node=cols[6][s],
-                power_w=cols[7][s], probe_snr_db=radio.snr_db(cols[8][s])))
+            out.append(
+                Trajectory(
+                    time_s=cols[1][s] * dt_s,
+                    x_m=cols[2][s],
+                    y_m=cols[3][s],
+                    heading_rad=cols[4][s],
+                    roll_rad=cols[5][s],
+                    served_node=cols[6][s],
+                    power_w=cols[7][s],
+                    probe_snr_db=radio.snr_db(cols[8][s]),
+                )
+            )
         return tuple(out)
 
 
-def fly_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
-              rngs: Sequence[np.random.Generator], *, record: bool = False,
-              max_steps: int | None = None, jit: bool | None = None) -> TourBatch:
+def fly_tours(
+    worlds: Sequence[World],
+    plans: Sequence[TourPlan],
+    rngs: Sequence[np.random.Generator],
+    *,
+    record: bool = False,
+    max_steps: int | None = None,
+    jit: bool | None = None,
+) -> TourBatch:
     """Fly L tours to completion (compiled lane by lane, or numpy vectorised over lanes).
 
     Parameters
@@ -246,8 +283,14 @@ def fly_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
     return _fly_numpy(worlds, plans, rngs, record=record, cap=cap)
 
 
-def _fly_compiled(worlds: Sequence[World], plans: Sequence[TourPlan],
-                  rngs: Sequence[np.random.Generator], *, record: bool, cap: int) -> TourBatch:
+def _fly_compiled(
+    worlds: Sequence[World],
+    plans: Sequence[TourPlan],
+    rngs: Sequence[np.random.Generator],
+    *,
+    record: bool,
+    cap: int,
+) -> TourBatch:
     compiled = _compiled_module()
     assert compiled is not None
     out = compiled.fly_lanes(worlds, plans, rngs, record=record, cap=cap)
@@ -255,27 +298,44 @@ def _fly_compiled(worlds: Sequence[World], plans: Sequence[TourPlan],
     trajectories = None
     if out["log"] is not None:
         offsets, log = out["log"]
-        trajectories = tuple(_trajectory(log[a:b], dt_s)
-                             for a, b in itertools.pairwise(offsets))
+        trajectories = tuple(_trajectory(log[a:b], dt_s) for a, b in itertools.pairwise(offsets))
     steps = out["steps"]
     return TourBatch(
-        length_m=out["length_m"], duration_s=steps * dt_s, steps=steps,
-        energy_j=out["energy_j"], delivered_bits=out["req_bits"] - out["remaining_bits"],
-        eligibility=out["eligibility"], failsafe=out["failsafe"], aborted=out["aborted"],
-        reached_end=out["reached_end"], trajectories=trajectories)
+        length_m=out["length_m"],
+        duration_s=steps * dt_s,
+        steps=steps,
+        energy_j=out["energy_j"],
+        delivered_bits=out["req_bits"] - out["remaining_bits"],
+        eligibility=out["eligibility"],
+        failsafe=out["failsafe"],
+        aborted=out["aborted"],
+        reached_end=out["reached_end"],
+        trajectories=trajectories,
+    )
 
 
 def _trajectory(log: FloatArray, dt_s: float) -> Trajectory:
     """One lane's rows of the compiled log (column layout: ``compiled._fly_kernel``)."""
     return Trajectory(
-        time_s=np.arange(1, len(log) + 1, dtype=np.intp) * dt_s, x_m=log[:, 0].copy(),
-        y_m=log[:, 1].copy(), heading_rad=log[:, 2].copy(), roll_rad=log[:, 3].copy(),
-        served_node=log[:, 5].astype(np.intp), power_w=log[:, 4].copy(),
-        probe_snr_db=log[:, 6:].copy())
+        time_s=np.arange(1, len(log) + 1, dtype=np.intp) * dt_s,
+        x_m=log[:, 0].copy(),
+        y_m=log[:, 1].copy(),
+        heading_rad=log[:, 2].copy(),
+        roll_rad=log[:, 3].copy(),
+        served_node=log[:, 5].astype(np.intp),
+        power_w=log[:, 4].copy(),
+        probe_snr_db=log[:, 6:].copy(),
+    )
 
 
-def _fly_numpy(worlds: Sequence[World], plans: Sequence[TourPlan],
-               rngs: Sequence[np.random.Generator], *, record: bool, cap: int) -> TourBatch:
+def _fly_numpy(
+    worlds: Sequence[World],
+    plans: Sequence[TourPlan],
+    rngs: Sequence[np.random.Generator],
+    *,
+    record: bool,
+    cap: int,
+) -> TourBatch:
     state = _tour.start_tours(worlds, plans, rngs)
     n_lanes, n_nodes = state.field.remaining_bits.shape
     results = _Results(n_lanes, n_nodes)
@@ -295,8 +355,14 @@ def _fly_numpy(worlds: Sequence[World], plans: Sequence[TourPlan],
     results.store(state, np.arange(len(state.done)))
     dt_s = state.lanes.dt_s
     return TourBatch(
-        length_m=results.length_m, duration_s=results.steps * dt_s, steps=results.steps,
-        energy_j=results.energy_j, delivered_bits=results.delivered_bits,
-        eligibility=results.eligibility, failsafe=results.failsafe, aborted=results.aborted,
+        length_m=results.length_m,
+        duration_s=results.steps * dt_s,
+        steps=results.steps,
+        energy_j=results.energy_j,
+        delivered_bits=results.delivered_bits,
+        eligibility=results.eligibility,
+        failsafe=results.failsafe,
+        aborted=results.aborted,
         reached_end=results.reached_end,
-        trajectories=None if recorder is None else recorder.trajectories(n_lanes, dt_s))
+        trajectories=None if recorder is None else recorder.trajectories(n_lanes, dt_s),
+    )

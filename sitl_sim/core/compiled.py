@@ -65,17 +65,42 @@ def _njit(fn: Callable[..., Any]) -> Any:
 
 
 # The kernel's ``consts`` argument: the model's constants, read from the numpy modules at import.
-(_C_GUARD_ENTER, _C_GUARD_LEAVE, _C_EXP_CLIP, _C_BLOCK, _C_X_MAX, _C_WIDTH, _C_PIECES, _C_P_LOW,
- _C_SQRT_2PI, _C_NEG_INV_SQRT2, _C_INV_SQRT_2PI) = range(11)
-_CONSTS = np.array([
-    _guidance.GUARD_ENTER_FRAC, _guidance.GUARD_LEAVE_FRAC, _field.EXP_CLIP,
-    float(_field.UNIFORM_BLOCK), _sampling.ERFCX_X_MAX, _sampling.ERFCX_WIDTH,
-    float(_sampling.ERFCX_PIECES), _sampling.PPF_P_LOW, math.sqrt(2.0 * math.pi),
-    -1.0 / math.sqrt(2.0), 1.0 / math.sqrt(2.0 * math.pi)])
+(
+    _C_GUARD_ENTER,
+    _C_GUARD_LEAVE,
+    _C_EXP_CLIP,
+    _C_BLOCK,
+    _C_X_MAX,
+    _C_WIDTH,
+    _C_PIECES,
+    _C_P_LOW,
+    _C_SQRT_2PI,
+    _C_NEG_INV_SQRT2,
+    _C_INV_SQRT_2PI,
+) = range(11)
+_CONSTS = np.array(
+    [
+        _guidance.GUARD_ENTER_FRAC,
+        _guidance.GUARD_LEAVE_FRAC,
+        _field.EXP_CLIP,
+        float(_field.UNIFORM_BLOCK),
+        _sampling.ERFCX_X_MAX,
+        _sampling.ERFCX_WIDTH,
+        float(_sampling.ERFCX_PIECES),
+        _sampling.PPF_P_LOW,
+        math.sqrt(2.0 * math.pi),
+        -1.0 / math.sqrt(2.0),
+        1.0 / math.sqrt(2.0 * math.pi),
+    ]
+)
 _ERFCX_COEF_T = np.ascontiguousarray(_sampling.ERFCX_COEF_T)
 """(degree+1, pieces) erfcx polynomial table of sampling.py."""
-_ACKLAM = (np.array(_sampling.ACKLAM_A), np.array((*_sampling.ACKLAM_B, 1.0)),
-           np.array(_sampling.ACKLAM_C), np.array((*_sampling.ACKLAM_D, 1.0)))
+_ACKLAM = (
+    np.array(_sampling.ACKLAM_A),
+    np.array((*_sampling.ACKLAM_B, 1.0)),
+    np.array(_sampling.ACKLAM_C),
+    np.array((*_sampling.ACKLAM_D, 1.0)),
+)
 """Acklam's numerator/denominator coefficients as sampling.py evaluates them (B, D end in 1)."""
 
 
@@ -117,8 +142,12 @@ def _poly(coefs: np.ndarray, x: float) -> float:
 
 
 @_njit
-def _norm_ppf(p: float, consts: np.ndarray, coef_t: np.ndarray,
-              acklam: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]) -> float:
+def _norm_ppf(
+    p: float,
+    consts: np.ndarray,
+    coef_t: np.ndarray,
+    acklam: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+) -> float:
     if p <= 0.0:
         return -math.inf
     if p >= 1.0:
@@ -140,10 +169,14 @@ def _norm_ppf(p: float, consts: np.ndarray, coef_t: np.ndarray,
 
 
 @_njit
-def _truncated_normal(mean: float, sigma: float, uniform: float, consts: np.ndarray,
-                      coef_t: np.ndarray,
-                      acklam: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-                      ) -> tuple[float, float, float, float, float]:
+def _truncated_normal(
+    mean: float,
+    sigma: float,
+    uniform: float,
+    consts: np.ndarray,
+    coef_t: np.ndarray,
+    acklam: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+) -> tuple[float, float, float, float, float]:
     """The draw u on [0, 1], the standardised bounds α, β and Φ(α), Φ(β) (for the exact score)."""
     a = (0.0 - mean) / sigma
     b = (1.0 - mean) / sigma
@@ -169,23 +202,60 @@ def _grown(log: np.ndarray) -> np.ndarray:
 
 
 @_njit
-def _fly_kernel(next_double: Any, rng_states: np.ndarray, consts: np.ndarray,
-                start_x: np.ndarray, start_y: np.ndarray, wp_x: np.ndarray, wp_y: np.ndarray,
-                wp_node: np.ndarray, n_legs: np.ndarray, end_x: np.ndarray, end_y: np.ndarray,
-                speed: np.ndarray, omega: np.ndarray, radius: np.ndarray, direction: np.ndarray,
-                acceptance: np.ndarray, arrival: np.ndarray, altitude: np.ndarray,
-                d_hardmax: np.ndarray, node_x: np.ndarray, node_y: np.ndarray,
-                node_z: np.ndarray, dip_x: np.ndarray, dip_y: np.ndarray, dip_z: np.ndarray,
-                req: np.ndarray, ple: np.ndarray, d0: np.ndarray, p_max: np.ndarray,
-                noise: np.ndarray, duty: np.ndarray, bandwidth: np.ndarray,
-                src_xyz: np.ndarray, src_p: np.ndarray, p_target: np.ndarray, rt: np.ndarray,
-                sigma: np.ndarray, phi: np.ndarray, learning: np.ndarray, d_max: np.ndarray,
-                truncated_score: np.ndarray, dt: float, cap: int, record: bool,
-                coef_t: np.ndarray,
-                acklam: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-                out_length: np.ndarray, out_steps: np.ndarray, out_remaining: np.ndarray,
-                out_energy: np.ndarray, out_elig: np.ndarray, out_flags: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray]:
+def _fly_kernel(
+    next_double: Any,
+    rng_states: np.ndarray,
+    consts: np.ndarray,
+    start_x: np.ndarray,
+    start_y: np.ndarray,
+    wp_x: np.ndarray,
+    wp_y: np.ndarray,
+    wp_node: np.ndarray,
+    n_legs: np.ndarray,
+    end_x: np.ndarray,
+    end_y: np.ndarray,
+    speed: np.ndarray,
+    omega: np.ndarray,
+    radius: np.ndarray,
+    direction: np.ndarray,
+    acceptance: np.ndarray,
+    arrival: np.ndarray,
+    altitude: np.ndarray,
+    d_hardmax: np.ndarray,
+    node_x: np.ndarray,
+    node_y: np.ndarray,
+    node_z: np.ndarray,
+    dip_x: np.ndarray,
+    dip_y: np.ndarray,
+    dip_z: np.ndarray,
+    req: np.ndarray,
+    ple: np.ndarray,
+    d0: np.ndarray,
+    p_max: np.ndarray,
+    noise: np.ndarray,
+    duty: np.ndarray,
+    bandwidth: np.ndarray,
+    src_xyz: np.ndarray,
+    src_p: np.ndarray,
+    p_target: np.ndarray,
+    rt: np.ndarray,
+    sigma: np.ndarray,
+    phi: np.ndarray,
+    learning: np.ndarray,
+    d_max: np.ndarray,
+    truncated_score: np.ndarray,
+    dt: float,
+    cap: int,
+    record: bool,
+    coef_t: np.ndarray,
+    acklam: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    out_length: np.ndarray,
+    out_steps: np.ndarray,
+    out_remaining: np.ndarray,
+    out_energy: np.ndarray,
+    out_elig: np.ndarray,
+    out_flags: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Fly every lane; fill the out_* arrays; return the trajectory log when ``record``.
 
     out_flags columns: failsafe, aborted (incl. not reaching c), reached_end. The log is one
@@ -344,8 +414,7 @@ def _fly_kernel(next_double: Any, rng_states: np.ndarray, consts: np.ndarray,
                 mean = p_t * sig
                 sg = sigma[i, idx]
                 if sg > 0.0:
-                    u, a, b, lo, hi = _truncated_normal(mean, sg, uniform, consts, coef_t,
-                                                        acklam)
+                    u, a, b, lo, hi = _truncated_normal(mean, sg, uniform, consts, coef_t, acklam)
                     scaled = (u - mean) / (sg * sg)
                     if truncated:
                         # sampling.truncated_normal_mean_score: minus (φ(α) − φ(β))/(σ·Z).
@@ -411,8 +480,14 @@ def _c(a: np.ndarray, dtype: Any = np.float64) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=dtype)
 
 
-def fly_lanes(worlds: Sequence[World], plans: Sequence[_tour.TourPlan],
-              rngs: Sequence[np.random.Generator], *, record: bool, cap: int) -> dict[str, Any]:
+def fly_lanes(
+    worlds: Sequence[World],
+    plans: Sequence[_tour.TourPlan],
+    rngs: Sequence[np.random.Generator],
+    *,
+    record: bool,
+    cap: int,
+) -> dict[str, Any]:
     """Fly L lanes with the kernel; the raw per-lane arrays ``batch.fly_tours`` wraps.
 
     ``rngs`` must all use one BitGenerator class (``batch.fly_tours`` checks); validation of
@@ -434,23 +509,72 @@ def fly_lanes(worlds: Sequence[World], plans: Sequence[_tour.TourPlan],
     out_flags = np.zeros((n_lanes, 3), dtype=np.bool_)
     start = np.array([w.start_m for w in worlds], dtype=np.float64)
     offsets, log = _fly_kernel(
-        next_double, states, _CONSTS, _c(start[:, 0]), _c(start[:, 1]), _c(ln.wp_x_m),
-        _c(ln.wp_y_m), _c(ln.wp_node, np.intp), _c(ln.n_legs, np.intp), _c(ln.end_x_m),
-        _c(ln.end_y_m), _c(ln.speed_mps), _c(ln.omega_rps), _c(ln.radius_m),
-        _c(ln.direction), _c(ln.acceptance_m), _c(ln.arrival_m), _c(ln.altitude_m),
-        _c(ln.d_hardmax_m), _c(f.node_x_m), _c(f.node_y_m), _c(f.node_z_m), _c(f.dipole_x),
-        _c(f.dipole_y), _c(f.dipole_z), _c(f.req_bits), _c(f.path_loss_exp), _c(f.d0_m),
-        _c(f.p_max_w), _c(f.noise_w), _c(f.duty), _c(f.bandwidth_hz), _c(f.source_xyz_m),
-        _c(f.source_p_w), _c(f.p_target_frac), _c(f.rt_db), _c(f.sigma_frac),
-        _c(f.phi_per_db), _c(f.learning, np.bool_), _c(f.d_max_m),
-        _c(f.truncated_score, np.bool_), float(f.dt_s), int(cap),
-        bool(record), _ERFCX_COEF_T, _ACKLAM, out_length, out_steps, out_remaining, out_energy,
-        out_elig, out_flags)
-    return {"length_m": out_length, "steps": out_steps, "remaining_bits": out_remaining,
-            "req_bits": f.req_bits, "energy_j": out_energy, "eligibility": out_elig,
-            "failsafe": out_flags[:, 0].copy(), "aborted": out_flags[:, 1].copy(),
-            "reached_end": out_flags[:, 2].copy(), "dt_s": float(f.dt_s),
-            "log": (offsets, log) if record else None}
+        next_double,
+        states,
+        _CONSTS,
+        _c(start[:, 0]),
+        _c(start[:, 1]),
+        _c(ln.wp_x_m),
+        _c(ln.wp_y_m),
+        _c(ln.wp_node, np.intp),
+        _c(ln.n_legs, np.intp),
+        _c(ln.end_x_m),
+        _c(ln.end_y_m),
+        _c(ln.speed_mps),
+        _c(ln.omega_rps),
+        _c(ln.radius_m),
+        _c(ln.direction),
+        _c(ln.acceptance_m),
+        _c(ln.arrival_m),
+        _c(ln.altitude_m),
+        _c(ln.d_hardmax_m),
+        _c(f.node_x_m),
+        _c(f.node_y_m),
+        _c(f.node_z_m),
+        _c(f.dipole_x),
+        _c(f.dipole_y),
+        _c(f.dipole_z),
+        _c(f.req_bits),
+        _c(f.path_loss_exp),
+        _c(f.d0_m),
+        _c(f.p_max_w),
+        _c(f.noise_w),
+        _c(f.duty),
+        _c(f.bandwidth_hz),
+        _c(f.source_xyz_m),
+        _c(f.source_p_w),
+        _c(f.p_target_frac),
+        _c(f.rt_db),
+        _c(f.sigma_frac),
+        _c(f.phi_per_db),
+        _c(f.learning, np.bool_),
+        _c(f.d_max_m),
+        _c(f.truncated_score, np.bool_),
+        float(f.dt_s),
+        int(cap),
+        bool(record),
+        _ERFCX_COEF_T,
+        _ACKLAM,
+        out_length,
+        out_steps,
+        out_remaining,
+        out_energy,
+        out_elig,
+        out_flags,
+    )
+    return {
+        "length_m": out_length,
+        "steps": out_steps,
+        "remaining_bits": out_remaining,
+        "req_bits": f.req_bits,
+        "energy_j": out_energy,
+        "eligibility": out_elig,
+        "failsafe": out_flags[:, 0].copy(),
+        "aborted": out_flags[:, 1].copy(),
+        "reached_end": out_flags[:, 2].copy(),
+        "dt_s": float(f.dt_s),
+        "log": (offsets, log) if record else None,
+    }
 
 
 def warm() -> None:
@@ -462,11 +586,18 @@ def warm() -> None:
     """
     from sitl_sim.core.spec import NodeTruth
 
-    world = World(nodes=(NodeTruth(id="n1", position_m=(0.0, 0.0), dipole=(0.0, 0.0, 1.0),
-                                   req_bits=1.0),))
-    plan = _tour.TourPlan(waypoints_m=np.zeros((1, 2)), served_node=np.zeros(1, dtype=np.intp),
-                          mode=_tour.ServiceMode.LEARNING, p_target_frac=np.ones(1),
-                          rt_db=np.zeros(1), sigma_frac=np.full(1, 0.2), phi_per_db=np.ones(1))
+    world = World(
+        nodes=(NodeTruth(id="n1", position_m=(0.0, 0.0), dipole=(0.0, 0.0, 1.0), req_bits=1.0),)
+    )
+    plan = _tour.TourPlan(
+        waypoints_m=np.zeros((1, 2)),
+        served_node=np.zeros(1, dtype=np.intp),
+        mode=_tour.ServiceMode.LEARNING,
+        p_target_frac=np.ones(1),
+        rt_db=np.zeros(1),
+        sigma_frac=np.full(1, 0.2),
+        phi_per_db=np.ones(1),
+    )
     fly_lanes([world], [plan], [np.random.default_rng(0)], record=True, cap=10)
 
 

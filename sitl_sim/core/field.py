@@ -41,8 +41,17 @@ from sitl_sim.core.kinematics import dorsal_axis
 from sitl_sim.core.sampling import truncated_normal, truncated_normal_mean_score
 from sitl_sim.core.spec import World
 
-__all__ = ["EXP_CLIP", "UNIFORM_BLOCK", "FieldLanes", "FieldState", "Pose", "field_lanes", "pick",
-           "start_field", "step_field"]
+__all__ = [
+    "EXP_CLIP",
+    "UNIFORM_BLOCK",
+    "FieldLanes",
+    "FieldState",
+    "Pose",
+    "field_lanes",
+    "pick",
+    "start_field",
+    "step_field",
+]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -162,8 +171,13 @@ def _policy(plans: Sequence[object], name: str, n: int) -> FloatArray:
     return np.stack(rows)
 
 
-def field_lanes(worlds: Sequence[World], plans: Sequence[object], *, learning: Sequence[bool],
-                d_max_m: Sequence[float]) -> FieldLanes:
+def field_lanes(
+    worlds: Sequence[World],
+    plans: Sequence[object],
+    *,
+    learning: Sequence[bool],
+    d_max_m: Sequence[float],
+) -> FieldLanes:
     """Pack worlds and power policies into per-lane arrays (all worlds need the same node count).
 
     ``plans`` are objects with ``p_target_frac, rt_db, sigma_frac, phi_per_db`` of shape (n,).
@@ -188,8 +202,12 @@ def field_lanes(worlds: Sequence[World], plans: Sequence[object], *, learning: S
     if np.any(np.isnan(rt)) or not np.all(np.isfinite(phi)):
         raise ValueError("TourPlan.rt_db must not be NaN and phi_per_db must be finite")
     return FieldLanes(
-        node_x_m=pos[..., 0], node_y_m=pos[..., 1], node_z_m=np.zeros_like(pos[..., 0]),
-        dipole_x=dip[..., 0], dipole_y=dip[..., 1], dipole_z=dip[..., 2],
+        node_x_m=pos[..., 0],
+        node_y_m=pos[..., 1],
+        node_z_m=np.zeros_like(pos[..., 0]),
+        dipole_x=dip[..., 0],
+        dipole_y=dip[..., 1],
+        dipole_z=dip[..., 2],
         req_bits=np.array([[nd.req_bits for nd in w.nodes] for w in worlds], dtype=np.float64),
         path_loss_exp=_col([w.radio.path_loss_exp for w in worlds]),
         d0_m=_col([w.radio.d0_m for w in worlds]),
@@ -197,13 +215,19 @@ def field_lanes(worlds: Sequence[World], plans: Sequence[object], *, learning: S
         noise_w=_col([w.radio.noise_w for w in worlds]),
         duty=_col([w.radio.interference_duty for w in worlds]),
         bandwidth_hz=_col([w.radio.bandwidth_hz for w in worlds]),
-        source_xyz_m=src_xyz, source_p_w=src_p,
-        p_target_frac=p_target, rt_db=np.maximum(rt, -1e300), sigma_frac=sigma, phi_per_db=phi,
+        source_xyz_m=src_xyz,
+        source_p_w=src_p,
+        p_target_frac=p_target,
+        rt_db=np.maximum(rt, -1e300),
+        sigma_frac=sigma,
+        phi_per_db=phi,
         learning=np.asarray(learning, dtype=bool)[:, None],
         d_max_m=np.asarray(d_max_m, dtype=np.float64),
-        dt_s=float(dts.pop()), any_random=bool(np.any(sigma > 0.0)),
+        dt_s=float(dts.pop()),
+        any_random=bool(np.any(sigma > 0.0)),
         truncated_score=np.array([w.radio.truncated_eligibility for w in worlds], dtype=bool),
-        node_ids=np.arange(n, dtype=np.intp))
+        node_ids=np.arange(n, dtype=np.intp),
+    )
 
 
 def _draw_block(rngs: Sequence[np.random.Generator]) -> FloatArray:
@@ -216,19 +240,28 @@ def start_field(lanes: FieldLanes, rngs: Sequence[np.random.Generator]) -> Field
     if len(rngs) != shape[0]:
         raise ValueError(f"need one rng per lane: {len(rngs)} rngs for {shape[0]} lanes")
     return FieldState(
-        lanes=lanes, remaining_bits=lanes.req_bits.copy(), energy_j=np.zeros(shape),
-        elig_p_target=np.zeros(shape), elig_rt=np.zeros(shape),
-        failsafe=np.zeros(shape[0], dtype=bool), uniforms=_draw_block(rngs), rngs=tuple(rngs),
-        k=0, served_node=np.full(shape[0], -1, dtype=np.intp), power_w=np.zeros(shape[0]),
-        probe_snr=np.zeros(shape))
+        lanes=lanes,
+        remaining_bits=lanes.req_bits.copy(),
+        energy_j=np.zeros(shape),
+        elig_p_target=np.zeros(shape),
+        elig_rt=np.zeros(shape),
+        failsafe=np.zeros(shape[0], dtype=bool),
+        uniforms=_draw_block(rngs),
+        rngs=tuple(rngs),
+        k=0,
+        served_node=np.full(shape[0], -1, dtype=np.intp),
+        power_w=np.zeros(shape[0]),
+        probe_snr=np.zeros(shape),
+    )
 
 
 def _source_noise_w(lanes: FieldLanes, pose: Pose) -> FloatArray | float:
     if lanes.source_p_w.shape[1] == 0:
         return 0.0
     d = lanes.source_xyz_m - np.stack([pose.x_m, pose.y_m, pose.z_m], axis=-1)[:, None, :]
-    gain = radio.path_gain(np.sum(d * d, axis=-1), path_loss_exp=lanes.path_loss_exp,
-                           d0_m=lanes.d0_m)
+    gain = radio.path_gain(
+        np.sum(d * d, axis=-1), path_loss_exp=lanes.path_loss_exp, d0_m=lanes.d0_m
+    )
     return np.sum(lanes.source_p_w * gain, axis=-1, keepdims=True)
 
 
@@ -239,14 +272,27 @@ def _probe(lanes: FieldLanes, pose: Pose, has_data: BoolArray) -> FloatArray:
         (axis[0][:, None], axis[1][:, None], axis[2][:, None]),
         (lanes.node_x_m, lanes.node_y_m, lanes.node_z_m),
         (lanes.dipole_x, lanes.dipole_y, lanes.dipole_z),
-        path_loss_exp=lanes.path_loss_exp, d0_m=lanes.d0_m)
-    return radio.probe_snr(gain, has_data, p_max_w=lanes.p_max_w, noise_w=lanes.noise_w,
-                           interference_duty=lanes.duty,
-                           source_noise_w=_source_noise_w(lanes, pose))
+        path_loss_exp=lanes.path_loss_exp,
+        d0_m=lanes.d0_m,
+    )
+    return radio.probe_snr(
+        gain,
+        has_data,
+        p_max_w=lanes.p_max_w,
+        noise_w=lanes.noise_w,
+        interference_duty=lanes.duty,
+        source_noise_w=_source_noise_w(lanes, pose),
+    )
 
 
-def _select(lanes: FieldLanes, snr: FloatArray, has_data: BoolArray, assigned: IntArray,
-            on_circle: BoolArray, active: BoolArray | None) -> tuple[IntArray, BoolArray]:
+def _select(
+    lanes: FieldLanes,
+    snr: FloatArray,
+    has_data: BoolArray,
+    assigned: IntArray,
+    on_circle: BoolArray,
+    active: BoolArray | None,
+) -> tuple[IntArray, BoolArray]:
     """Served node index (L,) (0 where nobody) and whether anybody is served (L,)."""
     opportunistic = lanes.learning[:, 0] & ~on_circle
     if snr.shape[1] == 1:
@@ -267,9 +313,9 @@ def pick(values: npt.NDArray[np.generic], idx: IntArray) -> npt.NDArray[np.gener
     return values.ravel().take(np.arange(0, values.size, n) + idx)
 
 
-def _power_and_eligibility(lanes: FieldLanes, idx: IntArray, s_db: FloatArray,
-                           uniform: FloatArray, failsafe: BoolArray
-                           ) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _power_and_eligibility(
+    lanes: FieldLanes, idx: IntArray, s_db: FloatArray, uniform: FloatArray, failsafe: BoolArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Eq. (13) draw u [fraction of P_max] and eq. (14) terms, per lane for node ``idx``."""
     p_t = pick(lanes.p_target_frac, idx)
     phi = pick(lanes.phi_per_db, idx)
@@ -302,9 +348,15 @@ def _power_and_eligibility(lanes: FieldLanes, idx: IntArray, s_db: FloatArray,
     return (np.where(failsafe, 1.0, u) if failsafe.any() else u), e_p, e_rt
 
 
-def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
-               on_circle: BoolArray, flown_m: FloatArray,
-               active: BoolArray | None = None) -> FieldState:
+def step_field(
+    state: FieldState,
+    pose: Pose,
+    *,
+    assigned_node: IntArray,
+    on_circle: BoolArray,
+    flown_m: FloatArray,
+    active: BoolArray | None = None,
+) -> FieldState:
     """Advance the field of every lane by one Δt (module docstring for the order).
 
     Parameters
@@ -340,15 +392,28 @@ def step_field(state: FieldState, pose: Pose, *, assigned_node: IntArray,
         served_node = idx if served.all() else np.where(served, idx, -1)
     else:
         # Nobody talks (every tour's leg to c): no draw is used, nothing changes but time.
-        ex = _Exchange(remaining_bits=state.remaining_bits, energy_j=state.energy_j,
-                       elig_p_target=state.elig_p_target, elig_rt=state.elig_rt,
-                       power_w=np.zeros(len(idx)))
+        ex = _Exchange(
+            remaining_bits=state.remaining_bits,
+            energy_j=state.energy_j,
+            elig_p_target=state.elig_p_target,
+            elig_rt=state.elig_rt,
+            power_w=np.zeros(len(idx)),
+        )
         served_node = np.full(len(idx), -1, dtype=np.intp)
     return FieldState(
-        lanes=lanes, remaining_bits=ex.remaining_bits, energy_j=ex.energy_j,
-        elig_p_target=ex.elig_p_target, elig_rt=ex.elig_rt, failsafe=failsafe,
-        uniforms=uniforms, rngs=state.rngs, k=state.k + 1, served_node=served_node,
-        power_w=ex.power_w, probe_snr=snr)
+        lanes=lanes,
+        remaining_bits=ex.remaining_bits,
+        energy_j=ex.energy_j,
+        elig_p_target=ex.elig_p_target,
+        elig_rt=ex.elig_rt,
+        failsafe=failsafe,
+        uniforms=uniforms,
+        rngs=state.rngs,
+        k=state.k + 1,
+        served_node=served_node,
+        power_w=ex.power_w,
+        probe_snr=snr,
+    )
 
 
 class _Exchange(NamedTuple):
@@ -361,14 +426,19 @@ class _Exchange(NamedTuple):
     power_w: FloatArray
 
 
-def _exchange(state: FieldState, idx: IntArray, served: BoolArray, snr: FloatArray,
-              uniform: FloatArray, failsafe: BoolArray) -> _Exchange:
+def _exchange(
+    state: FieldState,
+    idx: IntArray,
+    served: BoolArray,
+    snr: FloatArray,
+    uniform: FloatArray,
+    failsafe: BoolArray,
+) -> _Exchange:
     """Steps 3-4 for the lanes that serve node ``idx`` (at least one lane does)."""
     lanes = state.lanes
     everyone = served.all()
     snr_served = pick(snr, idx)
-    u, e_p, e_rt = _power_and_eligibility(lanes, idx, radio.snr_db(snr_served), uniform,
-                                          failsafe)
+    u, e_p, e_rt = _power_and_eligibility(lanes, idx, radio.snr_db(snr_served), uniform, failsafe)
     if not everyone:
         u = np.where(served, u, 0.0)
     bits = radio.shannon_rate_bps(u * snr_served, bandwidth_hz=lanes.bandwidth_hz[:, 0])
@@ -381,11 +451,18 @@ def _exchange(state: FieldState, idx: IntArray, served: BoolArray, snr: FloatArr
     charged = (power_w * lanes.dt_s * frac)[:, None]
     if everyone and lanes.node_ids.size == 1:
         # Every (lane, node) cell exchanged data: the masks below would select them all.
-        return _Exchange(remaining_bits=left, energy_j=state.energy_j + charged,
-                         elig_p_target=state.elig_p_target + e_p[:, None],
-                         elig_rt=state.elig_rt + e_rt[:, None], power_w=power_w)
+        return _Exchange(
+            remaining_bits=left,
+            energy_j=state.energy_j + charged,
+            elig_p_target=state.elig_p_target + e_p[:, None],
+            elig_rt=state.elig_rt + e_rt[:, None],
+            power_w=power_w,
+        )
     sel = (idx[:, None] == lanes.node_ids) & served[:, None]
-    return _Exchange(remaining_bits=np.where(sel, left, state.remaining_bits),
-                     energy_j=state.energy_j + np.where(sel, charged, 0.0),
-                     elig_p_target=state.elig_p_target + np.where(sel, e_p[:, None], 0.0),
-                     elig_rt=state.elig_rt + np.where(sel, e_rt[:, None], 0.0), power_w=power_w)
+    return _Exchange(
+        remaining_bits=np.where(sel, left, state.remaining_bits),
+        energy_j=state.energy_j + np.where(sel, charged, 0.0),
+        elig_p_target=state.elig_p_target + np.where(sel, e_p[:, None], 0.0),
+        elig_rt=state.elig_rt + np.where(sel, e_rt[:, None], 0.0),
+        power_w=power_w,
+    )

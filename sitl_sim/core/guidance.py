@@ -39,22 +39,32 @@ GUARD_LEAVE_FRAC = 1.5 / _R_PAPER_M
 """Guard exit margin as a fraction of r: 1.5 m at paper scale [-]."""
 
 
-def _bearing_rad(x_m: FloatArray, y_m: FloatArray, tx_m: FloatArray, ty_m: FloatArray
-                 ) -> FloatArray:
+def _bearing_rad(
+    x_m: FloatArray, y_m: FloatArray, tx_m: FloatArray, ty_m: FloatArray
+) -> FloatArray:
     """Compass bearing (clockwise from north) from (x, y) to (tx, ty) [rad]."""
     return np.arctan2(tx_m - x_m, ty_m - y_m)
 
 
-def _steer(desired_rad: FloatArray, heading_rad: FloatArray, omega_rps: FloatArray | float,
-           dt_s: float) -> FloatArray:
+def _steer(
+    desired_rad: FloatArray, heading_rad: FloatArray, omega_rps: FloatArray | float, dt_s: float
+) -> FloatArray:
     rate = wrap_angle_rad(desired_rad - heading_rad) / dt_s
     return np.minimum(np.maximum(rate, -omega_rps), omega_rps)
 
 
-def loiter_approach_turn_rate_rps(x_m: FloatArray, y_m: FloatArray, heading_rad: FloatArray,
-                                  cx_m: FloatArray, cy_m: FloatArray, *,
-                                  radius_m: FloatArray | float, direction: FloatArray | float,
-                                  omega_rps: FloatArray | float, dt_s: float) -> FloatArray:
+def loiter_approach_turn_rate_rps(
+    x_m: FloatArray,
+    y_m: FloatArray,
+    heading_rad: FloatArray,
+    cx_m: FloatArray,
+    cy_m: FloatArray,
+    *,
+    radius_m: FloatArray | float,
+    direction: FloatArray | float,
+    omega_rps: FloatArray | float,
+    dt_s: float,
+) -> FloatArray:
     """Turn rate toward the tangent of the circle of radius r about (cx, cy).
 
     Parameters
@@ -84,14 +94,22 @@ def loiter_approach_turn_rate_rps(x_m: FloatArray, y_m: FloatArray, heading_rad:
     return _steer(desired, heading_rad, omega_rps, dt_s)
 
 
-def loiter_turn_rate_rps(direction: FloatArray | float, omega_rps: FloatArray | float
-                         ) -> FloatArray:
+def loiter_turn_rate_rps(
+    direction: FloatArray | float, omega_rps: FloatArray | float
+) -> FloatArray:
     """Turn rate on the loiter circle: ±ω in the loiter direction [rad/s]."""
     return np.asarray(direction * omega_rps, dtype=np.float64)
 
 
-def on_circle(x_m: FloatArray, y_m: FloatArray, cx_m: FloatArray, cy_m: FloatArray, *,
-              radius_m: FloatArray | float, step_m: FloatArray | float) -> BoolArray:
+def on_circle(
+    x_m: FloatArray,
+    y_m: FloatArray,
+    cx_m: FloatArray,
+    cy_m: FloatArray,
+    *,
+    radius_m: FloatArray | float,
+    step_m: FloatArray | float,
+) -> BoolArray:
     """Arrival on the loiter circle: within r + v·Δt/2 of its centre.
 
     The approach follows the tangent line, whose closest step to the circle is within half a step
@@ -100,10 +118,18 @@ def on_circle(x_m: FloatArray, y_m: FloatArray, cx_m: FloatArray, cy_m: FloatArr
     return np.hypot(cx_m - x_m, cy_m - y_m) <= radius_m + 0.5 * step_m
 
 
-def goto_turn_rate_rps(x_m: FloatArray, y_m: FloatArray, heading_rad: FloatArray,
-                       tx_m: FloatArray, ty_m: FloatArray, guard: BoolArray, *,
-                       radius_m: FloatArray | float, omega_rps: FloatArray | float,
-                       dt_s: float) -> tuple[FloatArray, BoolArray]:
+def goto_turn_rate_rps(
+    x_m: FloatArray,
+    y_m: FloatArray,
+    heading_rad: FloatArray,
+    tx_m: FloatArray,
+    ty_m: FloatArray,
+    guard: BoolArray,
+    *,
+    radius_m: FloatArray | float,
+    omega_rps: FloatArray | float,
+    dt_s: float,
+) -> tuple[FloatArray, BoolArray]:
     """Turn rate to fly to (tx, ty), with the hysteresis guard against orbiting it.
 
     Parameters
@@ -130,7 +156,10 @@ def goto_turn_rate_rps(x_m: FloatArray, y_m: FloatArray, heading_rad: FloatArray
     ox_m = x_m + side * radius_m * np.cos(heading_rad)
     oy_m = y_m - side * radius_m * np.sin(heading_rad)
     gap_m = np.hypot(tx_m - ox_m, ty_m - oy_m)
-    guard = np.where(guard, gap_m < radius_m * (1.0 + GUARD_LEAVE_FRAC),
-                     gap_m < radius_m * (1.0 + GUARD_ENTER_FRAC))
+    guard = np.where(
+        guard,
+        gap_m < radius_m * (1.0 + GUARD_LEAVE_FRAC),
+        gap_m < radius_m * (1.0 + GUARD_ENTER_FRAC),
+    )
     turn = np.minimum(np.maximum(error / dt_s, -omega_rps), omega_rps)
     return np.where(guard, 0.0, turn), guard

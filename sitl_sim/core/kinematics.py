@@ -33,8 +33,9 @@ def roll_rad(turn_rate_rps: FloatArray) -> FloatArray:
     return (0.5 * math.pi) * np.tanh(2.0 * turn_rate_rps)
 
 
-def dorsal_axis(heading_rad: FloatArray, roll: FloatArray
-                ) -> tuple[FloatArray, FloatArray, FloatArray]:
+def dorsal_axis(
+    heading_rad: FloatArray, roll: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Unit vector of the aircraft's dorsal (belly-to-back) axis in ENU, eq. (3)'s antenna axis.
 
     Parameters
@@ -54,9 +55,15 @@ def dorsal_axis(heading_rad: FloatArray, roll: FloatArray
     return s * np.cos(heading_rad), -s * np.sin(heading_rad), np.cos(roll)
 
 
-def advance(x_m: FloatArray, y_m: FloatArray, heading_rad: FloatArray,
-            turn_rate_rps: FloatArray, *, speed_mps: FloatArray | float,
-            dt_s: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+def advance(
+    x_m: FloatArray,
+    y_m: FloatArray,
+    heading_rad: FloatArray,
+    turn_rate_rps: FloatArray,
+    *,
+    speed_mps: FloatArray | float,
+    dt_s: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """One Euler step: turn first, then fly Δt along the new heading.
 
     Parameters

@@ -26,8 +26,9 @@ _DB_FLOOR_LINEAR = 1e-30
 """Linear SNR floor before taking dB: an exact dipole null reads −300 dB, not −inf [-]."""
 
 
-def path_gain(dist_sq_m2: FloatArray, *, path_loss_exp: FloatArray | float,
-              d0_m: FloatArray | float = 1.0) -> FloatArray:
+def path_gain(
+    dist_sq_m2: FloatArray, *, path_loss_exp: FloatArray | float, d0_m: FloatArray | float = 1.0
+) -> FloatArray:
     """Isotropic path gain (d0 / max(d, d0))^ε of eq. (2), from the squared distance.
 
     Parameters
@@ -48,9 +49,15 @@ def path_gain(dist_sq_m2: FloatArray, *, path_loss_exp: FloatArray | float,
     return np.power(np.maximum(dist_sq_m2, d0_sq) / d0_sq, -0.5 * path_loss_exp)
 
 
-def dipole_factor(axis_x: FloatArray, axis_y: FloatArray, axis_z: FloatArray,
-                  dx_m: FloatArray, dy_m: FloatArray, dz_m: FloatArray,
-                  dist_sq_m2: FloatArray) -> FloatArray:
+def dipole_factor(
+    axis_x: FloatArray,
+    axis_y: FloatArray,
+    axis_z: FloatArray,
+    dx_m: FloatArray,
+    dy_m: FloatArray,
+    dz_m: FloatArray,
+    dist_sq_m2: FloatArray,
+) -> FloatArray:
     """sin²ξ of eq. (3): ξ the angle between a unit dipole axis and the direction (dx, dy, dz).
 
     sin²ξ = 1 − (axis·d)² / |d|²; the sign of d does not matter.
@@ -59,11 +66,15 @@ def dipole_factor(axis_x: FloatArray, axis_y: FloatArray, axis_z: FloatArray,
     return 1.0 - np.square(dot) / np.maximum(dist_sq_m2, 1e-300)
 
 
-def link_gain(aircraft_xyz_m: tuple[FloatArray, FloatArray, FloatArray],
-              aircraft_axis: tuple[FloatArray, FloatArray, FloatArray],
-              node_xyz_m: tuple[FloatArray, FloatArray, FloatArray],
-              node_axis: tuple[FloatArray, FloatArray, FloatArray], *,
-              path_loss_exp: FloatArray | float, d0_m: FloatArray | float = 1.0) -> FloatArray:
+def link_gain(
+    aircraft_xyz_m: tuple[FloatArray, FloatArray, FloatArray],
+    aircraft_axis: tuple[FloatArray, FloatArray, FloatArray],
+    node_xyz_m: tuple[FloatArray, FloatArray, FloatArray],
+    node_axis: tuple[FloatArray, FloatArray, FloatArray],
+    *,
+    path_loss_exp: FloatArray | float,
+    d0_m: FloatArray | float = 1.0,
+) -> FloatArray:
     """P'(a, b) / P0 of eqs. (2)-(3): both dipole factors times the path gain.
 
     Parameters
@@ -89,9 +100,15 @@ def link_gain(aircraft_xyz_m: tuple[FloatArray, FloatArray, FloatArray],
     return g_air * g_node * path_gain(dsq, path_loss_exp=path_loss_exp, d0_m=d0_m)
 
 
-def probe_snr(gain: FloatArray, has_data: BoolArray, *, p_max_w: FloatArray | float,
-              noise_w: FloatArray | float, interference_duty: FloatArray | float,
-              source_noise_w: FloatArray | float = 0.0) -> FloatArray:
+def probe_snr(
+    gain: FloatArray,
+    has_data: BoolArray,
+    *,
+    p_max_w: FloatArray | float,
+    noise_w: FloatArray | float,
+    interference_duty: FloatArray | float,
+    source_noise_w: FloatArray | float = 0.0,
+) -> FloatArray:
     """Linear SNR of every node's probe at P_max, eq. (1).
 
     Parameters

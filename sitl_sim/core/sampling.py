@@ -21,9 +21,23 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["ACKLAM_A", "ACKLAM_B", "ACKLAM_C", "ACKLAM_D", "ERFCX_COEF_T", "ERFCX_PIECES",
-           "ERFCX_WIDTH", "ERFCX_X_MAX", "PPF_P_LOW", "erf", "erfc", "norm_cdf", "norm_ppf",
-           "truncated_normal", "truncated_normal_mean_score"]
+__all__ = [
+    "ACKLAM_A",
+    "ACKLAM_B",
+    "ACKLAM_C",
+    "ACKLAM_D",
+    "ERFCX_COEF_T",
+    "ERFCX_PIECES",
+    "ERFCX_WIDTH",
+    "ERFCX_X_MAX",
+    "PPF_P_LOW",
+    "erf",
+    "erfc",
+    "norm_cdf",
+    "norm_ppf",
+    "truncated_normal",
+    "truncated_normal_mean_score",
+]
 # The tables and coefficients are public: the compiled kernel (compiled.py) evaluates the same.
 
 FloatArray = npt.NDArray[np.float64]
@@ -53,14 +67,35 @@ ERFCX_COEF_T = np.ascontiguousarray(_ERFCX_COEF.T)
 """(degree+1, pieces): one row per power, so a gather gives each power's coefficients in a row."""
 
 # Acklam's inverse-normal coefficients (central region a/b, tails c/d).
-ACKLAM_A = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02,
-      1.383577518672690e02, -3.066479806614716e01, 2.506628277459239e00)
-ACKLAM_B = (-5.447609879822406e01, 1.615858368580409e02, -1.556989798598866e02,
-      6.680131188771972e01, -1.328068155288572e01)
-ACKLAM_C = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e00,
-      -2.549732539343734e00, 4.374664141464968e00, 2.938163982698783e00)
-ACKLAM_D = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e00,
-      3.754408661907416e00)
+ACKLAM_A = (
+    -3.969683028665376e01,
+    2.209460984245205e02,
+    -2.759285104469687e02,
+    1.383577518672690e02,
+    -3.066479806614716e01,
+    2.506628277459239e00,
+)
+ACKLAM_B = (
+    -5.447609879822406e01,
+    1.615858368580409e02,
+    -1.556989798598866e02,
+    6.680131188771972e01,
+    -1.328068155288572e01,
+)
+ACKLAM_C = (
+    -7.784894002430293e-03,
+    -3.223964580411365e-01,
+    -2.400758277161838e00,
+    -2.549732539343734e00,
+    4.374664141464968e00,
+    2.938163982698783e00,
+)
+ACKLAM_D = (
+    7.784695709041462e-03,
+    3.224671290700398e-01,
+    2.445134137142996e00,
+    3.754408661907416e00,
+)
 PPF_P_LOW = 0.02425
 
 
@@ -162,8 +197,9 @@ def norm_ppf(p: npt.ArrayLike) -> FloatArray:
     return np.where(p >= 1.0, np.inf, x)
 
 
-def truncated_normal_mean_score(mean: FloatArray, sigma: FloatArray, low: float, high: float,
-                                x: FloatArray) -> FloatArray:
+def truncated_normal_mean_score(
+    mean: FloatArray, sigma: FloatArray, low: float, high: float, x: FloatArray
+) -> FloatArray:
     """∂/∂mean of log p(x) for N(mean, sigma) truncated to [low, high]: the exact score.
 
     log p = −(x − mean)²/(2σ²) − log σ√(2π) − log Z, Z = Φ(β) − Φ(α), α = (low − mean)/σ,
@@ -177,8 +213,9 @@ def truncated_normal_mean_score(mean: FloatArray, sigma: FloatArray, low: float,
     return (x - mean) / np.square(sigma) - (pdf_lo - pdf_hi) / (sigma * z)
 
 
-def _bounds_cdf(mean: FloatArray, sigma: FloatArray, low: float, high: float
-                ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+def _bounds_cdf(
+    mean: FloatArray, sigma: FloatArray, low: float, high: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """α, β (the standardised bounds) and Φ(α), Φ(β), with one CDF call for both bounds: the
     per-call overhead dominates at lane counts ~1e3."""
     n = mean.shape[0]
@@ -187,8 +224,9 @@ def _bounds_cdf(mean: FloatArray, sigma: FloatArray, low: float, high: float
     return ab[:n], ab[n:], cdf[:n], cdf[n:]
 
 
-def truncated_normal(mean: FloatArray, sigma: FloatArray, low: float, high: float,
-                     uniform: FloatArray) -> FloatArray:
+def truncated_normal(
+    mean: FloatArray, sigma: FloatArray, low: float, high: float, uniform: FloatArray
+) -> FloatArray:
     """Draw N(mean, sigma) truncated to [low, high] by the inverse CDF of a uniform draw.
 
     Parameters

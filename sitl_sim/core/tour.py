@@ -40,8 +40,15 @@ import numpy.typing as npt
 from sitl_sim.core import field, guidance, kinematics
 from sitl_sim.core.spec import World
 
-__all__ = ["ServiceMode", "TourLanes", "TourPlan", "TourState", "start_tours", "step_tours",
-           "tour_lanes"]
+__all__ = [
+    "ServiceMode",
+    "TourLanes",
+    "TourPlan",
+    "TourState",
+    "start_tours",
+    "step_tours",
+    "tour_lanes",
+]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
@@ -183,12 +190,20 @@ def tour_lanes(worlds: Sequence[World], plans: Sequence[TourPlan]) -> TourLanes:
         wp[i, : len(pts)] = pts
         wp_node[i, : len(nodes)] = nodes
     ac = [w.aircraft for w in worlds]
-    f = field.field_lanes(worlds, plans, learning=[p.mode == ServiceMode.LEARNING for p in plans],
-                          d_max_m=[p.d_max_m for p in plans])
+    f = field.field_lanes(
+        worlds,
+        plans,
+        learning=[p.mode == ServiceMode.LEARNING for p in plans],
+        d_max_m=[p.d_max_m for p in plans],
+    )
     return TourLanes(
-        field=f, wp_x_m=wp[..., 0], wp_y_m=wp[..., 1], wp_node=wp_node,
+        field=f,
+        wp_x_m=wp[..., 0],
+        wp_y_m=wp[..., 1],
+        wp_node=wp_node,
         n_legs=np.array([len(p.served_node) for p in plans], dtype=np.intp),
-        end_x_m=end[:, 0], end_y_m=end[:, 1],
+        end_x_m=end[:, 0],
+        end_y_m=end[:, 1],
         speed_mps=np.array([a.speed_mps for a in ac]),
         omega_rps=np.array([a.max_turn_rate_rps for a in ac]),
         radius_m=np.array([a.turn_radius_m for a in ac]),
@@ -196,7 +211,9 @@ def tour_lanes(worlds: Sequence[World], plans: Sequence[TourPlan]) -> TourLanes:
         acceptance_m=np.array([a.acceptance_radius_m for a in ac]),
         arrival_m=np.array([a.turn_radius_m + 0.5 * (a.speed_mps * f.dt_s) for a in ac]),
         altitude_m=np.array([a.altitude_m for a in ac]),
-        d_hardmax_m=np.array([p.d_hardmax_m for p in plans], dtype=np.float64), dt_s=f.dt_s)
+        d_hardmax_m=np.array([p.d_hardmax_m for p in plans], dtype=np.float64),
+        dt_s=f.dt_s,
+    )
 
 
 def _targets(lanes: TourLanes, leg: IntArray) -> tuple[FloatArray, FloatArray, IntArray]:
@@ -209,8 +226,9 @@ def _targets(lanes: TourLanes, leg: IntArray) -> tuple[FloatArray, FloatArray, I
     return tx, ty, node
 
 
-def start_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
-                rngs: Sequence[np.random.Generator]) -> TourState:
+def start_tours(
+    worlds: Sequence[World], plans: Sequence[TourPlan], rngs: Sequence[np.random.Generator]
+) -> TourState:
     """Pack L (world, plan, rng) lanes into the state at a, before the first step.
 
     Parameters
@@ -233,13 +251,28 @@ def start_tours(worlds: Sequence[World], plans: Sequence[TourPlan],
     heading = np.arctan2(tx - start[:, 0], ty - start[:, 1])
     false = np.zeros(n_lanes, dtype=bool)
     return TourState(
-        lanes=lanes, field=field.start_field(lanes.field, rngs),
-        lane_index=np.arange(n_lanes, dtype=np.intp), x_m=start[:, 0], y_m=start[:, 1],
+        lanes=lanes,
+        field=field.start_field(lanes.field, rngs),
+        lane_index=np.arange(n_lanes, dtype=np.intp),
+        x_m=start[:, 0],
+        y_m=start[:, 1],
         heading_rad=heading,
-        roll_rad=np.zeros(n_lanes), turn_rate_rps=np.zeros(n_lanes), flown_m=np.zeros(n_lanes),
-        leg=leg, on_circle=false, guard=false, target_x_m=tx, target_y_m=ty, assigned_node=node,
-        field_assigned_node=node, field_on_circle=false, done=false,
-        reached_end=false, aborted=false, steps=np.zeros(n_lanes, dtype=np.intp))
+        roll_rad=np.zeros(n_lanes),
+        turn_rate_rps=np.zeros(n_lanes),
+        flown_m=np.zeros(n_lanes),
+        leg=leg,
+        on_circle=false,
+        guard=false,
+        target_x_m=tx,
+        target_y_m=ty,
+        assigned_node=node,
+        field_assigned_node=node,
+        field_on_circle=false,
+        done=false,
+        reached_end=false,
+        aborted=false,
+        steps=np.zeros(n_lanes, dtype=np.intp),
+    )
 
 
 def _command(state: TourState) -> tuple[FloatArray, BoolArray]:
@@ -251,37 +284,50 @@ def _command(state: TourState) -> tuple[FloatArray, BoolArray]:
     any_final = final.any()
     if any_final and final.all():
         # Everybody is on the leg to c (one lane: the end of every tour): goto only.
-        return guidance.goto_turn_rate_rps(x, y, h, tx, ty, state.guard, radius_m=ln.radius_m,
-                                           omega_rps=ln.omega_rps, dt_s=ln.dt_s)
+        return guidance.goto_turn_rate_rps(
+            x, y, h, tx, ty, state.guard, radius_m=ln.radius_m, omega_rps=ln.omega_rps, dt_s=ln.dt_s
+        )
     loiter = ln.direction * ln.omega_rps
     if state.on_circle.all():
         # Every lane circles its waypoint: the approach rule would be thrown away.
         turn = loiter
     else:
         approach = guidance.loiter_approach_turn_rate_rps(
-            x, y, h, tx, ty, radius_m=ln.radius_m, direction=ln.direction,
-            omega_rps=ln.omega_rps, dt_s=ln.dt_s)
+            x,
+            y,
+            h,
+            tx,
+            ty,
+            radius_m=ln.radius_m,
+            direction=ln.direction,
+            omega_rps=ln.omega_rps,
+            dt_s=ln.dt_s,
+        )
         turn = np.where(state.on_circle, loiter, approach) if state.on_circle.any() else approach
     if not any_final:
         return turn, state.guard
-    goto, guard = guidance.goto_turn_rate_rps(x, y, h, tx, ty, state.guard, radius_m=ln.radius_m,
-                                              omega_rps=ln.omega_rps, dt_s=ln.dt_s)
+    goto, guard = guidance.goto_turn_rate_rps(
+        x, y, h, tx, ty, state.guard, radius_m=ln.radius_m, omega_rps=ln.omega_rps, dt_s=ln.dt_s
+    )
     return np.where(final, goto, turn), final & guard
 
 
-def _fly(state: TourState, turn: FloatArray, live: BoolArray | None
-         ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+def _fly(
+    state: TourState, turn: FloatArray, live: BoolArray | None
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """Step 2 (x, y, heading, turn, speed); ``live`` None = every lane flies (no masking)."""
     ln = state.lanes
     if live is None:
-        x, y, h = kinematics.advance(state.x_m, state.y_m, state.heading_rad, turn,
-                                     speed_mps=ln.speed_mps, dt_s=ln.dt_s)
+        x, y, h = kinematics.advance(
+            state.x_m, state.y_m, state.heading_rad, turn, speed_mps=ln.speed_mps, dt_s=ln.dt_s
+        )
         return x, y, h, turn, ln.speed_mps
     turn = np.where(live, turn, state.turn_rate_rps)
     # Finished lanes fly at speed 0, so they stay exactly where they are.
     speed = np.where(live, ln.speed_mps, 0.0)
-    x, y, h = kinematics.advance(state.x_m, state.y_m, state.heading_rad, turn * live,
-                                 speed_mps=speed, dt_s=ln.dt_s)
+    x, y, h = kinematics.advance(
+        state.x_m, state.y_m, state.heading_rad, turn * live, speed_mps=speed, dt_s=ln.dt_s
+    )
     return x, y, np.where(live, h, state.heading_rad), turn, speed
 
 
@@ -301,8 +347,11 @@ def step_tours(state: TourState) -> TourState:
     tx, ty = state.target_x_m, state.target_y_m
     aborted = state.aborted
     over = flown > ln.d_hardmax_m
-    abort = (over & ~state.aborted if live is None else live & ~state.aborted & over
-             ) if over.any() else None
+    abort = (
+        (over & ~state.aborted if live is None else live & ~state.aborted & over)
+        if over.any()
+        else None
+    )
     if abort is not None and abort.any():
         aborted = aborted | abort
         leg = np.where(abort, ln.n_legs, leg)
@@ -317,8 +366,9 @@ def step_tours(state: TourState) -> TourState:
     reached = ~looping & near_end if live is None else live & ~looping & near_end
     pose = field.Pose(x_m=x, y_m=y, z_m=ln.altitude_m, heading_rad=h, roll_rad=roll)
     field_on_circle = on_circle & looping
-    fs = field.step_field(state.field, pose, assigned_node=node, on_circle=field_on_circle,
-                          flown_m=flown, active=live)
+    fs = field.step_field(
+        state.field, pose, assigned_node=node, on_circle=field_on_circle, flown_m=flown, active=live
+    )
     field_node = node
     release = field_on_circle & (field.pick(fs.remaining_bits, np.maximum(node, 0)) <= 0.0)
     if live is not None:
@@ -330,9 +380,25 @@ def step_tours(state: TourState) -> TourState:
         tx, ty, node = _targets(ln, leg)
     # Built directly rather than by dataclasses.replace: that costs as much as the kinematics.
     return TourState(
-        lanes=ln, field=fs, lane_index=state.lane_index, x_m=x, y_m=y, heading_rad=h,
-        roll_rad=roll, turn_rate_rps=turn, flown_m=flown, leg=leg, on_circle=on_circle,
-        guard=guard, target_x_m=tx, target_y_m=ty, assigned_node=node,
-        field_assigned_node=field_node, field_on_circle=field_on_circle,
-        done=state.done | reached, reached_end=state.reached_end | reached, aborted=aborted,
-        steps=state.steps + (1 if live is None else live))
+        lanes=ln,
+        field=fs,
+        lane_index=state.lane_index,
+        x_m=x,
+        y_m=y,
+        heading_rad=h,
+        roll_rad=roll,
+        turn_rate_rps=turn,
+        flown_m=flown,
+        leg=leg,
+        on_circle=on_circle,
+        guard=guard,
+        target_x_m=tx,
+        target_y_m=ty,
+        assigned_node=node,
+        field_assigned_node=field_node,
+        field_on_circle=field_on_circle,
+        done=state.done | reached,
+        reached_end=state.reached_end | reached,
+        aborted=aborted,
+        steps=state.steps + (1 if live is None else live),
+    )

@@ -31,8 +31,16 @@ __all__ = ["MODES", "Autopilot", "Boot", "TourRun"]
 MODES = {"MANUAL": 0, "AUTO": 10, "RTL": 11, "LOITER": 12, "GUIDED": 15}
 AUTO, RTL, LOITER, GUIDED = 10, 11, 12, 15
 _ACCEPTED, _DENIED, _UNSUPPORTED, _FAILED = 0, 2, 3, 4
-_MISSION_MSG = {"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
-                "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_CLEAR_ALL", "MISSION_ACK"}
+_MISSION_MSG = {
+    "MISSION_COUNT",
+    "MISSION_ITEM_INT",
+    "MISSION_ITEM",
+    "MISSION_REQUEST_LIST",
+    "MISSION_REQUEST_INT",
+    "MISSION_REQUEST",
+    "MISSION_CLEAR_ALL",
+    "MISSION_ACK",
+}
 
 
 class TourRun(Protocol):
@@ -94,9 +102,17 @@ class Autopilot:
         Pre-arm delay, refused COUNT after boot, start on the ground (all off by default).
     """
 
-    def __init__(self, spec: AircraftSpec, origin: Origin, *, start_m: tuple[float, float],
-                 clock: Callable[[], float], tour_factory: TourFactory | None = None,
-                 personality: Personality = ARDUPLANE, boot: Boot | None = None) -> None:
+    def __init__(
+        self,
+        spec: AircraftSpec,
+        origin: Origin,
+        *,
+        start_m: tuple[float, float],
+        clock: Callable[[], float],
+        tour_factory: TourFactory | None = None,
+        personality: Personality = ARDUPLANE,
+        boot: Boot | None = None,
+    ) -> None:
         self.spec = spec
         self.origin = origin
         self.personality = personality
@@ -104,17 +120,19 @@ class Autopilot:
         self._clock = clock
         self._ready_s = clock() + self.boot.prearm_delay_s
         self._off = personality.seq_offset
-        self.mission = MissionServer(home=self._home_item, clock=clock,
-                                     home_item=personality.home_item,
-                                     legacy_request=personality.legacy_upload_request,
-                                     arduplane_storage=personality.whole_metre_radii,
-                                     busy_until_s=clock() + self.boot.count_refused_s)
+        self.mission = MissionServer(
+            home=self._home_item,
+            clock=clock,
+            home_item=personality.home_item,
+            legacy_request=personality.legacy_upload_request,
+            arduplane_storage=personality.whole_metre_radii,
+            busy_until_s=clock() + self.boot.count_refused_s,
+        )
         self.mode = LOITER
         self.armed = False
         self.airborne = not self.boot.on_ground
         """False until a NAV_TAKEOFF is flown when the autopilot booted on the ground."""
-        self.pose = Pose(x_m=start_m[0], y_m=start_m[1], heading_rad=0.0,
-                         speed_mps=spec.speed_mps)
+        self.pose = Pose(x_m=start_m[0], y_m=start_m[1], heading_rad=0.0, speed_mps=spec.speed_mps)
         self.time_s = 0.0
         """Simulated time since start [s]."""
         self._tour_factory = tour_factory
@@ -172,8 +190,15 @@ class Autopilot:
         return self._tour is not None
 
     def _home_item(self) -> MissionItem:
-        return MissionItem(seq=0, frame=0, command=CMD.NAV_WAYPOINT, current=0,
-                           x=self.origin.lat_e7, y=self.origin.lon_e7, z=self.origin.alt_m)
+        return MissionItem(
+            seq=0,
+            frame=0,
+            command=CMD.NAV_WAYPOINT,
+            current=0,
+            x=self.origin.lat_e7,
+            y=self.origin.lon_e7,
+            z=self.origin.alt_m,
+        )
 
     # ---------------------------------------------------------------- input
     def on_message(self, msg: object, src: Source) -> list[Outgoing]:
@@ -209,8 +234,9 @@ class Autopilot:
         complete = self._exec.finished and self._tour is None
         out = self._end_tour(aborted=True)
         items = self.mission.items
-        self._exec = Executor(items, self.origin, self.spec,
-                              start_seq=len(items) if complete else 1)
+        self._exec = Executor(
+            items, self.origin, self.spec, start_seq=len(items) if complete else 1
+        )
         return out + [self.mission_current()]
 
     def _on_command(self, msg: object, src: Source, kind: str) -> list[Outgoing]:
@@ -218,9 +244,15 @@ class Autopilot:
         p = [float(getattr(msg, f"param{i}")) for i in range(1, 5)]
         handler = _COMMANDS.get(cmd)
         result, out = (_UNSUPPORTED, []) if handler is None else handler(self, p, msg)
-        ack = Outgoing(name="command_ack", fields={"command": cmd, "result": result,
-                                                   "target_system": src[0],
-                                                   "target_component": src[1]})
+        ack = Outgoing(
+            name="command_ack",
+            fields={
+                "command": cmd,
+                "result": result,
+                "target_system": src[0],
+                "target_component": src[1],
+            },
+        )
         return [ack, *out]
 
     # ---------------------------------------------------------------- commands
@@ -300,8 +332,11 @@ class Autopilot:
         interval_ms = max(int(p[1] // 1000), 1) if p[1] > 0 else 0
         if loop_hz and interval_ms and interval_ms * 800 < 1e6 / loop_hz:
             # ArduPilot's cap_message_interval: faster than 1.25 loop periods is refused.
-            return _DENIED, [statustext(f"Requested rate for message ID {int(p[0])} too fast. "
-                                        "Increase SCHED_LOOP_RATE")]
+            return _DENIED, [
+                statustext(
+                    f"Requested rate for message ID {int(p[0])} too fast. Increase SCHED_LOOP_RATE"
+                )
+            ]
         self.intervals_us[int(p[0])] = p[1]
         return _ACCEPTED, []
 
@@ -339,8 +374,9 @@ class Autopilot:
         start_m = self._exec.position_m(items[1], self.pose)
         nxt_m = self._exec.position_m(items[2], self.pose) if len(items) > 2 else start_m
         heading = math.atan2(nxt_m[0] - start_m[0], nxt_m[1] - start_m[1])
-        self.pose = Pose(x_m=start_m[0], y_m=start_m[1], heading_rad=heading,
-                         speed_mps=self.spec.speed_mps)
+        self.pose = Pose(
+            x_m=start_m[0], y_m=start_m[1], heading_rad=heading, speed_mps=self.spec.speed_mps
+        )
         self._exec.set_current(2 if items[1].command == CMD.NAV_WAYPOINT else 1)
         self._start_events = [1] if items[1].command == CMD.NAV_WAYPOINT else []
 
@@ -355,8 +391,12 @@ class Autopilot:
             return []
         self.time_s += self.spec.dt_s
         if not self.airborne:
-            flying_takeoff = (self.mode == AUTO and self._tour is None and not self._exec.finished
-                              and self.mission.items[self._exec.seq].command == CMD.NAV_TAKEOFF)
+            flying_takeoff = (
+                self.mode == AUTO
+                and self._tour is None
+                and not self._exec.finished
+                and self.mission.items[self._exec.seq].command == CMD.NAV_TAKEOFF
+            )
             if not flying_takeoff:
                 return self._pose_messages()  # sits on the ground
             self.airborne = True
@@ -380,12 +420,18 @@ class Autopilot:
             reached += self._fly_mode()
             if self.mode == AUTO and self._exec.finished and not was_finished:
                 ended = self._mission_end()
-        events = [Outgoing(name="mission_item_reached", fields={"seq": s - self._off})
-                  for s in reached]
+        events = [
+            Outgoing(name="mission_item_reached", fields={"seq": s - self._off}) for s in reached
+        ]
         # The pose comes last: a field companion treats GLOBAL_POSITION_INT as "end of step";
         # only the mode change at the mission's end (RTL) follows it.
-        return (events + ([self.mission_current()] if reached else []) + out
-                + self._pose_messages() + ended)
+        return (
+            events
+            + ([self.mission_current()] if reached else [])
+            + out
+            + self._pose_messages()
+            + ended
+        )
 
     def _mission_end(self) -> list[Outgoing]:
         """After the last item: ArduPlane switches itself to RTL (and circles home)."""
@@ -399,8 +445,12 @@ class Autopilot:
         out = self._end_tour(aborted=True)
         self._exec.set_current(len(self.mission.items))
         self.flight_steps = 0
-        return [*out, statustext(f"flight aborted: step cap {self.max_steps} reached"),
-                self.mission_current(), *self._pose_messages()]
+        return [
+            *out,
+            statustext(f"flight aborted: step cap {self.max_steps} reached"),
+            self.mission_current(),
+            *self._pose_messages(),
+        ]
 
     def _fly_mode(self) -> list[int]:
         home_m = (0.0, 0.0)
@@ -410,41 +460,64 @@ class Autopilot:
             return events.reached
         if self.mode == RTL:
             far = math.hypot(self.pose.x_m, self.pose.y_m) > 2.0 * r_m
-            self.pose = (goto_step(self.pose, home_m, self.spec, acceptance_m=r_m)[0] if far
-                         else circle_step(self.pose, home_m, r_m, clockwise=cw, spec=self.spec))
+            self.pose = (
+                goto_step(self.pose, home_m, self.spec, acceptance_m=r_m)[0]
+                if far
+                else circle_step(self.pose, home_m, r_m, clockwise=cw, spec=self.spec)
+            )
         elif self.mode in (LOITER, GUIDED):
-            self.pose = circle_step(self.pose, self._loiter_centre_m, r_m, clockwise=cw,
-                                    spec=self.spec)
+            self.pose = circle_step(
+                self.pose, self._loiter_centre_m, r_m, clockwise=cw, spec=self.spec
+            )
         else:
-            ahead_m = (self.pose.x_m + 1e3 * math.sin(self.pose.heading_rad),
-                       self.pose.y_m + 1e3 * math.cos(self.pose.heading_rad))
+            ahead_m = (
+                self.pose.x_m + 1e3 * math.sin(self.pose.heading_rad),
+                self.pose.y_m + 1e3 * math.cos(self.pose.heading_rad),
+            )
             self.pose = goto_step(self.pose, ahead_m, self.spec, acceptance_m=0.0)[0]
         return []
 
     def release_loiter(self) -> list[Outgoing]:
         """The field's data for the current NAV_LOITER_UNLIM are in: go on (executor flights)."""
-        if (self._exec.finished
-                or self.mission.items[self._exec.seq].command != CMD.NAV_LOITER_UNLIM):
+        if (
+            self._exec.finished
+            or self.mission.items[self._exec.seq].command != CMD.NAV_LOITER_UNLIM
+        ):
             return []
         seq = self._exec.release()
-        return [Outgoing(name="mission_item_reached", fields={"seq": seq - self._off}),
-                self.mission_current()]
+        return [
+            Outgoing(name="mission_item_reached", fields={"seq": seq - self._off}),
+            self.mission_current(),
+        ]
 
     # ---------------------------------------------------------------- telemetry
     def mission_current(self) -> Outgoing:
         """MISSION_CURRENT now (total excludes home, as ArduPilot; PX4 has none to exclude)."""
         total = len(self.mission.items) - 1
-        return Outgoing(name="mission_current", fields={
-            "seq": max(self.current_seq - self._off, 0), "total": total if total > 0 else 65535,
-            "mission_state": self.mission_state, "mission_mode": 1 if self.mode == AUTO else 2})
+        return Outgoing(
+            name="mission_current",
+            fields={
+                "seq": max(self.current_seq - self._off, 0),
+                "total": total if total > 0 else 65535,
+                "mission_state": self.mission_state,
+                "mission_mode": 1 if self.mode == AUTO else 2,
+            },
+        )
 
     def heartbeat(self) -> Outgoing:
         """HEARTBEAT: fixed wing, ArduPilot (or PX4), custom mode, armed flag, status."""
         base = 1 | (128 if self.armed else 0) | (0 if self.mode == 0 else 4 | 8 | 16)
-        return Outgoing(name="heartbeat", fields={
-            "type": 1, "autopilot": self.personality.mav_autopilot, "base_mode": base,
-            "custom_mode": self.personality.custom_mode(self.mode),
-            "system_status": 4 if self.armed else 3, "mavlink_version": 3})
+        return Outgoing(
+            name="heartbeat",
+            fields={
+                "type": 1,
+                "autopilot": self.personality.mav_autopilot,
+                "base_mode": base,
+                "custom_mode": self.personality.custom_mode(self.mode),
+                "system_status": 4 if self.armed else 3,
+                "mavlink_version": 3,
+            },
+        )
 
     @property
     def relative_alt_m(self) -> float:

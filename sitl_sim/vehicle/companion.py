@@ -119,11 +119,23 @@ class Release:
     def _command(self) -> Outgoing:
         self._sent += 1
         self._last_s = self._clock()
-        return Outgoing(name="command_long", component=RADIO_COMPONENT, fields={
-            "target_system": AUTOPILOT[0], "target_component": AUTOPILOT[1],
-            "command": _SET_CURRENT, "confirmation": self._sent - 1,
-            "param1": float(self.target_seq - self.seq_offset), "param2": 0.0, "param3": 0.0,
-            "param4": 0.0, "param5": 0.0, "param6": 0.0, "param7": 0.0})
+        return Outgoing(
+            name="command_long",
+            component=RADIO_COMPONENT,
+            fields={
+                "target_system": AUTOPILOT[0],
+                "target_component": AUTOPILOT[1],
+                "command": _SET_CURRENT,
+                "confirmation": self._sent - 1,
+                "param1": float(self.target_seq - self.seq_offset),
+                "param2": 0.0,
+                "param3": 0.0,
+                "param4": 0.0,
+                "param5": 0.0,
+                "param6": 0.0,
+                "param7": 0.0,
+            },
+        )
 
     def seen_current(self, seq: int) -> None:
         """MISSION_CURRENT (internal seq) reached the target: done even if the ACK was lost."""
@@ -182,8 +194,15 @@ class FieldCompanion:
         Monotonic wall time [s] (heartbeats, retries, report re-sends).
     """
 
-    def __init__(self, world: World, origin: Origin, *, seed: int,
-                 clock: Callable[[], float], max_steps: int = DEFAULT_MAX_STEPS) -> None:
+    def __init__(
+        self,
+        world: World,
+        origin: Origin,
+        *,
+        seed: int,
+        clock: Callable[[], float],
+        max_steps: int = DEFAULT_MAX_STEPS,
+    ) -> None:
         self.world = world
         self.origin = origin
         self.seed = seed
@@ -235,18 +254,38 @@ class FieldCompanion:
 
     def connect(self) -> Sends:
         """First contact: announce ourselves, ask for the pose streams, learn the mission."""
-        return Sends(autopilot=[component_heartbeat(RADIO_COMPONENT), *self._stream_requests(),
-                                *self.download.start()])
+        return Sends(
+            autopilot=[
+                component_heartbeat(RADIO_COMPONENT),
+                *self._stream_requests(),
+                *self.download.start(),
+            ]
+        )
 
     def _stream_requests(self) -> list[Outgoing]:
         """SET_MESSAGE_INTERVAL for the pose streams, until the autopilot has accepted them."""
         if self._rates_acked >= len(STREAMS_US):
             return []
-        return [Outgoing(name="command_long", component=RADIO_COMPONENT, fields={
-            "target_system": AUTOPILOT[0], "target_component": AUTOPILOT[1],
-            "command": _SET_INTERVAL, "confirmation": 0, "param1": float(msg_id),
-            "param2": interval_us, "param3": 0.0, "param4": 0.0, "param5": 0.0, "param6": 0.0,
-            "param7": 0.0}) for msg_id, interval_us in STREAMS_US.items()]
+        return [
+            Outgoing(
+                name="command_long",
+                component=RADIO_COMPONENT,
+                fields={
+                    "target_system": AUTOPILOT[0],
+                    "target_component": AUTOPILOT[1],
+                    "command": _SET_INTERVAL,
+                    "confirmation": 0,
+                    "param1": float(msg_id),
+                    "param2": interval_us,
+                    "param3": 0.0,
+                    "param4": 0.0,
+                    "param5": 0.0,
+                    "param6": 0.0,
+                    "param7": 0.0,
+                },
+            )
+            for msg_id, interval_us in STREAMS_US.items()
+        ]
 
     # ---------------------------------------------------------------- autopilot face
     def on_autopilot(self, msg: object) -> Sends:
@@ -326,12 +365,19 @@ class FieldCompanion:
     def _on_position(self, msg: object) -> Sends:
         t_ms = int(msg.time_boot_ms)  # type: ignore[attr-defined]
         x_m, y_m = self.origin.from_e7(int(msg.lat), int(msg.lon))  # type: ignore[attr-defined]
-        sample = PoseSample(time_s=t_ms * 1e-3, x_m=x_m, y_m=y_m,
-                            z_m=int(msg.relative_alt) * 1e-3,  # type: ignore[attr-defined]
-                            heading_rad=self._attitude[0], roll_rad=self._attitude[1])
+        sample = PoseSample(
+            time_s=t_ms * 1e-3,
+            x_m=x_m,
+            y_m=y_m,
+            z_m=int(msg.relative_alt) * 1e-3,  # type: ignore[attr-defined]
+            heading_rad=self._attitude[0],
+            roll_rad=self._attitude[1],
+        )
         last = self._last
-        if last is not None and (sample.time_s < last.time_s or (
-                sample.time_s == last.time_s and (sample.x_m, sample.y_m) == (last.x_m, last.y_m))):
+        if last is not None and (
+            sample.time_s < last.time_s
+            or (sample.time_s == last.time_s and (sample.x_m, sample.y_m) == (last.x_m, last.y_m))
+        ):
             return Sends()  # a periodic repeat of a pose already seen
         self._last = sample
         if last is not None and sample.time_s == last.time_s:
@@ -366,29 +412,41 @@ class FieldCompanion:
 
     def _begin(self, start: _Start) -> Sends:
         items = self._internal_items(self.download.items or ())
-        if start.anchor is None or not is_tour_mission(items) or len(items) - 3 > len(
-                self.radio.nodes):
+        if (
+            start.anchor is None
+            or not is_tour_mission(items)
+            or len(items) - 3 > len(self.radio.nodes)
+        ):
             return Sends(gcs=[_warn("field: not a ferry tour mission; no field tour")])
         world, plan = tour_inputs(self.world, self.origin, items, self.radio)
         r_m = world.aircraft.turn_radius_m
-        loiters = {2 + k: Loiter(centre_m=(float(wp[0]), float(wp[1])),
-                                 radius_m=max(abs(float(items[2 + k].param3)), r_m),
-                                 node=int(plan.served_node[k]))
-                   for k, wp in enumerate(plan.waypoints_m)}
+        loiters = {
+            2 + k: Loiter(
+                centre_m=(float(wp[0]), float(wp[1])),
+                radius_m=max(abs(float(items[2 + k].param3)), r_m),
+                node=int(plan.served_node[k]),
+            )
+            for k, wp in enumerate(plan.waypoints_m)
+        }
         tour_id = self.radio.tour_id()
         self._items, self._end_pending = items, False
-        self.tour = FieldTour(world, plan, loiters=loiters,
-                              rng=np.random.default_rng([self.seed, tour_id]),
-                              anchor=start.anchor, seq=self._seq, tour_id=tour_id,
-                              max_steps=self.max_steps)
+        self.tour = FieldTour(
+            world,
+            plan,
+            loiters=loiters,
+            rng=np.random.default_rng([self.seed, tour_id]),
+            anchor=start.anchor,
+            seq=self._seq,
+            tour_id=tour_id,
+            max_steps=self.max_steps,
+        )
         return Sends()
 
     def _internal_items(self, items: tuple[MissionItem, ...]) -> tuple[MissionItem, ...]:
         """The mission with home at index 0: PX4's gets a placeholder home (only 1.. are read)."""
         if self.flavour.home_item or not items:
             return items
-        return (MissionItem(seq=0),) + tuple(
-            replace(it, seq=it.seq + 1) for it in items)
+        return (MissionItem(seq=0),) + tuple(replace(it, seq=it.seq + 1) for it in items)
 
     def _use(self, sample: PoseSample) -> Sends:
         tour = self.tour
@@ -415,16 +473,19 @@ class FieldCompanion:
             sends.gcs.append(_warn(f"field: tour {tour.tour_id} aborted: {why}"))
         return sends
 
-
     def _step_ack(self, sample: PoseSample) -> list[Outgoing]:
         """FIELD_STEP for ``sample``, only to an autopilot that asked for them."""
         if not self.lock_step:
             return []
         self.step_acks += 1
         t_ms = int(round(sample.time_s * 1e3))
-        return [Outgoing(name="named_value_int", component=RADIO_COMPONENT, fields={
-            "time_boot_ms": t_ms, "name": b"FIELD_STEP", "value": t_ms})]
-
+        return [
+            Outgoing(
+                name="named_value_int",
+                component=RADIO_COMPONENT,
+                fields={"time_boot_ms": t_ms, "name": b"FIELD_STEP", "value": t_ms},
+            )
+        ]
 
 
 _HANDLERS: dict[str, Callable[[FieldCompanion, object], Sends]] = {

@@ -39,8 +39,14 @@ class Executor:
         Δt, ω, acceptance radius.
     """
 
-    def __init__(self, items: tuple[MissionItem, ...], origin: Origin, spec: AircraftSpec,
-                 *, start_seq: int = 1) -> None:
+    def __init__(
+        self,
+        items: tuple[MissionItem, ...],
+        origin: Origin,
+        spec: AircraftSpec,
+        *,
+        start_seq: int = 1,
+    ) -> None:
         self.items = items
         self._origin = origin
         self._spec = spec
@@ -88,8 +94,13 @@ class Executor:
         return pose, events
 
     def _circle_home(self, pose: Pose, home_m: tuple[float, float]) -> Pose:
-        return circle_step(pose, home_m, self._spec.turn_radius_m,
-                           clockwise=self._spec.loiter_clockwise, spec=self._spec)
+        return circle_step(
+            pose,
+            home_m,
+            self._spec.turn_radius_m,
+            clockwise=self._spec.loiter_clockwise,
+            spec=self._spec,
+        )
 
     def _instant(self, item: MissionItem, pose: Pose) -> tuple[bool, Pose]:
         if item.command == CMD.DO_CHANGE_SPEED:
@@ -99,8 +110,7 @@ class Executor:
         # The aircraft is always airborne at its altitude: a takeoff is done at once.
         return item.command == CMD.NAV_TAKEOFF, pose
 
-    def _fly(self, item: MissionItem, pose: Pose, home_m: tuple[float, float]
-             ) -> tuple[Pose, bool]:
+    def _fly(self, item: MissionItem, pose: Pose, home_m: tuple[float, float]) -> tuple[Pose, bool]:
         spec = self._spec
         if self.seq != self._flown_seq:
             # A new leg (release, waypoint reached, set current): as the core's release, the

@@ -28,8 +28,9 @@ def _wait(links: tuple[Link, ...], timeout_s: float) -> None:
         time.sleep(timeout_s)
 
 
-def run_field(companion: FieldCompanion, autopilot: Link, gcs: Link, *,
-              stop: Callable[[], bool]) -> None:
+def run_field(
+    companion: FieldCompanion, autopilot: Link, gcs: Link, *, stop: Callable[[], bool]
+) -> None:
     """Serve both links until ``stop()``; autopilot traffic first, so a step ack is never late."""
     _send(companion.connect(), autopilot, gcs)
     while not stop():

@@ -82,9 +82,14 @@ def interpolate(a: PoseSample, b: PoseSample, t_s: float) -> PoseSample:
     if w == 1.0:
         return b
     turn = math.remainder(b.heading_rad - a.heading_rad, 2.0 * math.pi)
-    return PoseSample(time_s=t_s, x_m=a.x_m + w * (b.x_m - a.x_m), y_m=a.y_m + w * (b.y_m - a.y_m),
-                      z_m=a.z_m + w * (b.z_m - a.z_m), heading_rad=a.heading_rad + w * turn,
-                      roll_rad=a.roll_rad + w * (b.roll_rad - a.roll_rad))
+    return PoseSample(
+        time_s=t_s,
+        x_m=a.x_m + w * (b.x_m - a.x_m),
+        y_m=a.y_m + w * (b.y_m - a.y_m),
+        z_m=a.z_m + w * (b.z_m - a.z_m),
+        heading_rad=a.heading_rad + w * turn,
+        roll_rad=a.roll_rad + w * (b.roll_rad - a.roll_rad),
+    )
 
 
 class FieldTour:
@@ -106,11 +111,21 @@ class FieldTour:
         The item current when the tour starts (the first after a).
     """
 
-    def __init__(self, world: World, plan: TourPlan, *, loiters: dict[int, Loiter],
-                 rng: np.random.Generator, anchor: PoseSample, seq: int, tour_id: int,
-                 max_steps: int) -> None:
-        lanes = field.field_lanes([world], [plan], learning=[plan.mode == ServiceMode.LEARNING],
-                                  d_max_m=[plan.d_max_m])
+    def __init__(
+        self,
+        world: World,
+        plan: TourPlan,
+        *,
+        loiters: dict[int, Loiter],
+        rng: np.random.Generator,
+        anchor: PoseSample,
+        seq: int,
+        tour_id: int,
+        max_steps: int,
+    ) -> None:
+        lanes = field.field_lanes(
+            [world], [plan], learning=[plan.mode == ServiceMode.LEARNING], d_max_m=[plan.d_max_m]
+        )
         self.state = field.start_field(lanes, [rng])
         self.tour_id = tour_id
         self.steps = 0
@@ -176,18 +191,32 @@ class FieldTour:
         loiter = None if self.aborted else self._loiters.get(self.seq)
         step_m = self._v_mps * self._dt_s
         if loiter is not None and not self.on_circle:
-            self.on_circle = bool(guidance.on_circle(
-                np.float64(pose.x_m), np.float64(pose.y_m), np.float64(loiter.centre_m[0]),
-                np.float64(loiter.centre_m[1]), radius_m=loiter.radius_m, step_m=step_m)
+            self.on_circle = bool(
+                guidance.on_circle(
+                    np.float64(pose.x_m),
+                    np.float64(pose.y_m),
+                    np.float64(loiter.centre_m[0]),
+                    np.float64(loiter.centre_m[1]),
+                    radius_m=loiter.radius_m,
+                    step_m=step_m,
+                )
             ) or self._settled(pose, loiter, step_m)
         node = -1 if loiter is None else loiter.node
         on = loiter is not None and self.on_circle
-        lane_pose = field.Pose(x_m=np.array([pose.x_m]), y_m=np.array([pose.y_m]),
-                               z_m=np.array([pose.z_m]), heading_rad=np.array([pose.heading_rad]),
-                               roll_rad=np.array([pose.roll_rad]))
+        lane_pose = field.Pose(
+            x_m=np.array([pose.x_m]),
+            y_m=np.array([pose.y_m]),
+            z_m=np.array([pose.z_m]),
+            heading_rad=np.array([pose.heading_rad]),
+            roll_rad=np.array([pose.roll_rad]),
+        )
         self.state = field.step_field(
-            self.state, lane_pose, assigned_node=np.array([node], dtype=np.intp),
-            on_circle=np.array([on]), flown_m=np.array([self.flown_m]))
+            self.state,
+            lane_pose,
+            assigned_node=np.array([node], dtype=np.intp),
+            on_circle=np.array([on]),
+            flown_m=np.array([self.flown_m]),
+        )
         if on and self.seq not in self._released and self.state.remaining_bits[0, node] <= 0.0:
             self._released.add(self.seq)
             actions.append("release")
@@ -197,8 +226,11 @@ class FieldTour:
         """Circling the loiter's centre on a wider circle (two grid steps in a row)."""
         dist_m = math.hypot(pose.x_m - loiter.centre_m[0], pose.y_m - loiter.centre_m[1])
         last_m, self._last_dist_m = self._last_dist_m, dist_m
-        steady = (last_m is not None and dist_m <= WIDE_CIRCLE * loiter.radius_m
-                  and abs(dist_m - last_m) < SETTLED_RADIAL * step_m)
+        steady = (
+            last_m is not None
+            and dist_m <= WIDE_CIRCLE * loiter.radius_m
+            and abs(dist_m - last_m) < SETTLED_RADIAL * step_m
+        )
         self._settled_steps = self._settled_steps + 1 if steady else 0
         return self._settled_steps >= 2
 
@@ -211,6 +243,11 @@ class FieldTour:
         elif bool(np.all(f.remaining_bits[0] <= 0.0)):
             flags |= FLAG_COMPLETE
         nodes = node_reports(f)
-        return RadioTourReport(tour_id=self.tour_id, length_m=self.flown_m,
-                          duration_s=self.steps * self._dt_s, d_max_m=self._d_max_m, flags=flags,
-                          nodes=nodes)
+        return RadioTourReport(
+            tour_id=self.tour_id,
+            length_m=self.flown_m,
+            duration_s=self.steps * self._dt_s,
+            d_max_m=self._d_max_m,
+            flags=flags,
+            nodes=nodes,
+        )

@@ -24,14 +24,16 @@ class Origin:
 
     def to_e7(self, east_m: float, north_m: float) -> tuple[int, int]:
         """Lat/lon [degE7] of a local point at ground level, rounded to the nearest integer."""
-        lat, lon, _ = pymap3d.enu2geodetic(east_m, north_m, 0.0, self.lat_deg, self.lon_deg,
-                                           self.alt_m)
+        lat, lon, _ = pymap3d.enu2geodetic(
+            east_m, north_m, 0.0, self.lat_deg, self.lon_deg, self.alt_m
+        )
         return int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7))
 
     def from_e7(self, lat_e7: int, lon_e7: int) -> tuple[float, float]:
         """Local (east, north) [m] of a lat/lon [degE7], projected on the origin's ground plane."""
-        e, n, _ = pymap3d.geodetic2enu(lat_e7 * 1e-7, lon_e7 * 1e-7, self.alt_m, self.lat_deg,
-                                       self.lon_deg, self.alt_m)
+        e, n, _ = pymap3d.geodetic2enu(
+            lat_e7 * 1e-7, lon_e7 * 1e-7, self.alt_m, self.lat_deg, self.lon_deg, self.alt_m
+        )
         return float(e), float(n)
 
     @property

@@ -73,27 +73,39 @@ class Link:
         Serial line rate [bit/s] (``/dev/ttyUSB0`` style URLs; ignored by UDP/TCP).
     """
 
-    def __init__(self, url: str, *, components: Iterable[int], rng: np.random.Generator,
-                 loss: float = 0.0, signing_key: bytes | None = None,
-                 baud: int = DEFAULT_BAUD) -> None:
+    def __init__(
+        self,
+        url: str,
+        *,
+        components: Iterable[int],
+        rng: np.random.Generator,
+        loss: float = 0.0,
+        signing_key: bytes | None = None,
+        baud: int = DEFAULT_BAUD,
+    ) -> None:
         self.url = url
         problem = connection_problem(url)
         if problem is not None:
             raise SimInputError(f"connection {problem}")
         try:
-            self.conn = mavutil.mavlink_connection(url, dialect=ferry_dialect.DIALECT,
-                                                   source_system=SYSTEM_ID, source_component=1,
-                                                   autoreconnect=True, baud=baud)
+            self.conn = mavutil.mavlink_connection(
+                url,
+                dialect=ferry_dialect.DIALECT,
+                source_system=SYSTEM_ID,
+                source_component=1,
+                autoreconnect=True,
+                baud=baud,
+            )
         except (OSError, ValueError) as exc:  # serial.SerialException is an OSError
             raise SimInputError(f"connection {url!r}: cannot open it: {exc}") from None
         self._rng = rng
         self._loss = loss
         writer = _LossyWriter(self.conn, rng, loss)
-        self._encoders = {c: ferry.MAVLink(writer, srcSystem=SYSTEM_ID, srcComponent=c)
-                          for c in components}
+        self._encoders = {
+            c: ferry.MAVLink(writer, srcSystem=SYSTEM_ID, srcComponent=c) for c in components
+        }
         if signing_key is not None:
-            self.conn.setup_signing(signing_key, sign_outgoing=True,
-                                    allow_unsigned_callback=None)
+            self.conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=None)
             for enc in self._encoders.values():
                 enc.signing = self.conn.mav.signing
 
@@ -112,8 +124,14 @@ class Link:
         for _ in range(_MAX_DRAIN):
             try:
                 msg = self.conn.recv_msg()
-            except (OSError, ValueError, TypeError, IndexError, KeyError,
-                    mavutil.mavlink.MAVError) as exc:
+            except (
+                OSError,
+                ValueError,
+                TypeError,
+                IndexError,
+                KeyError,
+                mavutil.mavlink.MAVError,
+            ) as exc:
                 # A malformed frame must never stop the vehicle; pymavlink raises several kinds.
                 log.debug("dropped unparsable input: %s", exc)
                 continue

@@ -32,8 +32,15 @@ class MissionDownload:
         Monotonic wall time [s].
     """
 
-    def __init__(self, *, us: Source, autopilot: Source, clock: Callable[[], float],
-                 retry_s: float = 0.25, give_up_s: float = 5.0) -> None:
+    def __init__(
+        self,
+        *,
+        us: Source,
+        autopilot: Source,
+        clock: Callable[[], float],
+        retry_s: float = 0.25,
+        give_up_s: float = 5.0,
+    ) -> None:
         self._us = us
         self._ap = autopilot
         self._clock = clock
@@ -91,9 +98,18 @@ class MissionDownload:
             return [self._ask()]
         self.items, self._active = tuple(self._got), False
         self.version += 1
-        return [Outgoing(name="mission_ack", component=self._us[1], fields={
-            "target_system": self._ap[0], "target_component": self._ap[1], "type": 0,
-            "mission_type": _MISSION})]
+        return [
+            Outgoing(
+                name="mission_ack",
+                component=self._us[1],
+                fields={
+                    "target_system": self._ap[0],
+                    "target_component": self._ap[1],
+                    "type": 0,
+                    "mission_type": _MISSION,
+                },
+            )
+        ]
 
     def _for_us(self, msg: object) -> bool:
         src = (msg.get_srcSystem(), msg.get_srcComponent())  # type: ignore[attr-defined]
@@ -102,9 +118,15 @@ class MissionDownload:
 
     def _ask(self) -> Outgoing:
         self._last_tx_s = self._clock()
-        target = {"target_system": self._ap[0], "target_component": self._ap[1],
-                  "mission_type": _MISSION}
+        target = {
+            "target_system": self._ap[0],
+            "target_component": self._ap[1],
+            "mission_type": _MISSION,
+        }
         if self._count is None:
             return Outgoing(name="mission_request_list", component=self._us[1], fields=target)
-        return Outgoing(name="mission_request_int", component=self._us[1],
-                        fields={**target, "seq": len(self._got)})
+        return Outgoing(
+            name="mission_request_int",
+            component=self._us[1],
+            fields={**target, "seq": len(self._got)},
+        )

@@ -56,8 +56,15 @@ class CMD:
 
 
 FLYABLE_COMMANDS = frozenset(vars(CMD)[k] for k in vars(CMD) if not k.startswith("_"))
-_NAV_WITH_POSITION = frozenset({CMD.NAV_WAYPOINT, CMD.NAV_LOITER_UNLIM, CMD.NAV_LOITER_TURNS,
-                                CMD.NAV_LOITER_TIME, CMD.NAV_TAKEOFF})
+_NAV_WITH_POSITION = frozenset(
+    {
+        CMD.NAV_WAYPOINT,
+        CMD.NAV_LOITER_UNLIM,
+        CMD.NAV_LOITER_TURNS,
+        CMD.NAV_LOITER_TIME,
+        CMD.NAV_TAKEOFF,
+    }
+)
 _GLOBAL_INT_FRAMES = frozenset({0, 3, 5, 6})
 """GLOBAL (0) and GLOBAL_RELATIVE_ALT (3) as ArduPilot tolerates them, GLOBAL_INT (5),
 GLOBAL_RELATIVE_ALT_INT (6). Terrain frames need terrain data we do not simulate."""
@@ -89,17 +96,41 @@ class MissionItem:
     @classmethod
     def from_msg(cls, msg: object) -> MissionItem:
         """Copy the fields of a MISSION_ITEM_INT message (or any object with those attributes)."""
-        names = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2",
-                 "param3", "param4", "x", "y", "z")
+        names = (
+            "seq",
+            "frame",
+            "command",
+            "current",
+            "autocontinue",
+            "param1",
+            "param2",
+            "param3",
+            "param4",
+            "x",
+            "y",
+            "z",
+        )
         return cls(**{n: getattr(msg, n) for n in names})
 
     def fields(self, target: tuple[int, int]) -> dict[str, object]:
         """Keyword arguments of ``mission_item_int_send`` addressed to ``target``."""
-        return {"target_system": target[0], "target_component": target[1], "seq": self.seq,
-                "frame": self.frame, "command": self.command, "current": self.current,
-                "autocontinue": self.autocontinue, "param1": self.param1,
-                "param2": self.param2, "param3": self.param3, "param4": self.param4,
-                "x": self.x, "y": self.y, "z": self.z, "mission_type": 0}
+        return {
+            "target_system": target[0],
+            "target_component": target[1],
+            "seq": self.seq,
+            "frame": self.frame,
+            "command": self.command,
+            "current": self.current,
+            "autocontinue": self.autocontinue,
+            "param1": self.param1,
+            "param2": self.param2,
+            "param3": self.param3,
+            "param4": self.param4,
+            "x": self.x,
+            "y": self.y,
+            "z": self.z,
+            "mission_type": 0,
+        }
 
     def legacy_fields(self, target: tuple[int, int]) -> dict[str, object]:
         """Keyword arguments of the deprecated ``mission_item_send`` (lat/lon in degrees)."""
@@ -117,11 +148,15 @@ def stored_as_arduplane(item: MissionItem) -> MissionItem:
     """``item`` as ArduPlane's AP_Mission keeps it: a loiter radius (param3) in whole metres
     with its sign (the direction), NAV_WAYPOINT acceptance/pass radii (param2/3) in a byte."""
     if item.command in _LOITERS and math.isfinite(item.param3):
-        return replace(item, param3=math.copysign(math.trunc(abs(item.param3)), item.param3)
-                       if item.param3 else 0.0)
+        return replace(
+            item,
+            param3=math.copysign(math.trunc(abs(item.param3)), item.param3) if item.param3 else 0.0,
+        )
     if item.command == CMD.NAV_WAYPOINT:
+
         def byte(v: float) -> float:
             return float(min(max(math.trunc(v), 0), 255)) if math.isfinite(v) else v
+
         return replace(item, param2=byte(item.param2), param3=byte(item.param3))
     return item
 
@@ -183,8 +218,9 @@ def _check_position(item: MissionItem) -> int:
         return Result.INVALID_PARAM3 if item.command != CMD.NAV_WAYPOINT else Result.INVALID_PARAM2
     if item.command == CMD.NAV_LOITER_TURNS and not 0.0 < item.param1 <= _MAX_LOITER_TURNS:
         return Result.INVALID_PARAM1
-    if item.command == CMD.NAV_LOITER_TIME and not (math.isfinite(item.param1)
-                                                    and item.param1 >= 0.0):
+    if item.command == CMD.NAV_LOITER_TIME and not (
+        math.isfinite(item.param1) and item.param1 >= 0.0
+    ):
         return Result.INVALID_PARAM1
     return Result.ACCEPTED
 

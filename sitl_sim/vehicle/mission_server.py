@@ -71,10 +71,19 @@ class MissionServer:
         boot, ARDUPLANE.md).
     """
 
-    def __init__(self, *, home: Callable[[], MissionItem], clock: Callable[[], float],
-                 retry_s: float = 0.25, abandon_s: float = 5.0, component: int = 1,
-                 home_item: bool = True, legacy_request: bool = False,
-                 arduplane_storage: bool = False, busy_until_s: float = -math.inf) -> None:
+    def __init__(
+        self,
+        *,
+        home: Callable[[], MissionItem],
+        clock: Callable[[], float],
+        retry_s: float = 0.25,
+        abandon_s: float = 5.0,
+        component: int = 1,
+        home_item: bool = True,
+        legacy_request: bool = False,
+        arduplane_storage: bool = False,
+        busy_until_s: float = -math.inf,
+    ) -> None:
         self._home = home
         self._offset = 0 if home_item else 1
         """Internal index − wire seq."""
@@ -144,8 +153,9 @@ class MissionServer:
         if count > MAX_ITEMS:
             return [self._ack(src, Result.NO_SPACE)]
         now_s = self._clock()
-        self._upload = _Upload(peer=src, count=count, items=[], last_tx_s=now_s,
-                               last_progress_s=now_s)
+        self._upload = _Upload(
+            peer=src, count=count, items=[], last_tx_s=now_s, last_progress_s=now_s
+        )
         return [self._request(self._upload)]
 
     def _on_item(self, msg: object, src: Source, *, legacy: bool = False) -> list[Outgoing]:
@@ -183,20 +193,29 @@ class MissionServer:
     def _on_request_list(self, msg: object, src: Source) -> list[Outgoing]:
         if self._upload is not None:
             return [self._ack(src, Result.DENIED)]
-        return [Outgoing(name="mission_count", component=self._comp,
-                         fields={"target_system": src[0], "target_component": src[1],
-                                 "count": len(self.items) - self._offset,
-                                 "mission_type": _MISSION})]
+        return [
+            Outgoing(
+                name="mission_count",
+                component=self._comp,
+                fields={
+                    "target_system": src[0],
+                    "target_component": src[1],
+                    "count": len(self.items) - self._offset,
+                    "mission_type": _MISSION,
+                },
+            )
+        ]
 
     def _on_request(self, msg: object, src: Source, *, legacy: bool = False) -> list[Outgoing]:
         seq = int(msg.seq)  # type: ignore[attr-defined]
-        items = self.items[self._offset:]
+        items = self.items[self._offset :]
         if not 0 <= seq < len(items):
             return [self._ack(src, Result.INVALID_SEQUENCE)]
         item = replace(items[seq], seq=seq)
         if legacy:
-            return [Outgoing(name="mission_item", component=self._comp,
-                             fields=item.legacy_fields(src))]
+            return [
+                Outgoing(name="mission_item", component=self._comp, fields=item.legacy_fields(src))
+            ]
         if self._arduplane:
             item = replace(item, frame=readback_frame(item.frame))
         return [Outgoing(name="mission_item_int", component=self._comp, fields=item.fields(src))]
@@ -212,26 +231,52 @@ class MissionServer:
         # Fence/rally: downloads see an empty list (GCSs ask on connect), the rest is refused.
         mtype = int(msg.mission_type)  # type: ignore[attr-defined]
         if kind == "MISSION_REQUEST_LIST":
-            return [Outgoing(name="mission_count", component=self._comp,
-                             fields={"target_system": src[0], "target_component": src[1],
-                                     "count": 0, "mission_type": mtype})]
-        if kind in ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_CLEAR_ALL",
-                    "MISSION_REQUEST_INT"):
+            return [
+                Outgoing(
+                    name="mission_count",
+                    component=self._comp,
+                    fields={
+                        "target_system": src[0],
+                        "target_component": src[1],
+                        "count": 0,
+                        "mission_type": mtype,
+                    },
+                )
+            ]
+        if kind in (
+            "MISSION_COUNT",
+            "MISSION_ITEM_INT",
+            "MISSION_CLEAR_ALL",
+            "MISSION_REQUEST_INT",
+        ):
             return [self._ack(src, Result.UNSUPPORTED, mission_type=mtype)]
         return []
 
     # ---------------------------------------------------------------- helpers
     def _request(self, up: _Upload) -> Outgoing:
         up.last_tx_s = self._clock()
-        return Outgoing(name="mission_request" if self._legacy_request else "mission_request_int",
-                        component=self._comp,
-                        fields={"target_system": up.peer[0], "target_component": up.peer[1],
-                                "seq": len(up.items), "mission_type": _MISSION})
+        return Outgoing(
+            name="mission_request" if self._legacy_request else "mission_request_int",
+            component=self._comp,
+            fields={
+                "target_system": up.peer[0],
+                "target_component": up.peer[1],
+                "seq": len(up.items),
+                "mission_type": _MISSION,
+            },
+        )
 
     def _ack(self, dst: Source, result: int, *, mission_type: int = _MISSION) -> Outgoing:
-        return Outgoing(name="mission_ack", component=self._comp,
-                        fields={"target_system": dst[0], "target_component": dst[1],
-                                "type": result, "mission_type": mission_type})
+        return Outgoing(
+            name="mission_ack",
+            component=self._comp,
+            fields={
+                "target_system": dst[0],
+                "target_component": dst[1],
+                "type": result,
+                "mission_type": mission_type,
+            },
+        )
 
 
 _HANDLERS: dict[str, Callable[..., list[Outgoing]]] = {

@@ -43,27 +43,51 @@ class Pose:
 
 
 def _move(pose: Pose, rate_rps: float, spec: AircraftSpec, **extra: object) -> Pose:
-    x, y, h = kinematics.advance(np.float64(pose.x_m), np.float64(pose.y_m),
-                                 np.float64(pose.heading_rad), np.float64(rate_rps),
-                                 speed_mps=pose.speed_mps, dt_s=spec.dt_s)
-    return replace(pose, x_m=float(x), y_m=float(y), heading_rad=float(h),
-                   turn_rate_rps=float(rate_rps), **extra)  # type: ignore[arg-type]
+    x, y, h = kinematics.advance(
+        np.float64(pose.x_m),
+        np.float64(pose.y_m),
+        np.float64(pose.heading_rad),
+        np.float64(rate_rps),
+        speed_mps=pose.speed_mps,
+        dt_s=spec.dt_s,
+    )
+    return replace(
+        pose,
+        x_m=float(x),
+        y_m=float(y),
+        heading_rad=float(h),
+        turn_rate_rps=float(rate_rps),
+        **extra,
+    )  # type: ignore[arg-type]
 
 
-def goto_step(pose: Pose, target_m: tuple[float, float], spec: AircraftSpec, *,
-              acceptance_m: float) -> tuple[Pose, bool]:
+def goto_step(
+    pose: Pose, target_m: tuple[float, float], spec: AircraftSpec, *, acceptance_m: float
+) -> tuple[Pose, bool]:
     """One Δt toward ``target_m``; returns the new pose and whether it is now within reach."""
     rate, guard = guidance.goto_turn_rate_rps(
-        np.float64(pose.x_m), np.float64(pose.y_m), np.float64(pose.heading_rad),
-        np.float64(target_m[0]), np.float64(target_m[1]), np.bool_(pose.guard),
-        radius_m=pose.speed_mps / spec.max_turn_rate_rps, omega_rps=spec.max_turn_rate_rps,
-        dt_s=spec.dt_s)
+        np.float64(pose.x_m),
+        np.float64(pose.y_m),
+        np.float64(pose.heading_rad),
+        np.float64(target_m[0]),
+        np.float64(target_m[1]),
+        np.bool_(pose.guard),
+        radius_m=pose.speed_mps / spec.max_turn_rate_rps,
+        omega_rps=spec.max_turn_rate_rps,
+        dt_s=spec.dt_s,
+    )
     new = _move(pose, float(rate), spec, guard=bool(guard), on_circle=False)
     return new, math.hypot(target_m[0] - new.x_m, target_m[1] - new.y_m) <= acceptance_m
 
 
-def circle_step(pose: Pose, centre_m: tuple[float, float], radius_m: float, *,
-                clockwise: bool, spec: AircraftSpec) -> Pose:
+def circle_step(
+    pose: Pose,
+    centre_m: tuple[float, float],
+    radius_m: float,
+    *,
+    clockwise: bool,
+    spec: AircraftSpec,
+) -> Pose:
     """One Δt joining or holding a loiter circle about ``centre_m``.
 
     At the minimum radius r the aircraft turns at ω once on the circle, as in a tour. A larger
@@ -75,12 +99,28 @@ def circle_step(pose: Pose, centre_m: tuple[float, float], radius_m: float, *,
     if pose.on_circle and radius_m <= 1.01 * r_min_m:
         rate = float(guidance.loiter_turn_rate_rps(direction, spec.max_turn_rate_rps))
     else:
-        rate = float(guidance.loiter_approach_turn_rate_rps(
-            np.float64(pose.x_m), np.float64(pose.y_m), np.float64(pose.heading_rad),
-            np.float64(centre_m[0]), np.float64(centre_m[1]), radius_m=radius_m,
-            direction=direction, omega_rps=spec.max_turn_rate_rps, dt_s=spec.dt_s))
+        rate = float(
+            guidance.loiter_approach_turn_rate_rps(
+                np.float64(pose.x_m),
+                np.float64(pose.y_m),
+                np.float64(pose.heading_rad),
+                np.float64(centre_m[0]),
+                np.float64(centre_m[1]),
+                radius_m=radius_m,
+                direction=direction,
+                omega_rps=spec.max_turn_rate_rps,
+                dt_s=spec.dt_s,
+            )
+        )
     new = _move(pose, rate, spec, guard=False)
-    arrived = bool(guidance.on_circle(np.float64(new.x_m), np.float64(new.y_m),
-                                      np.float64(centre_m[0]), np.float64(centre_m[1]),
-                                      radius_m=radius_m, step_m=pose.speed_mps * spec.dt_s))
+    arrived = bool(
+        guidance.on_circle(
+            np.float64(new.x_m),
+            np.float64(new.y_m),
+            np.float64(centre_m[0]),
+            np.float64(centre_m[1]),
+            radius_m=radius_m,
+            step_m=pose.speed_mps * spec.dt_s,
+        )
+    )
     return replace(new, on_circle=pose.on_circle or arrived)

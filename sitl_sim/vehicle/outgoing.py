@@ -28,5 +28,8 @@ class Outgoing:
 
 def statustext(text: str, *, severity: int = 4, component: int = 1) -> Outgoing:
     """A STATUSTEXT (severity 4 = WARNING) explaining a refusal; text cut to the 50-byte field."""
-    return Outgoing(name="statustext", component=component,
-                    fields={"severity": severity, "text": text.encode()[:50]})
+    return Outgoing(
+        name="statustext",
+        component=component,
+        fields={"severity": severity, "text": text.encode()[:50]},
+    )

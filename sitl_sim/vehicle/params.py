@@ -57,8 +57,13 @@ class ParamTable:
         Told about every accepted change.
     """
 
-    def __init__(self, specs: list[ParamSpec], *, component: int,
-                 on_set: Callable[[str, float], None] | None = None) -> None:
+    def __init__(
+        self,
+        specs: list[ParamSpec],
+        *,
+        component: int,
+        on_set: Callable[[str, float], None] | None = None,
+    ) -> None:
         if len({s.name for s in specs}) != len(specs) or any(len(s.name) > 16 for s in specs):
             raise ValueError("parameter names must be unique and at most 16 characters")
         self._specs = list(specs)
@@ -106,10 +111,17 @@ class ParamTable:
         return [self._value(index), statustext(f"{name}: refused {value:g}", component=self._comp)]
 
     def _value(self, index: int) -> Outgoing:
-        return Outgoing(name="param_value", component=self._comp,
-                        fields={"param_id": self._specs[index].name.encode(),
-                                "param_value": self._values[index], "param_type": REAL32,
-                                "param_count": len(self._specs), "param_index": index})
+        return Outgoing(
+            name="param_value",
+            component=self._comp,
+            fields={
+                "param_id": self._specs[index].name.encode(),
+                "param_value": self._values[index],
+                "param_type": REAL32,
+                "param_count": len(self._specs),
+                "param_index": index,
+            },
+        )
 
 
 def _f32(value: float) -> float:

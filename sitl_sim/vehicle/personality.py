@@ -87,9 +87,16 @@ class Personality:
         return _FROM_PX4.get((int(param2), int(param3)), _NO_MODE)
 
 
-ARDUPLANE = Personality(name="ardupilot", mav_autopilot=3, home_item=True,
-                        legacy_upload_request=True, non_int_readback=True,
-                        whole_metre_radii=True, rtl_at_mission_end=True, loop_rate_hz=50.0)
+ARDUPLANE = Personality(
+    name="ardupilot",
+    mav_autopilot=3,
+    home_item=True,
+    legacy_upload_request=True,
+    non_int_readback=True,
+    whole_metre_radii=True,
+    rtl_at_mission_end=True,
+    loop_rate_hz=50.0,
+)
 PX4 = Personality(name="px4", mav_autopilot=12, home_item=False)
 PERSONALITIES = {p.name: p for p in (ARDUPLANE, PX4)}
 """``ferry-sitl serve --autopilot NAME``."""

@@ -58,12 +58,15 @@ def node_component(index: int) -> int:
 
 def node_params(index: int) -> ParamTable:
     """One node's power-policy parameters, initialised to MODEL.md's θ_p = [1.0, −30 dB]."""
-    return ParamTable([
-        ParamSpec(name="P_TARGET", default=1.0, lo=0.0, hi=1.0),
-        ParamSpec(name="RT_DB", default=-30.0, lo=-40.0, hi=40.0),
-        ParamSpec(name="SIGMA", default=0.2, lo=0.0, hi=1.0),
-        ParamSpec(name="PHI", default=1.0, lo=0.01, hi=100.0),
-    ], component=node_component(index))
+    return ParamTable(
+        [
+            ParamSpec(name="P_TARGET", default=1.0, lo=0.0, hi=1.0),
+            ParamSpec(name="RT_DB", default=-30.0, lo=-40.0, hi=40.0),
+            ParamSpec(name="SIGMA", default=0.2, lo=0.0, hi=1.0),
+            ParamSpec(name="PHI", default=1.0, lo=0.01, hi=100.0),
+        ],
+        component=node_component(index),
+    )
 
 
 class SensorNode:
@@ -92,17 +95,32 @@ class SensorNode:
             # be noise to the GCS transaction waiting for the autopilot's.
             return []
         src = (msg.get_srcSystem(), msg.get_srcComponent())  # type: ignore[attr-defined]
-        ack = Outgoing(name="command_ack", component=self.component, fields={
-            "command": command, "result": _ACCEPTED if wanted else _UNSUPPORTED,
-            "target_system": src[0], "target_component": src[1]})
+        ack = Outgoing(
+            name="command_ack",
+            component=self.component,
+            fields={
+                "command": command,
+                "result": _ACCEPTED if wanted else _UNSUPPORTED,
+                "target_system": src[0],
+                "target_component": src[1],
+            },
+        )
         return [ack, self.info(src)] if wanted else [ack]
 
     def info(self, to: tuple[int, int] = (0, 0)) -> Outgoing:
         """FERRY_NODE_INFO addressed to ``to`` (system, component)."""
-        return Outgoing(name="ferry_node_info", component=self.component, fields={
-            "target_system": to[0], "target_component": to[1],
-            "node_id": self.node_id.encode("ascii")[:16], "node_index": self.index,
-            "node_count": self.count, "req_bits": self.req_bits})
+        return Outgoing(
+            name="ferry_node_info",
+            component=self.component,
+            fields={
+                "target_system": to[0],
+                "target_component": to[1],
+                "node_id": self.node_id.encode("ascii")[:16],
+                "node_index": self.index,
+                "node_count": self.count,
+                "req_bits": self.req_bits,
+            },
+        )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -123,11 +141,16 @@ class RadioNodeReport:
 def node_reports(field: FieldState) -> tuple[RadioNodeReport, ...]:
     """Each node's part of a report, from lane 0 of a core field state (serve and field modes)."""
     req = field.lanes.req_bits[0]
-    return tuple(RadioNodeReport(
-        energy_j=float(field.energy_j[0, j]),
-        delivered_bits=float(req[j] - max(field.remaining_bits[0, j], 0.0)),
-        req_bits=float(req[j]), eligibility_p_target=float(field.elig_p_target[0, j]),
-        eligibility_rt=float(field.elig_rt[0, j])) for j in range(req.shape[0]))
+    return tuple(
+        RadioNodeReport(
+            energy_j=float(field.energy_j[0, j]),
+            delivered_bits=float(req[j] - max(field.remaining_bits[0, j], 0.0)),
+            req_bits=float(req[j]),
+            eligibility_p_target=float(field.elig_p_target[0, j]),
+            eligibility_rt=float(field.elig_rt[0, j]),
+        )
+        for j in range(req.shape[0])
+    )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -158,10 +181,14 @@ def _radio_specs(world: World) -> list[ParamSpec]:
         ParamSpec(name="NONCE_HI", default=0.0, lo=0.0, hi=_MAX_TOUR_ID, integer=True),
         ParamSpec(name="NONCE_LO", default=0.0, lo=0.0, hi=_MAX_TOUR_ID, integer=True),
     ]
-    specs += [ParamSpec(name=f"SERVE{k + 1}", default=float(k), lo=0.0, hi=float(n - 1),
-                        integer=True) for k in range(n)]
-    specs += [ParamSpec(name=f"REQ{j + 1}", default=node.req_bits, lo=1e-9)
-              for j, node in enumerate(world.nodes)]
+    specs += [
+        ParamSpec(name=f"SERVE{k + 1}", default=float(k), lo=0.0, hi=float(n - 1), integer=True)
+        for k in range(n)
+    ]
+    specs += [
+        ParamSpec(name=f"REQ{j + 1}", default=node.req_bits, lo=1e-9)
+        for j, node in enumerate(world.nodes)
+    ]
     return specs
 
 
@@ -177,11 +204,14 @@ class FerryRadio:
     """
 
     def __init__(self, world: World, *, clock: Callable[[], float], resend_s: float = 1.0) -> None:
-        self.params = ParamTable(_radio_specs(world), component=RADIO_COMPONENT,
-                                 on_set=self._on_param_set)
+        self.params = ParamTable(
+            _radio_specs(world), component=RADIO_COMPONENT, on_set=self._on_param_set
+        )
         n = len(world.nodes)
-        self.sensors = [SensorNode(node_id=node.id, index=j, count=n, req_bits=node.req_bits)
-                        for j, node in enumerate(world.nodes)]
+        self.sensors = [
+            SensorNode(node_id=node.id, index=j, count=n, req_bits=node.req_bits)
+            for j, node in enumerate(world.nodes)
+        ]
         self.nodes = [s.params for s in self.sensors]
         """Each node's param table, in world order."""
         self._clock = clock
@@ -274,22 +304,62 @@ class FerryRadio:
             return [_summary(tour_id, 0.0, 0.0, -1.0, 0, 0)]
         d_max = -1.0 if math.isinf(report.d_max_m) else report.d_max_m
         nonce = self._nonces.get(tour_id, 0)
-        out = [_summary(tour_id, report.length_m, report.duration_s, d_max, report.flags,
-                        len(report.nodes), nonce)]
+        out = [
+            _summary(
+                tour_id,
+                report.length_m,
+                report.duration_s,
+                d_max,
+                report.flags,
+                len(report.nodes),
+                nonce,
+            )
+        ]
         for j, node in enumerate(report.nodes):
-            out.append(Outgoing(name="ferry_tour_node", component=RADIO_COMPONENT, fields={
-                "target_system": 0, "target_component": 0, "tour_id": tour_id,
-                "node_index": j, "node_count": len(report.nodes),
-                "node_component": node_component(j), "energy_j": node.energy_j,
-                "delivered_bits": node.delivered_bits, "req_bits": node.req_bits,
-                "eligibility_p_target": node.eligibility_p_target,
-                "eligibility_rt": node.eligibility_rt, "nonce": nonce}))
+            out.append(
+                Outgoing(
+                    name="ferry_tour_node",
+                    component=RADIO_COMPONENT,
+                    fields={
+                        "target_system": 0,
+                        "target_component": 0,
+                        "tour_id": tour_id,
+                        "node_index": j,
+                        "node_count": len(report.nodes),
+                        "node_component": node_component(j),
+                        "energy_j": node.energy_j,
+                        "delivered_bits": node.delivered_bits,
+                        "req_bits": node.req_bits,
+                        "eligibility_p_target": node.eligibility_p_target,
+                        "eligibility_rt": node.eligibility_rt,
+                        "nonce": nonce,
+                    },
+                )
+            )
         return out
 
 
-def _summary(tour_id: int, length_m: float, duration_s: float, d_max_m: float, flags: int,
-             count: int, nonce: int = 0) -> Outgoing:
-    return Outgoing(name="ferry_tour_summary", component=RADIO_COMPONENT, fields={
-        "target_system": 0, "target_component": 0, "tour_id": tour_id, "length_m": length_m,
-        "duration_s": duration_s, "d_max_m": d_max_m, "flags": flags, "node_count": count,
-        "nonce": nonce})
+def _summary(
+    tour_id: int,
+    length_m: float,
+    duration_s: float,
+    d_max_m: float,
+    flags: int,
+    count: int,
+    nonce: int = 0,
+) -> Outgoing:
+    return Outgoing(
+        name="ferry_tour_summary",
+        component=RADIO_COMPONENT,
+        fields={
+            "target_system": 0,
+            "target_component": 0,
+            "tour_id": tour_id,
+            "length_m": length_m,
+            "duration_s": duration_s,
+            "d_max_m": d_max_m,
+            "flags": flags,
+            "node_count": count,
+            "nonce": nonce,
+        },
+    )

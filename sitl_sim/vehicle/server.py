@@ -65,23 +65,45 @@ class Vehicle:
         ArduPlane's boot behaviours (pre-arm delay, refused COUNT, on the ground); off.
     """
 
-    def __init__(self, world: World, origin: Origin, *, seed: int, field_on: bool = True,
-                 clock: Callable[[], float] = time.monotonic,
-                 personality: Personality = ARDUPLANE, boot: Boot | None = None) -> None:
+    def __init__(
+        self,
+        world: World,
+        origin: Origin,
+        *,
+        seed: int,
+        field_on: bool = True,
+        clock: Callable[[], float] = time.monotonic,
+        personality: Personality = ARDUPLANE,
+        boot: Boot | None = None,
+    ) -> None:
         self.world = world
         self.origin = origin
         self.seed = seed
         self.radio = FerryRadio(world, clock=clock) if field_on else None
         factory = self._tour_factory if field_on else None
-        self.autopilot = Autopilot(world.aircraft, origin, start_m=world.start_m, clock=clock,
-                                   tour_factory=factory, personality=personality, boot=boot)
-        self.ap_params = ParamTable([
-            ParamSpec(name="SYSID_THISMAV", default=1.0, read_only=True),
-            ParamSpec(name="WP_LOITER_RAD", default=world.aircraft.turn_radius_m,
-                      read_only=True),
-        ], component=1)
-        extra = [] if self.radio is None else [RADIO_COMPONENT] + [
-            node_component(j) for j in range(len(world.nodes))]
+        self.autopilot = Autopilot(
+            world.aircraft,
+            origin,
+            start_m=world.start_m,
+            clock=clock,
+            tour_factory=factory,
+            personality=personality,
+            boot=boot,
+        )
+        self.ap_params = ParamTable(
+            [
+                ParamSpec(name="SYSID_THISMAV", default=1.0, read_only=True),
+                ParamSpec(
+                    name="WP_LOITER_RAD", default=world.aircraft.turn_radius_m, read_only=True
+                ),
+            ],
+            component=1,
+        )
+        extra = (
+            []
+            if self.radio is None
+            else [RADIO_COMPONENT] + [node_component(j) for j in range(len(world.nodes))]
+        )
         self.components = [1, *extra]
         self.streams = Streams(self.autopilot, components=extra, t0_s=clock())
         self._clock = clock
@@ -97,8 +119,14 @@ class Vehicle:
         if radio is None or not is_tour_mission(items) or len(items) - 3 > radio.n_nodes:
             return None
         world, plan = tour_inputs(self.world, self.origin, items, radio)
-        self.last_tour = CoreTour(world, plan, seed=self.seed, tour_id=radio.tour_id(),
-                                  radio=radio, last_seq=len(items) - 1)
+        self.last_tour = CoreTour(
+            world,
+            plan,
+            seed=self.seed,
+            tour_id=radio.tour_id(),
+            radio=radio,
+            last_seq=len(items) - 1,
+        )
         return self.last_tour
 
     def on_message(self, msg: object) -> list[Outgoing]:
@@ -113,8 +141,11 @@ class Vehicle:
         kind = msg.get_type()  # type: ignore[attr-defined]
         out: list[Outgoing] = []
         if comp in (0, 1):
-            out += (self.ap_params.on_message(msg) if kind.startswith("PARAM_")
-                    else self.autopilot.on_message(msg, src))
+            out += (
+                self.ap_params.on_message(msg)
+                if kind.startswith("PARAM_")
+                else self.autopilot.on_message(msg, src)
+            )
         if self.radio is not None:
             if comp in (0, RADIO_COMPONENT):
                 out += self.radio.on_message(msg)
@@ -144,9 +175,17 @@ class Vehicle:
         if not self._lock_offer_due:
             return []
         self._lock_offer_due = False
-        return [Outgoing(name="named_value_int", component=1, fields={
-            "time_boot_ms": boot_ms_of(self.autopilot.time_s), "name": FIELD_LOCK.encode(),
-            "value": 1})]
+        return [
+            Outgoing(
+                name="named_value_int",
+                component=1,
+                fields={
+                    "time_boot_ms": boot_ms_of(self.autopilot.time_s),
+                    "name": FIELD_LOCK.encode(),
+                    "value": 1,
+                },
+            )
+        ]
 
     @property
     def field_peer(self) -> bool:
@@ -159,8 +198,9 @@ class Vehicle:
         if self._awaiting is None:
             return False
         if self._clock() - self._awaiting[1] > _ACK_TIMEOUT_S or not self.field_peer:
-            log.warning("field companion did not acknowledge step %d; stepping on",
-                        self._awaiting[0])
+            log.warning(
+                "field companion did not acknowledge step %d; stepping on", self._awaiting[0]
+            )
             self._awaiting = None
         return self._awaiting is not None
 
@@ -191,9 +231,14 @@ class Vehicle:
         return ap.armed and (ap.touring or ap.mission_state == 3)
 
 
-
-def run(vehicle: Vehicle, link: Link, *, speedup: float | None,
-        stop: Callable[[], bool], clock: Callable[[], float] = time.monotonic) -> None:
+def run(
+    vehicle: Vehicle,
+    link: Link,
+    *,
+    speedup: float | None,
+    stop: Callable[[], bool],
+    clock: Callable[[], float] = time.monotonic,
+) -> None:
     """Serve ``link`` until ``stop()``: read, answer, fly, stream."""
     dt_s = vehicle.world.aircraft.dt_s
     last_s = clock()
@@ -205,8 +250,11 @@ def run(vehicle: Vehicle, link: Link, *, speedup: float | None,
         now_s = clock()
         lock_step = speedup is None and vehicle.mission_active
         if lock_step:
-            while (vehicle.mission_active and not vehicle.waiting_for_field
-                   and clock() - now_s < _MAX_BURST_S):
+            while (
+                vehicle.mission_active
+                and not vehicle.waiting_for_field
+                and clock() - now_s < _MAX_BURST_S
+            ):
                 link.send_all(vehicle.lock_step())
             if vehicle.waiting_for_field:
                 link.wait(0.002)

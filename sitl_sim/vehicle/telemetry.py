@@ -14,15 +14,30 @@ from sitl_sim.vehicle.outgoing import Outgoing
 __all__ = ["DEFAULT_INTERVALS_S", "Streams", "boot_ms_of", "component_heartbeat"]
 
 HEARTBEAT, SYS_STATUS, ATTITUDE, GPI, MISSION_CURRENT, HOME, VERSION = 0, 1, 30, 33, 42, 242, 148
-DEFAULT_INTERVALS_S = {HEARTBEAT: 1.0, SYS_STATUS: 1.0, ATTITUDE: 0.25, GPI: 0.25,
-                       MISSION_CURRENT: 1.0, HOME: 5.0}
+DEFAULT_INTERVALS_S = {
+    HEARTBEAT: 1.0,
+    SYS_STATUS: 1.0,
+    ATTITUDE: 0.25,
+    GPI: 0.25,
+    MISSION_CURRENT: 1.0,
+    HOME: 5.0,
+}
 
 
 def component_heartbeat(component: int) -> Outgoing:
     """HEARTBEAT of a radio or node: ONBOARD_CONTROLLER (18), autopilot INVALID (8), active."""
-    return Outgoing(name="heartbeat", component=component, fields={
-        "type": 18, "autopilot": 8, "base_mode": 0, "custom_mode": 0, "system_status": 4,
-        "mavlink_version": 3})
+    return Outgoing(
+        name="heartbeat",
+        component=component,
+        fields={
+            "type": 18,
+            "autopilot": 8,
+            "base_mode": 0,
+            "custom_mode": 0,
+            "system_status": 4,
+            "mavlink_version": 3,
+        },
+    )
 
 
 class Streams:
@@ -81,28 +96,64 @@ class Streams:
             return [self._position(boot_ms)]
         if msg_id == ATTITUDE:
             p = ap.pose
-            return [Outgoing(name="attitude", fields={
-                "time_boot_ms": boot_ms, "roll": p.roll_rad, "pitch": 0.0,
-                "yaw": _wrap(p.heading_rad), "rollspeed": 0.0, "pitchspeed": 0.0,
-                "yawspeed": p.turn_rate_rps})]
+            return [
+                Outgoing(
+                    name="attitude",
+                    fields={
+                        "time_boot_ms": boot_ms,
+                        "roll": p.roll_rad,
+                        "pitch": 0.0,
+                        "yaw": _wrap(p.heading_rad),
+                        "rollspeed": 0.0,
+                        "pitchspeed": 0.0,
+                        "yawspeed": p.turn_rate_rps,
+                    },
+                )
+            ]
         if msg_id == SYS_STATUS:
             sensors = 0x0020 | 0x0008  # GPS + differential pressure: enough to look healthy
             fence_ok = 0x100000  # GEOFENCE healthy (not breached), as ArduPilot with no fence
             prearm = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK: healthy once armable (ArduPilot)
             ready = prearm if (ap.prearm_ok or ap.armed) else 0
-            return [Outgoing(name="sys_status", fields={
-                "onboard_control_sensors_present": sensors | prearm,
-                "onboard_control_sensors_enabled": sensors | prearm,
-                "onboard_control_sensors_health": sensors | fence_ok | ready, "load": 100,
-                "voltage_battery": 12600, "current_battery": -1, "battery_remaining": 100,
-                "drop_rate_comm": 0, "errors_comm": 0, "errors_count1": 0, "errors_count2": 0,
-                "errors_count3": 0, "errors_count4": 0})]
+            return [
+                Outgoing(
+                    name="sys_status",
+                    fields={
+                        "onboard_control_sensors_present": sensors | prearm,
+                        "onboard_control_sensors_enabled": sensors | prearm,
+                        "onboard_control_sensors_health": sensors | fence_ok | ready,
+                        "load": 100,
+                        "voltage_battery": 12600,
+                        "current_battery": -1,
+                        "battery_remaining": 100,
+                        "drop_rate_comm": 0,
+                        "errors_comm": 0,
+                        "errors_count1": 0,
+                        "errors_count2": 0,
+                        "errors_count3": 0,
+                        "errors_count4": 0,
+                    },
+                )
+            ]
         if msg_id == HOME:
             o = ap.origin
-            return [Outgoing(name="home_position", fields={
-                "latitude": o.lat_e7, "longitude": o.lon_e7, "altitude": int(o.alt_m * 1000),
-                "x": 0.0, "y": 0.0, "z": 0.0, "q": [1.0, 0.0, 0.0, 0.0], "approach_x": 0.0,
-                "approach_y": 0.0, "approach_z": 0.0})]
+            return [
+                Outgoing(
+                    name="home_position",
+                    fields={
+                        "latitude": o.lat_e7,
+                        "longitude": o.lon_e7,
+                        "altitude": int(o.alt_m * 1000),
+                        "x": 0.0,
+                        "y": 0.0,
+                        "z": 0.0,
+                        "q": [1.0, 0.0, 0.0, 0.0],
+                        "approach_x": 0.0,
+                        "approach_y": 0.0,
+                        "approach_z": 0.0,
+                    },
+                )
+            ]
         if msg_id == VERSION:
             return [_version()]
         return []
@@ -115,11 +166,20 @@ class Streams:
         vx = int(round(100 * p.speed_mps * math.cos(p.heading_rad)))  # north [cm/s]
         vy = int(round(100 * p.speed_mps * math.sin(p.heading_rad)))  # east [cm/s]
         hdg_cdeg = int(round(math.degrees(p.heading_rad) * 100)) % 36000
-        return Outgoing(name="global_position_int", fields={
-            "time_boot_ms": boot_ms, "lat": lat_e7, "lon": lon_e7,
-            "alt": int(round((ap.origin.alt_m + alt_m) * 1000)),
-            "relative_alt": int(round(alt_m * 1000)), "vx": vx, "vy": vy, "vz": 0,
-            "hdg": hdg_cdeg})
+        return Outgoing(
+            name="global_position_int",
+            fields={
+                "time_boot_ms": boot_ms,
+                "lat": lat_e7,
+                "lon": lon_e7,
+                "alt": int(round((ap.origin.alt_m + alt_m) * 1000)),
+                "relative_alt": int(round(alt_m * 1000)),
+                "vx": vx,
+                "vy": vy,
+                "vz": 0,
+                "hdg": hdg_cdeg,
+            },
+        )
 
 
 def boot_ms_of(time_s: float) -> int:
@@ -134,8 +194,19 @@ def _wrap(angle_rad: float) -> float:
 def _version() -> Outgoing:
     # MISSION_INT | PARAM_FLOAT | COMMAND_INT | MAVLINK2 | MISSION_FLOAT, as ArduPilot advertises.
     caps = 4 | 2 | 8 | 1 | 8192
-    return Outgoing(name="autopilot_version", fields={
-        "capabilities": caps, "flight_sw_version": 0x04050000, "middleware_sw_version": 0,
-        "os_sw_version": 0, "board_version": 0, "flight_custom_version": [0] * 8,
-        "middleware_custom_version": [0] * 8, "os_custom_version": [0] * 8, "vendor_id": 0,
-        "product_id": 0, "uid": 1})
+    return Outgoing(
+        name="autopilot_version",
+        fields={
+            "capabilities": caps,
+            "flight_sw_version": 0x04050000,
+            "middleware_sw_version": 0,
+            "os_sw_version": 0,
+            "board_version": 0,
+            "flight_custom_version": [0] * 8,
+            "middleware_custom_version": [0] * 8,
+            "os_custom_version": [0] * 8,
+            "vendor_id": 0,
+            "product_id": 0,
+            "uid": 1,
+        },
+    )

@@ -43,8 +43,10 @@ TRIALS = 3
 
 pytestmark = [
     pytest.mark.integration,
-    pytest.mark.skipif(not (BINARY and os.access(BINARY, os.X_OK)),
-                       reason="ARDUPLANE_SITL does not name an arduplane SITL binary"),
+    pytest.mark.skipif(
+        not (BINARY and os.access(BINARY, os.X_OK)),
+        reason="ARDUPLANE_SITL does not name an arduplane SITL binary",
+    ),
 ]
 
 
@@ -87,8 +89,7 @@ class Plane:
     """One ArduPlane SITL process and the ports of its links."""
 
     def __init__(self, workdir: Path) -> None:
-        defaults = os.environ.get("ARDUPLANE_DEFAULTS") or str(Path(BINARY).with_name(
-            "plane.parm"))
+        defaults = os.environ.get("ARDUPLANE_DEFAULTS") or str(Path(BINARY).with_name("plane.parm"))
         mission = load_mission(MISSION)
         o = mission.origin
         self.instance = _instance()
@@ -96,10 +97,26 @@ class Plane:
         self.field_tcp = 5762 + 10 * self.instance
         self.log = open(workdir / "arduplane.log", "wb")
         self.proc = subprocess.Popen(
-            [BINARY, "--model", "plane", "--speedup", SPEEDUP, "-I", str(self.instance),
-             "--defaults", defaults, "-w", "--home", f"{o.lat_deg},{o.lon_deg},{o.alt_m},90",
-             "--serial0", f"udpclient:127.0.0.1:{self.gcs_port}"],
-            cwd=workdir, stdout=self.log, stderr=subprocess.STDOUT)
+            [
+                BINARY,
+                "--model",
+                "plane",
+                "--speedup",
+                SPEEDUP,
+                "-I",
+                str(self.instance),
+                "--defaults",
+                defaults,
+                "-w",
+                "--home",
+                f"{o.lat_deg},{o.lon_deg},{o.alt_m},90",
+                "--serial0",
+                f"udpclient:127.0.0.1:{self.gcs_port}",
+            ],
+            cwd=workdir,
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
+        )
 
     def stop(self) -> None:
         _stop(self.proc)
@@ -121,9 +138,23 @@ def _field(port: int, plane: Plane, workdir: Path) -> subprocess.Popen[bytes]:
     while not _listening(plane.field_tcp) and time.monotonic() < deadline_s:
         time.sleep(0.5)  # SERIAL1's TCP listener opens once ArduPlane is up
     return subprocess.Popen(
-        [sys.executable, "-m", "sitl_sim", "field", str(WORLD), "--seed", "1", "--autopilot",
-         f"tcp:127.0.0.1:{plane.field_tcp}", "--link", f"udpin:127.0.0.1:{port}"],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err)
+        [
+            sys.executable,
+            "-m",
+            "sitl_sim",
+            "field",
+            str(WORLD),
+            "--seed",
+            "1",
+            "--autopilot",
+            f"tcp:127.0.0.1:{plane.field_tcp}",
+            "--link",
+            f"udpin:127.0.0.1:{port}",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=err,
+    )
 
 
 def _listening(port: int) -> bool:
@@ -134,11 +165,33 @@ def _listening(port: int) -> bool:
 
 def _gcs(out: Path, plane: Plane, field_port: int, *extra: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "ferry_gcs.cli", "run", str(MISSION), "--connect",
-         f"udpin:127.0.0.1:{plane.gcs_port}", "--field-connect",
-         f"udpout:127.0.0.1:{field_port}", "--algorithm", "pgrl", "--trials", str(TRIALS),
-         "--out", str(out), "--seed", "1", "--tour-timeout-s", "1200", "--quiet", *extra],
-        cwd=ROOT, capture_output=True, timeout=3600)
+        [
+            sys.executable,
+            "-m",
+            "ferry_gcs.cli",
+            "run",
+            str(MISSION),
+            "--connect",
+            f"udpin:127.0.0.1:{plane.gcs_port}",
+            "--field-connect",
+            f"udpout:127.0.0.1:{field_port}",
+            "--algorithm",
+            "pgrl",
+            "--trials",
+            str(TRIALS),
+            "--out",
+            str(out),
+            "--seed",
+            "1",
+            "--tour-timeout-s",
+            "1200",
+            "--quiet",
+            *extra,
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        timeout=3600,
+    )
 
 
 def _named_values(tlog: Path, name: bytes) -> int:
@@ -161,14 +214,34 @@ def _plan_items(path: Path) -> tuple[MissionItemInt, ...]:
     """A QGroundControl .plan as ArduPilot missions are uploaded: home, then its items."""
     plan = json.loads(path.read_text())["mission"]
     lat, lon, alt = plan["plannedHomePosition"]
-    items = [MissionItemInt(seq=0, frame=0, command=16, x=round(lat * 1e7),
-                            y=round(lon * 1e7), z=alt, autocontinue=1)]
+    items = [
+        MissionItemInt(
+            seq=0,
+            frame=0,
+            command=16,
+            x=round(lat * 1e7),
+            y=round(lon * 1e7),
+            z=alt,
+            autocontinue=1,
+        )
+    ]
     for it in plan["items"]:
         p = it["params"]
-        items.append(MissionItemInt(seq=len(items), frame=it["frame"], command=it["command"],
-                                    param1=p[0], param2=p[1], param3=p[2], param4=p[3],
-                                    x=round(p[4] * 1e7), y=round(p[5] * 1e7), z=p[6],
-                                    autocontinue=int(it["autoContinue"])))
+        items.append(
+            MissionItemInt(
+                seq=len(items),
+                frame=it["frame"],
+                command=it["command"],
+                param1=p[0],
+                param2=p[1],
+                param3=p[2],
+                param4=p[3],
+                x=round(p[4] * 1e7),
+                y=round(p[5] * 1e7),
+                z=p[6],
+                autocontinue=int(it["autoContinue"]),
+            )
+        )
     return tuple(items)
 
 
@@ -178,15 +251,27 @@ def _wpl_items(path: Path) -> tuple[MissionItemInt, ...]:
 
     loader = mavwp.MAVWPLoader()
     loader.load(str(path))
-    return tuple(MissionItemInt(seq=k, frame=w.frame, command=w.command, param1=w.param1,
-                                param2=w.param2, param3=w.param3, param4=w.param4,
-                                x=round(w.x * 1e7), y=round(w.y * 1e7), z=w.z,
-                                autocontinue=w.autocontinue)
-                 for k, w in enumerate(loader.wpoints))
+    return tuple(
+        MissionItemInt(
+            seq=k,
+            frame=w.frame,
+            command=w.command,
+            param1=w.param1,
+            param2=w.param2,
+            param3=w.param3,
+            param4=w.param4,
+            x=round(w.x * 1e7),
+            y=round(w.y * 1e7),
+            z=w.z,
+            autocontinue=w.autocontinue,
+        )
+        for k, w in enumerate(loader.wpoints)
+    )
 
 
 def test_reference_and_three_tours_from_the_ground_then_exports_read_back(
-        plane: Plane, tmp_path: Path) -> None:
+    plane: Plane, tmp_path: Path
+) -> None:
     field_port = _free_udp_port()
     field = _field(field_port, plane, tmp_path)
     try:
@@ -207,16 +292,32 @@ def test_reference_and_three_tours_from_the_ground_then_exports_read_back(
         # GCS's autopilot link through ArduPilot's forwarding of broadcasts.
         assert _named_values(store.file("traffic.tlog"), b"FIELD_STEP") == 0
         # ... and it was the real firmware on the other end.
-        heartbeats = [r for r in read_tlog(store.file("traffic.tlog"), types=(Heartbeat,))
-                      if not r.sent and r.msg.src_component == 1]
+        heartbeats = [
+            r
+            for r in read_tlog(store.file("traffic.tlog"), types=(Heartbeat,))
+            if not r.sent and r.msg.src_component == 1
+        ]
         assert heartbeats and heartbeats[0].msg.autopilot == 3  # ArduPilot, not our SITL
     finally:
         _stop(field)
     for fmt, reader in (("plan", _plan_items), ("wpl", _wpl_items)):
         path = tmp_path / f"learned.{fmt}"
-        export = subprocess.run([sys.executable, "-m", "ferry_gcs.cli", "export",
-                                 str(tmp_path / "run"), "--format", fmt, "--out", str(path)],
-                                cwd=ROOT, capture_output=True, timeout=120)
+        export = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "ferry_gcs.cli",
+                "export",
+                str(tmp_path / "run"),
+                "--format",
+                fmt,
+                "--out",
+                str(path),
+            ],
+            cwd=ROOT,
+            capture_output=True,
+            timeout=120,
+        )
         assert export.returncode == 0, export.stderr.decode()
         items = reader(path)
         with MavLink(f"udpin:127.0.0.1:{plane.gcs_port}") as link:

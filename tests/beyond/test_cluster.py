@@ -101,8 +101,21 @@ def test_cli_cluster_flag_gives_the_local_numbers(tmp_path) -> None:
 
     from ferry_gcs.cli import main
 
-    common = ["experiment", "single-node", "--experiments", "2", "--runs", "1", "--trials", "4",
-              "--seed", "9", "--quiet", "--search-runs", "0"]
+    common = [
+        "experiment",
+        "single-node",
+        "--experiments",
+        "2",
+        "--runs",
+        "1",
+        "--trials",
+        "4",
+        "--seed",
+        "9",
+        "--quiet",
+        "--search-runs",
+        "0",
+    ]
     assert main([*common, "--out", str(tmp_path / "local")]) == 0
     assert main([*common, "--out", str(tmp_path / "dask"), "--cluster", "local:2"]) == 0
     a = json.loads((tmp_path / "local" / "results.json").read_text())
@@ -113,7 +126,22 @@ def test_cli_cluster_flag_gives_the_local_numbers(tmp_path) -> None:
 def test_cli_refuses_a_bad_cluster_address(tmp_path, capsys) -> None:
     from ferry_gcs.cli import main
 
-    rc = main(["experiment", "single-node", "--experiments", "1", "--runs", "1", "--trials", "2",
-               "--out", str(tmp_path / "x"), "--cluster", "local:0", "--quiet"])
+    rc = main(
+        [
+            "experiment",
+            "single-node",
+            "--experiments",
+            "1",
+            "--runs",
+            "1",
+            "--trials",
+            "2",
+            "--out",
+            str(tmp_path / "x"),
+            "--cluster",
+            "local:0",
+            "--quiet",
+        ]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "--cluster" in err[0]

@@ -25,18 +25,30 @@ from ferry_gcs.learning import Agent, LearnerConfig, NodeReport, ProblemInfo, To
 
 def _info(n: int = 2) -> ProblemInfo:
     # Two nodes visited in reverse order: waypoints follow the tour, power the mission order.
-    return ProblemInfo(node_ids=tuple(f"n{j + 1}" for j in range(n)),
-                       tour_order=tuple(reversed(range(n))),
-                       initial_waypoints_m=np.arange(2.0 * n).reshape(n, 2),
-                       d_max_m=100.0, reference_energy_j=4000.0)
+    return ProblemInfo(
+        node_ids=tuple(f"n{j + 1}" for j in range(n)),
+        tour_order=tuple(reversed(range(n))),
+        initial_waypoints_m=np.arange(2.0 * n).reshape(n, 2),
+        d_max_m=100.0,
+        reference_energy_j=4000.0,
+    )
 
 
-def _report(energy_j: list[float], length_m: float = 50.0, *, aborted: bool = False,
-            tour_id: int = 0) -> TourReport:
-    nodes = tuple(NodeReport(energy_j=e, delivered_bits=20.0, req_bits=20.0, eligibility=(0.0, 0.0))
-                  for e in energy_j)
-    return TourReport(tour_id=tour_id, length_m=length_m, duration_s=length_m, nodes=nodes,
-                      failsafe=False, aborted=aborted)
+def _report(
+    energy_j: list[float], length_m: float = 50.0, *, aborted: bool = False, tour_id: int = 0
+) -> TourReport:
+    nodes = tuple(
+        NodeReport(energy_j=e, delivered_bits=20.0, req_bits=20.0, eligibility=(0.0, 0.0))
+        for e in energy_j
+    )
+    return TourReport(
+        tour_id=tour_id,
+        length_m=length_m,
+        duration_s=length_m,
+        nodes=nodes,
+        failsafe=False,
+        aborted=aborted,
+    )
 
 
 def test_search_box_layout_and_bounds() -> None:
@@ -82,8 +94,12 @@ def test_proposal_waypoint_noise_has_sigma_w() -> None:
     info = _info(1)
     box = search_box(info, cfg, waypoint_box_m=10.0)
     rng = np.random.default_rng(3)
-    u = np.array([proposal_from_params(np.zeros(4), box, info, cfg, rng=rng).waypoints_m[0]
-                  for _ in range(4000)])
+    u = np.array(
+        [
+            proposal_from_params(np.zeros(4), box, info, cfg, rng=rng).waypoints_m[0]
+            for _ in range(4000)
+        ]
+    )
     # Mean ≈ assumed (0, 1) and std ≈ σ_w = 2; 4000 draws: standard error of the mean 0.03.
     np.testing.assert_allclose(u.mean(axis=0), [0.0, 1.0], atol=0.12)
     np.testing.assert_allclose(u.std(axis=0), [2.0, 2.0], rtol=0.05)
@@ -208,8 +224,9 @@ def test_adding_cma_es_moves_no_other_lane() -> None:
     # The lab runner seeds by LAB_ALGORITHM_ORDER and builds agents with make_lab_agent.
     spec = dataclasses.replace(protocol("single-node"), algorithms=("reference", "pgrl", "cma-es"))
     kw = {"seed": 6, "n_experiments": 2, "n_runs": 1, "n_trials": 3}
-    before = run_lab(dataclasses.replace(spec, algorithms=("reference", "pgrl")), search_runs=0,
-                     **kw)
+    before = run_lab(
+        dataclasses.replace(spec, algorithms=("reference", "pgrl")), search_runs=0, **kw
+    )
     lab = run_lab(spec, search_runs=0, **kw)
     assert np.all(lab.energy_j[:, 2] > 0)
     np.testing.assert_array_equal(lab.energy_j[:, :2], before.energy_j)

@@ -41,18 +41,24 @@ def test_module_prefixed_id_needs_no_import() -> None:
 
 def test_importing_ferry_gcs_registers_the_env_in_a_bare_interpreter() -> None:
     # A fresh interpreter: nothing of ferry imported before gymnasium.make resolves the id.
-    code = ("import sys, gymnasium\n"
-            "env = gymnasium.make('ferry_gcs:ferry/DataFerry-v0', n_tours=2)\n"
-            "assert 'ferry_gcs.experiments.gym_env' in sys.modules\n"
-            "print(type(env.unwrapped).__name__, env.action_space.shape)\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120, check=True).stdout
+    code = (
+        "import sys, gymnasium\n"
+        "env = gymnasium.make('ferry_gcs:ferry/DataFerry-v0', n_tours=2)\n"
+        "assert 'ferry_gcs.experiments.gym_env' in sys.modules\n"
+        "print(type(env.unwrapped).__name__, env.action_space.shape)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    ).stdout
     assert out == "DataFerryEnv (4,)\n"
-    code = ("import sys, gymnasium, ferry_gcs\n"
-            "print('ferry/DataFerry-v0' in gymnasium.registry, "
-            "'ferry_gcs.experiments.gym_env' in sys.modules)\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120, check=True).stdout
+    code = (
+        "import sys, gymnasium, ferry_gcs\n"
+        "print('ferry/DataFerry-v0' in gymnasium.registry, "
+        "'ferry_gcs.experiments.gym_env' in sys.modules)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    ).stdout
     assert out == "True False\n"  # registered, and the env module (sitl_sim) not loaded yet
 
 
@@ -146,8 +152,7 @@ def test_actions_outside_the_box_are_clipped() -> None:
 
 
 def test_rescale_wrapper_for_normalised_agents() -> None:
-    env = RescaleAction(DataFerryEnv("single-node", n_tours=1), np.float32(-1.0),
-                        np.float32(1.0))
+    env = RescaleAction(DataFerryEnv("single-node", n_tours=1), np.float32(-1.0), np.float32(1.0))
     env.reset(seed=1)
     obs, *_ = env.step(np.array([0.0, 0.0, 1.0, -1.0], np.float32))
     # -1..1 maps to the box: 0 → 0 m offset, 1 → P_target 1, -1 → R_T -40 dB.
@@ -169,9 +174,19 @@ def _cma(env: gymnasium.Env, *, seed: int, generations: int) -> cma.CMAEvolution
     lo, hi = env.action_space.low.astype(float), env.action_space.high.astype(float)
     rng = np.random.default_rng(seed)
     z0 = (env.unwrapped.reference_action - lo) / (hi - lo)
-    es = cma.CMAEvolutionStrategy(z0, 0.15, {
-        "bounds": [0.0, 1.0], "popsize": 6, "seed": math.nan, "verbose": -9, "verb_log": 0,
-        "verb_disp": 0, "randn": lambda lam, n: rng.standard_normal((lam, n))})
+    es = cma.CMAEvolutionStrategy(
+        z0,
+        0.15,
+        {
+            "bounds": [0.0, 1.0],
+            "popsize": 6,
+            "seed": math.nan,
+            "verbose": -9,
+            "verb_log": 0,
+            "verb_disp": 0,
+            "randn": lambda lam, n: rng.standard_normal((lam, n)),
+        },
+    )
     for _ in range(generations):
         zs = es.ask()
         es.tell(zs, [-env.step(lo + np.asarray(z) * (hi - lo))[1] for z in zs])
@@ -188,8 +203,9 @@ def test_stock_cmaes_beats_reference_noise_off() -> None:
     # Noise off, so a tour's reward is a function of the action: 5 generations (30 tours) on
     # problem seed 2. The best candidate flown again gives the same reward and beats the
     # Reference-like action by ≥ 20 % (measured: 0.68 of its cost; seeds 1-8 give 0.57-0.86).
-    env = gymnasium.make(ENV_ID, preset="single-node", n_tours=100, waypoint_sigma_m=0.0,
-                         power_sigma_frac=0.0)
+    env = gymnasium.make(
+        ENV_ID, preset="single-node", n_tours=100, waypoint_sigma_m=0.0, power_sigma_frac=0.0
+    )
     env.reset(seed=2)
     es = _cma(env, seed=2, generations=5)
     r_best = env.step(_action(env, es.result.xbest))[1]
@@ -210,8 +226,10 @@ def test_stock_cmaes_beats_reference_with_the_papers_noise() -> None:
 
     def mean_reward(action: np.ndarray) -> tuple[float, float]:
         steps = [env.step(action) for _ in range(8)]
-        return (float(np.mean([s[1] for s in steps])),
-                float(np.mean([s[4]["energy_ratio"] for s in steps])))
+        return (
+            float(np.mean([s[1] for s in steps])),
+            float(np.mean([s[4]["energy_ratio"] for s in steps])),
+        )
 
     r_cma, e_cma = mean_reward(best)
     r_ref, e_ref = mean_reward(env.unwrapped.reference_action)

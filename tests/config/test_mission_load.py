@@ -64,10 +64,15 @@ def test_nearest_ties_go_to_the_lower_index() -> None:
 
 
 def test_learner_section_overrides_by_name(tmp_path: Path) -> None:
-    text = HEAD + NODES + "reference_factor: 2.0\n" + (
-        "learner:\n  trials_per_epoch: 8\n  waypoint_step_m: 1\n  rt_bounds_db: [-30, 30]\n"
-        "  autodetect_tau: 1000\n  meta_step_rule: plain\nreward:\n  rho: 2.0\n"
-        "  node_weights: {b: 0.5}\n"
+    text = (
+        HEAD
+        + NODES
+        + "reference_factor: 2.0\n"
+        + (
+            "learner:\n  trials_per_epoch: 8\n  waypoint_step_m: 1\n  rt_bounds_db: [-30, 30]\n"
+            "  autodetect_tau: 1000\n  meta_step_rule: plain\nreward:\n  rho: 2.0\n"
+            "  node_weights: {b: 0.5}\n"
+        )
     )
     spec = load_mission(_write(tmp_path, text))
     assert spec.learner.trials_per_epoch == 8
@@ -86,8 +91,11 @@ def test_learner_section_overrides_by_name(tmp_path: Path) -> None:
         ("learner: {meta_window: 0}\n", "learner.meta_window", "must be >= 1"),
         ("learner: {p_target_bounds: [0.0]}\n", "learner.p_target_bounds", "expected 2 numbers"),
         ("learner: {half_power_frac: '0.5'}\n", "learner.half_power_frac", "write 0.5"),
-        ("learner: {meta_step_rule: newton}\n", "learner.meta_step_rule",
-         "'newton' is not one of natural, plain"),
+        (
+            "learner: {meta_step_rule: newton}\n",
+            "learner.meta_step_rule",
+            "'newton' is not one of natural, plain",
+        ),
         ("d_hardmax_m: 100.0\n", "d_hardmax_m", "below d_max_m 120"),
         ("geofence: {polygon_m: [[0, 0], [1, 1], [2, 2]]}\n", "geofence.polygon_m", "zero area"),
         ("seed: -3\n", "seed", "must be >= 0"),
@@ -128,10 +136,15 @@ def test_numeric_strings_get_a_spelling_that_loads(text: str, hint: str) -> None
 
 def test_round_trip_through_yaml(tmp_path: Path) -> None:
     (tmp_path / "w.yaml").write_text("version: 1\n")
-    text = HEAD + NODES + (
-        "order: nearest\nreference_factor: 2.0\nd_hardmax_m: 500.0\nworld: w.yaml\nseed: 7\n"
-        "geofence: {polygon_m: [[-10, -10], [60, -10], [60, 60], [-10, 60]], max_radius_m: 80}\n"
-        "reward: {node_weights: {c: 2.0}}\nlearner: {power_step: 0.1}\n"
+    text = (
+        HEAD
+        + NODES
+        + (
+            "order: nearest\nreference_factor: 2.0\nd_hardmax_m: 500.0\nworld: w.yaml\nseed: 7\n"
+            "geofence: {polygon_m: [[-10, -10], [60, -10], [60, 60], [-10, 60]],"
+            " max_radius_m: 80}\n"
+            "reward: {node_weights: {c: 2.0}}\nlearner: {power_step: 0.1}\n"
+        )
     )
     spec = load_mission(_write(tmp_path, text))
     out = tmp_path / "copy" / "resolved.yaml"

@@ -31,8 +31,9 @@ SIZE_LIMIT_MB = 400  # measured 363 MB on the local Debian base (README); numba 
 
 
 def _podman(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([*SUDO, "podman", *args], capture_output=True, text=True,
-                          timeout=timeout, check=False)
+    return subprocess.run(
+        [*SUDO, "podman", *args], capture_output=True, text=True, timeout=timeout, check=False
+    )
 
 
 def _podman_usable() -> bool:
@@ -52,10 +53,15 @@ def flown(tmp_path_factory: pytest.TempPathFactory) -> dict:
     env = {**os.environ, "FERRY_RUNS": str(runs)}
     volumes_before = set(_podman("volume", "ls", "--quiet").stdout.split())
     t0 = time.monotonic()
-    proc = subprocess.run([str(SCRIPT)], env=env, capture_output=True, text=True,
-                          timeout=3600, check=False)
-    return {"proc": proc, "run": runs / "demo", "seconds": time.monotonic() - t0,
-            "new_volumes": set(_podman("volume", "ls", "--quiet").stdout.split()) - volumes_before}
+    proc = subprocess.run(
+        [str(SCRIPT)], env=env, capture_output=True, text=True, timeout=3600, check=False
+    )
+    return {
+        "proc": proc,
+        "run": runs / "demo",
+        "seconds": time.monotonic() - t0,
+        "new_volumes": set(_podman("volume", "ls", "--quiet").stdout.split()) - volumes_before,
+    }
 
 
 def _trials_in_compose() -> int:
@@ -78,8 +84,14 @@ def test_the_run_folder_is_on_the_host_and_complete(flown: dict) -> None:
     records = [json.loads(line) for line in (run / "trials.jsonl").read_text().splitlines()]
     assert [r["trial"] for r in records] == list(range(n))
     assert not any(r["report"]["aborted"] for r in records)
-    for name in ("reference.json", "checkpoint.json", "metrics.csv", "traffic.tlog",
-                 "learning.png", "trajectory.png"):
+    for name in (
+        "reference.json",
+        "checkpoint.json",
+        "metrics.csv",
+        "traffic.tlog",
+        "learning.png",
+        "trajectory.png",
+    ):
         assert (run / name).stat().st_size > 0, name
     # The host user owns the results again (the container wrote them as uid 1000).
     assert (run / "trials.jsonl").stat().st_uid == os.geteuid()
@@ -90,7 +102,7 @@ def test_the_learning_run_learned(flown: dict) -> None:
     # (README: ≈ 0.48 of it for the demo at seed 1), and no tour overruns d_max.
     lines = (flown["run"] / "trials.jsonl").read_text().splitlines()
     summaries = [json.loads(line)["summary"] for line in lines]
-    late = summaries[len(summaries) // 2:]
+    late = summaries[len(summaries) // 2 :]
     ratio = sum(s["energy_ratio"] for s in late) / len(late)
     assert ratio < 0.7, ratio
     assert not any(s["overrun"] for s in summaries)
@@ -105,8 +117,13 @@ def test_this_checkout_replays_the_containers_run(flown: dict, tmp_path: Path) -
     assert "/opt/ferry/missions/" in mission.read_text()
     mission.write_text(mission.read_text().replace("/opt/ferry/missions/", f"{ROOT}/missions/"))
     gcs = Path(sys.executable).parent / "ferry-gcs"
-    proc = subprocess.run([str(gcs), "replay", str(copy), "--no-plots"],
-                          capture_output=True, text=True, timeout=300, check=False)
+    proc = subprocess.run(
+        [str(gcs), "replay", str(copy), "--no-plots"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "final agent state equals the checkpoint: True" in proc.stdout
 
@@ -117,9 +134,17 @@ def test_the_image_is_small_non_root_and_has_no_build_tools(flown: dict) -> None
     assert inspect["Config"]["User"] == "ferry"
     size_mb = inspect["Size"] / 1e6
     assert size_mb < SIZE_LIMIT_MB, size_mb
-    probe = _podman("run", "--rm", "--network", "none", IMAGE, "sh", "-c",
-                    "id -u; for t in gcc cc pip pip3; do command -v $t; done;"
-                    " python -c 'import pip' 2>/dev/null && echo pip-module; true")
+    probe = _podman(
+        "run",
+        "--rm",
+        "--network",
+        "none",
+        IMAGE,
+        "sh",
+        "-c",
+        "id -u; for t in gcc cc pip pip3; do command -v $t; done;"
+        " python -c 'import pip' 2>/dev/null && echo pip-module; true",
+    )
     assert probe.returncode == 0, probe.stderr
     assert probe.stdout.split() == ["1000"], probe.stdout
 
@@ -138,8 +163,9 @@ def test_the_build_secret_left_no_trace(flown: dict) -> None:
 
 def test_nothing_is_left_running(flown: dict) -> None:
     assert flown["proc"].returncode == 0
-    left = _podman("ps", "-a", "--filter", "label=io.podman.compose.project=ferry",
-                   "--format", "{{.Names}}")
+    left = _podman(
+        "ps", "-a", "--filter", "label=io.podman.compose.project=ferry", "--format", "{{.Names}}"
+    )
     assert left.stdout.strip() == ""
     assert _podman("network", "exists", "ferry_ferrynet").returncode != 0
     assert flown["new_volumes"] == set()  # the sitl's anonymous /runs volume went with it

@@ -38,6 +38,7 @@ def _set(field: str, value: Callable[[Any], float], kind: str) -> Callable[[Any]
         if msg.get_type() == kind:
             setattr(msg, field, value(getattr(msg, field)))
         return [msg]
+
     return lie
 
 
@@ -51,8 +52,13 @@ LIES: dict[str, Callable[[Any], list[Any]]] = {
     "silence": lambda msg: [],
 }
 """Record rewrites: the lie applied to every report record (re-sends included) of the attempt."""
-EVENT_LIES = ("relabel_early", "conflicting_node", "replay_previous_attempt", "int32_echo",
-              "garbage_flood")
+EVENT_LIES = (
+    "relabel_early",
+    "conflicting_node",
+    "replay_previous_attempt",
+    "int32_echo",
+    "garbage_flood",
+)
 """Lies that are not a rewrite of one record (the proxy acts on its own)."""
 
 
@@ -63,8 +69,14 @@ class HostileProxy(threading.Thread):
     lists (tour_id, attempt, lie) as each was told. ``stop()`` joins it (bounded lifetime).
     """
 
-    def __init__(self, *, gcs_port: int, script: dict[tuple[int, int], str],
-                 lifetime_s: float = 600.0, seed: int = 7) -> None:
+    def __init__(
+        self,
+        *,
+        gcs_port: int,
+        script: dict[tuple[int, int], str],
+        lifetime_s: float = 600.0,
+        seed: int = 7,
+    ) -> None:
         super().__init__(daemon=True)
         self.script = dict(script)
         self.told: list[tuple[int, int, str]] = []
@@ -157,8 +169,12 @@ class HostileProxy(threading.Thread):
             return [data]
         kind, comp = msg.get_type(), msg.get_srcComponent()
         lie = self.script.get(self.current)
-        if kind == "PARAM_VALUE" and comp == RADIO and lie == "int32_echo" and \
-                msg.param_id.rstrip("\0") == "TOUR_ID":
+        if (
+            kind == "PARAM_VALUE"
+            and comp == RADIO
+            and lie == "int32_echo"
+            and msg.param_id.rstrip("\0") == "TOUR_ID"
+        ):
             self._tell(self.current, lie)
             msg.param_type = 6  # MAV_PARAM_TYPE_INT32
             return [self._pack(msg)]
@@ -215,8 +231,9 @@ class HostileProxy(threading.Thread):
         out = []
         for k in range(n):
             if k % 2:
-                out.append(bytes(self._rng.getrandbits(8)
-                                 for _ in range(self._rng.randint(1, 280))))
+                out.append(
+                    bytes(self._rng.getrandbits(8) for _ in range(self._rng.randint(1, 280)))
+                )
             else:
                 frame = bytearray(self._rng.choice(sample))
                 for _ in range(self._rng.randint(1, 4)):
@@ -226,7 +243,8 @@ class HostileProxy(threading.Thread):
 
     @staticmethod
     def _pack(msg: Any) -> bytes:
-        enc = ferry.MAVLink(None, srcSystem=msg.get_srcSystem(),
-                            srcComponent=msg.get_srcComponent())
+        enc = ferry.MAVLink(
+            None, srcSystem=msg.get_srcSystem(), srcComponent=msg.get_srcComponent()
+        )
         enc.seq = msg.get_seq()
         return bytes(msg.pack(enc))

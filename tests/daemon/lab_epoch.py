@@ -22,8 +22,9 @@ def lab_first_epoch(mission: MissionSpec, world: World, seed: int) -> tuple[floa
     ref = fly_plan(world, reference_plan(mission, world), rng=np.random.default_rng(0))
     d_max_m = mission.reference_factor * ref.length_m
     agent = make_agent("pgrl", mission.learner, seed=seed)
-    agent.start_run(problem_info(mission, d_max_m=d_max_m,
-                                 reference_energy_j=float(np.sum(ref.energy_j))))
+    agent.start_run(
+        problem_info(mission, d_max_m=d_max_m, reference_energy_j=float(np.sum(ref.energy_j)))
+    )
     for tour_id in range(4):
         plan = plan_from_proposal(mission, world, agent.propose(), d_max_m=d_max_m)
         out = fly_plan(world, plan, rng=np.random.default_rng([seed, tour_id]))
@@ -37,5 +38,6 @@ def assert_same_first_epoch(logged: TrialUpdate, update: TrialUpdate) -> None:
     0.5 m step (α_w), θ_p to 1e-3 of a 0.3 step (α_e)."""
     assert update.epoch_step and logged.epoch_step
     np.testing.assert_allclose(logged.theta_power_after, update.theta_power_after, atol=1e-3)
-    np.testing.assert_allclose(logged.theta_waypoints_after_m,
-                               update.theta_waypoints_after_m, atol=0.01)
+    np.testing.assert_allclose(
+        logged.theta_waypoints_after_m, update.theta_waypoints_after_m, atol=0.01
+    )

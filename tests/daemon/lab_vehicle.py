@@ -37,18 +37,25 @@ NODE_BASE = 25
 
 
 class LabVehicle:
-    def __init__(self, world: World, mission: MissionSpec, *, seed: int,
-                 faults: Mapping[tuple[int, int], str] | None = None,
-                 node_ids: Sequence[str] | None = None, speaks_node_info: bool = True,
-                 report_components: Mapping[tuple[int, int], Sequence[int]] | None = None
-                 ) -> None:
+    def __init__(
+        self,
+        world: World,
+        mission: MissionSpec,
+        *,
+        seed: int,
+        faults: Mapping[tuple[int, int], str] | None = None,
+        node_ids: Sequence[str] | None = None,
+        speaks_node_info: bool = True,
+        report_components: Mapping[tuple[int, int], Sequence[int]] | None = None,
+    ) -> None:
         self.world = world
         self.flavour = Flavour.ARDUPILOT
         self.link = ListenerLink()
         self.radio = Target(system=1, component=191)
         self.report_components = dict(report_components or {})
-        self.node_ids = tuple(node_ids) if node_ids is not None else tuple(
-            n.id for n in world.nodes)
+        self.node_ids = (
+            tuple(node_ids) if node_ids is not None else tuple(n.id for n in world.nodes)
+        )
         """What node component 25 + j answers to discovery (the world's ids unless scripted)."""
         self.speaks_node_info = speaks_node_info
         self.discoveries = 0
@@ -100,10 +107,18 @@ class LabVehicle:
         self.discoveries += 1
         if not self.speaks_node_info:
             return None
-        return NodeDirectory(nodes=tuple(
-            NodeInfo(node_id=i, component=NODE_BASE + j, node_index=j,
-                     req_bits=self.world.nodes[j].req_bits)
-            for j, i in enumerate(self.node_ids)), node_count=len(self.node_ids))
+        return NodeDirectory(
+            nodes=tuple(
+                NodeInfo(
+                    node_id=i,
+                    component=NODE_BASE + j,
+                    node_index=j,
+                    req_bits=self.world.nodes[j].req_bits,
+                )
+                for j, i in enumerate(self.node_ids)
+            ),
+            node_count=len(self.node_ids),
+        )
 
     def push_node_params(self, component: int, values: Mapping[str, float]) -> dict[str, float]:
         echoed = {k: as_real32(v) for k, v in values.items()}
@@ -132,49 +147,82 @@ class LabVehicle:
         served = [int(self.radio_params[f"SERVE{k + 1}"]) for k in range(len(tour.waypoints_m))]
         d_max = self.radio_params["D_MAX_M"] or math.inf
         hard = self.radio_params["D_HARDMAX_M"] or math.inf
-        mode = (ServiceMode.LEARNING if self.radio_params["OPPORTUNISTIC"]
-                else ServiceMode.REFERENCE)
-        return TourPlan(waypoints_m=np.array(tour.waypoints_m), served_node=np.array(served),
-                        mode=mode, p_target_frac=np.array([q["P_TARGET"] for q in p]),
-                        rt_db=np.array([q["RT_DB"] for q in p]),
-                        sigma_frac=np.array([q["SIGMA"] for q in p]),
-                        phi_per_db=np.array([q["PHI"] for q in p]), d_max_m=d_max,
-                        d_hardmax_m=hard)
+        mode = ServiceMode.LEARNING if self.radio_params["OPPORTUNISTIC"] else ServiceMode.REFERENCE
+        return TourPlan(
+            waypoints_m=np.array(tour.waypoints_m),
+            served_node=np.array(served),
+            mode=mode,
+            p_target_frac=np.array([q["P_TARGET"] for q in p]),
+            rt_db=np.array([q["RT_DB"] for q in p]),
+            sigma_frac=np.array([q["SIGMA"] for q in p]),
+            phi_per_db=np.array([q["PHI"] for q in p]),
+            d_max_m=d_max,
+            d_hardmax_m=hard,
+        )
 
-    def follow_tour(self, timeout_s: float, on_event: Any = None, *,
-                    tour_id: int | None = None, nonce: int | None = None) -> TourProgress:
+    def follow_tour(
+        self,
+        timeout_s: float,
+        on_event: Any = None,
+        *,
+        tour_id: int | None = None,
+        nonce: int | None = None,
+    ) -> TourProgress:
         self._fault("follow")
         tour = int(self.radio_params["TOUR_ID"])
         rng = np.random.default_rng([self.seed, tour])
         out = fly_tours([self.world], [self._plan()], [rng]).lane(0)
         self.flown.append(tour)
         self._report = TourReport(
-            tour_id=tour, length_m=out.length_m, duration_s=out.duration_s,
-            failsafe=out.failsafe, aborted=out.aborted,
-            nodes=tuple(NodeReport(energy_j=float(out.energy_j[j]),
-                                   delivered_bits=float(out.delivered_bits[j]),
-                                   req_bits=self.world.nodes[j].req_bits,
-                                   eligibility=(float(out.eligibility[j, 0]),
-                                                float(out.eligibility[j, 1])))
-                        for j in range(len(self.world.nodes))))
+            tour_id=tour,
+            length_m=out.length_m,
+            duration_s=out.duration_s,
+            failsafe=out.failsafe,
+            aborted=out.aborted,
+            nodes=tuple(
+                NodeReport(
+                    energy_j=float(out.energy_j[j]),
+                    delivered_bits=float(out.delivered_bits[j]),
+                    req_bits=self.world.nodes[j].req_bits,
+                    eligibility=(float(out.eligibility[j, 0]), float(out.eligibility[j, 1])),
+                )
+                for j in range(len(self.world.nodes))
+            ),
+        )
         last = len(self.items) - 1
-        return TourProgress(reached=tuple(range(1, last + 1)), last_seq=last,
-                            ended_by="item_reached", duration_s=out.duration_s)
+        return TourProgress(
+            reached=tuple(range(1, last + 1)),
+            last_seq=last,
+            ended_by="item_reached",
+            duration_s=out.duration_s,
+        )
 
     def fetch_report(self, tour_id: int, *, nonce: int | None = None) -> TourReport:
         self._fault("report")
         if self._report is None or self._report.tour_id != tour_id:
             raise LinkError(f"no report for tour {tour_id}")
         n = len(self._report.nodes)
-        comps = self.report_components.get((tour_id, self.attempts.get(tour_id, 0)),
-                                           [NODE_BASE + i for i in range(n)])
+        comps = self.report_components.get(
+            (tour_id, self.attempts.get(tour_id, 0)), [NODE_BASE + i for i in range(n)]
+        )
         for i, (node, comp) in enumerate(zip(self._report.nodes, comps, strict=True)):
-            self.link.deliver(FerryTourNode(
-                target_system=255, target_component=0, tour_id=tour_id, node_index=i,
-                node_count=n, node_component=comp, energy_j=node.energy_j,
-                delivered_bits=node.delivered_bits, req_bits=node.req_bits,
-                eligibility_p_target=node.eligibility[0], eligibility_rt=node.eligibility[1],
-                src_system=1, src_component=191))
+            self.link.deliver(
+                FerryTourNode(
+                    target_system=255,
+                    target_component=0,
+                    tour_id=tour_id,
+                    node_index=i,
+                    node_count=n,
+                    node_component=comp,
+                    energy_j=node.energy_j,
+                    delivered_bits=node.delivered_bits,
+                    req_bits=node.req_bits,
+                    eligibility_p_target=node.eligibility[0],
+                    eligibility_rt=node.eligibility[1],
+                    src_system=1,
+                    src_component=191,
+                )
+            )
         return self._report
 
 

@@ -12,8 +12,7 @@ from tests.daemon.conftest import ROOT
 FIVE_NODE = ROOT / "missions" / "five_node"
 
 
-def five_node_mission(out_dir: Path, order: Sequence[int], *, name: str = "mission.yaml"
-                      ) -> Path:
+def five_node_mission(out_dir: Path, order: Sequence[int], *, name: str = "mission.yaml") -> Path:
     """``missions/five_node/mission.yaml`` with ``nodes`` = the shipped nodes[i] for i in order."""
     data = yaml.safe_load((FIVE_NODE / "mission.yaml").read_text())
     data["nodes"] = [data["nodes"][i] for i in order]

@@ -25,20 +25,46 @@ from tests.daemon.lab_vehicle import LabVehicle
 
 SEED = 5
 FRESH = ResumePoint(trials=(), checkpoint=None, reference=None)
-RECORD_KEYS = {"trial", "tour_id", "attempts", "theta_waypoints_before_m", "proposal", "setup",
-               "pushed", "report", "update", "theta_waypoints_after_m", "meta", "summary",
-               "wall_s", "ended_by"}
+RECORD_KEYS = {
+    "trial",
+    "tour_id",
+    "attempts",
+    "theta_waypoints_before_m",
+    "proposal",
+    "setup",
+    "pushed",
+    "report",
+    "update",
+    "theta_waypoints_after_m",
+    "meta",
+    "summary",
+    "wall_s",
+    "ended_by",
+}
 
 
-def _run(tmp_path: Path, name: str, mission: MissionSpec, world: World, *, trials: int,
-         algorithm: str = "pgrl", faults: dict[tuple[int, int], str] | None = None,
-         max_attempts: int = 3) -> tuple[RunStore, LabVehicle, list[TrialRecord]]:
+def _run(
+    tmp_path: Path,
+    name: str,
+    mission: MissionSpec,
+    world: World,
+    *,
+    trials: int,
+    algorithm: str = "pgrl",
+    faults: dict[tuple[int, int], str] | None = None,
+    max_attempts: int = 3,
+) -> tuple[RunStore, LabVehicle, list[TrialRecord]]:
     store = RunStore(tmp_path / name)
-    store.create(mission=mission, command=["test"],
-                 seeds={"gcs": SEED, "sitl": SEED, "algorithm": algorithm})
+    store.create(
+        mission=mission, command=["test"], seeds={"gcs": SEED, "sitl": SEED, "algorithm": algorithm}
+    )
     vehicle = LabVehicle(world, mission, seed=SEED, faults=faults)
-    daemon = LearningDaemon(mission, store, vehicle, DaemonSettings(
-        algorithm=algorithm, trials=trials, seed=SEED, max_attempts=max_attempts))
+    daemon = LearningDaemon(
+        mission,
+        store,
+        vehicle,
+        DaemonSettings(algorithm=algorithm, trials=trials, seed=SEED, max_attempts=max_attempts),
+    )
     return store, vehicle, daemon.run(FRESH)
 
 
@@ -46,12 +72,14 @@ def _stable(record: TrialRecord) -> dict[str, Any]:
     # Wall times and attempt counts legitimately differ between a faulty and a clean run.
     rec = record.to_dict()
     return {k: v for k, v in rec.items() if k not in ("wall_s", "attempts")} | {
-        "summary": {k: v for k, v in rec["summary"].items() if k != "attempts"}}
+        "summary": {k: v for k, v in rec["summary"].items() if k != "attempts"}
+    }
 
 
 @pytest.fixture(scope="module")
-def clean_run(tmp_path_factory: pytest.TempPathFactory, mission: MissionSpec,
-              world: World) -> tuple[RunStore, list[TrialRecord]]:
+def clean_run(
+    tmp_path_factory: pytest.TempPathFactory, mission: MissionSpec, world: World
+) -> tuple[RunStore, list[TrialRecord]]:
     store, _, recs = _run(tmp_path_factory.mktemp("clean"), "run", mission, world, trials=12)
     return store, recs
 
@@ -76,8 +104,9 @@ def test_twelve_complete_records_and_exact_replay(clean_run: tuple[RunStore, lis
     assert result.ok and result.trials == 12 and result.final_state_matches is True
 
 
-def test_replay_catches_a_doctored_log(clean_run: tuple[RunStore, list[Any]],
-                                       tmp_path: Path) -> None:
+def test_replay_catches_a_doctored_log(
+    clean_run: tuple[RunStore, list[Any]], tmp_path: Path
+) -> None:
     store, _ = clean_run
     copy = RunStore(tmp_path / "doctored")
     copy.path.mkdir()
@@ -93,9 +122,9 @@ def test_replay_catches_a_doctored_log(clean_run: tuple[RunStore, list[Any]],
     assert result.mismatches[0].startswith("trial 6: update: reward")  # lines[5]: 1-based 6
 
 
-def test_faults_are_retried_and_learn_nothing(tmp_path: Path, mission: MissionSpec,
-                                              world: World,
-                                              clean_run: tuple[RunStore, list[Any]]) -> None:
+def test_faults_are_retried_and_learn_nothing(
+    tmp_path: Path, mission: MissionSpec, world: World, clean_run: tuple[RunStore, list[Any]]
+) -> None:
     faults = {(2, 1): "follow", (5, 1): "upload", (5, 2): "start", (9, 1): "report"}
     store, vehicle, recs = _run(tmp_path, "faulty", mission, world, trials=12, faults=faults)
     assert [r.attempts for r in recs] == [1, 1, 2, 1, 1, 3, 1, 1, 1, 2, 1, 1]
@@ -107,8 +136,9 @@ def test_faults_are_retried_and_learn_nothing(tmp_path: Path, mission: MissionSp
     assert vehicle.flown.count(9) == 2 and vehicle.flown.count(2) == 1
 
 
-def test_a_tour_failing_every_attempt_fails_the_run(tmp_path: Path, mission: MissionSpec,
-                                                    world: World) -> None:
+def test_a_tour_failing_every_attempt_fails_the_run(
+    tmp_path: Path, mission: MissionSpec, world: World
+) -> None:
     faults = {(1, a): "follow" for a in (1, 2)}
     with pytest.raises(RunFailed, match=r"tour 1 failed 2 times; last: follow: scripted fault"):
         _run(tmp_path, "doomed", mission, world, trials=4, faults=faults, max_attempts=2)
@@ -134,15 +164,16 @@ class _CrashingStore(RunStore):
             raise _Crash
 
 
-def test_resume_after_crashes_at_seeded_moments(tmp_path: Path, mission: MissionSpec,
-                                                world: World,
-                                                clean_run: tuple[RunStore, list[Any]]) -> None:
+def test_resume_after_crashes_at_seeded_moments(
+    tmp_path: Path, mission: MissionSpec, world: World, clean_run: tuple[RunStore, list[Any]]
+) -> None:
     rng = np.random.default_rng(2024)
     trials_at = sorted(rng.choice(12, size=3, replace=False).tolist())
     kinds = rng.choice(["mid_tour", "torn", "after_append"], size=3).tolist()
     path = tmp_path / "crashy"
-    RunStore(path).create(mission=mission, command=["t"],
-                          seeds={"gcs": SEED, "sitl": SEED, "algorithm": "pgrl"})
+    RunStore(path).create(
+        mission=mission, command=["t"], seeds={"gcs": SEED, "sitl": SEED, "algorithm": "pgrl"}
+    )
     settings = DaemonSettings(algorithm="pgrl", trials=12, seed=SEED)
     for trial, kind in [*zip(trials_at, kinds, strict=True), (None, None)]:
         store = _CrashingStore(path, (trial, kind))
@@ -152,8 +183,9 @@ def test_resume_after_crashes_at_seeded_moments(tmp_path: Path, mission: Mission
             if (tour_id, kind) == (trial, "mid_tour"):
                 raise _Crash
 
-        daemon = LearningDaemon(mission, store, LabVehicle(world, mission, seed=SEED), settings,
-                                before_attempt=before)
+        daemon = LearningDaemon(
+            mission, store, LabVehicle(world, mission, seed=SEED), settings, before_attempt=before
+        )
         if trial is None:
             daemon.run(point)
         else:
@@ -165,8 +197,9 @@ def test_resume_after_crashes_at_seeded_moments(tmp_path: Path, mission: Mission
     assert final.read_json("checkpoint.json") == clean_store.read_json("checkpoint.json")
 
 
-def test_daemon_learns_what_the_lab_learns(mission: MissionSpec, world: World,
-                                           clean_run: tuple[RunStore, list[Any]]) -> None:
+def test_daemon_learns_what_the_lab_learns(
+    mission: MissionSpec, world: World, clean_run: tuple[RunStore, list[Any]]
+) -> None:
     store, recs = clean_run
     d_max_m, update = lab_first_epoch(mission, world, SEED)
     reference = store.reference()
@@ -174,20 +207,25 @@ def test_daemon_learns_what_the_lab_learns(mission: MissionSpec, world: World,
     # The daemon's tours differ from the lab's only by degE7 waypoints and REAL32 params; the
     # steps themselves are real moves.
     assert_same_first_epoch(recs[3].update, update)
-    moved_m = np.linalg.norm(np.subtract(update.theta_waypoints_after_m,
-                                         update.theta_waypoints_before_m))
+    moved_m = np.linalg.norm(
+        np.subtract(update.theta_waypoints_after_m, update.theta_waypoints_before_m)
+    )
     assert moved_m == pytest.approx(mission.learner.waypoint_step_m)
 
 
 def test_a_finished_run_extends_to_the_run_it_would_have_been(
-        clean_run: tuple[RunStore, list[Any]], tmp_path: Path, mission: MissionSpec,
-        world: World) -> None:
+    clean_run: tuple[RunStore, list[Any]], tmp_path: Path, mission: MissionSpec, world: World
+) -> None:
     """--resume --trials 12 on a run that ended at 7 flies trials 8-12 as a 12-trial run does."""
     store, _ = _run(tmp_path, "short", mission, world, trials=7)[:2]
     assert store.read_json("checkpoint.json")["run_ended"] is True
     point = store.resume(command=["t", "--resume", "--trials", "12"])
-    daemon = LearningDaemon(mission, store, LabVehicle(world, mission, seed=SEED),
-                            DaemonSettings(algorithm="pgrl", trials=12, seed=SEED))
+    daemon = LearningDaemon(
+        mission,
+        store,
+        LabVehicle(world, mission, seed=SEED),
+        DaemonSettings(algorithm="pgrl", trials=12, seed=SEED),
+    )
     daemon.run(point)
     clean, _ = clean_run
     assert [_stable(r) for r in store.trials()] == [_stable(r) for r in clean.trials()]

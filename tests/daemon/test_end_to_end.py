@@ -40,15 +40,31 @@ BIN = Path(sys.executable).parent
 
 
 def _stable(rec: TrialRecord) -> dict[str, Any]:
-    return {k: v for k, v in rec.to_dict().items() if k not in ("wall_s", "attempts", "summary",
-                                                                "ended_by")}
+    return {
+        k: v
+        for k, v in rec.to_dict().items()
+        if k not in ("wall_s", "attempts", "summary", "ended_by")
+    }
 
 
 @pytest.fixture(scope="module")
 def baseline(tmp_path_factory: pytest.TempPathFactory) -> RunStore:
     out = tmp_path_factory.mktemp("e2e") / "run"
-    rc = gcs_main(["run", str(MISSION_PATH), "--algorithm", "pgrl", "--trials", "12",
-                   "--out", str(out), "--seed", str(SEED), "--quiet"])
+    rc = gcs_main(
+        [
+            "run",
+            str(MISSION_PATH),
+            "--algorithm",
+            "pgrl",
+            "--trials",
+            "12",
+            "--out",
+            str(out),
+            "--seed",
+            str(SEED),
+            "--quiet",
+        ]
+    )
     assert rc == 0
     return RunStore(out)
 
@@ -57,34 +73,62 @@ def test_twelve_tours_logged_replayed_and_tlog_readable(baseline: RunStore) -> N
     trials = baseline.trials()
     assert len(trials) == 12 and all(not t.report.aborted for t in trials)
     # The nodes echo every param as REAL32: confirmed values are the float32 of what was sent.
-    assert all(t.pushed.nodes["25"] == {k: as_real32(v) for k, v in
-                                        t.setup["node_params"]["25"].items()}
-               for t in trials)
+    assert all(
+        t.pushed.nodes["25"] == {k: as_real32(v) for k, v in t.setup["node_params"]["25"].items()}
+        for t in trials
+    )
     result = replay_run(baseline.path)
     assert result.ok and result.final_state_matches is True
     assert len(baseline.file("metrics.csv").read_text().splitlines()) == 13
     assert baseline.file("learning.png").stat().st_size > 0
     assert baseline.file("trajectory.png").stat().st_size > 0
     assert not baseline.file("sitl.pid").exists()
-    dump = subprocess.run([str(BIN / "mavlogdump.py"), str(baseline.file("traffic.tlog"))],
-                          capture_output=True, text=True, timeout=60, check=True).stdout
+    dump = subprocess.run(
+        [str(BIN / "mavlogdump.py"), str(baseline.file("traffic.tlog"))],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    ).stdout
     # Both directions: what the GCS sent (PARAM_SET, MISSION_ITEM_INT) and received.
-    for name in ("PARAM_SET", "PARAM_VALUE", "MISSION_ITEM_INT", "MISSION_REQUEST_INT",
-                 "MISSION_ITEM_REACHED", "HEARTBEAT"):
+    for name in (
+        "PARAM_SET",
+        "PARAM_VALUE",
+        "MISSION_ITEM_INT",
+        "MISSION_REQUEST_INT",
+        "MISSION_ITEM_REACHED",
+        "HEARTBEAT",
+    ):
         assert name in dump, name
 
 
-def test_daemon_learns_what_the_lab_learns(baseline: RunStore, mission: MissionSpec,
-                                           world: World) -> None:
+def test_daemon_learns_what_the_lab_learns(
+    baseline: RunStore, mission: MissionSpec, world: World
+) -> None:
     _, update = lab_first_epoch(mission, world, SEED)
     assert_same_first_epoch(baseline.trials()[3].update, update)
 
 
 def test_packet_loss_gives_the_same_learning(baseline: RunStore, tmp_path: Path) -> None:
     out = tmp_path / "lossy"
-    rc = gcs_main(["run", str(MISSION_PATH), "--algorithm", "pgrl", "--trials", "4",
-                   "--out", str(out), "--seed", str(SEED), "--quiet",
-                   "--sitl-arg=--loss=0.2", "--ack-timeout-s", "0.1"])
+    rc = gcs_main(
+        [
+            "run",
+            str(MISSION_PATH),
+            "--algorithm",
+            "pgrl",
+            "--trials",
+            "4",
+            "--out",
+            str(out),
+            "--seed",
+            str(SEED),
+            "--quiet",
+            "--sitl-arg=--loss=0.2",
+            "--ack-timeout-s",
+            "0.1",
+        ]
+    )
     assert rc == 0
     lossy = RunStore(out).trials()
     assert [_stable(r) for r in lossy] == [_stable(r) for r in baseline.trials()[:4]]
@@ -110,11 +154,19 @@ def test_sitl_killed_mid_tour_is_retried(baseline: RunStore, tmp_path: Path) -> 
             faults.append(threading.Thread(target=crash_and_restart, daemon=True))
             faults[-1].start()
 
-    opts = RunOptions(mission_path=MISSION_PATH, out=tmp_path / "crash", algorithm="pgrl",
-                      trials=4, seed=SEED, ack_timeout_s=0.3, sitl_args=("--speedup", "100"))
+    opts = RunOptions(
+        mission_path=MISSION_PATH,
+        out=tmp_path / "crash",
+        algorithm="pgrl",
+        trials=4,
+        seed=SEED,
+        ack_timeout_s=0.3,
+        sitl_args=("--speedup", "100"),
+    )
     try:
-        outcome = run_session(opts, before_attempt=before_attempt,
-                              on_sitl=lambda s: box.__setitem__("sitl", s))
+        outcome = run_session(
+            opts, before_attempt=before_attempt, on_sitl=lambda s: box.__setitem__("sitl", s)
+        )
     finally:
         done.set()
     for t in faults:
@@ -124,10 +176,27 @@ def test_sitl_killed_mid_tour_is_retried(baseline: RunStore, tmp_path: Path) -> 
 
 
 def _gcs(out: Path, *extra: str) -> subprocess.Popen[bytes]:
-    return subprocess.Popen([sys.executable, "-m", "ferry_gcs.cli", "run", str(MISSION_PATH),
-                             "--algorithm", "pgrl", "--trials", "12", "--out", str(out),
-                             "--seed", str(SEED), "--quiet", *extra],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ferry_gcs.cli",
+            "run",
+            str(MISSION_PATH),
+            "--algorithm",
+            "pgrl",
+            "--trials",
+            "12",
+            "--out",
+            str(out),
+            "--seed",
+            str(SEED),
+            "--quiet",
+            *extra,
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
 
 
 def _reap_sitl(out: Path) -> None:
@@ -159,8 +228,9 @@ def _wait_bound_s(baseline: RunStore, n: int) -> float:
     return 30.0 + 10.0 * n * per_trial_s
 
 
-def test_gcs_sigkilled_three_times_resumes_to_the_same_state(baseline: RunStore,
-                                                             tmp_path: Path) -> None:
+def test_gcs_sigkilled_three_times_resumes_to_the_same_state(
+    baseline: RunStore, tmp_path: Path
+) -> None:
     out = tmp_path / "killed"
     rng = np.random.default_rng(11)
     # Three seeded moments spread over the run: once trial n is logged, wait 0-0.15 s more
@@ -198,15 +268,28 @@ def test_unsigned_vehicle_refused_when_signing_is_on(tmp_path: Path) -> None:
     key.write_text("ab" * 32 + "\n")
     port = free_udp_port()
     sitl = BundledSitl(WORLD_PATH, port=port, seed=SEED)  # no key: signs nothing
-    opts = RunOptions(mission_path=MISSION_PATH, out=tmp_path / "signed", algorithm="pgrl",
-                      trials=1, seed=SEED, connect=f"udpin:127.0.0.1:{port}",
-                      signing_key_file=key, connect_timeout_s=3.0)
+    opts = RunOptions(
+        mission_path=MISSION_PATH,
+        out=tmp_path / "signed",
+        algorithm="pgrl",
+        trials=1,
+        seed=SEED,
+        connect=f"udpin:127.0.0.1:{port}",
+        signing_key_file=key,
+        connect_timeout_s=3.0,
+    )
     try:
         sitl.start()
         with pytest.raises(LinkTimeout, match="no HEARTBEAT"):
             run_session(opts)
     finally:
         sitl.stop()
-    ok = RunOptions(mission_path=MISSION_PATH, out=tmp_path / "signed-ok", algorithm="pgrl",
-                    trials=1, seed=SEED, signing_key_file=key)
+    ok = RunOptions(
+        mission_path=MISSION_PATH,
+        out=tmp_path / "signed-ok",
+        algorithm="pgrl",
+        trials=1,
+        seed=SEED,
+        signing_key_file=key,
+    )
     assert len(run_session(ok).trials) == 1

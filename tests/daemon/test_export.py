@@ -9,22 +9,68 @@ from ferry_gcs.daemon.export import plan_json, wpl_text  # sets MAVLINK20=1 befo
 
 # A hand-made tour: home, a, one loiter (radius 2.5 m, clockwise), c; lat/lon degE7.
 ITEMS = [
-    {"seq": 0, "frame": 6, "command": 16, "x": -353632621, "y": 1491652374, "z": 0.0,
-     "param1": 0.0, "param2": 0.0, "param3": 0.0, "param4": 0.0, "autocontinue": 1},
-    {"seq": 1, "frame": 6, "command": 16, "x": -353600000, "y": 1491600000, "z": 100.0,
-     "param1": 0.0, "param2": 0.0, "param3": 0.0, "param4": 0.0, "autocontinue": 1},
-    {"seq": 2, "frame": 6, "command": 17, "x": -353650000, "y": 1491700000, "z": 100.0,
-     "param1": 0.0, "param2": 0.0, "param3": 2.5, "param4": 0.0, "autocontinue": 1},
-    {"seq": 3, "frame": 6, "command": 16, "x": -353700000, "y": 1491750000, "z": 100.0,
-     "param1": 0.0, "param2": 0.0, "param3": 0.0, "param4": 0.0, "autocontinue": 1},
+    {
+        "seq": 0,
+        "frame": 6,
+        "command": 16,
+        "x": -353632621,
+        "y": 1491652374,
+        "z": 0.0,
+        "param1": 0.0,
+        "param2": 0.0,
+        "param3": 0.0,
+        "param4": 0.0,
+        "autocontinue": 1,
+    },
+    {
+        "seq": 1,
+        "frame": 6,
+        "command": 16,
+        "x": -353600000,
+        "y": 1491600000,
+        "z": 100.0,
+        "param1": 0.0,
+        "param2": 0.0,
+        "param3": 0.0,
+        "param4": 0.0,
+        "autocontinue": 1,
+    },
+    {
+        "seq": 2,
+        "frame": 6,
+        "command": 17,
+        "x": -353650000,
+        "y": 1491700000,
+        "z": 100.0,
+        "param1": 0.0,
+        "param2": 0.0,
+        "param3": 2.5,
+        "param4": 0.0,
+        "autocontinue": 1,
+    },
+    {
+        "seq": 3,
+        "frame": 6,
+        "command": 16,
+        "x": -353700000,
+        "y": 1491750000,
+        "z": 100.0,
+        "param1": 0.0,
+        "param2": 0.0,
+        "param3": 0.0,
+        "param4": 0.0,
+        "autocontinue": 1,
+    },
 ]
 
 
 def test_wpl_loads_with_mavwp(tmp_path: Path) -> None:
     path = tmp_path / "tour.waypoints"
     path.write_text(wpl_text(ITEMS, home_alt_amsl_m=584.0))
-    assert path.read_text().splitlines()[1] == \
-        "0\t1\t0\t16\t0\t0\t0\t0\t-35.3632621\t149.1652374\t584.000000\t1"
+    assert (
+        path.read_text().splitlines()[1]
+        == "0\t1\t0\t16\t0\t0\t0\t0\t-35.3632621\t149.1652374\t584.000000\t1"
+    )
     # Imported here, after ferry_gcs: mavutil picks MAVLink 1 or 2 once, when it is first
     # imported, and mavwp builds MISSION_ITEM with the MAVLink 2 field count only under 2.
     from pymavlink import mavwp

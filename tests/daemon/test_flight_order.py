@@ -56,8 +56,9 @@ def test_hold_comes_first_and_the_tour_is_flown(mission: MissionSpec, world: Wor
     assert result.report.tour_id == 4 and result.report.length_m > 40.0  # a -> node -> c
 
 
-def test_a_refused_hold_aborts_the_attempt_before_any_push(mission: MissionSpec,
-                                                          world: World) -> None:
+def test_a_refused_hold_aborts_the_attempt_before_any_push(
+    mission: MissionSpec, world: World
+) -> None:
     vehicle = _Recording(world, mission, seed=1, hold_fails=True)
     with pytest.raises(LinkError, match=r"^hold: set mode 12: MAV_RESULT=4 FAILED") as err:
         fly_tour(vehicle, _setup(mission), tour_timeout_s=5.0)
@@ -68,8 +69,9 @@ def test_a_refused_hold_aborts_the_attempt_before_any_push(mission: MissionSpec,
 def test_a_failed_step_names_itself_once(mission: MissionSpec, world: World) -> None:
     # A fault in the upload is the "mission upload" step; the ended flight records how it ended.
     vehicle = LabVehicle(world, mission, seed=1, faults={(4, 1): "upload"})
-    with pytest.raises(LinkError, match=r"^mission upload: MISSION_ACK: MAV_MISSION_RESULT=1$"
-                       ) as err:
+    with pytest.raises(
+        LinkError, match=r"^mission upload: MISSION_ACK: MAV_MISSION_RESULT=1$"
+    ) as err:
         fly_tour(vehicle, _setup(mission), tour_timeout_s=5.0)
     assert err.value.step == "mission upload"
     assert isinstance(err.value.__cause__, LinkError) and err.value.__cause__.step == "MISSION_ACK"

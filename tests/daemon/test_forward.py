@@ -35,8 +35,11 @@ class Viewer(threading.Thread):
         super().__init__(daemon=True)
         ferry_dialect.install()
         self.conn: Any = mavutil.mavlink_connection(
-            f"udpin:127.0.0.1:{port}", dialect=ferry_dialect.DIALECT,
-            source_system=VIEWER_SYSTEM, source_component=190)
+            f"udpin:127.0.0.1:{port}",
+            dialect=ferry_dialect.DIALECT,
+            source_system=VIEWER_SYSTEM,
+            source_component=190,
+        )
         self.seen: Counter[tuple[str, int, int]] = Counter()
         self.items: list[int] = []
         self.probe_acked = False
@@ -67,15 +70,24 @@ class Viewer(threading.Thread):
 
 @pytest.mark.parametrize("read_only", [False, True])
 def test_a_viewer_on_the_forward_port_sees_the_vehicle_and_the_mission(
-        tmp_path: Path, read_only: bool) -> None:
+    tmp_path: Path, read_only: bool
+) -> None:
     port = free_udp_port()
     viewer = Viewer(port)
     viewer.start()
     try:
-        outcome = run_session(RunOptions(
-            mission_path=MISSION_PATH, out=tmp_path / "run", algorithm="pgrl", trials=2,
-            seed=1, forward=f"udpout:127.0.0.1:{port}", forward_read_only=read_only,
-            ack_timeout_s=0.5))
+        outcome = run_session(
+            RunOptions(
+                mission_path=MISSION_PATH,
+                out=tmp_path / "run",
+                algorithm="pgrl",
+                trials=2,
+                seed=1,
+                forward=f"udpout:127.0.0.1:{port}",
+                forward_read_only=read_only,
+                ack_timeout_s=0.5,
+            )
+        )
         time.sleep(0.5)  # the last relayed packets in flight on loopback
     finally:
         viewer.close()

@@ -36,8 +36,9 @@ def short_mission(mission: MissionSpec) -> MissionSpec:
 
 
 @pytest.fixture(scope="module")
-def hard_run(tmp_path_factory: pytest.TempPathFactory, short_mission: MissionSpec,
-             world: World) -> tuple[RunStore, LabVehicle, list[TrialRecord]]:
+def hard_run(
+    tmp_path_factory: pytest.TempPathFactory, short_mission: MissionSpec, world: World
+) -> tuple[RunStore, LabVehicle, list[TrialRecord]]:
     return _run(tmp_path_factory.mktemp("hard"), "run", short_mission, world, trials=TRIALS)
 
 
@@ -51,7 +52,8 @@ def _text(recs: list[TrialRecord]) -> list[str]:
 
 
 def test_run_completes_and_aborted_trials_learn_nothing(
-        hard_run: tuple[RunStore, LabVehicle, list[TrialRecord]]) -> None:
+    hard_run: tuple[RunStore, LabVehicle, list[TrialRecord]],
+) -> None:
     store, vehicle, _recs = hard_run
     logged = store.trials()
     assert [r.trial for r in logged] == list(range(TRIALS))
@@ -79,7 +81,8 @@ def test_run_completes_and_aborted_trials_learn_nothing(
 
 
 def test_the_trial_after_an_abort_is_a_fresh_draw(
-        hard_run: tuple[RunStore, LabVehicle, list[TrialRecord]]) -> None:
+    hard_run: tuple[RunStore, LabVehicle, list[TrialRecord]],
+) -> None:
     _, _, recs = hard_run
     for k in _aborted(recs):
         if k + 1 < TRIALS:
@@ -87,27 +90,34 @@ def test_the_trial_after_an_abort_is_a_fresh_draw(
 
 
 def test_replay_of_a_run_with_aborts_is_exact(
-        hard_run: tuple[RunStore, LabVehicle, list[TrialRecord]]) -> None:
+    hard_run: tuple[RunStore, LabVehicle, list[TrialRecord]],
+) -> None:
     store, _, _ = hard_run
     result = replay_run(store.path)
     assert result.ok and result.trials == TRIALS and result.final_state_matches is True
 
 
-def test_resume_across_aborted_trials(tmp_path: Path, short_mission: MissionSpec, world: World,
-                                      hard_run: tuple[RunStore, LabVehicle, list[Any]]) -> None:
+def test_resume_across_aborted_trials(
+    tmp_path: Path,
+    short_mission: MissionSpec,
+    world: World,
+    hard_run: tuple[RunStore, LabVehicle, list[Any]],
+) -> None:
     clean_store, _, clean = hard_run
     first = _aborted(clean)[0]
     # Crash right after logging an aborted trial (its checkpoint lost: resume re-derives it,
     # discard included), then mid-way through the trial after it.
     crashes = [(first, "after_append"), (first + 1, "torn"), (None, None)]
     path = tmp_path / "crashy"
-    RunStore(path).create(mission=short_mission, command=["t"],
-                          seeds={"gcs": SEED, "sitl": SEED, "algorithm": "pgrl"})
+    RunStore(path).create(
+        mission=short_mission, command=["t"], seeds={"gcs": SEED, "sitl": SEED, "algorithm": "pgrl"}
+    )
     settings = DaemonSettings(algorithm="pgrl", trials=TRIALS, seed=SEED)
     for crash in crashes:
         store = _CrashingStore(path, crash)
-        daemon = LearningDaemon(short_mission, store, LabVehicle(world, short_mission, seed=SEED),
-                                settings)
+        daemon = LearningDaemon(
+            short_mission, store, LabVehicle(world, short_mission, seed=SEED), settings
+        )
         point = store.resume(command=["t", "--resume"])
         if crash[0] is None:
             daemon.run(point)
@@ -131,23 +141,29 @@ class _ShortAbortVehicle(LabVehicle):
 
 
 def test_an_abort_short_of_d_hardmax_is_a_fault_and_retried(
-        tmp_path: Path, short_mission: MissionSpec, world: World,
-        hard_run: tuple[RunStore, LabVehicle, list[Any]]) -> None:
+    tmp_path: Path,
+    short_mission: MissionSpec,
+    world: World,
+    hard_run: tuple[RunStore, LabVehicle, list[Any]],
+) -> None:
     _, _, clean = hard_run
     store = RunStore(tmp_path / "rtl")
-    store.create(mission=short_mission, command=["t"],
-                 seeds={"gcs": SEED, "sitl": SEED, "algorithm": "pgrl"})
+    store.create(
+        mission=short_mission, command=["t"], seeds={"gcs": SEED, "sitl": SEED, "algorithm": "pgrl"}
+    )
     vehicle = _ShortAbortVehicle(world, short_mission, seed=SEED)
-    recs = LearningDaemon(short_mission, store, vehicle, DaemonSettings(
-        algorithm="pgrl", trials=6, seed=SEED)).run(FRESH)
+    recs = LearningDaemon(
+        short_mission, store, vehicle, DaemonSettings(algorithm="pgrl", trials=6, seed=SEED)
+    ).run(FRESH)
     assert [r.attempts for r in recs] == [1, 1, 1, 2, 1, 1]
     assert vehicle.flown.count(3) == 2
     # The retry flew the same draw: the run is the clean one's first six trials.
     assert [r.proposal for r in recs] == [r.proposal for r in clean[:6]]
 
 
-def test_a_reference_tour_past_d_hardmax_fails_the_run(tmp_path: Path, mission: MissionSpec,
-                                                       world: World) -> None:
+def test_a_reference_tour_past_d_hardmax_fails_the_run(
+    tmp_path: Path, mission: MissionSpec, world: World
+) -> None:
     # The Reference (59.5 m) defines d_max: cut short, there is nothing to learn against.
     tight = dataclasses.replace(mission, d_hardmax_m=59.0)
     with pytest.raises(RunFailed, match=r"failed 2 times; last: .*aborted it"):

@@ -55,10 +55,25 @@ def _start_sitl(port: int, log_path: Path) -> subprocess.Popen[str]:
     # stderr to a file (a long run's warnings must not fill a pipe nobody reads); ready once
     # its one "listening" line is there. The bound is generous: the machine may be busy.
     with open(log_path, "w") as log:
-        proc = subprocess.Popen([sys.executable, "-m", "sitl_sim", "serve", str(WORLD_PATH),
-                                 "--link", f"udpout:127.0.0.1:{port}", "--speedup", "max",
-                                 "--seed", str(SEED)], cwd=ROOT, stderr=log,
-                                stdout=subprocess.DEVNULL, text=True)
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "sitl_sim",
+                "serve",
+                str(WORLD_PATH),
+                "--link",
+                f"udpout:127.0.0.1:{port}",
+                "--speedup",
+                "max",
+                "--seed",
+                str(SEED),
+            ],
+            cwd=ROOT,
+            stderr=log,
+            stdout=subprocess.DEVNULL,
+            text=True,
+        )
     end_s = time.monotonic() + 120.0
     while "listening" not in log_path.read_text() and time.monotonic() < end_s:
         assert proc.poll() is None, log_path.read_text()
@@ -66,8 +81,9 @@ def _start_sitl(port: int, log_path: Path) -> subprocess.Popen[str]:
     return proc
 
 
-def _fly(out: Path, script: dict[tuple[int, int], str], *extra: str, trials: int = TRIALS
-         ) -> tuple[int, str, HostileProxy, float]:
+def _fly(
+    out: Path, script: dict[tuple[int, int], str], *extra: str, trials: int = TRIALS
+) -> tuple[int, str, HostileProxy, float]:
     gcs_port = free_udp_port()
     proxy = HostileProxy(gcs_port=gcs_port, script=script)
     proxy.start()
@@ -75,10 +91,29 @@ def _fly(out: Path, script: dict[tuple[int, int], str], *extra: str, trials: int
     start_s = time.monotonic()
     try:
         gcs = subprocess.run(
-            [sys.executable, "-m", "ferry_gcs.cli", "run", str(MISSION_PATH), "--connect",
-             f"udpin:127.0.0.1:{gcs_port}", "--algorithm", "pgrl", "--trials", str(trials),
-             "--out", str(out), "--seed", str(SEED), "--quiet", *extra],
-            capture_output=True, text=True, timeout=RUN_BOUND_S)
+            [
+                sys.executable,
+                "-m",
+                "ferry_gcs.cli",
+                "run",
+                str(MISSION_PATH),
+                "--connect",
+                f"udpin:127.0.0.1:{gcs_port}",
+                "--algorithm",
+                "pgrl",
+                "--trials",
+                str(trials),
+                "--out",
+                str(out),
+                "--seed",
+                str(SEED),
+                "--quiet",
+                *extra,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=RUN_BOUND_S,
+        )
     finally:
         stop(sitl)
         proxy.stop()
@@ -87,7 +122,8 @@ def _fly(out: Path, script: dict[tuple[int, int], str], *extra: str, trials: int
 
 def _stable(rec: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in rec.items() if k not in ("wall_s", "attempts")} | {
-        "summary": {k: v for k, v in rec["summary"].items() if k != "attempts"}}
+        "summary": {k: v for k, v in rec["summary"].items() if k != "attempts"}
+    }
 
 
 def _trials(out: Path) -> list[dict[str, Any]]:
@@ -121,16 +157,30 @@ def test_no_lie_is_learned_and_the_run_resumes_honestly(tmp_path: Path) -> None:
     # that follows it disagrees with it: a conflicting duplicate, refused. Tour 4's retry
     # ignores the bit-identical replay of its first attempt (another nonce).
     assert {r["trial"]: r["attempts"] for r in lied} == {
-        0: 2, 1: 2, 2: 2, 3: 2, 4: 2, 5: 2, 6: 2, 7: 2, 8: 2, 9: 1}
+        0: 2,
+        1: 2,
+        2: 2,
+        3: 2,
+        4: 2,
+        5: 2,
+        6: 2,
+        7: 2,
+        8: 2,
+        9: 1,
+    }
     ref = json.loads((tmp_path / "lied" / "reference.json").read_text())
     honest_ref = json.loads((tmp_path / "honest" / "reference.json").read_text())
     assert ref["attempts"] == 2
     assert ref["d_max_m"] == honest_ref["d_max_m"] == 2 * ref["length_m"]
-    assert all(math.isfinite(v) and abs(v) < 1e6
-               for r in lied for v in _numbers(r["report"]) + _numbers(r["update"])
-               if v is not None)
-    faults = [json.loads(line) for line in
-              (tmp_path / "lied" / "faults.jsonl").read_text().splitlines()]
+    assert all(
+        math.isfinite(v) and abs(v) < 1e6
+        for r in lied
+        for v in _numbers(r["report"]) + _numbers(r["update"])
+        if v is not None
+    )
+    faults = [
+        json.loads(line) for line in (tmp_path / "lied" / "faults.jsonl").read_text().splitlines()
+    ]
     why = {f["tour_id"]: f["reason"] for f in faults}
     assert "farther than the aircraft can fly" in why[REFERENCE_TOUR_ID]
     assert "node 0 energy_j nan is not a finite number" in why[0]

@@ -27,14 +27,19 @@ def _write(path: Path) -> None:
         out.extend(struct.pack(">Q", usec) + msg.pack(mav))
 
     rec(T0, dialect.MAVLink_ferry_tour_report_request_message(1, 191, 7), gcs, True)
-    rec(T0 + 0.5, dialect.MAVLink_ferry_tour_summary_message(255, 190, 7, 61.25, 60.0, 119.0,
-                                                             4, 1), radio, False)
+    rec(
+        T0 + 0.5,
+        dialect.MAVLink_ferry_tour_summary_message(255, 190, 7, 61.25, 60.0, 119.0, 4, 1),
+        radio,
+        False,
+    )
     rec(T0 + 0.6, dialect.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3), gcs, True)
     path.write_bytes(bytes(out))
 
 
 def test_ferry_messages_by_name_with_direction_and_time(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     _write(tmp_path / "traffic.tlog")
     assert main(["log", str(tmp_path)]) == 0
     lines = capsys.readouterr().out.splitlines()
@@ -62,5 +67,7 @@ def test_types_filter_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str
 def test_no_tlog_is_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["log", str(tmp_path), "--link", "field"]) == 2
     err = capsys.readouterr().err
-    assert err == (f"ferry-gcs: error: {tmp_path / 'traffic-field.tlog'}: missing: no field "
-                   f"traffic logged in {tmp_path}\n")
+    assert err == (
+        f"ferry-gcs: error: {tmp_path / 'traffic-field.tlog'}: missing: no field "
+        f"traffic logged in {tmp_path}\n"
+    )

@@ -43,8 +43,10 @@ def _tlog(path: Path, mission: MissionSpec, start_s: float, end_s: float) -> Non
     rec(start_s - 1.0, dialect.MAVLink_heartbeat_message(1, 12, 0, 0, 4, 3))  # PX4 fixed wing
     for t, (x, y) in zip(np.linspace(start_s, end_s, len(FIXES_M) + 2)[1:-1], FIXES_M, strict=True):
         lat, lon = enu_to_lat_lon_e7(mission.origin, x, y)
-        rec(float(t), dialect.MAVLink_global_position_int_message(0, lat, lon, 0, 100_000,
-                                                                  0, 0, 0, 0))
+        rec(
+            float(t),
+            dialect.MAVLink_global_position_int_message(0, lat, lon, 0, 100_000, 0, 0, 0, 0),
+        )
     path.write_bytes(bytes(out))
 
 
@@ -53,11 +55,15 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     mission = load_mission(FIELD / "mission.yaml")
     world = load_world(FIELD / "world.yaml").world
     store = RunStore(tmp_path_factory.mktemp("maps") / "run")
-    store.create(mission=mission, command=["test"],
-                 seeds={"gcs": 2, "sitl": 2, "algorithm": "pgrl"})
-    LearningDaemon(mission, store, LabVehicle(world, mission, seed=2),
-                   DaemonSettings(algorithm="pgrl", trials=2, seed=2)).run(
-        ResumePoint(trials=(), checkpoint=None, reference=None))
+    store.create(
+        mission=mission, command=["test"], seeds={"gcs": 2, "sitl": 2, "algorithm": "pgrl"}
+    )
+    LearningDaemon(
+        mission,
+        store,
+        LabVehicle(world, mission, seed=2),
+        DaemonSettings(algorithm="pgrl", trials=2, seed=2),
+    ).run(ResumePoint(trials=(), checkpoint=None, reference=None))
     last = store.trials()[-1]
     _tlog(store.file("traffic.tlog"), mission, *last.wall_s)
     return store.path
@@ -96,8 +102,9 @@ def _enu(mission: MissionSpec, p: list[float]) -> tuple[float, float]:
     return lat_lon_e7_to_enu(mission.origin, round(p[1] * 1e7), round(p[0] * 1e7))
 
 
-def test_geojson_is_rfc7946_and_round_trips_to_the_run(run_dir: Path, tmp_path: Path,
-                                                        capsys: pytest.CaptureFixture[str]) -> None:
+def test_geojson_is_rfc7946_and_round_trips_to_the_run(
+    run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "tour.geojson"
     assert main(["export", str(run_dir), "--format", "geojson", "--out", str(out)]) == 0
     assert capsys.readouterr().out.startswith(f"{out}: ")
@@ -149,8 +156,13 @@ def test_kml_holds_the_same_features(run_dir: Path, tmp_path: Path) -> None:
         text = mark.find(".//k:coordinates", ns).text.split()
         coords = [[float(v) for v in t.split(",")] for t in text]
         g = f["geometry"]
-        want = ([g["coordinates"]] if g["type"] == "Point" else
-                g["coordinates"] if g["type"] == "LineString" else g["coordinates"][0])
+        want = (
+            [g["coordinates"]]
+            if g["type"] == "Point"
+            else g["coordinates"]
+            if g["type"] == "LineString"
+            else g["coordinates"][0]
+        )
         assert np.allclose(coords, want, atol=1e-9)
     names = [m.find("k:name", ns).text for m in marks]
     assert "node n1 (true)" in names and "flown path, tour 2" in names
@@ -158,7 +170,8 @@ def test_kml_holds_the_same_features(run_dir: Path, tmp_path: Path) -> None:
 
 
 def test_plan_carries_the_fence_and_the_firmware_and_warns_about_loiters(
-        run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "t.plan"
     assert main(["export", str(run_dir), "--format", "plan", "--out", str(out)]) == 0
     err = capsys.readouterr().err
@@ -171,8 +184,10 @@ def test_plan_carries_the_fence_and_the_firmware_and_warns_about_loiters(
     poly = fence["polygons"][0]
     assert poly["inclusion"] is True and len(poly["polygon"]) == 4
     for (lat, lon), xy in zip(poly["polygon"], mission.geofence.polygon_m, strict=True):
-        assert math.dist(lat_lon_e7_to_enu(mission.origin, round(lat * 1e7), round(lon * 1e7)),
-                         xy) < 0.05
+        assert (
+            math.dist(lat_lon_e7_to_enu(mission.origin, round(lat * 1e7), round(lon * 1e7)), xy)
+            < 0.05
+        )
     circle = fence["circles"][0]
     assert circle["inclusion"] is True and circle["circle"]["radius"] == 600.0
     assert circle["circle"]["center"] == [mission.origin.lat_deg, mission.origin.lon_deg]

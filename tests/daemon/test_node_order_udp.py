@@ -43,14 +43,29 @@ def test_reversed_mission_params_land_on_the_right_nodes(tmp_path: Path) -> None
     out = tmp_path / "run"
     try:
         sitl.start()
-        rc = gcs_main(["run", str(mission_path), "--algorithm", "pgrl", "--trials", "2",
-                       "--out", str(out), "--seed", str(SEED), "--quiet",
-                       "--connect", f"udpin:127.0.0.1:{port}", "--ack-timeout-s", "0.3"])
+        rc = gcs_main(
+            [
+                "run",
+                str(mission_path),
+                "--algorithm",
+                "pgrl",
+                "--trials",
+                "2",
+                "--out",
+                str(out),
+                "--seed",
+                str(SEED),
+                "--quiet",
+                "--connect",
+                f"udpin:127.0.0.1:{port}",
+                "--ack-timeout-s",
+                "0.3",
+            ]
+        )
         assert rc == 0
         # The run's link is closed; listen on the same port again and read every node back.
         with MavLink(f"udpin:127.0.0.1:{port}") as link:
-            client = VehicleClient(link, timeouts=Timeouts(ack_s=0.3),
-                                   transaction_timeout_s=10.0)
+            client = VehicleClient(link, timeouts=Timeouts(ack_s=0.3), transaction_timeout_s=10.0)
             client.wait_vehicle(10.0)
             held = {c: client.fetch_params(c) for c in range(25, 30)}
     finally:
@@ -78,20 +93,49 @@ def test_reversed_mission_params_land_on_the_right_nodes(tmp_path: Path) -> None
 
 
 def test_a_mission_without_a_world_node_exits_2_naming_it(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     mission_path = five_node_mission(tmp_path, (0, 1, 3, 4))  # n3 left out
-    rc = gcs_main(["run", str(mission_path), "--algorithm", "pgrl", "--trials", "1",
-                   "--out", str(tmp_path / "run"), "--seed", str(SEED), "--quiet"])
+    rc = gcs_main(
+        [
+            "run",
+            str(mission_path),
+            "--algorithm",
+            "pgrl",
+            "--trials",
+            "1",
+            "--out",
+            str(tmp_path / "run"),
+            "--seed",
+            str(SEED),
+            "--quiet",
+        ]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2
-    assert err == [f"ferry-gcs: error: {mission_path}: nodes: the vehicle's node 'n3' "
-                   "(component 27) is not in the mission; list every node the ferry radio serves"]
+    assert err == [
+        f"ferry-gcs: error: {mission_path}: nodes: the vehicle's node 'n3' "
+        "(component 27) is not in the mission; list every node the ferry radio serves"
+    ]
     # No run folder is left that --resume would reuse with the wrong mission: fix the mission
     # and run again with the same --out (no --resume).
     assert not (tmp_path / "run").exists()
     fixed = five_node_mission(tmp_path, (0, 1, 2, 3, 4), name="fixed.yaml")
-    rc = gcs_main(["run", str(fixed), "--algorithm", "pgrl", "--trials", "1",
-                   "--out", str(tmp_path / "run"), "--seed", str(SEED), "--quiet"])
+    rc = gcs_main(
+        [
+            "run",
+            str(fixed),
+            "--algorithm",
+            "pgrl",
+            "--trials",
+            "1",
+            "--out",
+            str(tmp_path / "run"),
+            "--seed",
+            str(SEED),
+            "--quiet",
+        ]
+    )
     assert rc == 0
     store = RunStore(tmp_path / "run")
     assert [t.trial for t in store.trials()] == [0]
@@ -100,14 +144,30 @@ def test_a_mission_without_a_world_node_exits_2_naming_it(
 
 
 def test_a_resume_that_fails_the_node_map_keeps_the_logged_run(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     mission_path = five_node_mission(tmp_path, (4, 3, 2, 1, 0))
     out = tmp_path / "run"
-    args = ["run", str(mission_path), "--algorithm", "pgrl", "--out", str(out),
-            "--seed", str(SEED), "--quiet"]
+    args = [
+        "run",
+        str(mission_path),
+        "--algorithm",
+        "pgrl",
+        "--out",
+        str(out),
+        "--seed",
+        str(SEED),
+        "--quiet",
+    ]
     assert gcs_main(args + ["--trials", "1"]) == 0
-    logged = ("mission.yaml", "seeds.json", "reference.json", "trials.jsonl", "checkpoint.json",
-              "metrics.csv")
+    logged = (
+        "mission.yaml",
+        "seeds.json",
+        "reference.json",
+        "trials.jsonl",
+        "checkpoint.json",
+        "metrics.csv",
+    )
     before = {n: (out / n).read_bytes() for n in logged}
     # The resumed session's SITL flies a world whose third node answers as n9.
     world = yaml.safe_load(WORLD.read_text())
@@ -118,9 +178,11 @@ def test_a_resume_that_fails_the_node_map_keeps_the_logged_run(
     rc = gcs_main(args + ["--trials", "2", "--resume", "--world", str(renamed)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2
-    assert err == [f"ferry-gcs: error: {out / 'mission.yaml'}: nodes[2].id: 'n3' has no node "
-                   "component on the vehicle (the vehicle's nodes: n1 (component 25), "
-                   "n2 (component 26), n9 (component 27), n4 (component 28), "
-                   "n5 (component 29))"]
+    assert err == [
+        f"ferry-gcs: error: {out / 'mission.yaml'}: nodes[2].id: 'n3' has no node "
+        "component on the vehicle (the vehicle's nodes: n1 (component 25), "
+        "n2 (component 26), n9 (component 27), n4 (component 28), "
+        "n5 (component 29))"
+    ]
     assert {n: (out / n).read_bytes() for n in logged} == before
     assert len((out / "command.txt").read_text().splitlines()) == 2  # the resume is noted

@@ -31,10 +31,8 @@ WATCHED = FlightObservation(min_s=48.5, max_s=49.5, max_speed_mps=1.0, fixes=196
 
 
 def _report(**kw: object) -> TourReport:
-    node = NodeReport(energy_j=120.0, delivered_bits=20.0, req_bits=20.0,
-                      eligibility=(0.3, -0.1))
-    base = TourReport(tour_id=3, length_m=49.0, duration_s=49.0, nodes=(node, node),
-                      failsafe=False)
+    node = NodeReport(energy_j=120.0, delivered_bits=20.0, req_bits=20.0, eligibility=(0.3, -0.1))
+    base = TourReport(tour_id=3, length_m=49.0, duration_s=49.0, nodes=(node, node), failsafe=False)
     return dataclasses.replace(base, **kw)  # type: ignore[arg-type]
 
 
@@ -47,22 +45,25 @@ def test_an_honest_report_passes() -> None:
     check_report(_report(), BOUNDS, WATCHED)
 
 
-@pytest.mark.parametrize(("lie", "reason"), [
-    ({"length_m": math.nan}, "length_m nan is not a finite number"),
-    ({"length_m": 1e30}, "farther than the aircraft can fly"),
-    ({"length_m": -5.0}, "length_m -5.0 is negative"),
-    ({"length_m": 30.0}, "shorter than the straight distance"),
-    ({"duration_s": -1.0}, "duration_s -1.0 is not positive"),
-    ({"duration_s": math.inf}, "duration_s inf is not a finite number"),
-    ({"duration_s": 0.004}, "shorter than the flight the GCS watched"),
-    ({"duration_s": 200.0}, "longer than the flight the GCS watched"),
-    ({"nodes": (_node(energy_j=math.nan), _node())}, "node 0 energy_j nan"),
-    ({"nodes": (_node(), _node(energy_j=math.inf))}, "node 1 energy_j inf"),
-    ({"nodes": (_node(energy_j=-1.0), _node())}, "node 0 energy_j -1.0 is negative"),
-    ({"nodes": (_node(eligibility=(math.nan, 0.0)), _node())}, "node 0 eligibility[0] nan"),
-    ({"nodes": (_node(delivered_bits=-3.0), _node())}, "node 0 delivered_bits -3.0"),
-    ({"nodes": (_node(),)}, "1 node records, the mission has 2 nodes"),
-])
+@pytest.mark.parametrize(
+    ("lie", "reason"),
+    [
+        ({"length_m": math.nan}, "length_m nan is not a finite number"),
+        ({"length_m": 1e30}, "farther than the aircraft can fly"),
+        ({"length_m": -5.0}, "length_m -5.0 is negative"),
+        ({"length_m": 30.0}, "shorter than the straight distance"),
+        ({"duration_s": -1.0}, "duration_s -1.0 is not positive"),
+        ({"duration_s": math.inf}, "duration_s inf is not a finite number"),
+        ({"duration_s": 0.004}, "shorter than the flight the GCS watched"),
+        ({"duration_s": 200.0}, "longer than the flight the GCS watched"),
+        ({"nodes": (_node(energy_j=math.nan), _node())}, "node 0 energy_j nan"),
+        ({"nodes": (_node(), _node(energy_j=math.inf))}, "node 1 energy_j inf"),
+        ({"nodes": (_node(energy_j=-1.0), _node())}, "node 0 energy_j -1.0 is negative"),
+        ({"nodes": (_node(eligibility=(math.nan, 0.0)), _node())}, "node 0 eligibility[0] nan"),
+        ({"nodes": (_node(delivered_bits=-3.0), _node())}, "node 0 delivered_bits -3.0"),
+        ({"nodes": (_node(),)}, "1 node records, the mission has 2 nodes"),
+    ],
+)
 def test_each_lie_is_named(lie: dict[str, object], reason: str) -> None:
     with pytest.raises(ImplausibleReport, match="tour 3: implausible report: ") as info:
         check_report(_report(**lie), BOUNDS, WATCHED)
@@ -125,16 +126,33 @@ class _Client:
 def _fix(t_ms: int, x_m: float, vx_cms: int = 0, vy_cms: int = 100) -> GlobalPositionInt:
     # East along the equator: 1e-7 deg of longitude is 1.112 cm.
     lon = round(x_m / (6_371_000.0 * math.pi / 180.0) * 1e7)
-    return GlobalPositionInt(time_boot_ms=t_ms, lat=0, lon=lon, alt=0, relative_alt=0,
-                             vx=vx_cms, vy=vy_cms, vz=0, hdg=9000, src_system=1, src_component=1)
+    return GlobalPositionInt(
+        time_boot_ms=t_ms,
+        lat=0,
+        lon=lon,
+        alt=0,
+        relative_alt=0,
+        vx=vx_cms,
+        vy=vy_cms,
+        vz=0,
+        hdg=9000,
+        src_system=1,
+        src_component=1,
+    )
 
 
 def _event(msg_cls: type, **kw: int) -> object:
     return msg_cls(src_system=1, src_component=1, **kw)
 
 
-def _fly(feed: object, *, seqs: tuple[int, ...] = (1, 2, 3), t0_ms: int = 10_000,
-         step_ms: int = 250, steps: int = 196) -> None:
+def _fly(
+    feed: object,
+    *,
+    seqs: tuple[int, ...] = (1, 2, 3),
+    t0_ms: int = 10_000,
+    step_ms: int = 250,
+    steps: int = 196,
+) -> None:
     # ITEM_REACHED(a) at the first step, then the loiter (seq 2), then c at the end; a fix
     # follows each step's events (as the SITL sends them).
     feed(_event(MissionItemReached, seq=seqs[0]))

@@ -22,15 +22,28 @@ TRIALS = 4
 
 
 def _run(out: Path, *extra: str) -> RunStore:
-    rc = gcs_main(["run", str(MISSION_PATH), "--algorithm", "pgrl", "--trials", str(TRIALS),
-                   "--out", str(out), "--seed", str(SEED), "--quiet", *extra])
+    rc = gcs_main(
+        [
+            "run",
+            str(MISSION_PATH),
+            "--algorithm",
+            "pgrl",
+            "--trials",
+            str(TRIALS),
+            "--out",
+            str(out),
+            "--seed",
+            str(SEED),
+            "--quiet",
+            *extra,
+        ]
+    )
     assert rc == 0
     return RunStore(out)
 
 
 def _stable(rec: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in rec.items() if k not in ("wall_s", "attempts", "summary",
-                                                      "ended_by")}
+    return {k: v for k, v in rec.items() if k not in ("wall_s", "attempts", "summary", "ended_by")}
 
 
 @pytest.mark.integration
@@ -45,15 +58,25 @@ def test_px4_personality_gives_the_same_reports_and_learning(tmp_path: Path) -> 
     assert ref_a is not None and ref_p is not None
     assert _stable(ref_p) == _stable(ref_a)  # the Reference tour (and so d_max) too
     # ... and it really was PX4 on the wire: heartbeat, mission without home, PX4 modes.
-    recs = list(read_tlog(px4.file("traffic.tlog"), types=(Heartbeat, MissionCount,
-                                                            CommandLong, MissionItemReached)))
-    hb = next(r.msg for r in recs if isinstance(r.msg, Heartbeat) and not r.sent
-              and r.msg.src_component == 1)
+    recs = list(
+        read_tlog(
+            px4.file("traffic.tlog"),
+            types=(Heartbeat, MissionCount, CommandLong, MissionItemReached),
+        )
+    )
+    hb = next(
+        r.msg
+        for r in recs
+        if isinstance(r.msg, Heartbeat) and not r.sent and r.msg.src_component == 1
+    )
     assert hb.autopilot == 12
     counts = {r.msg.count for r in recs if r.sent and isinstance(r.msg, MissionCount)}
     assert counts == {3}  # single node: a, one loiter, c (ArduPilot: 4 with home)
-    modes = {(r.msg.param2, r.msg.param3) for r in recs
-             if r.sent and isinstance(r.msg, CommandLong) and r.msg.command == 176}
+    modes = {
+        (r.msg.param2, r.msg.param3)
+        for r in recs
+        if r.sent and isinstance(r.msg, CommandLong) and r.msg.command == 176
+    }
     assert modes == {(4.0, 3.0), (4.0, 4.0)}  # AUTO.LOITER hold, AUTO.MISSION start
     reached = {r.msg.seq for r in recs if isinstance(r.msg, MissionItemReached)}
     assert reached == {0, 1, 2}
@@ -77,9 +100,13 @@ def serial_paths() -> Iterator[list[str]]:
 
 
 @pytest.mark.parametrize("argv, want", [([], 57600), (["--baud", "921600"], 921600)])
-def test_baud_reaches_mavlink_connection(monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
-                                         serial_paths: list[str], argv: list[str],
-                                         want: int) -> None:
+def test_baud_reaches_mavlink_connection(
+    monkeypatch: pytest.MonkeyPatch,
+    tmp_path: Path,
+    serial_paths: list[str],
+    argv: list[str],
+    want: int,
+) -> None:
     from pymavlink import mavutil
 
     device = serial_paths[0]
@@ -94,14 +121,32 @@ def test_baud_reaches_mavlink_connection(monkeypatch: pytest.MonkeyPatch, tmp_pa
     with pytest.raises(_Stop):
         gcs_main(["mission", "download", str(MISSION_PATH), "--connect", device, *argv])
     with pytest.raises(_Stop):
-        gcs_main(["run", str(MISSION_PATH), "--algorithm", "pgrl", "--trials", "1",
-                  "--out", str(tmp_path / "run"), "--connect", device, "--quiet", *argv])
+        gcs_main(
+            [
+                "run",
+                str(MISSION_PATH),
+                "--algorithm",
+                "pgrl",
+                "--trials",
+                "1",
+                "--out",
+                str(tmp_path / "run"),
+                "--connect",
+                device,
+                "--quiet",
+                *argv,
+            ]
+        )
     assert [(s["url"], s["baud"]) for s in seen] == [(device, want)] * 2
 
 
 def test_bad_baud_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
-    assert gcs_main(["mission", "download", str(MISSION_PATH), "--connect", "/dev/ttyUSB0",
-                     "--baud", "0"]) == 2
+    assert (
+        gcs_main(
+            ["mission", "download", str(MISSION_PATH), "--connect", "/dev/ttyUSB0", "--baud", "0"]
+        )
+        == 2
+    )
     assert "--baud: expected a positive rate, got 0" in capsys.readouterr().err
 
 
@@ -126,8 +171,9 @@ def test_sitl_serve_passes_baud(monkeypatch: pytest.MonkeyPatch, tmp_path: Path)
         assert (seen[-1]["url"], seen[-1]["baud"]) == ("/dev/ttyS0", want)
 
 
-def test_sitl_field_passes_baud_to_both_links(monkeypatch: pytest.MonkeyPatch,
-                                              serial_paths: list[str]) -> None:
+def test_sitl_field_passes_baud_to_both_links(
+    monkeypatch: pytest.MonkeyPatch, serial_paths: list[str]
+) -> None:
     from sitl_sim.commands import field
     from sitl_sim.vehicle import link as sitl_link
 
@@ -148,8 +194,9 @@ def test_sitl_field_passes_baud_to_both_links(monkeypatch: pytest.MonkeyPatch,
     field.add_arguments(parser)
     world = MISSION_PATH.parent / "world.yaml"
     autopilot, link = serial_paths
-    args = parser.parse_args([str(world), "--autopilot", autopilot, "--link", link,
-                              "--baud", "921600"])
+    args = parser.parse_args(
+        [str(world), "--autopilot", autopilot, "--link", link, "--baud", "921600"]
+    )
     with pytest.raises(_Stop):
         field.main(args)
     assert [(s["url"], s["baud"]) for s in seen] == [(autopilot, 921600), (link, 921600)]

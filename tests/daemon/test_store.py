@@ -15,13 +15,17 @@ from tests.daemon.sample_records import sample_record
 
 def _store(tmp_path: Path, mission: MissionSpec) -> RunStore:
     store = RunStore(tmp_path / "run")
-    store.create(mission=mission, command=["ferry-gcs", "run", "m y.yaml"],
-                 seeds={"gcs": 7, "sitl": 7, "algorithm": "pgrl"})
+    store.create(
+        mission=mission,
+        command=["ferry-gcs", "run", "m y.yaml"],
+        seeds={"gcs": 7, "sitl": 7, "algorithm": "pgrl"},
+    )
     return store
 
 
-def test_create_writes_the_folder_and_refuses_a_second_run(tmp_path: Path,
-                                                           mission: MissionSpec) -> None:
+def test_create_writes_the_folder_and_refuses_a_second_run(
+    tmp_path: Path, mission: MissionSpec
+) -> None:
     store = _store(tmp_path, mission)
     assert store.seeds() == {"gcs": 7, "sitl": 7, "algorithm": "pgrl"}
     # shlex quoting keeps the command re-runnable.
@@ -33,8 +37,10 @@ def test_create_writes_the_folder_and_refuses_a_second_run(tmp_path: Path,
 
 def test_trials_round_trip_floats_exactly(tmp_path: Path, mission: MissionSpec) -> None:
     store = _store(tmp_path, mission)
-    recs = [sample_record(0, length_m=0.1 + 0.2, rt_db=float("-inf")),
-            sample_record(1, length_m=1 / 3)]
+    recs = [
+        sample_record(0, length_m=0.1 + 0.2, rt_db=float("-inf")),
+        sample_record(1, length_m=1 / 3),
+    ]
     for r in recs:
         store.append_trial(r)
     back = store.trials()
@@ -59,19 +65,21 @@ def test_torn_last_line_is_dropped_and_cut_on_resume(tmp_path: Path, mission: Mi
 def test_a_bad_line_in_the_middle_is_corruption(tmp_path: Path, mission: MissionSpec) -> None:
     store = _store(tmp_path, mission)
     good = json.dumps(sample_record(0).to_dict())
-    store.file("trials.jsonl").write_text(f'{good}\nnot json\n{good}\n')
+    store.file("trials.jsonl").write_text(f"{good}\nnot json\n{good}\n")
     with pytest.raises(ConfigError, match="line 2"):
         store.trials()
 
 
-def test_a_complete_line_that_is_no_trial_record_is_corruption(tmp_path: Path,
-                                                               mission: MissionSpec) -> None:
+def test_a_complete_line_that_is_no_trial_record_is_corruption(
+    tmp_path: Path, mission: MissionSpec
+) -> None:
     store = _store(tmp_path, mission)
     good = sample_record(0).to_dict()
     bad = {k: v for k, v in good.items() if k != "summary"}
     store.file("trials.jsonl").write_text(f"{json.dumps(good)}\n{json.dumps(bad)}\n")
-    with pytest.raises(ConfigError,
-                       match=r"trials.jsonl: line 2: not a trial record \(no 'summary'\)"):
+    with pytest.raises(
+        ConfigError, match=r"trials.jsonl: line 2: not a trial record \(no 'summary'\)"
+    ):
         store.trials()
 
 

@@ -14,8 +14,9 @@ from ferry_gcs.mavlink.codec import items_to_tour
 
 
 def _proposal(xy: tuple[float, float], *, rt_db: float = -30.0) -> Proposal:
-    return Proposal(waypoints_m=(xy,), power=(PowerParams(p_target_frac=0.8, rt_db=rt_db,
-                                                          sigma_frac=0.2),))
+    return Proposal(
+        waypoints_m=(xy,), power=(PowerParams(p_target_frac=0.8, rt_db=rt_db, sigma_frac=0.2),)
+    )
 
 
 def test_waypoint_outside_the_fence_is_clamped_and_logged(mission: MissionSpec) -> None:
@@ -37,21 +38,27 @@ def test_inside_the_fence_nothing_moves(mission: MissionSpec) -> None:
 
 
 def test_params_and_radio_order(mission: MissionSpec) -> None:
-    setup = tour_setup(mission, _proposal((0.0, 0.0), rt_db=-math.inf), tour_id=41,
-                       d_max_m=119.0)
+    setup = tour_setup(mission, _proposal((0.0, 0.0), rt_db=-math.inf), tour_id=41, d_max_m=119.0)
     # -inf (Reference, Half-power) is outside RT_DB's [-40, 40]: it goes out as -40.
     assert setup.node_params == {25: {"P_TARGET": 0.8, "RT_DB": -40.0, "SIGMA": 0.2, "PHI": 1.0}}
     assert list(setup.radio_params)[-1] == "TOUR_ID"
-    assert setup.radio_params == {"D_MAX_M": 119.0, "D_HARDMAX_M": 0.0, "OPPORTUNISTIC": 1.0,
-                                  "SERVE1": 0.0, "REQ1": 20.0, "TOUR_ID": 41.0}
+    assert setup.radio_params == {
+        "D_MAX_M": 119.0,
+        "D_HARDMAX_M": 0.0,
+        "OPPORTUNISTIC": 1.0,
+        "SERVE1": 0.0,
+        "REQ1": 20.0,
+        "TOUR_ID": 41.0,
+    }
     assert [it.command for it in setup.items] == [16, 16, 17, 16]
 
 
 def test_reference_tour_has_no_failsafe_and_no_service_draws(mission: MissionSpec) -> None:
     from ferry_gcs.config.problem import reference_proposal
 
-    setup = tour_setup(mission, reference_proposal(mission), tour_id=REFERENCE_TOUR_ID,
-                       d_max_m=None)
+    setup = tour_setup(
+        mission, reference_proposal(mission), tour_id=REFERENCE_TOUR_ID, d_max_m=None
+    )
     assert setup.radio_params["OPPORTUNISTIC"] == 0.0 and setup.radio_params["D_MAX_M"] == 0.0
     assert setup.node_params[25]["P_TARGET"] == 1.0 and setup.node_params[25]["SIGMA"] == 0.0
     assert setup.waypoints_m == (mission.nodes[0].assumed_position_m,)

@@ -46,8 +46,7 @@ def _events(tlog: Path) -> list[str]:
 
 def test_every_tour_is_held_uploaded_verified_then_flown(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    run_session(RunOptions(mission_path=MISSION_PATH, out=out, algorithm="pgrl", trials=2,
-                           seed=5))
+    run_session(RunOptions(mission_path=MISSION_PATH, out=out, algorithm="pgrl", trials=2, seed=5))
     events = _events(out / "traffic.tlog")
     starts = [i for i, e in enumerate(events) if e == "LOITER"] + [len(events)]
     assert len(starts) == 4  # Reference, trials 0 and 1
@@ -55,8 +54,8 @@ def test_every_tour_is_held_uploaded_verified_then_flown(tmp_path: Path) -> None
         tour = events[a:b]
         auto = tour.index("AUTO")
         # A late duplicate of the previous report may come in; no item is reached before AUTO.
-        held = [e for e in tour[:auto + 1] if not e.startswith("REPORT")]
+        held = [e for e in tour[: auto + 1] if not e.startswith("REPORT")]
         assert held == ["LOITER", "UPLOAD", "AUTO"]
-        flown = tour[auto + 1:]
+        flown = tour[auto + 1 :]
         assert flown[:3] == ["REACHED1", "REACHED2", "REACHED3"]  # a, the loiter, c
         assert f"REPORT{tour_id}" in flown

@@ -11,14 +11,32 @@ from ferry_gcs.experiments import job
 from ferry_gcs.experiments.job import JobSpec, run_job
 from ferry_gcs.experiments.protocols import protocol
 
-RECORD_FIELDS = ("energy_j", "length_m", "reference_energy_j", "reference_length_m", "d_max_m",
-                 "quality", "theta_meta", "shannon_efficiency", "oracle_reference_j",
-                 "exploit_energy_j", "exploit_length_m")
+RECORD_FIELDS = (
+    "energy_j",
+    "length_m",
+    "reference_energy_j",
+    "reference_length_m",
+    "d_max_m",
+    "quality",
+    "theta_meta",
+    "shannon_efficiency",
+    "oracle_reference_j",
+    "exploit_energy_j",
+    "exploit_length_m",
+)
 
 
 def _spec(n_trials: int = 6, **kw) -> JobSpec:
-    return JobSpec(protocol=protocol("single-node"), seed=3, n_experiments=2, experiments=(0, 1),
-                   n_runs=2, n_trials=n_trials, search_runs=0, **kw)
+    return JobSpec(
+        protocol=protocol("single-node"),
+        seed=3,
+        n_experiments=2,
+        experiments=(0, 1),
+        n_runs=2,
+        n_trials=n_trials,
+        search_runs=0,
+        **kw,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -34,17 +52,20 @@ def test_reference_trials_equal_the_runs_reference_tour(flown_every_trial: list)
     ref, half = algos.index("reference"), algos.index("half-power")
     for rec in flown_every_trial:
         n_trials = rec.energy_j.shape[-1]
-        np.testing.assert_array_equal(rec.energy_j[ref],
-                                      np.repeat(rec.reference_energy_j[:, None], n_trials, 1))
-        np.testing.assert_array_equal(rec.length_m[ref],
-                                      np.repeat(rec.reference_length_m[:, None], n_trials, 1))
+        np.testing.assert_array_equal(
+            rec.energy_j[ref], np.repeat(rec.reference_energy_j[:, None], n_trials, 1)
+        )
+        np.testing.assert_array_equal(
+            rec.length_m[ref], np.repeat(rec.reference_length_m[:, None], n_trials, 1)
+        )
         # Half-power has σ = 0 as well but explores its waypoints (eq. 8): not a repeat.
         assert np.all(np.ptp(rec.energy_j[half], axis=1) > 0.0)
         assert np.all(np.ptp(rec.energy_j[algos.index("pgrl")], axis=1) > 0.0)
 
 
 def test_reuse_gives_the_same_records_and_skips_the_repeats(
-        flown_every_trial: list, monkeypatch: pytest.MonkeyPatch) -> None:
+    flown_every_trial: list, monkeypatch: pytest.MonkeyPatch
+) -> None:
     lanes_flown: list[int] = []
     real = job.fly_tours
 

@@ -19,7 +19,8 @@ def no_numba(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_missing_kernel_warns_once_with_the_install_line(
-        no_numba: None, caplog: pytest.LogCaptureFixture) -> None:
+    no_numba: None, caplog: pytest.LogCaptureFixture
+) -> None:
     with caplog.at_level(logging.WARNING, logger="ferry_gcs.experiments.runner"):
         assert runner.warn_if_no_kernel() is False
         assert runner.warn_if_no_kernel() is False
@@ -28,16 +29,18 @@ def test_missing_kernel_warns_once_with_the_install_line(
     assert "pip install 'ferry[fast]'" in rec.getMessage() and "50x slower" in rec.getMessage()
 
 
-def test_ferry_jit_0_is_a_choice_and_silent(no_numba: None, monkeypatch: pytest.MonkeyPatch,
-                                            caplog: pytest.LogCaptureFixture) -> None:
+def test_ferry_jit_0_is_a_choice_and_silent(
+    no_numba: None, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
     monkeypatch.setenv(batch.JIT_ENV, "0")
     with caplog.at_level(logging.WARNING):
         assert runner.warn_if_no_kernel() is False
     assert caplog.records == []
 
 
-def test_with_the_kernel_nothing_is_said(caplog: pytest.LogCaptureFixture,
-                                         monkeypatch: pytest.MonkeyPatch) -> None:
+def test_with_the_kernel_nothing_is_said(
+    caplog: pytest.LogCaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.delenv(batch.JIT_ENV, raising=False)
     if not batch.compiled_available():
         pytest.skip("numba not installed here")

@@ -39,8 +39,10 @@ def test_smoke_run_writes_results_summary_and_plots(smoke: tuple[int, Path]) -> 
     algos = ["reference", "half-power", "pgrl", "pgrl-mu", "autodetect", "cma-es"]
     assert body["algorithms"] == algos
     assert (body["experiments"], body["runs"], body["trials"]) == (2, 10, 10)
-    assert body["windows"] == {"runs": {"early": [1, 2], "late": [9, 10]},
-                               "trials": {"first20": [1, 2], "last21": [9, 10]}}
+    assert body["windows"] == {
+        "runs": {"early": [1, 2], "late": [9, 10]},
+        "trials": {"first20": [1, 2], "last21": [9, 10]},
+    }
     for algo in algos:
         for runs in ("early", "late"):
             for trials in ("first20", "last21"):
@@ -50,8 +52,11 @@ def test_smoke_run_writes_results_summary_and_plots(smoke: tuple[int, Path]) -> 
                 assert 0.0 <= cell["overrun_fraction"] <= 1.0
                 if algo == "reference":
                     # The Reference agent flies the Reference tour itself: exactly the same numbers.
-                    assert cell == {"energy_ratio": 1.0, "length_ratio": 1.0,
-                                    "overrun_fraction": 0.0}
+                    assert cell == {
+                        "energy_ratio": 1.0,
+                        "length_ratio": 1.0,
+                        "overrun_fraction": 0.0,
+                    }
         assert len(body["curves"][algo]["late"]["energy_log2_ratio"]) == 10
         assert len(body["per_run"][algo]["quality"]) == 10
     # Half-power saves energy at once (MODEL.md: ≈ 0.68 of Reference).
@@ -64,8 +69,14 @@ def test_smoke_run_writes_results_summary_and_plots(smoke: tuple[int, Path]) -> 
     assert set(body["metapolicy"]) == {"pgrl-mu", "autodetect"}
     assert body["metapolicy"]["pgrl-mu"]["runs"] == [8, 10]
     assert body["cost_ratio"]["reference"]["late"]["last21"] == 1.0
-    for name in ("energy_vs_trial", "length_vs_trial", "cost_vs_trial", "runs", "metapolicy",
-                 "trajectory"):
+    for name in (
+        "energy_vs_trial",
+        "length_vs_trial",
+        "cost_vs_trial",
+        "runs",
+        "metapolicy",
+        "trajectory",
+    ):
         assert (out / f"{name}.png").read_bytes()[:8] == PNG_MAGIC
     assert set(body["plots"]) == {p.name for p in out.glob("*.png")}
     md = (out / "summary.md").read_text()
@@ -74,13 +85,18 @@ def test_smoke_run_writes_results_summary_and_plots(smoke: tuple[int, Path]) -> 
     z = body["metapolicy"]["pgrl-mu"]["zero_crossings"]
     assert len(z["p_target_crossing"]) == 2 and 0.0 <= z["p_target_shape"] <= 1.0
     assert body["exploit"]["reference"]["late"] == {
-        "energy_ratio": 1.0, "length_ratio": 1.0, "overrun_fraction": 0.0, "overruns": 0,
-        "tours": 4}  # 2 experiments × runs 9-10
+        "energy_ratio": 1.0,
+        "length_ratio": 1.0,
+        "overrun_fraction": 0.0,
+        "overruns": 0,
+        "tours": 4,
+    }  # 2 experiments × runs 9-10
     assert len(body["spread"]["pgrl"]["energy_ratio"]["per_experiment"]) == 2
 
 
 def test_algorithms_flag_flies_a_subset_with_the_same_numbers(
-        smoke: tuple[int, Path], tmp_path: Path) -> None:
+    smoke: tuple[int, Path], tmp_path: Path
+) -> None:
     _, full_out = smoke
     code = main(["experiment", "single-node", "--experiments", "2", "--runs", "10",
                  "--trials", "10", "--seed", "11", "--out", str(tmp_path), "--quiet",
@@ -103,24 +119,69 @@ def test_variants_and_paper_config_on_the_command_line(tmp_path: Path) -> None:
     body = json.loads((tmp_path / "results.json").read_text())
     assert body["algorithms"] == ["reference", "pgrl-mu/plain", "autodetect", "autodetect/paper"]
     paper = tmp_path / "paper"
-    assert main(["experiment", "single-node", "--experiments", "1", "--runs", "2", "--trials",
-                 "8", "--seed", "2", "--out", str(paper), "--quiet", "--algorithms",
-                 "autodetect", "--search-runs", "0", "--config", "paper"]) == 0
+    assert (
+        main(
+            [
+                "experiment",
+                "single-node",
+                "--experiments",
+                "1",
+                "--runs",
+                "2",
+                "--trials",
+                "8",
+                "--seed",
+                "2",
+                "--out",
+                str(paper),
+                "--quiet",
+                "--algorithms",
+                "autodetect",
+                "--search-runs",
+                "0",
+                "--config",
+                "paper",
+            ]
+        )
+        == 0
+    )
     lit = json.loads((paper / "results.json").read_text())
     assert lit["summary"]["autodetect"] == body["summary"]["autodetect/paper"]
     assert lit["command"].endswith("--config paper")
 
 
-def test_unknown_algorithm_exits_2_with_one_line(tmp_path: Path,
-                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    code = main(["experiment", "transfer", "--out", str(tmp_path), "--quiet",
-                 "--algorithms", "pgrl,autodetect"])
+def test_unknown_algorithm_exits_2_with_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(
+        [
+            "experiment",
+            "transfer",
+            "--out",
+            str(tmp_path),
+            "--quiet",
+            "--algorithms",
+            "pgrl,autodetect",
+        ]
+    )
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "'autodetect'" in err[0] and "transfer" in err[0]
     for bad, word in (("pgrl-mu/newton", "newton"), ("reference/plain", "reference/plain")):
-        assert main(["experiment", "single-node", "--out", str(tmp_path), "--quiet",
-                     "--algorithms", bad]) == 2
+        assert (
+            main(
+                [
+                    "experiment",
+                    "single-node",
+                    "--out",
+                    str(tmp_path),
+                    "--quiet",
+                    "--algorithms",
+                    bad,
+                ]
+            )
+            == 2
+        )
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and word in err[0]
 
@@ -170,8 +231,9 @@ def test_a_variant_lane_is_its_base_under_the_variant_config() -> None:
 
 
 def test_exploit_lanes_fly_each_learned_mean_policy() -> None:
-    spec = dataclasses.replace(protocol("single-node"),
-                               algorithms=("reference", "half-power", "pgrl"))
+    spec = dataclasses.replace(
+        protocol("single-node"), algorithms=("reference", "half-power", "pgrl")
+    )
     kw = {"seed": 8, "n_experiments": 2, "n_runs": 2, "n_trials": 16, "search_runs": 0}
     lab = run_lab(spec, **kw)
     # Reference's mean policy is the Reference tour itself.
@@ -193,8 +255,9 @@ def test_protocol_radio_reaches_every_problem() -> None:
     # Protocol.radio: eq. 14 as printed vs the exact score (the default). Reference and
     # Half-power draw nothing (σ = 0): identical. PGRL's first epoch flies the same tours (same
     # draws), then learns from different eligibilities: its later tours differ.
-    base = dataclasses.replace(protocol("single-node"),
-                               algorithms=("reference", "half-power", "pgrl"))
+    base = dataclasses.replace(
+        protocol("single-node"), algorithms=("reference", "half-power", "pgrl")
+    )
     printed = dataclasses.replace(base, radio=RadioSpec(truncated_eligibility=False))
     kw = {"seed": 4, "n_experiments": 2, "n_runs": 1, "n_trials": 12, "search_runs": 0}
     a, b = run_lab(base, **kw), run_lab(printed, **kw)
@@ -257,10 +320,18 @@ def test_lab_lanes_agree_with_the_general_bridge() -> None:
     problem = generate_problem("five-node", rng=np.random.default_rng(12))
     world = problem.world
     mission = MissionSpec(
-        name="five", origin=Origin(lat_deg=0.0, lon_deg=0.0, alt_m=0.0), altitude_m=3.0,
-        start_m=world.start_m, end_m=world.end_m, order=TourOrder.NEAREST, d_max_m=600.0,
-        nodes=tuple(MissionNode(id=n.id, assumed_position_m=a, req_bits=n.req_bits)
-                    for n, a in zip(world.nodes, problem.assumed_positions_m, strict=True)))
+        name="five",
+        origin=Origin(lat_deg=0.0, lon_deg=0.0, alt_m=0.0),
+        altitude_m=3.0,
+        start_m=world.start_m,
+        end_m=world.end_m,
+        order=TourOrder.NEAREST,
+        d_max_m=600.0,
+        nodes=tuple(
+            MissionNode(id=n.id, assumed_position_m=a, req_bits=n.req_bits)
+            for n, a in zip(world.nodes, problem.assumed_positions_m, strict=True)
+        ),
+    )
     assert mission.tour_order == tour_order(problem)
     agent = make_agent("pgrl", LearnerConfig(), seed=3)
     agent.start_run(problem_info(problem, d_max_m=600.0, reference_energy_j=1.0))

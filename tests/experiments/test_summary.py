@@ -62,8 +62,9 @@ def test_window_label_is_one_based_inclusive() -> None:
     assert Window(79, 100).label() == [80, 100]
 
 
-def _lab(energy: np.ndarray, length: np.ndarray, ref_e: np.ndarray, ref_l: np.ndarray,
-         d_max: np.ndarray) -> LabResults:
+def _lab(
+    energy: np.ndarray, length: np.ndarray, ref_e: np.ndarray, ref_l: np.ndarray, d_max: np.ndarray
+) -> LabResults:
     n_e, n_a, n_r, n_t = energy.shape
     z = np.zeros((n_e, n_r))
     return LabResults(
@@ -96,7 +97,10 @@ def test_summary_ratios_by_hand() -> None:
     length[1, 1, 4, 4] = 90.0
     body = summarise(_lab(energy, length, ref_e, ref_l, d_max))
     assert body["summary"]["reference"]["early"]["first20"] == {
-        "energy_ratio": 1.0, "length_ratio": 1.0, "overrun_fraction": 0.0}
+        "energy_ratio": 1.0,
+        "length_ratio": 1.0,
+        "overrun_fraction": 0.0,
+    }
     late_last = body["summary"]["pgrl"]["late"]["last21"]
     # energy: mean(50/100, 50/200) = 0.375; length: mean(60/50, 90/40) = mean(1.2, 2.25) = 1.725;
     # overrun: one of the two (experiment, trial) cells = 0.5.
@@ -112,8 +116,10 @@ def test_summary_ratios_by_hand() -> None:
     assert early_first["overrun_fraction"] == 0.0
     # Curves are log2 of the mean ratio per trial: trial 5 of the late run is log2(1.725).
     assert_allclose(body["curves"]["pgrl"]["late"]["length_log2_ratio"][4], np.log2(1.725))
-    assert body["windows"] == {"runs": {"early": [1, 1], "late": [5, 5]},
-                               "trials": {"first20": [1, 1], "last21": [5, 5]}}
+    assert body["windows"] == {
+        "runs": {"early": [1, 1], "late": [5, 5]},
+        "trials": {"first20": [1, 1], "last21": [5, 5]},
+    }
     # Bounds are means of bound/E_ref: per bit = mean(1/100, 1/200) = 0.0075.
     assert_allclose(body["bounds"]["per_bit_ratio"], 0.0075, rtol=1e-12)
     assert body["bounds"]["best_policy_problems"] == 0
@@ -129,10 +135,13 @@ def test_transferred_metapolicy_crosses_zero_where_model_md_says() -> None:
     assert_allclose(act[2], np.tanh([-1.61, 1.34]), rtol=1e-12)
 
 
-@pytest.mark.parametrize(("n", "jobs", "groups"), [
-    (5, 2, [(0, 1, 2), (3, 4)]),
-    (2, 4, [(0,), (1,)]),  # never an empty job
-    (50, 1, [tuple(range(50))]),
-])
+@pytest.mark.parametrize(
+    ("n", "jobs", "groups"),
+    [
+        (5, 2, [(0, 1, 2), (3, 4)]),
+        (2, 4, [(0,), (1,)]),  # never an empty job
+        (50, 1, [tuple(range(50))]),
+    ],
+)
 def test_split_experiments(n: int, jobs: int, groups: list[tuple[int, ...]]) -> None:
     assert split_experiments(n, jobs) == groups

@@ -20,8 +20,12 @@ ferry_dialect.install()
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ferry  # noqa: E402
 
-NODE_RANGES = {"P_TARGET": (0.0, 1.0), "RT_DB": (-40.0, 40.0), "SIGMA": (0.0, 1.0),
-               "PHI": (0.01, 100.0)}
+NODE_RANGES = {
+    "P_TARGET": (0.0, 1.0),
+    "RT_DB": (-40.0, 40.0),
+    "SIGMA": (0.0, 1.0),
+    "PHI": (0.01, 100.0),
+}
 HOME_E7 = (-274000000, 1530000000)
 
 
@@ -33,13 +37,20 @@ class Seen:
 
 
 class LoopbackVehicle(threading.Thread):
-    def __init__(self, gcs_port: int | None, *, key: bytes | None = None,
-                 lifetime_s: float = 20.0, heartbeat_until_arm_only: bool = False) -> None:
+    def __init__(
+        self,
+        gcs_port: int | None,
+        *,
+        key: bytes | None = None,
+        lifetime_s: float = 20.0,
+        heartbeat_until_arm_only: bool = False,
+    ) -> None:
         super().__init__(daemon=True)
         # gcs_port None: listen on a free port (``port``) and answer whoever speaks first.
         url = "udpin:127.0.0.1:0" if gcs_port is None else f"udpout:127.0.0.1:{gcs_port}"
-        self.conn = mavutil.mavlink_connection(url, source_system=1, source_component=1,
-                                               dialect="ferry")
+        self.conn = mavutil.mavlink_connection(
+            url, source_system=1, source_component=1, dialect="ferry"
+        )
         self.port = self.conn.port.getsockname()[1]
         self.node = ferry.MAVLink(self.conn, srcSystem=1, srcComponent=25)
         self.radio = ferry.MAVLink(self.conn, srcSystem=1, srcComponent=191)
@@ -127,9 +138,22 @@ class LoopbackVehicle(threading.Thread):
     def _on_mission_request_int(self, m) -> None:
         it = self.stored[m.seq]
         x, y, frame = (HOME_E7[0], HOME_E7[1], 0) if m.seq == 0 else (it.x, it.y, it.frame)
-        self.conn.mav.mission_item_int_send(255, 190, m.seq, frame, it.command, 0,
-                                            it.autocontinue, it.param1, it.param2, it.param3,
-                                            it.param4, x, y, it.z)
+        self.conn.mav.mission_item_int_send(
+            255,
+            190,
+            m.seq,
+            frame,
+            it.command,
+            0,
+            it.autocontinue,
+            it.param1,
+            it.param2,
+            it.param3,
+            it.param4,
+            x,
+            y,
+            it.z,
+        )
 
     def _on_mission_clear_all(self, m) -> None:
         self.stored = []
@@ -143,13 +167,19 @@ class LoopbackVehicle(threading.Thread):
             if lo <= m.param_value <= hi:  # out of range: echo the OLD value
                 self.node_params[m.param_id] = m.param_value
             names = list(self.node_params)
-            self.node.param_value_send(m.param_id.encode(), self.node_params[m.param_id], 9,
-                                       len(names), names.index(m.param_id))
+            self.node.param_value_send(
+                m.param_id.encode(),
+                self.node_params[m.param_id],
+                9,
+                len(names),
+                names.index(m.param_id),
+            )
         elif m.target_component == 191 and m.param_id in self.radio_params:
             self.radio_params[m.param_id] = m.param_value
             names = list(self.radio_params)
-            self.radio.param_value_send(m.param_id.encode(), m.param_value, 9, len(names),
-                                        names.index(m.param_id))
+            self.radio.param_value_send(
+                m.param_id.encode(), m.param_value, 9, len(names), names.index(m.param_id)
+            )
 
     # commands
     def _on_command_long(self, m) -> None:
@@ -169,10 +199,12 @@ class LoopbackVehicle(threading.Thread):
         if m.tour_id not in self.finished_tours:
             self.radio.ferry_tour_summary_send(255, 190, m.tour_id, 0.0, 0.0, -1.0, 0, 0)
             return
-        self.radio.ferry_tour_summary_send(255, 190, m.tour_id, 61.5, 61.5,
-                                           self.radio_params["D_MAX_M"] or -1.0, 4 | 1, 1)
-        self.radio.ferry_tour_node_send(255, 190, m.tour_id, 0, 1, 25, 4712.5, 20.0, 20.0,
-                                        -0.75, 0.125)
+        self.radio.ferry_tour_summary_send(
+            255, 190, m.tour_id, 61.5, 61.5, self.radio_params["D_MAX_M"] or -1.0, 4 | 1, 1
+        )
+        self.radio.ferry_tour_node_send(
+            255, 190, m.tour_id, 0, 1, 25, 4712.5, 20.0, 20.0, -0.75, 0.125
+        )
 
     def _on_ferry_tour_report_ack(self, m) -> None:
         self.seen.report_acks.append(m.tour_id)

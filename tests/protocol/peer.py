@@ -24,14 +24,17 @@ from ferry_gcs.mavlink.messages import (
 VEHICLE = (1, 1)
 GCS = (255, 190)
 PREARM_CHECK = 0x10000000
-READY = {"onboard_control_sensors_present": PREARM_CHECK,
-         "onboard_control_sensors_enabled": PREARM_CHECK,
-         "onboard_control_sensors_health": PREARM_CHECK}
+READY = {
+    "onboard_control_sensors_present": PREARM_CHECK,
+    "onboard_control_sensors_enabled": PREARM_CHECK,
+    "onboard_control_sensors_health": PREARM_CHECK,
+}
 """SYS_STATUS fields of an ArduPilot whose pre-arm checks pass."""
 
 
-def vmsg(cls: type[Message], *, src: tuple[int, int] = VEHICLE,
-         to: tuple[int, int] = GCS, **kw: object) -> Message:
+def vmsg(
+    cls: type[Message], *, src: tuple[int, int] = VEHICLE, to: tuple[int, int] = GCS, **kw: object
+) -> Message:
     """A message as the vehicle ``src`` sends it to the GCS ``to``."""
     names = {f.name for f in fields(cls)}
     if "target_system" in names:
@@ -68,8 +71,15 @@ class MissionVehicle:
         if isinstance(msg, MissionRequestList):
             return [vmsg(MissionCount, count=len(self.stored))]
         if isinstance(msg, MissionRequestInt):
-            return [replace(self.stored[msg.seq], src_system=1, src_component=1,
-                            target_system=255, target_component=190)]
+            return [
+                replace(
+                    self.stored[msg.seq],
+                    src_system=1,
+                    src_component=1,
+                    target_system=255,
+                    target_component=190,
+                )
+            ]
         if isinstance(msg, MissionClearAll):
             self.stored = []
             return [vmsg(MissionAck, type=0)]
@@ -115,8 +125,14 @@ class Trace:
     vehicle_timeouts: int = 0
 
 
-def pump(machine, vehicle: MissionVehicle, *, drop: Drop = lambda d, m: False,
-         max_steps: int = 2000, vehicle_timer: bool = True) -> Trace:
+def pump(
+    machine,
+    vehicle: MissionVehicle,
+    *,
+    drop: Drop = lambda d, m: False,
+    max_steps: int = 2000,
+    vehicle_timer: bool = True,
+) -> Trace:
     """Run machine and vehicle until the machine is done (bounded by ``max_steps``)."""
     trace = Trace()
     to_vehicle = list(machine.start())

@@ -31,17 +31,29 @@ from ferry_gcs.mavlink.vehicle import VehicleClient
 from protocol.peer import READY, vmsg
 
 ORIGIN = GeoOrigin(lat_deg=40.1306, lon_deg=-105.2444, alt_m=1700.0)
-TOUR = MissionTour(origin=ORIGIN, start_m=(-360.0, 0.0), waypoints_m=((2.0, 81.0),),
-                   end_m=(360.0, 0.0), loiter_radius_m=51.566, altitude_m=100.0,
-                   acceptance_radius_m=18.0)
+TOUR = MissionTour(
+    origin=ORIGIN,
+    start_m=(-360.0, 0.0),
+    waypoints_m=((2.0, 81.0),),
+    end_m=(360.0, 0.0),
+    loiter_radius_m=51.566,
+    altitude_m=100.0,
+    acceptance_radius_m=18.0,
+)
 
 
 def _as_arduplane_reads_back(items: tuple) -> tuple:
     """What ArduPlane 4.6.2 answers a download of ``items`` with (measured, ARDUPLANE.md)."""
     out = [replace(items[0], frame=0, z=1700.0, x=items[0].x + 3)]  # home overwritten
     for it in items[1:]:
-        out.append(replace(it, frame=3, param2=float(int(it.param2)),
-                           param3=float(int(it.param3)) if it.command == 17 else it.param3))
+        out.append(
+            replace(
+                it,
+                frame=3,
+                param2=float(int(it.param2)),
+                param3=float(int(it.param3)) if it.command == 17 else it.param3,
+            )
+        )
     return tuple(out)
 
 
@@ -53,11 +65,14 @@ def test_read_back_compare_allows_arduplane_storage_and_catches_real_differences
     assert mismatches(sent, held) == []
     # ... but a frame other than the twin, a radius off by a metre or more, a moved item are.
     assert mismatches(sent, (*held[:2], replace(held[2], frame=0), held[3])) == [
-        "item 2 frame: sent 6, got 0"]
+        "item 2 frame: sent 6, got 0"
+    ]
     assert mismatches(sent, (*held[:2], replace(held[2], param3=50.0), held[3])) == [
-        "item 2 param3: sent 51.566, got 50.0"]
+        "item 2 param3: sent 51.566, got 50.0"
+    ]
     assert mismatches(sent, (*held[:2], replace(held[2], param3=-51.0), held[3])) == [
-        "item 2 param3: sent 51.566, got -51.0"]  # the direction is not storage precision
+        "item 2 param3: sent 51.566, got -51.0"
+    ]  # the direction is not storage precision
     assert mismatches(sent, (held[0], replace(held[1], x=held[1].x + 2), *held[2:])) != []
     assert stored_param(16, "param2", 300.0) == 255.0 and stored_param(16, "param1", 0.5) == 0.5
 
@@ -67,8 +82,9 @@ class _Link:
 
     url = "scripted"
 
-    def __init__(self, clock: list[float],
-                 script: dict[str, Callable[[Machine[Any]], Any]] | None = None) -> None:
+    def __init__(
+        self, clock: list[float], script: dict[str, Callable[[Machine[Any]], Any]] | None = None
+    ) -> None:
         self.clock = clock
         self.script = script or {}
         self.listeners: list[Callable[[Message], None]] = []
@@ -105,8 +121,7 @@ class _Link:
 
 
 def _client(link: _Link, **kw: Any) -> VehicleClient:
-    client = VehicleClient(link, timeouts=Timeouts(ack_s=0.3), clock=lambda: link.clock[0],
-                           **kw)  # type: ignore[arg-type]
+    client = VehicleClient(link, timeouts=Timeouts(ack_s=0.3), clock=lambda: link.clock[0], **kw)  # type: ignore[arg-type]
     link.deliver(vmsg(Heartbeat, type=1, autopilot=3, base_mode=1, custom_mode=0))
     return client
 
@@ -163,8 +178,10 @@ def test_prearm_never_passing_fails_with_one_line_naming_the_reason() -> None:
     link.deliver(vmsg(StatusText, severity=3, text="PreArm: GPS 1: Bad fix"))
     with pytest.raises(LinkTimeout) as err:
         client.arm()
-    assert str(err.value) == ("arm: the autopilot's pre-arm checks did not pass within 30 s "
-                              "(SYS_STATUS pre-arm bit clear; last: 'PreArm: GPS 1: Bad fix')")
+    assert str(err.value) == (
+        "arm: the autopilot's pre-arm checks did not pass within 30 s "
+        "(SYS_STATUS pre-arm bit clear; last: 'PreArm: GPS 1: Bad fix')"
+    )
     assert "arm" not in link.runs and "\n" not in str(err.value)
 
 
@@ -188,11 +205,13 @@ def test_on_ground_is_disarmed_near_home_height() -> None:
     link = _Link([0.0])
     client = _client(link)
     assert not client.on_ground(100.0)  # no position yet: treated as airborne
-    link.deliver(vmsg(GlobalPositionInt, time_boot_ms=1, lat=0, lon=0, alt=1700_000,
-                      relative_alt=120))
+    link.deliver(
+        vmsg(GlobalPositionInt, time_boot_ms=1, lat=0, lon=0, alt=1700_000, relative_alt=120)
+    )
     assert client.on_ground(100.0) and client.on_ground(3.0)
-    link.deliver(vmsg(GlobalPositionInt, time_boot_ms=2, lat=0, lon=0, alt=1703_000,
-                      relative_alt=3000))
+    link.deliver(
+        vmsg(GlobalPositionInt, time_boot_ms=2, lat=0, lon=0, alt=1703_000, relative_alt=3000)
+    )
     assert not client.on_ground(3.0) and client.on_ground(100.0)
     link.deliver(vmsg(Heartbeat, type=1, autopilot=3, base_mode=129, custom_mode=11))
     assert not client.on_ground(100.0)  # armed: flying

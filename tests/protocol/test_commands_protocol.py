@@ -41,8 +41,9 @@ def test_ack_matching_in_progress_and_accept() -> None:
 def test_refusal_names_the_command() -> None:
     machine = commands.set_mode(target=AP)
     machine.start()
-    with pytest.raises(commands.CommandRejected,
-                       match=r"set mode 10 \(MAV_CMD 176\): MAV_RESULT=2 DENIED"):
+    with pytest.raises(
+        commands.CommandRejected, match=r"set mode 10 \(MAV_CMD 176\): MAV_RESULT=2 DENIED"
+    ):
         machine.on_message(vmsg(CommandAck, command=176, result=2))
 
 

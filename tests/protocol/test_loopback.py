@@ -30,8 +30,14 @@ FAST = Timeouts(ack_s=0.3, item_s=0.1, max_retries=5)
 
 
 class Session:
-    def __init__(self, tmp_path: Path, *, gcs_key: bytes | None = None,
-                 vehicle_key: bytes | None = None, **vehicle_kw: object) -> None:
+    def __init__(
+        self,
+        tmp_path: Path,
+        *,
+        gcs_key: bytes | None = None,
+        vehicle_key: bytes | None = None,
+        **vehicle_kw: object,
+    ) -> None:
         self.tlog = tmp_path / "traffic.tlog"
         self.link = MavLink("udpin:127.0.0.1:0", tlog_path=self.tlog, signing_key=gcs_key)
         port = self.link.local_address[1]
@@ -67,11 +73,11 @@ def test_upload_is_verified_by_read_back(session: Session) -> None:
 def test_driver_resends_after_the_timeout_on_a_real_link(session: Session) -> None:
     from ferry_gcs.mavlink.messages import MissionItemInt
     from ferry_gcs.mavlink.tlog import read_tlog
+
     session.client.wait_vehicle(5.0)
     session.vehicle.ignore_item_once = {2, 4}
     session.client.upload_mission(tour_to_items(TOUR), verify=False)
-    assert [(i.x, i.y) for i in session.vehicle.stored] == [
-        (i.x, i.y) for i in tour_to_items(TOUR)]
+    assert [(i.x, i.y) for i in session.vehicle.stored] == [(i.x, i.y) for i in tour_to_items(TOUR)]
     session.link.close()
     sent = [r.msg.seq for r in read_tlog(session.tlog, types=(MissionItemInt,)) if r.sent]
     assert sent == [0, 1, 2, 2, 3, 4, 4, 5]  # each ignored item re-sent once, after ack_s
@@ -82,8 +88,11 @@ def test_params_are_confirmed_refused_and_tour_id_goes_last(session: Session) ->
     got = session.client.push_node_params(25, {"P_TARGET": 0.4, "RT_DB": -12.5})
     assert got == {"P_TARGET": as_real32(0.4), "RT_DB": -12.5}
     assert session.vehicle.node_params["P_TARGET"] == as_real32(0.4)
-    with pytest.raises(ParamRefused, match=r"param P_TARGET on component 25: set 2, component "
-                                           "kept 0.4"):
+    with pytest.raises(
+        ParamRefused,
+        match=r"param P_TARGET on component 25: set 2, component "
+        "kept 0.4",
+    ):
         session.client.push_node_params(25, {"P_TARGET": 2.0})
     session.client.push_radio_params({"TOUR_ID": 7.0, "D_MAX_M": 120.0})
     radio_sets = [name for comp, name, _ in session.vehicle.seen.param_sets if comp == 191]
@@ -104,7 +113,11 @@ def test_a_whole_tour_start_follow_report(session: Session) -> None:
     assert {type(e).__name__ for e in events} == {"MissionCurrent", "MissionItemReached"}
     report = client.fetch_report(3)
     assert (report.tour_id, report.length_m, report.failsafe, report.aborted) == (
-        3, 61.5, True, False)
+        3,
+        61.5,
+        True,
+        False,
+    )
     assert report.nodes[0].energy_j == 4712.5 and report.nodes[0].eligibility == (-0.75, 0.125)
     client.link.recv(None, 0.2)
     assert session.vehicle.seen.report_acks[:1] == [3]
@@ -178,6 +191,7 @@ def _tlog_session(tmp_path: Path) -> Path:
 
 def test_tlog_holds_both_directions_for_mavutil(tmp_path: Path) -> None:
     from pymavlink import mavutil
+
     tlog = _tlog_session(tmp_path)
     log = mavutil.mavlink_connection(str(tlog))
     seen: set[tuple[str, int]] = set()
@@ -187,17 +201,28 @@ def test_tlog_holds_both_directions_for_mavutil(tmp_path: Path) -> None:
             break
         seen.add((m.get_type(), m.get_srcSystem()))
     log.close()
-    assert {("HEARTBEAT", 255), ("HEARTBEAT", 1), ("MISSION_COUNT", 255),
-            ("MISSION_ITEM_INT", 255), ("MISSION_REQUEST_INT", 1), ("MISSION_ACK", 1),
-            ("MISSION_REQUEST_LIST", 255), ("MISSION_ITEM_INT", 1)} <= seen
+    assert {
+        ("HEARTBEAT", 255),
+        ("HEARTBEAT", 1),
+        ("MISSION_COUNT", 255),
+        ("MISSION_ITEM_INT", 255),
+        ("MISSION_REQUEST_INT", 1),
+        ("MISSION_ACK", 1),
+        ("MISSION_REQUEST_LIST", 255),
+        ("MISSION_ITEM_INT", 1),
+    } <= seen
 
 
 def test_tlog_reads_with_the_mavlogdump_script(tmp_path: Path) -> None:
     tlog = _tlog_session(tmp_path)
     script = Path(sys.executable).parent / "mavlogdump.py"
-    out = subprocess.run([sys.executable, str(script), "--format", "json", "--show-source",
-                          str(tlog)],
-                         capture_output=True, text=True, timeout=60, check=True)
+    out = subprocess.run(
+        [sys.executable, str(script), "--format", "json", "--show-source", str(tlog)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
     rows = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
     kinds = {(r["meta"]["type"], r["meta"].get("srcSystem")) for r in rows}
     assert ("MISSION_COUNT", 255) in kinds and ("MISSION_REQUEST_INT", 1) in kinds
@@ -206,6 +231,7 @@ def test_tlog_reads_with_the_mavlogdump_script(tmp_path: Path) -> None:
 def test_read_tlog_gives_records_with_their_direction(tmp_path: Path) -> None:
     from ferry_gcs.mavlink.messages import MissionCount, MissionRequestInt
     from ferry_gcs.mavlink.tlog import read_tlog
+
     tlog = _tlog_session(tmp_path)
     records = list(read_tlog(tlog, types=(MissionCount, MissionRequestInt)))
     sent = [(type(r.msg).__name__, r.msg.src_system) for r in records if r.sent]

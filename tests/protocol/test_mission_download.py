@@ -29,8 +29,9 @@ AP = Target(system=1, component=1)
 
 
 def _item_from_vehicle(seq: int):
-    return replace(ITEMS[seq], src_system=1, src_component=1, target_system=255,
-                   target_component=190)
+    return replace(
+        ITEMS[seq], src_system=1, src_component=1, target_system=255, target_component=190
+    )
 
 
 def test_clean_download_requests_each_seq_and_acks() -> None:
@@ -45,8 +46,11 @@ def test_clean_download_requests_each_seq_and_acks() -> None:
 def test_lossy_download_with_seeded_drops_is_exact() -> None:
     rng = np.random.default_rng(7)
     machine = MissionDownload(target=AP, timeouts=Timeouts(max_retries=50))
-    trace = pump(machine, MissionVehicle(stored=[record(i) for i in ITEMS]),
-                 drop=lambda d, m: bool(rng.random() < 0.3))
+    trace = pump(
+        machine,
+        MissionVehicle(stored=[record(i) for i in ITEMS]),
+        drop=lambda d, m: bool(rng.random() < 0.3),
+    )
     assert machine.result == tuple(record(i) for i in ITEMS)
     assert trace.gcs_timeouts > 0
 

@@ -23,9 +23,14 @@ from ferry_gcs.mavlink.mission_protocol import MissionUpload
 from protocol.peer import MissionVehicle, drop_first, pump, record, vmsg
 
 AP = Target(system=1, component=1)
-TOUR = MissionTour(origin=GeoOrigin(lat_deg=-27.4698, lon_deg=153.0251, alt_m=100.0),
-                   start_m=(-20.0, 0.0), waypoints_m=((1.5, -2.0), (10.0, 4.0), (30.0, 30.0)),
-                   end_m=(20.0, 0.0), loiter_radius_m=2.865, altitude_m=3.0)
+TOUR = MissionTour(
+    origin=GeoOrigin(lat_deg=-27.4698, lon_deg=153.0251, alt_m=100.0),
+    start_m=(-20.0, 0.0),
+    waypoints_m=((1.5, -2.0), (10.0, 4.0), (30.0, 30.0)),
+    end_m=(20.0, 0.0),
+    loiter_radius_m=2.865,
+    altitude_m=3.0,
+)
 ITEMS = tour_to_items(TOUR)  # home, a, 3 loiters, c: 6 items
 
 
@@ -52,14 +57,18 @@ def test_count_zero_is_a_clear() -> None:
     assert [type(m) for m in trace.up] == [MissionCount] and trace.up[0].count == 0
 
 
-@pytest.mark.parametrize("direction, kind, seq", [
-    ("up", MissionItemInt, 2),        # an item lost: the vehicle re-requests it
-    ("down", MissionRequestInt, 3),   # a request lost: the vehicle's timer re-requests
-    ("up", MissionCount, None),       # the count lost: the GCS's 1.5 s timer re-sends it
-])
+@pytest.mark.parametrize(
+    "direction, kind, seq",
+    [
+        ("up", MissionItemInt, 2),  # an item lost: the vehicle re-requests it
+        ("down", MissionRequestInt, 3),  # a request lost: the vehicle's timer re-requests
+        ("up", MissionCount, None),  # the count lost: the GCS's 1.5 s timer re-sends it
+    ],
+)
 def test_single_loss_is_recovered(direction: str, kind: type, seq: int | None) -> None:
-    drop, dropped = drop_first(lambda d, m: d == direction and isinstance(m, kind)
-                               and getattr(m, "seq", None) == seq)
+    drop, dropped = drop_first(
+        lambda d, m: d == direction and isinstance(m, kind) and getattr(m, "seq", None) == seq
+    )
     vehicle = MissionVehicle()
     machine = MissionUpload(ITEMS, target=AP)
     trace = pump(machine, vehicle, drop=drop, vehicle_timer=kind is not MissionCount)
@@ -161,10 +170,15 @@ def test_silence_after_an_item_resends_that_item() -> None:
     assert machine.retries == 0  # progress resets the budget
 
 
-@pytest.mark.parametrize("src, to", [((2, 1), (255, 190)),    # another system
-                                     ((1, 191), (255, 190)),  # another component
-                                     ((1, 1), (254, 190)),    # for another GCS
-                                     ((1, 1), (255, 191))])
+@pytest.mark.parametrize(
+    "src, to",
+    [
+        ((2, 1), (255, 190)),  # another system
+        ((1, 191), (255, 190)),  # another component
+        ((1, 1), (254, 190)),  # for another GCS
+        ((1, 1), (255, 191)),
+    ],
+)
 def test_messages_not_from_the_target_or_not_for_us_are_ignored(src, to) -> None:
     machine = MissionUpload(ITEMS, target=AP)
     machine.start()

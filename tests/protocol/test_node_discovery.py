@@ -16,10 +16,25 @@ IDS = ("n1", "n2", "n3", "n4", "n5")
 REQ = (29.0, 29.0, 14.0, 19.0, 21.0)
 
 
-def info(comp: int, node_id: str, index: int, count: int = 5, *, req: float = 10.0,
-         src_system: int = 1, to: tuple[int, int] = (255, 190)) -> FerryNodeInfo:
-    return vmsg(FerryNodeInfo, src=(src_system, comp), to=to, node_id=node_id,
-                node_index=index, node_count=count, req_bits=req)  # type: ignore[return-value]
+def info(
+    comp: int,
+    node_id: str,
+    index: int,
+    count: int = 5,
+    *,
+    req: float = 10.0,
+    src_system: int = 1,
+    to: tuple[int, int] = (255, 190),
+) -> FerryNodeInfo:
+    return vmsg(
+        FerryNodeInfo,
+        src=(src_system, comp),
+        to=to,
+        node_id=node_id,
+        node_index=index,
+        node_count=count,
+        req_bits=req,
+    )  # type: ignore[return-value]
 
 
 @dataclass
@@ -34,9 +49,11 @@ class Nodes:
     def handle(self, msg: Message) -> list[Message]:
         assert isinstance(msg, CommandLong)
         self.requests.append(msg)
-        return [info(25 + j, node_id, j, len(self.ids), req=REQ[j % 5])
-                for j, node_id in enumerate(self.ids)
-                if self.answering is None or j in self.answering]
+        return [
+            info(25 + j, node_id, j, len(self.ids), req=REQ[j % 5])
+            for j, node_id in enumerate(self.ids)
+            if self.answering is None or j in self.answering
+        ]
 
     def on_timeout(self) -> list[Message]:
         return []
@@ -48,12 +65,18 @@ def test_one_broadcast_request_finds_every_node() -> None:
     trace = pump(machine, nodes)
     (ask,) = trace.up
     # MAV_CMD_REQUEST_MESSAGE 512 for message 53404, to every component of system 1.
-    assert (ask.target_system, ask.target_component, ask.command, ask.param1) == (1, 0, 512,
-                                                                                  53404.0)
+    assert (ask.target_system, ask.target_component, ask.command, ask.param1) == (
+        1,
+        0,
+        512,
+        53404.0,
+    )
     result = machine.result
     assert isinstance(result, NodeDirectory) and result.complete and result.node_count == 5
-    assert result.nodes == tuple(NodeInfo(node_id=i, component=25 + j, node_index=j,
-                                          req_bits=REQ[j]) for j, i in enumerate(IDS))
+    assert result.nodes == tuple(
+        NodeInfo(node_id=i, component=25 + j, node_index=j, req_bits=REQ[j])
+        for j, i in enumerate(IDS)
+    )
     assert trace.gcs_timeouts == 0
 
 
@@ -76,7 +99,12 @@ def test_answers_in_any_order_are_sorted_by_node_index() -> None:
     machine.on_message(info(28, "x3", 3))
     assert machine.done
     assert [(n.component, n.node_index) for n in machine.result.nodes] == [
-        (25, 0), (26, 1), (27, 2), (28, 3), (29, 4)]
+        (25, 0),
+        (26, 1),
+        (27, 2),
+        (28, 3),
+        (29, 4),
+    ]
 
 
 def test_silence_means_the_vehicle_does_not_speak_it_after_every_retry() -> None:
@@ -120,22 +148,30 @@ def test_answers_from_another_system_or_for_another_gcs_are_ignored() -> None:
     assert machine.done
 
 
-@pytest.mark.parametrize(("answers", "match"), [
-    ([info(25, "n1", 5, 5)], r"component 25 reported node 'n1' at index 5 of node_count 5"),
-    ([info(25, "n1", 0, 0)], r"component 25 reported node 'n1' at index 0 of node_count 0"),
-    ([info(25, "", 0)], r"component 25 reported an empty or unprintable node id ''"),
-    ([info(25, "n\x07", 0)], r"component 25 reported an empty or unprintable node id 'n\\x07'"),
-    ([info(25, "n1", 0), info(26, "n2", 1, 4)],
-     r"component 26 \('n2'\) reported node_count 4, component 25 5"),
-    ([info(25, "n1", 0), info(25, "n3", 2)],
-     r"component 25 reported node 'n1' \(index 0 of 5\), then 'n3' \(index 2 of 5\)"),
-    ([info(25, "n1", 0), info(27, "n3", 0)],
-     r"components 25 \('n1'\) and 27 \('n3'\) both reported node index 0"),
-    ([info(1, "n1", 0)], r"component 1 \(the autopilot\) claims to be node 'n1'"),
-    ([info(191, "n1", 0)], r"component 191 \(the ferry radio\) claims to be node 'n1'"),
-])
-def test_hostile_answers_are_protocol_violations(answers: list[FerryNodeInfo],
-                                                 match: str) -> None:
+@pytest.mark.parametrize(
+    ("answers", "match"),
+    [
+        ([info(25, "n1", 5, 5)], r"component 25 reported node 'n1' at index 5 of node_count 5"),
+        ([info(25, "n1", 0, 0)], r"component 25 reported node 'n1' at index 0 of node_count 0"),
+        ([info(25, "", 0)], r"component 25 reported an empty or unprintable node id ''"),
+        ([info(25, "n\x07", 0)], r"component 25 reported an empty or unprintable node id 'n\\x07'"),
+        (
+            [info(25, "n1", 0), info(26, "n2", 1, 4)],
+            r"component 26 \('n2'\) reported node_count 4, component 25 5",
+        ),
+        (
+            [info(25, "n1", 0), info(25, "n3", 2)],
+            r"component 25 reported node 'n1' \(index 0 of 5\), then 'n3' \(index 2 of 5\)",
+        ),
+        (
+            [info(25, "n1", 0), info(27, "n3", 0)],
+            r"components 25 \('n1'\) and 27 \('n3'\) both reported node index 0",
+        ),
+        ([info(1, "n1", 0)], r"component 1 \(the autopilot\) claims to be node 'n1'"),
+        ([info(191, "n1", 0)], r"component 191 \(the ferry radio\) claims to be node 'n1'"),
+    ],
+)
+def test_hostile_answers_are_protocol_violations(answers: list[FerryNodeInfo], match: str) -> None:
     machine = NodeDiscovery()
     machine.start()
     with pytest.raises(ProtocolViolation, match=r"^node discovery: " + match):

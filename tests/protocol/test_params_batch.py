@@ -15,8 +15,15 @@ POLICY = {"P_TARGET": 0.7, "RT_DB": -12.5, "SIGMA": 0.2, "PHI": 1.0}
 
 
 def _echo(name: str, value: float, *, src: tuple[int, int] = (1, 25)) -> ParamValue:
-    return vmsg(ParamValue, src=src, param_id=name, param_value=as_real32(value), param_type=9,
-                param_count=4, param_index=0)
+    return vmsg(
+        ParamValue,
+        src=src,
+        param_id=name,
+        param_value=as_real32(value),
+        param_type=9,
+        param_count=4,
+        param_index=0,
+    )
 
 
 def _names(out: list) -> list[str]:
@@ -34,8 +41,9 @@ def test_all_sets_go_at_once_and_echoes_confirm_them_in_any_order() -> None:
     assert machine.done
     # Result in the order given, REAL32 values: 0.7 -> 0.699999988079071, 0.2 -> 0.200000003.
     assert list(machine.result) == ["P_TARGET", "RT_DB", "SIGMA", "PHI"]
-    assert machine.result["P_TARGET"] == as_real32(0.7) == pytest.approx(0.699999988079071,
-                                                                         abs=1e-15)
+    assert (
+        machine.result["P_TARGET"] == as_real32(0.7) == pytest.approx(0.699999988079071, abs=1e-15)
+    )
     assert machine.result["SIGMA"] == as_real32(0.2) != 0.2
 
 
@@ -57,8 +65,11 @@ def test_a_differing_echo_is_a_refusal_naming_the_param() -> None:
     machine = ParamSetBatch({"P_TARGET": 1.5, "PHI": 2.0}, target=NODE)
     machine.start()
     machine.on_message(_echo("PHI", 2.0))
-    with pytest.raises(ParamRefused, match=r"param P_TARGET on component 25: set 1.5, "
-                                           r"component kept 0.25"):
+    with pytest.raises(
+        ParamRefused,
+        match=r"param P_TARGET on component 25: set 1.5, "
+        r"component kept 0.25",
+    ):
         machine.on_message(_echo("P_TARGET", 0.25))
 
 
@@ -88,9 +99,19 @@ def test_an_echo_of_another_param_type_is_refused() -> None:
     # An INT32 (6) echo: its param_value carries the integer's bytes, not our REAL32 value.
     machine = ParamSetBatch({"TOUR_ID": 7.0}, target=Target(system=1, component=191))
     machine.start()
-    int32_echo = vmsg(ParamValue, src=(1, 191), param_id="TOUR_ID", param_value=7.0,
-                      param_type=6, param_count=1, param_index=0)
-    with pytest.raises(ProtocolViolation, match=r"param TOUR_ID on component 191: echoed with "
-                                                r"param_type 6, not REAL32 \(9\): refused"):
+    int32_echo = vmsg(
+        ParamValue,
+        src=(1, 191),
+        param_id="TOUR_ID",
+        param_value=7.0,
+        param_type=6,
+        param_count=1,
+        param_index=0,
+    )
+    with pytest.raises(
+        ProtocolViolation,
+        match=r"param TOUR_ID on component 191: echoed with "
+        r"param_type 6, not REAL32 \(9\): refused",
+    ):
         machine.on_message(int32_echo)
     assert not machine.done

@@ -19,8 +19,15 @@ NODE = Target(system=1, component=25)
 
 
 def _echo(name: str, value: float, *, src=(1, 25), index: int = 0, count: int = 4):
-    return vmsg(ParamValue, src=src, param_id=name, param_value=as_real32(value), param_type=9,
-                param_count=count, param_index=index)
+    return vmsg(
+        ParamValue,
+        src=src,
+        param_id=name,
+        param_value=as_real32(value),
+        param_type=9,
+        param_count=count,
+        param_index=index,
+    )
 
 
 def test_fetch_all_rereads_missing_indices() -> None:

@@ -18,19 +18,35 @@ from protocol.peer import vmsg
 RADIO = (1, 191)
 
 
-def summary(tour_id: int, *, n: int = 3, flags: int = 4, length_m: float = 58.25,
-            nonce: int = 0):
-    return vmsg(FerryTourSummary, src=RADIO, tour_id=tour_id, length_m=length_m,
-                duration_s=length_m / 1.0, d_max_m=-1.0, flags=flags, node_count=n,
-                nonce=nonce)
+def summary(tour_id: int, *, n: int = 3, flags: int = 4, length_m: float = 58.25, nonce: int = 0):
+    return vmsg(
+        FerryTourSummary,
+        src=RADIO,
+        tour_id=tour_id,
+        length_m=length_m,
+        duration_s=length_m / 1.0,
+        d_max_m=-1.0,
+        flags=flags,
+        node_count=n,
+        nonce=nonce,
+    )
 
 
 def node(tour_id: int, j: int, *, n: int = 3, nonce: int = 0, energy_j: float | None = None):
-    return vmsg(FerryTourNode, src=RADIO, tour_id=tour_id, node_index=j, node_count=n,
-                node_component=25 + j,
-                energy_j=1000.0 * (j + 1) + 0.125 if energy_j is None else energy_j,
-                delivered_bits=20.0, req_bits=20.0, eligibility_p_target=-0.5 * j,
-                eligibility_rt=0.25 + j, nonce=nonce)
+    return vmsg(
+        FerryTourNode,
+        src=RADIO,
+        tour_id=tour_id,
+        node_index=j,
+        node_count=n,
+        node_component=25 + j,
+        energy_j=1000.0 * (j + 1) + 0.125 if energy_j is None else energy_j,
+        delivered_bits=20.0,
+        req_bits=20.0,
+        eligibility_p_target=-0.5 * j,
+        eligibility_rt=0.25 + j,
+        nonce=nonce,
+    )
 
 
 def test_assembles_in_radio_node_order_despite_duplicates_and_other_tours() -> None:
@@ -38,8 +54,17 @@ def test_assembles_in_radio_node_order_despite_duplicates_and_other_tours() -> N
     (ask,) = machine.start()
     assert isinstance(ask, FerryTourReportRequest) and ask.tour_id == 7
     assert ask.target_component == 191
-    stream = [node(7, 2), summary(6, flags=1), node(6, 0), summary(7), node(7, 2),
-              summary(7), node(6, 1), node(7, 0), node(8, 1)]
+    stream = [
+        node(7, 2),
+        summary(6, flags=1),
+        node(6, 0),
+        summary(7),
+        node(7, 2),
+        summary(7),
+        node(6, 1),
+        node(7, 0),
+        node(8, 1),
+    ]
     out = []
     for m in stream:
         out += machine.on_message(m)
@@ -49,8 +74,9 @@ def test_assembles_in_radio_node_order_despite_duplicates_and_other_tours() -> N
     report = machine.result
     assert report.tour_id == 7 and report.length_m == 58.25
     assert not report.failsafe and not report.aborted
-    assert report.nodes[1] == NodeReport(energy_j=2000.125, delivered_bits=20.0,
-                                         req_bits=20.0, eligibility=(-0.5, 1.25))
+    assert report.nodes[1] == NodeReport(
+        energy_j=2000.125, delivered_bits=20.0, req_bits=20.0, eligibility=(-0.5, 1.25)
+    )
     assert [n.energy_j for n in report.nodes] == [1000.125, 2000.125, 3000.125]
     assert machine.on_message(node(7, 1)) == []  # done: nothing more is sent
 
@@ -61,9 +87,12 @@ def test_a_duplicate_that_differs_is_refused(liar: FerryTourNode | FerryTourSumm
     machine.start()
     machine.on_message(summary(7))
     machine.on_message(node(7, 1))
-    with pytest.raises(ProtocolViolation, match=r"report of tour 7: two different "
-                                                r"FERRY_TOUR_(SUMMARY|NODE 1) records for one "
-                                                r"attempt \(conflicting duplicate\): refused"):
+    with pytest.raises(
+        ProtocolViolation,
+        match=r"report of tour 7: two different "
+        r"FERRY_TOUR_(SUMMARY|NODE 1) records for one "
+        r"attempt \(conflicting duplicate\): refused",
+    ):
         machine.on_message(liar)
 
 
@@ -85,9 +114,12 @@ def test_only_stale_records_time_out_saying_so() -> None:
     machine = TourReportCollect(7, nonce=99)
     machine.start()
     machine.on_message(summary(7, nonce=98))
-    with pytest.raises(LinkTimeout, match="1 records of it carried another nonce than this "
-                                          r"attempt's \(an earlier attempt's report, or a "
-                                          r"replay\): refused"):
+    with pytest.raises(
+        LinkTimeout,
+        match="1 records of it carried another nonce than this "
+        r"attempt's \(an earlier attempt's report, or a "
+        r"replay\): refused",
+    ):
         for _ in range(10):
             machine.on_timeout()
 
@@ -107,8 +139,9 @@ def test_not_ready_summary_keeps_asking_then_says_so() -> None:
         assert machine.on_message(summary(12, n=0, flags=0)) == []
         (again,) = machine.on_timeout()
         assert isinstance(again, FerryTourReportRequest) and again.tour_id == 12
-    with pytest.raises(LinkTimeout, match="report of tour 12: radio reports the tour unknown "
-                                          "or unfinished"):
+    with pytest.raises(
+        LinkTimeout, match="report of tour 12: radio reports the tour unknown or unfinished"
+    ):
         machine.on_timeout()
 
 
@@ -139,8 +172,18 @@ def test_inconsistent_records_are_violations() -> None:
 def test_records_from_other_components_are_ignored() -> None:
     machine = TourReportCollect(4)
     machine.start()
-    machine.on_message(vmsg(FerryTourSummary, src=(1, 1), tour_id=4, length_m=1.0,
-                            duration_s=1.0, d_max_m=-1.0, flags=4, node_count=0))
+    machine.on_message(
+        vmsg(
+            FerryTourSummary,
+            src=(1, 1),
+            tour_id=4,
+            length_m=1.0,
+            duration_s=1.0,
+            d_max_m=-1.0,
+            flags=4,
+            node_count=0,
+        )
+    )
     assert not machine.done
 
 

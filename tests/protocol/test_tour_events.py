@@ -71,13 +71,33 @@ class _ScriptedLink:
 
 
 def _report(tour_id: int) -> list[Message]:
-    summary = vmsg(FerryTourSummary, src=RADIO, target_system=0, target_component=0,
-                   tour_id=tour_id, length_m=61.5, duration_s=61.5, d_max_m=-1.0, flags=4,
-                   node_count=1)
-    node = vmsg(FerryTourNode, src=RADIO, target_system=0, target_component=0, tour_id=tour_id,
-                node_index=0, node_count=1, node_component=25, energy_j=4712.5,
-                delivered_bits=20.0, req_bits=20.0, eligibility_p_target=-0.75,
-                eligibility_rt=0.125)
+    summary = vmsg(
+        FerryTourSummary,
+        src=RADIO,
+        target_system=0,
+        target_component=0,
+        tour_id=tour_id,
+        length_m=61.5,
+        duration_s=61.5,
+        d_max_m=-1.0,
+        flags=4,
+        node_count=1,
+    )
+    node = vmsg(
+        FerryTourNode,
+        src=RADIO,
+        target_system=0,
+        target_component=0,
+        tour_id=tour_id,
+        node_index=0,
+        node_count=1,
+        node_component=25,
+        energy_j=4712.5,
+        delivered_bits=20.0,
+        req_bits=20.0,
+        eligibility_p_target=-0.75,
+        eligibility_rt=0.125,
+    )
     return [summary, node]
 
 
@@ -91,17 +111,26 @@ def _client(events: list[Message]) -> tuple[VehicleClient, _ScriptedLink]:
 
 
 def test_a_tour_that_ended_during_the_start_commands_is_followed_without_waiting() -> None:
-    events = [vmsg(MissionItemReached, seq=1), vmsg(MissionCurrent, seq=2, mission_state=3),
-              vmsg(MissionItemReached, seq=2), vmsg(MissionItemReached, seq=3),
-              vmsg(MissionCurrent, seq=3, mission_state=5), *_report(8)]
+    events = [
+        vmsg(MissionItemReached, seq=1),
+        vmsg(MissionCurrent, seq=2, mission_state=3),
+        vmsg(MissionItemReached, seq=2),
+        vmsg(MissionItemReached, seq=3),
+        vmsg(MissionCurrent, seq=3, mission_state=5),
+        *_report(8),
+    ]
     client, link = _client(events)
     assert client.start_tour() == "auto_arm"
     assert link.machines == ["set mission current 1", "set mode 10", "arm"]
     seen: list[Message] = []
     progress = client.follow_tour(5.0, seen.append, tour_id=8)
     assert (progress.ended_by, progress.reached) == ("item_reached", (1, 2, 3))
-    assert [type(m).__name__ for m in seen] == ["MissionItemReached", "MissionCurrent",
-                                                "MissionItemReached", "MissionItemReached"]
+    assert [type(m).__name__ for m in seen] == [
+        "MissionItemReached",
+        "MissionCurrent",
+        "MissionItemReached",
+        "MissionItemReached",
+    ]
     report = client.fetch_report(8)
     assert (report.tour_id, report.length_m, report.nodes[0].energy_j) == (8, 61.5, 4712.5)
     assert report.nodes[0].eligibility == (-0.75, 0.125)

@@ -46,8 +46,12 @@ def test_tour_id_is_set_only_after_the_other_radio_params_are_echoed(session: Se
     session.link.close()
     from ferry_gcs.mavlink.messages import ParamSet, ParamValue
     from ferry_gcs.mavlink.tlog import read_tlog
-    seq = [(r.sent, r.msg.param_id) for r in read_tlog(session.tlog, types=(ParamSet, ParamValue))
-           if r.msg.param_id in ("D_MAX_M", "TOUR_ID")]
+
+    seq = [
+        (r.sent, r.msg.param_id)
+        for r in read_tlog(session.tlog, types=(ParamSet, ParamValue))
+        if r.msg.param_id in ("D_MAX_M", "TOUR_ID")
+    ]
     assert seq.index((True, "TOUR_ID")) > seq.index((False, "D_MAX_M"))
 
 

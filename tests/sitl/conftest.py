@@ -42,9 +42,14 @@ def world_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def start_sitl(args: list[str], *, ready_s: float = 30.0) -> subprocess.Popen[str]:
     """Start ``python -m sitl_sim ARGS`` and wait for its one readiness line on stderr."""
-    proc = subprocess.Popen([sys.executable, "-m", "sitl_sim", *args], cwd=ROOT,
-                            stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sitl_sim", *args],
+        cwd=ROOT,
+        stderr=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     assert proc.stderr is not None
     ready, _, _ = select.select([proc.stderr], [], [], ready_s)
     line = proc.stderr.readline() if ready else ""
@@ -71,11 +76,13 @@ def sitl(world_path: Path) -> Iterator[Callable[..., tuple[int, subprocess.Popen
     """Factory: ``sitl(*extra_args)`` -> (port, process); every process is stopped by PID."""
     procs: list[subprocess.Popen[str]] = []
 
-    def make(*extra: str, subcommand: str = "serve", world: Path | None = None
-             ) -> tuple[int, subprocess.Popen[str]]:
+    def make(
+        *extra: str, subcommand: str = "serve", world: Path | None = None
+    ) -> tuple[int, subprocess.Popen[str]]:
         port = free_udp_port()
-        proc = start_sitl([subcommand, str(world or world_path), "--link",
-                           f"udpin:127.0.0.1:{port}", *extra])
+        proc = start_sitl(
+            [subcommand, str(world or world_path), "--link", f"udpin:127.0.0.1:{port}", *extra]
+        )
         procs.append(proc)
         return port, proc
 
@@ -88,8 +95,12 @@ def sitl(world_path: Path) -> Iterator[Callable[..., tuple[int, subprocess.Popen
 
 def gcs(port: int, *, system: int = 255, component: int = 190) -> mavutil.mavfile:
     """A pymavlink ground station that has introduced itself and heard the autopilot."""
-    conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", dialect="ferry",
-                                      source_system=system, source_component=component)
+    conn = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{port}",
+        dialect="ferry",
+        source_system=system,
+        source_component=component,
+    )
     for _ in range(20):
         conn.mav.heartbeat_send(6, 8, 0, 0, 0)
         hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
@@ -104,8 +115,11 @@ def upload(conn: mavutil.mavfile, items: list[dict], *, timeout_s: float = 30.0)
     deadline = time.monotonic() + timeout_s
     last_heard = time.monotonic()
     while time.monotonic() < deadline:
-        msg = conn.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"],
-                              blocking=True, timeout=0.3)
+        msg = conn.recv_match(
+            type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"],
+            blocking=True,
+            timeout=0.3,
+        )
         if msg is None:
             if time.monotonic() - last_heard > 1.5:  # the spec's 1500 ms: COUNT was lost
                 conn.mav.mission_count_send(1, 1, len(items), 0)

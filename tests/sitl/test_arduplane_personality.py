@@ -43,14 +43,27 @@ def m(kind: str, **fields: object) -> SimpleNamespace:
 
 def cmd(command: int, *p: float) -> SimpleNamespace:
     ps = [*p, 0, 0, 0, 0, 0, 0, 0][:7]
-    return m("COMMAND_LONG", command=command, **{f"param{i + 1}": float(v)
-                                                 for i, v in enumerate(ps)})
+    return m(
+        "COMMAND_LONG", command=command, **{f"param{i + 1}": float(v) for i, v in enumerate(ps)}
+    )
 
 
 def item(seq: int, command: int = CMD.NAV_WAYPOINT, **over: object) -> SimpleNamespace:
     lat, lon = ORIGIN.to_e7(-20.0 + 10.0 * seq, 5.0)
-    fields = dict(seq=seq, frame=6, command=command, current=0, autocontinue=1, param1=0.0,
-                  param2=0.0, param3=0.0, param4=0.0, x=lat, y=lon, z=3.0)
+    fields = dict(
+        seq=seq,
+        frame=6,
+        command=command,
+        current=0,
+        autocontinue=1,
+        param1=0.0,
+        param2=0.0,
+        param3=0.0,
+        param4=0.0,
+        x=lat,
+        y=lon,
+        z=3.0,
+    )
     fields.update(over)
     return m("MISSION_ITEM_INT", **fields)
 
@@ -75,14 +88,21 @@ def upload(v: Vehicle, items: list[SimpleNamespace]) -> list:
 
 
 def download(v: Vehicle) -> list[dict]:
-    count = next(o.fields["count"] for o in v.on_message(m("MISSION_REQUEST_LIST"))
-                 if o.name == "mission_count")
+    count = next(
+        o.fields["count"]
+        for o in v.on_message(m("MISSION_REQUEST_LIST"))
+        if o.name == "mission_count"
+    )
     return [v.on_message(m("MISSION_REQUEST_INT", seq=s))[0].fields for s in range(count)]
 
 
 def tour_items() -> list[SimpleNamespace]:
-    return [item(0), item(1, param2=18.7), item(2, CMD.NAV_LOITER_UNLIM, param3=-2.864),
-            item(3, param2=18.7)]
+    return [
+        item(0),
+        item(1, param2=18.7),
+        item(2, CMD.NAV_LOITER_UNLIM, param3=-2.864),
+        item(3, param2=18.7),
+    ]
 
 
 def test_upload_asks_with_mission_request_and_read_back_is_as_arduplane_stores_it() -> None:
@@ -100,8 +120,11 @@ def test_upload_asks_with_mission_request_and_read_back_is_as_arduplane_stores_i
 
 def test_px4_personality_keeps_the_int_requests_frames_and_radii() -> None:
     v = vehicle(personality=PX4)
-    px4_items = [item(0, param2=18.7), item(1, CMD.NAV_LOITER_UNLIM, param3=-2.864),
-                 item(2, param2=18.7)]  # no home item: a at seq 0
+    px4_items = [
+        item(0, param2=18.7),
+        item(1, CMD.NAV_LOITER_UNLIM, param3=-2.864),
+        item(2, param2=18.7),
+    ]  # no home item: a at seq 0
     out = upload(v, px4_items)
     assert {o.name for o in out[:3]} == {"mission_request_int"}
     held = download(v)
@@ -131,7 +154,8 @@ def test_mission_count_refused_with_no_space_just_after_boot() -> None:
     v = vehicle(Boot(count_refused_s=1.0), clock)
     out = v.on_message(m("MISSION_COUNT", count=4))
     assert [(o.name, o.fields["type"]) for o in out if o.name.startswith("mission_")] == [
-        ("mission_ack", 4)]  # NO_SPACE
+        ("mission_ack", 4)
+    ]  # NO_SPACE
     clock.t_s += 1.0
     assert upload(v, tour_items())[-1].fields["type"] == 0
 

@@ -46,13 +46,29 @@ def msg(out_or_name, src: tuple[int, int], **fields: object) -> SimpleNamespace:
 
 def command(v: Vehicle, cmd: int, *p: float) -> list:
     ps = [*p, 0, 0, 0, 0, 0, 0, 0][:7]
-    return v.on_message(msg("COMMAND_LONG", GCS, target_system=1, target_component=1,
-                            command=cmd, **{f"param{i + 1}": float(x) for i, x in enumerate(ps)}))
+    return v.on_message(
+        msg(
+            "COMMAND_LONG",
+            GCS,
+            target_system=1,
+            target_component=1,
+            command=cmd,
+            **{f"param{i + 1}": float(x) for i, x in enumerate(ps)},
+        )
+    )
 
 
 def upload(v: Vehicle, items: list[dict]) -> None:
-    out = v.on_message(msg("MISSION_COUNT", GCS, target_system=1, target_component=1,
-                           count=len(items), mission_type=0))
+    out = v.on_message(
+        msg(
+            "MISSION_COUNT",
+            GCS,
+            target_system=1,
+            target_component=1,
+            count=len(items),
+            mission_type=0,
+        )
+    )
     for _ in range(len(items)):
         # ArduPlane asks with the legacy MISSION_REQUEST, PX4 with MISSION_REQUEST_INT.
         req = next(o for o in out if o.name in ("mission_request", "mission_request_int"))
@@ -63,30 +79,73 @@ def upload(v: Vehicle, items: list[dict]) -> None:
 def set_params(radio, tour_id: int) -> None:
     for j, node in enumerate(radio.nodes):
         for name, value in NODE_PARAMS.items():
-            node.on_message(msg("PARAM_SET", GCS, target_system=1, target_component=25 + j,
-                                param_id=name.encode(), param_value=value, param_type=9))
-    radio.params.on_message(msg("PARAM_SET", GCS, target_system=1, target_component=191,
-                                param_id=b"TOUR_ID", param_value=float(tour_id), param_type=9))
+            node.on_message(
+                msg(
+                    "PARAM_SET",
+                    GCS,
+                    target_system=1,
+                    target_component=25 + j,
+                    param_id=name.encode(),
+                    param_value=value,
+                    param_type=9,
+                )
+            )
+    radio.params.on_message(
+        msg(
+            "PARAM_SET",
+            GCS,
+            target_system=1,
+            target_component=191,
+            param_id=b"TOUR_ID",
+            param_value=float(tour_id),
+            param_type=9,
+        )
+    )
 
 
 def set_serve(radio, order: list[int]) -> None:
     """SERVEk = the node of the k-th loiter."""
     for k, j in enumerate(order):
-        radio.params.on_message(msg("PARAM_SET", GCS, target_system=1, target_component=191,
-                                    param_id=f"SERVE{k + 1}".encode(), param_value=float(j),
-                                    param_type=9))
+        radio.params.on_message(
+            msg(
+                "PARAM_SET",
+                GCS,
+                target_system=1,
+                target_component=191,
+                param_id=f"SERVE{k + 1}".encode(),
+                param_value=float(j),
+                param_type=9,
+            )
+        )
 
 
 def tour_items(world, waypoints_m) -> list[dict]:
     def item(seq: int, cmd: int, xy, p3: float = 0.0) -> dict:
         lat, lon = ORIGIN.to_e7(*xy)
-        return dict(target_system=1, target_component=1, seq=seq, frame=6, command=cmd,
-                    current=0, autocontinue=1, param1=0.0, param2=0.0, param3=p3, param4=0.0,
-                    x=lat, y=lon, z=3.0, mission_type=0)
+        return dict(
+            target_system=1,
+            target_component=1,
+            seq=seq,
+            frame=6,
+            command=cmd,
+            current=0,
+            autocontinue=1,
+            param1=0.0,
+            param2=0.0,
+            param3=p3,
+            param4=0.0,
+            x=lat,
+            y=lon,
+            z=3.0,
+            mission_type=0,
+        )
+
     r_m = world.aircraft.turn_radius_m
-    return ([item(0, 16, (0.0, 0.0)), item(1, 16, world.start_m)]
-            + [item(2 + k, 17, wp, r_m) for k, wp in enumerate(waypoints_m)]
-            + [item(2 + len(waypoints_m), 16, world.end_m)])
+    return (
+        [item(0, 16, (0.0, 0.0)), item(1, 16, world.start_m)]
+        + [item(2 + k, 17, wp, r_m) for k, wp in enumerate(waypoints_m)]
+        + [item(2 + len(waypoints_m), 16, world.end_m)]
+    )
 
 
 def five_node_world():
@@ -212,8 +271,9 @@ def test_failed_download_gives_up_the_tour_and_acks_every_step() -> None:
 
     def gpi(t_ms: int):
         lat, lon = ORIGIN.to_e7(*world.start_m)
-        return msg("GLOBAL_POSITION_INT", ap, time_boot_ms=t_ms, lat=lat, lon=lon,
-                   relative_alt=3000)
+        return msg(
+            "GLOBAL_POSITION_INT", ap, time_boot_ms=t_ms, lat=lat, lon=lon, relative_alt=3000
+        )
 
     def current(seq: int):
         return msg("MISSION_CURRENT", ap, seq=seq, total=7, mission_state=3, mission_mode=1)
@@ -243,14 +303,16 @@ def test_no_step_acks_to_an_autopilot_that_did_not_ask_for_them() -> None:
     lat, lon = ORIGIN.to_e7(*world.start_m)
 
     def gpi(t_ms: int):
-        return msg("GLOBAL_POSITION_INT", ap, time_boot_ms=t_ms, lat=lat, lon=lon,
-                   relative_alt=3000)
+        return msg(
+            "GLOBAL_POSITION_INT", ap, time_boot_ms=t_ms, lat=lat, lon=lon, relative_alt=3000
+        )
 
     assert [comp.on_autopilot(gpi(t)).autopilot for t in (0, 100, 200)] == [[], [], []]
     comp.on_autopilot(msg("NAMED_VALUE_INT", ap, time_boot_ms=250, name=b"FIELD_LOCK", value=1))
     acks = comp.on_autopilot(gpi(300)).autopilot
     assert [(o.name, o.fields["name"], o.fields["value"]) for o in acks] == [
-        ("named_value_int", b"FIELD_STEP", 300)]
+        ("named_value_int", b"FIELD_STEP", 300)
+    ]
     clock.t_s += 3.5
     assert comp.on_autopilot(gpi(400)).autopilot == [] and comp.step_acks == 1
 
@@ -262,8 +324,7 @@ def test_setting_a_tour_id_again_drops_its_stale_report() -> None:
     comp, _ = split_report(world, tour_items(world, wps), order, tour_id=7)
     radio = comp.radio
     assert radio.pending() == [7]
-    ask = msg("FERRY_TOUR_REPORT_REQUEST", GCS, target_system=1, target_component=191,
-              tour_id=7)
+    ask = msg("FERRY_TOUR_REPORT_REQUEST", GCS, target_system=1, target_component=191, tour_id=7)
     assert radio.on_message(ask)[0].fields["node_count"] == 5  # the kept report, served
     set_params(radio, 7)
     assert radio.pending() == [] and radio.poll() == []  # neither re-sent ...

@@ -26,8 +26,9 @@ ENERGY_REL_TOL = 2e-3
 
 def field_gcs(port: int) -> mavutil.mavfile:
     """A GCS on the field's link that has heard the radio (component 191)."""
-    conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", dialect="ferry",
-                                      source_system=255, source_component=190)
+    conn = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{port}", dialect="ferry", source_system=255, source_component=190
+    )
     for _ in range(30):
         conn.mav.heartbeat_send(6, 8, 0, 0, 0)
         hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
@@ -59,11 +60,33 @@ def split(world_path, items: list[dict], tour_id: int, speedup: str):
     ap_port, field_port = free_udp_port(), free_udp_port()
     procs = []
     try:
-        procs.append(start_sitl(["serve", str(world_path), "--no-field", "--speedup", speedup,
-                                 "--link", f"udpin:127.0.0.1:{ap_port}"]))
-        procs.append(start_sitl(["field", str(world_path), "--seed", "11", "--autopilot",
-                                 f"udpout:127.0.0.1:{ap_port}", "--link",
-                                 f"udpin:127.0.0.1:{field_port}"]))
+        procs.append(
+            start_sitl(
+                [
+                    "serve",
+                    str(world_path),
+                    "--no-field",
+                    "--speedup",
+                    speedup,
+                    "--link",
+                    f"udpin:127.0.0.1:{ap_port}",
+                ]
+            )
+        )
+        procs.append(
+            start_sitl(
+                [
+                    "field",
+                    str(world_path),
+                    "--seed",
+                    "11",
+                    "--autopilot",
+                    f"udpout:127.0.0.1:{ap_port}",
+                    "--link",
+                    f"udpin:127.0.0.1:{field_port}",
+                ]
+            )
+        )
         ap_conn = gcs(ap_port)
         field_conn = field_gcs(field_port)  # the field's first HEARTBEAT went out on connect
         result = fly(ap_conn, field_conn, items, tour_id)
@@ -81,9 +104,11 @@ def test_field_lock_step_equals_serve(sitl, world_path) -> None:
     ref, ref_nodes, _ = serve_alone(sitl, items, 7)
     got, got_nodes, wall_s = split(world_path, items, 7, "max")
     energy_rel = abs(got_nodes[0].energy_j - ref_nodes[0].energy_j) / ref_nodes[0].energy_j
-    print(f"\nlock-step field tour: {got.duration_s:.2f} s simulated in {wall_s:.2f} s wall; "
-          f"length {got.length_m:.6f} vs {ref.length_m:.6f} m, energy {got_nodes[0].energy_j:.6f}"
-          f" vs {ref_nodes[0].energy_j:.6f} J (rel {energy_rel:.2e})")
+    print(
+        f"\nlock-step field tour: {got.duration_s:.2f} s simulated in {wall_s:.2f} s wall; "
+        f"length {got.length_m:.6f} vs {ref.length_m:.6f} m, energy {got_nodes[0].energy_j:.6f}"
+        f" vs {ref_nodes[0].energy_j:.6f} J (rel {energy_rel:.2e})"
+    )
     # The field measures the flown path (degE7 positions), the core v·t (test_companion).
     assert got.length_m == pytest.approx(ref.length_m, rel=1e-3)
     assert got.duration_s == pytest.approx(ref.duration_s, rel=1e-9)
@@ -106,13 +131,14 @@ def test_field_at_20x_within_release_latency(sitl, world_path) -> None:
     dt_s = loaded.world.aircraft.dt_s
     extra = round((got.duration_s - ref.duration_s) / dt_s)
     energy_rel = abs(got_nodes[0].energy_j - ref_nodes[0].energy_j) / ref_nodes[0].energy_j
-    print(f"\n20x field tour: {got.duration_s:.2f} s simulated in {wall_s:.2f} s wall, "
-          f"{extra:+d} steps vs serve, energy rel {energy_rel:.2e}")
+    print(
+        f"\n20x field tour: {got.duration_s:.2f} s simulated in {wall_s:.2f} s wall, "
+        f"{extra:+d} steps vs serve, energy rel {energy_rel:.2e}"
+    )
     # The node's data are in when the loiter is released, so the late steps circle on without
     # transmitting: energy is the lock-step one; the path to c changes by the extra arc.
     assert 0 <= extra <= SPEEDUP_EXTRA_STEPS
-    assert got.length_m == pytest.approx(got.duration_s * loaded.world.aircraft.speed_mps,
-                                         rel=1e-3)
+    assert got.length_m == pytest.approx(got.duration_s * loaded.world.aircraft.speed_mps, rel=1e-3)
     assert energy_rel < ENERGY_REL_TOL and got.flags == 4
     # Paced at 20x it beats real time; how close it gets to 20x is a benchmark's question.
     assert wall_s < ref.duration_s

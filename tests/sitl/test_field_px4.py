@@ -61,10 +61,12 @@ def test_flavour_from_heartbeat_autopilot_field() -> None:
     assert flavour_of(0, PX4) is PX4  # MAV_AUTOPILOT_GENERIC says nothing: keep what we had
 
 
-@pytest.mark.parametrize(("autopilot", "auto_word", "offset"),
-                         [(3, 10, 0), (12, PX4_AUTO_MISSION, 1)])
-def test_auto_mode_and_release_seq_follow_the_flavour(world_path, autopilot, auto_word,
-                                                      offset) -> None:
+@pytest.mark.parametrize(
+    ("autopilot", "auto_word", "offset"), [(3, 10, 0), (12, PX4_AUTO_MISSION, 1)]
+)
+def test_auto_mode_and_release_seq_follow_the_flavour(
+    world_path, autopilot, auto_word, offset
+) -> None:
     c, mav = _companion(world_path), _mav()
     c.on_autopilot(_from_ap(mav, _heartbeat(autopilot, auto_word)))
     assert c._armed_auto  # AUTO (ArduPlane 10) / AUTO.MISSION (PX4 word) armed
@@ -79,16 +81,40 @@ def test_auto_mode_and_release_seq_follow_the_flavour(world_path, autopilot, aut
     assert not c._armed_auto  # LOITER is not AUTO in either flavour
 
 
-def _fly_split(world_path, items: list[dict], auto: tuple[float, ...], tour_id: int,
-               personality: list[str]):
+def _fly_split(
+    world_path, items: list[dict], auto: tuple[float, ...], tour_id: int, personality: list[str]
+):
     ap_port, field_port = free_udp_port(), free_udp_port()
     procs = []
     try:
-        procs.append(start_sitl(["serve", str(world_path), "--no-field", "--speedup", "max",
-                                 *personality, "--link", f"udpin:127.0.0.1:{ap_port}"]))
-        procs.append(start_sitl(["field", str(world_path), "--seed", "11", "--autopilot",
-                                 f"udpout:127.0.0.1:{ap_port}", "--link",
-                                 f"udpin:127.0.0.1:{field_port}"]))
+        procs.append(
+            start_sitl(
+                [
+                    "serve",
+                    str(world_path),
+                    "--no-field",
+                    "--speedup",
+                    "max",
+                    *personality,
+                    "--link",
+                    f"udpin:127.0.0.1:{ap_port}",
+                ]
+            )
+        )
+        procs.append(
+            start_sitl(
+                [
+                    "field",
+                    str(world_path),
+                    "--seed",
+                    "11",
+                    "--autopilot",
+                    f"udpout:127.0.0.1:{ap_port}",
+                    "--link",
+                    f"udpin:127.0.0.1:{field_port}",
+                ]
+            )
+        )
         ap_conn, field_conn = gcs(ap_port), field_gcs(field_port)
         for name, value in PARAMS.items():
             set_param(field_conn, 25, name, value)
@@ -111,10 +137,11 @@ def test_field_follows_px4_with_the_ardupilot_report(world_path) -> None:
     node = loaded.world.nodes[0]
     items = tour_items(loaded, (node.position_m[0] + 0.7, node.position_m[1] - 0.4))
     ref, ref_nodes = _fly_split(world_path, items, (10,), 9, [])
-    got, got_nodes = _fly_split(world_path, _px4_items(items), (4, 4), 9,
-                                ["--autopilot", "px4"])
-    print(f"\nPX4 field tour: {got.duration_s:.2f} s, {got.length_m:.3f} m, energy "
-          f"{got_nodes[0].energy_j:.6f} J vs ArduPlane {ref_nodes[0].energy_j:.6f} J")
+    got, got_nodes = _fly_split(world_path, _px4_items(items), (4, 4), 9, ["--autopilot", "px4"])
+    print(
+        f"\nPX4 field tour: {got.duration_s:.2f} s, {got.length_m:.3f} m, energy "
+        f"{got_nodes[0].energy_j:.6f} J vs ArduPlane {ref_nodes[0].energy_j:.6f} J"
+    )
     assert (got.flags, got.node_count, got.d_max_m) == (ref.flags, 1, 120.0) == (4, 1, 120.0)
     assert got.length_m == pytest.approx(ref.length_m, rel=1e-12)
     assert got.duration_s == pytest.approx(ref.duration_s, rel=1e-12)

@@ -45,8 +45,12 @@ def test_no_field_loiters_fly_the_core_path() -> None:
         state = step_tours(state)
         v.step()
         steps += 1
-        worst_m = max(worst_m, float(np.hypot(ap.pose.x_m - state.position_m[0, 0],
-                                              ap.pose.y_m - state.position_m[0, 1])))
+        worst_m = max(
+            worst_m,
+            float(
+                np.hypot(ap.pose.x_m - state.position_m[0, 0], ap.pose.y_m - state.position_m[0, 1])
+            ),
+        )
         turn = math.remainder(ap.pose.heading_rad - float(state.heading_rad[0]), 2 * math.pi)
         assert abs(turn) < 1e-9
         if int(state.leg[0]) != leg:  # the core released this loiter: release ours the same way
@@ -108,7 +112,9 @@ def test_set_current_refused_with_ack_and_statustext() -> None:
     ack = next(o for o in out if o.name == "command_ack")
     assert ack.fields["result"] == 2 and ack.fields["target_system"] == 255
     assert [o.fields["text"] for o in out if o.name == "statustext"] == [
-        b"set current 99: out of range"]
-    legacy = v.on_message(msg("MISSION_SET_CURRENT", (255, 190), target_system=1,
-                              target_component=1, seq=0))
+        b"set current 99: out of range"
+    ]
+    legacy = v.on_message(
+        msg("MISSION_SET_CURRENT", (255, 190), target_system=1, target_component=1, seq=0)
+    )
     assert [o.name for o in legacy] == ["statustext", "mission_current"]

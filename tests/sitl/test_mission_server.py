@@ -20,9 +20,20 @@ def msg(kind: str, **fields: object) -> SimpleNamespace:
 
 
 def item_msg(seq: int, **over: object) -> SimpleNamespace:
-    base = dict(seq=seq, frame=6, command=CMD.NAV_WAYPOINT, current=0, autocontinue=1,
-                param1=0.0, param2=0.0, param3=0.0, param4=0.0, x=-353600000 - seq,
-                y=1491600000 + seq, z=3.0)
+    base = dict(
+        seq=seq,
+        frame=6,
+        command=CMD.NAV_WAYPOINT,
+        current=0,
+        autocontinue=1,
+        param1=0.0,
+        param2=0.0,
+        param3=0.0,
+        param4=0.0,
+        x=-353600000 - seq,
+        y=1491600000 + seq,
+        z=3.0,
+    )
     base.update(over)
     return msg("MISSION_ITEM_INT", **base)
 
@@ -62,8 +73,10 @@ def test_upload_then_download_returns_home_at_zero_and_items_as_sent() -> None:
     got = [ms.on_message(msg("MISSION_REQUEST_INT", seq=s), GCS)[0].fields for s in range(3)]
     # Item 0 reads back as home (ArduPilot), not what was uploaded there.
     assert (got[0]["x"], got[0]["y"]) == (HOME.x, HOME.y)
-    assert [(g["x"], g["y"]) for g in got[1:]] == [(-353600001, 1491600001),
-                                                  (-353600002, 1491600002)]
+    assert [(g["x"], g["y"]) for g in got[1:]] == [
+        (-353600001, 1491600001),
+        (-353600002, 1491600002),
+    ]
     assert ms.version == 1
 
 
@@ -84,10 +97,12 @@ def test_second_uploader_is_denied_and_first_finishes() -> None:
     ms, _ = server()
     ms.on_message(msg("MISSION_COUNT", count=2), GCS)
     assert names(ms.on_message(msg("MISSION_COUNT", count=5), OTHER)) == [
-        ("mission_ack", Result.DENIED)]
+        ("mission_ack", Result.DENIED)
+    ]
     assert names(ms.on_message(item_msg(0), OTHER)) == [("mission_ack", Result.DENIED)]
     assert names(ms.on_message(msg("MISSION_REQUEST_LIST"), OTHER)) == [
-        ("mission_ack", Result.DENIED)]
+        ("mission_ack", Result.DENIED)
+    ]
     ms.on_message(item_msg(0), GCS)
     assert names(ms.on_message(item_msg(1), GCS)) == [("mission_ack", Result.ACCEPTED)]
 
@@ -96,8 +111,7 @@ def test_repeated_count_from_the_uploader_restarts() -> None:
     ms, _ = server()
     ms.on_message(msg("MISSION_COUNT", count=4), GCS)
     ms.on_message(item_msg(0), GCS)
-    assert names(ms.on_message(msg("MISSION_COUNT", count=2), GCS)) == [
-        ("mission_request_int", 0)]
+    assert names(ms.on_message(msg("MISSION_COUNT", count=2), GCS)) == [("mission_request_int", 0)]
     assert names(upload(ms, 2)) == [("mission_ack", Result.ACCEPTED)]
     assert len(ms.items) == 2
 
@@ -142,7 +156,8 @@ def test_clear_legacy_request_and_fence() -> None:
     legacy = ms.on_message(msg("MISSION_REQUEST", seq=1), GCS)[0]
     assert legacy.name == "mission_item" and legacy.fields["x"] == -353600001 * 1e-7
     assert names(ms.on_message(msg("MISSION_REQUEST_INT", seq=3), GCS)) == [
-        ("mission_ack", Result.INVALID_SEQUENCE)]
+        ("mission_ack", Result.INVALID_SEQUENCE)
+    ]
     fence = msg("MISSION_COUNT", count=4)
     fence.mission_type = 1
     assert names(ms.on_message(fence, GCS)) == [("mission_ack", Result.UNSUPPORTED)]

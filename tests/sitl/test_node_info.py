@@ -32,15 +32,35 @@ def world():
 
 
 def _request(component: int, message_id: int = NODE_INFO, command: int = 512):
-    return msg("COMMAND_LONG", GCS, target_system=1, target_component=component,
-               command=command, confirmation=0, param1=float(message_id), param2=0.0,
-               param3=0.0, param4=0.0, param5=0.0, param6=0.0, param7=0.0)
+    return msg(
+        "COMMAND_LONG",
+        GCS,
+        target_system=1,
+        target_component=component,
+        command=command,
+        confirmation=0,
+        param1=float(message_id),
+        param2=0.0,
+        param3=0.0,
+        param4=0.0,
+        param5=0.0,
+        param6=0.0,
+        param7=0.0,
+    )
 
 
 def _infos(out) -> list[tuple[int, str, int, int, float]]:
-    return [(o.component, o.fields["node_id"].decode(), o.fields["node_index"],
-             o.fields["node_count"], o.fields["req_bits"])
-            for o in out if o.name == "ferry_node_info"]
+    return [
+        (
+            o.component,
+            o.fields["node_id"].decode(),
+            o.fields["node_index"],
+            o.fields["node_count"],
+            o.fields["req_bits"],
+        )
+        for o in out
+        if o.name == "ferry_node_info"
+    ]
 
 
 def _expected(world) -> list[tuple[int, str, int, int, float]]:
@@ -54,8 +74,11 @@ def test_serve_nodes_answer_a_broadcast_request_with_their_world_ids(world) -> N
     acks = {o.component: o.fields["result"] for o in out if o.name == "command_ack"}
     # Each node ACCEPTED, addressed back to the GCS; the autopilot has no such stream (DENIED 2).
     assert acks == {1: 2, 25: 0, 26: 0, 27: 0, 28: 0, 29: 0}
-    assert all(o.fields["target_system"] == 255 and o.fields["target_component"] == 190
-               for o in out if o.name in ("command_ack", "ferry_node_info"))
+    assert all(
+        o.fields["target_system"] == 255 and o.fields["target_component"] == 190
+        for o in out
+        if o.name in ("command_ack", "ferry_node_info")
+    )
 
 
 def test_a_request_to_one_node_gets_only_that_node(world) -> None:
@@ -101,14 +124,33 @@ def test_serve_and_field_over_udp_report_the_world_ids() -> None:
     serve_port, ap_port, field_port = free_udp_port(), free_udp_port(), free_udp_port()
     procs = []
     try:
-        procs.append(start_sitl(["serve", str(FIVE_NODE_WORLD), "--link",
-                                 f"udpin:127.0.0.1:{serve_port}"]))
+        procs.append(
+            start_sitl(["serve", str(FIVE_NODE_WORLD), "--link", f"udpin:127.0.0.1:{serve_port}"])
+        )
         assert _collect_infos(gcs(serve_port)) == want
-        procs.append(start_sitl(["serve", str(FIVE_NODE_WORLD), "--no-field", "--link",
-                                 f"udpin:127.0.0.1:{ap_port}"]))
-        procs.append(start_sitl(["field", str(FIVE_NODE_WORLD), "--autopilot",
-                                 f"udpout:127.0.0.1:{ap_port}", "--link",
-                                 f"udpin:127.0.0.1:{field_port}"]))
+        procs.append(
+            start_sitl(
+                [
+                    "serve",
+                    str(FIVE_NODE_WORLD),
+                    "--no-field",
+                    "--link",
+                    f"udpin:127.0.0.1:{ap_port}",
+                ]
+            )
+        )
+        procs.append(
+            start_sitl(
+                [
+                    "field",
+                    str(FIVE_NODE_WORLD),
+                    "--autopilot",
+                    f"udpout:127.0.0.1:{ap_port}",
+                    "--link",
+                    f"udpin:127.0.0.1:{field_port}",
+                ]
+            )
+        )
         assert _collect_infos(field_gcs(field_port)) == want
     finally:
         assert [stop(p) for p in procs] == [0] * len(procs)

@@ -14,20 +14,28 @@ def msg(kind: str, **fields: object) -> SimpleNamespace:
 
 
 def table(seen: list) -> ParamTable:
-    return ParamTable([ParamSpec(name="P_TARGET", default=1.0, lo=0.0, hi=1.0),
-                       ParamSpec(name="TOUR_ID", default=0.0, lo=0.0, hi=16777215.0,
-                                 integer=True),
-                       ParamSpec(name="D_MAX_M", default=0.0, lo=1e-9, allow_zero=True),
-                       ParamSpec(name="NODE_COUNT", default=5.0, read_only=True)],
-                      component=25, on_set=lambda n, v: seen.append((n, v)))
+    return ParamTable(
+        [
+            ParamSpec(name="P_TARGET", default=1.0, lo=0.0, hi=1.0),
+            ParamSpec(name="TOUR_ID", default=0.0, lo=0.0, hi=16777215.0, integer=True),
+            ParamSpec(name="D_MAX_M", default=0.0, lo=1e-9, allow_zero=True),
+            ParamSpec(name="NODE_COUNT", default=5.0, read_only=True),
+        ],
+        component=25,
+        on_set=lambda n, v: seen.append((n, v)),
+    )
 
 
 def test_list_read_and_set_echo() -> None:
     seen: list = []
     t = table(seen)
     out = t.on_message(msg("PARAM_REQUEST_LIST"))
-    assert [o.fields["param_id"] for o in out] == [b"P_TARGET", b"TOUR_ID", b"D_MAX_M",
-                                                  b"NODE_COUNT"]
+    assert [o.fields["param_id"] for o in out] == [
+        b"P_TARGET",
+        b"TOUR_ID",
+        b"D_MAX_M",
+        b"NODE_COUNT",
+    ]
     assert {o.fields["param_count"] for o in out} == {4}
     by_index = t.on_message(msg("PARAM_REQUEST_READ", param_id=b"", param_index=3))
     assert by_index[0].fields["param_value"] == 5.0
@@ -42,13 +50,23 @@ def test_list_read_and_set_echo() -> None:
 def test_refused_sets_echo_the_old_value() -> None:
     seen: list = []
     t = table(seen)
-    for name, value in [("P_TARGET", 1.5), ("P_TARGET", float("nan")), ("TOUR_ID", 2.5),
-                        ("TOUR_ID", -1.0), ("NODE_COUNT", 3.0), ("D_MAX_M", -4.0)]:
+    for name, value in [
+        ("P_TARGET", 1.5),
+        ("P_TARGET", float("nan")),
+        ("TOUR_ID", 2.5),
+        ("TOUR_ID", -1.0),
+        ("NODE_COUNT", 3.0),
+        ("D_MAX_M", -4.0),
+    ]:
         out = t.on_message(msg("PARAM_SET", param_id=name.encode(), param_value=value))
         assert out[0].name == "param_value" and out[0].fields["param_value"] == t[name]
         assert out[1].name == "statustext"
     assert seen == []
-    assert t.on_message(msg("PARAM_SET", param_id=b"D_MAX_M", param_value=0.0))[0].fields[
-        "param_value"] == 0.0
+    assert (
+        t.on_message(msg("PARAM_SET", param_id=b"D_MAX_M", param_value=0.0))[0].fields[
+            "param_value"
+        ]
+        == 0.0
+    )
     assert t.on_message(msg("PARAM_SET", param_id=b"NOPE", param_value=1.0))[0].name == "statustext"
     assert t.on_message(msg("PARAM_REQUEST_READ", param_id=b"NOPE", param_index=-1)) == []

@@ -69,29 +69,37 @@ def test_px4_heartbeat_and_modes_are_px4_encoded() -> None:
     assert v.autopilot.heartbeat().fields["custom_mode"] == PX4_AUTO_RTL
     assert _ack(command(v, 176, 1, 10)) == 2  # ArduPlane's AUTO number means nothing to PX4
     assert _ack(command(v, 176, 1, 4, 9)) == 2  # unknown AUTO sub mode
-    v.on_message(msg("SET_MODE", GCS, target_system=1, base_mode=1,
-                     custom_mode=PX4_AUTO_MISSION))
+    v.on_message(msg("SET_MODE", GCS, target_system=1, base_mode=1, custom_mode=PX4_AUTO_MISSION))
     assert v.autopilot.heartbeat().fields["custom_mode"] == PX4_AUTO_MISSION
     ardu = Vehicle(world, ORIGIN, seed=0, clock=Clock())
-    assert (ardu.autopilot.heartbeat().fields["autopilot"],
-            ardu.autopilot.heartbeat().fields["custom_mode"]) == (3, 12)
+    assert (
+        ardu.autopilot.heartbeat().fields["autopilot"],
+        ardu.autopilot.heartbeat().fields["custom_mode"],
+    ) == (3, 12)
 
 
 def test_px4_mission_is_stored_from_seq_0_without_home() -> None:
     world, wps, order = five_node_world()
     items = _px4_items(tour_items(world, wps))  # a, 5 loiters, c: 7 items
     v = _vehicle(PX4, items, order)
-    count = v.on_message(msg("MISSION_REQUEST_LIST", GCS, target_system=1, target_component=1,
-                             mission_type=0))
+    count = v.on_message(
+        msg("MISSION_REQUEST_LIST", GCS, target_system=1, target_component=1, mission_type=0)
+    )
     assert [o.fields["count"] for o in count if o.name == "mission_count"] == [7]
-    got = v.on_message(msg("MISSION_REQUEST_INT", GCS, target_system=1, target_component=1,
-                           seq=0, mission_type=0))
+    got = v.on_message(
+        msg("MISSION_REQUEST_INT", GCS, target_system=1, target_component=1, seq=0, mission_type=0)
+    )
     first = next(o.fields for o in got if o.name == "mission_item_int")
     # seq 0 is the tour start a as uploaded, not home.
     assert (first["seq"], first["command"], first["x"], first["y"]) == (
-        0, 16, items[0]["x"], items[0]["y"])
-    last = v.on_message(msg("MISSION_REQUEST_INT", GCS, target_system=1, target_component=1,
-                            seq=7, mission_type=0))
+        0,
+        16,
+        items[0]["x"],
+        items[0]["y"],
+    )
+    last = v.on_message(
+        msg("MISSION_REQUEST_INT", GCS, target_system=1, target_component=1, seq=7, mission_type=0)
+    )
     assert [o.fields["type"] for o in last if o.name == "mission_ack"] == [13]  # INVALID_SEQUENCE
 
 
@@ -155,8 +163,11 @@ def test_upload_while_armed_in_auto_after_a_tour_waits_for_the_start() -> None:
     assert reached == [1, 2, 3, 4, 5, 6, 7]
 
 
-@pytest.mark.parametrize("start", [[(224, 1)], [(176, 1, 12), (176, 1, 10)]],
-                         ids=["set-current-1-in-auto", "auto-entered"])
+@pytest.mark.parametrize(
+    "start",
+    [[(224, 1)], [(176, 1, 12), (176, 1, 10)]],
+    ids=["set-current-1-in-auto", "auto-entered"],
+)
 def test_after_a_held_upload_set_current_or_entering_auto_starts(start) -> None:
     v, items = _finished()
     upload(v, [replace_xy(it, 40) for it in items])
@@ -173,7 +184,11 @@ def replace_xy(item: dict, dx_e7: int) -> dict:
 
 def test_personalities_translate_modes_both_ways() -> None:
     assert [PX4.custom_mode(m) for m in (0, 10, 11, 12)] == [
-        1 * 2**16, PX4_AUTO_MISSION, PX4_AUTO_RTL, PX4_AUTO_LOITER]
+        1 * 2**16,
+        PX4_AUTO_MISSION,
+        PX4_AUTO_RTL,
+        PX4_AUTO_LOITER,
+    ]
     assert PX4.mode_of_custom(PX4_AUTO_LOITER) == 12 and PX4.mode_of_custom(10) == -1
     assert PX4.mode_of_command(4.0, 4.0) == 10 and PX4.mode_of_command(10.0, 0.0) == -1
     assert ARDUPLANE.custom_mode(12) == 12 and ARDUPLANE.mode_of_command(11.0, 3.0) == 11

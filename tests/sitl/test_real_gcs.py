@@ -22,11 +22,21 @@ pytestmark = [pytest.mark.slow, pytest.mark.integration]
 MAVPROXY = os.environ.get("FERRY_MAVPROXY") or shutil.which("mavproxy.py")
 
 SCRIPT = [
-    (4.0, "set param_ftp False"), (1.0, "wp load {wpl}"), (4.0, "wp list"),
-    (3.0, "set target_component 25"), (0.5, "param fetch"), (4.0, "param set P_TARGET 0.5"),
-    (2.0, "param show P_TARGET"), (0.5, "param set P_TARGET 1.5"), (2.0, "param show P_TARGET"),
-    (0.5, "set target_component 1"), (0.5, "mode AUTO"), (2.0, "arm throttle"),
-    (20.0, "status MISSION_CURRENT"), (1.0, "set requireexit True"), (0.5, "exit"),
+    (4.0, "set param_ftp False"),
+    (1.0, "wp load {wpl}"),
+    (4.0, "wp list"),
+    (3.0, "set target_component 25"),
+    (0.5, "param fetch"),
+    (4.0, "param set P_TARGET 0.5"),
+    (2.0, "param show P_TARGET"),
+    (0.5, "param set P_TARGET 1.5"),
+    (2.0, "param show P_TARGET"),
+    (0.5, "set target_component 1"),
+    (0.5, "mode AUTO"),
+    (2.0, "arm throttle"),
+    (20.0, "status MISSION_CURRENT"),
+    (1.0, "set requireexit True"),
+    (0.5, "exit"),
 ]
 
 
@@ -34,10 +44,25 @@ def write_wpl(items: list[dict], path: Path) -> None:
     """QGC WPL 110 (MAVLINK.md §5.2) of mission items (lat/lon from degE7)."""
     lines = ["QGC WPL 110"]
     for it in items:
-        lines.append("\t".join(str(v) for v in (
-            it["seq"], 1 if it["seq"] == 0 else 0, 0 if it["seq"] == 0 else it["frame"],
-            it["command"], it["param1"], it["param2"], it["param3"], it["param4"],
-            f"{it['x'] * 1e-7:.7f}", f"{it['y'] * 1e-7:.7f}", it["z"], 1)))
+        lines.append(
+            "\t".join(
+                str(v)
+                for v in (
+                    it["seq"],
+                    1 if it["seq"] == 0 else 0,
+                    0 if it["seq"] == 0 else it["frame"],
+                    it["command"],
+                    it["param1"],
+                    it["param2"],
+                    it["param3"],
+                    it["param4"],
+                    f"{it['x'] * 1e-7:.7f}",
+                    f"{it['y'] * 1e-7:.7f}",
+                    it["z"],
+                    1,
+                )
+            )
+        )
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -51,9 +76,17 @@ def test_mavproxy_loads_lists_flies_and_sets_node_params(sitl, world_path, tmp_p
     port, proc = sitl("--speedup", "5", "--seed", "11")
     feed = "".join(f"sleep {delay}; echo '{cmd.format(wpl=wpl)}'; " for delay, cmd in SCRIPT)
     shell = subprocess.Popen(
-        ["bash", "-c", f"{{ {feed} }} | {MAVPROXY} --master=udpout:127.0.0.1:{port} "
-                       f"--state-basedir={tmp_path}"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        [
+            "bash",
+            "-c",
+            f"{{ {feed} }} | {MAVPROXY} --master=udpout:127.0.0.1:{port} "
+            f"--state-basedir={tmp_path}",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     try:
         out, _ = shell.communicate(timeout=90)
     finally:

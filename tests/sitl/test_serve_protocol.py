@@ -15,9 +15,24 @@ pytestmark = pytest.mark.integration
 
 
 def items(n: int, **bad: object) -> list[dict]:
-    out = [dict(seq=s, frame=6, command=16, current=0, autocontinue=1, param1=0.0, param2=0.0,
-                param3=0.0, param4=0.0, x=401300000 + 10 * s, y=-1052400000 - 10 * s, z=3.0,
-                mission_type=0) for s in range(n)]
+    out = [
+        dict(
+            seq=s,
+            frame=6,
+            command=16,
+            current=0,
+            autocontinue=1,
+            param1=0.0,
+            param2=0.0,
+            param3=0.0,
+            param4=0.0,
+            x=401300000 + 10 * s,
+            y=-1052400000 - 10 * s,
+            z=3.0,
+            mission_type=0,
+        )
+        for s in range(n)
+    ]
     out[-1].update(bad)
     return out
 
@@ -42,13 +57,15 @@ def test_second_uploader_denied_and_bad_item_keeps_old_mission(sitl) -> None:
     # One udpin socket answers the last sender (pymavlink), so both GCSs share one port here
     # and the test reads the answer addressed to system 254.
     other.mav.mission_count_send(1, 1, 2, 0)
-    ack = other.recv_match(type="MISSION_ACK", blocking=True, timeout=2,
-                           condition="MISSION_ACK.target_system==254")
+    ack = other.recv_match(
+        type="MISSION_ACK", blocking=True, timeout=2, condition="MISSION_ACK.target_system==254"
+    )
     assert ack is not None and ack.type == 14  # DENIED
     # The stalled uploader sends a NaN altitude at seq 1: INVALID_PARAM7, transfer over.
     conn.mav.mission_item_int_send(1, 1, **items(1)[0])
-    req = conn.recv_match(type="MISSION_REQUEST", blocking=True, timeout=2,
-                          condition="MISSION_REQUEST.seq==1")
+    req = conn.recv_match(
+        type="MISSION_REQUEST", blocking=True, timeout=2, condition="MISSION_REQUEST.seq==1"
+    )
     assert req is not None
     conn.mav.mission_item_int_send(1, 1, **{**items(2, z=math.nan)[1]})
     ack = conn.recv_match(type="MISSION_ACK", blocking=True, timeout=2)
@@ -89,8 +106,9 @@ def test_fuzz_10000_frames_then_still_answers(sitl) -> None:
             for _ in range(int(rng.integers(1, 4))):
                 frame[int(rng.integers(0, len(frame)))] = int(rng.integers(0, 256))
         else:
-            frame = bytearray(rng.integers(0, 256, size=int(rng.integers(1, 280)),
-                                           dtype=np.uint8).tobytes())
+            frame = bytearray(
+                rng.integers(0, 256, size=int(rng.integers(1, 280)), dtype=np.uint8).tobytes()
+            )
             if i % 6 == 0:
                 frame[0] = 0xFD
         conn.write(bytes(frame))
@@ -103,8 +121,12 @@ def test_fuzz_10000_frames_then_still_answers(sitl) -> None:
     deadline = time.monotonic() + 30.0
     while barrier is None and time.monotonic() < deadline:
         conn.mav.mission_request_list_send(1, 1, 2)  # rally list: answered with a COUNT
-        barrier = conn.recv_match(type="MISSION_COUNT", blocking=True, timeout=1.0,
-                                  condition="MISSION_COUNT.mission_type==2")
+        barrier = conn.recv_match(
+            type="MISSION_COUNT",
+            blocking=True,
+            timeout=1.0,
+            condition="MISSION_COUNT.mission_type==2",
+        )
     assert barrier is not None, "the SITL did not come back from the fuzz backlog"
     deadline = time.monotonic() + 0.5
     while time.monotonic() < deadline:  # drain whatever the mutated frames provoked
@@ -133,11 +155,13 @@ def test_signing_refuses_unsigned_upload_and_accepts_signed(sitl, tmp_path) -> N
     key_file = tmp_path / "key.hex"
     key_file.write_text(key.hex() + "\n")
     port, _ = sitl("--signing-key-file", str(key_file))
-    conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", dialect="ferry",
-                                      source_system=255, source_component=190)
+    conn = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{port}", dialect="ferry", source_system=255, source_component=190
+    )
     conn.mav.mission_count_send(1, 1, 2, 0)
-    assert conn.recv_match(type=["MISSION_REQUEST", "MISSION_ACK"], blocking=True,
-                           timeout=1.5) is None
+    assert (
+        conn.recv_match(type=["MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=1.5) is None
+    )
     conn.setup_signing(key, sign_outgoing=True)
     hb = None
     for _ in range(10):

@@ -19,34 +19,54 @@ pytestmark = pytest.mark.integration
 
 
 def e7(origin, x_m: float, y_m: float) -> tuple[int, int]:
-    lat, lon, _ = pymap3d.enu2geodetic(x_m, y_m, 0.0, origin.lat_deg, origin.lon_deg,
-                                       origin.alt_m)
+    lat, lon, _ = pymap3d.enu2geodetic(x_m, y_m, 0.0, origin.lat_deg, origin.lon_deg, origin.alt_m)
     return int(round(lat * 1e7)), int(round(lon * 1e7))
 
 
 def local(origin, lat_e7: int, lon_e7: int) -> tuple[float, float]:
-    e, n, _ = pymap3d.geodetic2enu(lat_e7 * 1e-7, lon_e7 * 1e-7, origin.alt_m, origin.lat_deg,
-                                   origin.lon_deg, origin.alt_m)
+    e, n, _ = pymap3d.geodetic2enu(
+        lat_e7 * 1e-7, lon_e7 * 1e-7, origin.alt_m, origin.lat_deg, origin.lon_deg, origin.alt_m
+    )
     return float(e), float(n)
 
 
 def tour_items(loaded, waypoint_m: tuple[float, float]) -> list[dict]:
     o, w = loaded.origin, loaded.world
+
     def item(seq: int, cmd: int, xy: tuple[float, float], p3: float = 0.0) -> dict:
         lat, lon = e7(o, *xy)
-        return dict(seq=seq, frame=6, command=cmd, current=0, autocontinue=1, param1=0.0,
-                    param2=0.0, param3=p3, param4=0.0, x=lat, y=lon, z=3.0, mission_type=0)
+        return dict(
+            seq=seq,
+            frame=6,
+            command=cmd,
+            current=0,
+            autocontinue=1,
+            param1=0.0,
+            param2=0.0,
+            param3=p3,
+            param4=0.0,
+            x=lat,
+            y=lon,
+            z=3.0,
+            mission_type=0,
+        )
+
     r_m = w.aircraft.turn_radius_m
-    return [item(0, 16, (0.0, 0.0)), item(1, 16, w.start_m), item(2, 17, waypoint_m, r_m),
-            item(3, 16, w.end_m)]
+    return [
+        item(0, 16, (0.0, 0.0)),
+        item(1, 16, w.start_m),
+        item(2, 17, waypoint_m, r_m),
+        item(3, 16, w.end_m),
+    ]
 
 
 def collect_report(conn, tour_id: int, timeout_s: float = 10.0):
     deadline = time.monotonic() + timeout_s
     summary, nodes = None, {}
     while time.monotonic() < deadline:
-        msg = conn.recv_match(type=["FERRY_TOUR_SUMMARY", "FERRY_TOUR_NODE"], blocking=True,
-                              timeout=0.5)
+        msg = conn.recv_match(
+            type=["FERRY_TOUR_SUMMARY", "FERRY_TOUR_NODE"], blocking=True, timeout=0.5
+        )
         if msg is None or msg.tour_id != tour_id:
             continue
         if msg.get_type() == "FERRY_TOUR_SUMMARY":
@@ -83,26 +103,35 @@ def test_tour_report_equals_fly_tours(sitl, world_path) -> None:
     assert command(conn, 400, 1) == 0  # arm: armed in AUTO at seq 1 starts the tour
     summary, nodes = collect_report(conn, 7)
     wall_s = time.monotonic() - t0
-    print(f"\nmax-speed single-node tour: {summary.duration_s:.2f} s simulated, "
-          f"{wall_s:.3f} s wall (arm -> report, including the link)")
+    print(
+        f"\nmax-speed single-node tour: {summary.duration_s:.2f} s simulated, "
+        f"{wall_s:.3f} s wall (arm -> report, including the link)"
+    )
 
     # The same tour in-process: waypoints decoded from the mission's degE7 exactly as sent.
     o = loaded.origin
-    world = dataclasses.replace(loaded.world, start_m=local(o, got[1].x, got[1].y),
-                                end_m=local(o, got[3].x, got[3].y))
+    world = dataclasses.replace(
+        loaded.world, start_m=local(o, got[1].x, got[1].y), end_m=local(o, got[3].x, got[3].y)
+    )
     f32 = {k: float(np.float32(v)) for k, v in params.items()}
-    plan = TourPlan(waypoints_m=np.array([local(o, got[2].x, got[2].y)]),
-                    served_node=np.array([0]), mode=ServiceMode.LEARNING,
-                    p_target_frac=np.array([f32["P_TARGET"]]), rt_db=np.array([f32["RT_DB"]]),
-                    sigma_frac=np.array([f32["SIGMA"]]), phi_per_db=np.array([f32["PHI"]]),
-                    d_max_m=120.0)
+    plan = TourPlan(
+        waypoints_m=np.array([local(o, got[2].x, got[2].y)]),
+        served_node=np.array([0]),
+        mode=ServiceMode.LEARNING,
+        p_target_frac=np.array([f32["P_TARGET"]]),
+        rt_db=np.array([f32["RT_DB"]]),
+        sigma_frac=np.array([f32["SIGMA"]]),
+        phi_per_db=np.array([f32["PHI"]]),
+        d_max_m=120.0,
+    )
     ref = fly_tours([world], [plan], [np.random.default_rng([11, 7])]).lane(0)
     assert summary.length_m == pytest.approx(ref.length_m, rel=1e-6)
     assert summary.duration_s == pytest.approx(ref.duration_s, rel=1e-6)
     assert nodes[0].energy_j == pytest.approx(float(ref.energy_j[0]), rel=1e-6)
     assert nodes[0].delivered_bits == pytest.approx(20.0)
-    assert nodes[0].eligibility_p_target == pytest.approx(float(ref.eligibility[0, 0]),
-                                                          rel=1e-6, abs=1e-9)
+    assert nodes[0].eligibility_p_target == pytest.approx(
+        float(ref.eligibility[0, 0]), rel=1e-6, abs=1e-9
+    )
     assert summary.flags == 4 and summary.d_max_m == 120.0 and summary.node_count == 1
     # Lock-step at max speed beats real time (by far: the speed figure is a benchmark's);
     # a fixed wall-clock window would fail on a busy machine.
@@ -113,8 +142,12 @@ def test_tour_report_equals_fly_tours(sitl, world_path) -> None:
     assert again.length_m == summary.length_m
     conn.mav.ferry_tour_report_ack_send(1, 191, 7)
     conn.mav.ferry_tour_report_request_send(1, 191, 99)
-    unknown = conn.recv_match(type="FERRY_TOUR_SUMMARY", blocking=True, timeout=2.0,
-                              condition="FERRY_TOUR_SUMMARY.tour_id==99")
+    unknown = conn.recv_match(
+        type="FERRY_TOUR_SUMMARY",
+        blocking=True,
+        timeout=2.0,
+        condition="FERRY_TOUR_SUMMARY.tour_id==99",
+    )
     assert unknown is not None and unknown.node_count == 0 and unknown.flags == 0
 
     # A second flight of the same tour id and mission flies exactly as the first.

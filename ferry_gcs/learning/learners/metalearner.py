@@ -187,8 +187,10 @@ def fisher_information(
     n = np.ones_like(s) if n_actions is None else np.asarray(n_actions, dtype=np.float64).ravel()
     if s.size == 0:
         return np.zeros((2, 2, 2))
-    m = np.tanh(np.asarray(theta[0], dtype=np.float64)[None, :] * s[:, None]
-                + np.asarray(theta[1], dtype=np.float64)[None, :])  # (L, 2)
+    m = np.tanh(
+        np.asarray(theta[0], dtype=np.float64)[None, :] * s[:, None]
+        + np.asarray(theta[1], dtype=np.float64)[None, :]
+    )  # (L, 2)
     weight = n[:, None] * (1.0 - m**2) ** 2 / sigma**2  # (L, 2)
     x = np.stack([s, np.ones_like(s)], axis=1)  # (L, 2)
     outer = x[:, :, None] * x[:, None, :]  # (L, 2, 2)

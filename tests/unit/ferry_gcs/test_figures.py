@@ -37,10 +37,16 @@ def _series(n: int = 40, spike_at: int | None = None) -> LearningSeries:
     if spike_at is not None:
         energy[spike_at] = 40.0
     return LearningSeries(
-        trial=list(range(1, n + 1)), energy_ratio=energy.tolist(),
+        trial=list(range(1, n + 1)),
+        energy_ratio=energy.tolist(),
         length_ratio=(1.6 + 0.1 * rng.standard_normal(n)).tolist(),
-        overrun=[k == 7 for k in range(n)], d_max_ratio=2.0, reference_energy_j=4714.7,
-        reference_length_m=59.5, algorithm="transfer", mission="single-node-s1")
+        overrun=[k == 7 for k in range(n)],
+        d_max_ratio=2.0,
+        reference_energy_j=4714.7,
+        reference_length_m=59.5,
+        algorithm="transfer",
+        mission="single-node-s1",
+    )
 
 
 def _tick_labels(ax: Any) -> list[str]:
@@ -96,27 +102,42 @@ def test_clip_limits_keep_reference_and_cut_only_far_outliers() -> None:
 
 def _view(**kw: Any) -> TrajectoryView:
     base: dict[str, Any] = dict(
-        tracks={"Reference": [[-20, 0], [0, 7], [20, 0]],
-                "tour 40 (last)": [[-20, 0], [0, 6.8], [20, 0]]},
-        nodes_assumed_m=[[0.1, 4.5]], nodes_true_m=[[0.9, 3.8]], learned_m=[[0.0, 5.2]],
-        flown_m=[[0.4, 4.3]], loiter_radius_m=2.86, start_m=(-20.0, 0.0), end_m=(20.0, 0.0),
-        title="transfer on single-node-s1: tour 40 (last)", node_ids=("n1",))
+        tracks={
+            "Reference": [[-20, 0], [0, 7], [20, 0]],
+            "tour 40 (last)": [[-20, 0], [0, 6.8], [20, 0]],
+        },
+        nodes_assumed_m=[[0.1, 4.5]],
+        nodes_true_m=[[0.9, 3.8]],
+        learned_m=[[0.0, 5.2]],
+        flown_m=[[0.4, 4.3]],
+        loiter_radius_m=2.86,
+        start_m=(-20.0, 0.0),
+        end_m=(20.0, 0.0),
+        title="transfer on single-node-s1: tour 40 (last)",
+        node_ids=("n1",),
+    )
     base.update(kw)
     return TrajectoryView(**base)
 
 
 def test_trajectory_figure_shows_flown_waypoint_true_node_and_fence() -> None:
-    fig = trajectory_figure(_view(fence_polygon_m=[[-30, -10], [30, -10], [30, 15], [-30, 15]],
-                                  fence_radius_m=40.0))
+    fig = trajectory_figure(
+        _view(fence_polygon_m=[[-30, -10], [30, -10], [30, 15], [-30, 15]], fence_radius_m=40.0)
+    )
     assert fig.get_suptitle() == "transfer on single-node-s1: tour 40 (last)"
     ax = fig.axes[0]
     assert ax.get_xlabel() == "east of the mission origin [m]"
     assert ax.get_ylabel() == "north of the mission origin [m]"
     labels = [t.get_text() for t in fig.axes[-1].get_legend().get_texts()]
-    for want in ("node, assumed position (mission)", "node, true position (world)",
-                 "flown waypoint (θ_w + exploration noise)", "commanded loiter circle",
-                 "geofence polygon", "geofence radius",
-                 "learned waypoint θ_w (after the last tour)"):
+    for want in (
+        "node, assumed position (mission)",
+        "node, true position (world)",
+        "flown waypoint (θ_w + exploration noise)",
+        "commanded loiter circle",
+        "geofence polygon",
+        "geofence radius",
+        "learned waypoint θ_w (after the last tour)",
+    ):
         assert want in labels, want
     assert "tour 40 (last): flown path (3 fixes)" in labels
     # the commanded loiter circle is centred on the flown waypoint, not on θ_w
@@ -135,21 +156,32 @@ def test_trajectory_without_a_world_draws_no_true_node_and_zooms_on_the_loiters(
 
 def _body(trials: int = 40, runs: int = 10) -> dict[str, Any]:
     t = np.arange(trials)
-    curve = {"energy_log2_ratio": list(np.log2(1.0 - 0.5 * t / trials)),
-             "length_log2_ratio": list(np.log2(1.0 + 0.8 * t / trials)),
-             "cost_log2_ratio": list(np.log2(1.0 - 0.4 * t / trials)),
-             "overrun_fraction": [0.0] * trials}
+    curve = {
+        "energy_log2_ratio": list(np.log2(1.0 - 0.5 * t / trials)),
+        "length_log2_ratio": list(np.log2(1.0 + 0.8 * t / trials)),
+        "cost_log2_ratio": list(np.log2(1.0 - 0.4 * t / trials)),
+        "overrun_fraction": [0.0] * trials,
+    }
     spiky = {k: list(v) for k, v in curve.items()}
     spiky["energy_log2_ratio"][5] = np.log2(500.0)
     return {
-        "name": "single-node", "experiments": 2, "trials": trials, "runs": runs,
+        "name": "single-node",
+        "experiments": 2,
+        "trials": trials,
+        "runs": runs,
         "algorithms": ["pgrl", "cma-es"],
-        "windows": {"runs": {"early": [1, 2], "late": [9, 10]},
-                    "trials": {"first20": [1, 8], "last21": [33, 40]}},
-        "curves": {"pgrl": {"early": curve, "late": curve},
-                   "cma-es": {"early": spiky, "late": curve}},
-        "per_run": {a: {"energy_ratio_last": [0.6] * runs, "quality": [0.0] * runs}
-                    for a in ("pgrl", "cma-es")},
+        "windows": {
+            "runs": {"early": [1, 2], "late": [9, 10]},
+            "trials": {"first20": [1, 8], "last21": [33, 40]},
+        },
+        "curves": {
+            "pgrl": {"early": curve, "late": curve},
+            "cma-es": {"early": spiky, "late": curve},
+        },
+        "per_run": {
+            a: {"energy_ratio_last": [0.6] * runs, "quality": [0.0] * runs}
+            for a in ("pgrl", "cma-es")
+        },
         "metapolicy": {},
     }
 
@@ -172,10 +204,15 @@ def test_lab_curves_in_plain_ratios_from_trial_one_with_the_spike_clipped() -> N
 def test_lab_trajectory_and_runs_have_labels_colour_bar_and_titles() -> None:
     problem = generate_problem("single-node", rng=np.random.default_rng(5))
     x = np.linspace(-20.0, 20.0, 81)
-    sample = SampleTour(algorithm="pgrl", x_m=x, y_m=4.0 - np.abs(x) / 5.0,
-                        power_w=np.where(np.abs(x) < 6.0, 75.0, 0.0),
-                        waypoints_m=np.array([[0.5, 4.0]]),
-                        assumed_m=np.array(problem.assumed_positions_m), world=problem.world)
+    sample = SampleTour(
+        algorithm="pgrl",
+        x_m=x,
+        y_m=4.0 - np.abs(x) / 5.0,
+        power_w=np.where(np.abs(x) < 6.0, 75.0, 0.0),
+        waypoints_m=np.array([[0.5, 4.0]]),
+        assumed_m=np.array(problem.assumed_positions_m),
+        world=problem.world,
+    )
     fig = lab_plots.trajectories_figure((sample,), "single-node")
     ax = fig.axes[0]
     assert (ax.get_xlabel(), ax.get_ylabel()) == ("x [m]", "y [m]")
@@ -183,8 +220,13 @@ def test_lab_trajectory_and_runs_have_labels_colour_bar_and_titles() -> None:
     bar = next(a for a in fig.axes if a is not ax)
     assert bar.get_ylabel() == "best node's rate at full power, level flight [bit/s]"
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert {"flown path", "transmitting (dot area ∝ power)", "node, true position",
-            "node, assumed position", "flown waypoint"} <= set(labels)
+    assert {
+        "flown path",
+        "transmitting (dot area ∝ power)",
+        "node, true position",
+        "node, assumed position",
+        "flown waypoint",
+    } <= set(labels)
 
     fig = lab_plots.runs_figure(_body())
     assert fig.axes[0].get_title() == "single-node: trained energy per run, trials 33–40 (last 8)"
@@ -192,12 +234,15 @@ def test_lab_trajectory_and_runs_have_labels_colour_bar_and_titles() -> None:
     assert fig.axes[0].lines[0].get_xdata()[0] == 1
 
 
-@pytest.mark.parametrize(("key", "bounds", "title"), [
-    ("early", [1, 1], "run 1 (early)"),
-    ("late", [81, 100], "runs 81–100 (late)"),
-    ("first20", [1, 20], "trials 1–20 (first 20)"),
-    ("last21", [33, 40], "trials 33–40 (last 8)"),
-    ("last21", [40, 40], "trial 40 (last 1)"),
-])
+@pytest.mark.parametrize(
+    ("key", "bounds", "title"),
+    [
+        ("early", [1, 1], "run 1 (early)"),
+        ("late", [81, 100], "runs 81–100 (late)"),
+        ("first20", [1, 20], "trials 1–20 (first 20)"),
+        ("last21", [33, 40], "trials 33–40 (last 8)"),
+        ("last21", [40, 40], "trial 40 (last 1)"),
+    ],
+)
 def test_window_titles_fit_small_runs(key: str, bounds: list[int], title: str) -> None:
     assert window_title(key, bounds) == title

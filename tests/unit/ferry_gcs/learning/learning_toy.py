@@ -48,12 +48,16 @@ def fly(
         if not proposal.learning_autopilot or length_m > d_max_m:
             u = 1.0  # Reference, or the failsafe: full power, no eligibility
         elif params.sigma_frac == 0.0:
-            u = float(np.clip(power.mean_power_frac(theta, np.array([s_db]), params.phi_per_db)[0],
-                              0.0, 1.0))
+            u = float(
+                np.clip(
+                    power.mean_power_frac(theta, np.array([s_db]), params.phi_per_db)[0], 0.0, 1.0
+                )
+            )
         else:
             s_arr = np.array([s_db])
-            u_arr = power.sample_power_frac(theta, s_arr, params.sigma_frac, params.phi_per_db,
-                                            rng=rng)
+            u_arr = power.sample_power_frac(
+                theta, s_arr, params.sigma_frac, params.phi_per_db, rng=rng
+            )
             elig += power.eligibility(theta, s_arr, u_arr, params.sigma_frac, params.phi_per_db)
             u = float(u_arr[0])
         rate = np.log2(1.0 + u * P_MAX_W * 10.0 ** (s_db / 10.0) / P_MAX_W)
@@ -61,25 +65,40 @@ def fly(
         frac = min(1.0, need / rate) if rate > 0 else 1.0  # charge only the time actually needed
         bits += rate * frac
         energy_j += u * P_MAX_W * frac
-    node = NodeReport(energy_j=energy_j, delivered_bits=bits, req_bits=REQ_BITS,
-                      eligibility=(float(elig[0]), float(elig[1])))
-    return TourReport(tour_id=tour_id, length_m=length_m, duration_s=length_m, nodes=(node,),
-                      failsafe=length_m > d_max_m)
+    node = NodeReport(
+        energy_j=energy_j,
+        delivered_bits=bits,
+        req_bits=REQ_BITS,
+        eligibility=(float(elig[0]), float(elig[1])),
+    )
+    return TourReport(
+        tour_id=tour_id,
+        length_m=length_m,
+        duration_s=length_m,
+        nodes=(node,),
+        failsafe=length_m > d_max_m,
+    )
 
 
 def reference_tour() -> TourReport:
     """The Reference tour flown at the assumed position (deterministic)."""
     from ferry_gcs.learning.trial import PowerParams
 
-    ref = Proposal(waypoints_m=(tuple(ASSUMED_XY_M),),
-                   power=(PowerParams(p_target_frac=1.0, rt_db=-np.inf, sigma_frac=0.0),),
-                   learning_autopilot=False)
+    ref = Proposal(
+        waypoints_m=(tuple(ASSUMED_XY_M),),
+        power=(PowerParams(p_target_frac=1.0, rt_db=-np.inf, sigma_frac=0.0),),
+        learning_autopilot=False,
+    )
     return fly(ref, np.inf, 0, rng=np.random.default_rng(0))
 
 
 def problem() -> ProblemInfo:
     """The toy problem: d_max = 2 × the Reference length (MODEL.md)."""
     ref = reference_tour()
-    return ProblemInfo(node_ids=("n1",), tour_order=(0,),
-                       initial_waypoints_m=ASSUMED_XY_M.reshape(1, 2),
-                       d_max_m=2.0 * ref.length_m, reference_energy_j=ref.nodes[0].energy_j)
+    return ProblemInfo(
+        node_ids=("n1",),
+        tour_order=(0,),
+        initial_waypoints_m=ASSUMED_XY_M.reshape(1, 2),
+        d_max_m=2.0 * ref.length_m,
+        reference_energy_j=ref.nodes[0].energy_j,
+    )

@@ -17,23 +17,41 @@ from ferry_gcs.learning.trial import NodeReport, TourReport
 ALGORITHMS = ["reference", "half-power", "pgrl", "pgrl-mu", "autodetect", "transfer"]
 
 
-def _report(tour_id: int, energies: list[float], length_m: float,
-            elig: list[tuple[float, float]] | None = None, aborted: bool = False) -> TourReport:
+def _report(
+    tour_id: int,
+    energies: list[float],
+    length_m: float,
+    elig: list[tuple[float, float]] | None = None,
+    aborted: bool = False,
+) -> TourReport:
     elig = elig or [(0.0, 0.0)] * len(energies)
-    nodes = tuple(NodeReport(energy_j=e, delivered_bits=20.0, req_bits=20.0, eligibility=g)
-                  for e, g in zip(energies, elig, strict=True))
-    return TourReport(tour_id=tour_id, length_m=length_m, duration_s=length_m, nodes=nodes,
-                      failsafe=False, aborted=aborted)
+    nodes = tuple(
+        NodeReport(energy_j=e, delivered_bits=20.0, req_bits=20.0, eligibility=g)
+        for e, g in zip(energies, elig, strict=True)
+    )
+    return TourReport(
+        tour_id=tour_id,
+        length_m=length_m,
+        duration_s=length_m,
+        nodes=nodes,
+        failsafe=False,
+        aborted=aborted,
+    )
 
 
 def _three_nodes() -> ProblemInfo:
-    return ProblemInfo(node_ids=("a", "b", "c"), tour_order=(2, 0, 1),
-                       initial_waypoints_m=np.array([[30.0, 5.0], [10.0, 10.0], [20.0, 30.0]]),
-                       d_max_m=200.0, reference_energy_j=30000.0)
+    return ProblemInfo(
+        node_ids=("a", "b", "c"),
+        tour_order=(2, 0, 1),
+        initial_waypoints_m=np.array([[30.0, 5.0], [10.0, 10.0], [20.0, 30.0]]),
+        d_max_m=200.0,
+        reference_energy_j=30000.0,
+    )
 
 
-def _drive(agent: Agent, problem: ProblemInfo, env: np.random.Generator, n: int,
-           start_id: int = 0) -> list:
+def _drive(
+    agent: Agent, problem: ProblemInfo, env: np.random.Generator, n: int, start_id: int = 0
+) -> list:
     out = []
     for t in range(n):
         prop = agent.propose()
@@ -109,8 +127,9 @@ def test_epoch_step_matches_hand_computed_eq5_eq6() -> None:
     np.testing.assert_allclose(agent.theta_power, [[0.7, -30.0]], rtol=1e-12)
     np.testing.assert_allclose(upd.pgrl_power_step, [[-0.3, 0.0]], atol=1e-12)
     # The waypoint vector moved exactly α_w = 0.5 (its eligibilities are the draws, eq. 9).
-    moved = np.linalg.norm(np.array(upd.theta_waypoints_after_m)
-                           - np.array(upd.theta_waypoints_before_m))
+    moved = np.linalg.norm(
+        np.array(upd.theta_waypoints_after_m) - np.array(upd.theta_waypoints_before_m)
+    )
     assert moved == pytest.approx(0.5, rel=1e-12)
 
 
@@ -142,14 +161,16 @@ def test_reference_and_half_power_proposals() -> None:
     p = ref.propose()
     assert not p.learning_autopilot
     assert p.waypoints_m == ((30.0, 5.0), (10.0, 10.0), (20.0, 30.0))
-    assert all(pp.p_target_frac == 1.0 and pp.sigma_frac == 0.0 and pp.rt_db == -math.inf
-               for pp in p.power)
+    assert all(
+        pp.p_target_frac == 1.0 and pp.sigma_frac == 0.0 and pp.rt_db == -math.inf for pp in p.power
+    )
     half = make_agent("half-power", LearnerConfig(), seed=0)
     half.start_run(prob)
     q = half.propose()
     assert q.learning_autopilot and len(q.power) == 3 and len(q.waypoints_m) == 3
-    assert all(pp.p_target_frac == 0.5 and pp.sigma_frac == 0.0 and pp.rt_db == -math.inf
-               for pp in q.power)
+    assert all(
+        pp.p_target_frac == 0.5 and pp.sigma_frac == 0.0 and pp.rt_db == -math.inf for pp in q.power
+    )
     assert q.waypoints_m != p.waypoints_m  # σ_w = 1 exploration
 
 
@@ -161,8 +182,14 @@ def test_meta_steps_every_non_epoch_trial_on_every_node() -> None:
     rewards = []
     for t in range(8):
         agent.propose()
-        upd = agent.observe(_report(t, [100.0 + t, 50.0, 20.0 * t], 150.0,
-                                    [(0.3 * t, -0.1), (-0.2, 0.1 * t), (0.1, 0.2)]))
+        upd = agent.observe(
+            _report(
+                t,
+                [100.0 + t, 50.0, 20.0 * t],
+                150.0,
+                [(0.3 * t, -0.1), (-0.2, 0.1 * t), (0.1, 0.2)],
+            )
+        )
         rewards.append(upd.reward)
         if t > 0:  # every trial closes the μ-step of the one before: r_μ = r_i − r_{i−1}
             assert upd.metareward == pytest.approx(rewards[-1] - rewards[-2], rel=1e-12)
@@ -263,7 +290,8 @@ def test_greedy_proposal_is_the_mean_policy_and_changes_nothing(algorithm: str) 
     assert all(pp.sigma_frac == 0.0 for pp in greedy.power)
     flown = agent.propose().power
     assert [(pp.p_target_frac, pp.rt_db) for pp in greedy.power] == [
-        (pp.p_target_frac, pp.rt_db) for pp in flown]
+        (pp.p_target_frac, pp.rt_db) for pp in flown
+    ]
     assert greedy.learning_autopilot == (algorithm != "reference")
 
 

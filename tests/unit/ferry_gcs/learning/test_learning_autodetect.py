@@ -23,15 +23,25 @@ TAU = 1000.0
     ("delta", "r_mu", "expected"),
     [
         # ∇ good (r_μ > τ): agreement is rewarded, opposition punished, near-orthogonal discarded.
-        (0.0, 1500.0, 1), (PI / 4, 1500.0, 1), (PI / 2, 1500.0, None),
-        (3 * PI / 4, 1500.0, -1), (PI, 1500.0, -1),
+        (0.0, 1500.0, 1),
+        (PI / 4, 1500.0, 1),
+        (PI / 2, 1500.0, None),
+        (3 * PI / 4, 1500.0, -1),
+        (PI, 1500.0, -1),
         # ∇ bad (r_μ < −τ): the other way round.
-        (0.0, -1500.0, -1), (PI / 4, -1500.0, -1), (PI / 2, -1500.0, None),
-        (3 * PI / 4, -1500.0, 1), (PI, -1500.0, 1),
+        (0.0, -1500.0, -1),
+        (PI / 4, -1500.0, -1),
+        (PI / 2, -1500.0, None),
+        (3 * PI / 4, -1500.0, 1),
+        (PI, -1500.0, 1),
         # |r_μ| ≤ τ: no score whatever the angle (the comparisons are strict).
-        (0.0, 999.0, None), (PI, -999.0, None), (0.0, 1000.0, None), (PI, -1000.0, None),
+        (0.0, 999.0, None),
+        (PI, -999.0, None),
+        (0.0, 1000.0, None),
+        (PI, -1000.0, None),
         # Just inside the discarded band.
-        (PI / 4 + 1e-9, 1500.0, None), (3 * PI / 4 - 1e-9, -1500.0, None),
+        (PI / 4 + 1e-9, 1500.0, None),
+        (3 * PI / 4 - 1e-9, -1500.0, None),
     ],
 )
 def test_score_table(delta: float, r_mu: float, expected: int | None) -> None:

@@ -53,8 +53,9 @@ def test_transfer_metapolicy_saves_energy_sooner_than_pgrl() -> None:
     assert transfer < 0.9 * pgrl
 
 
-def _run_means(algorithm: str, seed: int, n_runs: int, n_trials: int,
-               config: LearnerConfig | None = None) -> np.ndarray:
+def _run_means(
+    algorithm: str, seed: int, n_runs: int, n_trials: int, config: LearnerConfig | None = None
+) -> np.ndarray:
     """Mean energy per run / Reference over one experiment (the metapolicy carries over)."""
     prob = toy.problem()
     agent = make_agent(algorithm, LearnerConfig(), seed=seed)

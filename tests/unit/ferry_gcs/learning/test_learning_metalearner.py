@@ -62,8 +62,9 @@ def test_gpomdp_hand_value_two_steps() -> None:
 
 
 def test_gpomdp_empty_trajectory_is_zero() -> None:
-    assert np.array_equal(gpomdp_gradient(np.zeros((0, 2, 2)), np.zeros(0), gamma=0.25, window=2),
-                          np.zeros((2, 2)))
+    assert np.array_equal(
+        gpomdp_gradient(np.zeros((0, 2, 2)), np.zeros(0), gamma=0.25, window=2), np.zeros((2, 2))
+    )
 
 
 def test_eq22_zero_crossings() -> None:
@@ -111,8 +112,9 @@ def test_fisher_matches_sampled_score_outer_products() -> None:
     u0 = metalearner.sample_meta_action(theta, 0.8, 0.2, 3, rng=rng)
     mean0 = metalearner.metapolicy_mean(theta, 0.8)
     z0 = np.sum((u0 - mean0) / 0.04 * (1.0 - mean0**2), axis=0)
-    np.testing.assert_allclose(metalearner.meta_grad_log_prob(theta, 0.8, u0, 0.2),
-                               [0.8 * z0, z0], rtol=1e-12)
+    np.testing.assert_allclose(
+        metalearner.meta_grad_log_prob(theta, 0.8, u0, 0.2), [0.8 * z0, z0], rtol=1e-12
+    )
     got = metalearner.fisher_information(theta, states, 0.2, np.full(len(states), 3))
     np.testing.assert_allclose(got, brute, rtol=0.03)
     assert got.shape == (2, 2, 2) and np.all(got[:, 0, 1] > 0)  # x = [s, 1] not centred
@@ -126,10 +128,12 @@ def test_natural_gradient_solves_each_column_with_a_relative_ridge() -> None:
     np.testing.assert_array_equal(got[:, 1], [0.0, 0.0])  # saturated column: no step
     # λ = ridge × mean diagonal (1.5 here): scale-free, the same direction for 10·F.
     ridged = metalearner.natural_gradient(g, fisher, ridge=0.1)
-    np.testing.assert_allclose(ridged[:, 0], np.linalg.solve(fisher[0] + 0.15 * np.eye(2),
-                                                             g[:, 0]), rtol=1e-12)
-    np.testing.assert_allclose(metalearner.natural_gradient(g, 10 * fisher, ridge=0.1),
-                               ridged / 10, rtol=1e-12)
+    np.testing.assert_allclose(
+        ridged[:, 0], np.linalg.solve(fisher[0] + 0.15 * np.eye(2), g[:, 0]), rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        metalearner.natural_gradient(g, 10 * fisher, ridge=0.1), ridged / 10, rtol=1e-12
+    )
 
 
 def test_meta_update_rules_step_alpha_and_refuse_unknown() -> None:
@@ -143,8 +147,9 @@ def test_meta_update_rules_step_alpha_and_refuse_unknown() -> None:
     f = metalearner.fisher_information(theta, s, 0.2)[0]
     want = np.linalg.solve(f + 0.01 * np.trace(f) / 2 * np.eye(2), g[:, 0])
     np.testing.assert_allclose(natural[:, 0], 0.3 * want / np.linalg.norm(want), rtol=1e-12)
-    np.testing.assert_array_equal(metalearner.meta_update(theta, np.zeros((2, 2)), rule="natural",
-                                                          **kw), theta)
+    np.testing.assert_array_equal(
+        metalearner.meta_update(theta, np.zeros((2, 2)), rule="natural", **kw), theta
+    )
     with pytest.raises(ValueError, match="unknown metapolicy step rule"):
         metalearner.meta_update(theta, g, rule="newton", **kw)
 
@@ -164,8 +169,9 @@ def _synthetic_mu_problem(rule: str, *, seed: int, runs: int = 40) -> list[float
             rewards.append(-np.sum((u[0] - metapolicy_mean(TRANSFER_THETA, sk)) ** 2))
             grads.append(metalearner.meta_grad_log_prob(theta, sk, u, 0.2))
         g = gpomdp_gradient(np.array(grads), np.array(rewards), gamma=0.25, window=0)
-        theta = metalearner.meta_update(theta, g, rule=rule, step=0.3, s_mu=s,
-                                        n_actions=np.ones(len(s)), sigma=0.2, ridge=0.01)
+        theta = metalearner.meta_update(
+            theta, g, rule=rule, step=0.3, s_mu=s, n_actions=np.ones(len(s)), sigma=0.2, ridge=0.01
+        )
         dist.append(float(np.linalg.norm(theta - TRANSFER_THETA)))
     return dist
 

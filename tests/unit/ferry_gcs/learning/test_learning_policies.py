@@ -17,8 +17,11 @@ def test_waypoint_gradient_matches_finite_differences() -> None:
     rng = np.random.default_rng(1)
     theta = rng.normal(0.0, 5.0, (3, 2))
     draw = waypoint.sample_waypoints(theta, 1.0, rng=rng)
-    res = check_policy(lambda th: waypoint.log_prob(th, draw.u_m, 1.0),
-                       lambda th: waypoint.grad_log_prob(th, draw.u_m, 1.0), theta)
+    res = check_policy(
+        lambda th: waypoint.log_prob(th, draw.u_m, 1.0),
+        lambda th: waypoint.grad_log_prob(th, draw.u_m, 1.0),
+        theta,
+    )
     assert res.ok, res
     np.testing.assert_allclose(draw.grad_log_prob, draw.u_m - theta, rtol=1e-12)
 
@@ -34,8 +37,9 @@ def test_waypoint_sample_is_seeded_and_has_sigma() -> None:
     np.testing.assert_allclose(c.grad_log_prob, 4.0 * c.u_m, rtol=1e-12)
 
 
-def _eq14_as_printed(theta: np.ndarray, s: np.ndarray, u: np.ndarray, sigma: float,
-                     phi: float) -> np.ndarray:
+def _eq14_as_printed(
+    theta: np.ndarray, s: np.ndarray, u: np.ndarray, sigma: float, phi: float
+) -> np.ndarray:
     """Eq. (14) typed in literally from the paper, written independently of power.py."""
     p_t, r_t = theta
     ex = np.exp(phi * (r_t - s))
@@ -50,10 +54,18 @@ def test_power_gradient_is_eq14_and_matches_finite_differences(theta: list[float
     th = np.array(theta)
     s_db = np.linspace(-15.0, 15.0, 25)
     u = power.sample_power_frac(th, s_db, 0.2, 1.0, rng=rng)
-    np.testing.assert_allclose(power.grad_log_prob(th, s_db, u, 0.2, 1.0),
-                               _eq14_as_printed(th, s_db, u, 0.2, 1.0), rtol=1e-12, atol=1e-300)
-    res = check_policy(lambda t: power.log_prob(t, s_db, u, 0.2, 1.0),
-                       lambda t: power.eligibility(t, s_db, u, 0.2, 1.0), th, rtol=1e-6)
+    np.testing.assert_allclose(
+        power.grad_log_prob(th, s_db, u, 0.2, 1.0),
+        _eq14_as_printed(th, s_db, u, 0.2, 1.0),
+        rtol=1e-12,
+        atol=1e-300,
+    )
+    res = check_policy(
+        lambda t: power.log_prob(t, s_db, u, 0.2, 1.0),
+        lambda t: power.eligibility(t, s_db, u, 0.2, 1.0),
+        th,
+        rtol=1e-6,
+    )
     assert res.ok, res
 
 
@@ -81,8 +93,11 @@ def test_check_policy_catches_a_wrong_gradient() -> None:
     th = np.array([0.6, 3.0])
     s_db = np.linspace(-5.0, 10.0, 10)
     u = power.sample_power_frac(th, s_db, 0.2, 1.0, rng=rng)
-    wrong = check_policy(lambda t: power.log_prob(t, s_db, u, 0.2, 1.0),
-                         lambda t: -power.eligibility(t, s_db, u, 0.2, 1.0), th)
+    wrong = check_policy(
+        lambda t: power.log_prob(t, s_db, u, 0.2, 1.0),
+        lambda t: -power.eligibility(t, s_db, u, 0.2, 1.0),
+        th,
+    )
     assert not wrong.ok
 
 
@@ -91,8 +106,11 @@ def test_metapolicy_gradient_uses_one_minus_tanh_squared() -> None:
     theta = rng.normal(0.0, 1.0, (2, 2))
     s_mu = 0.8
     u = metalearner.sample_meta_action(theta, s_mu, 0.2, 3, rng=rng)
-    res = check_policy(lambda t: metalearner.meta_log_prob(t, s_mu, u, 0.2),
-                       lambda t: metalearner.meta_grad_log_prob(t, s_mu, u, 0.2), theta)
+    res = check_policy(
+        lambda t: metalearner.meta_log_prob(t, s_mu, u, 0.2),
+        lambda t: metalearner.meta_grad_log_prob(t, s_mu, u, 0.2),
+        theta,
+    )
     assert res.ok, res
 
     def printed(t: np.ndarray) -> np.ndarray:  # the paper's (1 − tanh)², eq. (19) as printed
@@ -100,8 +118,7 @@ def test_metapolicy_gradient_uses_one_minus_tanh_squared() -> None:
         z = np.sum((u - np.tanh(a)) / 0.2**2 * (1 - np.tanh(a)) ** 2, axis=0)
         return np.stack([s_mu * z, z])
 
-    assert not check_policy(lambda t: metalearner.meta_log_prob(t, s_mu, u, 0.2), printed,
-                            theta).ok
+    assert not check_policy(lambda t: metalearner.meta_log_prob(t, s_mu, u, 0.2), printed, theta).ok
 
 
 def test_metapolicy_gradient_golden_value() -> None:
@@ -117,9 +134,11 @@ def test_truncated_power_gradient_matches_finite_differences(theta: list[float])
     s_db = rng.uniform(-15.0, 20.0, 40)
     u = rng.uniform(0.0, 1.0, 40)
     th = np.array(theta)
-    res = check_policy(lambda t: power.truncated_log_prob(t, s_db, u, 0.2, 1.0),
-                       lambda t: power.truncated_grad_log_prob(t, s_db, u, 0.2, 1.0).sum(axis=0),
-                       th)
+    res = check_policy(
+        lambda t: power.truncated_log_prob(t, s_db, u, 0.2, 1.0),
+        lambda t: power.truncated_grad_log_prob(t, s_db, u, 0.2, 1.0).sum(axis=0),
+        th,
+    )
     assert res.ok, res
 
 

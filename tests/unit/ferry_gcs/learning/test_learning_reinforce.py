@@ -39,8 +39,9 @@ def test_ascend_is_a_fixed_length_step() -> None:
 
 
 def test_project_clips_to_the_box() -> None:
-    out = project(np.array([[1.2, -45.0], [0.5, 41.0]]), np.array([0.0, -40.0]),
-                  np.array([1.0, 40.0]))
+    out = project(
+        np.array([[1.2, -45.0], [0.5, 41.0]]), np.array([0.0, -40.0]), np.array([1.0, 40.0])
+    )
     np.testing.assert_array_equal(out, [[1.0, -40.0], [0.5, 40.0]])
 
 

@@ -33,8 +33,10 @@ def test_continuous_at_d_max() -> None:
 
 
 def test_tour_reward_reads_the_report() -> None:
-    nodes = tuple(NodeReport(energy_j=e, delivered_bits=20.0, req_bits=20.0, eligibility=(0.0, 0.0))
-                  for e in (100.0, 50.0))
+    nodes = tuple(
+        NodeReport(energy_j=e, delivered_bits=20.0, req_bits=20.0, eligibility=(0.0, 0.0))
+        for e in (100.0, 50.0)
+    )
     rep = TourReport(tour_id=1, length_m=102.0, duration_s=102.0, nodes=nodes, failsafe=True)
     # 2³ + 150 = 158.
     assert tour_reward(rep, 100.0) == -158.0

@@ -16,8 +16,14 @@ from ferry_gcs.learning.trial import NodeReport, TourReport
 def _aborted(tour_id: int) -> TourReport:
     # Huge eligibilities and a tiny energy: if any of it were learned, θ_p would jump.
     node = NodeReport(energy_j=1.0, delivered_bits=0.0, req_bits=20.0, eligibility=(1e3, -1e3))
-    return TourReport(tour_id=tour_id, length_m=500.0, duration_s=500.0, nodes=(node,),
-                      failsafe=False, aborted=True)
+    return TourReport(
+        tour_id=tour_id,
+        length_m=500.0,
+        duration_s=500.0,
+        nodes=(node,),
+        failsafe=False,
+        aborted=True,
+    )
 
 
 def _agent(seed: int = 3) -> Agent:

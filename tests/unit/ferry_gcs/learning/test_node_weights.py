@@ -14,22 +14,32 @@ from ferry_gcs.learning.trial import NodeReport, TourReport
 
 
 def _problem(weights: tuple[float, ...] | None) -> ProblemInfo:
-    return ProblemInfo(node_ids=("a", "b"), tour_order=(0, 1),
-                       initial_waypoints_m=np.array([[0.0, 0.0], [10.0, 0.0]]),
-                       d_max_m=100.0, reference_energy_j=1000.0, node_weights=weights)
+    return ProblemInfo(
+        node_ids=("a", "b"),
+        tour_order=(0, 1),
+        initial_waypoints_m=np.array([[0.0, 0.0], [10.0, 0.0]]),
+        d_max_m=100.0,
+        reference_energy_j=1000.0,
+        node_weights=weights,
+    )
 
 
 def _report() -> TourReport:
-    nodes = (NodeReport(energy_j=300.0, delivered_bits=20.0, req_bits=20.0, eligibility=(0.1, 0.2)),
-             NodeReport(energy_j=500.0, delivered_bits=20.0, req_bits=20.0, eligibility=(0.3, 0.4)))
+    nodes = (
+        NodeReport(energy_j=300.0, delivered_bits=20.0, req_bits=20.0, eligibility=(0.1, 0.2)),
+        NodeReport(energy_j=500.0, delivered_bits=20.0, req_bits=20.0, eligibility=(0.3, 0.4)),
+    )
     # d = 102 m over d_max = 100 m: overrun term 2^3 = 8.
     return TourReport(tour_id=0, length_m=102.0, duration_s=102.0, nodes=nodes, failsafe=True)
 
 
-@pytest.mark.parametrize(("weights", "expected"), [
-    (None, -(8.0 + 300.0 + 500.0)),             # φ = 1 for every node
-    ((2.0, 0.5), -(8.0 + 2.0 * 300.0 + 0.5 * 500.0)),
-])
+@pytest.mark.parametrize(
+    ("weights", "expected"),
+    [
+        (None, -(8.0 + 300.0 + 500.0)),  # φ = 1 for every node
+        ((2.0, 0.5), -(8.0 + 2.0 * 300.0 + 0.5 * 500.0)),
+    ],
+)
 def test_reward_uses_the_node_weights(weights: tuple[float, ...] | None, expected: float) -> None:
     agent = make_agent("pgrl", LearnerConfig(), seed=3)
     agent.start_run(_problem(weights))

@@ -18,8 +18,14 @@ BRISBANE = GeoOrigin(lat_deg=-27.4698, lon_deg=153.0251, alt_m=100.0)
 
 
 def _tour(**kw) -> MissionTour:
-    base = dict(origin=BRISBANE, start_m=(-20.0, 0.0), waypoints_m=((1.0, -2.0), (12.5, 7.0)),
-                end_m=(20.0, 0.0), loiter_radius_m=2.865, altitude_m=3.0)
+    base = dict(
+        origin=BRISBANE,
+        start_m=(-20.0, 0.0),
+        waypoints_m=((1.0, -2.0), (12.5, 7.0)),
+        end_m=(20.0, 0.0),
+        loiter_radius_m=2.865,
+        altitude_m=3.0,
+    )
     return MissionTour(**{**base, **kw})
 
 
@@ -51,14 +57,17 @@ def test_decode_ignores_what_arduPilot_puts_at_seq_0() -> None:
     assert mismatches(tour_to_items(tour), items) == []
 
 
-@pytest.mark.parametrize("seq, change, match", [
-    (2, {"command": 18}, "item 2: expected NAV_LOITER_UNLIM"),
-    (1, {"command": 17}, "first and last items must be NAV_WAYPOINT"),
-    (3, {"frame": 5}, "item 3: frame 5"),
-    (3, {"param3": 5.0}, "disagree on radius"),
-    (3, {"param3": -2.865}, "disagree on radius/direction"),
-    (4, {"z": 4.0}, "disagree on altitude"),
-])
+@pytest.mark.parametrize(
+    "seq, change, match",
+    [
+        (2, {"command": 18}, "item 2: expected NAV_LOITER_UNLIM"),
+        (1, {"command": 17}, "first and last items must be NAV_WAYPOINT"),
+        (3, {"frame": 5}, "item 3: frame 5"),
+        (3, {"param3": 5.0}, "disagree on radius"),
+        (3, {"param3": -2.865}, "disagree on radius/direction"),
+        (4, {"z": 4.0}, "disagree on altitude"),
+    ],
+)
 def test_decode_refuses_what_is_not_a_tour(seq, change, match) -> None:
     items = list(tour_to_items(_tour()))
     items[seq] = replace(items[seq], **change)
@@ -73,9 +82,11 @@ def test_mismatches_name_the_item_and_field() -> None:
     assert mismatches(sent, got) == []
     got[2] = replace(got[2], x=got[2].x + 1, param3=3.0)
     got[4] = replace(got[4], z=3.5)
-    assert mismatches(sent, got) == [f"item 2 x: sent {sent[2].x}, got {sent[2].x + 2}",
-                                     "item 2 param3: sent 2.865, got 3.0",
-                                     "item 4 z: sent 3.0, got 3.5"]
+    assert mismatches(sent, got) == [
+        f"item 2 x: sent {sent[2].x}, got {sent[2].x + 2}",
+        "item 2 param3: sent 2.865, got 3.0",
+        "item 4 z: sent 3.0, got 3.5",
+    ]
     assert mismatches(sent, got, param_tol=0.5, e7_tol=2, z_tol_m=0.5) == []
     assert mismatches(sent, sent[:-1]) == ["item count: sent 5, vehicle holds 4"]
 
@@ -91,16 +102,29 @@ _xy = st.tuples(st.floats(-5000, 5000), st.floats(-5000, 5000))
 
 
 @settings(deadline=None, derandomize=True, max_examples=150)
-@given(lat=st.floats(-80, 80), lon=st.floats(-179, 179), a=_xy, c=_xy,
-       wps=st.lists(_xy, min_size=1, max_size=6), r=st.floats(0.5, 300),
-       alt=st.floats(1, 500), cw=st.booleans())
+@given(
+    lat=st.floats(-80, 80),
+    lon=st.floats(-179, 179),
+    a=_xy,
+    c=_xy,
+    wps=st.lists(_xy, min_size=1, max_size=6),
+    r=st.floats(0.5, 300),
+    alt=st.floats(1, 500),
+    cw=st.booleans(),
+)
 def test_roundtrip_within_one_centimetre(lat, lon, a, c, wps, r, alt, cw) -> None:
     origin = GeoOrigin(lat_deg=lat, lon_deg=lon, alt_m=50.0)
-    tour = MissionTour(origin=origin, start_m=a, waypoints_m=tuple(wps), end_m=c,
-                       loiter_radius_m=r, altitude_m=alt, clockwise=cw)
+    tour = MissionTour(
+        origin=origin,
+        start_m=a,
+        waypoints_m=tuple(wps),
+        end_m=c,
+        loiter_radius_m=r,
+        altitude_m=alt,
+        clockwise=cw,
+    )
     back = items_to_tour(tour_to_items(tour), origin=origin)
     assert (back.clockwise, back.loiter_radius_m, back.altitude_m) == (cw, r, alt)
     assert len(back.waypoints_m) == len(wps)
-    for got, want in zip((back.start_m, *back.waypoints_m, back.end_m), (a, *wps, c),
-                         strict=True):
+    for got, want in zip((back.start_m, *back.waypoints_m, back.end_m), (a, *wps, c), strict=True):
         assert math.dist(got, want) < 0.01

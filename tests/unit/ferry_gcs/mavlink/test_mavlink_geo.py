@@ -10,9 +10,9 @@ from hypothesis import strategies as st
 
 from ferry_gcs.geo import GeoOrigin, enu_to_lat_lon_deg, enu_to_lat_lon_e7, lat_lon_e7_to_enu
 
-A_M = 6378137.0                      # WGS84 semi-major axis
-F = 1 / 298.257223563                # WGS84 flattening
-E2 = F * (2 - F)                     # first eccentricity squared
+A_M = 6378137.0  # WGS84 semi-major axis
+F = 1 / 298.257223563  # WGS84 flattening
+E2 = F * (2 - F)  # first eccentricity squared
 EQUATOR = GeoOrigin(lat_deg=0.0, lon_deg=0.0, alt_m=0.0)
 
 
@@ -49,8 +49,7 @@ def test_rounding_is_to_nearest_degE7() -> None:
 def test_origin_maps_to_itself() -> None:
     brisbane = GeoOrigin(lat_deg=-27.4698, lon_deg=153.0251, alt_m=100.0)
     assert enu_to_lat_lon_e7(brisbane, 0.0, 0.0) == (-274698000, 1530251000)
-    assert lat_lon_e7_to_enu(brisbane, -274698000, 1530251000) == pytest.approx((0, 0),
-                                                                                abs=1e-9)
+    assert lat_lon_e7_to_enu(brisbane, -274698000, 1530251000) == pytest.approx((0, 0), abs=1e-9)
 
 
 def test_origin_must_be_on_the_globe() -> None:
@@ -59,8 +58,13 @@ def test_origin_must_be_on_the_globe() -> None:
 
 
 @settings(deadline=None, derandomize=True, max_examples=200)
-@given(lat=st.floats(-80, 80), lon=st.floats(-179, 179), alt=st.floats(-100, 3000),
-       x=st.floats(-5000, 5000), y=st.floats(-5000, 5000))
+@given(
+    lat=st.floats(-80, 80),
+    lon=st.floats(-179, 179),
+    alt=st.floats(-100, 3000),
+    x=st.floats(-5000, 5000),
+    y=st.floats(-5000, 5000),
+)
 def test_roundtrip_within_degE7_rounding(lat, lon, alt, x, y) -> None:
     origin = GeoOrigin(lat_deg=lat, lon_deg=lon, alt_m=alt)
     back = lat_lon_e7_to_enu(origin, *enu_to_lat_lon_e7(origin, x, y))

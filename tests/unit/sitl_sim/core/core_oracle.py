@@ -56,8 +56,12 @@ def _sin2(axis: tuple[float, float, float], d: tuple[float, float, float], dsq: 
     return 1.0 - dot * dot / dsq
 
 
-def _probes(world: World, pos: tuple[float, float, float], dorsal: tuple[float, float, float],
-            has: list[bool]) -> list[float]:
+def _probes(
+    world: World,
+    pos: tuple[float, float, float],
+    dorsal: tuple[float, float, float],
+    has: list[bool],
+) -> list[float]:
     r = world.radio
     signal = []
     for nd in world.nodes:
@@ -102,8 +106,9 @@ def _guidance(st: dict, tx: float, ty: float, final: bool, w: World) -> float:
     return min(max(_wrap(desired - h) / dt, -om), om)
 
 
-def fly_scalar(w: World, plan: TourPlan, rng: np.random.Generator,
-               max_steps: int = 200_000) -> ScalarOutcome:
+def fly_scalar(
+    w: World, plan: TourPlan, rng: np.random.Generator, max_steps: int = 200_000
+) -> ScalarOutcome:
     """One tour, one step at a time, in the order of tour.py's docstring."""
     ac, rad = w.aircraft, w.radio
     n, m = len(w.nodes), len(plan.served_node)
@@ -138,7 +143,8 @@ def fly_scalar(w: World, plan: TourPlan, rng: np.random.Generator,
             tx, ty, assigned = target(leg)
         final = assigned < 0
         if not final and math.hypot(tx - st["x"], ty - st["y"]) <= (
-                ac.turn_radius_m + 0.5 * ac.speed_mps * ac.dt_s):
+            ac.turn_radius_m + 0.5 * ac.speed_mps * ac.dt_s
+        ):
             st["on_circle"] = True
         reached = final and math.hypot(tx - st["x"], ty - st["y"]) <= ac.acceptance_radius_m
         # Field.
@@ -161,8 +167,11 @@ def fly_scalar(w: World, plan: TourPlan, rng: np.random.Generator,
             rt, sigma = max(float(plan.rt_db[sel]), -1e300), float(plan.sigma_frac[sel])
             sig = 1.0 / (1.0 + math.exp(min(phi * (rt - s_db), 700.0)))
             mean = p_t * sig
-            u = _truncnorm(mean, sigma, float(block[k % UNIFORM_BLOCK])) if sigma > 0 else (
-                min(max(mean, 0.0), 1.0))
+            u = (
+                _truncnorm(mean, sigma, float(block[k % UNIFORM_BLOCK]))
+                if sigma > 0
+                else (min(max(mean, 0.0), 1.0))
+            )
             if out.failsafe:
                 u = 1.0
             elif sigma > 0.0:

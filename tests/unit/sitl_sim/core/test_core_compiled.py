@@ -36,8 +36,10 @@ from sitl_sim.core import batch as batch_module
 # The compiled path is expected wherever numba is installed, and always in CI: there a missing or
 # broken numba fails this module (the import below) instead of skipping the parity tests.
 if importlib.util.find_spec("numba") is None and os.environ.get("CI") != "true":
-    pytest.skip("numba is not installed (the `fast` extra): no compiled path to check",
-                allow_module_level=True)
+    pytest.skip(
+        "numba is not installed (the `fast` extra): no compiled path to check",
+        allow_module_level=True,
+    )
 import numba  # noqa: F401
 
 EXACT = ("steps", "duration_s", "length_m", "failsafe", "aborted", "reached_end")
@@ -46,23 +48,82 @@ TRAJ_CLOSE = ("x_m", "y_m", "heading_rad", "roll_rad", "power_w", "probe_snr_db"
 
 
 KERNEL_KNOWS = {
-    RadioSpec: {"path_loss_exp", "p_max_w", "noise_w", "bandwidth_hz", "d0_m",
-                "interference_duty", "truncated_eligibility"},
-    AircraftSpec: {"speed_mps", "max_turn_rate_dps", "altitude_m", "dt_s", "loiter_clockwise",
-                   "acceptance_radius_m"},
+    RadioSpec: {
+        "path_loss_exp",
+        "p_max_w",
+        "noise_w",
+        "bandwidth_hz",
+        "d0_m",
+        "interference_duty",
+        "truncated_eligibility",
+    },
+    AircraftSpec: {
+        "speed_mps",
+        "max_turn_rate_dps",
+        "altitude_m",
+        "dt_s",
+        "loiter_clockwise",
+        "acceptance_radius_m",
+    },
     NodeTruth: {"id", "position_m", "dipole", "req_bits"},
     NoiseSource: {"position_m", "power_w"},
     World: {"name", "radio", "aircraft", "nodes", "noise_sources", "start_m", "end_m"},
-    TourPlan: {"waypoints_m", "served_node", "mode", "p_target_frac", "rt_db", "sigma_frac",
-               "phi_per_db", "d_max_m", "d_hardmax_m"},
-    FieldLanes: {"node_x_m", "node_y_m", "node_z_m", "dipole_x", "dipole_y", "dipole_z",
-                 "req_bits", "path_loss_exp", "d0_m", "p_max_w", "noise_w", "duty",
-                 "bandwidth_hz", "source_xyz_m", "source_p_w", "p_target_frac", "rt_db",
-                 "sigma_frac", "phi_per_db", "learning", "d_max_m", "dt_s", "any_random",
-                 "truncated_score", "node_ids"},
-    TourLanes: {"field", "wp_x_m", "wp_y_m", "wp_node", "n_legs", "end_x_m", "end_y_m",
-                "speed_mps", "omega_rps", "radius_m", "direction", "acceptance_m", "arrival_m",
-                "altitude_m", "d_hardmax_m", "dt_s"},
+    TourPlan: {
+        "waypoints_m",
+        "served_node",
+        "mode",
+        "p_target_frac",
+        "rt_db",
+        "sigma_frac",
+        "phi_per_db",
+        "d_max_m",
+        "d_hardmax_m",
+    },
+    FieldLanes: {
+        "node_x_m",
+        "node_y_m",
+        "node_z_m",
+        "dipole_x",
+        "dipole_y",
+        "dipole_z",
+        "req_bits",
+        "path_loss_exp",
+        "d0_m",
+        "p_max_w",
+        "noise_w",
+        "duty",
+        "bandwidth_hz",
+        "source_xyz_m",
+        "source_p_w",
+        "p_target_frac",
+        "rt_db",
+        "sigma_frac",
+        "phi_per_db",
+        "learning",
+        "d_max_m",
+        "dt_s",
+        "any_random",
+        "truncated_score",
+        "node_ids",
+    },
+    TourLanes: {
+        "field",
+        "wp_x_m",
+        "wp_y_m",
+        "wp_node",
+        "n_legs",
+        "end_x_m",
+        "end_y_m",
+        "speed_mps",
+        "omega_rps",
+        "radius_m",
+        "direction",
+        "acceptance_m",
+        "arrival_m",
+        "altitude_m",
+        "d_hardmax_m",
+        "dt_s",
+    },
 }
 """Every spec, plan and packed-lane field the kernel was written against (and is tested for)."""
 
@@ -72,12 +133,21 @@ def test_the_kernel_knows_every_model_option() -> None:
     # until it is ported there: this fails first, naming it. Port it, cover it below, list it.
     for cls, known in KERNEL_KNOWS.items():
         fields = {f.name for f in dataclasses.fields(cls)}
-        assert fields == known, f"{cls.__name__}: new {sorted(fields - known)}, " \
-                                f"gone {sorted(known - fields)}"
+        assert fields == known, (
+            f"{cls.__name__}: new {sorted(fields - known)}, gone {sorted(known - fields)}"
+        )
 
 
-def _fly(worlds, plans, seeds, *, jit: bool, monkeypatch: pytest.MonkeyPatch | None = None,
-         bit_generator=np.random.PCG64, **kw) -> TourBatch:
+def _fly(
+    worlds,
+    plans,
+    seeds,
+    *,
+    jit: bool,
+    monkeypatch: pytest.MonkeyPatch | None = None,
+    bit_generator=np.random.PCG64,
+    **kw,
+) -> TourBatch:
     rngs = [np.random.Generator(bit_generator(s)) for s in seeds]
     return fly_tours(worlds, plans, rngs, jit=jit, **kw)
 
@@ -92,16 +162,18 @@ def _compare(worlds, plans, monkeypatch, *, seeds=None, **kw) -> TourBatch:
         np.testing.assert_array_equal(getattr(out, name), getattr(ref, name), err_msg=name)
         assert getattr(out, name).dtype == getattr(ref, name).dtype, name
     for name in CLOSE:
-        np.testing.assert_allclose(getattr(out, name), getattr(ref, name), rtol=1e-9, atol=1e-9,
-                                   err_msg=name)
+        np.testing.assert_allclose(
+            getattr(out, name), getattr(ref, name), rtol=1e-9, atol=1e-9, err_msg=name
+        )
     assert (out.trajectories is None) == (ref.trajectories is None)
     for a, b in zip(out.trajectories or (), ref.trajectories or (), strict=True):
         np.testing.assert_array_equal(a.time_s, b.time_s)
         np.testing.assert_array_equal(a.served_node, b.served_node)
         assert a.served_node.dtype == b.served_node.dtype
         for name in TRAJ_CLOSE:
-            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-9,
-                                       atol=1e-9, err_msg=name)
+            np.testing.assert_allclose(
+                getattr(a, name), getattr(b, name), rtol=1e-9, atol=1e-9, err_msg=name
+            )
     return out
 
 
@@ -109,8 +181,10 @@ def _compare(worlds, plans, monkeypatch, *, seeds=None, **kw) -> TourBatch:
 def test_single_node_every_mode(kind: str, monkeypatch: pytest.MonkeyPatch) -> None:
     rng = np.random.default_rng(2024)
     worlds = [single_node(rng) for _ in range(24)]
-    plans = [plan(w, kind, waypoints_m=np.array([w.nodes[0].position_m]) + rng.normal(size=(1, 2)))
-             for w in worlds]
+    plans = [
+        plan(w, kind, waypoints_m=np.array([w.nodes[0].position_m]) + rng.normal(size=(1, 2)))
+        for w in worlds
+    ]
     out = _compare(worlds, plans, monkeypatch, seeds=range(100, 124), record=kind == "learning")
     assert out.reached_end.all() and np.all(out.energy_j > 0.0)
     # Draws only where σ > 0: the learning modes report eligibility, the others none.
@@ -129,8 +203,12 @@ def test_five_node_every_mode(kind: str, monkeypatch: pytest.MonkeyPatch) -> Non
 def test_failsafe_and_hardmax(monkeypatch: pytest.MonkeyPatch) -> None:
     rng = np.random.default_rng(5)
     worlds = [single_node(rng, req_bits=60.0) for _ in range(12)]
-    plans = [plan(w, "learning-lo", d_max_m=[70.0, 90.0, 200.0][i % 3],
-                  d_hardmax_m=[110.0, np.inf][i % 2]) for i, w in enumerate(worlds)]
+    plans = [
+        plan(
+            w, "learning-lo", d_max_m=[70.0, 90.0, 200.0][i % 3], d_hardmax_m=[110.0, np.inf][i % 2]
+        )
+        for i, w in enumerate(worlds)
+    ]
     out = _compare(worlds, plans, monkeypatch, record=True)
     assert 0 < out.failsafe.sum() < 12 and 0 < out.aborted.sum() < 12
 
@@ -151,12 +229,18 @@ def test_eligibility_forms(truncated: bool, monkeypatch: pytest.MonkeyPatch) -> 
     # RadioSpec.truncated_eligibility both ways, with draws pressed against both bounds (P_target
     # near 0 and 1) where the truncation normaliser's derivative is largest.
     rng = np.random.default_rng(8)
-    worlds = [dataclasses.replace(w, radio=RadioSpec(truncated_eligibility=truncated))
-              for w in (single_node(rng) for _ in range(8))]
-    plans = [dataclasses.replace(plan(w, "learning"), p_target_frac=np.array([p]),
-                                 sigma_frac=np.array([s]))
-             for w, p, s in zip(worlds, [0.02, 0.5, 0.98, 1.0] * 2, [0.05, 0.2, 0.5, 1.0] * 2,
-                                strict=True)]
+    worlds = [
+        dataclasses.replace(w, radio=RadioSpec(truncated_eligibility=truncated))
+        for w in (single_node(rng) for _ in range(8))
+    ]
+    plans = [
+        dataclasses.replace(
+            plan(w, "learning"), p_target_frac=np.array([p]), sigma_frac=np.array([s])
+        )
+        for w, p, s in zip(
+            worlds, [0.02, 0.5, 0.98, 1.0] * 2, [0.05, 0.2, 0.5, 1.0] * 2, strict=True
+        )
+    ]
     out = _compare(worlds, plans, monkeypatch)
     assert np.all(out.eligibility != 0.0)
 
@@ -164,16 +248,36 @@ def test_eligibility_forms(truncated: bool, monkeypatch: pytest.MonkeyPatch) -> 
 def test_radio_and_aircraft_options(monkeypatch: pytest.MonkeyPatch) -> None:
     # Every remaining RadioSpec / AircraftSpec / World field off its default, one lane each way.
     rng = np.random.default_rng(12)
-    radios = [RadioSpec(p_max_w=80.0), RadioSpec(noise_w=0.5), RadioSpec(bandwidth_hz=2.0),
-              RadioSpec(d0_m=4.0), RadioSpec(d0_m=0.5, path_loss_exp=2.2)]
-    aircraft = [AircraftSpec(altitude_m=1.0), AircraftSpec(acceptance_radius_m=3.0),
-                AircraftSpec(altitude_m=6.0, acceptance_radius_m=0.5), AircraftSpec(),
-                AircraftSpec(loiter_clockwise=False, max_turn_rate_dps=30.0)]
-    worlds = [dataclasses.replace(five_node(rng), radio=r, aircraft=a,
-                                  start_m=(float(rng.uniform(-5, 5)), 45.0), end_m=(45.0, -3.0))
-              for r, a in zip(radios, aircraft, strict=True)]
-    plans = [plan(w, kind) for w, kind in
-             zip(worlds, ["learning", "half", "learning-lo", "reference", "learning"], strict=True)]
+    radios = [
+        RadioSpec(p_max_w=80.0),
+        RadioSpec(noise_w=0.5),
+        RadioSpec(bandwidth_hz=2.0),
+        RadioSpec(d0_m=4.0),
+        RadioSpec(d0_m=0.5, path_loss_exp=2.2),
+    ]
+    aircraft = [
+        AircraftSpec(altitude_m=1.0),
+        AircraftSpec(acceptance_radius_m=3.0),
+        AircraftSpec(altitude_m=6.0, acceptance_radius_m=0.5),
+        AircraftSpec(),
+        AircraftSpec(loiter_clockwise=False, max_turn_rate_dps=30.0),
+    ]
+    worlds = [
+        dataclasses.replace(
+            five_node(rng),
+            radio=r,
+            aircraft=a,
+            start_m=(float(rng.uniform(-5, 5)), 45.0),
+            end_m=(45.0, -3.0),
+        )
+        for r, a in zip(radios, aircraft, strict=True)
+    ]
+    plans = [
+        plan(w, kind)
+        for w, kind in zip(
+            worlds, ["learning", "half", "learning-lo", "reference", "learning"], strict=True
+        )
+    ]
     # A cap in case a variant never reaches c (both paths would agree on that too).
     _compare(worlds, plans, monkeypatch, record=True, max_steps=20_000)
 
@@ -181,8 +285,9 @@ def test_radio_and_aircraft_options(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_other_time_step(monkeypatch: pytest.MonkeyPatch) -> None:
     # Δt is per batch; 0.1 s changes the block boundaries per metre and the loiter polygon.
     rng = np.random.default_rng(13)
-    worlds = [dataclasses.replace(single_node(rng), aircraft=AircraftSpec(dt_s=0.1))
-              for _ in range(6)]
+    worlds = [
+        dataclasses.replace(single_node(rng), aircraft=AircraftSpec(dt_s=0.1)) for _ in range(6)
+    ]
     out = _compare(worlds, [plan(w, "learning") for w in worlds], monkeypatch)
     assert np.all(out.steps > 128)  # several uniform blocks per lane
 
@@ -193,18 +298,30 @@ def test_plan_options(monkeypatch: pytest.MonkeyPatch) -> None:
     rng = np.random.default_rng(14)
     worlds = [five_node(rng) for _ in range(6)]
     pos = [np.array([nd.position_m for nd in w.nodes]) for w in worlds]
-    loiters = [np.array([2, 0, 4, 1, 3]), np.array([1, 3]), np.array([], dtype=np.intp),
-               np.array([0, 0, 2, 4, 1, 3]), np.array([4]), np.array([3, 1, 0, 2, 4])]
+    loiters = [
+        np.array([2, 0, 4, 1, 3]),
+        np.array([1, 3]),
+        np.array([], dtype=np.intp),
+        np.array([0, 0, 2, 4, 1, 3]),
+        np.array([4]),
+        np.array([3, 1, 0, 2, 4]),
+    ]
     plans = []
     for _w, p, nodes, k in zip(worlds, pos, loiters, range(6), strict=True):
         mode = ServiceMode.LEARNING if k % 3 else ServiceMode.REFERENCE
-        plans.append(TourPlan(
-            waypoints_m=p[nodes].reshape(-1, 2) + rng.normal(size=(len(nodes), 2)),
-            served_node=nodes, mode=mode,
-            p_target_frac=np.array([1.0, 0.6, 0.3, 0.9, 0.0 if k == 4 else 0.5]),
-            rt_db=np.array([-np.inf, 0.0, 10.0, -5.0, 3.0]),
-            sigma_frac=np.array([0.0, 0.2, 0.0, 0.1, 0.3]),
-            phi_per_db=np.array([0.0, 1.0, 0.5, 2.0, 0.0]), d_max_m=250.0, d_hardmax_m=400.0))
+        plans.append(
+            TourPlan(
+                waypoints_m=p[nodes].reshape(-1, 2) + rng.normal(size=(len(nodes), 2)),
+                served_node=nodes,
+                mode=mode,
+                p_target_frac=np.array([1.0, 0.6, 0.3, 0.9, 0.0 if k == 4 else 0.5]),
+                rt_db=np.array([-np.inf, 0.0, 10.0, -5.0, 3.0]),
+                sigma_frac=np.array([0.0, 0.2, 0.0, 0.1, 0.3]),
+                phi_per_db=np.array([0.0, 1.0, 0.5, 2.0, 0.0]),
+                d_max_m=250.0,
+                d_hardmax_m=400.0,
+            )
+        )
     _compare(worlds, plans, monkeypatch, record=True)
 
 
@@ -212,8 +329,10 @@ def test_step_cap_aborts_both_ways(monkeypatch: pytest.MonkeyPatch) -> None:
     # P_target 0 never completes: the lane loiters until the cap, which marks it aborted.
     rng = np.random.default_rng(15)
     worlds = [single_node(rng) for _ in range(4)]
-    plans = [dataclasses.replace(plan(w, "half"), p_target_frac=np.array([0.0 if i < 2 else 0.5]))
-             for i, w in enumerate(worlds)]
+    plans = [
+        dataclasses.replace(plan(w, "half"), p_target_frac=np.array([0.0 if i < 2 else 0.5]))
+        for i, w in enumerate(worlds)
+    ]
     out = _compare(worlds, plans, monkeypatch, max_steps=600, record=True)
     assert out.steps.tolist()[:2] == [600, 600]
     assert out.aborted.tolist() == [True, True, False, False]
@@ -259,8 +378,11 @@ def test_jit_false_selects_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
     _fly(worlds, plans, range(3), jit=True)
     assert calls == [3] and batch_module.compiled_available(True)
     # Mixed BitGenerator classes (one ctypes next_double per batch) take the numpy path ...
-    mixed = [np.random.Generator(np.random.PCG64(1)), np.random.Generator(np.random.MT19937(1)),
-             np.random.Generator(np.random.PCG64(2))]
+    mixed = [
+        np.random.Generator(np.random.PCG64(1)),
+        np.random.Generator(np.random.MT19937(1)),
+        np.random.Generator(np.random.PCG64(2)),
+    ]
     fly_tours(worlds, plans, mixed, jit=True)
     assert calls == [3]
 
@@ -284,8 +406,14 @@ def _import_compiled(env_extra: dict[str, str]) -> str:
     """)
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
     env.update(env_extra)
-    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                          timeout=60, check=True)
+    done = subprocess.run(
+        [sys.executable, "-c", code],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
     return done.stdout.strip()
 
 
@@ -295,7 +423,8 @@ def test_unwritable_cache_falls_back_to_temp_then_memory() -> None:
     # cache; compiled.py must then cache under the temp dir, and without any locator compile in
     # memory, never fail to import.
     kind, cache_dir, path = _import_compiled(
-        {"NUMBA_CACHE_LOCATOR_CLASSES": "UserProvidedCacheLocator"}).split()
+        {"NUMBA_CACHE_LOCATOR_CLASSES": "UserProvidedCacheLocator"}
+    ).split()
     assert kind == "FunctionCache" and cache_dir.endswith(f"ferry-numba-{os.getuid()}")
     assert path.startswith(cache_dir)
     kind, *_ = _import_compiled({"NUMBA_CACHE_LOCATOR_CLASSES": "IPythonCacheLocator"}).split()

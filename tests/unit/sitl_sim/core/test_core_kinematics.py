@@ -71,14 +71,30 @@ def test_approach_aims_at_the_tangent_point() -> None:
     # From (−10, 0) heading east toward a clockwise circle about the origin: desired course is
     # bearing 90° minus asin(r/10) = 90° − 16.65°, so the aircraft turns left (negative).
     turn = loiter_approach_turn_rate_rps(
-        np.array([-10.0]), np.zeros(1), np.array([math.pi / 2]), np.zeros(1), np.zeros(1),
-        radius_m=AC.turn_radius_m, direction=1.0, omega_rps=AC.max_turn_rate_rps, dt_s=0.25)
+        np.array([-10.0]),
+        np.zeros(1),
+        np.array([math.pi / 2]),
+        np.zeros(1),
+        np.zeros(1),
+        radius_m=AC.turn_radius_m,
+        direction=1.0,
+        omega_rps=AC.max_turn_rate_rps,
+        dt_s=0.25,
+    )
     assert turn[0] == -AC.max_turn_rate_rps
     # Aligned exactly with the tangent: no command.
     off = math.asin(AC.turn_radius_m / 10.0)
     turn = loiter_approach_turn_rate_rps(
-        np.array([-10.0]), np.zeros(1), np.array([math.pi / 2 - off]), np.zeros(1), np.zeros(1),
-        radius_m=AC.turn_radius_m, direction=1.0, omega_rps=AC.max_turn_rate_rps, dt_s=0.25)
+        np.array([-10.0]),
+        np.zeros(1),
+        np.array([math.pi / 2 - off]),
+        np.zeros(1),
+        np.zeros(1),
+        radius_m=AC.turn_radius_m,
+        direction=1.0,
+        omega_rps=AC.max_turn_rate_rps,
+        dt_s=0.25,
+    )
     assert turn[0] == pytest.approx(0.0, abs=1e-12)
 
 
@@ -86,9 +102,17 @@ def _fly_to(target, guarded: bool, steps: int = 4000) -> int | None:
     x, y, h = np.zeros(1), np.zeros(1), np.zeros(1)  # heading north
     guard = np.zeros(1, dtype=bool)
     for k in range(steps):
-        turn, guard = goto_turn_rate_rps(x, y, h, np.array([target[0]]), np.array([target[1]]),
-                                         guard, radius_m=AC.turn_radius_m,
-                                         omega_rps=AC.max_turn_rate_rps, dt_s=0.25)
+        turn, guard = goto_turn_rate_rps(
+            x,
+            y,
+            h,
+            np.array([target[0]]),
+            np.array([target[1]]),
+            guard,
+            radius_m=AC.turn_radius_m,
+            omega_rps=AC.max_turn_rate_rps,
+            dt_s=0.25,
+        )
         if not guarded:
             guard = np.zeros(1, dtype=bool)
         x, y, h = advance(x, y, h, turn, speed_mps=1.0, dt_s=0.25)

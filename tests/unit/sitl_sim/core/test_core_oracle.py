@@ -32,8 +32,10 @@ def test_single_node_matches_oracle(kind: str) -> None:
     rng = np.random.default_rng(2024)
     worlds = [single_node(rng) for _ in range(24)]
     # Waypoints off the node by N(0, 1), as a learner flies them.
-    plans = [plan(w, kind, waypoints_m=np.array([w.nodes[0].position_m]) + rng.normal(size=(1, 2)))
-             for w in worlds]
+    plans = [
+        plan(w, kind, waypoints_m=np.array([w.nodes[0].position_m]) + rng.normal(size=(1, 2)))
+        for w in worlds
+    ]
     _compare(worlds, plans, range(100, 124))
 
 
@@ -42,14 +44,20 @@ def test_truncated_eligibility_matches_oracle(kind: str) -> None:
     # The exact truncated-normal score (RadioSpec.truncated_eligibility), lanes mixed with eq. 14
     # as printed: the option must stay in its lane and change only the eligibility.
     rng = np.random.default_rng(2025)
-    worlds = [dataclasses.replace(w, radio=RadioSpec(truncated_eligibility=bool(i % 2 == 0)))
-              for i, w in enumerate(single_node(rng) for _ in range(12))]
-    plans = [plan(w, kind, waypoints_m=np.array([w.nodes[0].position_m]) + rng.normal(size=(1, 2)))
-             for w in worlds]
+    worlds = [
+        dataclasses.replace(w, radio=RadioSpec(truncated_eligibility=bool(i % 2 == 0)))
+        for i, w in enumerate(single_node(rng) for _ in range(12))
+    ]
+    plans = [
+        plan(w, kind, waypoints_m=np.array([w.nodes[0].position_m]) + rng.normal(size=(1, 2)))
+        for w in worlds
+    ]
     batch = _compare(worlds, plans, range(300, 312))
-    printed = fly_tours([dataclasses.replace(w, radio=RadioSpec(truncated_eligibility=False))
-                         for w in worlds], plans,
-                        [np.random.default_rng(s) for s in range(300, 312)])
+    printed = fly_tours(
+        [dataclasses.replace(w, radio=RadioSpec(truncated_eligibility=False)) for w in worlds],
+        plans,
+        [np.random.default_rng(s) for s in range(300, 312)],
+    )
     np.testing.assert_array_equal(batch.energy_j, printed.energy_j)
     np.testing.assert_array_equal(batch.eligibility[1::2], printed.eligibility[1::2])
     moved = np.abs(batch.eligibility[0::2] - printed.eligibility[0::2]).max(axis=(1, 2))
@@ -67,8 +75,12 @@ def test_five_node_matches_oracle(kind: str) -> None:
 def test_failsafe_and_hardmax_match_oracle() -> None:
     rng = np.random.default_rng(5)
     worlds = [single_node(rng, req_bits=60.0) for _ in range(12)]
-    plans = [plan(w, "learning-lo", d_max_m=[70.0, 90.0, 200.0][i % 3],
-                  d_hardmax_m=[110.0, np.inf][i % 2]) for i, w in enumerate(worlds)]
+    plans = [
+        plan(
+            w, "learning-lo", d_max_m=[70.0, 90.0, 200.0][i % 3], d_hardmax_m=[110.0, np.inf][i % 2]
+        )
+        for i, w in enumerate(worlds)
+    ]
     batch = _compare(worlds, plans, range(12))
     # The mix must exercise every branch: failsafe on and off, aborted and completed tours.
     assert 0 < batch.failsafe.sum() < 12 and 0 < batch.aborted.sum() < 12

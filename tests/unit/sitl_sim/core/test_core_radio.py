@@ -16,15 +16,17 @@ LEVEL = (np.zeros((1, 1)), np.zeros((1, 1)), np.ones((1, 1)))
 
 def _gain(aircraft, axis, node, dipole, eps=2.5):
     col = lambda v: tuple(np.full((1, 1), c) for c in v)  # noqa: E731
-    return float(radio.link_gain(col(aircraft), col(axis), col(node), col(dipole),
-                                 path_loss_exp=eps)[0, 0])
+    return float(
+        radio.link_gain(col(aircraft), col(axis), col(node), col(dipole), path_loss_exp=eps)[0, 0]
+    )
 
 
 def test_node_straight_below_level_flight_is_a_null() -> None:
     # Dorsal axis (0, 0, 1) points straight at the node below: ξ_ab = 0, sin² = 0.
     assert _gain((0, 0, 3), (0, 0, 1), (0, 0, 0), (1, 0, 0)) == 0.0
-    snr = radio.probe_snr(np.zeros((1, 1)), np.ones((1, 1), bool), p_max_w=150, noise_w=2,
-                          interference_duty=1.0)
+    snr = radio.probe_snr(
+        np.zeros((1, 1)), np.ones((1, 1), bool), p_max_w=150, noise_w=2, interference_duty=1.0
+    )
     assert radio.snr_db(snr)[0, 0] == -300.0
 
 
@@ -55,9 +57,15 @@ def _world(nodes, sources=()):
 def _snr_at(world, has_data):
     # Aircraft level at (4, 0, 3); every node at the origin: d = (−4, 0, −3), |d| = 5.
     lanes = field_lanes([world], [_Policy(len(world.nodes))], learning=[True], d_max_m=[np.inf])
-    pose = Pose(x_m=np.array([4.0]), y_m=np.zeros(1), z_m=np.array([3.0]),
-                heading_rad=np.zeros(1), roll_rad=np.zeros(1))
+    pose = Pose(
+        x_m=np.array([4.0]),
+        y_m=np.zeros(1),
+        z_m=np.array([3.0]),
+        heading_rad=np.zeros(1),
+        roll_rad=np.zeros(1),
+    )
     from sitl_sim.core.field import _probe
+
     return _probe(lanes, pose, np.array([has_data]))[0]
 
 
@@ -114,8 +122,13 @@ def test_field_step_charges_only_the_completing_fraction() -> None:
     pol.p_target_frac = np.array([0.5])
     lanes = field_lanes([_world([node])], [pol], learning=[True], d_max_m=[np.inf])
     state = start_field(lanes, [np.random.default_rng(0)])
-    pose = Pose(x_m=np.array([4.0]), y_m=np.zeros(1), z_m=np.array([3.0]),
-                heading_rad=np.zeros(1), roll_rad=np.zeros(1))
+    pose = Pose(
+        x_m=np.array([4.0]),
+        y_m=np.zeros(1),
+        z_m=np.array([3.0]),
+        heading_rad=np.zeros(1),
+        roll_rad=np.zeros(1),
+    )
     kw = dict(assigned_node=np.array([0]), on_circle=np.array([False]), flown_m=np.zeros(1))
     for _ in range(3):
         state = step_field(state, pose, **kw)

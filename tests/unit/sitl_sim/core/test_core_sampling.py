@@ -82,10 +82,13 @@ def test_truncated_score_is_the_derivative_of_the_truncated_log_density() -> Non
     sigma = np.array([0.2, 0.2, 0.2, 0.2, 0.2, 0.2, 0.05])
     x = np.array([0.05, 0.4, 0.0, 0.7, 1.0, 0.6, 0.22])
     h = 1e-6
-    fd = [(_truncated_log_pdf(xi, m + h, s) - _truncated_log_pdf(xi, m - h, s)) / (2 * h)
-          for xi, m, s in zip(x, mean, sigma, strict=True)]
-    np.testing.assert_allclose(truncated_normal_mean_score(mean, sigma, 0.0, 1.0, x), fd,
-                               rtol=1e-6, atol=1e-6)
+    fd = [
+        (_truncated_log_pdf(xi, m + h, s) - _truncated_log_pdf(xi, m - h, s)) / (2 * h)
+        for xi, m, s in zip(x, mean, sigma, strict=True)
+    ]
+    np.testing.assert_allclose(
+        truncated_normal_mean_score(mean, sigma, 0.0, 1.0, x), fd, rtol=1e-6, atol=1e-6
+    )
 
 
 def test_truncated_score_has_zero_mean_where_eq14_as_printed_does_not() -> None:

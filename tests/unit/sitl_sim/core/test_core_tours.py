@@ -18,8 +18,17 @@ from sitl_sim.core import (
     step_tours,
 )
 
-FIELDS = ("length_m", "duration_s", "steps", "energy_j", "delivered_bits", "eligibility",
-          "failsafe", "aborted", "reached_end")
+FIELDS = (
+    "length_m",
+    "duration_s",
+    "steps",
+    "energy_j",
+    "delivered_bits",
+    "eligibility",
+    "failsafe",
+    "aborted",
+    "reached_end",
+)
 
 
 def _problems(kind: str, n: int, seed: int):
@@ -59,7 +68,8 @@ def test_energy_is_the_sum_of_power_times_dt() -> None:
             bits = np.log2(1.0 + tr.power_w[k] / 150.0 * snr) * 0.25
             need_last = nd.req_bits - bits[:-1].sum()
             energy = np.sum(tr.power_w[k[:-1]]) * 0.25 + tr.power_w[k[-1]] * 0.25 * (
-                need_last / bits[-1])
+                need_last / bits[-1]
+            )
             assert 0.0 < need_last <= bits[-1] * (1 + 1e-9)
             assert batch.energy_j[i, j] == pytest.approx(energy, rel=1e-9)
 
@@ -99,11 +109,20 @@ def test_step_api_and_external_field_reproduce_fly_tours(monkeypatch: pytest.Mon
         fs = start_field(state.lanes.field, [np.random.default_rng(i)])
         while not state.done[0]:
             state = step_tours(state)
-            pose = Pose(x_m=state.position_m[:, 0], y_m=state.position_m[:, 1],
-                        z_m=state.lanes.altitude_m, heading_rad=state.heading_rad,
-                        roll_rad=state.roll_rad)
-            fs = step_field(fs, pose, assigned_node=state.field_assigned_node,
-                            on_circle=state.field_on_circle, flown_m=state.flown_m)
+            pose = Pose(
+                x_m=state.position_m[:, 0],
+                y_m=state.position_m[:, 1],
+                z_m=state.lanes.altitude_m,
+                heading_rad=state.heading_rad,
+                roll_rad=state.roll_rad,
+            )
+            fs = step_field(
+                fs,
+                pose,
+                assigned_node=state.field_assigned_node,
+                on_circle=state.field_on_circle,
+                flown_m=state.flown_m,
+            )
             np.testing.assert_array_equal(fs.energy_j, state.field.energy_j)
         assert state.steps[0] == batch.steps[i]
         np.testing.assert_array_equal(state.field.energy_j[0], batch.energy_j[i])
@@ -121,8 +140,11 @@ def test_failsafe_transmits_at_p_max_without_eligibility() -> None:
     for tr in batch.trajectories:
         served = tr.served_node >= 0
         assert served.any() and np.all(tr.power_w[served] == 150.0)
-    free = fly_tours(worlds, [plan(w, "learning-lo") for w in worlds],
-                     [np.random.default_rng(i) for i in range(4)])
+    free = fly_tours(
+        worlds,
+        [plan(w, "learning-lo") for w in worlds],
+        [np.random.default_rng(i) for i in range(4)],
+    )
     assert not free.failsafe.any() and np.all(free.eligibility != 0.0)
 
 
@@ -140,8 +162,9 @@ def test_hardmax_aborts_to_c() -> None:
 
 def test_max_steps_marks_unfinished_tours_aborted() -> None:
     worlds, plans = _problems("one-reference", 2, 0)
-    batch = fly_tours(worlds, plans, [np.random.default_rng(0), np.random.default_rng(1)],
-                      max_steps=50)
+    batch = fly_tours(
+        worlds, plans, [np.random.default_rng(0), np.random.default_rng(1)], max_steps=50
+    )
     assert np.all(batch.steps == 50) and batch.aborted.all() and not batch.reached_end.any()
 
 
@@ -149,17 +172,22 @@ def test_batches_need_equal_node_counts() -> None:
     rng = np.random.default_rng(0)
     w1, w5 = single_node(rng), five_node(rng)
     with pytest.raises(ValueError, match="same, non-zero number of nodes"):
-        fly_tours([w1, w5], [plan(w1, "reference"), plan(w5, "reference")],
-                  [np.random.default_rng(0), np.random.default_rng(1)])
+        fly_tours(
+            [w1, w5],
+            [plan(w1, "reference"), plan(w5, "reference")],
+            [np.random.default_rng(0), np.random.default_rng(1)],
+        )
 
 
 def test_bad_power_policies_are_refused() -> None:
     rng = np.random.default_rng(0)
     w = single_node(rng)
     good = plan(w, "learning")
-    for field_name, value, match in [("sigma_frac", -0.1, "sigma_frac"),
-                                     ("p_target_frac", 1.5, "p_target_frac"),
-                                     ("rt_db", np.nan, "rt_db")]:
+    for field_name, value, match in [
+        ("sigma_frac", -0.1, "sigma_frac"),
+        ("p_target_frac", 1.5, "p_target_frac"),
+        ("rt_db", np.nan, "rt_db"),
+    ]:
         bad = dataclasses.replace(good, **{field_name: np.array([value])})
         with pytest.raises(ValueError, match=match):
             fly_tours([w], [bad], [np.random.default_rng(0)])
