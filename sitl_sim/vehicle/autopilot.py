@@ -168,7 +168,7 @@ class Autopilot:
             return 1
         if self._tour is not None:
             return self._tour.seq
-        return min(self._exec.seq, max(len(self.mission.items) - 1, 0))
+        return self._exec.current
 
     @property
     def mission_state(self) -> int:
@@ -231,11 +231,18 @@ class Autopilot:
         # ArduPlane keeps a completed mission complete when new items arrive: armed in AUTO
         # it goes on circling and the new mission waits for an explicit start (AUTO entered,
         # MISSION_START, set-current in AUTO) instead of being flown at once.
+        # Its MISSION_CURRENT keeps showing the old mission's current index then (item 1 of a
+        # finished takeoff-only mission stays current when the tour arrives, ARDUPLANE.md).
         complete = self._exec.finished and self._tour is None
+        shown = self._exec.current if complete and self.personality.keeps_current_index else None
         out = self._end_tour(aborted=True)
         items = self.mission.items
         self._exec = Executor(
-            items, self.origin, self.spec, start_seq=len(items) if complete else 1
+            items,
+            self.origin,
+            self.spec,
+            start_seq=len(items) if complete else 1,
+            shown_seq=None if shown is None else min(shown, max(len(items) - 1, 0)),
         )
         return out + [self.mission_current()]
 

@@ -35,6 +35,7 @@ DO_SET_MISSION_CURRENT seq down by it, so the lifecycle above reads the same for
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -55,6 +56,8 @@ from sitl_sim.vehicle.telemetry import component_heartbeat
 from sitl_sim.vehicle.tourflight import is_tour_mission, tour_inputs
 
 __all__ = ["AUTOPILOT", "US", "FieldCompanion", "Release", "Sends", "flavour_of"]
+
+log = logging.getLogger(__name__)
 
 US = (1, RADIO_COMPONENT)
 AUTOPILOT = (1, 1)
@@ -333,21 +336,30 @@ class FieldCompanion:
         seq = int(msg.seq) + self.flavour.seq_offset  # type: ignore[attr-defined]
         total = int(msg.total)  # type: ignore[attr-defined]
         sends = Sends()
-        if total != self._total and self._total != -1 and self._start is None:
+        if total != self._total and self._total != -1 and self.tour is None:
+            # Another mission. ArduPlane keeps its current index across an upload (item 1 of a
+            # takeoff-only mission stays current when the tour arrives): a start seen on the
+            # old mission is forgotten, and the new one's seq 1 is a new start.
+            log.debug("mission changed (total %d -> %d) at seq %d", self._total, total, seq)
+            self._start, self._seq = None, -1
             sends.autopilot += self.download.start()
         self._total = total
         if seq == self._seq:
             return sends
         previous, self._seq = self._seq, seq
+        log.debug("current item %d -> %d (total %d)", previous, seq, total)
         self.release.seen_current(seq)
         if seq == 1:
             if self.tour is not None:
                 sends.add(self._finish(reached_end=False, why="tour restarted"))
             self._start = _Start(download_version=self.download.version)
-            sends.autopilot += self.download.start()
         elif previous == 1 and self._start is not None:
+            # The aircraft left a. The tour is the mission the autopilot flies NOW: download it
+            # afresh (poses are buffered meanwhile), whatever was read before.
             self._start.left_a = True
             self._start.anchor = self._last
+            self._start.download_version = self.download.version
+            sends.autopilot += self.download.start()
         if self.tour is not None:
             self.tour.set_item(seq)
         return sends
@@ -401,6 +413,7 @@ class FieldCompanion:
         self._start = None
         if self.download.version == start.download_version:
             # The download was given up: no field tour, and the autopilot must not wait for us.
+            log.warning("mission download failed; no field tour")
             sends = Sends(gcs=[_warn("field: mission download failed; no field tour")])
         else:
             sends = self._begin(start)
@@ -417,6 +430,7 @@ class FieldCompanion:
             or not is_tour_mission(items)
             or len(items) - 3 > len(self.radio.nodes)
         ):
+            log.warning("not a ferry tour mission (%d items); no field tour", len(items))
             return Sends(gcs=[_warn("field: not a ferry tour mission; no field tour")])
         world, plan = tour_inputs(self.world, self.origin, items, self.radio)
         r_m = world.aircraft.turn_radius_m
@@ -440,6 +454,17 @@ class FieldCompanion:
             tour_id=tour_id,
             max_steps=self.max_steps,
         )
+        log.info(
+            "tour %d started at (%.1f, %.1f) m, item %d current; loiters %s",
+            tour_id,
+            start.anchor.x_m,
+            start.anchor.y_m,
+            self._seq,
+            {
+                k: (round(v.centre_m[0], 1), round(v.centre_m[1], 1), v.radius_m, v.node)
+                for k, v in loiters.items()
+            },
+        )
         return Sends()
 
     def _internal_items(self, items: tuple[MissionItem, ...]) -> tuple[MissionItem, ...]:
@@ -454,6 +479,9 @@ class FieldCompanion:
         sends = Sends()
         for action in tour.advance(sample):
             if action == "release":
+                log.info(
+                    "tour %d: release loiter %d at d = %.1f m", tour.tour_id, tour.seq, tour.flown_m
+                )
                 sends.add(self.release.start(tour.seq + 1))
             elif action == "abort":
                 sends.add(self.release.start(len(self._items) - 1))
@@ -468,6 +496,14 @@ class FieldCompanion:
         assert tour is not None
         tour.reached_end = reached_end
         self.last_report = tour.report()
+        log.info(
+            "tour %d %s: %.1f m, %d steps%s",
+            tour.tour_id,
+            "completed" if reached_end and not tour.aborted else "aborted",
+            tour.flown_m,
+            tour.steps,
+            f" ({why})" if why else "",
+        )
         sends = Sends(gcs=self.radio.finish(self.last_report))
         if why:
             sends.gcs.append(_warn(f"field: tour {tour.tour_id} aborted: {why}"))

@@ -46,16 +46,27 @@ class Executor:
         spec: AircraftSpec,
         *,
         start_seq: int = 1,
+        shown_seq: int | None = None,
     ) -> None:
         self.items = items
         self._origin = origin
         self._spec = spec
         self.seq = start_seq
         self.finished = len(items) <= start_seq
+        self.shown_seq = shown_seq
+        """MISSION_CURRENT.seq while nothing was set or flown since the mission arrived
+        (ArduPlane keeps the old mission's current index across an upload); None: ``seq``."""
         self._progress = 0.0
         """Turned angle [rad] (LOITER_TURNS) or time on the circle [s] (LOITER_TIME)."""
         self._flown_seq = -1
         """Item the last step flew; a change resets the pose's per-leg latches."""
+
+    @property
+    def current(self) -> int:
+        """MISSION_CURRENT.seq: the item flown to now, the last item once complete."""
+        if self.shown_seq is not None:
+            return self.shown_seq
+        return min(self.seq, max(len(self.items) - 1, 0))
 
     def position_m(self, item: MissionItem, pose: Pose) -> tuple[float, float]:
         """Local position of an item; lat = lon = 0 means "here" (ArduPilot)."""
@@ -66,6 +77,7 @@ class Executor:
     def set_current(self, seq: int) -> None:
         """Jump to item ``seq`` (DO_SET_MISSION_CURRENT / release of a loiter)."""
         self.seq = seq
+        self.shown_seq = None
         self.finished = seq >= len(self.items)
         self._progress = 0.0
 

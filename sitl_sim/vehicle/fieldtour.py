@@ -27,6 +27,7 @@ core's field steps (``sitl_sim.core.field.step_field``) on the world's grid t0 +
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 
@@ -44,6 +45,8 @@ from sitl_sim.vehicle.radio import (
 )
 
 __all__ = ["SETTLED_RADIAL", "WIDE_CIRCLE", "FieldTour", "Loiter", "PoseSample", "interpolate"]
+
+log = logging.getLogger(__name__)
 
 _SLACK_S = 0.0015
 """A grid time this close past the newest sample is stepped with that sample [s]."""
@@ -201,6 +204,14 @@ class FieldTour:
                     step_m=step_m,
                 )
             ) or self._settled(pose, loiter, step_m)
+            if self.on_circle:
+                log.info(
+                    "tour %d: on the circle of item %d at %.1f m from its centre (d = %.1f m)",
+                    self.tour_id,
+                    self.seq,
+                    math.hypot(pose.x_m - loiter.centre_m[0], pose.y_m - loiter.centre_m[1]),
+                    self.flown_m,
+                )
         node = -1 if loiter is None else loiter.node
         on = loiter is not None and self.on_circle
         lane_pose = field.Pose(

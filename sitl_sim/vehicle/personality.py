@@ -8,7 +8,8 @@ at index 0): a personality only translates at the wire.
   (ARDUPLANE.md): an upload asks with the legacy MISSION_REQUEST (40); a download answers
   MISSION_ITEM_INT with the non-INT frame numbers (3 for 6, 0 for 5); loiter radii are stored as
   whole metres and NAV_WAYPOINT radii as bytes; at the mission's end it switches to RTL;
-  SET_MESSAGE_INTERVAL faster than 1.25 main-loop periods (25 ms at 50 Hz) is DENIED.
+  SET_MESSAGE_INTERVAL faster than 1.25 main-loop periods (25 ms at 50 Hz) is DENIED; a mission
+  uploaded after the last one was completed keeps MISSION_CURRENT.seq where it was.
 - **PX4**: HEARTBEAT autopilot PX4 (12); custom_mode = ``main_mode << 16 | sub_mode << 24``
   (AUTO.MISSION, AUTO.LOITER, AUTO.RTL, MANUAL); DO_SET_MODE param2 = main mode, param3 = sub
   mode; the mission is stored from seq 0 with no home item, so every wire seq (uploads,
@@ -60,6 +61,9 @@ class Personality:
     """After the mission's last item the mode becomes RTL (ArduPlane)."""
     loop_rate_hz: float = 0.0
     """Main loop rate [Hz]: shorter message intervals than 1.25 periods are DENIED (0: none)."""
+    keeps_current_index: bool = False
+    """A mission uploaded after the last one was completed leaves MISSION_CURRENT.seq where it
+    was (ArduPlane: item 1 of a finished takeoff mission stays current for the new tour)."""
 
     @property
     def seq_offset(self) -> int:
@@ -96,6 +100,7 @@ ARDUPLANE = Personality(
     whole_metre_radii=True,
     rtl_at_mission_end=True,
     loop_rate_hz=50.0,
+    keeps_current_index=True,
 )
 PX4 = Personality(name="px4", mav_autopilot=12, home_item=False)
 PERSONALITIES = {p.name: p for p in (ARDUPLANE, PX4)}

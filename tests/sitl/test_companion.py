@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from sitl_sim.core.problems import generate_problem
+from sitl_sim.vehicle.autopilot import Boot
 from sitl_sim.vehicle.companion import FieldCompanion, Release
 from sitl_sim.vehicle.fieldtour import PoseSample, interpolate
 from sitl_sim.vehicle.geo import Origin
@@ -58,7 +59,8 @@ def command(v: Vehicle, cmd: int, *p: float) -> list:
     )
 
 
-def upload(v: Vehicle, items: list[dict]) -> None:
+def upload(v: Vehicle, items: list[dict]) -> list:
+    """Upload ``items``; returns what the autopilot sent after the last item (ACK, CURRENT)."""
     out = v.on_message(
         msg(
             "MISSION_COUNT",
@@ -74,6 +76,7 @@ def upload(v: Vehicle, items: list[dict]) -> None:
         req = next(o for o in out if o.name in ("mission_request", "mission_request_int"))
         out = v.on_message(msg("MISSION_ITEM_INT", GCS, **items[req.fields["seq"]]))
     assert next(o for o in out if o.name == "mission_ack").fields["type"] == 0
+    return out
 
 
 def set_params(radio, tour_id: int) -> None:
@@ -330,3 +333,42 @@ def test_setting_a_tour_id_again_drops_its_stale_report() -> None:
     assert radio.pending() == [] and radio.poll() == []  # neither re-sent ...
     summary = radio.on_message(ask)[0].fields
     assert (summary["tour_id"], summary["node_count"]) == (7, 0)  # ... nor served: not ready
+
+
+def test_a_tour_after_a_takeoff_mission_is_followed_although_item_1_stays_current() -> None:
+    # ArduPlane 4.6.2 from the ground: the GCS flies a takeoff-only mission (home, NAV_TAKEOFF),
+    # ArduPlane completes it at item 1 and switches to RTL, then the tour is uploaded and
+    # MISSION_CURRENT stays at seq 1 (total 1 -> 3). The field once kept the start it had seen on
+    # the takeoff mission and, at "left a", began with the takeoff mission it had downloaded
+    # then: "not a ferry tour mission", no tour, the loiter never released.
+    world, wps, order = five_node_world()
+    clock = Clock()
+    v = Vehicle(world, ORIGIN, seed=0, field_on=False, clock=clock, boot=Boot(on_ground=True))
+    comp = FieldCompanion(world, ORIGIN, seed=4, clock=clock)
+    set_params(comp.radio, 5)
+    set_serve(comp.radio, order)
+    for out in comp.connect().autopilot:
+        exchange(v, comp, v.on_message(msg(out, (1, 191))))
+    takeoff = tour_items(world, wps)[:2]
+    takeoff[1] = {**takeoff[1], "command": 22, "x": 0, "y": 0, "param1": 15.0}
+    exchange(v, comp, upload(v, takeoff))
+    exchange(v, comp, command(v, 224, 1))
+    exchange(v, comp, command(v, 176, 1, 10))
+    exchange(v, comp, command(v, 400, 1))
+    exchange(v, comp, v.lock_step())  # the takeoff: done, RTL
+    ap = v.autopilot
+    assert ap.airborne and ap.mode == 11 and (ap.current_seq, ap.mission_state) == (1, 5)
+    items = tour_items(world, wps)
+    exchange(v, comp, upload(v, items))
+    assert (ap.current_seq, ap.mission_state) == (1, 5)  # as ArduPlane: item 1 still current
+    exchange(v, comp, command(v, 224, 1))
+    exchange(v, comp, command(v, 176, 1, 10))
+    steps = 0
+    while v.mission_active and steps < 100_000:
+        exchange(v, comp, v.lock_step())
+        steps += 1
+    report = comp.last_report
+    assert report is not None and report.tour_id == 5 and report.flags == 4  # complete
+    assert all(n.delivered_bits == n.req_bits for n in report.nodes)
+    ref = serve_report(world, items, order, tour_id=5)
+    assert report.duration_s == ref.duration_s  # the same tour as from the air
