@@ -4,7 +4,8 @@ Flies a protocol's problems (the lab's own streams: seed 2026 gives the problems
 docs/RESULTS.md) with some LearnerConfig fields and the nodes' eligibility rule replaced, and
 prints, per algorithm, the windows issue #3's targets are stated on: late runs (last fifth) ×
 last 21 trials — energy / Reference, overrun fraction (d > d_max), length / Reference — plus the
-early runs and the trained metapolicy Θ (mean over experiments after the last run).
+early runs, the exploit tour flown after each late run (the learned mean policy) and the trained
+metapolicy Θ (mean over experiments after the last run).
 
 Usage::
 
@@ -97,17 +98,26 @@ def main() -> None:
                 "length_ratio": round(float(lab.length_ratio[sel].mean()), 3),
             }
 
+        sel_x = (slice(None), a, late)
         out["algorithms"][name] = {
             "late_last21": window(late),
             "early_last21": window(early),
+            "exploit_late": {
+                "energy_ratio": round(float(lab.exploit_energy_ratio[sel_x].mean()), 3),
+                "length_ratio": round(float(lab.exploit_length_ratio[sel_x].mean()), 3),
+                "overruns": int(lab.exploit_overrun[sel_x].sum()),
+                "tours": int(lab.exploit_overrun[sel_x].size),
+            },
             "theta_meta_after_last_run": np.round(
                 lab.theta_meta[:, a, -1].mean(axis=0), 2
             ).tolist(),
         }
-        w = out["algorithms"][name]["late_last21"]
+        w, x = (out["algorithms"][name][k] for k in ("late_last21", "exploit_late"))
         print(
             f"{name:>11}: late runs, last 21 trials: energy {w['energy_ratio']:.3f}, "
-            f"overrun {w['overrun_fraction']:.3f}, length {w['length_ratio']:.2f}"
+            f"overrun {w['overrun_fraction']:.3f}, length {w['length_ratio']:.2f}; exploit after "
+            f"each late run: energy {x['energy_ratio']:.3f}, length {x['length_ratio']:.2f}, "
+            f"{x['overruns']} of {x['tours']} over d_max"
         )
     print(f"wall {wall_s:.1f} s")
     args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -12,7 +12,10 @@ from typing import Any
 
 from ferry_gcs.learning.learners.metalearner import STEP_RULES
 
-__all__ = ["PAPER_LITERAL", "LearnerConfig"]
+__all__ = ["EXPLOIT_POWER", "PAPER_LITERAL", "LearnerConfig"]
+
+EXPLOIT_POWER: tuple[str, ...] = ("mean", "mode")
+"""How an exploit tour's σ = 0 power stands for the learned noisy policy (`exploit.mean_policy`)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -77,6 +80,10 @@ class LearnerConfig:
     Autodetect, which keeps learning either way."""
     transfer_quality_init: float = 0.1
     """Initial quality of the transferred metapolicy (eq. 22), > threshold so it steers at once."""
+    exploit_power: str = field(default="mean", metadata={"choices": EXPLOIT_POWER})
+    """Power of an exploit tour (beyond the paper; docs/MODEL.md "Exploit mode"): ``mean`` = the
+    expected transmit power of eq. (13)'s truncated normal at σ = `power_sigma_frac` (P_target
+    replaced by that mean, R_T kept), ``mode`` = eq. (13) with σ = 0 (P_target as learned)."""
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

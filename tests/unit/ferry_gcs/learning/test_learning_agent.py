@@ -12,6 +12,7 @@ import pytest
 
 from ferry_gcs.learning import LearnerConfig, ProblemInfo, make_agent
 from ferry_gcs.learning.agent import Agent
+from ferry_gcs.learning.exploit import truncated_normal_mean
 from ferry_gcs.learning.trial import NodeReport, TourReport
 
 ALGORITHMS = ["reference", "half-power", "pgrl", "pgrl-mu", "autodetect", "transfer"]
@@ -289,8 +290,10 @@ def test_greedy_proposal_is_the_mean_policy_and_changes_nothing(algorithm: str) 
     assert greedy.waypoints_m == tuple(tuple(w) for w in agent.theta_waypoints_m.tolist())
     assert all(pp.sigma_frac == 0.0 for pp in greedy.power)
     flown = agent.propose().power
+    mean = algorithm not in ("reference", "half-power")  # their power has no noise
     assert [(pp.p_target_frac, pp.rt_db) for pp in greedy.power] == [
-        (pp.p_target_frac, pp.rt_db) for pp in flown
+        (truncated_normal_mean(pp.p_target_frac, 0.2) if mean else pp.p_target_frac, pp.rt_db)
+        for pp in flown
     ]
     assert greedy.learning_autopilot == (algorithm != "reference")
 
@@ -320,3 +323,4 @@ def test_transfer_keeps_theta_when_a_run_lowers_its_quality(q0: float, freeze: b
     assert kept == (freeze and dropped)
     if kept:
         np.testing.assert_array_equal(agent.theta_meta, [[1.70, -1.16], [-1.61, 1.34]])
+
