@@ -294,28 +294,27 @@ def _fly_compiled(
     compiled = _compiled_module()
     assert compiled is not None
     out = compiled.fly_lanes(worlds, plans, rngs, record=record, cap=cap)
-    dt_s = out["dt_s"]
     trajectories = None
-    if out["log"] is not None:
-        offsets, log = out["log"]
-        trajectories = tuple(_trajectory(log[a:b], dt_s) for a, b in itertools.pairwise(offsets))
-    steps = out["steps"]
+    if record:
+        trajectories = tuple(
+            _trajectory(out.log[a:b], out.dt_s) for a, b in itertools.pairwise(out.log_offsets)
+        )
     return TourBatch(
-        length_m=out["length_m"],
-        duration_s=steps * dt_s,
-        steps=steps,
-        energy_j=out["energy_j"],
-        delivered_bits=out["req_bits"] - out["remaining_bits"],
-        eligibility=out["eligibility"],
-        failsafe=out["failsafe"],
-        aborted=out["aborted"],
-        reached_end=out["reached_end"],
+        length_m=out.length_m,
+        duration_s=out.duration_s,
+        steps=out.steps,
+        energy_j=out.energy_j,
+        delivered_bits=out.delivered_bits,
+        eligibility=out.eligibility,
+        failsafe=out.failsafe,
+        aborted=out.aborted,
+        reached_end=out.reached_end,
         trajectories=trajectories,
     )
 
 
 def _trajectory(log: FloatArray, dt_s: float) -> Trajectory:
-    """One lane's rows of the compiled log (column layout: ``compiled._fly_kernel``)."""
+    """One lane's rows of the compiled log (column layout: ``compiled.FlownLanes.log``)."""
     return Trajectory(
         time_s=np.arange(1, len(log) + 1, dtype=np.intp) * dt_s,
         x_m=log[:, 0].copy(),

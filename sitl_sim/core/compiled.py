@@ -5,24 +5,35 @@ on every step, ~0.28 ms per step at the lab's 125 lanes, and its per-element cos
 lane-step) cannot reach the lab's paper-scale target. Here one compiled call flies every lane to
 its end, one after the other, with scalar arithmetic.
 
-The kernel is a line-by-line scalar transcription of ``tour.step_tours`` (steps 1-6 of its
-docstring), ``guidance``, ``kinematics``, ``radio``, ``field.step_field`` and the ``sampling``
-truncated normal (the same erfcx table, Acklam start and Halley step), in the same order of
-floating-point operations where that order is visible. The numpy path stays the reference: the
-two agree to ~1e-12 relative (numpy's SIMD transcendentals and libm differ in the last bits), and
-exactly in every integer and boolean (tests/unit/sitl_sim/core/test_core_compiled.py).
+Shape: :func:`_fly_kernel` takes the generators (their ``next_double`` and state addresses), four
+NamedTuples, :class:`TourArgs` (the packed ``tour.TourLanes``), :class:`FieldArgs`
+(``field.FieldLanes``), :class:`ModelConstants` and :class:`SamplingTables` (what the model
+modules export), and the step cap, and returns a :class:`FlownLanes`. Per lane it runs the steps
+of ``tour.py``'s docstring, one jitted helper each: 1 :func:`_command`, 2 :func:`_advance`, 3 the
+hard limit and 4 arrival (a few comparisons, with :func:`_target`), 5 the field, as the steps of
+``field.py``'s docstring (:func:`_probe`, :func:`_select`, :func:`_draw`, :func:`_exchange`),
+6 the release.
 
-Randomness: lane i consumes its uniforms exactly as the numpy path does, in blocks of
-``UNIFORM_BLOCK`` read through the bit generator's ctypes ``next_double``, which is what
+The helpers are scalar transcriptions of ``guidance``, ``kinematics``, ``radio``,
+``field.step_field`` and the ``sampling`` truncated normal (the same erfcx table, Acklam start and
+Halley step), in the same order of floating-point operations where that order is visible. The
+numpy path stays the reference: the two agree to ~1e-12 relative (numpy's SIMD transcendentals
+and libm differ in the last bits), and exactly in every integer and boolean
+(tests/unit/sitl_sim/core/test_core_compiled.py).
+
+Randomness: the generators are arguments (their bit generators' ``next_double`` and state
+addresses), never state. Lane i consumes its uniforms exactly as the numpy path does, in blocks
+of ``UNIFORM_BLOCK`` read through the bit generator's ctypes ``next_double``, which is what
 ``Generator.random`` itself calls. A block is drawn at the start and at every step k > 0 with
 k % UNIFORM_BLOCK == 0, so lane i's generator ends where a one-lane numpy ``fly_tours`` leaves it
 (a multi-lane numpy batch refills blocks for lanes that already finished; nothing reads those).
 The generators are advanced without taking their locks: do not share one across threads while a
 batch flies.
 
-Model constants (guard margins, the exponent clip, the erfcx table, UNIFORM_BLOCK) are passed to
-the kernel as arguments, never frozen into it as globals: numba's on-disk cache is keyed on this
-file only, so a constant changed in another module must not leave a stale kernel behind.
+Model constants (guard margins, the exponent clip, the dB floor, UNIFORM_BLOCK, the erfcx and
+Acklam tables) are passed to the kernel in :data:`MODEL_CONSTANTS` and :data:`SAMPLING_TABLES`,
+never frozen into it as globals: numba's on-disk cache is keyed on this file only, so a constant
+changed in another module must not leave a stale kernel behind.
 
 Cache: ``cache=True`` writes the compiled kernel next to this file (``__pycache__``) or in the
 user cache directory. When neither is writable (a read-only install without a home), numba
@@ -36,83 +47,258 @@ import math
 import os
 import tempfile
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
+import numpy.typing as npt
 
 from sitl_sim.core import field as _field
 from sitl_sim.core import guidance as _guidance
+from sitl_sim.core import radio as _radio
 from sitl_sim.core import sampling as _sampling
 from sitl_sim.core import tour as _tour
 from sitl_sim.core.spec import World
 
-__all__ = ["fly_lanes", "warm"]
+__all__ = [
+    "MODEL_CONSTANTS",
+    "SAMPLING_TABLES",
+    "FieldArgs",
+    "FlownLanes",
+    "ModelConstants",
+    "SamplingTables",
+    "TourArgs",
+    "fly_lanes",
+    "warm",
+]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.intp]
+BoolArray = npt.NDArray[np.bool_]
 
 
-def _njit(fn: Callable[..., Any]) -> Any:
+def _jit(fn: Callable[..., Any], **options: Any) -> Any:
     """``numba.njit(cache=True)`` with the read-only-install fallbacks of the module docstring."""
     try:
-        return numba.njit(cache=True, error_model="numpy")(fn)
+        return numba.njit(cache=True, error_model="numpy", **options)(fn)
     except RuntimeError:
         # "cannot cache function ...: no locator available": no writable in-tree or user cache.
         pass
-    numba.config.CACHE_DIR = os.path.join(tempfile.gettempdir(), f"ferry-numba-{os.getuid()}")
+    # numba.config's options are module attributes set at import (untyped to mypy).
+    numba.config.CACHE_DIR = os.path.join(  # type: ignore[attr-defined]
+        tempfile.gettempdir(), f"ferry-numba-{os.getuid()}"
+    )
     try:
-        return numba.njit(cache=True, error_model="numpy")(fn)
+        return numba.njit(cache=True, error_model="numpy", **options)(fn)
     except RuntimeError:
-        return numba.njit(error_model="numpy")(fn)
+        return numba.njit(error_model="numpy", **options)(fn)
 
 
-# The kernel's ``consts`` argument: the model's constants, read from the numpy modules at import.
-(
-    _C_GUARD_ENTER,
-    _C_GUARD_LEAVE,
-    _C_EXP_CLIP,
-    _C_BLOCK,
-    _C_X_MAX,
-    _C_WIDTH,
-    _C_PIECES,
-    _C_P_LOW,
-    _C_SQRT_2PI,
-    _C_NEG_INV_SQRT2,
-    _C_INV_SQRT_2PI,
-) = range(11)
-_CONSTS = np.array(
-    [
-        _guidance.GUARD_ENTER_FRAC,
-        _guidance.GUARD_LEAVE_FRAC,
-        _field.EXP_CLIP,
-        float(_field.UNIFORM_BLOCK),
-        _sampling.ERFCX_X_MAX,
-        _sampling.ERFCX_WIDTH,
-        float(_sampling.ERFCX_PIECES),
-        _sampling.PPF_P_LOW,
-        math.sqrt(2.0 * math.pi),
-        -1.0 / math.sqrt(2.0),
-        1.0 / math.sqrt(2.0 * math.pi),
-    ]
+def _njit(fn: Callable[..., Any]) -> Any:
+    return _jit(fn)
+
+
+def _inline(fn: Callable[..., Any]) -> Any:
+    """A per-step helper, inlined by numba into the kernel's step loop (see the note above
+    :func:`_command`)."""
+    return _jit(fn, inline="always")
+
+
+class ModelConstants(NamedTuple):
+    """The model's scalar constants, as the numpy modules export them."""
+
+    guard_enter_frac: float
+    """``guidance.GUARD_ENTER_FRAC`` [-]."""
+    guard_leave_frac: float
+    """``guidance.GUARD_LEAVE_FRAC`` [-]."""
+    exp_clip: float
+    """``field.EXP_CLIP``: bound on the sigmoid's exponent [-]."""
+    uniform_block: int
+    """``field.UNIFORM_BLOCK``: uniforms a lane draws at once [-]."""
+    db_floor: float
+    """``radio.DB_FLOOR_LINEAR``: linear SNR floor before taking dB [-]."""
+    erfcx_x_max: float
+    erfcx_width: float
+    erfcx_pieces: int
+    ppf_p_low: float
+    sqrt_2pi: float
+    neg_inv_sqrt2: float
+    inv_sqrt_2pi: float
+
+
+class SamplingTables(NamedTuple):
+    """``sampling.py``'s tables, as it evaluates them."""
+
+    erfcx_coef_t: FloatArray
+    """``sampling.ERFCX_COEF_T``, (degree+1, pieces)."""
+    acklam_a: FloatArray
+    acklam_b: FloatArray
+    """``sampling.ACKLAM_B`` with the trailing 1 that sampling.py evaluates it with."""
+    acklam_c: FloatArray
+    acklam_d: FloatArray
+    """``sampling.ACKLAM_D`` with its trailing 1."""
+
+
+MODEL_CONSTANTS = ModelConstants(
+    guard_enter_frac=_guidance.GUARD_ENTER_FRAC,
+    guard_leave_frac=_guidance.GUARD_LEAVE_FRAC,
+    exp_clip=_field.EXP_CLIP,
+    uniform_block=_field.UNIFORM_BLOCK,
+    db_floor=_radio.DB_FLOOR_LINEAR,
+    erfcx_x_max=_sampling.ERFCX_X_MAX,
+    erfcx_width=_sampling.ERFCX_WIDTH,
+    erfcx_pieces=_sampling.ERFCX_PIECES,
+    ppf_p_low=_sampling.PPF_P_LOW,
+    sqrt_2pi=math.sqrt(2.0 * math.pi),
+    neg_inv_sqrt2=-1.0 / math.sqrt(2.0),
+    inv_sqrt_2pi=1.0 / math.sqrt(2.0 * math.pi),
 )
-_ERFCX_COEF_T = np.ascontiguousarray(_sampling.ERFCX_COEF_T)
-"""(degree+1, pieces) erfcx polynomial table of sampling.py."""
-_ACKLAM = (
-    np.array(_sampling.ACKLAM_A),
-    np.array((*_sampling.ACKLAM_B, 1.0)),
-    np.array(_sampling.ACKLAM_C),
-    np.array((*_sampling.ACKLAM_D, 1.0)),
+"""The kernel's scalar constants, read from the numpy modules at import."""
+SAMPLING_TABLES = SamplingTables(
+    erfcx_coef_t=np.ascontiguousarray(_sampling.ERFCX_COEF_T),
+    acklam_a=np.array(_sampling.ACKLAM_A),
+    acklam_b=np.array((*_sampling.ACKLAM_B, 1.0)),
+    acklam_c=np.array(_sampling.ACKLAM_C),
+    acklam_d=np.array((*_sampling.ACKLAM_D, 1.0)),
 )
-"""Acklam's numerator/denominator coefficients as sampling.py evaluates them (B, D end in 1)."""
+"""The kernel's tables, read from sampling.py at import."""
+
+
+class TourArgs(NamedTuple):
+    """``tour.TourLanes`` (and the start points a) as the kernel reads it; (L,) or (L, M)."""
+
+    start_x: FloatArray
+    start_y: FloatArray
+    wp_x: FloatArray
+    wp_y: FloatArray
+    wp_node: IntArray
+    n_legs: IntArray
+    end_x: FloatArray
+    end_y: FloatArray
+    speed: FloatArray
+    omega: FloatArray
+    radius: FloatArray
+    direction: FloatArray
+    acceptance: FloatArray
+    arrival: FloatArray
+    altitude: FloatArray
+    d_hardmax: FloatArray
+
+
+class FieldArgs(NamedTuple):
+    """``field.FieldLanes`` as the kernel reads it: (L, n) per node, (L, 1) per radio."""
+
+    node_x: FloatArray
+    node_y: FloatArray
+    node_z: FloatArray
+    dip_x: FloatArray
+    dip_y: FloatArray
+    dip_z: FloatArray
+    req: FloatArray
+    ple: FloatArray
+    d0: FloatArray
+    p_max: FloatArray
+    noise: FloatArray
+    duty: FloatArray
+    bandwidth: FloatArray
+    src_xyz: FloatArray
+    src_p: FloatArray
+    p_target: FloatArray
+    rt: FloatArray
+    sigma: FloatArray
+    phi: FloatArray
+    learning: BoolArray
+    d_max: FloatArray
+    truncated_score: BoolArray
+    dt: float
+
+
+class FlownLanes(NamedTuple):
+    """What the kernel returns: per lane (leading axis L), as ``batch.TourBatch`` spells it."""
+
+    length_m: FloatArray
+    steps: IntArray
+    duration_s: FloatArray
+    energy_j: FloatArray
+    """(L, n) [J]."""
+    delivered_bits: FloatArray
+    """(L, n) [bit]."""
+    eligibility: FloatArray
+    """(L, n, 2) eq. (14) sums w.r.t. [P_target, R_T]."""
+    failsafe: BoolArray
+    aborted: BoolArray
+    """Hard limit exceeded, or c not reached within the step cap."""
+    reached_end: BoolArray
+    log_offsets: IntArray
+    """(L + 1,) lane i is rows ``log_offsets[i]:log_offsets[i+1]`` of ``log``."""
+    log: FloatArray
+    """One row per step (empty unless recorded), the values after it: x, y, heading, roll,
+    power, served node (−1 none), then the n probe SNRs [dB]. One array rather than several: the
+    log's growth code costs compile time."""
+    dt_s: float
+
+
+class _Lane(NamedTuple):
+    """One lane's scalar constants (``TourArgs``/``FieldArgs`` row i), read once per lane."""
+
+    speed: float
+    omega: float
+    radius: float
+    direction: float
+    acceptance: float
+    arrival: float
+    altitude: float
+    d_hardmax: float
+    end_x: float
+    end_y: float
+    n_legs: int
+    ple: float
+    d0_sq: float
+    p_max: float
+    noise: float
+    duty: float
+    bandwidth: float
+    learning: bool
+    d_max: float
+    truncated_score: bool
+    dt: float
+
+
+@_njit
+def _lane(i: int, ta: TourArgs, fa: FieldArgs) -> _Lane:
+    return _Lane(
+        speed=ta.speed[i],
+        omega=ta.omega[i],
+        radius=ta.radius[i],
+        direction=ta.direction[i],
+        acceptance=ta.acceptance[i],
+        arrival=ta.arrival[i],
+        altitude=ta.altitude[i],
+        d_hardmax=ta.d_hardmax[i],
+        end_x=ta.end_x[i],
+        end_y=ta.end_y[i],
+        n_legs=ta.n_legs[i],
+        ple=fa.ple[i, 0],
+        d0_sq=fa.d0[i, 0] * fa.d0[i, 0],
+        p_max=fa.p_max[i, 0],
+        noise=fa.noise[i, 0],
+        duty=fa.duty[i, 0],
+        bandwidth=fa.bandwidth[i, 0],
+        learning=fa.learning[i, 0],
+        d_max=fa.d_max[i],
+        truncated_score=fa.truncated_score[i],
+        dt=fa.dt,
+    )
 
 
 # -- sampling.py, scalar -------------------------------------------------------------------------
 @_njit
-def _erfc_nonneg(ax: float, consts: np.ndarray, coef_t: np.ndarray) -> float:
-    x_max = consts[_C_X_MAX]
+def _erfc_nonneg(ax: float, c: ModelConstants, coef_t: FloatArray) -> float:
     # NaN and the underflow region (erfc < 6e-296) both read 0, as in sampling.py.
-    if not ax < x_max:
+    if not ax < c.erfcx_x_max:
         return 0.0
-    scaled = ax * (1.0 / consts[_C_WIDTH])
-    idx = min(int(scaled), int(consts[_C_PIECES]) - 1)
+    scaled = ax * (1.0 / c.erfcx_width)
+    idx = min(int(scaled), c.erfcx_pieces - 1)
     t = scaled - idx
     t *= 2.0
     t -= 1.0
@@ -121,33 +307,28 @@ def _erfc_nonneg(ax: float, consts: np.ndarray, coef_t: np.ndarray) -> float:
     for j in range(2, coef_t.shape[0]):
         acc *= t
         acc += coef_t[j, idx]
-    return acc * math.exp(-(ax * ax))
+    return float(acc * math.exp(-(ax * ax)))
 
 
 @_njit
-def _norm_cdf(x: float, consts: np.ndarray, coef_t: np.ndarray) -> float:
-    a = x * consts[_C_NEG_INV_SQRT2]
-    c = _erfc_nonneg(abs(a), consts, coef_t)
-    return 0.5 * (2.0 - c if a < 0.0 else c)
+def _norm_cdf(x: float, c: ModelConstants, coef_t: FloatArray) -> float:
+    a = x * c.neg_inv_sqrt2
+    e: float = _erfc_nonneg(abs(a), c, coef_t)
+    return 0.5 * (2.0 - e if a < 0.0 else e)
 
 
 @_njit
-def _poly(coefs: np.ndarray, x: float) -> float:
+def _poly(coefs: FloatArray, x: float) -> float:
     acc = coefs[0] * x
     acc += coefs[1]
     for j in range(2, coefs.shape[0]):
         acc *= x
         acc += coefs[j]
-    return acc
+    return float(acc)
 
 
 @_njit
-def _norm_ppf(
-    p: float,
-    consts: np.ndarray,
-    coef_t: np.ndarray,
-    acklam: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-) -> float:
+def _norm_ppf(p: float, c: ModelConstants, tables: SamplingTables) -> float:
     if p <= 0.0:
         return -math.inf
     if p >= 1.0:
@@ -156,13 +337,13 @@ def _norm_ppf(
     lp = min(max(1.0 - p if upper else p, 1e-300), 0.5)
     q = lp - 0.5
     r = q * q
-    x = q * _poly(acklam[0], r) / _poly(acklam[1], r)
-    if lp < consts[_C_P_LOW]:
+    x: float = q * _poly(tables.acklam_a, r) / _poly(tables.acklam_b, r)
+    if lp < c.ppf_p_low:
         s = math.sqrt(-2.0 * math.log(lp))
-        x = _poly(acklam[2], s) / _poly(acklam[3], s)
+        x = _poly(tables.acklam_c, s) / _poly(tables.acklam_d, s)
     # One Halley step on the accurate lower-tail CDF, as sampling._ppf_lower.
-    e = _norm_cdf(x, consts, coef_t) - lp
-    u = e * consts[_C_SQRT_2PI] * math.exp(0.5 * min(x * x, 1400.0))
+    e = _norm_cdf(x, c, tables.erfcx_coef_t) - lp
+    u = e * c.sqrt_2pi * math.exp(0.5 * min(x * x, 1400.0))
     if x > -36.0:
         x = x - u / (1.0 + 0.5 * x * u)
     return -x if upper else x
@@ -170,20 +351,15 @@ def _norm_ppf(
 
 @_njit
 def _truncated_normal(
-    mean: float,
-    sigma: float,
-    uniform: float,
-    consts: np.ndarray,
-    coef_t: np.ndarray,
-    acklam: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    mean: float, sigma: float, uniform: float, c: ModelConstants, tables: SamplingTables
 ) -> tuple[float, float, float, float, float]:
     """The draw u on [0, 1], the standardised bounds α, β and Φ(α), Φ(β) (for the exact score)."""
     a = (0.0 - mean) / sigma
     b = (1.0 - mean) / sigma
-    lo = _norm_cdf(a, consts, coef_t)
-    hi = _norm_cdf(b, consts, coef_t)
+    lo: float = _norm_cdf(a, c, tables.erfcx_coef_t)
+    hi: float = _norm_cdf(b, c, tables.erfcx_coef_t)
     p = lo + uniform * (hi - lo)
-    x = _norm_ppf(p, consts, coef_t, acklam)
+    x: float = _norm_ppf(p, c, tables)
     return min(max(mean + sigma * x, 0.0), 1.0), a, b, lo, hi
 
 
@@ -192,292 +368,409 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+# -- tour.py's steps 1 and 2 ----------------------------------------------------------------------
+# The per-step helpers take scalars, the lane's scalar _Lane and plain arrays, never the
+# NamedTuples of arrays, and numba inlines them: it reference-counts every array read out of a
+# tuple inside a loop and every array argument of a call (numba issue #2166). Measured at 125
+# single-node lanes: helpers reading FieldArgs 2.3x slower than the one-function kernel; plain
+# arrays, not inlined, ~1.2x; inlined, within ~5%.
+@_inline
+def _command(
+    x: float,
+    y: float,
+    h: float,
+    target: tuple[float, float, int],
+    on_circle: bool,
+    guard: bool,
+    ln: _Lane,
+    c: ModelConstants,
+) -> tuple[float, bool]:
+    """Step 1: the turn-rate command [rad/s] and the end-point guard (``guidance.py``)."""
+    tx, ty, node = target
+    r_turn, om, dt = ln.radius, ln.omega, ln.dt
+    if node < 0:
+        # goto_turn_rate_rps: straight while c lies inside the turn circle (hysteresis).
+        bearing = math.atan2(tx - x, ty - y)
+        error = _wrap(bearing - h)
+        side = 1.0 if error >= 0.0 else -1.0
+        ox = x + side * r_turn * math.cos(h)
+        oy = y - side * r_turn * math.sin(h)
+        gap = math.hypot(tx - ox, ty - oy)
+        if guard:
+            guard = gap < r_turn * (1.0 + c.guard_leave_frac)
+        else:
+            guard = gap < r_turn * (1.0 + c.guard_enter_frac)
+        return (0.0 if guard else min(max(error / dt, -om), om)), guard
+    if on_circle:
+        return ln.direction * om, guard
+    # loiter_approach_turn_rate_rps: toward the tangent point of the loiter circle.
+    dist = math.hypot(tx - x, ty - y)
+    offset = math.asin(min(r_turn / max(dist, 1e-12), 1.0))
+    desired = math.atan2(tx - x, ty - y) - ln.direction * offset
+    return min(max(_wrap(desired - h) / dt, -om), om), guard
+
+
+@_inline
+def _advance(
+    x: float, y: float, h: float, turn: float, ln: _Lane
+) -> tuple[float, float, float, float]:
+    """Step 2 (``kinematics.advance``, ``roll_rad``): new x, y, heading and roll."""
+    h = _wrap(h + turn * ln.dt)
+    step_m = ln.speed * ln.dt
+    x = x + step_m * math.sin(h)
+    y = y + step_m * math.cos(h)
+    return x, y, h, (0.5 * math.pi) * math.tanh(2.0 * turn)
+
+
+@_inline
+def _target(
+    i: int, leg: int, ln: _Lane, wp_x: FloatArray, wp_y: FloatArray, wp_node: IntArray
+) -> tuple[float, float, int]:
+    """The current leg's target point and its node (−1: the leg to c), ``tour._targets``."""
+    if leg >= ln.n_legs:
+        return ln.end_x, ln.end_y, -1
+    return wp_x[i, leg], wp_y[i, leg], wp_node[i, leg]
+
+
+# -- tour.py's step 5: field.py's steps -----------------------------------------------------------
+@_inline
+def _probe(
+    i: int,
+    pose: tuple[float, float, float, float, float],
+    ln: _Lane,
+    node_xyz: FloatArray,
+    dipole_xyz: FloatArray,
+    src_xyz: FloatArray,
+    src_p: FloatArray,
+    remaining: FloatArray,
+    snr: FloatArray,
+    has: BoolArray,
+) -> None:
+    """Field step 1: every node's linear probe SNR at P_max into ``snr`` (eqs. 1-3); ``has``
+    marks the nodes that still hold data (the interferers). ``node_xyz``, ``dipole_xyz``: the
+    (3, L, n) stacks of ``FieldArgs``' coordinates."""
+    x, y, z, h, roll = pose
+    n = snr.shape[0]
+    eps, d0sq = ln.ple, ln.d0_sq
+    s = math.sin(roll)
+    ax = s * math.cos(h)
+    ay = -s * math.sin(h)
+    az = math.cos(roll)
+    for j in range(n):
+        has[j] = remaining[i, j] > 0.0
+    src_w = 0.0
+    for q in range(src_p.shape[1]):
+        sx = src_xyz[i, q, 0] - x
+        sy = src_xyz[i, q, 1] - y
+        sz = src_xyz[i, q, 2] - z
+        sd = sx * sx + sy * sy + sz * sz
+        src_w += src_p[i, q] * (max(sd, d0sq) / d0sq) ** (-0.5 * eps)
+    talking = 0.0
+    for j in range(n):
+        dx = node_xyz[0, i, j] - x
+        dy = node_xyz[1, i, j] - y
+        dz = node_xyz[2, i, j] - z
+        dsq = dx * dx + dy * dy + dz * dz
+        dot = ax * dx + ay * dy + az * dz
+        g_air = 1.0 - dot * dot / max(dsq, 1e-300)
+        dot = dipole_xyz[0, i, j] * dx + dipole_xyz[1, i, j] * dy + dipole_xyz[2, i, j] * dz
+        g_node = 1.0 - dot * dot / max(dsq, 1e-300)
+        gain = g_air * g_node * (max(dsq, d0sq) / d0sq) ** (-0.5 * eps)
+        snr[j] = ln.p_max * gain
+        if has[j]:
+            talking += snr[j]
+    for j in range(n):
+        others = 0.0
+        if n > 1:
+            others = talking - (snr[j] if has[j] else 0.0)
+        snr[j] = snr[j] / (ln.noise + src_w + ln.duty * others)
+
+
+@_inline
+def _select(
+    node: int, on_circle: bool, ln: _Lane, snr: FloatArray, has: BoolArray
+) -> tuple[int, bool]:
+    """Field step 2: the node index to serve and whether anybody is served (at most one)."""
+    n = snr.shape[0]
+    opportunistic = ln.learning and not on_circle
+    if n == 1:
+        idx = 0
+    elif opportunistic:
+        idx = 0
+        best = -1.0 if not has[0] else snr[0]
+        for j in range(1, n):
+            val = snr[j] if has[j] else -1.0
+            if val > best:
+                idx, best = j, val
+    else:
+        idx = max(node, 0)
+    return idx, bool(has[idx] and (opportunistic or node >= 0))
+
+
+@_inline
+def _draw(
+    policy: tuple[float, float, float, float],
+    snr_s: float,
+    uniform: float,
+    failsafe: bool,
+    ln: _Lane,
+    c: ModelConstants,
+    tables: SamplingTables,
+) -> tuple[float, float, float]:
+    """Field step 3: the eq. (13) draw u [fraction of P_max] for the node's ``policy``
+    (P_target, R_T, σ, φ) and the eq. (14) terms (∂/∂P_target, ∂/∂R_T); under the failsafe
+    u = 1 and no eligibility."""
+    p_t, rt, sg, ph = policy
+    s_db = 10.0 * math.log10(max(snr_s, c.db_floor))
+    z = min(ph * (rt - s_db), c.exp_clip)
+    sig = 1.0 / (1.0 + math.exp(z))
+    mean = p_t * sig
+    if sg > 0.0:
+        u, a, b, lo, hi = _truncated_normal(mean, sg, uniform, c, tables)
+        scaled = (u - mean) / (sg * sg)
+        if ln.truncated_score:
+            # sampling.truncated_normal_mean_score: minus (φ(α) − φ(β))/(σ·Z).
+            pdf_a = math.exp(-0.5 * a * a) * c.inv_sqrt_2pi
+            pdf_b = math.exp(-0.5 * b * b) * c.inv_sqrt_2pi
+            scaled = scaled - (pdf_a - pdf_b) / (sg * max(hi - lo, 1e-300))
+        if failsafe:
+            scaled = 0.0
+    else:
+        u = min(max(mean, 0.0), 1.0)
+        scaled = 0.0
+    e_p = scaled * sig
+    e_rt = -p_t * ph * sig * (1.0 - sig) * scaled
+    if failsafe:
+        u = 1.0
+    return u, e_p, e_rt
+
+
+@_inline
+def _exchange(
+    i: int, idx: int, u: float, snr_s: float, ln: _Lane, remaining: FloatArray, energy: FloatArray
+) -> float:
+    """Field step 4: bits at eq. (4)'s rate for Δt; energy for the time the data needed; the
+    transmit power [W]."""
+    bits = ln.bandwidth * math.log2(1.0 + u * snr_s) * ln.dt
+    need = remaining[i, idx]
+    power = u * ln.p_max
+    if bits >= need:
+        energy[i, idx] += power * ln.dt * (need / bits)
+        remaining[i, idx] = 0.0
+    else:
+        energy[i, idx] += power * ln.dt
+        remaining[i, idx] = need - bits
+    return power
+
+
 # -- the tours ------------------------------------------------------------------------------------
 @_njit
-def _grown(log: np.ndarray) -> np.ndarray:
+def _draw_block(next_double: Any, state: int, block: FloatArray) -> None:
+    """The lane's next ``UNIFORM_BLOCK`` uniforms, as ``Generator.random`` draws them."""
+    for b in range(block.shape[0]):
+        block[b] = next_double(state)
+
+
+@_njit
+def _grown(log: FloatArray) -> FloatArray:
     """The trajectory log with twice the rows (a separate function: cheaper to compile)."""
     out = np.empty((2 * log.shape[0], log.shape[1]))
     out[: log.shape[0]] = log
     return out
 
 
+@_inline
+def _log_row(
+    log: FloatArray,
+    row: int,
+    pose: tuple[float, float, float, float, float],
+    power: float,
+    served_node: int,
+    snr: FloatArray,
+    db_floor: float,
+) -> None:
+    x, y, _, h, roll = pose
+    log[row, 0] = x
+    log[row, 1] = y
+    log[row, 2] = h
+    log[row, 3] = roll
+    log[row, 4] = power
+    log[row, 5] = served_node
+    for j in range(snr.shape[0]):
+        log[row, 6 + j] = 10.0 * math.log10(max(snr[j], db_floor))
+
+
 @_njit
 def _fly_kernel(
     next_double: Any,
-    rng_states: np.ndarray,
-    consts: np.ndarray,
-    start_x: np.ndarray,
-    start_y: np.ndarray,
-    wp_x: np.ndarray,
-    wp_y: np.ndarray,
-    wp_node: np.ndarray,
-    n_legs: np.ndarray,
-    end_x: np.ndarray,
-    end_y: np.ndarray,
-    speed: np.ndarray,
-    omega: np.ndarray,
-    radius: np.ndarray,
-    direction: np.ndarray,
-    acceptance: np.ndarray,
-    arrival: np.ndarray,
-    altitude: np.ndarray,
-    d_hardmax: np.ndarray,
-    node_x: np.ndarray,
-    node_y: np.ndarray,
-    node_z: np.ndarray,
-    dip_x: np.ndarray,
-    dip_y: np.ndarray,
-    dip_z: np.ndarray,
-    req: np.ndarray,
-    ple: np.ndarray,
-    d0: np.ndarray,
-    p_max: np.ndarray,
-    noise: np.ndarray,
-    duty: np.ndarray,
-    bandwidth: np.ndarray,
-    src_xyz: np.ndarray,
-    src_p: np.ndarray,
-    p_target: np.ndarray,
-    rt: np.ndarray,
-    sigma: np.ndarray,
-    phi: np.ndarray,
-    learning: np.ndarray,
-    d_max: np.ndarray,
-    truncated_score: np.ndarray,
-    dt: float,
+    rng_states: npt.NDArray[np.uint64],
+    ta: TourArgs,
+    fa: FieldArgs,
+    c: ModelConstants,
+    tables: SamplingTables,
     cap: int,
     record: bool,
-    coef_t: np.ndarray,
-    acklam: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    out_length: np.ndarray,
-    out_steps: np.ndarray,
-    out_remaining: np.ndarray,
-    out_energy: np.ndarray,
-    out_elig: np.ndarray,
-    out_flags: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Fly every lane; fill the out_* arrays; return the trajectory log when ``record``.
-
-    out_flags columns: failsafe, aborted (incl. not reaching c), reached_end. The log is one
-    array, lane after lane (lane i is rows offsets[i]:offsets[i+1]), one row per step with the
-    values after it: x, y, heading, roll, power, served node (−1 none), then the n probe SNRs
-    [dB]. One array rather than three: the log's growth code costs compile time.
-    """
-    n_lanes, n = req.shape
-    n_src = src_p.shape[1]
-    block_len = int(consts[_C_BLOCK])
-    guard_enter, guard_leave = consts[_C_GUARD_ENTER], consts[_C_GUARD_LEAVE]
-    exp_clip = consts[_C_EXP_CLIP]
-    inv_sqrt_2pi = consts[_C_INV_SQRT_2PI]
-    block = np.empty(block_len)
+) -> FlownLanes:
+    """Fly every lane (``rng_states[i]`` is lane i's bit generator) for at most ``cap`` steps;
+    the trajectory log only when ``record``."""
+    n_lanes, n = fa.req.shape
+    # The arrays the steps read, out of the NamedTuples once (see the note above _command).
+    wp_x, wp_y, wp_node = ta.wp_x, ta.wp_y, ta.wp_node
+    node_xyz = np.stack((fa.node_x, fa.node_y, fa.node_z))
+    dipole_xyz = np.stack((fa.dip_x, fa.dip_y, fa.dip_z))
+    src_xyz, src_p = fa.src_xyz, fa.src_p
+    p_target, rt, sigma, phi = fa.p_target, fa.rt, fa.sigma, fa.phi
+    length = np.zeros(n_lanes)
+    steps_out = np.zeros(n_lanes, dtype=np.intp)
+    duration = np.zeros(n_lanes)
+    remaining = fa.req.copy()
+    energy = np.zeros((n_lanes, n))
+    elig = np.zeros((n_lanes, n, 2))
+    failsafe_out = np.zeros(n_lanes, dtype=np.bool_)
+    aborted_out = np.zeros(n_lanes, dtype=np.bool_)
+    reached_out = np.zeros(n_lanes, dtype=np.bool_)
+    block = np.empty(c.uniform_block)
     snr = np.empty(n)
     has = np.empty(n, dtype=np.bool_)
-    offsets = np.zeros(n_lanes + 1, dtype=np.int64)
-    rows_cap = 1024 if record else 0
-    log_cols = 6 + n
-    log = np.empty((rows_cap, log_cols))
+    offsets = np.zeros(n_lanes + 1, dtype=np.intp)
+    log = np.empty((1024 if record else 0, 6 + n))
     rows = 0
     for i in range(n_lanes):
         state = rng_states[i]
-        for b in range(block_len):
-            block[b] = next_double(state)
-        # Lane constants.
-        v, om, r_turn, dirn = speed[i], omega[i], radius[i], direction[i]
-        alt, hardmax, dmax = altitude[i], d_hardmax[i], d_max[i]
-        eps, d0sq, pmax = ple[i, 0], d0[i, 0] * d0[i, 0], p_max[i, 0]
-        bw, duty_i, learn = bandwidth[i, 0], duty[i, 0], learning[i, 0]
-        noise_i = noise[i, 0]
-        truncated = truncated_score[i]
-        legs = n_legs[i]
+        _draw_block(next_double, state, block)
+        ln = _lane(i, ta, fa)
         # State at a (start_tours).
-        x, y = start_x[i], start_y[i]
+        x, y = ta.start_x[i], ta.start_y[i]
         leg = 0
-        if legs > 0:
-            tx, ty, node = wp_x[i, 0], wp_y[i, 0], wp_node[i, 0]
-        else:
-            tx, ty, node = end_x[i], end_y[i], -1
-        h = math.atan2(tx - x, ty - y)
+        target = _target(i, leg, ln, wp_x, wp_y, wp_node)
+        h = math.atan2(target[0] - x, target[1] - y)
         flown = 0.0
-        on_circle = False
-        guard = False
-        aborted = False
-        reached = False
-        failsafe = False
+        on_circle = guard = aborted = reached = failsafe = False
         steps = 0
-        for j in range(n):
-            out_remaining[i, j] = req[i, j]
-            out_energy[i, j] = 0.0
-            out_elig[i, j, 0] = 0.0
-            out_elig[i, j, 1] = 0.0
         for k in range(cap):
-            if k > 0 and k % block_len == 0:
-                for b in range(block_len):
-                    block[b] = next_double(state)
-            # 1. Guidance.
-            if node < 0:
-                bearing = math.atan2(tx - x, ty - y)
-                error = _wrap(bearing - h)
-                side = 1.0 if error >= 0.0 else -1.0
-                ox = x + side * r_turn * math.cos(h)
-                oy = y - side * r_turn * math.sin(h)
-                gap = math.hypot(tx - ox, ty - oy)
-                if guard:
-                    guard = gap < r_turn * (1.0 + guard_leave)
-                else:
-                    guard = gap < r_turn * (1.0 + guard_enter)
-                turn = 0.0 if guard else min(max(error / dt, -om), om)
-            elif on_circle:
-                turn = dirn * om
-            else:
-                dist = math.hypot(tx - x, ty - y)
-                offset = math.asin(min(r_turn / max(dist, 1e-12), 1.0))
-                desired = math.atan2(tx - x, ty - y) - dirn * offset
-                turn = min(max(_wrap(desired - h) / dt, -om), om)
-            # 2. Kinematics.
-            h = _wrap(h + turn * dt)
-            step_m = v * dt
-            x = x + step_m * math.sin(h)
-            y = y + step_m * math.cos(h)
-            roll = (0.5 * math.pi) * math.tanh(2.0 * turn)
-            flown = flown + v * dt
+            if k > 0 and k % c.uniform_block == 0:
+                _draw_block(next_double, state, block)
+            # 1. Guidance. 2. Kinematics.
+            turn, guard = _command(x, y, h, target, on_circle, guard, ln, c)
+            x, y, h, roll = _advance(x, y, h, turn, ln)
+            flown = flown + ln.speed * ln.dt
             # 3. Hard limit.
-            if flown > hardmax and not aborted:
+            if flown > ln.d_hardmax and not aborted:
                 aborted = True
-                leg = legs
-                on_circle = False
-                guard = False
-                tx, ty, node = end_x[i], end_y[i], -1
+                leg = ln.n_legs
+                on_circle = guard = False
+                target = _target(i, leg, ln, wp_x, wp_y, wp_node)
             # 4. Arrival.
+            tx, ty, node = target
             looping = node >= 0
             dist = math.hypot(tx - x, ty - y)
-            if looping and dist <= arrival[i]:
+            if looping and dist <= ln.arrival:
                 on_circle = True
-            reached = (not looping) and dist <= acceptance[i]
-            # 5. Field at the new pose.
+            reached = (not looping) and dist <= ln.acceptance
+            # 5. Field at the new pose (the failsafe latches once d > d_max).
             field_on_circle = on_circle and looping
-            uniform = block[k % block_len]
-            s = math.sin(roll)
-            ax = s * math.cos(h)
-            ay = -s * math.sin(h)
-            az = math.cos(roll)
-            for j in range(n):
-                has[j] = out_remaining[i, j] > 0.0
-            src_w = 0.0
-            for q in range(n_src):
-                sx = src_xyz[i, q, 0] - x
-                sy = src_xyz[i, q, 1] - y
-                sz = src_xyz[i, q, 2] - alt
-                sd = sx * sx + sy * sy + sz * sz
-                src_w += src_p[i, q] * (max(sd, d0sq) / d0sq) ** (-0.5 * eps)
-            talking = 0.0
-            for j in range(n):
-                dx = node_x[i, j] - x
-                dy = node_y[i, j] - y
-                dz = node_z[i, j] - alt
-                dsq = dx * dx + dy * dy + dz * dz
-                dot = ax * dx + ay * dy + az * dz
-                g_air = 1.0 - dot * dot / max(dsq, 1e-300)
-                dot = dip_x[i, j] * dx + dip_y[i, j] * dy + dip_z[i, j] * dz
-                g_node = 1.0 - dot * dot / max(dsq, 1e-300)
-                gain = g_air * g_node * (max(dsq, d0sq) / d0sq) ** (-0.5 * eps)
-                snr[j] = pmax * gain
-                if has[j]:
-                    talking += snr[j]
-            for j in range(n):
-                others = 0.0
-                if n > 1:
-                    others = talking - (snr[j] if has[j] else 0.0)
-                snr[j] = snr[j] / (noise_i + src_w + duty_i * others)
-            opportunistic = learn and not field_on_circle
-            if n == 1:
-                idx = 0
-            elif opportunistic:
-                idx = 0
-                best = -1.0 if not has[0] else snr[0]
-                for j in range(1, n):
-                    val = snr[j] if has[j] else -1.0
-                    if val > best:
-                        idx, best = j, val
-            else:
-                idx = max(node, 0)
-            served = has[idx] and (opportunistic or node >= 0)
-            if flown > dmax:
-                failsafe = True
-            power = 0.0
-            served_node = -1
+            failsafe = failsafe or flown > ln.d_max
+            pose = (x, y, ln.altitude, h, roll)
+            _probe(i, pose, ln, node_xyz, dipole_xyz, src_xyz, src_p, remaining, snr, has)
+            idx, served = _select(node, field_on_circle, ln, snr, has)
+            power, served_node = 0.0, -1
             if served:
-                snr_s = snr[idx]
-                s_db = 10.0 * math.log10(max(snr_s, 1e-30))
-                p_t, ph = p_target[i, idx], phi[i, idx]
-                z = min(ph * (rt[i, idx] - s_db), exp_clip)
-                sig = 1.0 / (1.0 + math.exp(z))
-                mean = p_t * sig
-                sg = sigma[i, idx]
-                if sg > 0.0:
-                    u, a, b, lo, hi = _truncated_normal(mean, sg, uniform, consts, coef_t, acklam)
-                    scaled = (u - mean) / (sg * sg)
-                    if truncated:
-                        # sampling.truncated_normal_mean_score: minus (φ(α) − φ(β))/(σ·Z).
-                        pdf_a = math.exp(-0.5 * a * a) * inv_sqrt_2pi
-                        pdf_b = math.exp(-0.5 * b * b) * inv_sqrt_2pi
-                        scaled = scaled - (pdf_a - pdf_b) / (sg * max(hi - lo, 1e-300))
-                    if failsafe:
-                        scaled = 0.0
-                else:
-                    u = min(max(mean, 0.0), 1.0)
-                    scaled = 0.0
-                e_p = scaled * sig
-                e_rt = -p_t * ph * sig * (1.0 - sig) * scaled
-                if failsafe:
-                    u = 1.0
-                bits = bw * math.log2(1.0 + u * snr_s) * dt
-                need = out_remaining[i, idx]
-                power = u * pmax
-                if bits >= need:
-                    out_energy[i, idx] += power * dt * (need / bits)
-                    out_remaining[i, idx] = 0.0
-                else:
-                    out_energy[i, idx] += power * dt
-                    out_remaining[i, idx] = need - bits
-                out_elig[i, idx, 0] += e_p
-                out_elig[i, idx, 1] += e_rt
+                policy = (p_target[i, idx], rt[i, idx], sigma[i, idx], phi[i, idx])
+                uniform = block[k % c.uniform_block]
+                u, e_p, e_rt = _draw(policy, snr[idx], uniform, failsafe, ln, c, tables)
+                power = _exchange(i, idx, u, snr[idx], ln, remaining, energy)
+                elig[i, idx, 0] += e_p
+                elig[i, idx, 1] += e_rt
                 served_node = idx
             # 6. Release.
-            if field_on_circle and out_remaining[i, max(node, 0)] <= 0.0:
+            if field_on_circle and remaining[i, max(node, 0)] <= 0.0:
                 leg += 1
-                on_circle = False
-                guard = False
-                if leg >= legs:
-                    tx, ty, node = end_x[i], end_y[i], -1
-                else:
-                    tx, ty, node = wp_x[i, leg], wp_y[i, leg], wp_node[i, leg]
+                on_circle = guard = False
+                target = _target(i, leg, ln, wp_x, wp_y, wp_node)
             steps += 1
             if record:
                 if rows == log.shape[0]:
                     log = _grown(log)
-                log[rows, 0] = x
-                log[rows, 1] = y
-                log[rows, 2] = h
-                log[rows, 3] = roll
-                log[rows, 4] = power
-                log[rows, 5] = served_node
-                for j in range(n):
-                    log[rows, 6 + j] = 10.0 * math.log10(max(snr[j], 1e-30))
+                _log_row(log, rows, pose, power, served_node, snr, c.db_floor)
                 rows += 1
             if reached:
                 break
-        out_length[i] = flown
-        out_steps[i] = steps
-        out_flags[i, 0] = failsafe
-        out_flags[i, 1] = aborted or not reached
-        out_flags[i, 2] = reached
+        length[i] = flown
+        steps_out[i] = steps
+        duration[i] = steps * fa.dt
+        failsafe_out[i] = failsafe
+        aborted_out[i] = aborted or not reached
+        reached_out[i] = reached
         offsets[i + 1] = rows
-    return offsets, log[:rows]
+    return FlownLanes(
+        length_m=length,
+        steps=steps_out,
+        duration_s=duration,
+        energy_j=energy,
+        delivered_bits=fa.req - remaining,
+        eligibility=elig,
+        failsafe=failsafe_out,
+        aborted=aborted_out,
+        reached_end=reached_out,
+        log_offsets=offsets,
+        log=log[:rows].copy(),
+        dt_s=fa.dt,
+    )
 
 
-def _c(a: np.ndarray, dtype: Any = np.float64) -> np.ndarray:
+def _c(a: npt.ArrayLike, dtype: type[np.generic] = np.float64) -> npt.NDArray[Any]:
     # One array layout and dtype per argument, so numba compiles (and caches) one specialisation.
     return np.ascontiguousarray(a, dtype=dtype)
+
+
+def _tour_args(worlds: Sequence[World], ln: _tour.TourLanes) -> TourArgs:
+    start = np.array([w.start_m for w in worlds], dtype=np.float64)
+    return TourArgs(
+        start_x=_c(start[:, 0]),
+        start_y=_c(start[:, 1]),
+        wp_x=_c(ln.wp_x_m),
+        wp_y=_c(ln.wp_y_m),
+        wp_node=_c(ln.wp_node, np.intp),
+        n_legs=_c(ln.n_legs, np.intp),
+        end_x=_c(ln.end_x_m),
+        end_y=_c(ln.end_y_m),
+        speed=_c(ln.speed_mps),
+        omega=_c(ln.omega_rps),
+        radius=_c(ln.radius_m),
+        direction=_c(ln.direction),
+        acceptance=_c(ln.acceptance_m),
+        arrival=_c(ln.arrival_m),
+        altitude=_c(ln.altitude_m),
+        d_hardmax=_c(ln.d_hardmax_m),
+    )
+
+
+def _field_args(f: _field.FieldLanes) -> FieldArgs:
+    return FieldArgs(
+        node_x=_c(f.node_x_m),
+        node_y=_c(f.node_y_m),
+        node_z=_c(f.node_z_m),
+        dip_x=_c(f.dipole_x),
+        dip_y=_c(f.dipole_y),
+        dip_z=_c(f.dipole_z),
+        req=_c(f.req_bits),
+        ple=_c(f.path_loss_exp),
+        d0=_c(f.d0_m),
+        p_max=_c(f.p_max_w),
+        noise=_c(f.noise_w),
+        duty=_c(f.duty),
+        bandwidth=_c(f.bandwidth_hz),
+        src_xyz=_c(f.source_xyz_m),
+        src_p=_c(f.source_p_w),
+        p_target=_c(f.p_target_frac),
+        rt=_c(f.rt_db),
+        sigma=_c(f.sigma_frac),
+        phi=_c(f.phi_per_db),
+        learning=_c(f.learning, np.bool_),
+        d_max=_c(f.d_max_m),
+        truncated_score=_c(f.truncated_score, np.bool_),
+        dt=float(f.dt_s),
+    )
 
 
 def fly_lanes(
@@ -487,8 +780,8 @@ def fly_lanes(
     *,
     record: bool,
     cap: int,
-) -> dict[str, Any]:
-    """Fly L lanes with the kernel; the raw per-lane arrays ``batch.fly_tours`` wraps.
+) -> FlownLanes:
+    """Fly L lanes with the kernel; ``batch.fly_tours`` wraps the result in a ``TourBatch``.
 
     ``rngs`` must all use one BitGenerator class (``batch.fly_tours`` checks); validation of
     worlds and plans is ``tour.start_tours``' own (the lanes are packed by the same code).
@@ -496,85 +789,20 @@ def fly_lanes(
     if not (len(worlds) == len(plans) == len(rngs)) or not worlds:
         raise ValueError("need equally many (>= 1) worlds, plans and rngs")
     ln = _tour.tour_lanes(worlds, plans)
-    f = ln.field
-    n_lanes, n = f.req_bits.shape
     bit_generators = [r.bit_generator for r in rngs]
     next_double = bit_generators[0].ctypes.next_double
     states = np.array([bg.ctypes.state_address for bg in bit_generators], dtype=np.uint64)
-    out_length = np.zeros(n_lanes)
-    out_steps = np.zeros(n_lanes, dtype=np.intp)
-    out_remaining = np.zeros((n_lanes, n))
-    out_energy = np.zeros((n_lanes, n))
-    out_elig = np.zeros((n_lanes, n, 2))
-    out_flags = np.zeros((n_lanes, 3), dtype=np.bool_)
-    start = np.array([w.start_m for w in worlds], dtype=np.float64)
-    offsets, log = _fly_kernel(
+    flown: FlownLanes = _fly_kernel(
         next_double,
         states,
-        _CONSTS,
-        _c(start[:, 0]),
-        _c(start[:, 1]),
-        _c(ln.wp_x_m),
-        _c(ln.wp_y_m),
-        _c(ln.wp_node, np.intp),
-        _c(ln.n_legs, np.intp),
-        _c(ln.end_x_m),
-        _c(ln.end_y_m),
-        _c(ln.speed_mps),
-        _c(ln.omega_rps),
-        _c(ln.radius_m),
-        _c(ln.direction),
-        _c(ln.acceptance_m),
-        _c(ln.arrival_m),
-        _c(ln.altitude_m),
-        _c(ln.d_hardmax_m),
-        _c(f.node_x_m),
-        _c(f.node_y_m),
-        _c(f.node_z_m),
-        _c(f.dipole_x),
-        _c(f.dipole_y),
-        _c(f.dipole_z),
-        _c(f.req_bits),
-        _c(f.path_loss_exp),
-        _c(f.d0_m),
-        _c(f.p_max_w),
-        _c(f.noise_w),
-        _c(f.duty),
-        _c(f.bandwidth_hz),
-        _c(f.source_xyz_m),
-        _c(f.source_p_w),
-        _c(f.p_target_frac),
-        _c(f.rt_db),
-        _c(f.sigma_frac),
-        _c(f.phi_per_db),
-        _c(f.learning, np.bool_),
-        _c(f.d_max_m),
-        _c(f.truncated_score, np.bool_),
-        float(f.dt_s),
+        _tour_args(worlds, ln),
+        _field_args(ln.field),
+        MODEL_CONSTANTS,
+        SAMPLING_TABLES,
         int(cap),
         bool(record),
-        _ERFCX_COEF_T,
-        _ACKLAM,
-        out_length,
-        out_steps,
-        out_remaining,
-        out_energy,
-        out_elig,
-        out_flags,
     )
-    return {
-        "length_m": out_length,
-        "steps": out_steps,
-        "remaining_bits": out_remaining,
-        "req_bits": f.req_bits,
-        "energy_j": out_energy,
-        "eligibility": out_elig,
-        "failsafe": out_flags[:, 0].copy(),
-        "aborted": out_flags[:, 1].copy(),
-        "reached_end": out_flags[:, 2].copy(),
-        "dt_s": float(f.dt_s),
-        "log": (offsets, log) if record else None,
-    }
+    return flown
 
 
 def warm() -> None:

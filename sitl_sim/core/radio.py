@@ -11,6 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "DB_FLOOR_LINEAR",
     "dipole_factor",
     "link_gain",
     "path_gain",
@@ -22,7 +23,7 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
-_DB_FLOOR_LINEAR = 1e-30
+DB_FLOOR_LINEAR = 1e-30
 """Linear SNR floor before taking dB: an exact dipole null reads −300 dB, not −inf [-]."""
 
 
@@ -138,7 +139,7 @@ def probe_snr(
 
 def snr_db(snr: FloatArray) -> FloatArray:
     """10·log10(SNR), floored at −300 dB so a dipole null stays finite [dB]."""
-    return 10.0 * np.log10(np.maximum(snr, _DB_FLOOR_LINEAR))
+    return 10.0 * np.log10(np.maximum(snr, DB_FLOOR_LINEAR))
 
 
 def shannon_rate_bps(snr: FloatArray, *, bandwidth_hz: FloatArray | float = 1.0) -> FloatArray:
