@@ -9,7 +9,9 @@ One ArduPlane, fresh working directory (its eeprom.bin, logs/, terrain/) per tes
 at the field-scale mission's origin. The GCS talks to SERIAL0 (UDP), ``ferry-sitl field`` to
 SERIAL1 (TCP 5762 + 10·instance): the split layout of docs/OPERATIONS.md. Reference + 3 pgrl
 tours from the ground, with no manual step; then the learned .plan and .waypoints exports are
-uploaded to the same ArduPlane and read back equal. Every process is stopped by its PID.
+uploaded to the same ArduPlane and read back equal; then, the plane now airborne (circling home
+in RTL), a second run is SIGKILLed mid-tour and finished by ``--resume``. Every process is
+stopped by its PID.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from ferry_gcs.config import load_mission
 from ferry_gcs.daemon.store import REFERENCE, RunStore
 from ferry_gcs.mavlink.codec import mismatches
 from ferry_gcs.mavlink.link import MavLink
-from ferry_gcs.mavlink.messages import Heartbeat, MissionItemInt
+from ferry_gcs.mavlink.messages import MissionItemInt
 from ferry_gcs.mavlink.tlog import read_tlog
 from ferry_gcs.mavlink.vehicle import VehicleClient
 
@@ -142,6 +144,7 @@ def _field(port: int, plane: Plane, workdir: Path) -> subprocess.Popen[bytes]:
             sys.executable,
             "-m",
             "sitl_sim",
+            "-v",
             "field",
             str(WORLD),
             "--seed",
@@ -163,35 +166,62 @@ def _listening(port: int) -> bool:
         return s.connect_ex(("127.0.0.1", port)) == 0
 
 
+def _gcs_args(out: Path, plane: Plane, field_port: int, *extra: str) -> list[str]:
+    return [
+        sys.executable,
+        "-m",
+        "ferry_gcs.cli",
+        "run",
+        str(MISSION),
+        "--connect",
+        f"udpin:127.0.0.1:{plane.gcs_port}",
+        "--field-connect",
+        f"udpout:127.0.0.1:{field_port}",
+        "--algorithm",
+        "pgrl",
+        "--trials",
+        str(TRIALS),
+        "--out",
+        str(out),
+        "--seed",
+        "1",
+        "--tour-timeout-s",
+        "1200",
+        "--quiet",
+        *extra,
+    ]
+
+
 def _gcs(out: Path, plane: Plane, field_port: int, *extra: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "ferry_gcs.cli",
-            "run",
-            str(MISSION),
-            "--connect",
-            f"udpin:127.0.0.1:{plane.gcs_port}",
-            "--field-connect",
-            f"udpout:127.0.0.1:{field_port}",
-            "--algorithm",
-            "pgrl",
-            "--trials",
-            str(TRIALS),
-            "--out",
-            str(out),
-            "--seed",
-            "1",
-            "--tour-timeout-s",
-            "1200",
-            "--quiet",
-            *extra,
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        timeout=3600,
+        _gcs_args(out, plane, field_port, *extra), cwd=ROOT, capture_output=True, timeout=3600
     )
+
+
+def _kill_mid_tour(out: Path, plane: Plane, field_port: int) -> int:
+    """Start a run, SIGKILL it halfway through its second tour (timed by the first's wall time);
+    returns how many trials it had logged."""
+    proc = subprocess.Popen(
+        _gcs_args(out, plane, field_port),
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        trials = out / "trials.jsonl"
+        deadline_s = time.monotonic() + 1800.0
+        while time.monotonic() < deadline_s and proc.poll() is None:
+            if trials.exists() and trials.read_text().count("\n") >= 1:
+                break
+            time.sleep(0.5)
+        assert proc.poll() is None, "the run ended before its first trial was logged"
+        start_s, end_s = json.loads(trials.read_text().splitlines()[0])["wall_s"]
+        time.sleep(0.5 * (float(end_s) - float(start_s)))
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(30.0)
+        return trials.read_text().count("\n")
+    finally:
+        _stop(proc)
 
 
 def _named_values(tlog: Path, name: bytes) -> int:
@@ -269,7 +299,28 @@ def _wpl_items(path: Path) -> tuple[MissionItemInt, ...]:
     )
 
 
-def test_reference_and_three_tours_from_the_ground_then_exports_read_back(
+def _check_run(store: RunStore) -> None:
+    trials = store.trials()
+    assert len(trials) == TRIALS and all(t.attempts == 1 for t in trials)
+    ref = store.read_json(REFERENCE)
+    assert ref is not None
+    # Field scale: the Reference tour is ≈ 3.4 km on paper; a real ArduPlane flies more
+    # (its wider circle, the turns at a and c, its faster cruise): at least the straight legs.
+    assert 2 * 360.0 < ref["length_m"] < 3 * 3400.0
+    for t in trials:
+        rep = t.to_dict()["report"]
+        assert not rep["aborted"] and rep["length_m"] > 720.0
+
+
+def _sent_items(store: RunStore) -> list[MissionItemInt]:
+    return [
+        r.msg
+        for r in read_tlog(store.file("traffic.tlog"), types=(MissionItemInt,))
+        if r.sent and isinstance(r.msg, MissionItemInt)
+    ]
+
+
+def test_tours_from_the_ground_exports_read_back_then_airborne_killed_and_resumed(
     plane: Plane, tmp_path: Path
 ) -> None:
     field_port = _free_udp_port()
@@ -278,50 +329,63 @@ def test_reference_and_three_tours_from_the_ground_then_exports_read_back(
         run = _gcs(tmp_path / "run", plane, field_port)
         assert run.returncode == 0, run.stderr.decode()[-2000:]
         store = RunStore(tmp_path / "run")
-        trials = store.trials()
-        assert len(trials) == TRIALS and all(t.attempts == 1 for t in trials)
-        ref = store.read_json(REFERENCE)
-        assert ref is not None
-        # Field scale: the Reference tour is ≈ 3.4 km on paper; a real ArduPlane flies more
-        # (its wider circle, the turns at a and c): it must at least fly the straight legs.
-        assert 2 * 360.0 < ref["length_m"] < 3 * 3400.0
-        for t in trials:
-            rep = t.to_dict()["report"]
-            assert not rep["aborted"] and rep["length_m"] > 720.0
+        _check_run(store)
+        assert sum(it.command == 22 for it in _sent_items(store)) == 1  # took off once
         # The field's lock-step markers never left the bundled SITL pairing: none reached the
         # GCS's autopilot link through ArduPilot's forwarding of broadcasts.
         assert _named_values(store.file("traffic.tlog"), b"FIELD_STEP") == 0
-        # ... and it was the real firmware on the other end.
-        heartbeats = [
-            r
-            for r in read_tlog(store.file("traffic.tlog"), types=(Heartbeat,))
-            if not r.sent and r.msg.src_component == 1
-        ]
-        assert heartbeats and heartbeats[0].msg.autopilot == 3  # ArduPilot, not our SITL
+        # ... and it was the real firmware on the other end: ArduPilot's own telemetry
+        # (VIBRATION, a common message the bundled SITL never sends).
+        assert _received(store.file("traffic.tlog"), "VIBRATION") > 0
+        for fmt, reader in (("plan", _plan_items), ("wpl", _wpl_items)):
+            path = tmp_path / f"learned.{fmt}"
+            export = subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "ferry_gcs.cli",
+                    "export",
+                    str(tmp_path / "run"),
+                    "--format",
+                    fmt,
+                    "--out",
+                    str(path),
+                ],
+                cwd=ROOT,
+                capture_output=True,
+                timeout=120,
+            )
+            assert export.returncode == 0, export.stderr.decode()
+            items = reader(path)
+            with MavLink(f"udpin:127.0.0.1:{plane.gcs_port}") as link:
+                client = VehicleClient(link)
+                client.wait_vehicle(30.0)
+                held = client.upload_mission(items)  # verified by read-back (mismatches)
+                assert mismatches(items, held) == [] and len(held) == len(items)
+        # The same plane, now airborne (circling home in RTL): a new run starts from the air,
+        # is SIGKILLed mid-tour, and `--resume` finishes it.
+        out = tmp_path / "airborne"
+        logged = _kill_mid_tour(out, plane, field_port)
+        assert logged < TRIALS
+        resumed = _gcs(out, plane, field_port, "--resume")
+        assert resumed.returncode == 0, resumed.stderr.decode()[-2000:]
+        again = RunStore(out)
+        _check_run(again)
+        assert not any(it.command == 22 for it in _sent_items(again))  # no takeoff: airborne
     finally:
         _stop(field)
-    for fmt, reader in (("plan", _plan_items), ("wpl", _wpl_items)):
-        path = tmp_path / f"learned.{fmt}"
-        export = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "ferry_gcs.cli",
-                "export",
-                str(tmp_path / "run"),
-                "--format",
-                fmt,
-                "--out",
-                str(path),
-            ],
-            cwd=ROOT,
-            capture_output=True,
-            timeout=120,
-        )
-        assert export.returncode == 0, export.stderr.decode()
-        items = reader(path)
-        with MavLink(f"udpin:127.0.0.1:{plane.gcs_port}") as link:
-            client = VehicleClient(link)
-            client.wait_vehicle(30.0)
-            held = client.upload_mission(items)  # verified by read-back (mismatches)
-            assert mismatches(items, held) == [] and len(held) == len(items)
+
+
+def _received(tlog: Path, kind: str) -> int:
+    """How many ``kind`` messages the GCS received from the autopilot."""
+    from pymavlink import mavutil
+
+    import ferry_dialect
+
+    ferry_dialect.install()
+    log = mavutil.mavlink_connection(str(tlog), dialect=ferry_dialect.DIALECT)
+    n = 0
+    while (msg := log.recv_match(type=kind, blocking=False)) is not None:
+        n += msg.get_srcComponent() == 1
+    log.close()
+    return n
