@@ -507,7 +507,7 @@ class Autopilot:
                 "seq": max(self.current_seq - self._off, 0),
                 "total": total if total > 0 else 65535,
                 "mission_state": self.mission_state,
-                "mission_mode": 1 if self.mode == AUTO else 2,
+                "mission_mode": 1 if self.mode == AUTO else self.personality.idle_mission_mode,
             },
         )
 

@@ -303,7 +303,9 @@ class FieldCompanion:
             if (msg.target_system, msg.target_component) != US:  # type: ignore[attr-defined]
                 return Sends()
             if int(msg.command) == _SET_INTERVAL:  # type: ignore[attr-defined]
-                self._rates_acked += int(msg.result) == 0  # type: ignore[attr-defined]
+                result = int(msg.result)  # type: ignore[attr-defined]
+                log.info("SET_MESSAGE_INTERVAL answered %d (0 = accepted)", result)
+                self._rates_acked += result == 0
                 return Sends()
             return self.release.on_ack(msg)
         handler = _HANDLERS.get(kind)

@@ -9,7 +9,8 @@ at index 0): a personality only translates at the wire.
   MISSION_ITEM_INT with the non-INT frame numbers (3 for 6, 0 for 5); loiter radii are stored as
   whole metres and NAV_WAYPOINT radii as bytes; at the mission's end it switches to RTL;
   SET_MESSAGE_INTERVAL faster than 1.25 main-loop periods (25 ms at 50 Hz) is DENIED; a mission
-  uploaded after the last one was completed keeps MISSION_CURRENT.seq where it was.
+  uploaded after the last one was completed keeps MISSION_CURRENT.seq where it was; outside AUTO
+  MISSION_CURRENT.mission_mode is 0.
 - **PX4**: HEARTBEAT autopilot PX4 (12); custom_mode = ``main_mode << 16 | sub_mode << 24``
   (AUTO.MISSION, AUTO.LOITER, AUTO.RTL, MANUAL); DO_SET_MODE param2 = main mode, param3 = sub
   mode; the mission is stored from seq 0 with no home item, so every wire seq (uploads,
@@ -61,6 +62,9 @@ class Personality:
     """After the mission's last item the mode becomes RTL (ArduPlane)."""
     loop_rate_hz: float = 0.0
     """Main loop rate [Hz]: shorter message intervals than 1.25 periods are DENIED (0: none)."""
+    idle_mission_mode: int = 2
+    """MISSION_CURRENT.mission_mode outside AUTO: 2 "suspended" (spec), 0 for ArduPlane 4.6.2
+    (its mode does not require a mission: measured 0 in MANUAL, LOITER and RTL)."""
     keeps_current_index: bool = False
     """A mission uploaded after the last one was completed leaves MISSION_CURRENT.seq where it
     was (ArduPlane: item 1 of a finished takeoff mission stays current for the new tour)."""
@@ -101,6 +105,7 @@ ARDUPLANE = Personality(
     rtl_at_mission_end=True,
     loop_rate_hz=50.0,
     keeps_current_index=True,
+    idle_mission_mode=0,
 )
 PX4 = Personality(name="px4", mav_autopilot=12, home_item=False)
 PERSONALITIES = {p.name: p for p in (ARDUPLANE, PX4)}

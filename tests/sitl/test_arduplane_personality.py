@@ -188,3 +188,33 @@ def test_on_the_ground_only_a_takeoff_gets_it_flying_then_rtl_at_the_mission_end
     reached = [o.fields["seq"] for o in out if o.name == "mission_item_reached"]
     assert reached == [1] and ap.airborne and ap.relative_alt_m == 3.0
     assert ap.mode == RTL and out[-1].name == "heartbeat" and out[-1].fields["custom_mode"] == 11
+
+
+def _current(out: list) -> tuple[int, int, int, int]:
+    f = [o for o in out if o.name == "mission_current"][-1].fields
+    return f["seq"], f["total"], f["mission_state"], f["mission_mode"]
+
+
+def test_a_tour_uploaded_after_the_takeoff_keeps_item_1_current_as_arduplane() -> None:
+    # Measured on ArduPlane 4.6.2 (seq, total, mission_state, mission_mode): the takeoff
+    # mission done (RTL) -> tour uploaded (1, 3, 5, 0) -> DO_SET_MISSION_CURRENT 1 (1, 3, 2, 0)
+    # -> AUTO (1, 3, 3, 1): item 1 never stops being current, so a follower cannot wait for
+    # "seq becomes 1" to see the new mission (the field's start, tests/sitl/test_companion.py).
+    v = vehicle(Boot(on_ground=True), field_on=False)
+    upload(v, [item(0), item(1, CMD.NAV_TAKEOFF, x=0, y=0, z=3.0, param1=15.0)])
+    v.on_message(cmd(224, 1))
+    v.on_message(cmd(176, 1, 10))
+    v.on_message(cmd(400, 1))
+    out = v.step()
+    assert v.autopilot.mode == RTL and _current(out) == (1, 1, 5, 0)
+    out = v.on_message(m("MISSION_COUNT", count=4))
+    for it in tour_items():
+        out = v.on_message(it)
+    assert _current(out) == (1, 3, 5, 0)
+    v.on_message(cmd(176, 1, 12))  # LOITER: still complete (the 1 Hz stream shows it)
+    assert _current([v.autopilot.mission_current()]) == (1, 3, 5, 0)
+    assert _current(v.on_message(cmd(224, 1))) == (1, 3, 2, 0)
+    v.on_message(cmd(176, 1, 10))
+    assert _current([v.autopilot.mission_current()]) == (1, 3, 3, 1)
+    # PX4's face keeps the spec's "suspended" (2) outside its mission mode.
+    assert _current([vehicle(personality=PX4).autopilot.mission_current()])[3] == 2
