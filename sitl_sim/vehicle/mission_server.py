@@ -5,9 +5,11 @@ the legacy MISSION_REQUEST, answered with MISSION_ITEM_INT or MISSION_ITEM alike
 drives it and owns the timeouts: the pending request is re-sent every ``retry_s`` and the upload is
 abandoned (OPERATION_CANCELLED) after ``abandon_s`` without progress. Following the PX4 choices
 recommended in MAVLINK.md §1.4: an out-of-sequence or duplicate item is dropped and the expected
-one re-requested; a repeated COUNT from the uploader restarts; a second peer gets DENIED; a
-duplicate last item after the ACK is re-ACKed; the old mission is kept until a complete, accepted
-upload; a bad item ends the upload with its error code and the old mission stays.
+one re-requested; a repeated COUNT from the uploader restarts; a second peer gets DENIED (for
+uploads and downloads alike) while a download request from the uploader itself drops its
+half-open upload and is answered; a duplicate last item after the ACK is re-ACKed; the old
+mission is kept until a complete, accepted upload; a bad item ends the upload with its error
+code and the old mission stays.
 Download is answered statelessly. Item 0 is home (ArduPilot): whatever is uploaded there is
 replaced by the current home on read-back. With ``home_item=False`` (PX4) the wire mission has
 no home: wire seq k is stored at index k + 1 behind the home, and read back as seq k.
@@ -16,6 +18,7 @@ Fence and rally are not supported.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -31,6 +34,8 @@ from sitl_sim.vehicle.mission_items import (
 from sitl_sim.vehicle.outgoing import Outgoing, Source
 
 __all__ = ["MAX_ITEMS", "MissionServer"]
+
+log = logging.getLogger(__name__)
 
 MAX_ITEMS = 700
 """Storage limit (ArduPilot boards keep a few hundred items): more is NO_SPACE."""
@@ -191,7 +196,16 @@ class MissionServer:
 
     # ---------------------------------------------------------------- download, clear
     def _on_request_list(self, msg: object, src: Source) -> list[Outgoing]:
-        if self._upload is not None:
+        up = self._upload
+        if up is not None and up.peer == src:
+            # The uploader itself asks for the list: it has given up on its upload (a GCS runs
+            # one transfer at a time), e.g. a COUNT that garbage on the link let through or a
+            # GCS that restarted. Drop that half-open upload and answer at once, as ArduPlane
+            # answers the first download after a fuzz burst (ARDUPLANE.md), instead of DENYing
+            # it until ``abandon_s`` runs out.
+            log.info("download request from the uploader %s: its half-open upload dropped", src)
+            self._upload = None
+        elif up is not None:
             return [self._ack(src, Result.DENIED)]
         return [
             Outgoing(

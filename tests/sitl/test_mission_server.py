@@ -107,6 +107,25 @@ def test_second_uploader_is_denied_and_first_finishes() -> None:
     assert names(ms.on_message(item_msg(1), GCS)) == [("mission_ack", Result.ACCEPTED)]
 
 
+def test_download_request_from_the_uploader_drops_its_half_open_upload() -> None:
+    # A COUNT that garbage let through (or a GCS that restarted) leaves an upload half open;
+    # the same GCS asking for the list has given up on it: answered at once, not DENIED until
+    # the 5 s abandon. Another peer is still DENIED while an upload is open.
+    ms, clock = server()
+    upload(ms, 2)
+    ms.on_message(msg("MISSION_COUNT", count=3), GCS)
+    ms.on_message(item_msg(0), GCS)
+    assert names(ms.on_message(msg("MISSION_REQUEST_LIST"), OTHER)) == [
+        ("mission_ack", Result.DENIED)
+    ]
+    count = ms.on_message(msg("MISSION_REQUEST_LIST"), GCS)
+    assert [(o.name, o.fields["count"]) for o in count] == [("mission_count", 2)]
+    assert not ms.busy and ms.version == 1  # the stored mission is the old, complete one
+    clock.t_s += 10.0
+    assert ms.poll() == []  # nothing left to re-request or cancel
+    assert names(ms.on_message(msg("MISSION_REQUEST_LIST"), OTHER))[0][0] == "mission_count"
+
+
 def test_repeated_count_from_the_uploader_restarts() -> None:
     ms, _ = server()
     ms.on_message(msg("MISSION_COUNT", count=4), GCS)
