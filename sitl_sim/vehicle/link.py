@@ -34,6 +34,9 @@ DEFAULT_BAUD = 57600
 pymavlink's own default, 115200, is a USB/companion rate)."""
 _MAX_DRAIN = 500
 """Messages handled per call, so a flood cannot starve the flight loop."""
+_HEADER_LEN_V1 = ferry.HEADER_LEN_V1
+_UNPARSABLE = (OSError, ValueError, TypeError, IndexError, KeyError, mavutil.mavlink.MAVError)
+"""What pymavlink raises on malformed input (besides handing up BAD_DATA)."""
 
 
 class _LossyWriter:
@@ -100,6 +103,7 @@ class Link:
             raise SimInputError(f"connection {url!r}: cannot open it: {exc}") from None
         self._rng = rng
         self._loss = loss
+        self._datagrams = isinstance(self.conn, mavutil.mavudp)
         writer = _LossyWriter(self.conn, rng, loss)
         self._encoders = {
             c: ferry.MAVLink(writer, srcSystem=SYSTEM_ID, srcComponent=c) for c in components
@@ -121,28 +125,54 @@ class Link:
     def receive(self) -> list[object]:
         """Every complete, valid message waiting now (after simulated loss), oldest first."""
         got: list[object] = []
-        for _ in range(_MAX_DRAIN):
+        while len(got) < _MAX_DRAIN:
             try:
-                msg = self.conn.recv_msg()
-            except (
-                OSError,
-                ValueError,
-                TypeError,
-                IndexError,
-                KeyError,
-                mavutil.mavlink.MAVError,
-            ) as exc:
+                msgs = self._next_datagram() if self._datagrams else self._next_message()
+            except _UNPARSABLE as exc:
                 # A malformed frame must never stop the vehicle; pymavlink raises several kinds.
                 log.debug("dropped unparsable input: %s", exc)
                 continue
-            if msg is None:
+            if msgs is None:
                 break
-            if msg.get_type() == "BAD_DATA":
-                continue
-            if self._loss > 0.0 and self._rng.random() < self._loss:
-                continue
-            got.append(msg)
+            for msg in msgs:
+                if msg.get_type() == "BAD_DATA":
+                    continue
+                if self._loss > 0.0 and self._rng.random() < self._loss:
+                    continue
+                got.append(msg)
         return got
+
+    def _next_message(self) -> list[object] | None:
+        # A byte stream (TCP, serial): pymavlink's parser carries a frame across reads.
+        msg = self.conn.recv_msg()
+        return None if msg is None else [msg]
+
+    def _next_datagram(self) -> list[object] | None:
+        # UDP: a MAVLink frame never spans datagrams, so every datagram is parsed on its own.
+        # pymavlink's UDP reader parses one message per datagram read and keeps the rest, and
+        # an incomplete frame, for the next one: after garbage whose last bytes look like the
+        # start of a long frame, the next datagrams (a GCS's request) were swallowed as its
+        # payload, and a datagram holding several frames left a backlog behind in the parser.
+        conn = self.conn
+        data = conn.recv()
+        if not data:
+            return None
+        if conn.first_byte:
+            conn.auto_mavlink_version(data)
+        mav = conn.mav
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = _HEADER_LEN_V1 + 2
+        mav.have_prefix_error = False
+        try:
+            msgs = mav.parse_buffer(data) or []
+        finally:
+            mav.buf = bytearray()  # whatever is left of this datagram is not a frame
+            mav.buf_index = 0
+            mav.expected_length = _HEADER_LEN_V1 + 2
+        for msg in msgs:
+            conn.post_message(msg)
+        return msgs
 
     def wait(self, timeout_s: float) -> None:
         """Block until input may be waiting or ``timeout_s`` passed."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -94,13 +95,22 @@ def test_duplicate_and_out_of_order_items(sitl) -> None:
     assert [(g.x, g.y) for g in got[1:]] == [(i["x"], i["y"]) for i in sent[1:]]
 
 
-def test_fuzz_10000_frames_then_still_answers(sitl) -> None:
-    port, proc = sitl()
-    conn = gcs(port)
-    rng = np.random.default_rng(2024)
+def burst(conn: mavutil.mavfile, frames: Iterator[bytes]) -> None:
+    """Write every frame, pausing now and then so most are parsed, not dropped by a full
+    socket buffer."""
+    for i, frame in enumerate(frames):
+        conn.write(frame)
+        if i % 500 == 0:
+            time.sleep(0.01)
+
+
+def fuzz_frames(conn: mavutil.mavfile, n: int, rng: np.random.Generator) -> Iterator[bytes]:
+    """Random bytes (every third starting with the MAVLink 2 magic) and HEARTBEAT / MISSION_COUNT
+    frames with 1-3 bytes overwritten (a few by the same value: intact COUNTs that open an
+    upload of ours)."""
     good = conn.mav.heartbeat_encode(6, 8, 0, 0, 0).pack(conn.mav)
     cmd = conn.mav.mission_count_encode(1, 1, 3, 0).pack(conn.mav)
-    for i in range(10_000):
+    for i in range(n):
         if i % 2:
             frame = bytearray(good if i % 4 == 1 else cmd)
             for _ in range(int(rng.integers(1, 4))):
@@ -111,42 +121,89 @@ def test_fuzz_10000_frames_then_still_answers(sitl) -> None:
             )
             if i % 6 == 0:
                 frame[0] = 0xFD
-        conn.write(bytes(frame))
-        if i % 500 == 0:
-            time.sleep(0.01)  # keep under the socket buffer so frames are actually parsed
-    # Barrier: UDP from one socket is handled in order, so once the SITL answers a request sent
-    # after the last fuzzed frame it has worked through the whole backlog (on a loaded machine
-    # that takes seconds, and a stale frame landing mid-upload would restart that upload).
+        yield bytes(frame)
+
+
+def after_burst(conn: mavutil.mavfile, *, timeout_s: float) -> tuple[object, int, float]:
+    """From the end of a burst: wait until the SITL has worked through it, then download.
+
+    Barrier: UDP from one socket is handled in order, so once the SITL answers a rally-list
+    request (no mission transfer touches it) sent after the last burst frame it has parsed the
+    whole burst. Then a truncated frame and ONE MISSION_REQUEST_LIST, and the whole download.
+    Returns the first
+    mission-protocol answer addressed to us (MISSION_COUNT or MISSION_ACK), how many
+    MISSION_REQUESTs for a fuzz-opened upload of ours arrived meanwhile, and the wall time.
+    """
+    t0 = time.monotonic()
+    deadline = t0 + timeout_s
+    stale_requests = 0
+
+    def answer(mission_type: int) -> object | None:
+        # The next MISSION_COUNT / MISSION_ACK of this mission type addressed to us (0.5 s).
+        nonlocal stale_requests
+        until = min(deadline, time.monotonic() + 0.5)
+        while time.monotonic() < until:
+            msg = conn.recv_match(
+                type=["MISSION_COUNT", "MISSION_ACK", "MISSION_REQUEST"],
+                blocking=True,
+                timeout=until - time.monotonic(),
+            )
+            if msg is None or msg.target_system != 255:
+                continue
+            if msg.get_type() == "MISSION_REQUEST":
+                stale_requests += 1
+            elif msg.mission_type == mission_type:
+                return msg
+        return None
+
     barrier = None
-    deadline = time.monotonic() + 30.0
     while barrier is None and time.monotonic() < deadline:
-        conn.mav.mission_request_list_send(1, 1, 2)  # rally list: answered with a COUNT
-        barrier = conn.recv_match(
-            type="MISSION_COUNT",
-            blocking=True,
-            timeout=1.0,
-            condition="MISSION_COUNT.mission_type==2",
-        )
-    assert barrier is not None, "the SITL did not come back from the fuzz backlog"
-    deadline = time.monotonic() + 0.5
-    while time.monotonic() < deadline:  # drain whatever the mutated frames provoked
-        conn.recv_match(blocking=True, timeout=0.1)
+        conn.mav.mission_request_list_send(1, 1, 2)
+        barrier = answer(2)
+    assert barrier is not None, "the SITL did not come back from the burst"
+    # Then the start of a frame claiming a 255-byte payload, cut short by its datagram: a
+    # parser that carries it into the next datagram swallows the request below.
+    conn.write(b"\xfd\xff\x00\x00\x07")
+    conn.mav.mission_request_list_send(1, 1, 0)  # once: it must be answered
+    first = None
+    while first is None and time.monotonic() < deadline:
+        first = answer(0)
+    assert first is not None, "no answer to the mission list request"
+    download(conn, timeout_s=deadline - time.monotonic())
+    return first, stale_requests, time.monotonic() - t0
+
+
+def test_fuzz_burst_then_the_next_download_is_answered_at_once(sitl) -> None:
+    # ArduPlane answers the first mission download after ~190 k random and mutated frames
+    # (ARDUPLANE.md). Ours used to DENY it for the 5 s abandon timeout: an intact COUNT of ours
+    # inside the burst had opened an upload that nobody finished.
+    port, proc = sitl()
+    conn = gcs(port)
+    assert upload(conn, items(3)) == 0
+    # The yardstick, on this machine now: the same barrier + download after a burst of as many
+    # harmless frames (HEARTBEATs), and plain downloads; the slowest of them.
+    n = 20_000
+    heartbeat = conn.mav.heartbeat_encode(6, 8, 0, 0, 0).pack(conn.mav)
+    burst(conn, (heartbeat for _ in range(n)))
+    first, stale_requests, benign_s = after_burst(conn, timeout_s=60.0)
+    assert first.get_type() == "MISSION_COUNT" and stale_requests == 0
+    plain_s = []
+    for _ in range(4):
+        t0 = time.monotonic()
+        download(conn)
+        plain_s.append(time.monotonic() - t0)
+    bound_s = 10.0 * max(benign_s, *plain_s)
+    burst(conn, fuzz_frames(conn, n, np.random.default_rng(2024)))
+    first, stale_requests, fuzz_s = after_burst(conn, timeout_s=max(60.0, 2 * bound_s))
     assert proc.poll() is None
-    assert conn.recv_match(type="HEARTBEAT", blocking=True, timeout=3) is not None
-    # A mutated COUNT may have opened an upload from us (a fresh COUNT restarts it) or, with a
-    # mutated source id, from a forged peer: then we are DENIED until the vehicle abandons that
-    # transfer (abandon_s = 5 s of silence), after which our upload must go through.
-    # On a loaded machine the SITL may still be working through the fuzz backlog, which can open
-    # such a forged transfer again: a bounded number of waits.
-    result = upload(conn, items(2))
-    for _ in range(3):
-        # DENIED: a forged peer holds a transfer; CANCELLED: a fuzz-opened transfer of ours was
-        # just abandoned as our COUNT went out. Either way the next upload must go through.
-        if result not in (14, 15):
-            break
-        time.sleep(5.5)
-        result = upload(conn, items(2))
-    assert result == 0
+    # The burst did open an upload of ours (the vehicle asked us for its items), and yet the
+    # first list request is answered with the count, not DENIED.
+    assert stale_requests > 0
+    assert first.get_type() == "MISSION_COUNT" and first.count == 3, first.to_dict()
+    assert fuzz_s <= bound_s, f"{fuzz_s:.3f} s after the fuzz vs {bound_s:.3f} s allowed"
+    # Nothing half open is left behind: HEARTBEAT, a new upload at the first try, its download.
+    assert conn.recv_match(type="HEARTBEAT", blocking=True, timeout=max(3.0, bound_s)) is not None
+    assert upload(conn, items(2)) == 0
     assert len(download(conn)) == 2
 
 
