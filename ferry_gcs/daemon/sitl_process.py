@@ -1,8 +1,13 @@
 """The bundled simulator: ``ferry-sitl serve`` as a child process, always stopped by its PID.
 
 The GCS never imports ``sitl_sim``; it starts ``python -m sitl_sim serve WORLD --link
-udpout:127.0.0.1:PORT --speedup max --seed S`` and talks MAVLink to it. The SITL prints one line
-to stderr once it is listening; we wait (bounded) for that line. ``stop()`` sends SIGTERM, waits,
+udpout:127.0.0.1:PORT --speedup max --seed S`` and talks MAVLink to it. Readiness is a
+handshake, not a guess at how long a start takes: the SITL prints one line to stderr once its
+link is open, and the session then waits for its autopilot's HEARTBEAT on the GCS's link. The
+wait for the line is bounded generously (``READY_TIMEOUT_S``; a loaded machine can take tens of
+seconds to import numpy and pymavlink) and ends at once, with the child's own words, when the
+child exits; a child that is alive but has used no CPU for ``STALL_S`` is reported as stuck.
+``stop()`` sends SIGTERM, waits,
 then SIGKILLs, to that one PID only; it runs at exit, on Ctrl-C and on errors alike because
 ``BundledSitl`` is a context manager and ``stop`` is idempotent.
 """
@@ -28,8 +33,13 @@ __all__ = ["BundledSitl", "free_udp_port"]
 
 log = logging.getLogger(__name__)
 
-READY_TIMEOUT_S = 20.0
+READY_TIMEOUT_S = 180.0
+"""At most this long [s] for the SITL's readiness line (a start takes ~1 s on an idle machine)."""
+STALL_S = 30.0
+"""A child that has not written its readiness line and used no CPU for this long [s] is stuck."""
 STOP_TIMEOUT_S = 3.0
+READY_MARK = ": listening on "
+"""What ``ferry-sitl serve``'s readiness line holds."""
 
 
 def _die_with_parent() -> None:
@@ -40,6 +50,28 @@ def _die_with_parent() -> None:
 
     pr_set_pdeathsig = 1
     ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
+def _cpu_seconds(pid: int) -> float | None:
+    """CPU time [s] the process has used (Linux /proc), or None where that cannot be read."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    # utime and stime are fields 14 and 15 of stat(5); [0] here is field 3 (the state).
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _ready_line(buf: bytes) -> str | None:
+    """The SITL's readiness line (``ferry-sitl serve: listening on URL``) among complete lines.
+
+    Anything else it writes first (a warning, or the one-line error before it exits 2) is not.
+    """
+    for raw in buf.split(b"\n")[:-1]:
+        line = raw.decode(errors="replace").strip()
+        if READY_MARK in line:
+            return line
+    return None
 
 
 def free_udp_port() -> int:
@@ -81,6 +113,8 @@ class BundledSitl:
         self.extra_args = tuple(extra_args)
         self.log_path = log_path
         self.proc: subprocess.Popen[bytes] | None = None
+        self.ready_line = ""
+        """The child's readiness line, once ``start`` has seen it."""
 
     @property
     def argv(self) -> list[str]:
@@ -120,6 +154,7 @@ class BundledSitl:
         except BaseException:
             self.stop()
             raise
+        self.ready_line = line
         log.info("bundled SITL ready (pid %d): %s", self.proc.pid, line)
         self._drain_stderr()
 
@@ -127,24 +162,41 @@ class BundledSitl:
         assert self.proc is not None and self.proc.stderr is not None
         sel = selectors.DefaultSelector()
         sel.register(self.proc.stderr, selectors.EVENT_READ)
-        deadline = time.monotonic() + timeout_s
+        start_s = time.monotonic()
+        cpu_s, progress_s = _cpu_seconds(self.proc.pid), start_s
         buf = b""
         try:
-            while b"\n" not in buf:
-                left_s = deadline - time.monotonic()
-                if left_s <= 0:
-                    raise LinkError(f"bundled SITL not ready within {timeout_s:.0f} s")
-                if not sel.select(timeout=min(left_s, 0.5)):
+            while _ready_line(buf) is None:
+                now_s = time.monotonic()
+                cpu_now_s = _cpu_seconds(self.proc.pid)
+                if cpu_now_s is None or cpu_now_s != cpu_s:  # None: no /proc, no stall test
+                    cpu_s, progress_s = cpu_now_s, now_s
+                if now_s - start_s >= timeout_s or now_s - progress_s >= STALL_S:
+                    raise LinkError(self._not_ready(now_s - start_s, now_s - progress_s, buf))
+                if not sel.select(timeout=0.5):
                     continue
                 chunk = os.read(self.proc.stderr.fileno(), 4096)
                 if not chunk:
                     rc = self.proc.wait(timeout=STOP_TIMEOUT_S)
-                    said = buf.decode(errors="replace").strip()
-                    raise LinkError(f"bundled SITL exited with {rc}: {said}")
+                    said = buf.decode(errors="replace").strip() or "nothing"
+                    raise LinkError(f"bundled SITL exited with {rc} before it was ready: {said}")
                 buf += chunk
         finally:
             sel.close()
-        return buf.split(b"\n", 1)[0].decode(errors="replace").strip()
+        return _ready_line(buf) or ""
+
+    def _not_ready(self, waited_s: float, idle_s: float, said: bytes) -> str:
+        load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+        why = (
+            f"stuck: no CPU used for {idle_s:.0f} s"
+            if idle_s >= STALL_S
+            else f"not ready within {waited_s:.0f} s"
+        )
+        text = said.decode(errors="replace").strip()
+        return (
+            f"bundled SITL (pid {self.pid}) {why}: no readiness line on its stderr "
+            f"(load average {load}); it said: {text or 'nothing'}"
+        )
 
     def _drain_stderr(self) -> None:
         # A full stderr pipe would block the child, so a small thread copies the rest of its

@@ -40,8 +40,12 @@ def world_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return world
 
 
-def start_sitl(args: list[str], *, ready_s: float = 30.0) -> subprocess.Popen[str]:
-    """Start ``python -m sitl_sim ARGS`` and wait for its one readiness line on stderr."""
+def start_sitl(args: list[str], *, ready_s: float = 180.0) -> subprocess.Popen[str]:
+    """Start ``python -m sitl_sim ARGS`` and wait for its readiness line on stderr.
+
+    The bound is generous (a loaded machine takes tens of seconds to import numpy and
+    pymavlink); a child that exits first fails at once with what it said.
+    """
     proc = subprocess.Popen(
         [sys.executable, "-m", "sitl_sim", *args],
         cwd=ROOT,
@@ -51,13 +55,20 @@ def start_sitl(args: list[str], *, ready_s: float = 30.0) -> subprocess.Popen[st
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
     assert proc.stderr is not None
-    ready, _, _ = select.select([proc.stderr], [], [], ready_s)
-    line = proc.stderr.readline() if ready else ""
-    if "listening" not in line:
-        proc.kill()
-        proc.wait(5)
-        raise AssertionError(f"sitl not ready: {line!r}")
-    return proc
+    deadline = time.monotonic() + ready_s
+    said: list[str] = []
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([proc.stderr], [], [], deadline - time.monotonic())
+        line = proc.stderr.readline() if ready else ""
+        if ": listening on " in line:
+            return proc
+        if ready and not line:  # EOF: the child exited
+            break
+        said.append(line)
+    proc.kill()
+    proc.wait(5)
+    rc = proc.returncode
+    raise AssertionError(f"sitl not ready within {ready_s:.0f} s (exit {rc}): {said!r}")
 
 
 def stop(proc: subprocess.Popen[str]) -> int:
