@@ -2,7 +2,8 @@
 
 Each subcommand lives in its own module under ``ferry_gcs.commands`` exposing ``HELP``,
 ``add_arguments(parser)`` and ``main(args) -> int``. Exit codes: 0 success, 1 a run failed,
-2 bad usage or bad input (always one clear line, never a traceback).
+2 bad usage or bad input (always one clear line, never a traceback), 141 (quietly) when the
+reader of stdout went away (``| head``), 130 on Ctrl-C.
 
 The global options (``-v``, ``--log-file``) are accepted before or after the subcommand. Every
 long option of a subcommand can also come from the environment, for service managers
@@ -176,7 +177,23 @@ def _fail(text: str, file_handler: logging.Handler | None) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``ferry-gcs``; return the exit code."""
+    """Run ``ferry-gcs``; return the exit code (141 when stdout's reader went away)."""
+    try:
+        code = _main(argv)
+        sys.stdout.flush()  # inside the try: a reader gone away fails here, not at exit
+    except BrokenPipeError:
+        return _quiet_broken_pipe()
+    return code
+
+
+def _quiet_broken_pipe() -> int:
+    # ``ferry-gcs log RUN | head``: stop quietly as a Unix tool does on SIGPIPE (exit 128 + 13).
+    # stdout goes to /dev/null so the interpreter's own flush at exit cannot fail again.
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 128 + 13
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args._env_problems:

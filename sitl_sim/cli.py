@@ -1,7 +1,8 @@
 """``ferry-sitl``: the simulator's argparse entry point (serve, field, generate).
 
 Each subcommand lives in ``sitl_sim.commands.<name>`` exposing ``HELP``, ``add_arguments(parser)``
-and ``main(args) -> int``. Exit codes: 0 success, 1 failure, 2 bad usage or bad input.
+and ``main(args) -> int``. Exit codes: 0 success, 1 failure, 2 bad usage or bad input, 141
+(quietly) when the reader of stdout went away (``| head``), 130 on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 from collections.abc import Sequence
 
@@ -56,7 +58,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``ferry-sitl``; return the exit code."""
+    """Run ``ferry-sitl``; return the exit code (141 when stdout's reader went away)."""
+    try:
+        code = _main(argv)
+        sys.stdout.flush()  # inside the try: a reader gone away fails here, not at exit
+    except BrokenPipeError:
+        # ``ferry-sitl generate ... | head``: stop quietly as a Unix tool does on SIGPIPE
+        # (exit 128 + 13); stdout goes to /dev/null so the final flush cannot fail again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + 13
+    return code
+
+
+def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     level = logging.WARNING - 10 * min(args.verbose, 2)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")

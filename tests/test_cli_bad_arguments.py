@@ -8,7 +8,10 @@ use a copy of the shipped single-node mission moved 150 km north.
 
 from __future__ import annotations
 
+import os
 import re
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -240,3 +243,38 @@ def test_a_mission_far_from_the_vehicles_home_stops_at_session_start(
     ), line
     assert "Traceback" not in err
     assert not (tmp_path / "run" / "trials.jsonl").exists()
+
+
+def _with_reader_gone(argv: list[str], tmp_path: Path) -> subprocess.CompletedProcess[str]:
+    # stdout is a pipe whose reader has already gone (``| head`` after its first line): every
+    # write fails with EPIPE, deterministically.
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        return subprocess.run(
+            [sys.executable, "-m", *argv],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=tmp_path,
+            timeout=600,
+        )
+    finally:
+        os.close(write_end)
+
+
+@pytest.mark.parametrize(
+    ("argv", "code"),
+    [
+        (["sitl_sim", "generate", "--preset", "five-node", "--seed", "1", "--out", "g"], 141),
+        (["ferry_gcs.cli", "validate", str(MISSION), str(WORLD)], 141),
+        # argparse itself ignores a failed write of the help text: exit 0, as quietly.
+        (["sitl_sim", "--help"], 0),
+        (["ferry_gcs.cli", "run", "--help"], 0),
+    ],
+)
+def test_a_reader_that_goes_away_ends_the_cli_quietly(
+    argv: list[str], code: int, tmp_path: Path
+) -> None:
+    done = _with_reader_gone(argv, tmp_path)
+    assert (done.returncode, done.stderr) == (code, "")  # 141 = 128 + SIGPIPE, as a Unix tool
