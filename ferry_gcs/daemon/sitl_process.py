@@ -38,7 +38,7 @@ READY_TIMEOUT_S = 180.0
 STALL_S = 30.0
 """A child that has not written its readiness line and used no CPU for this long [s] is stuck."""
 STOP_TIMEOUT_S = 3.0
-READY_MARK = ": listening on "
+READY_MARK = "listening on "
 """What ``ferry-sitl serve``'s readiness line holds."""
 
 

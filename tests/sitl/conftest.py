@@ -60,7 +60,7 @@ def start_sitl(args: list[str], *, ready_s: float = 180.0) -> subprocess.Popen[s
     while time.monotonic() < deadline:
         ready, _, _ = select.select([proc.stderr], [], [], deadline - time.monotonic())
         line = proc.stderr.readline() if ready else ""
-        if ": listening on " in line:
+        if "listening on " in line:
             return proc
         if ready and not line:  # EOF: the child exited
             break
