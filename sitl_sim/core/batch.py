@@ -188,14 +188,13 @@ def _take(obj: object, rows: IntArray, n_lanes: int) -> object:
             v = v[rows]
         elif hasattr(v, "__dataclass_fields__"):
             v = _take(v, rows, n_lanes)
-        elif isinstance(v, tuple) and len(v) == n_lanes and name == "rngs":
-            v = tuple(v[i] for i in rows)
         values[name] = v
     return type(obj)(**values)
 
 
 def compact(state: TourState, rows: IntArray) -> TourState:
-    """Keep only ``rows`` of a state (all per-lane arrays, constants and rngs alike)."""
+    """Keep only ``rows`` of a state (all per-lane arrays, constants alike); the caller keeps the
+    same rows of its generators."""
     n_lanes = len(state.lane_index)
     out = _take(state, rows, n_lanes)
     assert isinstance(out, TourState) and isinstance(out.field, FieldState)
@@ -336,6 +335,7 @@ def _fly_numpy(
     cap: int,
 ) -> TourBatch:
     state = _tour.start_tours(worlds, plans, rngs)
+    lane_rngs = tuple(rngs)
     n_lanes, n_nodes = state.field.remaining_bits.shape
     results = _Results(n_lanes, n_nodes)
     recorder = _Recorder() if record else None
@@ -346,9 +346,11 @@ def _fly_numpy(
             break
         if k % _COMPACT_EVERY == 0 and n_live <= len(live) // 2:
             results.store(state, np.flatnonzero(state.done))
-            state = compact(state, np.flatnonzero(live))
+            rows = np.flatnonzero(live)
+            state = compact(state, rows)
+            lane_rngs = tuple(lane_rngs[r] for r in rows)
             live = ~state.done
-        state = _tour.step_tours(state)
+        state = _tour.step_tours(state, rngs=lane_rngs)
         if recorder is not None:
             recorder.add(state, live)
     results.store(state, np.arange(len(state.done)))

@@ -22,9 +22,11 @@ Per step, in order:
 4. Rate β·log2(1 + u·SNR_probe) for Δt; on the completing step only the fraction of Δt needed is
    charged. Energy += u·P_max·(charged time).
 
-Randomness: each lane consumes exactly one uniform per step, served or not, from blocks of
-``UNIFORM_BLOCK`` drawn with ``rngs[i].random(UNIFORM_BLOCK)``, so a lane's draws never depend
-on the other lanes of the batch.
+Randomness: the generators are arguments, one per lane, never part of the state:
+:func:`start_field` and every :func:`step_field` take the same ``rngs``. Each lane consumes exactly
+one uniform per step, served or not, from blocks of ``UNIFORM_BLOCK`` drawn with
+``rngs[i].random(UNIFORM_BLOCK)``, so a lane's draws never depend on the other lanes of the
+batch.
 """
 
 from __future__ import annotations
@@ -123,7 +125,6 @@ class FieldState:
     failsafe: BoolArray
     uniforms: FloatArray
     """(L, UNIFORM_BLOCK) current block; column ``k % UNIFORM_BLOCK`` is step k's draw."""
-    rngs: tuple[np.random.Generator, ...]
     k: int
     """Steps taken so far (shared by all lanes)."""
     served_node: IntArray
@@ -234,11 +235,16 @@ def _draw_block(rngs: Sequence[np.random.Generator]) -> FloatArray:
     return np.stack([r.random(UNIFORM_BLOCK) for r in rngs])
 
 
-def start_field(lanes: FieldLanes, rngs: Sequence[np.random.Generator]) -> FieldState:
-    """Field state before the first step: all data outstanding, the first uniform block drawn."""
+def _check_rngs(rngs: Sequence[np.random.Generator], n_lanes: int) -> None:
+    if len(rngs) != n_lanes:
+        raise ValueError(f"need one rng per lane: {len(rngs)} rngs for {n_lanes} lanes")
+
+
+def start_field(lanes: FieldLanes, *, rngs: Sequence[np.random.Generator]) -> FieldState:
+    """Field state before the first step: all data outstanding, the first uniform block drawn
+    from ``rngs`` (one per lane; pass the same ones to every :func:`step_field`)."""
     shape = lanes.req_bits.shape
-    if len(rngs) != shape[0]:
-        raise ValueError(f"need one rng per lane: {len(rngs)} rngs for {shape[0]} lanes")
+    _check_rngs(rngs, shape[0])
     return FieldState(
         lanes=lanes,
         remaining_bits=lanes.req_bits.copy(),
@@ -247,7 +253,6 @@ def start_field(lanes: FieldLanes, rngs: Sequence[np.random.Generator]) -> Field
         elig_rt=np.zeros(shape),
         failsafe=np.zeros(shape[0], dtype=bool),
         uniforms=_draw_block(rngs),
-        rngs=tuple(rngs),
         k=0,
         served_node=np.full(shape[0], -1, dtype=np.intp),
         power_w=np.zeros(shape[0]),
@@ -352,6 +357,7 @@ def step_field(
     state: FieldState,
     pose: Pose,
     *,
+    rngs: Sequence[np.random.Generator],
     assigned_node: IntArray,
     on_circle: BoolArray,
     flown_m: FloatArray,
@@ -365,6 +371,9 @@ def step_field(
         From :func:`start_field` or the previous call.
     pose : Pose
         Aircraft pose during this step, arrays of shape (L,).
+    rngs : sequence of Generator, length L
+        The lanes' generators, the same as given to :func:`start_field` (a new uniform block is
+        drawn from them every ``UNIFORM_BLOCK`` steps).
     assigned_node : ndarray of int, shape (L,)
         Node assigned to the current loiter (index into the world's nodes); −1 on the leg to c.
     on_circle : ndarray of bool, shape (L,)
@@ -380,8 +389,9 @@ def step_field(
         The new state; ``served_node``, ``power_w`` and ``probe_snr`` describe this step.
     """
     lanes = state.lanes
+    _check_rngs(rngs, len(state.failsafe))
     col = state.k % UNIFORM_BLOCK
-    uniforms = state.uniforms if col or state.k == 0 else _draw_block(state.rngs)
+    uniforms = state.uniforms if col or state.k == 0 else _draw_block(rngs)
     has_data = state.remaining_bits > 0.0
     snr = _probe(lanes, pose, has_data)
     idx, served = _select(lanes, snr, has_data, assigned_node, on_circle, active)
@@ -408,7 +418,6 @@ def step_field(
         elig_rt=ex.elig_rt,
         failsafe=failsafe,
         uniforms=uniforms,
-        rngs=state.rngs,
         k=state.k + 1,
         served_node=served_node,
         power_w=ex.power_w,

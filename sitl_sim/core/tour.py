@@ -25,6 +25,10 @@ What step 5 was given is kept as ``field_assigned_node`` / ``field_on_circle`` (
 already have moved ``leg`` on). An external-autopilot SITL reproduces the field exactly by calling
 ``field.step_field`` once per Δt with its own pose, the current loiter's node and its own
 on-circle latch (``guidance.on_circle``); each call consumes one uniform of the lane's rng.
+
+The generators are arguments, not state: ``start_tours`` draws the first uniform block from
+``rngs`` and every ``step_tours`` takes the same ``rngs`` (``fly_tours`` compacts them with the
+state).
 """
 
 from __future__ import annotations
@@ -235,6 +239,7 @@ def start_tours(
     ----------
     worlds, plans, rngs : sequences of equal length L
         One world, plan and generator per lane; all worlds have the same node count and Δt.
+        Pass the same ``rngs`` to every :func:`step_tours`.
 
     Returns
     -------
@@ -252,7 +257,7 @@ def start_tours(
     false = np.zeros(n_lanes, dtype=bool)
     return TourState(
         lanes=lanes,
-        field=field.start_field(lanes.field, rngs),
+        field=field.start_field(lanes.field, rngs=rngs),
         lane_index=np.arange(n_lanes, dtype=np.intp),
         x_m=start[:, 0],
         y_m=start[:, 1],
@@ -331,8 +336,10 @@ def _fly(
     return x, y, np.where(live, h, state.heading_rad), turn, speed
 
 
-def step_tours(state: TourState) -> TourState:
+def step_tours(state: TourState, *, rngs: Sequence[np.random.Generator]) -> TourState:
     """Advance every live lane by one Δt, in the order of the module docstring.
+
+    ``rngs`` are the lanes' generators, row for row (those given to :func:`start_tours`).
 
     When no lane is done (always, for the SITL's single lane) the ``live`` masks are skipped:
     they would select every element, so the result is the same to the bit, with fewer numpy calls.
@@ -367,7 +374,13 @@ def step_tours(state: TourState) -> TourState:
     pose = field.Pose(x_m=x, y_m=y, z_m=ln.altitude_m, heading_rad=h, roll_rad=roll)
     field_on_circle = on_circle & looping
     fs = field.step_field(
-        state.field, pose, assigned_node=node, on_circle=field_on_circle, flown_m=flown, active=live
+        state.field,
+        pose,
+        rngs=rngs,
+        assigned_node=node,
+        on_circle=field_on_circle,
+        flown_m=flown,
+        active=live,
     )
     field_node = node
     release = field_on_circle & (field.pick(fs.remaining_bits, np.maximum(node, 0)) <= 0.0)

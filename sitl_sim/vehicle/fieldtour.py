@@ -129,7 +129,8 @@ class FieldTour:
         lanes = field.field_lanes(
             [world], [plan], learning=[plan.mode == ServiceMode.LEARNING], d_max_m=[plan.d_max_m]
         )
-        self.state = field.start_field(lanes, [rng])
+        self._rngs = (rng,)
+        self.state = field.start_field(lanes, rngs=self._rngs)
         self.tour_id = tour_id
         self.steps = 0
         self.flown_m = 0.0
@@ -224,6 +225,7 @@ class FieldTour:
         self.state = field.step_field(
             self.state,
             lane_pose,
+            rngs=self._rngs,
             assigned_node=np.array([node], dtype=np.intp),
             on_circle=np.array([on]),
             flown_m=np.array([self.flown_m]),

@@ -85,9 +85,8 @@ class CoreTour:
         radio: FerryRadio,
         last_seq: int,
     ) -> None:
-        self._state: TourState = start_tours(
-            [world], [plan], [np.random.default_rng([seed, tour_id])]
-        )
+        self._rngs = (np.random.default_rng([seed, tour_id]),)
+        self._state: TourState = start_tours([world], [plan], self._rngs)
         self._radio = radio
         self._tour_id = tour_id
         self._d_max_m = plan.d_max_m
@@ -114,7 +113,7 @@ class CoreTour:
     def step(self) -> tuple[list[int], bool]:
         """One Δt of ``step_tours``; loiters released this step and the end are reported."""
         before = int(self._state.leg[0])
-        self._state = step_tours(self._state)
+        self._state = step_tours(self._state, rngs=self._rngs)
         self.pose = self._pose()
         after = int(self._state.leg[0])
         reached = list(range(2 + before, 2 + after))

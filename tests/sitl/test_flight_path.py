@@ -34,7 +34,8 @@ def test_no_field_loiters_fly_the_core_path() -> None:
     radio = Vehicle(world, ORIGIN, seed=0, clock=Clock()).radio
     set_serve(radio, order)
     w, plan = tour_inputs(world, ORIGIN, v.autopilot.mission.items, radio)
-    state = start_tours([w], [plan], [np.random.default_rng([0, 0])])
+    rngs = [np.random.default_rng([0, 0])]
+    state = start_tours([w], [plan], rngs)
     command(v, 176, 1, 10)
     command(v, 400, 1)
     ap = v.autopilot
@@ -42,7 +43,7 @@ def test_no_field_loiters_fly_the_core_path() -> None:
     worst_m, steps = 0.0, 0
     while not bool(state.done[0]):
         leg = int(state.leg[0])
-        state = step_tours(state)
+        state = step_tours(state, rngs=rngs)
         v.step()
         steps += 1
         worst_m = max(

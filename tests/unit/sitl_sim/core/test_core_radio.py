@@ -121,7 +121,8 @@ def test_field_step_charges_only_the_completing_fraction() -> None:
     pol = _Policy(1)
     pol.p_target_frac = np.array([0.5])
     lanes = field_lanes([_world([node])], [pol], learning=[True], d_max_m=[np.inf])
-    state = start_field(lanes, [np.random.default_rng(0)])
+    rngs = [np.random.default_rng(0)]
+    state = start_field(lanes, rngs=rngs)
     pose = Pose(
         x_m=np.array([4.0]),
         y_m=np.zeros(1),
@@ -131,7 +132,7 @@ def test_field_step_charges_only_the_completing_fraction() -> None:
     )
     kw = dict(assigned_node=np.array([0]), on_circle=np.array([False]), flown_m=np.zeros(1))
     for _ in range(3):
-        state = step_field(state, pose, **kw)
+        state = step_field(state, pose, rngs=rngs, **kw)
     bits = 0.25 * math.log2(1.0 + 0.5 * S_W / 2.0)
     assert bits == pytest.approx(0.128834, abs=1e-6)
     assert state.energy_j[0, 0] == pytest.approx(75.0 * 0.25 * (1.0 + (0.2 - bits) / bits))

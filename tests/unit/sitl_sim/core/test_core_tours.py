@@ -103,12 +103,14 @@ def test_step_api_and_external_field_reproduce_fly_tours(monkeypatch: pytest.Mon
     worlds, plans = _problems("five-learning", 2, 4)
     batch = fly_tours(worlds, plans, [np.random.default_rng(i) for i in range(2)], jit=False)
     for i in range(2):
-        state = start_tours([worlds[i]], [plans[i]], [np.random.default_rng(i)])
+        tour_rngs = [np.random.default_rng(i)]
+        state = start_tours([worlds[i]], [plans[i]], tour_rngs)
         # The SITL's external-autopilot mode: its own field fed with the pose, assigned node
-        # and on-circle flag from the (here simulated) autopilot.
-        fs = start_field(state.lanes.field, [np.random.default_rng(i)])
+        # and on-circle flag from the (here simulated) autopilot, drawing from its own generator.
+        field_rngs = [np.random.default_rng(i)]
+        fs = start_field(state.lanes.field, rngs=field_rngs)
         while not state.done[0]:
-            state = step_tours(state)
+            state = step_tours(state, rngs=tour_rngs)
             pose = Pose(
                 x_m=state.position_m[:, 0],
                 y_m=state.position_m[:, 1],
@@ -119,6 +121,7 @@ def test_step_api_and_external_field_reproduce_fly_tours(monkeypatch: pytest.Mon
             fs = step_field(
                 fs,
                 pose,
+                rngs=field_rngs,
                 assigned_node=state.field_assigned_node,
                 on_circle=state.field_on_circle,
                 flown_m=state.flown_m,
@@ -127,6 +130,36 @@ def test_step_api_and_external_field_reproduce_fly_tours(monkeypatch: pytest.Mon
         assert state.steps[0] == batch.steps[i]
         np.testing.assert_array_equal(state.field.energy_j[0], batch.energy_j[i])
         np.testing.assert_array_equal(fs.remaining_bits, state.field.remaining_bits)
+
+
+def _generators(obj: object) -> list[str]:
+    """Names of the fields (recursively) of a frozen state that hold a Generator."""
+    found = []
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if dataclasses.is_dataclass(v):
+            found += [f"{f.name}.{n}" for n in _generators(v)]
+        elif isinstance(v, np.random.Generator) or (
+            isinstance(v, tuple) and any(isinstance(x, np.random.Generator) for x in v)
+        ):
+            found.append(f.name)
+    return found
+
+
+def test_generators_are_arguments_not_state() -> None:
+    # Frozen states hold no generator: every step takes the lanes' generators, and a step
+    # that must draw a new uniform block draws it from those it is given.
+    worlds, plans = _problems("single-learning", 1, 9)
+    rng = np.random.default_rng(3)
+    state = start_tours(worlds, plans, [rng])
+    assert _generators(state) == []
+    for _ in range(128):
+        state = step_tours(state, rngs=[rng])
+    before = rng.bit_generator.state
+    state = step_tours(state, rngs=[rng])  # step k = 128 starts a new block
+    assert rng.bit_generator.state != before and _generators(state) == []
+    with pytest.raises(ValueError, match="need one rng per lane: 2 rngs for 1 lanes"):
+        step_tours(state, rngs=[rng, rng])
 
 
 def test_failsafe_transmits_at_p_max_without_eligibility() -> None:
