@@ -18,7 +18,9 @@ from pathlib import Path
 import pytest
 import yaml
 
+from ferry_gcs.cli import COMMANDS as GCS_COMMANDS
 from ferry_gcs.cli import main as gcs_main
+from sitl_sim.cli import COMMANDS as SITL_COMMANDS
 from sitl_sim.cli import main as sitl_main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -104,6 +106,43 @@ def _cases(tmp: Path) -> list[tuple[str, Callable[[list[str]], int], list[str], 
             ["mission", "download", str(MISSION), "--connect", "tcp:127.0.0.1:port"],
             "'tcp:127.0.0.1:port': port 'port' is not a number",
         ),
+        (
+            "gcs mission upload port range",
+            gcs_main,
+            ["mission", "upload", str(MISSION), "--connect", "udpin:127.0.0.1:99999"],
+            "port 99999 is outside 0..65535",
+        ),
+        (
+            "gcs mission clear bad timeout",
+            gcs_main,
+            ["mission", "clear", str(MISSION), "--connect", "udpin:127.0.0.1:0", "--timeout", "-1"],
+            "--timeout: expected a positive time, got -1.0",
+        ),
+        (
+            "gcs mission download --from",
+            gcs_main,
+            ["mission", "download", str(MISSION), "--from", str(tmp)],
+            "--from: only with upload, not download",
+        ),
+        (
+            "gcs demo bad forward",
+            gcs_main,
+            ["demo", "--out", str(tmp / "demo"), "--forward", "bogus://x", "--quiet"],
+            f"--forward: 'bogus://x' is not a connection string (expected {ACCEPTED}",
+        ),
+        (
+            "gcs run bad forward",
+            gcs_main,
+            [*RUN, run_out, "--forward", "udpout:127.0.0.1"],
+            "--forward: 'udpout:127.0.0.1': expected udpout:HOST:PORT",
+        ),
+        (
+            "gcs run no trials",
+            gcs_main,
+            ["run", str(MISSION), "--algorithm", "pgrl", "--trials", "0", "--out", run_out],
+            "--trials: expected a positive count, got 0",
+        ),
+        ("gcs log no run", gcs_main, ["log", str(tmp / "norun")], "no autopilot traffic logged"),
         ("gcs replay no run", gcs_main, ["replay", str(tmp / "norun")], "norun"),
         (
             "gcs export into a missing dir",
@@ -191,6 +230,59 @@ def _cases(tmp: Path) -> list[tuple[str, Callable[[list[str]], int], list[str], 
             "connection 'udp:nowhere': expected udp:HOST:PORT",
         ),
         (
+            "sitl serve zero speedup",
+            sitl_main,
+            ["serve", str(WORLD), "--speedup", "0"],
+            "--speedup: expected a positive number or 'max', got '0'",
+        ),
+        (
+            "sitl serve loss",
+            sitl_main,
+            ["serve", str(WORLD), "--loss", "2"],
+            "--loss: must be in [0, 1), got 2.0",
+        ),
+        (
+            "sitl field baud",
+            sitl_main,
+            ["field", str(WORLD), "--autopilot", "udpin:127.0.0.1:0", "--baud", "0"],
+            "--baud: must be a positive rate, got 0",
+        ),
+        (
+            "sitl field missing world",
+            sitl_main,
+            ["field", str(tmp / "w.yaml"), "--autopilot", "udpin:127.0.0.1:0"],
+            "w.yaml",
+        ),
+        (
+            "sitl generate negative seed",
+            sitl_main,
+            ["generate", "--preset", "single-node", "--seed", "-1", "--out", str(tmp / "g")],
+            "--seed: must be >= 0, got -1",
+        ),
+        (
+            "gcs tour negative seed",
+            gcs_main,
+            ["tour", str(WORLD), str(MISSION), "--algorithm", "reference", "--seed", "-3"],
+            "--seed: must be >= 0, got -3",
+        ),
+        (
+            "gcs experiment no experiments",
+            gcs_main,
+            [
+                "experiment",
+                "single-node",
+                "--experiments",
+                "0",
+                "--runs",
+                "1",
+                "--trials",
+                "1",
+                "--out",
+                str(tmp / "lab"),
+            ],
+            "--experiments: must be ≥ 1, got 0",
+        ),
+        (
             "sitl generate onto a file",
             sitl_main,
             ["generate", "--preset", "single-node", "--seed", "1", "--out", str(MISSION)],
@@ -211,6 +303,11 @@ def test_every_subcommand_answers_a_bad_argument_with_one_line_and_exit_2(
             failures.append(f"{name}: exit {code}, stderr {err!r}")
     assert not failures, "\n".join(failures)
     assert not (tmp_path / "run").exists()  # a bad link string opens nothing, writes nothing
+    assert not (tmp_path / "demo").exists() and not (tmp_path / "g").exists()
+    # Every subcommand of both CLIs is driven at least once.
+    driven = {(main, argv[0]) for _, main, argv, _ in _cases(tmp_path)}
+    assert {c for m, c in driven if m is gcs_main} == set(GCS_COMMANDS)
+    assert {c for m, c in driven if m is sitl_main} == set(SITL_COMMANDS)
 
 
 def test_a_mission_far_from_the_vehicles_home_stops_at_session_start(

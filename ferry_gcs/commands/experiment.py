@@ -140,7 +140,7 @@ def main(args: argparse.Namespace) -> int:
         ]
     )
     bar = None
-    if not args.quiet:
+    if not args.quiet and sys.stderr.isatty():  # on a pipe or file a bar is only noise
         from tqdm import tqdm
 
         bar = tqdm(total=total, unit="trial", desc=args.name, file=sys.stderr)

@@ -144,6 +144,8 @@ def tour_to_upload(mission: MissionSpec, from_run: Path | None) -> MissionTour:
 
 def main(args: argparse.Namespace) -> int:
     """Connect, do the action, print what the vehicle holds; 0 on success."""
+    if not 0.0 < args.timeout < float("inf"):
+        raise ConfigError(f"--timeout: expected a positive time, got {args.timeout}")
     mission = load_mission(args.mission)
     if args.from_run is not None and args.action != "upload":
         raise ConfigError(f"--from: only with upload, not {args.action}")

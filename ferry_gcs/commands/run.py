@@ -8,7 +8,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ferry_gcs.config import load_mission
 from ferry_gcs.daemon.records import TrialSummary
 from ferry_gcs.daemon.session import RunOptions, RunOutcome, run_session
 from ferry_gcs.errors import ConfigError
@@ -189,27 +188,36 @@ def summary_table(outcome: RunOutcome) -> str:
 
 
 def execute(opts: RunOptions, *, quiet: bool) -> RunOutcome:
-    """Run with the per-tour lines and the tqdm bar (unless quiet); print the summary."""
+    """Run with the per-tour lines (unless quiet) and a tqdm bar (on a terminal); print the
+    summary.
+
+    The bar is drawn at the first finished tour, so every error found before (bad arguments,
+    mission, world, link, the vehicle's home) is one line with no bar drawn ahead of it; on a
+    pipe or file (stderr not a terminal) there is no bar at all, only the lines.
+    """
     bar: Any = None
-    if not opts.resume:
-        load_mission(opts.mission_path)  # a bad mission is one line, with no bar drawn first
-    if not quiet:
-        from tqdm import tqdm
-
-        bar = tqdm(total=opts.trials, unit="tour", file=sys.stderr, leave=False)
-
     energies: list[float] = []
 
     def on_trial(s: TrialSummary) -> None:
+        nonlocal bar
         energies.append(s.energy_ratio)
-        if bar is not None:
-            mean = sum(energies) / len(energies)
-            bar.n = s.trial + 1
-            bar.write(tour_line(s, opts.trials, mean_energy_ratio=mean), file=sys.stdout)
-            bar.set_postfix_str(
-                f"last {s.energy_ratio:.3f}x, mean {mean:.3f}x Ref energy", refresh=False
-            )
-            bar.refresh()
+        if quiet:
+            return
+        mean = sum(energies) / len(energies)
+        line = tour_line(s, opts.trials, mean_energy_ratio=mean)
+        if bar is None and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            bar = tqdm(total=opts.trials, unit="tour", file=sys.stderr, leave=False)
+        if bar is None:
+            print(line, flush=True)
+            return
+        bar.n = s.trial + 1
+        bar.write(line, file=sys.stdout)
+        bar.set_postfix_str(
+            f"last {s.energy_ratio:.3f}x, mean {mean:.3f}x Ref energy", refresh=False
+        )
+        bar.refresh()
 
     try:
         outcome = run_session(opts, on_trial=on_trial)

@@ -282,7 +282,11 @@ def run_session(
     on_sitl: Callable[[BundledSitl | None], None] | None = None,
 ) -> RunOutcome:
     """Open (or resume) the run folder, connect, fly the remaining trials, draw the plots."""
-    for flag, url in (("--connect", opts.connect), ("--field-connect", opts.field_connect)):
+    for flag, url in (
+        ("--connect", opts.connect),
+        ("--field-connect", opts.field_connect),
+        ("--forward", opts.forward),
+    ):
         # Checked before anything opens: a typo is one line and exit 2, not a traceback.
         problem = None if url is None else connection_problem(url)
         if problem is not None:
