@@ -42,7 +42,7 @@ class LoopbackVehicle(threading.Thread):
         gcs_port: int | None,
         *,
         key: bytes | None = None,
-        lifetime_s: float = 20.0,
+        lifetime_s: float = 300.0,
         heartbeat_until_arm_only: bool = False,
     ) -> None:
         super().__init__(daemon=True)

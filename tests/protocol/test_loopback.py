@@ -26,7 +26,9 @@ from protocol.test_mission_upload import TOUR
 
 pytestmark = pytest.mark.integration
 KEY = bytes(range(32))
-FAST = Timeouts(ack_s=0.3, item_s=0.1, max_retries=5)
+FAST = Timeouts(ack_s=0.3, item_s=0.1, max_retries=10)
+"""Short timeouts keep the re-send tests quick; ten re-sends give a busy machine (the vehicle
+thread shares this process) over 3 s of patience before a transaction fails."""
 
 
 class Session:

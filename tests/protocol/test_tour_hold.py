@@ -63,8 +63,10 @@ def test_drain_reads_what_is_buffered_without_waiting(session: Session) -> None:
     time.sleep(0.5)  # the scripted vehicle sends a HEARTBEAT every 0.2 s
     seen: list = []
     session.link.add_listener(seen.append)
-    t0 = time.monotonic()
-    n = session.link.drain()
-    assert time.monotonic() - t0 < 0.05 and n >= 2
+    # No timing window (the machine may be busy): a drain that waited for packets would go on
+    # to its limit (64; the vehicle sends 3 HEARTBEATs per 0.2 s), one that does not stops
+    # at the first empty read, with what had been buffered.
+    n = session.link.drain(limit=64)
+    assert 2 <= n < 64
     assert sum(type(m).__name__ == "Heartbeat" for m in seen) >= 2
     assert session.link.drain() <= 1  # nothing left (bar a HEARTBEAT just in): returns at once
