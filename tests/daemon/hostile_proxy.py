@@ -10,7 +10,10 @@ observations can refuse it.
 Lies (``LIES``): values (NaN, ±inf, negative, absurd) written into the report records; an
 earlier tour's report relabelled and sent right after the tour starts; a conflicting duplicate
 node record; a bit-identical re-send of the tour's previous attempt; a PARAM_VALUE echo typed
-INT32; silence (no report at all); a flood of garbage and mutated frames.
+INT32; silence (no report at all); a flood of garbage and mutated frames; a flood of valid
+frames (another system's HEARTBEATs, report records of this tour under other nonces, STATUSTEXTs)
+as the tour starts; a blackout (nothing from the vehicle for ``BLACKOUT_S``) as the tour starts;
+an extra node record (a node the mission does not have, same tour and nonce).
 """
 
 from __future__ import annotations
@@ -58,8 +61,16 @@ EVENT_LIES = (
     "replay_previous_attempt",
     "int32_echo",
     "garbage_flood",
+    "valid_flood",
+    "blackout",
+    "extra_node",
 )
 """Lies that are not a rewrite of one record (the proxy acts on its own)."""
+BLACKOUT_S = 10.0
+"""The blackout: this long [s wall] nothing from the vehicle reaches the GCS, over three times
+the GCS's heartbeat-loss limit (3 s), so the gap is seen however late the GCS gets to run."""
+FLOOD = 3000
+"""Frames in a flood."""
 
 
 class HostileProxy(threading.Thread):
@@ -100,6 +111,9 @@ class HostileProxy(threading.Thread):
         self._raw: dict[tuple[int, int], list[bytes]] = {}
         """(tour_id, attempt) -> the first report packets the SITL sent, bit for bit."""
         self._injected: set[tuple[int, int]] = set()
+        self._blackout_until_s = -math.inf
+        self.dropped = 0
+        """Datagrams from the vehicle dropped by blackouts."""
 
     def stop(self) -> None:
         self._halt.set()
@@ -120,7 +134,11 @@ class HostileProxy(threading.Thread):
                     continue
                 if sock is self.from_sitl:
                     self._sitl_addr = addr
-                    for out in self._from_sitl(data):
+                    outs = self._from_sitl(data)
+                    if time.monotonic() < self._blackout_until_s:
+                        self.dropped += 1
+                        continue
+                    for out in outs:
                         self.to_gcs.sendto(out, self._gcs)
                 elif self._sitl_addr is not None:
                     self._from_gcs(data)
@@ -195,6 +213,13 @@ class HostileProxy(threading.Thread):
         if lie in LIES:
             self._tell(key, lie)
             return out + [self._pack(m) for m in LIES[lie](msg)]
+        if lie == "extra_node" and kind == "FERRY_TOUR_NODE":
+            # The same record again as one more node (index and component past the last).
+            self._tell(key, lie)
+            extra = self._decode(data)
+            extra.node_index = msg.node_count
+            extra.node_component = msg.node_component + msg.node_count
+            return [*out, data, self._pack(extra)]
         if lie == "conflicting_node" and kind == "FERRY_TOUR_NODE":
             self._tell(key, lie)
             twin = self._decode(data)
@@ -223,7 +248,34 @@ class HostileProxy(threading.Thread):
             self._injected.add(key)
             self._tell(key, lie)
             return self._garbage(2000)
+        if lie == "valid_flood":
+            self._injected.add(key)
+            self._tell(key, lie)
+            return self._valid_flood(key[0], FLOOD)
+        if lie == "blackout":
+            self._injected.add(key)
+            self._tell(key, lie)
+            self._blackout_until_s = time.monotonic() + BLACKOUT_S
         return []
+
+    def _valid_flood(self, tour_id: int, n: int) -> list[bytes]:
+        # Well-formed frames, CRC and all: another system's HEARTBEATs, STATUSTEXTs from the
+        # radio, and earlier report records relabelled with this tour but other nonces.
+        other = ferry.MAVLink(None, srcSystem=42, srcComponent=1)
+        radio = ferry.MAVLink(None, srcSystem=1, srcComponent=RADIO)
+        records = [self._decode(raw) for raws in self._raw.values() for raw in raws]
+        out: list[bytes] = []
+        for k in range(n):
+            if k % 3 == 0:
+                out.append(bytes(other.heartbeat_encode(1, 3, 0, 0, 4).pack(other)))
+            elif k % 3 == 1 or not records:
+                text = f"flood {k}".encode()
+                out.append(bytes(radio.statustext_encode(6, text).pack(radio)))
+            else:
+                m = records[k % len(records)]
+                m.tour_id, m.nonce = tour_id, self._rng.getrandbits(48) | 1
+                out.append(self._pack(m))
+        return out
 
     def _garbage(self, n: int) -> list[bytes]:
         # Random bytes, and real frames with bytes flipped (CRC failures, bad lengths).

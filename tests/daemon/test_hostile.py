@@ -5,7 +5,9 @@ mission against the real ``ferry-sitl serve`` behind ``HostileProxy``, which tel
 the first attempt of every tour (the Reference included): NaN / inf / negative / absurd values,
 an earlier report relabelled and sent as the tour starts, a conflicting duplicate node record
 followed, on the retry, by a bit-identical re-send of that first attempt, an INT32-typed param
-echo, silence, a garbage flood. The same mission through an honest proxy is the yardstick:
+echo, silence, a garbage flood; and (second test) a flood of well-formed frames, a blackout of
+the whole vehicle and a node the mission does not have. The same mission through an honest
+proxy is the yardstick:
 every trial record (but wall times and attempt counts) is the same, no traceback is printed,
 the run ends within its timeouts, and the run folder then resumes against an honest vehicle.
 """
@@ -140,10 +142,17 @@ def _numbers(x: Any) -> list[float]:
     return []
 
 
-def test_no_lie_is_learned_and_the_run_resumes_honestly(tmp_path: Path) -> None:
-    code, err, _, _ = _fly(tmp_path / "honest", {})
+@pytest.fixture(scope="module")
+def honest_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The yardstick: the same mission, seed and trials through an honest proxy."""
+    out = tmp_path_factory.mktemp("honest") / "run"
+    code, err, _, _ = _fly(out, {})
     assert code == 0, err
-    honest = _trials(tmp_path / "honest")
+    return out
+
+
+def test_no_lie_is_learned_and_the_run_resumes_honestly(tmp_path: Path, honest_run: Path) -> None:
+    honest = _trials(honest_run)
 
     code, err, proxy, took_s = _fly(tmp_path / "lied", SCRIPT)
     assert code == 0, err
@@ -169,7 +178,7 @@ def test_no_lie_is_learned_and_the_run_resumes_honestly(tmp_path: Path) -> None:
         9: 1,
     }
     ref = json.loads((tmp_path / "lied" / "reference.json").read_text())
-    honest_ref = json.loads((tmp_path / "honest" / "reference.json").read_text())
+    honest_ref = json.loads((honest_run / "reference.json").read_text())
     assert ref["attempts"] == 2
     assert ref["d_max_m"] == honest_ref["d_max_m"] == 2 * ref["length_m"]
     assert all(
@@ -199,4 +208,50 @@ def test_no_lie_is_learned_and_the_run_resumes_honestly(tmp_path: Path) -> None:
     assert code == 0, err
     resumed = _trials(tmp_path / "lied")
     assert len(resumed) == TRIALS + 2
+    assert replay_run(tmp_path / "lied").ok
+
+
+FLOODS_AND_SILENCE = {
+    (0, 1): "valid_flood",
+    (1, 1): "blackout",
+    (2, 1): "extra_node",
+    (3, 1): "silence",
+}
+
+
+def test_floods_blackouts_and_wrong_node_sets_are_not_learned(
+    tmp_path: Path, honest_run: Path
+) -> None:
+    honest = _trials(honest_run)
+    # A flood of well-formed frames (another system's HEARTBEATs, STATUSTEXTs, this tour's
+    # records under other nonces) is ignored: nothing to refuse, the tour is learned at once.
+    # A blackout longer than the heartbeat-loss limit, a node the mission does not have and a
+    # report that never comes are faults: refused, logged, flown again.
+    code, err, proxy, took_s = _fly(tmp_path / "lied", FLOODS_AND_SILENCE)
+    assert code == 0, err
+    assert "Traceback" not in err
+    assert took_s < RUN_BOUND_S
+    assert sorted(proxy.told) == sorted((*k, v) for k, v in FLOODS_AND_SILENCE.items())
+    assert proxy.dropped > 0  # the blackout did silence the vehicle
+    lied = _trials(tmp_path / "lied")
+    assert [_stable(r) for r in lied] == [_stable(r) for r in honest]
+    assert {r["trial"]: r["attempts"] for r in lied} == {t: 1 for t in range(TRIALS)} | {
+        1: 2,
+        2: 2,
+        3: 2,
+    }
+    faults = [
+        json.loads(line) for line in (tmp_path / "lied" / "faults.jsonl").read_text().splitlines()
+    ]
+    why = {f["tour_id"]: f["reason"] for f in faults}
+    assert set(why) == {1, 2, 3}, why
+    # The blackout begins as the tour starts: the start's own COMMAND_ACK may be the first
+    # thing lost (then the start fails after its re-sends), else the follow misses HEARTBEATs.
+    assert "HEARTBEAT" in why[1] or "no answer from 1/1" in why[1], why[1]
+    assert "node" in why[2]
+    assert "report of tour 3" in why[3]
+    # And the run folder resumes against an honest vehicle and replays exactly.
+    code, err, _, _ = _fly(tmp_path / "lied", {}, "--resume", trials=TRIALS + 1)
+    assert code == 0, err
+    assert len(_trials(tmp_path / "lied")) == TRIALS + 1
     assert replay_run(tmp_path / "lied").ok
