@@ -323,4 +323,3 @@ def test_transfer_keeps_theta_when_a_run_lowers_its_quality(q0: float, freeze: b
     assert kept == (freeze and dropped)
     if kept:
         np.testing.assert_array_equal(agent.theta_meta, [[1.70, -1.16], [-1.61, 1.34]])
-
