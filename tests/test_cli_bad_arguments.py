@@ -224,6 +224,12 @@ def _cases(tmp: Path) -> list[tuple[str, Callable[[list[str]], int], list[str], 
         ),
         ("sitl serve missing world", sitl_main, ["serve", str(tmp / "w.yaml")], "w.yaml"),
         (
+            "sitl serve narrow loiter",
+            sitl_main,
+            ["serve", str(WORLD), "--no-field", "--loiter-widen", "0.5"],
+            "--loiter-widen: must be in [1, 10), got 0.5",
+        ),
+        (
             "sitl field bad autopilot",
             sitl_main,
             ["field", str(WORLD), "--autopilot", "udp:nowhere"],

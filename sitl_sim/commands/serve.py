@@ -89,6 +89,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="start on the ground: only a NAV_TAKEOFF flown in AUTO gets airborne",
     )
+    boot.add_argument(
+        "--loiter-widen",
+        type=float,
+        default=1.0,
+        metavar="F",
+        help="with --no-field: fly loiter circles at F x their radius "
+        "(ArduPlane 4.6.2 flew 51 m on 75.7 m: 1.47)",
+    )
     add_baud(parser)
 
 
@@ -138,15 +146,19 @@ def install_stop() -> list[bool]:
 
 
 def boot_of(args: argparse.Namespace) -> Boot:
-    """``--prearm-delay``, ``--count-refused``, ``--on-ground``; raises SimInputError."""
+    """``--prearm-delay``, ``--count-refused``, ``--on-ground``, ``--loiter-widen``; raises
+    SimInputError."""
     for name in ("prearm_delay", "count_refused"):
         value = getattr(args, name)
         if not 0.0 <= value < float("inf"):
             raise SimInputError(f"--{name.replace('_', '-')}: must be >= 0 s, got {value}")
+    if not 1.0 <= args.loiter_widen < 10.0:
+        raise SimInputError(f"--loiter-widen: must be in [1, 10), got {args.loiter_widen}")
     return Boot(
         prearm_delay_s=args.prearm_delay,
         count_refused_s=args.count_refused,
         on_ground=args.on_ground,
+        loiter_widen=args.loiter_widen,
     )
 
 

@@ -64,7 +64,7 @@ TourFactory = Callable[[tuple[MissionItem, ...], Pose], "TourRun | None"]
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Boot:
-    """How the autopilot comes up (ArduPlane 4.6.2, ARDUPLANE.md); off by default, for tests.
+    """How the autopilot comes up and circles (ArduPlane 4.6.2, ARDUPLANE.md); off by default.
 
     ArduPlane needs ≈ 23 s of simulated time after boot before its pre-arm checks pass (GPS
     fix, EKF), refuses a MISSION_COUNT for about a second after boot, and starts on the ground:
@@ -79,6 +79,9 @@ class Boot:
     on_ground: bool = False
     """Start on the ground at home height (relative altitude 0), airborne only after a
     NAV_TAKEOFF flown armed in AUTO; otherwise armed in AUTO it stays where it is."""
+    loiter_widen: float = 1.0
+    """Fly loiter circles (executor flights: ``--no-field``) at this many times the commanded
+    radius; ArduPlane 4.6.2 flew 51 m on 75.7 m at 26 m/s (1.47). 1 = the paper's circle."""
 
 
 class Autopilot:
@@ -136,7 +139,7 @@ class Autopilot:
         self.time_s = 0.0
         """Simulated time since start [s]."""
         self._tour_factory = tour_factory
-        self._exec = Executor(self.mission.items, origin, spec)
+        self._exec = Executor(self.mission.items, origin, spec, loiter_widen=self.boot.loiter_widen)
         self._tour: TourRun | None = None
         self._mission_version = self.mission.version
         self._loiter_centre_m = start_m
@@ -243,6 +246,7 @@ class Autopilot:
             self.spec,
             start_seq=len(items) if complete else 1,
             shown_seq=None if shown is None else min(shown, max(len(items) - 1, 0)),
+            loiter_widen=self.boot.loiter_widen,
         )
         return out + [self.mission_current()]
 
@@ -364,7 +368,7 @@ class Autopilot:
             return []
         if not self.airborne and items[1].command != CMD.NAV_TAKEOFF:
             return []  # on the ground, throttle held: only a takeoff gets it going
-        self._exec = Executor(items, self.origin, self.spec)
+        self._exec = Executor(items, self.origin, self.spec, loiter_widen=self.boot.loiter_widen)
         self._put_at_start(items)
         self.flight_steps = 0
         if self._tour_factory is not None:

@@ -47,6 +47,7 @@ class Executor:
         *,
         start_seq: int = 1,
         shown_seq: int | None = None,
+        loiter_widen: float = 1.0,
     ) -> None:
         self.items = items
         self._origin = origin
@@ -60,6 +61,9 @@ class Executor:
         """Turned angle [rad] (LOITER_TURNS) or time on the circle [s] (LOITER_TIME)."""
         self._flown_seq = -1
         """Item the last step flew; a change resets the pose's per-leg latches."""
+        self._widen = loiter_widen
+        """Loiter circles are flown at this many times their radius (a real airframe's wider
+        circle: ArduPlane 4.6.2 flew a commanded 51 m on 75.7 m, × 1.47)."""
 
     @property
     def current(self) -> int:
@@ -136,7 +140,7 @@ class Executor:
         if item.command == CMD.NAV_WAYPOINT:
             acceptance_m = max(float(item.param2), spec.acceptance_radius_m)
             return goto_step(pose, target, spec, acceptance_m=acceptance_m)
-        radius_m = float(item.param3) if item.param3 != 0.0 else spec.turn_radius_m
+        radius_m = (float(item.param3) if item.param3 != 0.0 else spec.turn_radius_m) * self._widen
         clockwise = item.param3 > 0.0 if item.param3 != 0.0 else spec.loiter_clockwise
         pose = circle_step(pose, target, radius_m, clockwise=clockwise, spec=spec)
         if not pose.on_circle or item.command == CMD.NAV_LOITER_UNLIM:

@@ -7,6 +7,8 @@ compared with the same tour flown by ``serve``'s field (the core step API). No s
 
 from __future__ import annotations
 
+import logging
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -18,6 +20,9 @@ from sitl_sim.vehicle.companion import FieldCompanion, Release
 from sitl_sim.vehicle.fieldtour import PoseSample, interpolate
 from sitl_sim.vehicle.geo import Origin
 from sitl_sim.vehicle.server import Vehicle
+from sitl_sim.worldfile import load_world
+
+ROOT = Path(__file__).resolve().parents[2]
 
 ORIGIN = Origin(lat_deg=-35.3632621, lon_deg=149.1652374, alt_m=584.0)
 GCS = (255, 190)
@@ -186,9 +191,11 @@ def exchange(v: Vehicle, comp: FieldCompanion, outs: list) -> None:
     raise AssertionError("the exchange did not settle")
 
 
-def split_report(world, items, order, tour_id: int, clock: Clock | None = None):
+def split_report(
+    world, items, order, tour_id: int, clock: Clock | None = None, boot: Boot | None = None
+):
     clock = clock or Clock()
-    v = Vehicle(world, ORIGIN, seed=0, field_on=False, clock=clock)
+    v = Vehicle(world, ORIGIN, seed=0, field_on=False, clock=clock, boot=boot)
     comp = FieldCompanion(world, ORIGIN, seed=4, clock=clock)
     set_params(comp.radio, tour_id)
     set_serve(comp.radio, order)
@@ -372,3 +379,28 @@ def test_a_tour_after_a_takeoff_mission_is_followed_although_item_1_stays_curren
     assert all(n.delivered_bits == n.req_bits for n in report.nodes)
     ref = serve_report(world, items, order, tour_id=5)
     assert report.duration_s == ref.duration_s  # the same tour as from the air
+
+
+def test_loiters_flown_on_arduplanes_wider_circle_are_latched_and_released(caplog) -> None:
+    # ArduPlane 4.6.2 flies a commanded 51 m NAV_LOITER_UNLIM on 75.7 m (× 1.47): the field
+    # must latch on the circle really flown (loiter current, circling the centre) and release
+    # the loiter once its node's data are in. Field scale: from a, 360 m out, the SITL joins
+    # the wide circle from outside, so the commanded radius is never crossed.
+    world = load_world(ROOT / "missions" / "field_scale" / "world.yaml").world
+    node = world.nodes[0].position_m
+    items = tour_items(world, [(float(node[0]), float(node[1]))])
+    exact, _ = split_report(world, items, [0], tour_id=3)
+    caplog.set_level(logging.INFO, logger="sitl_sim.vehicle.fieldtour")
+    wide, _ = split_report(world, items, [0], tour_id=3, boot=Boot(loiter_widen=1.47))
+    got = wide.last_report
+    assert got is not None and got.flags == 4  # completed, the node's data delivered
+    assert got.nodes[0].delivered_bits == got.nodes[0].req_bits
+    r_m = world.aircraft.turn_radius_m
+    latched = [
+        float(rec.getMessage().split(" at ")[1].split(" m ")[0])
+        for rec in caplog.records
+        if "on the circle" in rec.getMessage()
+    ]
+    assert len(latched) == 1 and 1.4 * r_m < latched[0] < 1.55 * r_m  # on the wide circle
+    # Farther from the node, the same data take longer than on the paper's circle.
+    assert got.duration_s > exact.last_report.duration_s
