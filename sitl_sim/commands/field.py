@@ -10,7 +10,13 @@ from pathlib import Path
 import numpy as np
 
 from sitl_sim import SimInputError
-from sitl_sim.commands.serve import add_baud, check_common, install_stop, signing_key
+from sitl_sim.commands.serve import (
+    add_baud,
+    check_common,
+    install_stop,
+    signing_key,
+    stopped,
+)
 from sitl_sim.vehicle.companion import FieldCompanion
 from sitl_sim.vehicle.fieldserver import run_field
 from sitl_sim.vehicle.geo import Origin
@@ -105,6 +111,7 @@ def main(args: argparse.Namespace) -> int:
     )
     try:
         run_field(companion, autopilot, gcs, stop=lambda: stop[0])
+        stopped()
     finally:
         autopilot.close()
         gcs.close()

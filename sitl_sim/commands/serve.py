@@ -133,16 +133,36 @@ def check_common(args: argparse.Namespace) -> None:
         raise SimInputError(f"--baud: must be a positive rate, got {args.baud}")
 
 
+STOP_GRACE_S = 5.0
+"""After SIGINT/SIGTERM the loop has this long to end by itself [s wall]."""
+
+
 def install_stop() -> list[bool]:
-    """SIGINT/SIGTERM set the returned flag, so the loop ends cleanly (exit 0)."""
+    """SIGINT/SIGTERM set the returned flag, so the loop ends cleanly (exit 0).
+
+    A loop that does not come back to its flag within ``STOP_GRACE_S`` is interrupted
+    (KeyboardInterrupt, exit 130): pymavlink retries a lost TCP link inside its receive call,
+    so a field whose autopilot went away (ArduPlane's SITL exits with its parent) would
+    otherwise ignore the signal for ever.
+    """
     flag = [False]
 
     def _stop(signum: int, frame: FrameType | None) -> None:
         flag[0] = True
+        signal.setitimer(signal.ITIMER_REAL, STOP_GRACE_S)
 
+    def _late(signum: int, frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGALRM, _late)
     signal.signal(signal.SIGINT, _stop)
     signal.signal(signal.SIGTERM, _stop)
     return flag
+
+
+def stopped() -> None:
+    """The loop ended by itself: no interrupt after the grace time (call before cleaning up)."""
+    signal.setitimer(signal.ITIMER_REAL, 0.0)
 
 
 def boot_of(args: argparse.Namespace) -> Boot:
@@ -194,6 +214,7 @@ def main(args: argparse.Namespace) -> int:
     print(f"ferry-sitl serve: listening on {args.link}", file=sys.stderr, flush=True)
     try:
         run(vehicle, link, speedup=speedup, stop=lambda: stop[0])
+        stopped()
     finally:
         link.close()
     return 0

@@ -180,7 +180,10 @@ class Link:
             self.conn.select(timeout_s)
 
     def close(self) -> None:
-        """Close the connection."""
+        """Close the connection (pymavlink's TCP port is None while it reconnects: nothing to
+        close then, and its own close would raise AttributeError)."""
+        if getattr(self.conn, "port", self) is None:
+            return
         self.conn.close()
 
 
