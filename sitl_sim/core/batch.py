@@ -17,6 +17,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -203,7 +204,8 @@ def compact(state: TourState, rows: IntArray) -> TourState:
 
 class _Recorder:
     def __init__(self) -> None:
-        self.chunks: list[tuple[IntArray, ...]] = []
+        self.chunks: list[tuple[npt.NDArray[Any], ...]] = []
+        """Per step: lane index, step, x, y, heading, roll, served node, power, probe SNR."""
 
     def add(self, s: TourState, live: BoolArray) -> None:
         rows = np.flatnonzero(live)
@@ -315,7 +317,7 @@ def _fly_compiled(
 def _trajectory(log: FloatArray, dt_s: float) -> Trajectory:
     """One lane's rows of the compiled log (column layout: ``compiled.FlownLanes.log``)."""
     return Trajectory(
-        time_s=np.arange(1, len(log) + 1, dtype=np.intp) * dt_s,
+        time_s=np.asarray(np.arange(1, len(log) + 1, dtype=np.intp) * dt_s, dtype=np.float64),
         x_m=log[:, 0].copy(),
         y_m=log[:, 1].copy(),
         heading_rad=log[:, 2].copy(),
@@ -357,7 +359,7 @@ def _fly_numpy(
     dt_s = state.lanes.dt_s
     return TourBatch(
         length_m=results.length_m,
-        duration_s=results.steps * dt_s,
+        duration_s=np.asarray(results.steps * dt_s, dtype=np.float64),
         steps=results.steps,
         energy_j=results.energy_j,
         delivered_bits=results.delivered_bits,

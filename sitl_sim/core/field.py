@@ -33,7 +33,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -58,6 +58,7 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.intp]
 BoolArray = npt.NDArray[np.bool_]
+_ScalarT = TypeVar("_ScalarT", bound=np.generic)
 
 UNIFORM_BLOCK = 128
 """Uniforms each lane draws from its rng at once (one is consumed per step) [-]."""
@@ -267,7 +268,8 @@ def _source_noise_w(lanes: FieldLanes, pose: Pose) -> FloatArray | float:
     gain = radio.path_gain(
         np.sum(d * d, axis=-1), path_loss_exp=lanes.path_loss_exp, d0_m=lanes.d0_m
     )
-    return np.sum(lanes.source_p_w * gain, axis=-1, keepdims=True)
+    total_w: FloatArray = np.sum(lanes.source_p_w * gain, axis=-1, keepdims=True)
+    return total_w
 
 
 def _probe(lanes: FieldLanes, pose: Pose, has_data: BoolArray) -> FloatArray:
@@ -310,7 +312,7 @@ def _select(
     return idx, served if active is None else served & active
 
 
-def pick(values: npt.NDArray[np.generic], idx: IntArray) -> npt.NDArray[np.generic]:
+def pick(values: npt.NDArray[_ScalarT], idx: IntArray) -> npt.NDArray[_ScalarT]:
     """values[l, idx[l]] per lane, as one flat take (no fancy 2-D indexing in the loop)."""
     n = values.shape[1]
     if n == 1:

@@ -42,7 +42,8 @@ def random_unit_vectors(n: int, *, rng: np.random.Generator) -> np.ndarray:
         if not short.any():
             break
         v[short] = rng.standard_normal((int(short.sum()), 3))
-    return v / np.linalg.norm(v, axis=1, keepdims=True)
+    unit: np.ndarray = v / np.linalg.norm(v, axis=1, keepdims=True)
+    return unit
 
 
 def generate_problem(preset: str, *, rng: np.random.Generator) -> Problem:

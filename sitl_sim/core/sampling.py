@@ -139,7 +139,8 @@ def erfc(x: npt.ArrayLike) -> FloatArray:
 def erf(x: npt.ArrayLike) -> FloatArray:
     """Error function, elementwise, absolute error < 2e-15 (erf = ±(1 − erfc(|x|)))."""
     x = np.asarray(x, dtype=np.float64)
-    return np.copysign(1.0 - _erfc_nonneg(np.abs(x)), x)
+    out: FloatArray = np.copysign(1.0 - _erfc_nonneg(np.abs(x)), x)
+    return out
 
 
 def norm_cdf(x: npt.ArrayLike) -> FloatArray:
