@@ -13,6 +13,7 @@ import logging
 import os
 import sys
 from collections.abc import Sequence
+from types import ModuleType
 
 from sitl_sim import SimError, SimInputError, __version__
 
@@ -25,7 +26,8 @@ COMMANDS: dict[str, str] = {
 }
 
 
-def _available() -> dict[str, object]:
+def _available() -> dict[str, ModuleType]:
+    """The command modules that import (each has HELP, add_arguments(parser) and main(args))."""
     modules = {}
     for name, path in COMMANDS.items():
         try:
@@ -47,13 +49,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, module in _available().items():
-        p = sub.add_parser(name, help=module.HELP, description=module.HELP)  # type: ignore[attr-defined]
-        module.add_arguments(p)  # type: ignore[attr-defined]
+        p = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        module.add_arguments(p)
         # also after the subcommand (SUPPRESS keeps a -v given before it)
         p.add_argument(
             "-v", "--verbose", action="count", default=argparse.SUPPRESS, help="more log output"
         )
-        p.set_defaults(_main=module.main)  # type: ignore[attr-defined]
+        p.set_defaults(_main=module.main)
     return parser
 
 

@@ -134,9 +134,8 @@ def _section(cls: type[Any], data: object, path: str) -> Any:
     if data is None:
         return cls()
     fields = {f.name: f.default for f in dataclasses.fields(cls)}
-    check_keys(data, path, optional=tuple(fields))
-    values = {}
-    for key, value in data.items():
+    values: dict[str, float | bool] = {}
+    for key, value in check_keys(data, path, optional=tuple(fields)).items():
         where, default = f"{path}.{key}", fields[key]
         if isinstance(default, bool):
             values[key] = to_bool(value, where)

@@ -51,7 +51,7 @@ from sitl_sim.vehicle.mission_items import MissionItem
 from sitl_sim.vehicle.outgoing import Outgoing, statustext
 from sitl_sim.vehicle.params import text_field
 from sitl_sim.vehicle.personality import ARDUPLANE, PX4, Personality
-from sitl_sim.vehicle.radio import RADIO_COMPONENT, FerryRadio, node_component
+from sitl_sim.vehicle.radio import RADIO_COMPONENT, FerryRadio, RadioTourReport, node_component
 from sitl_sim.vehicle.telemetry import component_heartbeat
 from sitl_sim.vehicle.tourflight import is_tour_mission, tour_inputs
 
@@ -120,6 +120,8 @@ class Release:
         return Sends(autopilot=[self._command()])
 
     def _command(self) -> Outgoing:
+        # Only called while a target is pending (start, or a retry of it).
+        assert self.target_seq is not None
         self._sent += 1
         self._last_s = self._clock()
         return Outgoing(
@@ -215,7 +217,7 @@ class FieldCompanion:
         self.release = Release(clock=clock)
         self.components = [RADIO_COMPONENT] + [node_component(j) for j in range(len(world.nodes))]
         self.tour: FieldTour | None = None
-        self.last_report = None
+        self.last_report: RadioTourReport | None = None
         self._clock = clock
         self._items: tuple[MissionItem, ...] = ()
         self._seq = -1
@@ -497,7 +499,7 @@ class FieldCompanion:
         tour, self.tour = self.tour, None
         assert tour is not None
         tour.reached_end = reached_end
-        self.last_report = tour.report()
+        report = self.last_report = tour.report()
         log.info(
             "tour %d %s: %.1f m, %d steps%s",
             tour.tour_id,
@@ -506,7 +508,7 @@ class FieldCompanion:
             tour.steps,
             f" ({why})" if why else "",
         )
-        sends = Sends(gcs=self.radio.finish(self.last_report))
+        sends = Sends(gcs=self.radio.finish(report))
         if why:
             sends.gcs.append(_warn(f"field: tour {tour.tour_id} aborted: {why}"))
         return sends

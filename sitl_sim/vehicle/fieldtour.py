@@ -36,6 +36,7 @@ import numpy as np
 from sitl_sim.core import field, guidance
 from sitl_sim.core.spec import World
 from sitl_sim.core.tour import ServiceMode, TourPlan
+from sitl_sim.vehicle.navigator import scalar_lane
 from sitl_sim.vehicle.radio import (
     FLAG_ABORTED,
     FLAG_COMPLETE,
@@ -197,10 +198,10 @@ class FieldTour:
         if loiter is not None and not self.on_circle:
             self.on_circle = bool(
                 guidance.on_circle(
-                    np.float64(pose.x_m),
-                    np.float64(pose.y_m),
-                    np.float64(loiter.centre_m[0]),
-                    np.float64(loiter.centre_m[1]),
+                    scalar_lane(pose.x_m),
+                    scalar_lane(pose.y_m),
+                    scalar_lane(loiter.centre_m[0]),
+                    scalar_lane(loiter.centre_m[1]),
                     radius_m=loiter.radius_m,
                     step_m=step_m,
                 )

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Iterable
+from typing import Any
 
 import numpy as np
 
@@ -142,12 +143,12 @@ class Link:
                 got.append(msg)
         return got
 
-    def _next_message(self) -> list[object] | None:
+    def _next_message(self) -> list[Any] | None:
         # A byte stream (TCP, serial): pymavlink's parser carries a frame across reads.
         msg = self.conn.recv_msg()
         return None if msg is None else [msg]
 
-    def _next_datagram(self) -> list[object] | None:
+    def _next_datagram(self) -> list[Any] | None:
         # UDP: a MAVLink frame never spans datagrams, so every datagram is parsed on its own.
         # pymavlink's UDP reader parses one message per datagram read and keeps the rest, and
         # an incomplete frame, for the next one: after garbage whose last bytes look like the

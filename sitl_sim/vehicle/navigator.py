@@ -13,11 +13,18 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+import numpy.typing as npt
 
 from sitl_sim.core import guidance, kinematics
 from sitl_sim.core.spec import AircraftSpec
 
-__all__ = ["Pose", "circle_step", "goto_step"]
+__all__ = ["Pose", "circle_step", "goto_step", "scalar_lane"]
+
+
+def scalar_lane(value: float) -> npt.NDArray[np.float64]:
+    """``value`` as a 0-d float64 array: the core's elementwise primitives take arrays, and one
+    lane is a 0-d array (the same arithmetic as on a numpy scalar)."""
+    return np.asarray(value, dtype=np.float64)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -39,15 +46,17 @@ class Pose:
     @property
     def roll_rad(self) -> float:
         """Bank angle of the last step [rad], positive right wing down."""
-        return float(kinematics.roll_rad(np.float64(self.turn_rate_rps)))
+        return float(kinematics.roll_rad(scalar_lane(self.turn_rate_rps)))
 
 
-def _move(pose: Pose, rate_rps: float, spec: AircraftSpec, **extra: object) -> Pose:
+def _move(
+    pose: Pose, rate_rps: float, spec: AircraftSpec, *, guard: bool, on_circle: bool | None = None
+) -> Pose:
     x, y, h = kinematics.advance(
-        np.float64(pose.x_m),
-        np.float64(pose.y_m),
-        np.float64(pose.heading_rad),
-        np.float64(rate_rps),
+        scalar_lane(pose.x_m),
+        scalar_lane(pose.y_m),
+        scalar_lane(pose.heading_rad),
+        scalar_lane(rate_rps),
         speed_mps=pose.speed_mps,
         dt_s=spec.dt_s,
     )
@@ -57,8 +66,9 @@ def _move(pose: Pose, rate_rps: float, spec: AircraftSpec, **extra: object) -> P
         y_m=float(y),
         heading_rad=float(h),
         turn_rate_rps=float(rate_rps),
-        **extra,
-    )  # type: ignore[arg-type]
+        guard=guard,
+        on_circle=pose.on_circle if on_circle is None else on_circle,
+    )
 
 
 def goto_step(
@@ -66,12 +76,12 @@ def goto_step(
 ) -> tuple[Pose, bool]:
     """One Δt toward ``target_m``; returns the new pose and whether it is now within reach."""
     rate, guard = guidance.goto_turn_rate_rps(
-        np.float64(pose.x_m),
-        np.float64(pose.y_m),
-        np.float64(pose.heading_rad),
-        np.float64(target_m[0]),
-        np.float64(target_m[1]),
-        np.bool_(pose.guard),
+        scalar_lane(pose.x_m),
+        scalar_lane(pose.y_m),
+        scalar_lane(pose.heading_rad),
+        scalar_lane(target_m[0]),
+        scalar_lane(target_m[1]),
+        np.asarray(pose.guard, dtype=np.bool_),
         radius_m=pose.speed_mps / spec.max_turn_rate_rps,
         omega_rps=spec.max_turn_rate_rps,
         dt_s=spec.dt_s,
@@ -101,11 +111,11 @@ def circle_step(
     else:
         rate = float(
             guidance.loiter_approach_turn_rate_rps(
-                np.float64(pose.x_m),
-                np.float64(pose.y_m),
-                np.float64(pose.heading_rad),
-                np.float64(centre_m[0]),
-                np.float64(centre_m[1]),
+                scalar_lane(pose.x_m),
+                scalar_lane(pose.y_m),
+                scalar_lane(pose.heading_rad),
+                scalar_lane(centre_m[0]),
+                scalar_lane(centre_m[1]),
                 radius_m=radius_m,
                 direction=direction,
                 omega_rps=spec.max_turn_rate_rps,
@@ -115,10 +125,10 @@ def circle_step(
     new = _move(pose, rate, spec, guard=False)
     arrived = bool(
         guidance.on_circle(
-            np.float64(new.x_m),
-            np.float64(new.y_m),
-            np.float64(centre_m[0]),
-            np.float64(centre_m[1]),
+            scalar_lane(new.x_m),
+            scalar_lane(new.y_m),
+            scalar_lane(centre_m[0]),
+            scalar_lane(centre_m[1]),
             radius_m=radius_m,
             step_m=pose.speed_mps * spec.dt_s,
         )
