@@ -5,6 +5,7 @@ With gymnasium already imported, importing ferry_gcs registers the lab's Gymnasi
 ``gymnasium.make("ferry_gcs:ferry/DataFerry-v0")`` works from a bare interpreter.
 """
 
+import importlib
 import sys
 
 __version__ = "0.1.0"
@@ -15,9 +16,8 @@ GYM_ENV_ID = "ferry/DataFerry-v0"
 
 def register_gym_env() -> None:
     """Register ``ferry/DataFerry-v0`` with gymnasium (once; the env module loads on make)."""
-    gymnasium = sys.modules.get("gymnasium")
-    if gymnasium is None:
-        import gymnasium
+    # import_module returns the loaded module when gymnasium is imported already.
+    gymnasium = importlib.import_module("gymnasium")
     if GYM_ENV_ID not in gymnasium.registry:
         gymnasium.register(id=GYM_ENV_ID, entry_point="ferry_gcs.experiments.gym_env:DataFerryEnv")
 

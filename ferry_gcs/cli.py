@@ -21,6 +21,7 @@ import os
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from types import ModuleType
 
 from ferry_gcs import __version__
 from ferry_gcs.errors import ConfigError, FerryError
@@ -43,7 +44,8 @@ COMMANDS: dict[str, str] = {
 }
 
 
-def _available() -> dict[str, object]:
+def _available() -> dict[str, ModuleType]:
+    """The command modules that import (each has HELP, add_arguments(parser) and main(args))."""
     modules = {}
     for name, path in COMMANDS.items():
         try:
@@ -132,10 +134,10 @@ def build_parser(env: Mapping[str, str] | None = None) -> argparse.ArgumentParse
     _global_options(parser, after=False)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, module in _available().items():
-        p = sub.add_parser(name, help=module.HELP, description=module.HELP)  # type: ignore[attr-defined]
-        module.add_arguments(p)  # type: ignore[attr-defined]
+        p = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        module.add_arguments(p)
         _global_options(p, after=True)
-        p.set_defaults(_main=module.main, _env_problems=_env_defaults(p, env))  # type: ignore[attr-defined]
+        p.set_defaults(_main=module.main, _env_problems=_env_defaults(p, env))
     if env.get(ENV_PREFIX + "VERBOSE", "").strip():
         try:
             parser.set_defaults(verbose=int(env[ENV_PREFIX + "VERBOSE"]))

@@ -174,10 +174,11 @@ def _nodes(data: object) -> tuple[MissionNode, ...]:
         raise FieldError("nodes", f"expected a list of nodes, got {type(data).__name__}")
     if not data:
         raise FieldError("nodes", "empty: a tour needs at least one node")
-    nodes, first_index = [], {}
-    for i, item in enumerate(data):
+    nodes: list[MissionNode] = []
+    first_index: dict[str, int] = {}
+    for i, raw in enumerate(data):
         where = f"nodes[{i}]"
-        check_keys(item, where, required=("id", "assumed_position_m", "req_bits"))
+        item = check_keys(raw, where, required=("id", "assumed_position_m", "req_bits"))
         node_id = to_string(item["id"], f"{where}.id")
         if node_id in first_index:
             first = first_index[node_id]
@@ -208,8 +209,9 @@ def _learner_and_reward(
     data: Mapping[str, Any], ids: list[str]
 ) -> tuple[LearnerConfig, RewardSpec]:
     """The learner section (checked against LearnerConfig) and the reward; one ρ for both."""
-    raw_learner = _none_as_empty(data.get("learner"))
-    check_keys(raw_learner, "learner", optional=tuple(_LEARNER_FIELDS))
+    raw_learner = check_keys(
+        _none_as_empty(data.get("learner")), "learner", optional=tuple(_LEARNER_FIELDS)
+    )
     values = {
         k: _like_default(v, f"learner.{k}", _LEARNER_FIELDS[k]) for k, v in raw_learner.items()
     }

@@ -12,6 +12,7 @@ from enum import StrEnum
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from ferry_gcs.learning.config import LearnerConfig
 
@@ -90,7 +91,7 @@ class Geofence:
             ok &= _inside_polygon(pts, poly) | (_distance_to_boundary_m(pts, poly) <= 1e-9)
         return ok
 
-    def clamp(self, points_m: np.ndarray) -> np.ndarray:
+    def clamp(self, points_m: npt.ArrayLike) -> np.ndarray:
         """Move every point of shape (..., 2) [m] outside the fence to the nearest point in it.
 
         With both a polygon and a radius this alternates the two projections (at most 50

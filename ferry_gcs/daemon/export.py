@@ -121,12 +121,11 @@ def vehicle_identity(store: RunStore, *, system: int = 1, component: int = 1) ->
         return VehicleIdentity()
     for rec in read_tlog(store.file(TLOG), types=(Heartbeat,)):
         msg = rec.msg
-        if not rec.sent and (msg.src_system, msg.src_component) == (system, component):
+        ours = (msg.src_system, msg.src_component) == (system, component)
+        if isinstance(msg, Heartbeat) and not rec.sent and ours:
             return VehicleIdentity(
-                firmware_type=int(msg.autopilot),  # type: ignore[attr-defined]
-                vehicle_type=int(msg.type),
-                known=True,
-            )  # type: ignore[attr-defined]
+                firmware_type=int(msg.autopilot), vehicle_type=int(msg.type), known=True
+            )
     return VehicleIdentity()
 
 

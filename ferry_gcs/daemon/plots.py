@@ -8,7 +8,7 @@ read titles, labels and data from it); ``plot_*`` write the PNG.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -109,7 +109,7 @@ def plot_learning(path: Path, series: LearningSeries) -> Path:
 class TrajectoryView:
     """What trajectory.png shows [m, the mission's local ENU frame]."""
 
-    tracks: dict[str, Sequence[Sequence[float]]]
+    tracks: Mapping[str, Sequence[Sequence[float]]]
     """Label -> flown (east, north) fixes as the GCS received them, in drawing order."""
     nodes_assumed_m: Sequence[Sequence[float]]
     nodes_true_m: Sequence[Sequence[float]] | None

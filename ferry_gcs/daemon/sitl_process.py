@@ -14,6 +14,7 @@ then SIGKILLs, to that one PID only; it runs at exit, on Ctrl-C and on errors al
 
 from __future__ import annotations
 
+import io
 import logging
 import os
 import selectors
@@ -204,6 +205,8 @@ class BundledSitl:
         assert self.proc is not None and self.proc.stderr is not None
         sink = open(self.log_path, "ab") if self.log_path else open(os.devnull, "wb")
         src = self.proc.stderr
+        # stderr=PIPE with the default buffering is a BufferedReader (read1: what is there now).
+        assert isinstance(src, io.BufferedIOBase)
 
         def _copy() -> None:
             with sink:

@@ -39,7 +39,7 @@ from ferry_gcs.learning import (
     make_agent,
     tour_reward,
 )
-from ferry_gcs.learning.records import observed_problem, rows
+from ferry_gcs.learning.records import observed_problem, rows, xy_pairs
 from ferry_gcs.learning.types import FloatArray
 
 __all__ = [
@@ -172,7 +172,7 @@ def proposal_from_params(
                               sigma_frac=config.power_sigma_frac,
                               phi_per_db=config.power_phi_per_db)
                   for p, rt in zip(p_target, rt_db, strict=True))  # fmt: skip
-    return Proposal(waypoints_m=rows(u_m), power=power, learning_autopilot=True)
+    return Proposal(waypoints_m=xy_pairs(rows(u_m)), power=power, learning_autopilot=True)
 
 
 class CmaesAgent:

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ferry_gcs.experiments import lanes, optimum
-from ferry_gcs.experiments.cmaes import LAB_ALGORITHM_ORDER, make_lab_agent
+from ferry_gcs.experiments.cmaes import LAB_ALGORITHM_ORDER, CmaesAgent, make_lab_agent
 from ferry_gcs.experiments.protocols import Protocol, lane_config, split_variant
 from ferry_gcs.experiments.results import ExperimentRecord, SampleTour
 from ferry_gcs.learning import Agent
@@ -116,7 +116,7 @@ class _Experiment:
         # A variant lane (ALGO/VARIANT) takes its base algorithm's streams (protocols.VARIANTS).
         idx = [LAB_ALGORITHM_ORDER.index(split_variant(a)[0]) for a in p.algorithms]
         # Each lane spawns from its OWN copy of the stream, so a variant never shifts its base.
-        self.agents: list[Agent] = [
+        self.agents: list[Agent | CmaesAgent] = [
             make_lab_agent(
                 split_variant(a)[0], lane_config(p.config, a), seed=_copy(self.streams.learners[i])
             )
@@ -226,7 +226,8 @@ def _fly_trial(exps: list[_Experiment], spec: JobSpec, r: int, t: int) -> None:
     """Trial t of run r for every lane: propose, fly one batch (repeats reused), observe."""
     last = t == spec.n_trials - 1
     reuse = spec.reuse_deterministic and not last
-    worlds, plans, rngs, reqs, slots = [], [], [], [], []
+    worlds, plans, rngs, reqs = [], [], [], []
+    slots: list[tuple[_Experiment, int, TourPlan]] = []
     kept: dict[int, TourOutcome] = {}
     for x in exps:
         world = x.problem.world

@@ -166,15 +166,21 @@ def _rate_field(sample: SampleTour, xs: np.ndarray, ys: np.ndarray) -> np.ndarra
     nodes = np.array([n.position_m for n in world.nodes])
     dip = np.array([n.dipole for n in world.nodes])
     shape = (len(px), len(nodes))
-    node_xyz = tuple(
-        np.broadcast_to(c, shape) for c in (nodes[:, 0], nodes[:, 1], np.zeros(len(nodes)))
+    node_xyz = (
+        np.broadcast_to(nodes[:, 0], shape),
+        np.broadcast_to(nodes[:, 1], shape),
+        np.broadcast_to(np.zeros(len(nodes)), shape),
     )
-    node_axis = tuple(np.broadcast_to(dip[:, k], shape) for k in range(3))
+    node_axis = (
+        np.broadcast_to(dip[:, 0], shape),
+        np.broadcast_to(dip[:, 1], shape),
+        np.broadcast_to(dip[:, 2], shape),
+    )
     gain = radio.link_gain(
         (px, py, pz),
         up,
         node_xyz,
-        node_axis,  # type: ignore[arg-type]
+        node_axis,
         path_loss_exp=world.radio.path_loss_exp,
         d0_m=world.radio.d0_m,
     )

@@ -40,11 +40,11 @@ from ferry_gcs.learning.policies.waypoint import sample_waypoints
 from ferry_gcs.learning.records import (
     Algorithm,
     ProblemInfo,
-    Rows,
     RunUpdate,
     TrialUpdate,
     observed_problem,
     rows,
+    xy_pairs,
 )
 from ferry_gcs.learning.reward import tour_reward
 from ferry_gcs.learning.run_state import MuStep, OpenMuStep, PendingDraw, RunState
@@ -191,7 +191,7 @@ class Agent:
             )
         assert run.pending is not None
         return Proposal(
-            waypoints_m=_pairs(run.pending.u_m),
+            waypoints_m=xy_pairs(run.pending.u_m),
             power=self._power_params(run),
             learning_autopilot=self.algorithm is not Algorithm.REFERENCE,
         )
@@ -478,11 +478,6 @@ class Agent:
             quality=self._quality,
             steering=bool(after.steering),
         )
-
-
-def _pairs(rows_m: Rows) -> tuple[tuple[float, float], ...]:
-    """Waypoint rows as (x, y) pairs (the ``Proposal`` field's type)."""
-    return tuple((x, y) for x, y in rows_m)
 
 
 def _generator(state: dict[str, Any]) -> np.random.Generator:

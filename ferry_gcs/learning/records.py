@@ -19,6 +19,7 @@ __all__ = [
     "TrialUpdate",
     "observed_problem",
     "rows",
+    "xy_pairs",
 ]
 
 Rows = tuple[tuple[float, ...], ...]
@@ -28,6 +29,11 @@ Rows = tuple[tuple[float, ...], ...]
 def rows(a: FloatArray) -> Rows:
     """Nested tuples of floats from a 2-D array."""
     return tuple(tuple(float(x) for x in row) for row in np.atleast_2d(a))
+
+
+def xy_pairs(rows_m: Rows) -> tuple[tuple[float, float], ...]:
+    """Waypoint rows as (x, y) pairs (the ``Proposal`` field's type)."""
+    return tuple((x, y) for x, y in rows_m)
 
 
 class Algorithm(StrEnum):

@@ -89,12 +89,18 @@ class CommandTransaction(Machine[int]):
             target=target, gcs=gcs, timeouts=timeouts, what=what or f"command {command}"
         )
         self.command = command
-        padded = tuple(float(p) for p in params) + (0.0,) * (7 - len(params))
+        p = tuple(float(v) for v in params) + (0.0,) * (7 - len(params))
         self._message = CommandLong(
             target_system=target.system,
             target_component=target.component,
             command=command,
-            **{f"param{i + 1}": p for i, p in enumerate(padded)},
+            param1=p[0],
+            param2=p[1],
+            param3=p[2],
+            param4=p[3],
+            param5=p[4],
+            param6=p[5],
+            param7=p[6],
         )
 
     def start(self) -> list[Message]:

@@ -22,8 +22,9 @@ def to_pymavlink(mav: Any, msg: Message) -> Any:
     """Encode ``msg`` with the pymavlink ``MAVLink`` object ``mav`` (not yet sent)."""
     kwargs = wire_fields(msg)
     for name in _TEXT_FIELDS:
-        if isinstance(kwargs.get(name), str):
-            kwargs[name] = kwargs[name].encode("ascii")
+        text = kwargs.get(name)
+        if isinstance(text, str):
+            kwargs[name] = text.encode("ascii")
     encode = getattr(mav, f"{msg.NAME.lower()}_encode")
     return encode(**kwargs)
 

@@ -91,7 +91,9 @@ class MissionUpload(_MissionMachine[int]):
     order; an empty list is a clear (count 0, spec).
     """
 
-    accepts = frozenset({MissionRequestInt, MissionRequest, MissionAck})
+    # A tuple, not a set literal: mypy joins the two same-shaped request classes of a set into a
+    # callable type that is no longer a type[Message].
+    accepts = frozenset[type[Message]]((MissionRequestInt, MissionRequest, MissionAck))
 
     def __init__(
         self,
