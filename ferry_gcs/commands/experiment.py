@@ -58,7 +58,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("default", "paper"),
         default="default",
         help="learner settings: the defaults, or the paper-literal ones "
-        "(Θ's plain step; docs/MODEL.md); ALGO/paper and ALGO/plain in "
+        "(Θ's plain step, a constant α_e, Transfer learning on; docs/MODEL.md); "
+        "ALGO/paper and ALGO/plain in "
         "--algorithms fly a variant beside the default lanes",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -57,7 +57,8 @@ def _exploit_table(body: dict[str, Any]) -> list[str]:
         "## Exploit: the learned mean policy after each run (no exploration, no learning)",
         "",
         "One tour per run on the run's problem, after its last trial: waypoints and power "
-        "policy as learned, σ = 0.",
+        "policy as learned, σ = 0, P_target at its truncated-normal mean power unless the "
+        "lane's `exploit_power` is `mode` (docs/MODEL.md, Exploit mode).",
         "",
         "| algorithm | runs | energy / Ref | length / Ref | tours over d_max |",
         "|---|---|---|---|---|",

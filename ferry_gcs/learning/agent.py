@@ -373,6 +373,19 @@ class Agent:
             for p, rt in run.theta_p
         )
 
+    def _power_step(self, s_mu: float) -> float:
+        """α_e after a tour of s_μ = d/d_max: constant, or shrunk on the approach to the cliff.
+
+        With ``power_cliff_width`` = w > 0 a tour that ended short of d_max (s_μ < 1) gives
+        α_e·clip((1 − s_μ)/w, ``power_cliff_floor``, 1); after an overrun (s_μ ≥ 1) the full
+        α_e (docs/MODEL.md "A base power policy that can hold the cliff").
+        """
+        cfg = self.config
+        if cfg.power_cliff_width <= 0.0 or s_mu >= 1.0:
+            return cfg.power_step
+        shrink = min(1.0, max(cfg.power_cliff_floor, (1.0 - s_mu) / cfg.power_cliff_width))
+        return cfg.power_step * shrink
+
     def _project_power(self, theta_p: FloatArray) -> FloatArray:
         lo = np.array([self.config.p_target_bounds[0], self.config.rt_bounds_db[0]])
         hi = np.array([self.config.p_target_bounds[1], self.config.rt_bounds_db[1]])
@@ -391,7 +404,7 @@ class Agent:
         step = None
         if self.algorithm in _LEARNS_POWER:
             g_p = reinforce.reinforce_gradient(np.array(run.epoch_p), rewards).gradient
-            step = metalearner.scale_to_length(g_p, cfg.power_step)  # eq. (6) per node
+            step = metalearner.scale_to_length(g_p, self._power_step(s_mu))  # eq. (6) per node
             theta_p = rows(self._project_power(np.array(run.theta_p) + step))
             if self.algorithm in _META:
                 open_step = self._pgrl_mu_step(s_mu, step) or open_step
@@ -422,10 +435,11 @@ class Agent:
         u = metalearner.sample_meta_action(
             self._theta_meta, s_mu, self.config.meta_sigma, n_nodes, rng=self._meta
         )
+        alpha_e = self._power_step(s_mu)
         if self.config.meta_step_normalised:
-            step = metalearner.scale_to_length(u, self.config.power_step)
+            step = metalearner.scale_to_length(u, alpha_e)
         else:
-            step = self.config.power_step * u
+            step = alpha_e * u
         step = step * np.array([1.0, self.config.meta_rt_scale_db])
         theta_p = rows(self._project_power(np.array(run.theta_p) + step))
         return replace(

@@ -32,6 +32,13 @@ class LearnerConfig:
     """σ_w of eq. (8): waypoint exploration std [m]."""
     power_step: float = 0.3
     """α_e of eq. (6): step length over each node's [P_target, R_T] vector."""
+    power_cliff_width: float = 0.5
+    """Width w of the step that shrinks near the cliff: after a tour with s_μ = d/d_max < 1,
+    every power step (PGRL's and the metapolicy's) has length α_e·clip((1 − s_μ)/w, floor, 1);
+    0 = the constant α_e of the paper (docs/MODEL.md "A base power policy that can hold the
+    cliff")."""
+    power_cliff_floor: float = 0.1
+    """The smallest share of α_e that the cliff rule leaves (so that θ_p still moves at d_max)."""
     power_sigma_frac: float = 0.2
     """σ of eq. (13): transmit-power exploration std, fraction of P_max."""
     power_phi_per_db: float = 1.0
@@ -92,6 +99,10 @@ class LearnerConfig:
                 raise ValueError(
                     f"{f.name}: {getattr(self, f.name)!r} is not one of {', '.join(choices)}"
                 )
+        if self.power_cliff_width < 0.0:
+            raise ValueError(f"power_cliff_width: must be ≥ 0, got {self.power_cliff_width}")
+        if not 0.0 < self.power_cliff_floor <= 1.0:
+            raise ValueError(f"power_cliff_floor: must be in (0, 1], got {self.power_cliff_floor}")
         if self.meta_fisher_ridge < 0.0:
             raise ValueError(f"meta_fisher_ridge: must be ≥ 0, got {self.meta_fisher_ridge}")
 
@@ -99,6 +110,7 @@ class LearnerConfig:
 PAPER_LITERAL: dict[str, Any] = {
     "meta_step_rule": "plain",
     "transfer_freeze_on_quality_drop": False,
+    "power_cliff_width": 0.0,
 }
 """The LearnerConfig fields where the defaults depart from the paper-literal reading (the
 session-2 defaults of docs/MODEL.md): ``dataclasses.replace(config, **PAPER_LITERAL)``."""

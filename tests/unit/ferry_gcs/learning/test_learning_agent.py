@@ -117,9 +117,10 @@ def test_epoch_step_matches_hand_computed_eq5_eq6() -> None:
     # PGRL, one node. Energies [60, 30, 20, 10] inside d_max: r = −E. e_P = [1, −1, 2, 0]:
     #   μ = 0.5, b = Σe²r/Σe² = (−60 − 30 − 80 + 0)/6 = −28.33,
     #   g_P = ¼[0.5(−31.67) − 1.5(−1.67) + 1.5(8.33) − 0.5(18.33)] = −2.5.
-    # e_R = 0.5 in every trial: g_R = 0. Eq. (6): θ_p = [1, −30] + 0.3·(−1, 0) = [0.7, −30].
+    # e_R = 0.5 in every trial: g_R = 0. Eq. (6): θ_p = [1, −30] + 0.3·(−1, 0) = [0.7, −30]
+    # (the paper's constant α_e: w = 0; the cliff rule has its own test below).
     prob = toy.problem()
-    agent = make_agent("pgrl", LearnerConfig(), seed=0)
+    agent = make_agent("pgrl", LearnerConfig(power_cliff_width=0.0), seed=0)
     agent.start_run(prob)
     for t, (e, ep) in enumerate(zip([60.0, 30.0, 20.0, 10.0], [1.0, -1.0, 2.0, 0.0], strict=True)):
         agent.propose()
@@ -136,7 +137,7 @@ def test_epoch_step_matches_hand_computed_eq5_eq6() -> None:
 
 def test_projection_keeps_power_parameters_in_bounds() -> None:
     # A large α_e and eligibilities that always point to more power, lower threshold.
-    cfg = LearnerConfig(power_step=4.0)
+    cfg = LearnerConfig(power_step=4.0, power_cliff_width=0.0)
     agent = make_agent("pgrl", cfg, seed=0)
     agent.start_run(toy.problem())
     for t in range(40):
@@ -177,7 +178,7 @@ def test_reference_and_half_power_proposals() -> None:
 
 def test_meta_steps_every_non_epoch_trial_on_every_node() -> None:
     prob = _three_nodes()
-    agent = make_agent("pgrl-mu", LearnerConfig(), seed=2)
+    agent = make_agent("pgrl-mu", LearnerConfig(power_cliff_width=0.0), seed=2)  # α_e constant
     agent.start_run(prob)
     assert agent.steering
     rewards = []
@@ -262,7 +263,9 @@ def test_meta_step_scaling_of_the_rt_component(normalised: bool) -> None:
     kappa_db = 10.0
     steps = {}
     for scale in (1.0, kappa_db):
-        cfg = LearnerConfig(meta_rt_scale_db=scale, meta_step_normalised=normalised)
+        cfg = LearnerConfig(
+            meta_rt_scale_db=scale, meta_step_normalised=normalised, power_cliff_width=0.0
+        )
         agent = make_agent("pgrl-mu", cfg, seed=5)
         agent.start_run(toy.problem())
         agent.propose()
@@ -323,3 +326,29 @@ def test_transfer_keeps_theta_when_a_run_lowers_its_quality(q0: float, freeze: b
     assert kept == (freeze and dropped)
     if kept:
         np.testing.assert_array_equal(agent.theta_meta, [[1.70, -1.16], [-1.61, 1.34]])
+
+
+@pytest.mark.parametrize(
+    ("s_mu", "alpha"), [(0.5, 0.3), (0.8, 0.3 * 0.4), (0.99, 0.3 * 0.1), (1.2, 0.3)]
+)
+def test_power_step_shrinks_on_the_approach_to_the_cliff(s_mu: float, alpha: float) -> None:
+    # w = 0.5: α_e·clip((1 − s_μ)/0.5, 0.1, 1) after a tour short of d_max, α_e after an overrun.
+    prob = toy.problem()
+    cfg = LearnerConfig()
+    assert cfg.power_cliff_width == 0.5 and cfg.power_cliff_floor == 0.1  # the defaults
+    agent = make_agent("pgrl-mu", cfg, seed=5)
+    agent.start_run(prob)
+    agent.propose()
+    meta = agent.observe(_report(0, [900.0], s_mu * prob.d_max_m)).meta_step
+    assert np.linalg.norm(meta) == pytest.approx(alpha, rel=1e-12)
+    for t in range(1, 4):  # the epoch's last trial sets PGRL's step length
+        agent.propose()
+        upd = agent.observe(_report(t, [900.0 + t], s_mu * prob.d_max_m, [(1.0 + t, 0.5)]))
+    assert upd.epoch_step
+    assert np.linalg.norm(upd.pgrl_power_step) == pytest.approx(alpha, rel=1e-12)
+    # The paper's constant α_e (PAPER_LITERAL: w = 0).
+    agent = make_agent("pgrl-mu", LearnerConfig(power_cliff_width=0.0), seed=5)
+    agent.start_run(prob)
+    agent.propose()
+    meta = agent.observe(_report(0, [900.0], s_mu * prob.d_max_m)).meta_step
+    assert np.linalg.norm(meta) == pytest.approx(0.3, rel=1e-12)
