@@ -92,6 +92,13 @@ class Plane:
 
     def __init__(self, workdir: Path) -> None:
         defaults = os.environ.get("ARDUPLANE_DEFAULTS") or str(Path(BINARY).with_name("plane.parm"))
+        if not Path(defaults).is_file():
+            # ArduPlane PANICs on a missing defaults file and its GCS port stays silent: say why.
+            pytest.fail(
+                f"ARDUPLANE_DEFAULTS: {defaults} is not a file (set it to the firmware's "
+                "Tools/autotest/models/plane.parm)",
+                pytrace=False,
+            )
         mission = load_mission(MISSION)
         o = mission.origin
         self.instance = _instance()
