@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import replace
-from typing import TypeVar
+from typing import ClassVar, TypeVar
 
 from ferry_gcs.errors import MissionRejected, ProtocolViolation
 from ferry_gcs.mavlink.commands import MAV_CMD_DO_SET_MISSION_CURRENT, CommandTransaction
@@ -59,16 +59,18 @@ R = TypeVar("R")
 
 
 class _MissionMachine(Machine[R]):
+    WHAT: ClassVar[str]
+    """The transaction's name in errors and `LinkError.step` (e.g. "mission upload")."""
+
     def __init__(
         self,
         *,
         target: Target,
-        mission_type: int,
-        gcs: Target,
-        timeouts: Timeouts | None,
-        what: str,
+        mission_type: int = 0,
+        gcs: Target = GCS,
+        timeouts: Timeouts | None = None,
     ) -> None:
-        super().__init__(target=target, gcs=gcs, timeouts=timeouts, what=what)
+        super().__init__(target=target, gcs=gcs, timeouts=timeouts, what=self.WHAT)
         self.mission_type = mission_type
 
     def relevant(self, msg: Message) -> bool:
@@ -94,6 +96,7 @@ class MissionUpload(_MissionMachine[int]):
     # A tuple, not a set literal: mypy joins the two same-shaped request classes of a set into a
     # callable type that is no longer a type[Message].
     accepts = frozenset[type[Message]]((MissionRequestInt, MissionRequest, MissionAck))
+    WHAT = "mission upload"
 
     def __init__(
         self,
@@ -104,13 +107,7 @@ class MissionUpload(_MissionMachine[int]):
         gcs: Target = GCS,
         timeouts: Timeouts | None = None,
     ) -> None:
-        super().__init__(
-            target=target,
-            mission_type=mission_type,
-            gcs=gcs,
-            timeouts=timeouts,
-            what="mission upload",
-        )
+        super().__init__(target=target, mission_type=mission_type, gcs=gcs, timeouts=timeouts)
         bad = [i for i, it in enumerate(items) if it.seq != i]
         if bad:
             raise ValueError(
@@ -185,6 +182,7 @@ class MissionDownload(_MissionMachine[tuple[MissionItemInt, ...]]):
     """
 
     accepts = frozenset({MissionCount, MissionItemInt, MissionAck})
+    WHAT = "mission download"
 
     def __init__(
         self,
@@ -194,13 +192,7 @@ class MissionDownload(_MissionMachine[tuple[MissionItemInt, ...]]):
         gcs: Target = GCS,
         timeouts: Timeouts | None = None,
     ) -> None:
-        super().__init__(
-            target=target,
-            mission_type=mission_type,
-            gcs=gcs,
-            timeouts=timeouts,
-            what="mission download",
-        )
+        super().__init__(target=target, mission_type=mission_type, gcs=gcs, timeouts=timeouts)
         self._count: int | None = None
         self._items: dict[int, MissionItemInt] = {}
 
@@ -257,22 +249,7 @@ class MissionClear(_MissionMachine[None]):
     """MISSION_CLEAR_ALL -> MISSION_ACK; ``result`` is None."""
 
     accepts = frozenset({MissionAck})
-
-    def __init__(
-        self,
-        *,
-        target: Target,
-        mission_type: int = 0,
-        gcs: Target = GCS,
-        timeouts: Timeouts | None = None,
-    ) -> None:
-        super().__init__(
-            target=target,
-            mission_type=mission_type,
-            gcs=gcs,
-            timeouts=timeouts,
-            what="mission clear",
-        )
+    WHAT = "mission clear"
 
     def start(self) -> list[Message]:
         """Send MISSION_CLEAR_ALL."""
