@@ -44,6 +44,7 @@ class LoopbackVehicle(threading.Thread):
         key: bytes | None = None,
         lifetime_s: float = 300.0,
         heartbeat_until_arm_only: bool = False,
+        flies: bool = True,
     ) -> None:
         super().__init__(daemon=True)
         # gcs_port None: listen on a free port (``port``) and answer whoever speaks first.
@@ -59,6 +60,10 @@ class LoopbackVehicle(threading.Thread):
             self.node.signing = self.radio.signing = self.conn.mav.signing
         self.lifetime_s = lifetime_s
         self.silent_after_arm = heartbeat_until_arm_only
+        self.flies = flies
+        """False: arming in AUTO schedules no tour (decided here, before the thread runs: a test
+        that emptied ``tour_steps`` after ``start_tour`` raced the thread, which schedules the
+        tour just after sending the command's ACK)."""
         self.stored: list = []
         self.incoming: list | None = None
         self.count = 0
@@ -191,7 +196,7 @@ class LoopbackVehicle(threading.Thread):
         elif m.command == 400:
             self.armed = m.param1 == 1
         self.conn.mav.command_ack_send(m.command, 0, 0, 0, 255, 190)
-        if self.armed and self.mode == 10 and m.command in (176, 400, 300):
+        if self.flies and self.armed and self.mode == 10 and m.command in (176, 400, 300):
             self.tour_steps = list(range(1, len(self.stored)))
 
     # tour report

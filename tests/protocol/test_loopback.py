@@ -132,14 +132,13 @@ def test_report_of_an_unfinished_tour_times_out_saying_so(session: Session) -> N
 
 
 def test_follow_tour_detects_heartbeat_loss(tmp_path: Path) -> None:
-    s = Session(tmp_path, heartbeat_until_arm_only=True)
+    # The scripted aircraft never flies: after the arm only silence follows.
+    s = Session(tmp_path, heartbeat_until_arm_only=True, flies=False)
     try:
         s.client.heartbeat_loss_s = 0.6
         s.client.wait_vehicle(5.0)
         s.client.upload_mission(tour_to_items(TOUR), verify=False)
-        s.vehicle.tour_steps = []  # the scripted aircraft never flies: only silence follows
         s.client.start_tour()
-        s.vehicle.tour_steps.clear()
         # The watchdog is far beyond the loss limit, so only the silence can end the follow
         # however slow this machine is; it must have waited out the limit by the clock.
         start_s = time.monotonic()
