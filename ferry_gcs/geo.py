@@ -11,9 +11,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
+import numpy as np
 import pymap3d
 
-__all__ = ["GeoOrigin", "HasOrigin", "enu_to_lat_lon_deg", "enu_to_lat_lon_e7", "lat_lon_e7_to_enu"]
+__all__ = [
+    "GeoOrigin",
+    "HasOrigin",
+    "enu_to_lat_lon_deg",
+    "enu_to_lat_lon_e7",
+    "lat_lon_e7_to_enu",
+    "lat_lon_e7_to_enu_many",
+]
 
 _E7 = 1e7
 _PLANE_ITERATIONS = 8
@@ -61,13 +69,27 @@ def enu_to_lat_lon_e7(origin: HasOrigin, x_m: float, y_m: float) -> tuple[int, i
 
 def lat_lon_e7_to_enu(origin: HasOrigin, lat_e7: int, lon_e7: int) -> tuple[float, float]:
     """Local east, north [m] on the origin's tangent plane of a point given in degE7."""
-    lat, lon = lat_e7 / _E7, lon_e7 / _E7
-    h = origin.alt_m
+    e, n = lat_lon_e7_to_enu_many(origin, np.array([lat_e7]), np.array([lon_e7]))
+    return float(e[0]), float(n[0])
+
+
+def lat_lon_e7_to_enu_many(
+    origin: HasOrigin, lat_e7: np.ndarray, lon_e7: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``lat_lon_e7_to_enu`` of many points at once (east [m], north [m] arrays).
+
+    One pymap3d call per iteration for all points (a tour's 33 k position fixes in 0.1 s, not
+    4 s); a point stops moving once it is on the plane, so each gets the scalar's numbers.
+    """
+    lat = np.asarray(lat_e7, dtype=np.int64) / _E7
+    lon = np.asarray(lon_e7, dtype=np.int64) / _E7
+    h = np.full(lat.shape, float(origin.alt_m))
     # The tangent plane (u = 0) lies above the ellipsoid away from the origin: raise the point
     # along its normal until it is back on the plane (converges to 1e-6 m in a few steps).
     for _ in range(_PLANE_ITERATIONS):
         e, n, u = pymap3d.geodetic2enu(lat, lon, h, origin.lat_deg, origin.lon_deg, origin.alt_m)
-        if abs(u) < _PLANE_TOL_M:
+        off = np.abs(u) >= _PLANE_TOL_M
+        if not off.any():
             break
-        h -= float(u)
-    return float(e), float(n)
+        h = np.where(off, h - u, h)
+    return np.asarray(e, dtype=float), np.asarray(n, dtype=float)

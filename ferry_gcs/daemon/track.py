@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ferry_gcs.geo import HasOrigin, lat_lon_e7_to_enu
+import numpy as np
+
+from ferry_gcs.geo import HasOrigin, lat_lon_e7_to_enu_many
 from ferry_gcs.mavlink.messages import GlobalPositionInt
 from ferry_gcs.mavlink.tlog import read_tlog
 
@@ -27,14 +29,19 @@ def position_fixes(
     """Every received GLOBAL_POSITION_INT of the autopilot, in the mission's ENU frame."""
     if not tlog.exists():
         return []
-    fixes: list[Fix] = []
+    times_s: list[float] = []
+    lat_lon_e7: list[tuple[int, int]] = []
     for rec in read_tlog(tlog, types=(GlobalPositionInt,)):
         msg = rec.msg
         if rec.sent or (msg.src_system, msg.src_component) != (system, component):
             continue
-        x_m, y_m = lat_lon_e7_to_enu(origin, msg.lat, msg.lon)  # type: ignore[attr-defined]
-        fixes.append((rec.time_s, x_m, y_m))
-    return fixes
+        times_s.append(rec.time_s)
+        lat_lon_e7.append((msg.lat, msg.lon))  # type: ignore[attr-defined]
+    if not times_s:
+        return []
+    lat_lon = np.array(lat_lon_e7, dtype=np.int64)
+    east_m, north_m = lat_lon_e7_to_enu_many(origin, lat_lon[:, 0], lat_lon[:, 1])
+    return list(zip(times_s, east_m.tolist(), north_m.tolist(), strict=True))
 
 
 def track_between(fixes: list[Fix], start_s: float, end_s: float) -> list[list[float]]:

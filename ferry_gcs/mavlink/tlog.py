@@ -5,11 +5,19 @@ timestamp bits for packets it sent and 0 for packets it received; ``read_tlog`` 
 direction with every record it knows (``messages.BY_NAME``), in file order. ``dump_tlog``
 returns every packet, decoded with the ferry dialect (FERRY_* by name, not UNKNOWN_534xx), as
 plain fields for ``ferry-gcs log``.
+
+``read_tlog(types=…)`` frames the records itself (timestamp, magic, length) and hands pymavlink
+only the packets of the wanted message ids, decoded one by one (CRC checked as on the link):
+pymavlink's byte-by-byte parser costs ≈ 0.3 ms a packet, so a real ArduPlane tour's 6 MB tlog
+(136 k packets, a quarter of them GLOBAL_POSITION_INT) took 40 s to read for the trajectory
+plot. A file whose records do not frame (not written by ``MavLink``) is read by pymavlink whole.
 """
 
 from __future__ import annotations
 
+import mmap
 import os
+import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,12 +63,79 @@ def _packets(path: str | Path) -> Iterator[tuple[Any, float, bool]]:
         log.close()
 
 
+_STAMP = struct.Struct(">Q")
+_V1_MAGIC, _V2_MAGIC = 0xFE, 0xFD
+_V2_SIGNED = 0x01
+"""incompat_flags bit: a 13-byte signature follows the CRC."""
+
+
+def _frames(data: bytes | mmap.mmap) -> list[tuple[int, int, int]] | None:
+    """(offset of the packet, its length, its message id) of every whole record, or None.
+
+    None when a record does not start with a MAVLink magic byte: the file is not one packet
+    per record, so only pymavlink's parser reads it right. A torn last record is dropped, as
+    pymavlink drops it.
+    """
+    frames: list[tuple[int, int, int]] = []
+    pos, end = 0, len(data)
+    while pos + _STAMP.size + 1 <= end:
+        start = pos + _STAMP.size
+        magic = data[start]
+        if magic == _V2_MAGIC and start + 10 <= end:
+            signed = data[start + 2] & _V2_SIGNED
+            length = 10 + data[start + 1] + 2 + (13 if signed else 0)
+            msg_id = data[start + 7] | data[start + 8] << 8 | data[start + 9] << 16
+        elif magic == _V1_MAGIC and start + 6 <= end:
+            length = 6 + data[start + 1] + 2
+            msg_id = data[start + 5]
+        elif magic in (_V1_MAGIC, _V2_MAGIC):
+            break  # torn header at the end
+        else:
+            return None
+        if start + length > end:
+            break  # torn packet at the end
+        frames.append((start, length, msg_id))
+        pos = start + length
+    return frames
+
+
+def _wanted_packets(
+    path: str | Path, names: tuple[str, ...]
+) -> Iterator[tuple[Any, float, bool]] | None:
+    """As ``_packets``, only of the message ``names``; None when the file does not frame."""
+    ferry_dialect.install()
+    from pymavlink.dialects.v20 import ferry
+
+    ids = {getattr(ferry, f"MAVLINK_MSG_ID_{n}") for n in names}
+    decoder = ferry.MAVLink(None)
+    with open(path, "rb") as f:
+        size = os.fstat(f.fileno()).st_size
+        data: bytes | mmap.mmap = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) if size else b""
+    frames = _frames(data)
+    if frames is None:
+        return None
+
+    def packets() -> Iterator[tuple[Any, float, bool]]:
+        for start, length, msg_id in frames:
+            if msg_id not in ids:
+                continue
+            try:
+                raw = decoder.decode(bytearray(data[start : start + length]))
+            except (ferry.MAVError, struct.error, ValueError):
+                continue  # bad CRC or length: the link skips such a packet too
+            (usec,) = _STAMP.unpack_from(data, start - _STAMP.size)
+            yield raw, (usec & ~3) / 1e6, usec & 3 == _SENT_LINK_BITS
+
+    return packets()
+
+
 def read_tlog(
     path: str | Path, *, types: Iterable[type[Message]] | None = None
 ) -> Iterator[TlogRecord]:
     """The records in ``path`` (only of ``types`` when given); unknown packet types skipped."""
     wanted = None if types is None else tuple(types)
-    for raw, time_s, sent in _packets(path):
+    packets = None if wanted is None else _wanted_packets(path, tuple(t.NAME for t in wanted))
+    for raw, time_s, sent in _packets(path) if packets is None else packets:
         msg = from_pymavlink(raw) if raw.get_type() != "BAD_DATA" else None
         if msg is None or (wanted is not None and not isinstance(msg, wanted)):
             continue
