@@ -30,8 +30,9 @@ from ferry_gcs.errors import LinkTimeout
 from ferry_gcs.mavlink.params import as_real32
 from ferry_gcs.replay import replay_run
 from sitl_sim.core.spec import World
-from tests.daemon.conftest import MISSION_PATH, WORLD_PATH
+from tests.daemon.conftest import MISSION_PATH, WORLD_PATH, trial_time_s
 from tests.daemon.lab_epoch import assert_same_first_epoch, lab_first_epoch
+from tests.patience import patience_s
 
 pytestmark = pytest.mark.integration
 
@@ -221,11 +222,9 @@ def _logged(out: Path) -> int:
 
 
 def _wait_bound_s(baseline: RunStore, n: int) -> float:
-    """How long n trials may take here: 30 s of start-up plus 10x what the baseline run (the
-    same machine, just before) took per trial: a busy machine stretches both alike."""
-    trials = baseline.trials()
-    per_trial_s = (trials[-1].wall_s[1] - trials[0].wall_s[0]) / len(trials)
-    return 30.0 + 10.0 * n * per_trial_s
+    """How long n trials may take here: 30 s of start-up plus the patience for n of the
+    baseline's trials (the same machine, just before): a busy machine stretches both alike."""
+    return patience_s(trial_time_s(baseline.trials()), times=n, plus_s=30.0)
 
 
 def test_gcs_sigkilled_three_times_resumes_to_the_same_state(

@@ -19,16 +19,21 @@ import math
 import subprocess
 import sys
 import time
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from ferry_gcs.daemon.sitl_process import free_udp_port
+from ferry_gcs.daemon.session import RunOptions
+from ferry_gcs.daemon.sitl_process import READY_TIMEOUT_S, free_udp_port
+from ferry_gcs.daemon.store import RunStore
 from ferry_gcs.daemon.tour_setup import REFERENCE_TOUR_ID
+from ferry_gcs.mavlink.machine import Timeouts
 from ferry_gcs.replay import replay_run
-from tests.daemon.conftest import MISSION_PATH, WORLD_PATH
+from tests.daemon.conftest import MISSION_PATH, WORLD_PATH, trial_time_s
 from tests.daemon.hostile_proxy import HostileProxy
+from tests.patience import patience_s
 from tests.sitl.conftest import ROOT, stop
 
 pytestmark = pytest.mark.integration
@@ -49,13 +54,50 @@ SCRIPT = {
     (9, 1): "garbage_flood",
 }
 TRIALS = 10
-RUN_BOUND_S = 300.0
-"""No hang: the whole lying run (its faults' timeouts included) ends well within this [s]."""
+_GCS = {f.name: f.default for f in fields(RunOptions)}  # the defaults `run` flies with
+FAULT_WAIT_S = (Timeouts().max_retries + 1) * _GCS["ack_timeout_s"] + _GCS["vehicle_return_s"]
+"""The longest one faulty attempt may keep the GCS waiting by its own timeouts, which run by the
+wall clock (not scaled by a busy machine): every re-send of one message unanswered, then the
+wait for the vehicle to come back before the retry [s]."""
 
 
-def _start_sitl(port: int, log_path: Path) -> subprocess.Popen[str]:
+@dataclass(frozen=True)
+class Flown:
+    """One ``ferry-gcs run`` through the proxy: its exit code, stderr, the proxy, and the wall
+    time from the SITL's start to the run's end [s]; ``ready_s``: the SITL's start-up [s]."""
+
+    code: int
+    err: str
+    proxy: HostileProxy
+    took_s: float
+    ready_s: float
+
+
+@dataclass(frozen=True)
+class Yardstick:
+    """The honest run, flown first on this machine: what the lying runs may take is scaled
+    from it (``tests/patience.py``), their faults' own timeouts added."""
+
+    out: Path
+    ready_s: float
+    """Its SITL's start-up [s]."""
+    trial_s: float
+    """Its wall time per trial [s]."""
+
+    def bound_s(self, script: dict[tuple[int, int], str]) -> float:
+        """The bound of a run that meets the lies of ``script`` (at most TRIALS + 1 tours): the
+        patience for a start-up and for as many attempts at the honest run's pace, plus each
+        fault's wall-clock wait. Each lie is one attempt more but the garbage (nothing to
+        refuse)."""
+        faults = sum(lie != "garbage_flood" for lie in script.values())
+        fixed_s = patience_s(self.ready_s) + faults * FAULT_WAIT_S
+        return patience_s(self.trial_s, times=TRIALS + 1 + faults, plus_s=fixed_s)
+
+
+def _start_sitl(port: int, log_path: Path) -> tuple[subprocess.Popen[str], float]:
     # stderr to a file (a long run's warnings must not fill a pipe nobody reads); ready once
-    # its one "listening" line is there. The bound is generous: the machine may be busy.
+    # its one "listening" line is there, within the daemon's own bound for its bundled SITL.
+    # Returns the process and how long it took to start (a yardstick of the machine now).
     with open(log_path, "w") as log:
         proc = subprocess.Popen(
             [
@@ -76,21 +118,32 @@ def _start_sitl(port: int, log_path: Path) -> subprocess.Popen[str]:
             stdout=subprocess.DEVNULL,
             text=True,
         )
-    end_s = time.monotonic() + 120.0
+    start_s = time.monotonic()
+    end_s = start_s + READY_TIMEOUT_S
     while "listening" not in log_path.read_text() and time.monotonic() < end_s:
         assert proc.poll() is None, log_path.read_text()
         time.sleep(0.05)
-    return proc
+    assert "listening" in log_path.read_text(), f"SITL not ready in {READY_TIMEOUT_S:.0f} s"
+    return proc, time.monotonic() - start_s
 
 
 def _fly(
-    out: Path, script: dict[tuple[int, int], str], *extra: str, trials: int = TRIALS
-) -> tuple[int, str, HostileProxy, float]:
+    out: Path,
+    script: dict[tuple[int, int], str],
+    *extra: str,
+    bound_s: float | None,
+    trials: int = TRIALS,
+) -> Flown:
+    """Fly ``trials`` tours; the run must end within ``bound_s``, or (None: the yardstick run
+    itself) within the patience for its tours, a tour costing no more than the SITL's start-up
+    just measured (an interpreter start with numpy and pymavlink; a tour here takes a fraction)."""
     gcs_port = free_udp_port()
     proxy = HostileProxy(gcs_port=gcs_port, script=script)
     proxy.start()
-    sitl = _start_sitl(proxy.sitl_port, out.parent / f"{out.name}.sitl.log")
     start_s = time.monotonic()
+    sitl, ready_s = _start_sitl(proxy.sitl_port, out.parent / f"{out.name}.sitl.log")
+    if bound_s is None:
+        bound_s = patience_s(ready_s, times=trials + 1)
     try:
         gcs = subprocess.run(
             [
@@ -114,12 +167,12 @@ def _fly(
             ],
             capture_output=True,
             text=True,
-            timeout=RUN_BOUND_S,
+            timeout=bound_s,
         )
     finally:
         stop(sitl)
         proxy.stop()
-    return gcs.returncode, gcs.stderr, proxy, time.monotonic() - start_s
+    return Flown(gcs.returncode, gcs.stderr, proxy, time.monotonic() - start_s, ready_s)
 
 
 def _stable(rec: dict[str, Any]) -> dict[str, Any]:
@@ -143,21 +196,25 @@ def _numbers(x: Any) -> list[float]:
 
 
 @pytest.fixture(scope="module")
-def honest_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def honest_run(tmp_path_factory: pytest.TempPathFactory) -> Yardstick:
     """The yardstick: the same mission, seed and trials through an honest proxy."""
     out = tmp_path_factory.mktemp("honest") / "run"
-    code, err, _, _ = _fly(out, {})
-    assert code == 0, err
-    return out
+    flown = _fly(out, {}, bound_s=None)
+    assert flown.code == 0, flown.err
+    return Yardstick(out, flown.ready_s, trial_time_s(RunStore(out).trials()))
 
 
-def test_no_lie_is_learned_and_the_run_resumes_honestly(tmp_path: Path, honest_run: Path) -> None:
-    honest = _trials(honest_run)
+def test_no_lie_is_learned_and_the_run_resumes_honestly(
+    tmp_path: Path, honest_run: Yardstick
+) -> None:
+    honest = _trials(honest_run.out)
 
-    code, err, proxy, took_s = _fly(tmp_path / "lied", SCRIPT)
+    bound_s = honest_run.bound_s(SCRIPT)
+    flown = _fly(tmp_path / "lied", SCRIPT, bound_s=bound_s)
+    code, err, proxy = flown.code, flown.err, flown.proxy
     assert code == 0, err
     assert "Traceback" not in err
-    assert took_s < RUN_BOUND_S
+    assert flown.took_s < bound_s
     assert sorted(proxy.told) == sorted((*k, v) for k, v in SCRIPT.items())
     lied = _trials(tmp_path / "lied")
     assert [_stable(r) for r in lied] == [_stable(r) for r in honest]
@@ -178,7 +235,7 @@ def test_no_lie_is_learned_and_the_run_resumes_honestly(tmp_path: Path, honest_r
         9: 1,
     }
     ref = json.loads((tmp_path / "lied" / "reference.json").read_text())
-    honest_ref = json.loads((honest_run / "reference.json").read_text())
+    honest_ref = json.loads((honest_run.out / "reference.json").read_text())
     assert ref["attempts"] == 2
     assert ref["d_max_m"] == honest_ref["d_max_m"] == 2 * ref["length_m"]
     assert all(
@@ -204,8 +261,10 @@ def test_no_lie_is_learned_and_the_run_resumes_honestly(tmp_path: Path, honest_r
     assert set(why) == {REFERENCE_TOUR_ID, 0, 1, 2, 3, 4, 5, 6, 7, 8}
 
     # The lied-to run folder resumes against an honest vehicle and replays exactly.
-    code, err, _, _ = _fly(tmp_path / "lied", {}, "--resume", trials=TRIALS + 2)
-    assert code == 0, err
+    resumed_run = _fly(
+        tmp_path / "lied", {}, "--resume", bound_s=honest_run.bound_s({}), trials=TRIALS + 2
+    )
+    assert resumed_run.code == 0, resumed_run.err
     resumed = _trials(tmp_path / "lied")
     assert len(resumed) == TRIALS + 2
     assert replay_run(tmp_path / "lied").ok
@@ -220,17 +279,19 @@ FLOODS_AND_SILENCE = {
 
 
 def test_floods_blackouts_and_wrong_node_sets_are_not_learned(
-    tmp_path: Path, honest_run: Path
+    tmp_path: Path, honest_run: Yardstick
 ) -> None:
-    honest = _trials(honest_run)
+    honest = _trials(honest_run.out)
     # A flood of well-formed frames (another system's HEARTBEATs, STATUSTEXTs, this tour's
     # records under other nonces) is ignored: nothing to refuse, the tour is learned at once.
     # A blackout longer than the heartbeat-loss limit, a node the mission does not have and a
     # report that never comes are faults: refused, logged, flown again.
-    code, err, proxy, took_s = _fly(tmp_path / "lied", FLOODS_AND_SILENCE)
+    bound_s = honest_run.bound_s(FLOODS_AND_SILENCE)
+    flown = _fly(tmp_path / "lied", FLOODS_AND_SILENCE, bound_s=bound_s)
+    code, err, proxy = flown.code, flown.err, flown.proxy
     assert code == 0, err
     assert "Traceback" not in err
-    assert took_s < RUN_BOUND_S
+    assert flown.took_s < bound_s
     assert sorted(proxy.told) == sorted((*k, v) for k, v in FLOODS_AND_SILENCE.items())
     assert proxy.dropped > 0  # the blackout did silence the vehicle
     lied = _trials(tmp_path / "lied")
@@ -251,7 +312,9 @@ def test_floods_blackouts_and_wrong_node_sets_are_not_learned(
     assert "node" in why[2]
     assert "report of tour 3" in why[3]
     # And the run folder resumes against an honest vehicle and replays exactly.
-    code, err, _, _ = _fly(tmp_path / "lied", {}, "--resume", trials=TRIALS + 1)
-    assert code == 0, err
+    resumed = _fly(
+        tmp_path / "lied", {}, "--resume", bound_s=honest_run.bound_s({}), trials=TRIALS + 1
+    )
+    assert resumed.code == 0, resumed.err
     assert len(_trials(tmp_path / "lied")) == TRIALS + 1
     assert replay_run(tmp_path / "lied").ok
