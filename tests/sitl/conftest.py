@@ -11,6 +11,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -147,18 +148,23 @@ def upload(conn: mavutil.mavfile, items: list[dict], *, timeout_s: float = 30.0)
 
 
 def download(conn: mavutil.mavfile, *, timeout_s: float = 20.0) -> list:
-    """Download the mission (GCS-driven, re-requesting on silence)."""
+    """Download the mission (GCS-driven, re-requesting on 0.25 s of silence); only answers
+    addressed to us count (not those to a peer that a fuzzed frame forged)."""
     deadline = time.monotonic() + timeout_s
+
+    def ours(msg: Any) -> bool:
+        return msg is not None and msg.target_system == conn.mav.srcSystem and msg.mission_type == 0
+
     count = None
     while count is None and time.monotonic() < deadline:
         conn.mav.mission_request_list_send(1, 1, 0)
         msg = conn.recv_match(type="MISSION_COUNT", blocking=True, timeout=0.25)
-        count = None if msg is None else msg.count
+        count = msg.count if ours(msg) else None
     items: list = []
     while count is not None and len(items) < count and time.monotonic() < deadline:
         conn.mav.mission_request_int_send(1, 1, len(items), 0)
         msg = conn.recv_match(type="MISSION_ITEM_INT", blocking=True, timeout=0.25)
-        if msg is not None and msg.seq == len(items):
+        if ours(msg) and msg.seq == len(items):
             items.append(msg)
     assert count is not None and len(items) == count, "download timed out"
     conn.mav.mission_ack_send(1, 1, 0, 0)

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from tests.patience import patience_s
 from tests.sitl.conftest import download, gcs, upload
+from tests.sitl.fuzz import SEED, burst, fuzz_frames
 
 pytestmark = pytest.mark.integration
 
@@ -95,35 +96,6 @@ def test_duplicate_and_out_of_order_items(sitl) -> None:
     assert [(g.x, g.y) for g in got[1:]] == [(i["x"], i["y"]) for i in sent[1:]]
 
 
-def burst(conn: mavutil.mavfile, frames: Iterator[bytes]) -> None:
-    """Write every frame, pausing now and then so most are parsed, not dropped by a full
-    socket buffer."""
-    for i, frame in enumerate(frames):
-        conn.write(frame)
-        if i % 500 == 0:
-            time.sleep(0.01)
-
-
-def fuzz_frames(conn: mavutil.mavfile, n: int, rng: np.random.Generator) -> Iterator[bytes]:
-    """Random bytes (every third starting with the MAVLink 2 magic) and HEARTBEAT / MISSION_COUNT
-    frames with 1-3 bytes overwritten (a few by the same value: intact COUNTs that open an
-    upload of ours)."""
-    good = conn.mav.heartbeat_encode(6, 8, 0, 0, 0).pack(conn.mav)
-    cmd = conn.mav.mission_count_encode(1, 1, 3, 0).pack(conn.mav)
-    for i in range(n):
-        if i % 2:
-            frame = bytearray(good if i % 4 == 1 else cmd)
-            for _ in range(int(rng.integers(1, 4))):
-                frame[int(rng.integers(0, len(frame)))] = int(rng.integers(0, 256))
-        else:
-            frame = bytearray(
-                rng.integers(0, 256, size=int(rng.integers(1, 280)), dtype=np.uint8).tobytes()
-            )
-            if i % 6 == 0:
-                frame[0] = 0xFD
-        yield bytes(frame)
-
-
 def after_burst(conn: mavutil.mavfile, *, timeout_s: float) -> tuple[object, int, float]:
     """From the end of a burst: wait until the SITL has worked through it, then download.
 
@@ -192,8 +164,8 @@ def test_fuzz_burst_then_the_next_download_is_answered_at_once(sitl) -> None:
         t0 = time.monotonic()
         download(conn)
         plain_s.append(time.monotonic() - t0)
-    bound_s = 10.0 * max(benign_s, *plain_s)
-    burst(conn, fuzz_frames(conn, n, np.random.default_rng(2024)))
+    bound_s = patience_s(max(benign_s, *plain_s))
+    burst(conn, fuzz_frames(conn.mav, n, np.random.default_rng(SEED)))
     first, stale_requests, fuzz_s = after_burst(conn, timeout_s=max(60.0, 2 * bound_s))
     assert proc.poll() is None
     # The burst did open an upload of ours (the vehicle asked us for its items), and yet the
