@@ -12,6 +12,7 @@ scored".
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -20,13 +21,13 @@ from typing import Any
 
 from ferry_gcs.config import MissionSpec, load_mission
 from ferry_gcs.config.problem import problem_info
-from ferry_gcs.daemon.exploit import exploit_agent
+from ferry_gcs.daemon.exploit import agent_from_state, exploit_agent
 from ferry_gcs.daemon.plausibility import check_logged
-from ferry_gcs.daemon.records import ReferenceTour, TrialRecord, total_energy_j
+from ferry_gcs.daemon.records import Checkpoint, ReferenceTour, TrialRecord, total_energy_j
 from ferry_gcs.daemon.service import refeed_trial
-from ferry_gcs.daemon.store import MISSION, RunStore
+from ferry_gcs.daemon.store import CHECKPOINT, MISSION, RunStore
 from ferry_gcs.errors import ConfigError
-from ferry_gcs.learning import Agent, make_agent, tour_reward
+from ferry_gcs.learning import Agent, LearnerConfig, make_agent, tour_reward
 from ferry_gcs.learning.exploit import ExploitAgent
 
 __all__ = ["ReplayResult", "Rescored", "parse_rescore", "replay_run", "rescore"]
@@ -45,6 +46,8 @@ class ReplayResult:
     records: tuple[TrialRecord, ...]
     reference: ReferenceTour
     mission: MissionSpec
+    settings_note: str | None = None
+    """Where the run's learner settings differ from what its mission.yaml gives today."""
 
     @property
     def ok(self) -> bool:
@@ -80,11 +83,13 @@ def replay_run(run_dir: Path) -> ReplayResult:
     mission = load_mission(store.file(MISSION))
     records = store.trials()
     check_logged(store.path, reference, records, n_nodes=len(mission.nodes))
+    cp = store.checkpoint()
+    config, settings_note = run_learner_config(store, mission, cp)
     agent: Agent | ExploitAgent
     if seeds.get("exploit") is not None:  # an exploit run: the policy it flew, learning nothing
-        agent = exploit_agent(seeds["exploit"], mission.learner)
+        agent = exploit_agent(seeds["exploit"], config)
     else:
-        agent = make_agent(str(seeds["algorithm"]), mission.learner, seed=int(seeds["gcs"]))
+        agent = make_agent(str(seeds["algorithm"]), config, seed=int(seeds["gcs"]))
     agent.start_run(
         problem_info(
             mission, d_max_m=float(reference.d_max_m), reference_energy_j=float(reference.energy_j)
@@ -103,7 +108,6 @@ def replay_run(run_dir: Path) -> ReplayResult:
             bad.append(
                 f"trial {rec.trial + 1}: update: " + _first_difference(update, logged["update"])
             )
-    cp = store.checkpoint()
     matches: bool | None = None
     if cp is not None:
         if cp.run_ended:
@@ -111,7 +115,12 @@ def replay_run(run_dir: Path) -> ReplayResult:
             logged_end = None if cp.run_update is None else _norm(cp.run_update.as_dict())
             if run_update != logged_end:
                 bad.append("end of run: " + _first_difference(run_update, logged_end))
-        matches = _norm(agent.state()) == cp.agent and int(cp.trials_done) == len(records)
+        # Through this version's reader, so settings an older state lacks compare as they flew.
+        try:
+            saved = _norm(agent_from_state(cp.agent).state())
+        except (ValueError, TypeError, KeyError) as exc:
+            raise ConfigError(f"{store.file(CHECKPOINT)}: agent: {exc}") from None
+        matches = _norm(agent.state()) == saved and int(cp.trials_done) == len(records)
     return ReplayResult(
         trials=len(records),
         mismatches=tuple(bad),
@@ -119,7 +128,34 @@ def replay_run(run_dir: Path) -> ReplayResult:
         records=tuple(records),
         reference=reference,
         mission=mission,
+        settings_note=settings_note,
     )
+
+
+def run_learner_config(
+    store: RunStore, mission: MissionSpec, cp: Checkpoint | None
+) -> tuple[LearnerConfig, str | None]:
+    """The learner settings ``store``'s run flew with, and a note when today's would differ.
+
+    The checkpoint's agent state holds every setting as it flew (an older one lacks the newer
+    settings, and `saved_config` gives what they did then); the run's mission.yaml alone would
+    take today's defaults for what it leaves out. Without a checkpoint: the mission's.
+    """
+    if cp is None:
+        return mission.learner, None
+    try:
+        config = cp.learner_config()
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{store.file(CHECKPOINT)}: agent.config: {exc}") from None
+    today, flown = dataclasses.asdict(mission.learner), dataclasses.asdict(config)
+    changed = [f"{k} {flown[k]!r} (today {today[k]!r})" for k in today if today[k] != flown[k]]
+    note = None
+    if changed:
+        note = (
+            "learner settings as the run flew them (checkpoint.json), not as "
+            f"{MISSION} with today's defaults: " + ", ".join(changed)
+        )
+    return config, note
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

@@ -33,6 +33,8 @@ def main(args: argparse.Namespace) -> int:
         f"replayed {result.trials} trials of {args.run_dir}: "
         f"{'every update reproduced exactly' if result.ok else 'MISMATCH'}"
     )
+    if result.settings_note:
+        print(f"  {result.settings_note}")
     for line in result.mismatches[:20]:
         print(f"  {line}")
     if result.final_state_matches is not None:

@@ -17,6 +17,7 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
+from ferry_gcs.learning.config import LearnerConfig, saved_config
 from ferry_gcs.learning.records import Rows, RunUpdate, TrialUpdate
 from ferry_gcs.learning.trial import NodeReport, PowerParams, Proposal, TourReport
 
@@ -320,6 +321,13 @@ class Checkpoint:
     """``Agent.state()`` (rng streams included)."""
     run_update: RunUpdate | None
     """What ``end_run`` did, once the run ended."""
+
+    def learner_config(self) -> LearnerConfig:
+        """The learner settings the run flew with (fields an older state lacks: what they did).
+
+        ``ValueError`` when the state names a setting this version does not know.
+        """
+        return saved_config(self.agent["config"])
 
     def to_dict(self) -> dict[str, Any]:
         """checkpoint.json's object."""

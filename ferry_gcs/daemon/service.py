@@ -56,7 +56,7 @@ from ferry_gcs.daemon.records import (
     proposal_to_dict,
     total_energy_j,
 )
-from ferry_gcs.daemon.store import METRICS, ResumePoint, RunStore
+from ferry_gcs.daemon.store import CHECKPOINT, METRICS, ResumePoint, RunStore
 from ferry_gcs.daemon.tour_setup import (
     REFERENCE_TOUR_ID,
     NodeMap,
@@ -66,7 +66,7 @@ from ferry_gcs.daemon.tour_setup import (
 )
 from ferry_gcs.daemon.vehicle import Vehicle
 from ferry_gcs.errors import ConfigError, FerryError, LinkError
-from ferry_gcs.learning import Agent, ProblemInfo, TrialUpdate, make_agent
+from ferry_gcs.learning import Agent, LearnerConfig, ProblemInfo, TrialUpdate, make_agent
 from ferry_gcs.learning.exploit import ExploitAgent
 from ferry_gcs.learning.records import Rows, RunUpdate, rows
 from ferry_gcs.learning.trial import Proposal, TourReport
@@ -453,7 +453,10 @@ class LearningDaemon:
                     f"{self.store.path}: the run uses --algorithm {cp.algorithm},"
                     f" not {self.settings.algorithm}"
                 )
-            agent = agent_from_state(cp.agent)
+            try:
+                agent = agent_from_state(cp.agent)
+            except (ValueError, TypeError, KeyError) as exc:
+                raise ConfigError(f"{self.store.file(CHECKPOINT)}: agent: {exc}") from None
             done = int(cp.trials_done)
             if cp.run_ended and self.settings.trials > done:
                 # Extending a finished run: the checkpoint holds the agent after its end-of-run
@@ -470,7 +473,7 @@ class LearningDaemon:
                     done,
                     self.settings.trials,
                 )
-                return self._rebuilt(trials)
+                return self._rebuilt(trials, self._flown_config(cp))
         if len(trials) not in (done, done + 1):
             raise ConfigError(
                 f"{self.store.path}: trials.jsonl holds {len(trials)} trials but "
@@ -481,11 +484,16 @@ class LearningDaemon:
             self._rederive(trials[-1])
         return agent
 
-    def _rebuilt(self, trials: Sequence[TrialRecord]) -> Agent:
+    def _flown_config(self, cp: Checkpoint) -> LearnerConfig:
+        """The settings the run flew with (the checkpoint's; today's defaults may differ)."""
+        try:
+            return cp.learner_config()
+        except (ValueError, TypeError) as exc:
+            raise ConfigError(f"{self.store.file(CHECKPOINT)}: agent.config: {exc}") from None
+
+    def _rebuilt(self, trials: Sequence[TrialRecord], config: LearnerConfig) -> Agent:
         """A fresh agent fed every logged trial: the state the run had before it ended."""
-        self.agent = make_agent(
-            self.settings.algorithm, self.mission.learner, seed=self.settings.seed
-        )
+        self.agent = make_agent(self.settings.algorithm, config, seed=self.settings.seed)
         self.agent.start_run(self._problem())
         for record in trials:
             self._refeed(record)

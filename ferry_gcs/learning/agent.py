@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ferry_gcs.learning.config import LearnerConfig
+from ferry_gcs.learning.config import LearnerConfig, saved_config
 from ferry_gcs.learning.exploit import mean_policy
 from ferry_gcs.learning.learners import autodetect, metalearner, reinforce
 from ferry_gcs.learning.policies.waypoint import sample_waypoints
@@ -331,12 +331,7 @@ class Agent:
         """Inverse of `state` (also after a json.dumps/json.loads round-trip)."""
         if d.get("version") != _STATE_VERSION:
             raise ValueError(f"agent state version {d.get('version')!r}, expected {_STATE_VERSION}")
-        # A state written before Θ's step rule was a setting was stepped by the plain rule.
-        saved = {"meta_step_rule": "plain", **d["config"]}
-        fields: dict[str, Any] = {
-            k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()
-        }
-        cfg = LearnerConfig(**fields)
+        cfg = saved_config(d["config"])
         explore, meta = (_generator(d["rng"][k]) for k in ("explore", "meta"))
         agent = cls(
             Algorithm(d["algorithm"]),

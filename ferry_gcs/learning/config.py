@@ -12,7 +12,7 @@ from typing import Any
 
 from ferry_gcs.learning.learners.metalearner import STEP_RULES
 
-__all__ = ["EXPLOIT_POWER", "PAPER_LITERAL", "LearnerConfig"]
+__all__ = ["EXPLOIT_POWER", "OLDER_STATE_VALUES", "PAPER_LITERAL", "LearnerConfig", "saved_config"]
 
 EXPLOIT_POWER: tuple[str, ...] = ("mean", "mode")
 """How an exploit tour's σ = 0 power stands for the learned noisy policy (`exploit.mean_policy`)."""
@@ -114,3 +114,39 @@ PAPER_LITERAL: dict[str, Any] = {
 }
 """The LearnerConfig fields where the defaults depart from the paper-literal reading (the
 session-2 defaults of docs/MODEL.md): ``dataclasses.replace(config, **PAPER_LITERAL)``."""
+
+
+OLDER_STATE_VALUES: dict[str, Any] = {
+    "meta_step_rule": "plain",
+    "meta_fisher_ridge": 0.01,
+    "transfer_freeze_on_quality_drop": False,
+    "exploit_power": "mode",
+    "power_cliff_width": 0.0,
+    "power_cliff_floor": 0.1,
+}
+"""For every field added after the first saved agent states (checkpoint.json of a run folder):
+the value that does what the code did before the field existed. A checkpoint written then lacks
+the field, and must resume and replay as it flew, not under today's default (a run folder of
+the morning of 2026-12-18, flown before the cliff step, replayed with it and mismatched from its
+fourth trial). The ridge and the floor act only under the natural rule and a cliff width > 0,
+so their defaults serve. A NEW FIELD goes here too (tests/unit/ferry_gcs/learning pins the set)."""
+
+
+def saved_config(saved: dict[str, Any]) -> LearnerConfig:
+    """The `LearnerConfig` of a saved agent state's ``config`` (JSON: lists for tuples).
+
+    Fields the state lacks take `OLDER_STATE_VALUES`; ``ValueError`` names a field this
+    version does not know (a state written by a newer ferry).
+    """
+    known = {f.name for f in dataclasses.fields(LearnerConfig)}
+    unknown = sorted(set(saved) - known)
+    if unknown:
+        raise ValueError(
+            f"saved learner settings {unknown} are unknown to this version"
+            " (a newer ferry wrote them)"
+        )
+    values: dict[str, Any] = {
+        k: tuple(v) if isinstance(v, list) else v
+        for k, v in {**OLDER_STATE_VALUES, **saved}.items()
+    }
+    return LearnerConfig(**values)

@@ -233,3 +233,44 @@ def test_a_finished_run_extends_to_the_run_it_would_have_been(
     assert ended["run_ended"] is True and ended["trials_done"] == 12
     assert ended["agent"] == want["agent"] and ended["run_update"] == want["run_update"]
     assert replay_run(store.path).ok
+
+
+def test_a_run_folder_older_than_a_setting_replays_and_extends_as_it_flew(
+    tmp_path: Path, mission: MissionSpec, world: World
+) -> None:
+    """A folder flown before `power_cliff_width` existed (constant α_e, i.e. width 0) lacks the
+    setting in its checkpoint and its mission.yaml; today's default (0.5) must not be applied
+    to it. (Before the checkpoint's settings were used, replay mismatched from trial 4 on.)"""
+    import dataclasses
+
+    import yaml
+
+    old = dataclasses.replace(
+        mission, learner=dataclasses.replace(mission.learner, power_cliff_width=0.0)
+    )
+    assert mission.learner.power_cliff_width > 0.0  # the default the old folder never knew
+    store, _, recs = _run(tmp_path, "old", old, world, trials=7)
+    twelve, _, _ = _run(tmp_path, "old12", old, world, trials=12)
+    assert any(r.update.epoch_step for r in recs)  # a power step: where the width acts
+    for name in ("power_cliff_width", "power_cliff_floor"):  # age the folder
+        cp = store.read_json("checkpoint.json")
+        del cp["agent"]["config"][name]
+        store.file("checkpoint.json").write_text(json.dumps(cp, indent=1) + "\n")
+        doc = yaml.safe_load(store.file("mission.yaml").read_text())
+        del doc["learner"][name]
+        store.file("mission.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
+
+    result = replay_run(store.path)
+    assert result.ok and result.final_state_matches is True, result.mismatches
+    assert result.settings_note is not None and "power_cliff_width 0.0 (today 0.5)" in (
+        result.settings_note
+    )
+    # Extended with today's mission (default width 0.5): the run goes on as it flew.
+    point = store.resume(command=["t", "--resume", "--trials", "12"])
+    LearningDaemon(
+        mission,
+        store,
+        LabVehicle(world, mission, seed=SEED),
+        DaemonSettings(algorithm="pgrl", trials=12, seed=SEED),
+    ).run(point)
+    assert [_stable(r) for r in store.trials()] == [_stable(r) for r in twelve.trials()]
