@@ -9,10 +9,12 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: demo test bench clean containers containers-test
 
-$(STAMP): pyproject.toml
+# constraints.txt: the dependency versions CI was last verified with (pyproject.toml's ranges
+# say what works; the pins make a fresh clone install what was tested).
+$(STAMP): pyproject.toml constraints.txt
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,plot,fast]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,plot,fast]'
 	@touch $(STAMP)
 
 demo: $(STAMP)

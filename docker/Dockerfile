@@ -2,8 +2,8 @@
 # Build from the repository root:  docker build -f docker/Dockerfile -t ferry .
 # The base is an argument: the public python:3.11-slim by default; docker/run-containers.sh
 # passes a Debian bookworm base it makes itself (python3 3.11 + venv) where no registry is
-# reachable. Everything is installed at build time from pyproject.toml; nothing is downloaded at
-# run time.
+# reachable. Everything is installed at build time from pyproject.toml, at the versions of
+# constraints.txt (those CI verified); nothing is downloaded at run time.
 ARG BASE=python:3.11-slim
 
 # ---- build: the project and its dependencies into a virtual environment, from wheels only ----
@@ -16,7 +16,7 @@ ENV PIP_NO_CACHE_DIR=1 \
 # A lab image: --build-arg EXTRAS=plot,fast
 ARG EXTRAS=plot
 WORKDIR /src
-COPY pyproject.toml README.md ./
+COPY pyproject.toml README.md constraints.txt ./
 COPY ferry_gcs ./ferry_gcs
 COPY sitl_sim ./sitl_sim
 COPY ferry_dialect ./ferry_dialect
@@ -29,7 +29,7 @@ RUN --mount=type=secret,id=ca \
     if [ -s /run/secrets/ca ]; then export PIP_CERT=/run/secrets/ca; fi; \
     python3 -m venv /opt/ferry/venv \
     && /opt/ferry/venv/bin/pip wheel --no-deps --wheel-dir /tmp/dist . \
-    && /opt/ferry/venv/bin/pip install --only-binary=:all: "$(ls /tmp/dist/ferry-*.whl)[${EXTRAS}]" \
+    && /opt/ferry/venv/bin/pip install --only-binary=:all: --constraint=constraints.txt "$(ls /tmp/dist/ferry-*.whl)[${EXTRAS}]" \
     && /opt/ferry/venv/bin/pip uninstall --yes pip setuptools
 # pymavlink ships ~90 MB of generated dialects (20 of them, MAVLink 1 and 2, sources and
 # bytecode). ferry speaks its own (ferry_dialect, MAVLink 2); mavutil loads MAVLink 2's `all` at

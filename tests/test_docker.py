@@ -123,6 +123,8 @@ def test_image_installs_only_what_pyproject_declares() -> None:
     targets = [t for cmd in installs for t in shlex.split(cmd) if not t.startswith("-")]
     # the project's own wheel (built from `.` with --no-deps) with the EXTRAS argument
     assert targets == ["$(ls /tmp/dist/ferry-*.whl)[${EXTRAS}]"]
+    # at the versions CI verified (the file is in the context: the COPY test checks sources)
+    assert all("--constraint=constraints.txt" in shlex.split(cmd) for cmd in installs)
     assert re.search(r"pip wheel --no-deps --wheel-dir /tmp/dist \.(?:\s|$)", " ".join(pips))
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     extras = project["optional-dependencies"]
