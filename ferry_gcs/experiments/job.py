@@ -15,16 +15,19 @@ numbers do not depend on which others are compared; the Reference tours use the 
 Every tour gets a FRESH generator, the next ``spawn(1)`` child of its lane's flight stream. A
 ``fly_tours`` lane's draws never depend on the other lanes, but how far it advances its generator
 does (it refills its uniform block while the batch is still flying), so a generator carried from
-one batch into the next would make the following tours depend on the batch's composition.
+one batch into the next would make the following tours depend on the batch's composition. The
+children are seeded in bulk (``seeding.py``: the very states ``PCG64(stream.spawn(1)[0])`` starts
+in, written into one reused generator per lane), which is what keeps that affordable.
 
 Deterministic lanes fly once per run. A plan with σ = 0 for every node draws nothing: its tour is
 a function of (world, plan) alone. Reference proposes the same such plan on every trial of a run
 (waypoints at the assumed positions, full power; Half-power has σ = 0 too but explores its
 waypoints), so a lane whose plan is identical (``==`` in every field) to a deterministic one it
 flew earlier in the run reuses that tour's outcome instead of flying it again: the same numbers,
-one lane in five fewer per batch (one in six with cma-es). The lane's flight stream still spawns
-its child, so every later random tour gets the generator it would have had. The last trial of a
-run flies every lane (its trajectories are recorded).
+one lane in five fewer per batch (one in six with cma-es). Within a run the plan is a function of
+the proposal (the tour order and d_max are the run's), so equal proposals are compared. The
+lane's flight stream still passes over its child, so every later random tour gets the generator
+it would have had. The last trial of a run flies every lane (its trajectories are recorded).
 
 Exploit lanes (beyond the paper): after a run's last trial, before Θ's update, every agent's
 learned mean policy (``greedy_proposal``: waypoints and power policy without exploration noise)
@@ -40,11 +43,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ferry_gcs.experiments import lanes, optimum
+from ferry_gcs.experiments import lanes, optimum, seeding
 from ferry_gcs.experiments.cmaes import LAB_ALGORITHM_ORDER, CmaesAgent, make_lab_agent
 from ferry_gcs.experiments.protocols import Protocol, lane_config, split_variant
 from ferry_gcs.experiments.results import ExperimentRecord, SampleTour
-from ferry_gcs.learning import Agent
+from ferry_gcs.learning import Agent, Proposal
 from sitl_sim.core import RadioSpec, TourBatch, TourOutcome, TourPlan, fly_tours
 from sitl_sim.core.problems import Problem, generate_problem
 
@@ -101,9 +104,9 @@ def _copy(stream: np.random.SeedSequence) -> np.random.SeedSequence:
     )
 
 
-def _tour_rng(stream: np.random.SeedSequence) -> np.random.Generator:
-    """A fresh generator for one tour: the stream's next child (see the module docstring)."""
-    return np.random.Generator(np.random.PCG64(stream.spawn(1)[0]))
+def _generator() -> np.random.Generator:
+    """A lane's tour generator; ``seeding.reseed`` puts it in each tour's fresh state."""
+    return np.random.Generator(np.random.PCG64(0))
 
 
 class _Experiment:
@@ -122,7 +125,11 @@ class _Experiment:
             )
             for a, i in zip(p.algorithms, idx, strict=True)
         ]
-        self.flight_streams = [_copy(self.streams.flights[i]) for i in idx]
+        # Each lane counts its own children (a variant never shifts its base here either).
+        self.flight_seeds = [seeding.ChildSeeds(self.streams.flights[i]) for i in idx]
+        self.generators = [_generator() for _ in idx]
+        self.reference_seeds = seeding.ChildSeeds(self.streams.reference)
+        self.reference_generator = _generator()
         shape = (len(p.algorithms), spec.n_runs, spec.n_trials)
         self.energy_j, self.length_m = np.zeros(shape), np.zeros(shape)
         self.quality = np.zeros(shape[:2])
@@ -136,7 +143,7 @@ class _Experiment:
         self.samples: tuple[SampleTour, ...] = ()
         self._problem: Problem | None = None
         self.order: tuple[int, ...] = ()
-        self.flown: dict[int, tuple[TourPlan, TourOutcome]] = {}
+        self.flown: dict[int, tuple[Proposal, TourOutcome]] = {}
         """Per algorithm slot, the deterministic tour it flew this run (module docstring)."""
 
     @property
@@ -175,12 +182,9 @@ def _start_runs(exps: list[_Experiment], spec: JobSpec, r: int) -> None:
     for x in exps:
         x.new_problem(spec.protocol.preset, r, spec.protocol.radio)
     worlds = [x.problem.world for x in exps]
-    ref = fly_tours(
-        worlds,
-        [lanes.reference_plan(x.problem) for x in exps],
-        [_tour_rng(x.streams.reference) for x in exps],
-        record=True,
-    )
+    rngs = [x.reference_generator for x in exps]
+    seeding.reseed([x.reference_seeds for x in exps], rngs)
+    ref = fly_tours(worlds, [lanes.reference_plan(x.problem) for x in exps], rngs, record=True)
     assert ref.trajectories is not None
     oracle = optimum.oracle_energy_j(ref.trajectories, worlds)
     for i, x in enumerate(exps):
@@ -197,71 +201,57 @@ def _start_runs(exps: list[_Experiment], spec: JobSpec, r: int) -> None:
             agent.start_run(info)
 
 
-def _deterministic(plan: TourPlan) -> bool:
+def _deterministic(proposal: Proposal) -> bool:
     """The tour draws nothing (σ = 0 for every node): it depends on (world, plan) only."""
-    return not np.any(np.asarray(plan.sigma_frac) > 0.0)
-
-
-def _same_plan(a: TourPlan, b: TourPlan) -> bool:
-    """Every field equal (arrays elementwise): the same tour for the same world."""
-    return (
-        a.mode == b.mode
-        and a.d_max_m == b.d_max_m
-        and a.d_hardmax_m == b.d_hardmax_m
-        and all(
-            np.array_equal(getattr(a, f), getattr(b, f))
-            for f in (
-                "waypoints_m",
-                "served_node",
-                "p_target_frac",
-                "rt_db",
-                "sigma_frac",
-                "phi_per_db",
-            )
-        )
-    )
+    return not any(p.sigma_frac > 0.0 for p in proposal.power)
 
 
 def _fly_trial(exps: list[_Experiment], spec: JobSpec, r: int, t: int) -> None:
     """Trial t of run r for every lane: propose, fly one batch (repeats reused), observe."""
     last = t == spec.n_trials - 1
     reuse = spec.reuse_deterministic and not last
-    worlds, plans, rngs, reqs = [], [], [], []
-    slots: list[tuple[_Experiment, int, TourPlan]] = []
+    worlds, plans, rngs, seeds, reqs = [], [], [], [], []
+    slots: list[tuple[_Experiment, int, Proposal, TourPlan | None]] = []
     kept: dict[int, TourOutcome] = {}
     for x in exps:
         world = x.problem.world
         req = [n.req_bits for n in world.nodes]
         for a, agent in enumerate(x.agents):
-            plan = lanes.plan_from_proposal(agent.propose(), x.order, d_max_m=float(x.d_max_m[r]))
+            proposal = agent.propose()
             before = x.flown.get(a)
-            if reuse and before is not None and _same_plan(before[0], plan):
+            plan = None
+            if reuse and before is not None and before[0] == proposal:
                 # Keep the stream's child count: later random tours get their usual generator.
-                x.flight_streams[a].spawn(1)
+                x.flight_seeds[a].skip()
                 kept[len(slots)] = before[1]
             else:
+                plan = lanes.plan_from_proposal(proposal, x.order, d_max_m=float(x.d_max_m[r]))
                 worlds.append(world)
                 plans.append(plan)
-                rngs.append(_tour_rng(x.flight_streams[a]))
+                rngs.append(x.generators[a])
+                seeds.append(x.flight_seeds[a])
             reqs.append(req)
-            slots.append((x, a, plan))
+            slots.append((x, a, proposal, plan))
+    seeding.reseed(seeds, rngs)
     flown = fly_tours(worlds, plans, rngs, record=last) if worlds else None
     batch = _merge(len(slots), kept, flown)
     tour_id = r * spec.n_trials + t
-    for i, ((x, a, plan), report) in enumerate(
+    for i, ((x, a, proposal, _), report) in enumerate(
         zip(slots, lanes.reports(batch, reqs, [tour_id] * len(slots)), strict=True)
     ):
         if report.aborted:
             raise RuntimeError(f"experiment {x.index}: tour {tour_id} aborted (no d_hardmax set)")
         x.agents[a].observe(report)
-        if i not in kept and _deterministic(plan):
-            x.flown[a] = (plan, batch.lane(i))
+        if i not in kept and _deterministic(proposal):
+            x.flown[a] = (proposal, batch.lane(i))
     energy = batch.energy_j.sum(axis=1)
-    for i, (x, a, _) in enumerate(slots):
+    for i, (x, a, _, _) in enumerate(slots):
         x.energy_j[a, r, t], x.length_m[a, r, t] = energy[i], batch.length_m[i]
     if last:
+        # The last trial flies every lane: every plan is there.
+        flown_plans = [p for *_, p in slots if p is not None]
         _record_last_trial(
-            exps, [(x, a) for x, a, _ in slots], batch, [p for _, _, p in slots], energy, spec, r
+            exps, [(x, a) for x, a, *_ in slots], batch, flown_plans, energy, spec, r
         )
 
 
@@ -270,14 +260,31 @@ def _merge(n_lanes: int, kept: dict[int, TourOutcome], flown: TourBatch | None) 
     if not kept:
         assert flown is not None
         return flown
-    rows: list[TourOutcome] = []
-    fresh = iter(range(0 if flown is None else len(flown)))
-    for i in range(n_lanes):
-        if i in kept:
-            rows.append(kept[i])
-        else:
-            assert flown is not None
-            rows.append(flown.lane(next(fresh)))
+    if flown is None:
+        return _stack([kept[i] for i in range(n_lanes)])
+    fresh = np.array([i for i in range(n_lanes) if i not in kept], dtype=np.intp)
+    reused = np.array(list(kept), dtype=np.intp)
+    rows = _stack(list(kept.values()))
+
+    def col(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        out = np.empty((n_lanes, *a.shape[1:]), dtype=a.dtype)
+        out[fresh], out[reused] = a, b
+        return out
+
+    return TourBatch(
+        length_m=col(flown.length_m, rows.length_m),
+        duration_s=col(flown.duration_s, rows.duration_s),
+        steps=col(flown.steps, rows.steps),
+        energy_j=col(flown.energy_j, rows.energy_j),
+        delivered_bits=col(flown.delivered_bits, rows.delivered_bits),
+        eligibility=col(flown.eligibility, rows.eligibility),
+        failsafe=col(flown.failsafe, rows.failsafe),
+        aborted=col(flown.aborted, rows.aborted),
+        reached_end=col(flown.reached_end, rows.reached_end),
+    )
+
+
+def _stack(rows: Sequence[TourOutcome]) -> TourBatch:
     return TourBatch(
         length_m=np.array([o.length_m for o in rows]),
         duration_s=np.array([o.duration_s for o in rows]),

@@ -167,6 +167,13 @@ def _sources(worlds: Sequence[World]) -> tuple[FloatArray, FloatArray]:
 
 
 def _policy(plans: Sequence[object], name: str, n: int) -> FloatArray:
+    try:
+        # One conversion for the usual (n,) arrays; anything else takes the per-plan path.
+        packed = np.array([getattr(p, name) for p in plans], dtype=np.float64)
+    except (TypeError, ValueError):
+        packed = None
+    if packed is not None and packed.shape == (len(plans), n):
+        return packed
     rows = [np.asarray(getattr(p, name), dtype=np.float64).reshape(-1) for p in plans]
     if any(r.shape != (n,) for r in rows):
         raise ValueError(f"TourPlan.{name}: expected {n} values per plan (one per world node)")

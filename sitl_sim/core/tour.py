@@ -186,13 +186,14 @@ def tour_lanes(worlds: Sequence[World], plans: Sequence[TourPlan]) -> TourLanes:
     end = np.array([w.end_m for w in worlds], dtype=np.float64)
     wp = np.repeat(end[:, None, :], max(m_max, 1), axis=1)
     wp_node = np.full((n_lanes, max(m_max, 1)), -1, dtype=np.intp)
-    for i, p in enumerate(plans):
-        pts = np.asarray(p.waypoints_m, dtype=np.float64).reshape(-1, 2)
-        nodes = np.asarray(p.served_node, dtype=np.intp).reshape(-1)
-        if len(pts) != len(nodes) or np.any((nodes < 0) | (nodes >= n_nodes)):
-            raise ValueError(f"plan {i}: waypoints_m (m, 2) and served_node (m,) in [0, n)")
-        wp[i, : len(pts)] = pts
-        wp_node[i, : len(nodes)] = nodes
+    if not _pack_waypoints(plans, wp, wp_node, n_nodes):
+        for i, p in enumerate(plans):
+            pts = np.asarray(p.waypoints_m, dtype=np.float64).reshape(-1, 2)
+            nodes = np.asarray(p.served_node, dtype=np.intp).reshape(-1)
+            if len(pts) != len(nodes) or np.any((nodes < 0) | (nodes >= n_nodes)):
+                raise ValueError(f"plan {i}: waypoints_m (m, 2) and served_node (m,) in [0, n)")
+            wp[i, : len(pts)] = pts
+            wp_node[i, : len(nodes)] = nodes
     ac = [w.aircraft for w in worlds]
     f = field.field_lanes(
         worlds,
@@ -218,6 +219,29 @@ def tour_lanes(worlds: Sequence[World], plans: Sequence[TourPlan]) -> TourLanes:
         d_hardmax_m=np.array([p.d_hardmax_m for p in plans], dtype=np.float64),
         dt_s=f.dt_s,
     )
+
+
+def _pack_waypoints(
+    plans: Sequence[TourPlan], wp: FloatArray, wp_node: IntArray, n_nodes: int
+) -> bool:
+    """``tour_lanes``' waypoint rows in one go when every plan has the same m ≥ 1 loiters in
+    (m, 2) and (m,) arrays of valid nodes (the lab's batches); False leaves the rows to the
+    per-plan loop, which also names a bad plan."""
+    m = wp.shape[1]
+    if any(len(p.served_node) != m for p in plans):
+        return False
+    try:
+        pts = np.array([p.waypoints_m for p in plans], dtype=np.float64)
+        nodes = np.array([p.served_node for p in plans], dtype=np.intp)
+    except (TypeError, ValueError):
+        return False
+    if pts.shape != (len(plans), m, 2) or nodes.shape != (len(plans), m):
+        return False
+    if np.any((nodes < 0) | (nodes >= n_nodes)):
+        return False
+    wp[:] = pts
+    wp_node[:] = nodes
+    return True
 
 
 def _targets(lanes: TourLanes, leg: IntArray) -> tuple[FloatArray, FloatArray, IntArray]:
