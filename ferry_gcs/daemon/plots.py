@@ -144,6 +144,14 @@ def trajectory_figure(v: TrajectoryView) -> Any:
     tracks = [np.asarray(t, dtype=float).reshape(-1, 2) for t in v.tracks.values()]
     every = np.vstack([flown, learned, assumed, true, [v.start_m, v.end_m], *tracks])
     lo, hi = every.min(axis=0), every.max(axis=0)
+    # The fence is framed too when that keeps the tour at a third of the view or more (how
+    # close the learned tours came to it is worth seeing); a farther fence is only named.
+    fence = _fence_points(v)
+    fence_in_view = bool(len(fence)) and bool(
+        np.max(np.ptp(np.vstack([every, fence]), axis=0)) <= 3.0 * np.max(hi - lo)
+    )
+    if fence_in_view:
+        lo, hi = np.minimum(lo, fence.min(axis=0)), np.maximum(hi, fence.max(axis=0))
     focus = np.vstack([flown, learned, assumed, true])
     f_lo = focus.min(axis=0) - 1.6 * v.loiter_radius_m
     f_hi = focus.max(axis=0) + 1.6 * v.loiter_radius_m
@@ -164,6 +172,7 @@ def trajectory_figure(v: TrajectoryView) -> Any:
             assumed=assumed,
             true=true if v.nodes_true_m is not None else None,
             labels=k == 0,
+            fence_note="" if fence_in_view else " (beyond this view)",
         )
         if k == 0:
             # The short side at least half the long one: a one-node strip stays readable.
@@ -196,6 +205,7 @@ def _draw_trajectory(
     assumed: np.ndarray,
     true: np.ndarray | None,
     labels: bool,
+    fence_note: str,
 ) -> None:
     def lab(text: str) -> str | None:
         return text if labels else None
@@ -267,7 +277,7 @@ def _draw_trajectory(
             "-",
             color="tab:orange",
             lw=1.0,
-            label=lab("geofence polygon"),
+            label=lab("geofence polygon" + fence_note),
         )
     if v.fence_radius_m is not None:
         ax.add_patch(
@@ -278,12 +288,21 @@ def _draw_trajectory(
                 color="tab:orange",
                 ls="--",
                 lw=1.0,
-                label=lab("geofence radius"),
+                label=lab(f"geofence radius {v.fence_radius_m:g} m" + fence_note),
             )
         )
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("east of the mission origin [m]")
     ax.set_ylabel("north of the mission origin [m]")
+
+
+def _fence_points(v: TrajectoryView) -> np.ndarray:
+    """The fence's extreme points [m]: the polygon's corners and the radius circle's box."""
+    points = [np.asarray(v.fence_polygon_m, dtype=float).reshape(-1, 2)]
+    if v.fence_radius_m is not None:
+        r = float(v.fence_radius_m)
+        points.append(np.array([[-r, -r], [r, r]]))
+    return np.vstack(points)
 
 
 def plot_trajectory(path: Path, view: TrajectoryView) -> Path:

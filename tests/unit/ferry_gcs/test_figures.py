@@ -135,7 +135,7 @@ def test_trajectory_figure_shows_flown_waypoint_true_node_and_fence() -> None:
         "flown waypoint (θ_w + exploration noise)",
         "commanded loiter circle",
         "geofence polygon",
-        "geofence radius",
+        "geofence radius 40 m",
         "learned waypoint θ_w (after the last tour)",
     ):
         assert want in labels, want
@@ -143,6 +143,20 @@ def test_trajectory_figure_shows_flown_waypoint_true_node_and_fence() -> None:
     # the commanded loiter circle is centred on the flown waypoint, not on θ_w
     circle = next(p for p in ax.patches if p.get_label() == "commanded loiter circle")
     assert circle.center == pytest.approx((0.4, 4.3))
+
+
+def test_a_near_fence_is_framed_a_far_one_named() -> None:
+    # The tour spans 40 m: a fence 2 × 50 m wide is framed, one 2 × 500 m wide is not.
+    near = trajectory_figure(_view(fence_polygon_m=[[-50, -50], [50, -50], [50, 50], [-50, 50]]))
+    x_lo, x_hi = near.axes[0].get_xlim()
+    assert x_lo < -50 and x_hi > 50
+    labels = [t.get_text() for t in near.axes[-1].get_legend().get_texts()]
+    assert "geofence polygon" in labels
+    far = trajectory_figure(_view(fence_radius_m=500.0))
+    x_lo, x_hi = far.axes[0].get_xlim()
+    assert -30 < x_lo < -20 and 20 < x_hi < 30
+    labels = [t.get_text() for t in far.axes[-1].get_legend().get_texts()]
+    assert "geofence radius 500 m (beyond this view)" in labels
 
 
 def test_trajectory_without_a_world_draws_no_true_node_and_zooms_on_the_loiters() -> None:
