@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ferry_gcs.daemon.store import TLOG
 from ferry_gcs.errors import ConfigError
-from ferry_gcs.mavlink.tlog import TlogPacket, dump_tlog
+from ferry_gcs.mavlink.tlog import TlogPacket, dump_tlog, message_names
 
 __all__ = ["HELP", "add_arguments", "format_packet", "main"]
 
@@ -76,6 +76,13 @@ def main(args: argparse.Namespace) -> int:
     if not path.is_file():
         raise ConfigError(f"{path}: missing: no {args.link} traffic logged in {args.run_dir}")
     names = [n.strip() for n in args.types.split(",") if n.strip()] if args.types else None
+    if names is not None:
+        unknown = sorted({n.upper() for n in names} - message_names() - {"BAD_DATA"})
+        if unknown:
+            raise ConfigError(
+                f"--types: {', '.join(unknown)}: not a message of the ferry dialect "
+                "(MAVLink names such as HEARTBEAT, MISSION_ITEM_INT, FERRY_TOUR_SUMMARY)"
+            )
     try:
         for packet in dump_tlog(path, names=names):
             print(format_packet(packet, as_json=args.json))

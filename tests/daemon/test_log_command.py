@@ -71,3 +71,28 @@ def test_no_tlog_is_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixtur
         f"ferry-gcs: error: {tmp_path / 'traffic-field.tlog'}: missing: no field "
         f"traffic logged in {tmp_path}\n"
     )
+
+
+def test_an_unknown_type_is_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _write(tmp_path / "traffic.tlog")
+    assert main(["log", str(tmp_path), "--types", "HEARTBEAT,FERRY_TOUR_SUMARY"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ferry-gcs: error: --types: FERRY_TOUR_SUMARY: not a message of")
+    assert err.count("\n") == 1
+
+
+def test_types_filter_reads_the_same_packets_as_the_full_parse(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--types takes the framed path (tlog.read_tlog's); the lines are the full parse's."""
+    _write(tmp_path / "traffic.tlog")
+    assert main(["log", str(tmp_path)]) == 0
+    every = capsys.readouterr().out.splitlines()
+    assert main(["log", str(tmp_path), "--types", "HEARTBEAT,FERRY_TOUR_SUMMARY"]) == 0
+    some = capsys.readouterr().out.splitlines()
+    assert some == [
+        line for line in every if " HEARTBEAT " in line or " FERRY_TOUR_SUMMARY " in line
+    ]
+    assert len(some) == 2
