@@ -187,7 +187,7 @@ class Agent:
                 u_m, grad = theta_w, np.zeros_like(theta_w)
             run = self._run = replace(
                 run,
-                pending=PendingDraw(u_m=rows(u_m), grad_w=tuple(float(x) for x in grad.ravel())),
+                pending=PendingDraw(u_m=rows(u_m), grad_w=tuple(grad.ravel().tolist())),
             )
         assert run.pending is not None
         return Proposal(
@@ -216,13 +216,17 @@ class Agent:
         assert before.pending is not None
         r = tour_reward(report, problem.d_max_m, rho=self.config.rho, phi=problem.node_weights)
         _require_finite(report, r)
-        run, metareward, scores = self._close_open_step(before, r)
+        closed, metareward, scores = self._close_open_step(before, r)
+        # One new RunState for the trial's bookkeeping (a step below may replace θ in another).
         run = replace(
-            run,
-            trial=run.trial + 1,
-            epoch_w=(*run.epoch_w, before.pending.grad_w),
-            epoch_p=(*run.epoch_p, tuple(tuple(n.eligibility) for n in report.nodes)),
-            epoch_r=(*run.epoch_r, r),
+            before,
+            **closed,
+            trial=before.trial + 1,
+            epoch_w=(*before.epoch_w, before.pending.grad_w),
+            epoch_p=(*before.epoch_p, tuple(tuple(n.eligibility) for n in report.nodes)),
+            epoch_r=(*before.epoch_r, r),
+            prev_reward=r,
+            pending=None,
         )
         s_mu = report.length_m / problem.d_max_m
         pgrl_step = meta_step = None
@@ -231,7 +235,7 @@ class Agent:
             run, pgrl_step = self._pgrl_step(run, s_mu)
         elif run.steering:
             run, meta_step = self._meta_step(run, s_mu)
-        self._run = run = replace(run, prev_reward=r, pending=None)
+        self._run = run
         return self._update(
             before,
             run,
@@ -443,11 +447,12 @@ class Agent:
 
     def _close_open_step(
         self, run: RunState, r: float
-    ) -> tuple[RunState, float | None, tuple[int, ...]]:
-        """Credit the previous μ-step with r_μ = r − r_prev (eq. 20) and score it (§V-E)."""
+    ) -> tuple[dict[str, Any], float | None, tuple[int, ...]]:
+        """Credit the previous μ-step with r_μ = r − r_prev (eq. 20) and score it (§V-E):
+        the RunState fields that change, r_μ and the scores."""
         open_step = run.open_step
         if open_step is None:
-            return run, None, ()
+            return {}, None, ()
         assert run.prev_reward is not None
         r_mu = r - run.prev_reward
         scores = tuple(
@@ -456,12 +461,11 @@ class Agent:
             if s is not None
         )
         return (
-            replace(
-                run,
-                mu_steps=(*run.mu_steps, MuStep(s_mu=open_step.s_mu, u=open_step.u, r_mu=r_mu)),
-                scores=(*run.scores, *scores),
-                open_step=None,
-            ),
+            {
+                "mu_steps": (*run.mu_steps, MuStep(s_mu=open_step.s_mu, u=open_step.u, r_mu=r_mu)),
+                "scores": (*run.scores, *scores),
+                "open_step": None,
+            },
             r_mu,
             scores,
         )

@@ -28,7 +28,7 @@ Rows = tuple[tuple[float, ...], ...]
 
 def rows(a: FloatArray) -> Rows:
     """Nested tuples of floats from a 2-D array."""
-    return tuple(tuple(float(x) for x in row) for row in np.atleast_2d(a))
+    return tuple(map(tuple, np.atleast_2d(np.asarray(a, dtype=np.float64)).tolist()))
 
 
 def xy_pairs(rows_m: Rows) -> tuple[tuple[float, float], ...]:
