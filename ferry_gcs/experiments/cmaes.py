@@ -258,18 +258,8 @@ class CmaesAgent:
         """Score the pending candidate (−r of eq. 7, the problem's φ_j); a full generation
         updates CMA-ES."""
         run = self._active()
-        problem = observed_problem(run["problem"], run["pending"] is not None, len(report.nodes))
         before = self._theta_rows(run)
-        r: float | None = None
-        told = False
-        if not report.aborted:
-            r = tour_reward(report, problem.d_max_m, rho=self.config.rho, phi=problem.node_weights)
-            run["told"].append(-r)
-            run["trial"] += 1
-            run["pending"] = None
-            if len(run["told"]) == len(run["asked"]):
-                run["es"].tell(run["asked"], run["told"])
-                run["asked"], run["told"], told = [], [], True
+        r, told = self._learn(report)
         after = self._theta_rows(run)
         return TrialUpdate(
             run=self._runs, trial=run["trial"] + (1 if report.aborted else 0),
@@ -277,6 +267,26 @@ class CmaesAgent:
             epoch_step=told, theta_waypoints_before_m=before[0], theta_waypoints_after_m=after[0],
             theta_power_before=before[1], theta_power_after=after[1], pgrl_power_step=None,
             meta_step=None, scores=(), quality=0.0, steering=False)  # fmt: skip
+
+    def learn(self, report: TourReport) -> None:
+        """`observe` without its `TrialUpdate` record (as `Agent.learn`)."""
+        self._learn(report)
+
+    def _learn(self, report: TourReport) -> tuple[float | None, bool]:
+        """Score the pending candidate: (the reward, or None when aborted; CMA-ES was told)."""
+        run = self._active()
+        problem = observed_problem(run["problem"], run["pending"] is not None, len(report.nodes))
+        if report.aborted:
+            return None, False
+        r = tour_reward(report, problem.d_max_m, rho=self.config.rho, phi=problem.node_weights)
+        run["told"].append(-r)
+        run["trial"] += 1
+        run["pending"] = None
+        if len(run["told"]) < len(run["asked"]):
+            return r, False
+        run["es"].tell(run["asked"], run["told"])
+        run["asked"], run["told"] = [], []
+        return r, True
 
     def end_run(self) -> RunUpdate:
         """Close the run (an unfinished generation is dropped); nothing carries over."""

@@ -241,7 +241,7 @@ def _fly_trial(exps: list[_Experiment], spec: JobSpec, r: int, t: int) -> None:
     ):
         if report.aborted:
             raise RuntimeError(f"experiment {x.index}: tour {tour_id} aborted (no d_hardmax set)")
-        x.agents[a].observe(report)
+        x.agents[a].learn(report)
         if i not in kept and _deterministic(proposal):
             x.flown[a] = (proposal, batch.lane(i))
     energy = batch.energy_j.sum(axis=1)

@@ -40,6 +40,7 @@ from ferry_gcs.learning.policies.waypoint import sample_waypoints
 from ferry_gcs.learning.records import (
     Algorithm,
     ProblemInfo,
+    Rows,
     RunUpdate,
     TrialUpdate,
     observed_problem,
@@ -122,6 +123,12 @@ class Agent:
         self._quality = float(quality)
         self._runs = 0
         self._run: RunState | None = None
+        self._bounds: tuple[LearnerConfig | None, FloatArray, FloatArray] = (
+            None,
+            np.zeros(2),
+            np.zeros(2),
+        )
+        """θ_p's box (lower, upper) of the config it was made for (`_project_power`)."""
 
     # -- read-only views ------------------------------------------------------------------------
     @property
@@ -210,44 +217,46 @@ class Agent:
     def observe(self, report: TourReport) -> TrialUpdate:
         """Learn from the report of the pending proposal (nothing is learned if it was aborted)."""
         before = self._active()
+        learned = self._learn(report)
+        return self._update(before, self._active(), report, learned)
+
+    def learn(self, report: TourReport) -> None:
+        """`observe` without its `TrialUpdate` record: the same learning, for callers that keep
+        no per-trial record (the lab's job, millions of trials)."""
+        self._learn(report)
+
+    def _learn(self, report: TourReport) -> _Learned:
+        before = self._active()
         problem = observed_problem(before.problem, before.pending is not None, len(report.nodes))
         if report.aborted:
-            return self._update(before, before, report, _Learned())
+            return _Learned()
         assert before.pending is not None
         r = tour_reward(report, problem.d_max_m, rho=self.config.rho, phi=problem.node_weights)
         _require_finite(report, r)
-        closed, metareward, scores = self._close_open_step(before, r)
-        # One new RunState for the trial's bookkeeping (a step below may replace θ in another).
-        run = replace(
-            before,
-            **closed,
-            trial=before.trial + 1,
-            epoch_w=(*before.epoch_w, before.pending.grad_w),
-            epoch_p=(*before.epoch_p, tuple(tuple(n.eligibility) for n in report.nodes)),
-            epoch_r=(*before.epoch_r, r),
-            prev_reward=r,
-            pending=None,
-        )
+        # The trial's changes to the RunState, made in one replace (the μ-step's credit, the
+        # epoch entry or the epoch's PGRL step, the metapolicy step, the cleared proposal).
+        changes, metareward, scores = self._close_open_step(before, r)
+        trial = before.trial + 1
+        epoch_w = (*before.epoch_w, before.pending.grad_w)
+        epoch_p = (*before.epoch_p, tuple(tuple(n.eligibility) for n in report.nodes))
+        epoch_r = (*before.epoch_r, r)
         s_mu = report.length_m / problem.d_max_m
         pgrl_step = meta_step = None
-        epoch_step = len(run.epoch_r) >= self.config.trials_per_epoch
+        epoch_step = len(epoch_r) >= self.config.trials_per_epoch
         if epoch_step:
-            run, pgrl_step = self._pgrl_step(run, s_mu)
-        elif run.steering:
-            run, meta_step = self._meta_step(run, s_mu)
-        self._run = run
-        return self._update(
-            before,
-            run,
-            report,
-            _Learned(
-                reward=r,
-                metareward=metareward,
-                epoch_step=epoch_step,
-                pgrl_step=pgrl_step,
-                meta_step=meta_step,
-                scores=scores,
-            ),
+            pgrl_step = self._pgrl_step(before, changes, trial, epoch_w, epoch_p, epoch_r, s_mu)
+        else:
+            changes.update(epoch_w=epoch_w, epoch_p=epoch_p, epoch_r=epoch_r)
+            if before.steering:
+                meta_step = self._meta_step(before, changes, s_mu)
+        self._run = replace(before, **changes, trial=trial, prev_reward=r, pending=None)
+        return _Learned(
+            reward=r,
+            metareward=metareward,
+            epoch_step=epoch_step,
+            pgrl_step=pgrl_step,
+            meta_step=meta_step,
+            scores=scores,
         )
 
     def discard(self) -> None:
@@ -386,36 +395,49 @@ class Agent:
         return cfg.power_step * shrink
 
     def _project_power(self, theta_p: FloatArray) -> FloatArray:
-        lo = np.array([self.config.p_target_bounds[0], self.config.rt_bounds_db[0]])
-        hi = np.array([self.config.p_target_bounds[1], self.config.rt_bounds_db[1]])
-        return reinforce.project(theta_p, lo, hi)
-
-    def _pgrl_step(self, run: RunState, s_mu: float) -> tuple[RunState, FloatArray | None]:
-        """End of an epoch: eq. (5) → eq. (6) for waypoints and each node's power vector."""
         cfg = self.config
-        rewards = np.array(run.epoch_r)
-        theta_w, theta_p, open_step = run.theta_w, run.theta_p, run.open_step
+        if self._bounds[0] is not cfg:
+            lo = np.array([cfg.p_target_bounds[0], cfg.rt_bounds_db[0]])
+            hi = np.array([cfg.p_target_bounds[1], cfg.rt_bounds_db[1]])
+            self._bounds = (cfg, lo, hi)
+        return reinforce.project(theta_p, self._bounds[1], self._bounds[2])
+
+    def _pgrl_step(
+        self,
+        run: RunState,
+        changes: dict[str, Any],
+        trial: int,
+        epoch_w: tuple[tuple[float, ...], ...],
+        epoch_p: tuple[Rows, ...],
+        epoch_r: tuple[float, ...],
+        s_mu: float,
+    ) -> FloatArray | None:
+        """End of an epoch: eq. (5) → eq. (6) for waypoints and each node's power vector, into
+        ``changes`` (the epoch closes; the μ-step credited before it leaves none open)."""
+        cfg = self.config
+        rewards = np.array(epoch_r)
+        theta_w, theta_p, open_step = run.theta_w, run.theta_p, None
         if self.algorithm in _LEARNS_WAYPOINTS:
-            g_w = reinforce.reinforce_gradient(np.array(run.epoch_w), rewards).gradient
-            alpha_w = cfg.waypoint_step_m * cfg.waypoint_step_decay**run.trial
+            g_w = reinforce.reinforce_gradient(np.array(epoch_w), rewards).gradient
+            alpha_w = cfg.waypoint_step_m * cfg.waypoint_step_decay**trial
             flat_w = np.array(run.theta_w).ravel()
             theta_w = rows(reinforce.ascend(flat_w, g_w, step_size=alpha_w).reshape(-1, 2))
         step = None
         if self.algorithm in _LEARNS_POWER:
-            g_p = reinforce.reinforce_gradient(np.array(run.epoch_p), rewards).gradient
+            g_p = reinforce.reinforce_gradient(np.array(epoch_p), rewards).gradient
             step = metalearner.scale_to_length(g_p, self._power_step(s_mu))  # eq. (6) per node
             theta_p = rows(self._project_power(np.array(run.theta_p) + step))
             if self.algorithm in _META:
-                open_step = self._pgrl_mu_step(s_mu, step) or open_step
-        return replace(
-            run,
+                open_step = self._pgrl_mu_step(s_mu, step)
+        changes.update(
             theta_w=theta_w,
             theta_p=theta_p,
             open_step=open_step,
             epoch_w=(),
             epoch_p=(),
             epoch_r=(),
-        ), step
+        )
+        return step
 
     def _pgrl_mu_step(self, s_mu: float, step: FloatArray) -> OpenMuStep | None:
         """§V-D: the PGRL step enters the μ-trajectory as a μ-action; §V-E compares it.
@@ -428,8 +450,8 @@ class Agent:
         deltas = [autodetect.unsigned_angle_rad(row, proposal) for row in u]
         return OpenMuStep(s_mu=s_mu, u=rows(u), deltas=tuple(x for x in deltas if x is not None))
 
-    def _meta_step(self, run: RunState, s_mu: float) -> tuple[RunState, FloatArray]:
-        """§V-D: a metapolicy draw per node, applied rescaled to length α_e."""
+    def _meta_step(self, run: RunState, changes: dict[str, Any], s_mu: float) -> FloatArray:
+        """§V-D: a metapolicy draw per node, applied rescaled to length α_e (into ``changes``)."""
         n_nodes = len(run.theta_p)
         u = metalearner.sample_meta_action(
             self._theta_meta, s_mu, self.config.meta_sigma, n_nodes, rng=self._meta
@@ -439,11 +461,10 @@ class Agent:
             step = metalearner.scale_to_length(u, alpha_e)
         else:
             step = alpha_e * u
-        step = step * np.array([1.0, self.config.meta_rt_scale_db])
-        theta_p = rows(self._project_power(np.array(run.theta_p) + step))
-        return replace(
-            run, theta_p=theta_p, open_step=OpenMuStep(s_mu=s_mu, u=rows(u), deltas=())
-        ), step
+        scaled: FloatArray = step * np.array([1.0, self.config.meta_rt_scale_db])
+        theta_p = rows(self._project_power(np.array(run.theta_p) + scaled))
+        changes.update(theta_p=theta_p, open_step=OpenMuStep(s_mu=s_mu, u=rows(u), deltas=()))
+        return scaled
 
     def _close_open_step(
         self, run: RunState, r: float

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
 
 from ferry_gcs.learning.trial import TourReport
+from ferry_gcs.learning.types import FloatArray
 
 __all__ = ["reward", "tour_reward"]
 
@@ -42,12 +44,20 @@ def reward(
         The reward r (≤ 0; higher is better).
     """
     energy = np.asarray(energies_j, dtype=np.float64)
-    weights = np.ones_like(energy) if phi is None else np.asarray(phi, dtype=np.float64)
+    weights = _ones(energy.shape) if phi is None else np.asarray(phi, dtype=np.float64)
     if weights.shape != energy.shape:
         raise ValueError(f"phi has shape {weights.shape}, energies {energy.shape}")
     overrun_m = max(0.0, float(length_m) - float(d_max_m))
     overrun_cost: float = overrun_m**rho
     return -(overrun_cost + float(np.dot(weights, energy)))
+
+
+@functools.cache
+def _ones(shape: tuple[int, ...]) -> FloatArray:
+    """Unit weights φ_j = 1 of a shape (read-only, made once per shape)."""
+    ones = np.ones(shape)
+    ones.flags.writeable = False
+    return ones
 
 
 def tour_reward(
