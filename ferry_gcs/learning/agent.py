@@ -212,7 +212,7 @@ class Agent:
         proposal and every rng stream stay as they were.
         """
         run = self._active()
-        return mean_policy(self.algorithm, self.config, run.theta_w, run.theta_p)
+        return mean_policy(self.algorithm, self.config, run.theta_w, run.theta_p, run.recent)
 
     def observe(self, report: TourReport) -> TrialUpdate:
         """Learn from the report of the pending proposal (nothing is learned if it was aborted)."""
@@ -241,6 +241,8 @@ class Agent:
         epoch_p = (*before.epoch_p, tuple(tuple(n.eligibility) for n in report.nodes))
         epoch_r = (*before.epoch_r, r)
         s_mu = report.length_m / problem.d_max_m
+        # The exploit margin's window: this tour's s_μ and the θ_p it flew (exploit.py).
+        recent = (*before.recent, (s_mu, before.theta_p))[-self.config.exploit_window :]
         pgrl_step = meta_step = None
         epoch_step = len(epoch_r) >= self.config.trials_per_epoch
         if epoch_step:
@@ -249,7 +251,9 @@ class Agent:
             changes.update(epoch_w=epoch_w, epoch_p=epoch_p, epoch_r=epoch_r)
             if before.steering:
                 meta_step = self._meta_step(before, changes, s_mu)
-        self._run = replace(before, **changes, trial=trial, prev_reward=r, pending=None)
+        self._run = replace(
+            before, **changes, trial=trial, prev_reward=r, pending=None, recent=recent
+        )
         return _Learned(
             reward=r,
             metareward=metareward,

@@ -91,6 +91,14 @@ class LearnerConfig:
     """Power of an exploit tour (beyond the paper; docs/MODEL.md "Exploit mode"): ``mean`` = the
     expected transmit power of eq. (13)'s truncated normal at σ = `power_sigma_frac` (P_target
     replaced by that mean, R_T kept), ``mode`` = eq. (13) with σ = 0 (P_target as learned)."""
+    exploit_margin: float | None = 0.0
+    """Safety margin of an exploit tour, a share of d_max (beyond the paper; docs/MODEL.md
+    "Exploit mode"): when one of the run's last `exploit_window` learning tours ended past
+    (1 − margin)·d_max (0: past d_max itself), the exploit tour flies at least the power of the
+    cheapest recent tour that cleared it and was more powerful than every one that did not
+    (`exploit.margined_power`); None = the mean policy as learned."""
+    exploit_window: int = 21
+    """Learning tours the exploit margin is read from (the last ones of the run)."""
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -103,6 +111,12 @@ class LearnerConfig:
             raise ValueError(f"power_cliff_width: must be ≥ 0, got {self.power_cliff_width}")
         if not 0.0 < self.power_cliff_floor <= 1.0:
             raise ValueError(f"power_cliff_floor: must be in (0, 1], got {self.power_cliff_floor}")
+        if self.exploit_margin is not None and not 0.0 <= self.exploit_margin < 1.0:
+            raise ValueError(
+                f"exploit_margin: must be in [0, 1) or null, got {self.exploit_margin}"
+            )
+        if self.exploit_window < 1:
+            raise ValueError(f"exploit_window: must be ≥ 1, got {self.exploit_window}")
         if self.meta_fisher_ridge < 0.0:
             raise ValueError(f"meta_fisher_ridge: must be ≥ 0, got {self.meta_fisher_ridge}")
 
@@ -123,13 +137,16 @@ OLDER_STATE_VALUES: dict[str, Any] = {
     "exploit_power": "mode",
     "power_cliff_width": 0.0,
     "power_cliff_floor": 0.1,
+    "exploit_margin": None,
+    "exploit_window": 21,
 }
 """For every field added after the first saved agent states (checkpoint.json of a run folder):
 the value that does what the code did before the field existed. A checkpoint written then lacks
 the field, and must resume and replay as it flew, not under today's default (a run folder of
 the morning of 2026-12-18, flown before the cliff step, replayed with it and mismatched from its
 fourth trial). The ridge and the floor act only under the natural rule and a cliff width > 0,
-so their defaults serve. A NEW FIELD goes here too (tests/unit/ferry_gcs/learning pins the set)."""
+the exploit window only with a margin, so their defaults serve. A NEW FIELD goes here too
+(tests/unit/ferry_gcs/learning pins the set)."""
 
 
 def saved_config(saved: dict[str, Any]) -> LearnerConfig:

@@ -109,6 +109,9 @@ class RunState:
     mu_steps: tuple[MuStep, ...] = ()
     scores: tuple[int, ...] = ()
     """Autodetect scores of the run."""
+    recent: tuple[tuple[float, Rows], ...] = ()
+    """The last learning tours (at most ``exploit_window``): (s_μ, θ_p flown), for the exploit
+    tour's safety margin (`exploit.margined_power`)."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (the checkpoint's ``agent.run``; ``problem`` last, as always)."""
@@ -126,6 +129,7 @@ class RunState:
             "open_step": None if self.open_step is None else self.open_step.to_dict(),
             "mu_steps": [s.to_dict() for s in self.mu_steps],
             "scores": list(self.scores),
+            "recent": [[s, [list(r) for r in tp]] for s, tp in self.recent],
             "problem": self.problem.to_dict(),
         }
 
@@ -147,4 +151,6 @@ class RunState:
             open_step=None if d["open_step"] is None else OpenMuStep.from_dict(d["open_step"]),
             mu_steps=tuple(MuStep.from_dict(s) for s in d["mu_steps"]),
             scores=tuple(d["scores"]),
+            # A checkpoint written before the exploit margin existed kept no recent tours.
+            recent=tuple((float(s), _rows(tp)) for s, tp in d.get("recent", ())),
         )
