@@ -21,6 +21,14 @@ numpy path stays the reference: the two agree to ~1e-12 relative (numpy's SIMD t
 and libm differ in the last bits), and exactly in every integer and boolean
 (tests/unit/sitl_sim/core/test_core_compiled.py).
 
+Values a step hands the next one instead of computing them again (the same floats from the
+same inputs, so the same numbers): sin and cos of the heading (``_advance`` → the next step's
+guidance and this step's probe), the distance to a target that did not change (arrival → the
+next step's approach), the roll and its sine and cosine while the turn command repeats
+(``_roll``: on a circle, on a straight leg), and the truncated normal's bounds while α and β
+repeat (``_draw``: the sigmoid saturates at R_T far below the probe SNR). A Reference or
+Half-power lane (R_T = −∞) takes no logarithm of the SNR for its sigmoid.
+
 Randomness: the generators are arguments (their bit generators' ``next_double`` and state
 addresses), never state. Lane i consumes its uniforms exactly as the numpy path does, in blocks
 of ``UNIFORM_BLOCK`` read through the bit generator's ctypes ``next_double``, which is what
@@ -350,20 +358,6 @@ def _norm_ppf(p: float, c: ModelConstants, tables: SamplingTables) -> float:
 
 
 @_njit
-def _truncated_normal(
-    mean: float, sigma: float, uniform: float, c: ModelConstants, tables: SamplingTables
-) -> tuple[float, float, float, float, float]:
-    """The draw u on [0, 1], the standardised bounds α, β and Φ(α), Φ(β) (for the exact score)."""
-    a = (0.0 - mean) / sigma
-    b = (1.0 - mean) / sigma
-    lo: float = _norm_cdf(a, c, tables.erfcx_coef_t)
-    hi: float = _norm_cdf(b, c, tables.erfcx_coef_t)
-    p = lo + uniform * (hi - lo)
-    x: float = _norm_ppf(p, c, tables)
-    return min(max(mean + sigma * x, 0.0), 1.0), a, b, lo, hi
-
-
-@_njit
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -379,13 +373,16 @@ def _command(
     x: float,
     y: float,
     h: float,
+    sin_cos_h: tuple[float, float],
     target: tuple[float, float, int],
+    dist: float,
     on_circle: bool,
     guard: bool,
     ln: _Lane,
     c: ModelConstants,
 ) -> tuple[float, bool]:
-    """Step 1: the turn-rate command [rad/s] and the end-point guard (``guidance.py``)."""
+    """Step 1: the turn-rate command [rad/s] and the end-point guard (``guidance.py``).
+    ``sin_cos_h`` = (sin h, cos h); ``dist`` = hypot(tx − x, ty − y) when known, else NaN."""
     tx, ty, node = target
     r_turn, om, dt = ln.radius, ln.omega, ln.dt
     if node < 0:
@@ -393,8 +390,8 @@ def _command(
         bearing = math.atan2(tx - x, ty - y)
         error = _wrap(bearing - h)
         side = 1.0 if error >= 0.0 else -1.0
-        ox = x + side * r_turn * math.cos(h)
-        oy = y - side * r_turn * math.sin(h)
+        ox = x + side * r_turn * sin_cos_h[1]
+        oy = y - side * r_turn * sin_cos_h[0]
         gap = math.hypot(tx - ox, ty - oy)
         if guard:
             guard = gap < r_turn * (1.0 + c.guard_leave_frac)
@@ -404,7 +401,8 @@ def _command(
     if on_circle:
         return ln.direction * om, guard
     # loiter_approach_turn_rate_rps: toward the tangent point of the loiter circle.
-    dist = math.hypot(tx - x, ty - y)
+    if dist != dist:
+        dist = math.hypot(tx - x, ty - y)
     offset = math.asin(min(r_turn / max(dist, 1e-12), 1.0))
     desired = math.atan2(tx - x, ty - y) - ln.direction * offset
     return min(max(_wrap(desired - h) / dt, -om), om), guard
@@ -413,13 +411,27 @@ def _command(
 @_inline
 def _advance(
     x: float, y: float, h: float, turn: float, ln: _Lane
-) -> tuple[float, float, float, float]:
-    """Step 2 (``kinematics.advance``, ``roll_rad``): new x, y, heading and roll."""
+) -> tuple[float, float, float, tuple[float, float]]:
+    """Step 2 (``kinematics.advance``): new x, y, heading and (sin, cos) of it."""
     h = _wrap(h + turn * ln.dt)
     step_m = ln.speed * ln.dt
-    x = x + step_m * math.sin(h)
-    y = y + step_m * math.cos(h)
-    return x, y, h, (0.5 * math.pi) * math.tanh(2.0 * turn)
+    sin_h, cos_h = math.sin(h), math.cos(h)
+    x = x + step_m * sin_h
+    y = y + step_m * cos_h
+    return x, y, h, (sin_h, cos_h)
+
+
+@_inline
+def _roll(
+    turn: float, last: tuple[float, float, float, float]
+) -> tuple[float, float, float, float]:
+    """``kinematics.roll_rad`` of the command as (turn, roll, sin roll, cos roll): ``last``
+    again when the command is the same float, sign of zero included (on a circle, on a
+    straight leg), so the same numbers without the three transcendentals."""
+    if turn == last[0] and math.copysign(1.0, turn) == math.copysign(1.0, last[0]):
+        return last
+    roll = (0.5 * math.pi) * math.tanh(2.0 * turn)
+    return turn, roll, math.sin(roll), math.cos(roll)
 
 
 @_inline
@@ -436,7 +448,7 @@ def _target(
 @_inline
 def _probe(
     i: int,
-    pose: tuple[float, float, float, float, float],
+    pose: tuple[float, float, float, float, float, float, float],
     ln: _Lane,
     node_xyz: FloatArray,
     dipole_xyz: FloatArray,
@@ -448,14 +460,13 @@ def _probe(
 ) -> None:
     """Field step 1: every node's linear probe SNR at P_max into ``snr`` (eqs. 1-3); ``has``
     marks the nodes that still hold data (the interferers). ``node_xyz``, ``dipole_xyz``: the
-    (3, L, n) stacks of ``FieldArgs``' coordinates."""
-    x, y, z, h, roll = pose
+    (3, L, n) stacks of ``FieldArgs``' coordinates. ``pose`` = (x, y, z, sin h, cos h,
+    sin roll, cos roll)."""
+    x, y, z, sin_h, cos_h, s, az = pose
     n = snr.shape[0]
     eps, d0sq = ln.ple, ln.d0_sq
-    s = math.sin(roll)
-    ax = s * math.cos(h)
-    ay = -s * math.sin(h)
-    az = math.cos(roll)
+    ax = s * cos_h
+    ay = -s * sin_h
     for j in range(n):
         has[j] = remaining[i, j] > 0.0
     src_w = 0.0
@@ -507,31 +518,56 @@ def _select(
     return idx, bool(has[idx] and (opportunistic or node >= 0))
 
 
+Bounds = tuple[float, float, float, float, float, float]
+"""The truncated normal's α, β, Φ(α), Φ(β), φ(α), φ(β) (``_draw``'s memo)."""
+
+
+@_inline
+def _bounds(a: float, b: float, c: ModelConstants, tables: SamplingTables) -> Bounds:
+    lo: float = _norm_cdf(a, c, tables.erfcx_coef_t)
+    hi: float = _norm_cdf(b, c, tables.erfcx_coef_t)
+    pdf_a = math.exp(-0.5 * a * a) * c.inv_sqrt_2pi
+    pdf_b = math.exp(-0.5 * b * b) * c.inv_sqrt_2pi
+    return a, b, lo, hi, pdf_a, pdf_b
+
+
 @_inline
 def _draw(
     policy: tuple[float, float, float, float],
     snr_s: float,
     uniform: float,
     failsafe: bool,
+    memo: Bounds,
     ln: _Lane,
     c: ModelConstants,
     tables: SamplingTables,
-) -> tuple[float, float, float]:
+) -> tuple[float, float, float, Bounds]:
     """Field step 3: the eq. (13) draw u [fraction of P_max] for the node's ``policy``
     (P_target, R_T, σ, φ) and the eq. (14) terms (∂/∂P_target, ∂/∂R_T); under the failsafe
-    u = 1 and no eligibility."""
+    u = 1 and no eligibility. ``memo``: the bounds of the last draw, reused (the same floats)
+    while α and β repeat, as they do while the sigmoid is saturated; returned updated."""
     p_t, rt, sg, ph = policy
-    s_db = 10.0 * math.log10(max(snr_s, c.db_floor))
-    z = min(ph * (rt - s_db), c.exp_clip)
+    if rt == -math.inf and ph > 0.0 and snr_s == snr_s:
+        # φ·(R_T − s_dB) is −∞ for every s_dB a non-NaN SNR gives: no need for the log.
+        z = -math.inf
+    else:
+        s_db = 10.0 * math.log10(max(snr_s, c.db_floor))
+        z = min(ph * (rt - s_db), c.exp_clip)
     sig = 1.0 / (1.0 + math.exp(z))
     mean = p_t * sig
     if sg > 0.0:
-        u, a, b, lo, hi = _truncated_normal(mean, sg, uniform, c, tables)
+        # sampling.truncated_normal on [0, 1]: the standardised bounds, Φ there, the inverse.
+        a = (0.0 - mean) / sg
+        b = (1.0 - mean) / sg
+        if not (a == memo[0] and b == memo[1]):
+            memo = _bounds(a, b, c, tables)
+        lo, hi, pdf_a, pdf_b = memo[2], memo[3], memo[4], memo[5]
+        p = lo + uniform * (hi - lo)
+        x: float = _norm_ppf(p, c, tables)
+        u = min(max(mean + sg * x, 0.0), 1.0)
         scaled = (u - mean) / (sg * sg)
         if ln.truncated_score:
             # sampling.truncated_normal_mean_score: minus (φ(α) − φ(β))/(σ·Z).
-            pdf_a = math.exp(-0.5 * a * a) * c.inv_sqrt_2pi
-            pdf_b = math.exp(-0.5 * b * b) * c.inv_sqrt_2pi
             scaled = scaled - (pdf_a - pdf_b) / (sg * max(hi - lo, 1e-300))
         if failsafe:
             scaled = 0.0
@@ -542,7 +578,7 @@ def _draw(
     e_rt = -p_t * ph * sig * (1.0 - sig) * scaled
     if failsafe:
         u = 1.0
-    return u, e_p, e_rt
+    return u, e_p, e_rt, memo
 
 
 @_inline
@@ -644,6 +680,12 @@ def _fly_kernel(
         leg = 0
         target = _target(i, leg, ln, wp_x, wp_y, wp_node)
         h = math.atan2(target[0] - x, target[1] - y)
+        sin_cos_h = (math.sin(h), math.cos(h))
+        # What a step can hand the next one (the same floats, not computed twice): the
+        # distance to an unchanged target, the roll of an unchanged command, the draw's bounds.
+        dist = math.nan
+        attitude = (math.nan, 0.0, 0.0, 1.0)
+        memo = (math.nan, math.nan, 0.0, 0.0, 0.0, 0.0)
         flown = 0.0
         on_circle = guard = aborted = reached = failsafe = False
         steps = 0
@@ -651,8 +693,10 @@ def _fly_kernel(
             if k > 0 and k % c.uniform_block == 0:
                 _draw_block(next_double, state, block)
             # 1. Guidance. 2. Kinematics.
-            turn, guard = _command(x, y, h, target, on_circle, guard, ln, c)
-            x, y, h, roll = _advance(x, y, h, turn, ln)
+            turn, guard = _command(x, y, h, sin_cos_h, target, dist, on_circle, guard, ln, c)
+            x, y, h, sin_cos_h = _advance(x, y, h, turn, ln)
+            attitude = _roll(turn, attitude)
+            roll = attitude[1]
             flown = flown + ln.speed * ln.dt
             # 3. Hard limit.
             if flown > ln.d_hardmax and not aborted:
@@ -671,13 +715,14 @@ def _fly_kernel(
             field_on_circle = on_circle and looping
             failsafe = failsafe or flown > ln.d_max
             pose = (x, y, ln.altitude, h, roll)
-            _probe(i, pose, ln, node_xyz, dipole_xyz, src_xyz, src_p, remaining, snr, has)
+            probe_pose = (x, y, ln.altitude, sin_cos_h[0], sin_cos_h[1], attitude[2], attitude[3])
+            _probe(i, probe_pose, ln, node_xyz, dipole_xyz, src_xyz, src_p, remaining, snr, has)
             idx, served = _select(node, field_on_circle, ln, snr, has)
             power, served_node = 0.0, -1
             if served:
                 policy = (p_target[i, idx], rt[i, idx], sigma[i, idx], phi[i, idx])
                 uniform = block[k % c.uniform_block]
-                u, e_p, e_rt = _draw(policy, snr[idx], uniform, failsafe, ln, c, tables)
+                u, e_p, e_rt, memo = _draw(policy, snr[idx], uniform, failsafe, memo, ln, c, tables)
                 power = _exchange(i, idx, u, snr[idx], ln, remaining, energy)
                 elig[i, idx, 0] += e_p
                 elig[i, idx, 1] += e_rt
@@ -687,6 +732,7 @@ def _fly_kernel(
                 leg += 1
                 on_circle = guard = False
                 target = _target(i, leg, ln, wp_x, wp_y, wp_node)
+                dist = math.nan
             steps += 1
             if record:
                 if rows == log.shape[0]:
