@@ -143,6 +143,8 @@ class _Experiment:
         self.samples: tuple[SampleTour, ...] = ()
         self._problem: Problem | None = None
         self.order: tuple[int, ...] = ()
+        self.served = lanes.served_order(())
+        """``order`` as the array every plan of the run shares."""
         self.flown: dict[int, tuple[Proposal, TourOutcome]] = {}
         """Per algorithm slot, the deterministic tour it flew this run (module docstring)."""
 
@@ -163,6 +165,7 @@ class _Experiment:
             )
         self._problem = problem
         self.order = lanes.tour_order(self._problem)
+        self.served = lanes.served_order(self.order)
         self.flown = {}
 
     def record(self) -> ExperimentRecord:
@@ -225,7 +228,7 @@ def _fly_trial(exps: list[_Experiment], spec: JobSpec, r: int, t: int) -> None:
                 x.flight_seeds[a].skip()
                 kept[len(slots)] = before[1]
             else:
-                plan = lanes.plan_from_proposal(proposal, x.order, d_max_m=float(x.d_max_m[r]))
+                plan = lanes.plan_from_proposal(proposal, x.served, d_max_m=float(x.d_max_m[r]))
                 worlds.append(world)
                 plans.append(plan)
                 rngs.append(x.generators[a])

@@ -12,13 +12,23 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from ferry_gcs.config.schema import nearest_neighbour_order
 from ferry_gcs.learning import NodeReport, ProblemInfo, Proposal, TourReport
 from sitl_sim.core import ServiceMode, TourBatch, TourPlan
 from sitl_sim.core.problems import Problem
 
-__all__ = ["plan_from_proposal", "problem_info", "reference_plan", "reports", "tour_order"]
+IntArray = npt.NDArray[np.intp]
+
+__all__ = [
+    "plan_from_proposal",
+    "problem_info",
+    "reference_plan",
+    "reports",
+    "served_order",
+    "tour_order",
+]
 
 
 def tour_order(problem: Problem) -> tuple[int, ...]:
@@ -50,18 +60,36 @@ def reference_plan(problem: Problem) -> TourPlan:
         phi_per_db=np.ones(n))  # fmt: skip
 
 
-def plan_from_proposal(proposal: Proposal, order: Sequence[int], *, d_max_m: float) -> TourPlan:
-    """The tour a proposal asks for (power parameters in mission = world node order)."""
+def plan_from_proposal(
+    proposal: Proposal, order: Sequence[int] | IntArray, *, d_max_m: float
+) -> TourPlan:
+    """The tour a proposal asks for (power parameters in mission = world node order).
+
+    ``order`` may be a (read-only) intp array, which the plan then shares (`served_order`): the
+    lab flies a run's order on every trial."""
     power = proposal.power
+    policy = np.array(
+        [
+            [p.p_target_frac for p in power],
+            [p.rt_db for p in power],
+            [p.sigma_frac for p in power],
+            [p.phi_per_db for p in power],
+        ],
+        dtype=np.float64,
+    ).reshape(4, len(power))
     return TourPlan(
         waypoints_m=np.array(proposal.waypoints_m, dtype=np.float64),
-        served_node=np.array(order, dtype=np.intp),
+        served_node=np.asarray(order, dtype=np.intp),
         mode=ServiceMode.LEARNING if proposal.learning_autopilot else ServiceMode.REFERENCE,
-        p_target_frac=np.array([p.p_target_frac for p in power]),
-        rt_db=np.array([p.rt_db for p in power]),
-        sigma_frac=np.array([p.sigma_frac for p in power]),
-        phi_per_db=np.array([p.phi_per_db for p in power]),
+        p_target_frac=policy[0], rt_db=policy[1], sigma_frac=policy[2], phi_per_db=policy[3],
         d_max_m=d_max_m)  # fmt: skip
+
+
+def served_order(order: Sequence[int]) -> IntArray:
+    """A tour order as the read-only array plans can share (`plan_from_proposal`)."""
+    out = np.array(order, dtype=np.intp)
+    out.flags.writeable = False
+    return out
 
 
 def reports(
@@ -69,20 +97,23 @@ def reports(
 ) -> list[TourReport]:
     """One TourReport per lane of a flown batch (nodes in world = mission order)."""
     out = []
-    energy, bits, elig = batch.energy_j.tolist(), batch.delivered_bits.tolist(), batch.eligibility
+    energy, bits, elig = (batch.energy_j.tolist(), batch.delivered_bits.tolist(),
+                          batch.eligibility.tolist())  # fmt: skip
+    length, duration = batch.length_m.tolist(), batch.duration_s.tolist()
+    failsafe, aborted = batch.failsafe.tolist(), batch.aborted.tolist()
     for i, tid in enumerate(tour_ids):
         nodes = tuple(
             NodeReport(energy_j=energy[i][j], delivered_bits=bits[i][j], req_bits=req,
-                       eligibility=(float(elig[i, j, 0]), float(elig[i, j, 1])))
+                       eligibility=(elig[i][j][0], elig[i][j][1]))
             for j, req in enumerate(req_bits[i]))  # fmt: skip
         out.append(
             TourReport(
                 tour_id=int(tid),
-                length_m=float(batch.length_m[i]),
-                duration_s=float(batch.duration_s[i]),
+                length_m=length[i],
+                duration_s=duration[i],
                 nodes=nodes,
-                failsafe=bool(batch.failsafe[i]),
-                aborted=bool(batch.aborted[i]),
+                failsafe=bool(failsafe[i]),
+                aborted=bool(aborted[i]),
             )
         )
     return out
