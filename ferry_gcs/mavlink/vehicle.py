@@ -44,6 +44,7 @@ from ferry_gcs.mavlink.messages import (
     from_target,
 )
 from ferry_gcs.mavlink.mission_protocol import (
+    MAV_MISSION_DENIED,
     MissionClear,
     MissionDownload,
     MissionSetCurrent,
@@ -132,8 +133,9 @@ class VehicleClient:
         self.prearm_timeout_s = prearm_timeout_s
         """Longest wait for the autopilot's pre-arm checks to pass before arming [s]."""
         self.busy_retry_s = busy_retry_s
-        """How long a MISSION_COUNT refused with NO_SPACE (ArduPlane settling after boot) is
-        retried, once a second [s]."""
+        """How long a mission transfer the vehicle refuses as busy is retried, once a second
+        [s]: NO_SPACE (ArduPlane settling after boot) or DENIED (another upload open, which
+        ArduPilot drops 8 s after its last item)."""
         self._clock = clock
         self.last_heartbeat: Heartbeat | None = None
         self.last_sys_status: SysStatus | None = None
@@ -317,21 +319,30 @@ class VehicleClient:
         return held
 
     def _upload(self, sent: tuple[MissionItemInt, ...]) -> None:
-        """MissionUpload; a COUNT refused with NO_SPACE is retried for ``busy_retry_s``.
+        """MissionUpload, retried while the vehicle says it is busy (`_while_busy`)."""
+        self._while_busy(
+            lambda: self._run(MissionUpload(sent, target=self.autopilot, timeouts=self.timeouts)),
+            busy=(MAV_MISSION_NO_SPACE, MAV_MISSION_DENIED),
+        )
 
-        ArduPlane 4.6 refuses a MISSION_COUNT with MAV_MISSION_NO_SPACE for about a second
-        after boot (ARDUPLANE.md); the retry waits for it to settle. A vehicle that is really
-        full keeps refusing and the last refusal is raised.
+    def _while_busy(self, transfer: Callable[[], R], *, busy: tuple[int, ...]) -> R:
+        """``transfer()``, once a second again while it is refused with a ``busy`` result, for
+        ``busy_retry_s``; then the last refusal is raised (another result at once).
+
+        ArduPlane 4.6 refuses a MISSION_COUNT with NO_SPACE for about a second after boot, and
+        DENIES every download and another peer's upload while an upload is open, until 8 s
+        after its last item (MissionItemProtocol's upload timeout): a ground station restarted
+        mid-upload, the field's or a second GCS's transfer, or an intact MISSION_COUNT in line
+        noise (the fuzz burst, docs/SITL.md) leaves one open.
         """
         end_s = self._clock() + self.busy_retry_s
         while True:
             try:
-                self._run(MissionUpload(sent, target=self.autopilot, timeouts=self.timeouts))
-                return
+                return transfer()
             except MissionRejected as exc:
-                if exc.result != MAV_MISSION_NO_SPACE or self._clock() >= end_s:
+                if exc.result not in busy or self._clock() >= end_s:
                     raise
-                log.info("%s (vehicle settling?); retrying in %g s", exc, _RETRY_PAUSE_S)
+                log.info("%s (vehicle busy?); retrying in %g s", exc, _RETRY_PAUSE_S)
                 self._pause(_RETRY_PAUSE_S)
 
     def _pause(self, seconds: float) -> None:
@@ -342,8 +353,9 @@ class VehicleClient:
 
     def download_mission(self) -> tuple[MissionItemInt, ...]:
         """The mission the autopilot holds, in its layout (ArduPilot: seq 0 = its home)."""
-        held: tuple[MissionItemInt, ...] = self._run(
-            MissionDownload(target=self.autopilot, timeouts=self.timeouts)
+        held: tuple[MissionItemInt, ...] = self._while_busy(
+            lambda: self._run(MissionDownload(target=self.autopilot, timeouts=self.timeouts)),
+            busy=(MAV_MISSION_DENIED,),
         )
         self.mission_count = len(held)
         return held

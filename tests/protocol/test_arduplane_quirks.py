@@ -155,6 +155,50 @@ def test_a_mission_count_refused_with_no_space_after_boot_is_retried() -> None:
     assert link2.runs == ["mission upload"]
 
 
+def test_transfers_denied_while_another_upload_is_open_are_retried() -> None:
+    """ArduPlane DENIES a download, and another peer's upload, while an upload is open, until
+    8 s after its last item (MissionItemProtocol): retried once a second for busy_retry_s."""
+    denials = {"mission upload": 3, "mission download": 5}
+
+    def denied(what: str, result: Any) -> Callable[[Machine[Any]], Any]:
+        def run(machine: Machine[Any]) -> Any:
+            if denials[what]:
+                denials[what] -= 1
+                raise MissionRejected(14, what)  # MAV_MISSION_DENIED
+            machine._finish(result)
+            return result
+
+        return run
+
+    items = tour_to_items(TOUR)
+    link = _Link(
+        [0.0],
+        {
+            "mission upload": denied("mission upload", 4),
+            "mission download": denied("mission download", items),
+        },
+    )
+    client = _client(link)
+    assert client.upload_mission(items, verify=False) is not None
+    assert link.runs == ["mission upload"] * 4 and link.clock[0] == pytest.approx(3.0)
+    assert client.download_mission() == items
+    assert link.runs[4:] == ["mission download"] * 6 and link.clock[0] == pytest.approx(8.0)
+    # Denied for longer than busy_retry_s: the denial is the error, after 10 s.
+    denials["mission download"] = 99
+    with pytest.raises(MissionRejected):
+        client.download_mission()
+    assert link.clock[0] == pytest.approx(8.0 + 10.0)
+
+    # A download refused otherwise (NO_SPACE means nothing there) is not retried.
+    def no_space(machine: Machine[Any]) -> Any:
+        raise MissionRejected(4, "mission download")
+
+    link3 = _Link([0.0], {"mission download": no_space})
+    with pytest.raises(MissionRejected):
+        _client(link3).download_mission()
+    assert link3.runs == ["mission download"]
+
+
 def _status(healthy: bool) -> SysStatus:
     fields = dict(READY)
     if not healthy:
