@@ -23,3 +23,15 @@ def patience_s(measured_s: float, *, times: float = 1.0, plus_s: float = 0.0) ->
     if not measured_s >= 0.0:
         raise ValueError(f"patience_s: a yardstick is a measured time >= 0 s, not {measured_s}")
     return plus_s + MARGIN * times * measured_s
+
+
+STARTS_S: list[float] = []
+"""Every peer process start-up the tests timed in this session [s] (``start_sitl`` of
+``tests/sitl/conftest.py``: from the spawn to its readiness line)."""
+
+
+def answer_wait_s(window_s: float) -> float:
+    """How long to wait for an answer the protocol expects within ``window_s`` [s]: the window
+    plus the patience for the slowest start-up in STARTS_S (an interpreter with numpy and
+    pymavlink starting: a busy machine stretches it and every answer alike)."""
+    return patience_s(max(STARTS_S, default=0.0), plus_s=window_s)

@@ -28,6 +28,7 @@ from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
 from ferry_gcs.daemon.store import RunStore
 from ferry_gcs.errors import LinkTimeout
 from ferry_gcs.mavlink.params import as_real32
+from ferry_gcs.mavlink.tlog import read_tlog
 from ferry_gcs.replay import replay_run
 from sitl_sim.core.spec import World
 from tests.daemon.conftest import MISSION_PATH, WORLD_PATH, trial_time_s
@@ -110,8 +111,18 @@ def test_daemon_learns_what_the_lab_learns(
     assert_same_first_epoch(baseline.trials()[3].update, update)
 
 
+def _message_s(baseline: RunStore) -> float:
+    """The baseline's wall time per message the GCS sent [s] (its trials' span over the
+    messages in its tlog): a round trip's yardstick on this machine now."""
+    sent = sum(r.sent for r in read_tlog(baseline.file("traffic.tlog")))
+    trials = baseline.trials()
+    return trial_time_s(trials) * len(trials) / sent
+
+
 def test_packet_loss_gives_the_same_learning(baseline: RunStore, tmp_path: Path) -> None:
     out = tmp_path / "lossy"
+    # Re-sent quickly under 20 % loss, yet never before a busy machine could have answered.
+    ack_s = max(0.1, patience_s(_message_s(baseline)))
     rc = gcs_main(
         [
             "run",
@@ -127,7 +138,7 @@ def test_packet_loss_gives_the_same_learning(baseline: RunStore, tmp_path: Path)
             "--quiet",
             "--sitl-arg=--loss=0.2",
             "--ack-timeout-s",
-            "0.1",
+            f"{ack_s:.3f}",
         ]
     )
     assert rc == 0
@@ -161,7 +172,6 @@ def test_sitl_killed_mid_tour_is_retried(baseline: RunStore, tmp_path: Path) -> 
         algorithm="pgrl",
         trials=4,
         seed=SEED,
-        ack_timeout_s=0.3,
         sitl_args=("--speedup", "100"),
     )
     try:

@@ -20,7 +20,8 @@ from pymavlink import mavutil
 import ferry_dialect
 from ferry_gcs.daemon.session import RunOptions, run_session
 from ferry_gcs.daemon.sitl_process import free_udp_port
-from tests.daemon.conftest import MISSION_PATH
+from tests.daemon.conftest import MISSION_PATH, trial_time_s
+from tests.patience import patience_s
 
 pytestmark = pytest.mark.integration
 
@@ -62,6 +63,16 @@ class Viewer(threading.Thread):
                 probed = True
                 self.conn.mav.command_long_send(1, 1, PROBE_COMMAND, 0, 0, 0, 0, 0, 0, 0, 0)
 
+    def saw_the_run(self, *, acked: bool) -> bool:
+        """Has it seen what the test asserts it sees (``acked``: and its probe answered)?"""
+        return (
+            self.seen[("HEARTBEAT", 1, 1)] >= 1
+            and self.seen[("GLOBAL_POSITION_INT", 1, 1)] >= 1
+            and self.seen[("MISSION_COUNT", 1, 1)] >= 3
+            and {16, 17} <= set(self.items)
+            and (self.probe_acked or not acked)
+        )
+
     def close(self) -> None:
         self.stop.set()
         self.join(timeout=5.0)
@@ -85,10 +96,13 @@ def test_a_viewer_on_the_forward_port_sees_the_vehicle_and_the_mission(
                 seed=1,
                 forward=f"udpout:127.0.0.1:{port}",
                 forward_read_only=read_only,
-                ack_timeout_s=0.5,
             )
         )
-        time.sleep(0.5)  # the last relayed packets in flight on loopback
+        # The last relayed packets may be in flight or not yet read (a busy machine): wait for
+        # them, at most the patience for one more of the run's trials.
+        deadline_s = time.monotonic() + patience_s(trial_time_s(outcome.trials))
+        while not viewer.saw_the_run(acked=not read_only) and time.monotonic() < deadline_s:
+            time.sleep(0.05)
     finally:
         viewer.close()
     assert len(outcome.trials) == 2

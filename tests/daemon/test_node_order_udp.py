@@ -24,7 +24,6 @@ from ferry_gcs.daemon.store import RunStore
 from ferry_gcs.daemon.tour_setup import node_param_values
 from ferry_gcs.experiments.bridge import fly_plan, plan_from_proposal
 from ferry_gcs.mavlink.link import MavLink
-from ferry_gcs.mavlink.machine import Timeouts
 from ferry_gcs.mavlink.params import as_real32
 from ferry_gcs.mavlink.vehicle import VehicleClient
 from sitl_sim.worldfile import load_world
@@ -58,14 +57,12 @@ def test_reversed_mission_params_land_on_the_right_nodes(tmp_path: Path) -> None
                 "--quiet",
                 "--connect",
                 f"udpin:127.0.0.1:{port}",
-                "--ack-timeout-s",
-                "0.3",
             ]
         )
         assert rc == 0
         # The run's link is closed; listen on the same port again and read every node back.
         with MavLink(f"udpin:127.0.0.1:{port}") as link:
-            client = VehicleClient(link, timeouts=Timeouts(ack_s=0.3), transaction_timeout_s=10.0)
+            client = VehicleClient(link)  # the spec's timeouts (nothing is lost; a busy machine)
             client.wait_vehicle(10.0)
             held = {c: client.fetch_params(c) for c in range(25, 30)}
     finally:

@@ -23,6 +23,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from sitl_sim.commands.generate import write_problem  # noqa: E402
 from sitl_sim.core.problems import generate_problem  # noqa: E402
+from tests.patience import STARTS_S, answer_wait_s  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -56,12 +57,14 @@ def start_sitl(args: list[str], *, ready_s: float = 180.0) -> subprocess.Popen[s
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
     assert proc.stderr is not None
-    deadline = time.monotonic() + ready_s
+    start_s = time.monotonic()
+    deadline = start_s + ready_s
     said: list[str] = []
     while time.monotonic() < deadline:
         ready, _, _ = select.select([proc.stderr], [], [], deadline - time.monotonic())
         line = proc.stderr.readline() if ready else ""
         if "listening on " in line:
+            STARTS_S.append(time.monotonic() - start_s)  # the yardstick of answer_wait_s
             return proc
         if ready and not line:  # EOF: the child exited
             break
@@ -113,7 +116,8 @@ def gcs(port: int, *, system: int = 255, component: int = 190) -> mavutil.mavfil
         source_system=system,
         source_component=component,
     )
-    for _ in range(20):
+    deadline = time.monotonic() + answer_wait_s(10.0)
+    while time.monotonic() < deadline:
         conn.mav.heartbeat_send(6, 8, 0, 0, 0)
         hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
         if hb is not None and hb.get_srcComponent() == 1:
@@ -122,9 +126,10 @@ def gcs(port: int, *, system: int = 255, component: int = 190) -> mavutil.mavfil
 
 
 def upload(conn: mavutil.mavfile, items: list[dict], *, timeout_s: float = 30.0) -> int:
-    """Upload ``items`` (mission_item_int_send kwargs); return the MISSION_ACK type."""
+    """Upload ``items`` (mission_item_int_send kwargs); return the MISSION_ACK type. Waits at
+    most ``answer_wait_s(timeout_s)``."""
     conn.mav.mission_count_send(1, 1, len(items), 0)
-    deadline = time.monotonic() + timeout_s
+    deadline = time.monotonic() + answer_wait_s(timeout_s)
     last_heard = time.monotonic()
     while time.monotonic() < deadline:
         msg = conn.recv_match(
@@ -149,8 +154,9 @@ def upload(conn: mavutil.mavfile, items: list[dict], *, timeout_s: float = 30.0)
 
 def download(conn: mavutil.mavfile, *, timeout_s: float = 20.0) -> list:
     """Download the mission (GCS-driven, re-requesting on 0.25 s of silence); only answers
-    addressed to us count (not those to a peer that a fuzzed frame forged)."""
-    deadline = time.monotonic() + timeout_s
+    addressed to us count (not those to a peer that a fuzzed frame forged). Waits at most
+    ``answer_wait_s(timeout_s)``."""
+    deadline = time.monotonic() + answer_wait_s(timeout_s)
 
     def ours(msg: Any) -> bool:
         return msg is not None and msg.target_system == conn.mav.srcSystem and msg.mission_type == 0
@@ -172,8 +178,9 @@ def download(conn: mavutil.mavfile, *, timeout_s: float = 20.0) -> list:
 
 
 def set_param(conn: mavutil.mavfile, component: int, name: str, value: float) -> float:
-    """PARAM_SET until the echo arrives; returns the echoed value."""
-    for _ in range(20):
+    """PARAM_SET (again every 0.5 s) until the echo arrives; returns the echoed value."""
+    end_s = time.monotonic() + answer_wait_s(10.0)
+    while time.monotonic() < end_s:
         conn.mav.param_set_send(1, component, name.encode(), value, 9)
         deadline = time.monotonic() + 0.5
         while time.monotonic() < deadline:
@@ -184,12 +191,17 @@ def set_param(conn: mavutil.mavfile, component: int, name: str, value: float) ->
 
 
 def command(conn: mavutil.mavfile, cmd: int, *params: float, timeout_s: float = 3.0) -> int:
-    """COMMAND_LONG to the autopilot; returns the COMMAND_ACK result."""
+    """COMMAND_LONG to the autopilot; returns the COMMAND_ACK result. ``timeout_s``: the
+    window, to which the wait adds the patience of ``answer_wait_s``. Sent again only after
+    ``answer_wait_s(0.5)`` of silence: a MISSION_START sent again aborts and restarts the tour
+    it started, so never before a busy vehicle could have answered the first."""
     p = [*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0][:7]
-    deadline = time.monotonic() + timeout_s
+    deadline = time.monotonic() + answer_wait_s(timeout_s)
     while time.monotonic() < deadline:
         conn.mav.command_long_send(1, 1, cmd, 0, *p)
-        msg = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5)
-        if msg is not None and msg.command == cmd:
-            return int(msg.result)
+        until = min(deadline, time.monotonic() + answer_wait_s(0.5))
+        while (left_s := until - time.monotonic()) > 0:
+            msg = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=left_s)
+            if msg is not None and msg.command == cmd:
+                return int(msg.result)
     raise AssertionError(f"no ack for command {cmd}")

@@ -14,6 +14,7 @@ import pytest
 from pymavlink import mavutil
 
 from sitl_sim.worldfile import load_world
+from tests.patience import answer_wait_s
 from tests.sitl.conftest import command, free_udp_port, gcs, set_param, start_sitl, stop, upload
 from tests.sitl.test_serve_tour import collect_report, tour_items
 
@@ -29,7 +30,8 @@ def field_gcs(port: int) -> mavutil.mavfile:
     conn = mavutil.mavlink_connection(
         f"udpout:127.0.0.1:{port}", dialect="ferry", source_system=255, source_component=190
     )
-    for _ in range(30):
+    deadline = time.monotonic() + answer_wait_s(15.0)
+    while time.monotonic() < deadline:
         conn.mav.heartbeat_send(6, 8, 0, 0, 0)
         hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
         if hb is not None and hb.get_srcComponent() == 191 and hb.type == 18:

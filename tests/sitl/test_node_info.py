@@ -16,6 +16,7 @@ from sitl_sim.core.problems import generate_problem
 from sitl_sim.vehicle.companion import FieldCompanion
 from sitl_sim.vehicle.server import Vehicle
 from sitl_sim.worldfile import load_world
+from tests.patience import answer_wait_s
 from tests.sitl.conftest import free_udp_port, gcs, start_sitl, stop
 from tests.sitl.test_companion import GCS, ORIGIN, Clock, msg
 from tests.sitl.test_field_mode import field_gcs
@@ -106,7 +107,7 @@ def test_field_companion_nodes_answer_the_same(world) -> None:
 def _collect_infos(conn, *, timeout_s: float = 5.0) -> dict[int, tuple[str, int, int]]:
     """Broadcast the request (again every 0.5 s) until all five nodes answered."""
     got: dict[int, tuple[str, int, int]] = {}
-    deadline = time.monotonic() + timeout_s
+    deadline = time.monotonic() + answer_wait_s(timeout_s)
     while time.monotonic() < deadline and len(got) < 5:
         conn.mav.command_long_send(1, 0, 512, 0, NODE_INFO, 0, 0, 0, 0, 0, 0)
         end = time.monotonic() + 0.5

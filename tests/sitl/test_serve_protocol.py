@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from tests.patience import patience_s
+from tests.patience import answer_wait_s, patience_s
 from tests.sitl.conftest import download, gcs, upload
 from tests.sitl.fuzz import SEED, burst, fuzz_frames
 
@@ -53,24 +53,28 @@ def test_second_uploader_denied_and_bad_item_keeps_old_mission(sitl) -> None:
     conn = gcs(port)
     other = gcs(port, system=254)
     assert upload(conn, items(3)) == 0
+    wait_s = answer_wait_s(2.0)  # for each answer below
     # GCS 255 starts an upload and stalls; GCS 254 is DENIED meanwhile.
     conn.mav.mission_count_send(1, 1, 5, 0)
-    assert conn.recv_match(type="MISSION_REQUEST", blocking=True, timeout=2).seq == 0
+    assert conn.recv_match(type="MISSION_REQUEST", blocking=True, timeout=wait_s).seq == 0
     # One udpin socket answers the last sender (pymavlink), so both GCSs share one port here
     # and the test reads the answer addressed to system 254.
     other.mav.mission_count_send(1, 1, 2, 0)
     ack = other.recv_match(
-        type="MISSION_ACK", blocking=True, timeout=2, condition="MISSION_ACK.target_system==254"
+        type="MISSION_ACK",
+        blocking=True,
+        timeout=wait_s,
+        condition="MISSION_ACK.target_system==254",
     )
     assert ack is not None and ack.type == 14  # DENIED
     # The stalled uploader sends a NaN altitude at seq 1: INVALID_PARAM7, transfer over.
     conn.mav.mission_item_int_send(1, 1, **items(1)[0])
     req = conn.recv_match(
-        type="MISSION_REQUEST", blocking=True, timeout=2, condition="MISSION_REQUEST.seq==1"
+        type="MISSION_REQUEST", blocking=True, timeout=wait_s, condition="MISSION_REQUEST.seq==1"
     )
     assert req is not None
     conn.mav.mission_item_int_send(1, 1, **{**items(2, z=math.nan)[1]})
-    ack = conn.recv_match(type="MISSION_ACK", blocking=True, timeout=2)
+    ack = conn.recv_match(type="MISSION_ACK", blocking=True, timeout=wait_s)
     assert ack is not None and ack.type == 12
     assert len(download(conn)) == 3 and len(download(other)) == 3
     # Unknown command and unknown frame.
@@ -78,7 +82,7 @@ def test_second_uploader_denied_and_bad_item_keeps_old_mission(sitl) -> None:
     assert upload(conn, items(3, frame=11)) == 2
     # Clear, then set current and arm/auto commands are ACKed.
     conn.mav.mission_clear_all_send(1, 1, 0)
-    assert conn.recv_match(type="MISSION_ACK", blocking=True, timeout=2).type == 0
+    assert conn.recv_match(type="MISSION_ACK", blocking=True, timeout=wait_s).type == 0
     assert len(download(conn)) == 1
 
 
@@ -86,11 +90,12 @@ def test_duplicate_and_out_of_order_items(sitl) -> None:
     port, _ = sitl()
     conn = gcs(port)
     sent = items(4)
+    wait_s = answer_wait_s(2.0)  # for each answer below
     conn.mav.mission_count_send(1, 1, 4, 0)
-    assert conn.recv_match(type="MISSION_REQUEST", blocking=True, timeout=2).seq == 0
+    assert conn.recv_match(type="MISSION_REQUEST", blocking=True, timeout=wait_s).seq == 0
     for seq in (0, 0, 2, 1, 3, 2, 3):  # duplicates and a jump ahead; vehicle re-requests
         conn.mav.mission_item_int_send(1, 1, **sent[seq])
-    acks = [conn.recv_match(type="MISSION_ACK", blocking=True, timeout=2)]
+    acks = [conn.recv_match(type="MISSION_ACK", blocking=True, timeout=wait_s)]
     assert acks[0] is not None and acks[0].type == 0
     got = download(conn)
     assert [(g.x, g.y) for g in got[1:]] == [(i["x"], i["y"]) for i in sent[1:]]

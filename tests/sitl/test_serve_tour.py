@@ -13,6 +13,7 @@ import pytest
 from sitl_sim.core.batch import fly_tours
 from sitl_sim.core.tour import ServiceMode, TourPlan
 from sitl_sim.worldfile import load_world
+from tests.patience import answer_wait_s
 from tests.sitl.conftest import command, download, gcs, set_param, upload
 
 pytestmark = pytest.mark.integration
@@ -61,7 +62,8 @@ def tour_items(loaded, waypoint_m: tuple[float, float]) -> list[dict]:
 
 
 def collect_report(conn, tour_id: int, timeout_s: float = 10.0):
-    deadline = time.monotonic() + timeout_s
+    """The report of ``tour_id``, expected within ``timeout_s`` (+ ``answer_wait_s``'s patience)."""
+    deadline = time.monotonic() + answer_wait_s(timeout_s)
     summary, nodes = None, {}
     while time.monotonic() < deadline:
         msg = conn.recv_match(
@@ -145,7 +147,7 @@ def test_tour_report_equals_fly_tours(sitl, world_path) -> None:
     unknown = conn.recv_match(
         type="FERRY_TOUR_SUMMARY",
         blocking=True,
-        timeout=2.0,
+        timeout=answer_wait_s(2.0),
         condition="FERRY_TOUR_SUMMARY.tour_id==99",
     )
     assert unknown is not None and unknown.node_count == 0 and unknown.flags == 0
