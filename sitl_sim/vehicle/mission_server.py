@@ -200,9 +200,9 @@ class MissionServer:
         if up is not None and up.peer == src:
             # The uploader itself asks for the list: it has given up on its upload (a GCS runs
             # one transfer at a time), e.g. a COUNT that garbage on the link let through or a
-            # GCS that restarted. Drop that half-open upload and answer at once, as ArduPlane
-            # answers the first download after a fuzz burst (ARDUPLANE.md), instead of DENYing
-            # it until ``abandon_s`` runs out.
+            # GCS that restarted. Drop that half-open upload and answer at once (as ArduPlane
+            # 4.6.2 answers the first download once it has worked through a fuzz burst,
+            # docs/SITL.md), instead of DENYing it until ``abandon_s`` runs out.
             log.info("download request from the uploader %s: its half-open upload dropped", src)
             self._upload = None
         elif up is not None:

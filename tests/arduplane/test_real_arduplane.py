@@ -10,8 +10,10 @@ at the field-scale mission's origin. The GCS talks to SERIAL0 (UDP), ``ferry-sit
 SERIAL1 (TCP 5762 + 10·instance): the split layout of docs/OPERATIONS.md. Reference + 3 pgrl
 tours from the ground, with no manual step; then the learned .plan and .waypoints exports are
 uploaded to the same ArduPlane and read back equal; then, the plane now airborne (circling home
-in RTL), a second run is SIGKILLed mid-tour and finished by ``--resume``. Every process is
-stopped by its PID.
+in RTL), a second run is SIGKILLed mid-tour and finished by ``--resume``. A second test sends
+the fuzz burst of ``benchmarks/bench_fuzz.py`` (``tests/sitl/fuzz.py``) to ArduPlane and to
+``ferry-sitl serve`` and times the first answer to a mission download after it: both answer at
+once. Every process is stopped by its PID.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -35,6 +38,9 @@ from ferry_gcs.mavlink.link import MavLink
 from ferry_gcs.mavlink.messages import MissionItemInt
 from ferry_gcs.mavlink.tlog import read_tlog
 from ferry_gcs.mavlink.vehicle import VehicleClient
+from tests.patience import patience_s
+from tests.sitl.conftest import items, upload
+from tests.sitl.fuzz import BARRIER_RESEND_S, BurstTiming, time_burst, time_serve_burst
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "field_scale" / "mission.yaml"
@@ -396,3 +402,62 @@ def _received(tlog: Path, kind: str) -> int:
         n += msg.get_srcComponent() == 1
     log.close()
     return n
+
+
+def _upload_when_ready(conn: Any, wait_s: float) -> None:
+    """Upload 3 waypoints, again while refused (ArduPlane: NO_SPACE ≈ 1 s after boot)."""
+    deadline_s = time.monotonic() + wait_s
+    result = upload(conn, items(3), timeout_s=wait_s)
+    while result != 0 and time.monotonic() < deadline_s:
+        time.sleep(1.0)
+        result = upload(conn, items(3), timeout_s=wait_s)
+    assert result == 0, f"upload refused ({result})"
+
+
+def _answered_at_once(timing: BurstTiming) -> None:
+    # Within the patience for one plain download measured just before the burst.
+    assert timing.first_answer is not None, timing
+    assert timing.first_answer_s <= patience_s(max(timing.plain_download_s)), timing
+
+
+def test_after_a_fuzz_burst_both_answer_the_next_download_at_once_ours_with_the_count(
+    plane: Plane, tmp_path: Path
+) -> None:
+    from pymavlink import mavutil  # after ferry_dialect set MAVLink 2 (tests.sitl.conftest)
+
+    # ArduPlane's SERIAL0 is a UDP client of this socket; we answer whoever spoke last.
+    conn = mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{plane.gcs_port}",
+        dialect="ferry",
+        source_system=255,
+        source_component=190,
+    )
+    heard = conn.recv_match(
+        type="HEARTBEAT", blocking=True, timeout=60.0, condition="HEARTBEAT.get_srcComponent()==1"
+    )
+    assert heard is not None, "no HEARTBEAT from ArduPlane within 60 s"
+    _upload_when_ready(conn, 60.0)
+    real = time_burst(conn)  # and its mission is the same after the burst (time_burst asserts)
+    conn.close()
+    assert plane.proc.poll() is None, "ArduPlane died of the burst"
+    ours, alive = time_serve_burst(tmp_path)
+    assert alive, "ferry-sitl serve died of the burst"
+    print(json.dumps({"arduplane": real.to_dict(), "ferry-sitl serve": ours.to_dict()}, indent=1))
+    # Once each has worked through the burst (its backlog: the barrier of after_burst), both
+    # answer the one list request at once. Ours with the count: it drops the upload that an
+    # intact COUNT of ours inside the burst opened, since that uploader now asks for the list.
+    _answered_at_once(ours)
+    assert ours.first_answer == "MISSION_COUNT", ours
+    # ArduPlane 4.6.2 with the count or, while such an upload is still open, DENIED (it refuses
+    # every download during an upload and cancels it by its upload timeout, STATUSTEXT "Mission
+    # upload timeout"); measured both ways (docs/SITL.md).
+    _answered_at_once(real)
+    assert real.first_answer == "MISSION_COUNT" or (
+        real.first_answer == "MISSION_ACK" and real.first_answer_type == 14
+    ), real
+    # And ours has the whole mission back no later than ArduPlane, beyond its own patience and
+    # one barrier re-send.
+    assert ours.download_after_fuzz_s <= max(
+        real.download_after_fuzz_s,
+        patience_s(max(ours.plain_download_s), plus_s=BARRIER_RESEND_S),
+    ), (real, ours)

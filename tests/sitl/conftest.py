@@ -125,6 +125,31 @@ def gcs(port: int, *, system: int = 255, component: int = 190) -> mavutil.mavfil
     raise AssertionError("no autopilot heartbeat")
 
 
+def items(n: int, **bad: object) -> list[dict]:
+    """``n`` NAV_WAYPOINTs 3 m up near the shipped missions' origin (mission_item_int_send
+    kwargs); ``bad`` overrides fields of the last one."""
+    out = [
+        dict(
+            seq=s,
+            frame=6,
+            command=16,
+            current=0,
+            autocontinue=1,
+            param1=0.0,
+            param2=0.0,
+            param3=0.0,
+            param4=0.0,
+            x=401300000 + 10 * s,
+            y=-1052400000 - 10 * s,
+            z=3.0,
+            mission_type=0,
+        )
+        for s in range(n)
+    ]
+    out[-1].update(bad)
+    return out
+
+
 def upload(conn: mavutil.mavfile, items: list[dict], *, timeout_s: float = 30.0) -> int:
     """Upload ``items`` (mission_item_int_send kwargs); return the MISSION_ACK type. Waits at
     most ``answer_wait_s(timeout_s)``."""

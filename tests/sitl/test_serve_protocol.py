@@ -10,33 +10,10 @@ import pytest
 from pymavlink import mavutil
 
 from tests.patience import answer_wait_s, patience_s
-from tests.sitl.conftest import download, gcs, upload
-from tests.sitl.fuzz import SEED, burst, fuzz_frames
+from tests.sitl.conftest import download, gcs, items, upload
+from tests.sitl.fuzz import SEED, after_burst, burst, fuzz_frames
 
 pytestmark = pytest.mark.integration
-
-
-def items(n: int, **bad: object) -> list[dict]:
-    out = [
-        dict(
-            seq=s,
-            frame=6,
-            command=16,
-            current=0,
-            autocontinue=1,
-            param1=0.0,
-            param2=0.0,
-            param3=0.0,
-            param4=0.0,
-            x=401300000 + 10 * s,
-            y=-1052400000 - 10 * s,
-            z=3.0,
-            mission_type=0,
-        )
-        for s in range(n)
-    ]
-    out[-1].update(bad)
-    return out
 
 
 def test_upload_under_30_percent_loss_completes(sitl) -> None:
@@ -101,59 +78,9 @@ def test_duplicate_and_out_of_order_items(sitl) -> None:
     assert [(g.x, g.y) for g in got[1:]] == [(i["x"], i["y"]) for i in sent[1:]]
 
 
-def after_burst(conn: mavutil.mavfile, *, timeout_s: float) -> tuple[object, int, float]:
-    """From the end of a burst: wait until the SITL has worked through it, then download.
-
-    Barrier: UDP from one socket is handled in order, so once the SITL answers a rally-list
-    request (no mission transfer touches it) sent after the last burst frame it has parsed the
-    whole burst. Then a truncated frame and ONE MISSION_REQUEST_LIST, and the whole download.
-    Returns the first
-    mission-protocol answer addressed to us (MISSION_COUNT or MISSION_ACK), how many
-    MISSION_REQUESTs for a fuzz-opened upload of ours arrived meanwhile, and the wall time.
-    """
-    t0 = time.monotonic()
-    deadline = t0 + timeout_s
-    stale_requests = 0
-
-    def answer(mission_type: int) -> object | None:
-        # The next MISSION_COUNT / MISSION_ACK of this mission type addressed to us (0.5 s).
-        nonlocal stale_requests
-        until = min(deadline, time.monotonic() + 0.5)
-        while time.monotonic() < until:
-            msg = conn.recv_match(
-                type=["MISSION_COUNT", "MISSION_ACK", "MISSION_REQUEST"],
-                blocking=True,
-                timeout=until - time.monotonic(),
-            )
-            if msg is None or msg.target_system != 255:
-                continue
-            if msg.get_type() == "MISSION_REQUEST":
-                stale_requests += 1
-            elif msg.mission_type == mission_type:
-                return msg
-        return None
-
-    barrier = None
-    while barrier is None and time.monotonic() < deadline:
-        conn.mav.mission_request_list_send(1, 1, 2)
-        barrier = answer(2)
-    assert barrier is not None, "the SITL did not come back from the burst"
-    # Then the start of a frame claiming a 255-byte payload, cut short by its datagram: a
-    # parser that carries it into the next datagram swallows the request below.
-    conn.write(b"\xfd\xff\x00\x00\x07")
-    conn.mav.mission_request_list_send(1, 1, 0)  # once: it must be answered
-    first = None
-    while first is None and time.monotonic() < deadline:
-        first = answer(0)
-    assert first is not None, "no answer to the mission list request"
-    download(conn, timeout_s=deadline - time.monotonic())
-    return first, stale_requests, time.monotonic() - t0
-
-
 def test_fuzz_burst_then_the_next_download_is_answered_at_once(sitl) -> None:
-    # ArduPlane answers the first mission download after ~190 k random and mutated frames
-    # (ARDUPLANE.md). Ours used to DENY it for the 5 s abandon timeout: an intact COUNT of ours
-    # inside the burst had opened an upload that nobody finished.
+    # Ours used to DENY the first download after a burst for the 5 s abandon timeout: an intact
+    # COUNT of ours inside the burst had opened an upload that nobody finished.
     port, proc = sitl()
     conn = gcs(port)
     assert upload(conn, items(3)) == 0
@@ -162,20 +89,21 @@ def test_fuzz_burst_then_the_next_download_is_answered_at_once(sitl) -> None:
     n = 20_000
     heartbeat = conn.mav.heartbeat_encode(6, 8, 0, 0, 0).pack(conn.mav)
     burst(conn, (heartbeat for _ in range(n)))
-    first, stale_requests, benign_s = after_burst(conn, timeout_s=60.0)
-    assert first.get_type() == "MISSION_COUNT" and stale_requests == 0
+    benign = after_burst(conn, timeout_s=60.0, cut_frame=True)
+    assert benign.first.get_type() == "MISSION_COUNT" and benign.stale_requests == 0
     plain_s = []
     for _ in range(4):
         t0 = time.monotonic()
         download(conn)
         plain_s.append(time.monotonic() - t0)
-    bound_s = patience_s(max(benign_s, *plain_s))
+    bound_s = patience_s(max(benign.total_s, *plain_s))
     burst(conn, fuzz_frames(conn.mav, n, np.random.default_rng(SEED)))
-    first, stale_requests, fuzz_s = after_burst(conn, timeout_s=max(60.0, 2 * bound_s))
+    fuzzed = after_burst(conn, timeout_s=max(60.0, 2 * bound_s), cut_frame=True)
+    first, fuzz_s = fuzzed.first, fuzzed.total_s
     assert proc.poll() is None
     # The burst did open an upload of ours (the vehicle asked us for its items), and yet the
     # first list request is answered with the count, not DENIED.
-    assert stale_requests > 0
+    assert fuzzed.stale_requests > 0
     assert first.get_type() == "MISSION_COUNT" and first.count == 3, first.to_dict()
     assert fuzz_s <= bound_s, f"{fuzz_s:.3f} s after the fuzz vs {bound_s:.3f} s allowed"
     # Nothing half open is left behind: HEARTBEAT, a new upload at the first try, its download.
