@@ -200,9 +200,12 @@ class MissionServer:
         if up is not None and up.peer == src:
             # The uploader itself asks for the list: it has given up on its upload (a GCS runs
             # one transfer at a time), e.g. a COUNT that garbage on the link let through or a
-            # GCS that restarted. Drop that half-open upload and answer at once (as ArduPlane
-            # 4.6.2 answers the first download once it has worked through a fuzz burst,
-            # docs/SITL.md), instead of DENYing it until ``abandon_s`` runs out.
+            # GCS that restarted. Drop that half-open upload and answer at once, instead of
+            # DENYing it until ``abandon_s`` runs out. Here we are kinder than ArduPlane 4.6.2,
+            # which DENIES every list request while any upload is open, until 8 s after its
+            # last item (MissionItemProtocol; after a fuzz burst it answered DENIED in 1 of 4
+            # runs, docs/SITL.md): the ground station retries a DENIED transfer for 10 s
+            # (VehicleClient._while_busy), so it copes with both.
             log.info("download request from the uploader %s: its half-open upload dropped", src)
             self._upload = None
         elif up is not None:
