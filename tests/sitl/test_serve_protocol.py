@@ -11,7 +11,7 @@ from pymavlink import mavutil
 
 from tests.patience import answer_wait_s, patience_s
 from tests.sitl.conftest import download, gcs, items, upload
-from tests.sitl.fuzz import SEED, after_burst, burst, fuzz_frames
+from tests.sitl.fuzz import BARRIER_RESEND_S, SEED, AfterBurst, after_burst, burst, fuzz_frames
 
 pytestmark = pytest.mark.integration
 
@@ -96,16 +96,29 @@ def test_fuzz_burst_then_the_next_download_is_answered_at_once(sitl) -> None:
         t0 = time.monotonic()
         download(conn)
         plain_s.append(time.monotonic() - t0)
-    bound_s = patience_s(max(benign.total_s, *plain_s))
+
+    # Two parts, each against its own yardstick. Working through the burst: a barrier sent into
+    # a socket buffer that the burst filled is lost whatever the vehicle, and is sent again
+    # only every BARRIER_RESEND_S, so that wait is quantised (0.507 s against 10 x 0.02 s failed
+    # under load once); up to two lost barriers are the socket's, not the vehicle's. Then the
+    # download itself, after the vehicle has caught up: that is what must come at once.
+    def download_s(a: AfterBurst) -> float:
+        return a.total_s - a.backlog_s
+
+    bound_s = patience_s(max(download_s(benign), *plain_s))
+    backlog_bound_s = patience_s(benign.backlog_s, plus_s=2 * BARRIER_RESEND_S)
     burst(conn, fuzz_frames(conn.mav, n, np.random.default_rng(SEED)))
-    fuzzed = after_burst(conn, timeout_s=max(60.0, 2 * bound_s), cut_frame=True)
-    first, fuzz_s = fuzzed.first, fuzzed.total_s
+    fuzzed = after_burst(conn, timeout_s=max(60.0, 2 * (bound_s + backlog_bound_s)), cut_frame=True)
+    first, fuzz_s = fuzzed.first, download_s(fuzzed)
     assert proc.poll() is None
     # The burst did open an upload of ours (the vehicle asked us for its items), and yet the
     # first list request is answered with the count, not DENIED.
     assert fuzzed.stale_requests > 0
     assert first.get_type() == "MISSION_COUNT" and first.count == 3, first.to_dict()
-    assert fuzz_s <= bound_s, f"{fuzz_s:.3f} s after the fuzz vs {bound_s:.3f} s allowed"
+    assert fuzz_s <= bound_s, f"download {fuzz_s:.3f} s after the fuzz vs {bound_s:.3f} s allowed"
+    assert fuzzed.backlog_s <= backlog_bound_s, (
+        f"{fuzzed.backlog_s:.3f} s to work through the fuzz vs {backlog_bound_s:.3f} s allowed"
+    )
     # Nothing half open is left behind: HEARTBEAT, a new upload at the first try, its download.
     assert conn.recv_match(type="HEARTBEAT", blocking=True, timeout=max(3.0, bound_s)) is not None
     assert upload(conn, items(2)) == 0
