@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from ferry_gcs.config import MissionSpec
+from ferry_gcs.config.problem import problem_info
 from ferry_gcs.daemon.records import TrialRecord
 from ferry_gcs.daemon.service import DaemonSettings, LearningDaemon, RunFailed
 from ferry_gcs.daemon.store import ResumePoint, RunStore
@@ -274,3 +275,34 @@ def test_a_run_folder_older_than_a_setting_replays_and_extends_as_it_flew(
         DaemonSettings(algorithm="pgrl", trials=12, seed=SEED),
     ).run(point)
     assert [_stable(r) for r in store.trials()] == [_stable(r) for r in twelve.trials()]
+
+
+def test_the_daemon_exploit_policy_is_the_learning_agent_greedy_one_margin_included(
+    tmp_path: Path, mission: MissionSpec, world: World
+) -> None:
+    """`ferry-gcs run --exploit`'s policy (from the run folder) equals `Agent.greedy_proposal`
+    of the agent that learned it (what the lab's exploit lanes fly), the margin's recent tours
+    included. A 0.5 margin makes tours past d_max/2 count, so the margin acts here."""
+    import dataclasses
+
+    from ferry_gcs.daemon.exploit import exploit_agent, learned_policy
+    from ferry_gcs.daemon.service import refeed_trial
+    from ferry_gcs.learning import make_agent
+
+    learner = dataclasses.replace(mission.learner, exploit_margin=0.5, exploit_window=5)
+    margined = dataclasses.replace(mission, learner=learner)
+    store, _, recs = _run(tmp_path, "learned", margined, world, trials=9)
+    reference = store.reference()
+    assert reference is not None
+    agent = make_agent("pgrl", learner, seed=SEED)
+    agent.start_run(
+        problem_info(margined, d_max_m=reference.d_max_m, reference_energy_j=reference.energy_j)
+    )
+    for rec in recs:
+        refeed_trial(agent, rec)
+    greedy = agent.greedy_proposal()
+    flown = exploit_agent(learned_policy(store.path, margined), learner).proposal
+    assert flown == greedy
+    unmargined = dataclasses.replace(learner, exploit_margin=None)
+    plain = exploit_agent(learned_policy(store.path, margined), unmargined).proposal
+    assert [p.p_target_frac for p in plain.power] != [p.p_target_frac for p in flown.power]
