@@ -21,11 +21,11 @@ from typing import Any
 
 from ferry_gcs.config import MissionSpec, load_mission
 from ferry_gcs.config.problem import problem_info
-from ferry_gcs.daemon.exploit import agent_from_state, exploit_agent
+from ferry_gcs.daemon.exploit import checkpoint_agent, checkpoint_config, exploit_agent
 from ferry_gcs.daemon.plausibility import check_logged
 from ferry_gcs.daemon.records import Checkpoint, ReferenceTour, TrialRecord, total_energy_j
 from ferry_gcs.daemon.service import refeed_trial
-from ferry_gcs.daemon.store import CHECKPOINT, MISSION, RunStore
+from ferry_gcs.daemon.store import MISSION, RunStore
 from ferry_gcs.errors import ConfigError
 from ferry_gcs.learning import Agent, LearnerConfig, make_agent, tour_reward
 from ferry_gcs.learning.exploit import ExploitAgent
@@ -116,10 +116,7 @@ def replay_run(run_dir: Path) -> ReplayResult:
             if run_update != logged_end:
                 bad.append("end of run: " + _first_difference(run_update, logged_end))
         # Through this version's reader, so settings an older state lacks compare as they flew.
-        try:
-            saved = _norm(agent_from_state(cp.agent).state())
-        except (ValueError, TypeError, KeyError) as exc:
-            raise ConfigError(f"{store.file(CHECKPOINT)}: agent: {exc}") from None
+        saved = _norm(checkpoint_agent(store, cp).state())
         matches = _norm(agent.state()) == saved and int(cp.trials_done) == len(records)
     return ReplayResult(
         trials=len(records),
@@ -143,10 +140,7 @@ def run_learner_config(
     """
     if cp is None:
         return mission.learner, None
-    try:
-        config = cp.learner_config()
-    except (ValueError, TypeError) as exc:
-        raise ConfigError(f"{store.file(CHECKPOINT)}: agent.config: {exc}") from None
+    config = checkpoint_config(store, cp)
     today, flown = dataclasses.asdict(mission.learner), dataclasses.asdict(config)
     changed = [f"{k} {flown[k]!r} (today {today[k]!r})" for k in today if today[k] != flown[k]]
     note = None

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ferry_gcs.daemon.store import TLOG
 from ferry_gcs.errors import ConfigError
-from ferry_gcs.mavlink.tlog import TlogPacket, dump_tlog, message_names
+from ferry_gcs.mavlink.tlog import TlogPacket, dump_tlog, unknown_names
 
 __all__ = ["HELP", "add_arguments", "format_packet", "main"]
 
@@ -77,7 +77,7 @@ def main(args: argparse.Namespace) -> int:
         raise ConfigError(f"{path}: missing: no {args.link} traffic logged in {args.run_dir}")
     names = [n.strip() for n in args.types.split(",") if n.strip()] if args.types else None
     if names is not None:
-        unknown = sorted({n.upper() for n in names} - message_names() - {"BAD_DATA"})
+        unknown = unknown_names(names)
         if unknown:
             raise ConfigError(
                 f"--types: {', '.join(unknown)}: not a message of the ferry dialect "

@@ -33,7 +33,7 @@ from typing import Any
 
 from ferry_gcs.config import MissionSpec
 from ferry_gcs.config.problem import problem_info, reference_proposal
-from ferry_gcs.daemon.exploit import agent_from_state, exploit_agent
+from ferry_gcs.daemon.exploit import checkpoint_agent, checkpoint_config, exploit_agent
 from ferry_gcs.daemon.flight import (
     FlightResult,
     HeartbeatWatch,
@@ -56,7 +56,7 @@ from ferry_gcs.daemon.records import (
     proposal_to_dict,
     total_energy_j,
 )
-from ferry_gcs.daemon.store import CHECKPOINT, METRICS, ResumePoint, RunStore
+from ferry_gcs.daemon.store import METRICS, ResumePoint, RunStore
 from ferry_gcs.daemon.tour_setup import (
     REFERENCE_TOUR_ID,
     NodeMap,
@@ -453,10 +453,7 @@ class LearningDaemon:
                     f"{self.store.path}: the run uses --algorithm {cp.algorithm},"
                     f" not {self.settings.algorithm}"
                 )
-            try:
-                agent = agent_from_state(cp.agent)
-            except (ValueError, TypeError, KeyError) as exc:
-                raise ConfigError(f"{self.store.file(CHECKPOINT)}: agent: {exc}") from None
+            agent = checkpoint_agent(self.store, cp)
             done = int(cp.trials_done)
             if cp.run_ended and self.settings.trials > done:
                 # Extending a finished run: the checkpoint holds the agent after its end-of-run
@@ -473,7 +470,7 @@ class LearningDaemon:
                     done,
                     self.settings.trials,
                 )
-                return self._rebuilt(trials, self._flown_config(cp))
+                return self._rebuilt(trials, checkpoint_config(self.store, cp))
         if len(trials) not in (done, done + 1):
             raise ConfigError(
                 f"{self.store.path}: trials.jsonl holds {len(trials)} trials but "
@@ -483,13 +480,6 @@ class LearningDaemon:
             self.agent = agent
             self._rederive(trials[-1])
         return agent
-
-    def _flown_config(self, cp: Checkpoint) -> LearnerConfig:
-        """The settings the run flew with (the checkpoint's; today's defaults may differ)."""
-        try:
-            return cp.learner_config()
-        except (ValueError, TypeError) as exc:
-            raise ConfigError(f"{self.store.file(CHECKPOINT)}: agent.config: {exc}") from None
 
     def _rebuilt(self, trials: Sequence[TrialRecord], config: LearnerConfig) -> Agent:
         """A fresh agent fed every logged trial: the state the run had before it ended."""

@@ -27,7 +27,7 @@ import ferry_dialect
 from ferry_gcs.mavlink.convert import from_pymavlink
 from ferry_gcs.mavlink.messages import Message
 
-__all__ = ["TlogPacket", "TlogRecord", "dump_tlog", "message_names", "read_tlog"]
+__all__ = ["TlogPacket", "TlogRecord", "dump_tlog", "read_tlog", "unknown_names"]
 
 _SENT_LINK_BITS = 3
 _MAX_RECORDS = 50_000_000
@@ -155,24 +155,26 @@ class TlogPacket:
     fields: dict[str, object]
 
 
-def message_names() -> frozenset[str]:
-    """Every message name the ferry dialect knows (common.xml + ferry.xml)."""
+def unknown_names(names: Iterable[str]) -> list[str]:
+    """The ``names`` (any case) that are neither a message of the ferry dialect (common.xml +
+    ferry.xml) nor ``BAD_DATA``, upper-cased and sorted."""
     ferry_dialect.install()
     from pymavlink.dialects.v20 import ferry
 
-    return frozenset(cls.msgname for cls in ferry.mavlink_map.values())
+    known = {cls.msgname for cls in ferry.mavlink_map.values()} | {"BAD_DATA"}
+    return sorted({n.upper() for n in names} - known)
 
 
 def dump_tlog(path: str | Path, *, names: Iterable[str] | None = None) -> Iterator[TlogPacket]:
     """Every packet in ``path`` (only those named in ``names`` when given), in file order.
 
-    ``names`` are message names (`message_names`) or ``BAD_DATA``; ``ValueError`` names one
-    that is neither.
+    ``names`` are message names or ``BAD_DATA``; ``ValueError`` names one that is neither
+    (`unknown_names`).
     """
     wanted = None if names is None else {n.upper() for n in names}
     packets = None
     if wanted is not None:
-        unknown = sorted(wanted - message_names() - {"BAD_DATA"})
+        unknown = unknown_names(wanted)
         if unknown:
             raise ValueError(f"unknown message name(s) {', '.join(unknown)}")
         if "BAD_DATA" not in wanted:  # bytes that did not parse come only from the full parse
