@@ -95,7 +95,11 @@ def test_mavproxy_loads_lists_flies_and_sets_node_params(sitl, world_path, tmp_p
             shell.wait(5)
     (tmp_path / "mavproxy.out").write_text(out)
     assert "Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in out
-    assert "17 6 " in out and "Saved 4 waypoints" in out  # wp list read the loiter back
+    # wp list read the loiter back, in the frame ArduPlane downloads it with: a relative-alt
+    # item sent as GLOBAL_RELATIVE_ALT_INT (6) comes back as GLOBAL_RELATIVE_ALT (3), as
+    # ArduPlane 4.6 answers (docs/SITL.md); MAVProxy prints "command frame lat lon alt".
+    assert "\n17 3 40.1299727000 -105.2400404000 3.000000" in out, out
+    assert "Saved 4 waypoints" in out
     assert "Received 4 parameters" in out  # node 25: P_TARGET RT_DB SIGMA PHI
     assert "P_TARGET         0.5" in out and "refused 1.5" in out
     assert "DO_SET_MODE: ACCEPTED" in out and "COMPONENT_ARM_DISARM: ACCEPTED" in out
