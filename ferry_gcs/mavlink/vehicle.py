@@ -73,6 +73,7 @@ MISSION_STATE_COMPLETE = 5
 MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
 """SYS_STATUS sensor bit of ArduPilot's pre-arm checks (healthy = they pass)."""
 MAV_MISSION_NO_SPACE = 4
+MAV_MISSION_OPERATION_CANCELLED = 15
 MAV_RESULT_TEMPORARILY_REJECTED = 1
 MAV_RESULT_FAILED = 4
 ON_GROUND_ALT_M = 5.0
@@ -322,7 +323,7 @@ class VehicleClient:
         """MissionUpload, retried while the vehicle says it is busy (`_while_busy`)."""
         self._while_busy(
             lambda: self._run(MissionUpload(sent, target=self.autopilot, timeouts=self.timeouts)),
-            busy=(MAV_MISSION_NO_SPACE, MAV_MISSION_DENIED),
+            busy=(MAV_MISSION_NO_SPACE, MAV_MISSION_DENIED, MAV_MISSION_OPERATION_CANCELLED),
         )
 
     def _while_busy(self, transfer: Callable[[], R], *, busy: tuple[int, ...]) -> R:
@@ -333,7 +334,11 @@ class VehicleClient:
         DENIES every download and another peer's upload while an upload is open, until 8 s
         after its last item (MissionItemProtocol's upload timeout): a ground station restarted
         mid-upload, the field's or a second GCS's transfer, or an intact MISSION_COUNT in line
-        noise (the fuzz burst, docs/SITL.md) leaves one open.
+        noise (the fuzz burst, docs/SITL.md) leaves one open. It then ends that upload with
+        MISSION_ACK OPERATION_CANCELLED to the uploader's ids, which are ours when we are the
+        ground station that restarted: that ACK can arrive in the middle of our next transfer
+        (it is about the old upload, never an answer to ours), so the callers count it as busy
+        too.
         """
         end_s = self._clock() + self.busy_retry_s
         while True:
@@ -355,7 +360,7 @@ class VehicleClient:
         """The mission the autopilot holds, in its layout (ArduPilot: seq 0 = its home)."""
         held: tuple[MissionItemInt, ...] = self._while_busy(
             lambda: self._run(MissionDownload(target=self.autopilot, timeouts=self.timeouts)),
-            busy=(MAV_MISSION_DENIED,),
+            busy=(MAV_MISSION_DENIED, MAV_MISSION_OPERATION_CANCELLED),
         )
         self.mission_count = len(held)
         return held

@@ -126,6 +126,8 @@ class Autopilot:
         self.mission = MissionServer(
             home=self._home_item,
             clock=clock,
+            retry_s=personality.upload_retry_s,
+            abandon_s=personality.upload_timeout_s,
             home_item=personality.home_item,
             legacy_request=personality.legacy_upload_request,
             arduplane_storage=personality.whole_metre_radii,

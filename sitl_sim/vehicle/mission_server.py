@@ -1,15 +1,28 @@
-"""Vehicle side of the MAVLink mission protocol, sans-I/O, with an injected clock (MAVLINK.md §1).
+"""Vehicle side of the MAVLink mission protocol, sans-I/O, with an injected clock.
 
 Upload: MISSION_COUNT -> (MISSION_REQUEST_INT -> MISSION_ITEM_INT)* -> MISSION_ACK (as ArduPlane:
 the legacy MISSION_REQUEST, answered with MISSION_ITEM_INT or MISSION_ITEM alike). The vehicle
-drives it and owns the timeouts: the pending request is re-sent every ``retry_s`` and the upload is
-abandoned (OPERATION_CANCELLED) after ``abandon_s`` without progress. Following the PX4 choices
-recommended in MAVLINK.md §1.4: an out-of-sequence or duplicate item is dropped and the expected
-one re-requested; a repeated COUNT from the uploader restarts; a second peer gets DENIED (for
-uploads and downloads alike) while a download request from the uploader itself drops its
-half-open upload and is answered; a duplicate last item after the ACK is re-ACKed; the old
-mission is kept until a complete, accepted upload; a bad item ends the upload with its error
-code and the old mission stays.
+drives it and owns the timeouts: the pending request is re-sent every ``retry_s`` and the upload
+is abandoned (OPERATION_CANCELLED) ``abandon_s`` after its last received item (or its COUNT).
+ArduPlane 4.6.2 (libraries/GCS_MAVLink/MissionItemProtocol.cpp ``update()``): 1 s and 8 s
+(``upload_timeout_ms``); PX4: 0.25 s and 5 s; the personality sets them.
+
+While an upload is open, as ArduPlane: a download (MISSION_REQUEST_LIST, MISSION_REQUEST_INT,
+MISSION_REQUEST) is DENIED whoever asks, the uploader included; a COUNT, an item or a CLEAR_ALL
+from another (system, component) is DENIED; a COUNT from the uploader itself drops its upload
+and starts the new one; a CLEAR_ALL from it drops the upload and clears. So an upload left half
+open (a GCS restarted mid-upload, an intact COUNT in line noise) refuses every download, and
+another peer's upload, until ``abandon_s`` after its last item; the ground station retries a
+DENIED transfer for 10 s (``VehicleClient._while_busy``), longer than ArduPlane's 8 s. ArduPlane
+keeps that state per mission type; here only the mission (type 0) can be uploaded, so fence and
+rally list requests are answered (count 0) during a mission upload, as there.
+
+Where this server still follows the PX4 choices instead (docs/SITL.md, "Mission protocol"): an
+out-of-sequence or duplicate item is dropped and the expected one re-requested at once
+(ArduPlane answers INVALID_SEQUENCE and waits for its re-request timer); a duplicate last item
+after the ACK is re-ACKed (ArduPlane, no longer receiving, answers ERROR). The old mission is
+kept until a complete, accepted upload; a bad item ends the upload with its error code and the
+old mission stays.
 Download is answered statelessly. Item 0 is home (ArduPilot): whatever is uploaded there is
 replaced by the current home on read-back. With ``home_item=False`` (PX4) the wire mission has
 no home: wire seq k is stored at index k + 1 behind the home, and read back as seq k.
@@ -18,7 +31,6 @@ Fence and rally are not supported.
 
 from __future__ import annotations
 
-import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -34,8 +46,6 @@ from sitl_sim.vehicle.mission_items import (
 from sitl_sim.vehicle.outgoing import Outgoing, Source
 
 __all__ = ["MAX_ITEMS", "MissionServer"]
-
-log = logging.getLogger(__name__)
 
 MAX_ITEMS = 700
 """Storage limit (ArduPilot boards keep a few hundred items): more is NO_SPACE."""
@@ -63,7 +73,8 @@ class MissionServer:
     retry_s : float
         Resend the pending MISSION_REQUEST_INT after this much silence [s].
     abandon_s : float
-        Cancel an upload after this long without a new item [s].
+        Cancel an upload (OPERATION_CANCELLED) this long after its last received item, or its
+        COUNT [s]; until then every download and another peer's upload is DENIED.
     home_item : bool
         Wire seq 0 is home (ArduPilot); False: the wire mission starts at the first item (PX4).
     legacy_request : bool
@@ -148,10 +159,11 @@ class MissionServer:
     def _on_count(self, msg: object, src: Source) -> list[Outgoing]:
         if self._upload is not None and self._upload.peer != src:
             return [self._ack(src, Result.DENIED)]
+        # The uploader's own COUNT: its open upload (if any) ends here, whatever the answer.
+        self._upload = None
         count = int(msg.count)  # type: ignore[attr-defined]
         if self._clock() < self.busy_until_s:
             return [self._ack(src, Result.NO_SPACE)]
-        self._upload = None
         if count == 0:
             self.clear()
             return [self._ack(src, Result.ACCEPTED)]
@@ -196,19 +208,9 @@ class MissionServer:
 
     # ---------------------------------------------------------------- download, clear
     def _on_request_list(self, msg: object, src: Source) -> list[Outgoing]:
-        up = self._upload
-        if up is not None and up.peer == src:
-            # The uploader itself asks for the list: it has given up on its upload (a GCS runs
-            # one transfer at a time), e.g. a COUNT that garbage on the link let through or a
-            # GCS that restarted. Drop that half-open upload and answer at once, instead of
-            # DENYing it until ``abandon_s`` runs out. Here we are kinder than ArduPlane 4.6.2,
-            # which DENIES every list request while any upload is open, until 8 s after its
-            # last item (MissionItemProtocol; after a fuzz burst it answered DENIED in 1 of 4
-            # runs, docs/SITL.md): the ground station retries a DENIED transfer for 10 s
-            # (VehicleClient._while_busy), so it copes with both.
-            log.info("download request from the uploader %s: its half-open upload dropped", src)
-            self._upload = None
-        elif up is not None:
+        if self._upload is not None:
+            # ArduPlane: "someone is uploading a mission; reject fetching of points until done
+            # or timeout", the uploader itself too.
             return [self._ack(src, Result.DENIED)]
         return [
             Outgoing(
@@ -224,6 +226,8 @@ class MissionServer:
         ]
 
     def _on_request(self, msg: object, src: Source, *, legacy: bool = False) -> list[Outgoing]:
+        if self._upload is not None:
+            return [self._ack(src, Result.DENIED)]
         seq = int(msg.seq)  # type: ignore[attr-defined]
         items = self.items[self._offset :]
         if not 0 <= seq < len(items):

@@ -8,7 +8,9 @@ at index 0): a personality only translates at the wire.
   (ARDUPLANE.md): an upload asks with the legacy MISSION_REQUEST (40); a download answers
   MISSION_ITEM_INT with the non-INT frame numbers (3 for 6, 0 for 5); loiter radii are stored as
   whole metres and NAV_WAYPOINT radii as bytes; at the mission's end it switches to RTL;
-  SET_MESSAGE_INTERVAL faster than 1.25 main-loop periods (25 ms at 50 Hz) is DENIED; a mission
+  SET_MESSAGE_INTERVAL faster than 1.25 main-loop periods (25 ms at 50 Hz) is DENIED; an upload
+  re-requests an item after 1 s of silence and is cancelled 8 s after its last item, DENYing
+  every download and another peer's upload meanwhile (``mission_server.py``); a mission
   uploaded after the last one was completed keeps MISSION_CURRENT.seq where it was; outside AUTO
   MISSION_CURRENT.mission_mode is 0.
 - **PX4**: HEARTBEAT autopilot PX4 (12); custom_mode = ``main_mode << 16 | sub_mode << 24``
@@ -65,6 +67,13 @@ class Personality:
     idle_mission_mode: int = 2
     """MISSION_CURRENT.mission_mode outside AUTO: 2 "suspended" (spec), 0 for ArduPlane 4.6.2
     (its mode does not require a mission: measured 0 in MANUAL, LOITER and RTL)."""
+    upload_retry_s: float = 0.25
+    """During an upload, re-send the pending item request after this much silence [s] (PX4
+    ``MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT``; ArduPlane 1 s, MissionItemProtocol ``update()``)."""
+    upload_timeout_s: float = 5.0
+    """Cancel an upload this long after its last received item [s]; until then downloads and
+    other peers' uploads are DENIED (PX4 ``MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT``; ArduPlane
+    8 s, ``upload_timeout_ms``)."""
     keeps_current_index: bool = False
     """A mission uploaded after the last one was completed leaves MISSION_CURRENT.seq where it
     was (ArduPlane: item 1 of a finished takeoff mission stays current for the new tour)."""
@@ -104,6 +113,8 @@ ARDUPLANE = Personality(
     whole_metre_radii=True,
     rtl_at_mission_end=True,
     loop_rate_hz=50.0,
+    upload_retry_s=1.0,
+    upload_timeout_s=8.0,
     keeps_current_index=True,
     idle_mission_mode=0,
 )

@@ -38,9 +38,10 @@ from ferry_gcs.mavlink.link import MavLink
 from ferry_gcs.mavlink.messages import MissionItemInt
 from ferry_gcs.mavlink.tlog import read_tlog
 from ferry_gcs.mavlink.vehicle import VehicleClient
+from sitl_sim.vehicle.personality import ARDUPLANE
 from tests.patience import patience_s
 from tests.sitl.conftest import items, upload
-from tests.sitl.fuzz import BARRIER_RESEND_S, BurstTiming, time_burst, time_serve_burst
+from tests.sitl.fuzz import BurstTiming, time_burst, time_serve_burst
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "field_scale" / "mission.yaml"
@@ -414,13 +415,26 @@ def _upload_when_ready(conn: Any, wait_s: float) -> None:
     assert result == 0, f"upload refused ({result})"
 
 
-def _answered_at_once(timing: BurstTiming) -> None:
-    # Within the patience for one plain download measured just before the burst.
+def _answered_at_once_as_arduplane(timing: BurstTiming) -> None:
+    # Within the patience for one plain download measured just before the burst: the count or,
+    # while an upload of ours that the burst opened is still open, DENIED (ArduPlane refuses
+    # every download during an upload, STATUSTEXT "Mission upload timeout" 8 s after its last
+    # item), or that upload's OPERATION_CANCELLED if it timed out just then.
     assert timing.first_answer is not None, timing
     assert timing.first_answer_s <= patience_s(max(timing.plain_download_s)), timing
+    assert timing.first_answer == "MISSION_COUNT" or (
+        timing.first_answer == "MISSION_ACK" and timing.first_answer_type in (14, 15)
+    ), timing
+    # And the whole mission back once that upload has timed out: from the barrier's answer
+    # (the burst's last COUNT was parsed by then), the 8 s upload timeout, one list request
+    # (re-sent every 0.25 s) and the patience of a plain download.
+    bound_s = timing.backlog_s + patience_s(
+        max(timing.plain_download_s), plus_s=ARDUPLANE.upload_timeout_s + 0.25
+    )
+    assert timing.download_after_fuzz_s <= bound_s, (timing, bound_s)
 
 
-def test_after_a_fuzz_burst_both_answer_the_next_download_at_once_ours_with_the_count(
+def test_after_a_fuzz_burst_both_answer_the_next_download_at_once_and_alike(
     plane: Plane, tmp_path: Path
 ) -> None:
     from pymavlink import mavutil  # after ferry_dialect set MAVLink 2 (tests.sitl.conftest)
@@ -444,20 +458,7 @@ def test_after_a_fuzz_burst_both_answer_the_next_download_at_once_ours_with_the_
     assert alive, "ferry-sitl serve died of the burst"
     print(json.dumps({"arduplane": real.to_dict(), "ferry-sitl serve": ours.to_dict()}, indent=1))
     # Once each has worked through the burst (its backlog: the barrier of after_burst), both
-    # answer the one list request at once. Ours with the count: it drops the upload that an
-    # intact COUNT of ours inside the burst opened, since that uploader now asks for the list.
-    _answered_at_once(ours)
-    assert ours.first_answer == "MISSION_COUNT", ours
-    # ArduPlane 4.6.2 with the count or, while such an upload is still open, DENIED (it refuses
-    # every download during an upload and cancels it by its upload timeout, STATUSTEXT "Mission
-    # upload timeout"); measured both ways (docs/SITL.md).
-    _answered_at_once(real)
-    assert real.first_answer == "MISSION_COUNT" or (
-        real.first_answer == "MISSION_ACK" and real.first_answer_type == 14
-    ), real
-    # And ours has the whole mission back no later than ArduPlane, beyond its own patience and
-    # one barrier re-send.
-    assert ours.download_after_fuzz_s <= max(
-        real.download_after_fuzz_s,
-        patience_s(max(ours.plain_download_s), plus_s=BARRIER_RESEND_S),
-    ), (real, ours)
+    # answer the one list request at once, and alike (ours behaves as ArduPlane 4.6.2 does on
+    # an upload left half open: docs/SITL.md, "Mission protocol").
+    _answered_at_once_as_arduplane(real)
+    _answered_at_once_as_arduplane(ours)

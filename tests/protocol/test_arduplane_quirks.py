@@ -155,29 +155,34 @@ def test_a_mission_count_refused_with_no_space_after_boot_is_retried() -> None:
     assert link2.runs == ["mission upload"]
 
 
-def test_transfers_denied_while_another_upload_is_open_are_retried() -> None:
-    """ArduPlane DENIES a download, and another peer's upload, while an upload is open, until
-    8 s after its last item (MissionItemProtocol): retried once a second for busy_retry_s."""
-    denials = {"mission upload": 3, "mission download": 5}
+def _refusing(
+    refusals: dict[str, int], code: int, *, upload: Any, download: Any
+) -> dict[str, Callable[[Machine[Any]], Any]]:
+    """A ``_Link`` script: each mission upload / download is refused with ``code`` while its
+    count in ``refusals`` lasts (one per run), then ends with ``upload`` / ``download``."""
 
-    def denied(what: str, result: Any) -> Callable[[Machine[Any]], Any]:
+    def run_of(what: str, result: Any) -> Callable[[Machine[Any]], Any]:
         def run(machine: Machine[Any]) -> Any:
-            if denials[what]:
-                denials[what] -= 1
-                raise MissionRejected(14, what)  # MAV_MISSION_DENIED
+            if refusals[what]:
+                refusals[what] -= 1
+                raise MissionRejected(code, what)
             machine._finish(result)
             return result
 
         return run
 
+    return {
+        "mission upload": run_of("mission upload", upload),
+        "mission download": run_of("mission download", download),
+    }
+
+
+def test_transfers_denied_while_another_upload_is_open_are_retried() -> None:
+    """ArduPlane DENIES a download, and another peer's upload, while an upload is open, until
+    8 s after its last item (MissionItemProtocol): retried once a second for busy_retry_s."""
+    denials = {"mission upload": 3, "mission download": 5}
     items = tour_to_items(TOUR)
-    link = _Link(
-        [0.0],
-        {
-            "mission upload": denied("mission upload", 4),
-            "mission download": denied("mission download", items),
-        },
-    )
+    link = _Link([0.0], _refusing(denials, 14, upload=4, download=items))  # MAV_MISSION_DENIED
     client = _client(link)
     assert client.upload_mission(items, verify=False) is not None
     assert link.runs == ["mission upload"] * 4 and link.clock[0] == pytest.approx(3.0)
@@ -188,6 +193,16 @@ def test_transfers_denied_while_another_upload_is_open_are_retried() -> None:
     with pytest.raises(MissionRejected):
         client.download_mission()
     assert link.clock[0] == pytest.approx(8.0 + 10.0)
+
+    # The OPERATION_CANCELLED that ends an upload we abandoned before a restart (addressed to
+    # our ids) can land in our next transfer: not its answer, so retried like a DENIED.
+    cancelled = {"mission upload": 1, "mission download": 1}
+    link2 = _Link([0.0], _refusing(cancelled, 15, upload=4, download=items))  # OPERATION_CANCELLED
+    restarted = _client(link2)
+    assert restarted.download_mission() == items
+    assert restarted.upload_mission(items, verify=False) is not None
+    assert link2.runs == ["mission download"] * 2 + ["mission upload"] * 2
+    assert link2.clock[0] == pytest.approx(2.0)
 
     # A download refused otherwise (NO_SPACE means nothing there) is not retried.
     def no_space(machine: Machine[Any]) -> Any:

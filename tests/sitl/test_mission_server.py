@@ -7,6 +7,7 @@ from types import SimpleNamespace
 
 from sitl_sim.vehicle.mission_items import CMD, MissionItem, Result
 from sitl_sim.vehicle.mission_server import MissionServer
+from sitl_sim.vehicle.personality import ARDUPLANE
 
 GCS = (255, 190)
 OTHER = (254, 190)
@@ -107,23 +108,85 @@ def test_second_uploader_is_denied_and_first_finishes() -> None:
     assert names(ms.on_message(item_msg(1), GCS)) == [("mission_ack", Result.ACCEPTED)]
 
 
-def test_download_request_from_the_uploader_drops_its_half_open_upload() -> None:
-    # A COUNT that garbage let through (or a GCS that restarted) leaves an upload half open;
-    # the same GCS asking for the list has given up on it: answered at once, not DENIED until
-    # the 5 s abandon. Another peer is still DENIED while an upload is open.
-    ms, clock = server()
+def arduplane_server() -> tuple[MissionServer, Clock]:
+    """ArduPlane 4.6.2's timeouts: re-request after 1 s, cancel 8 s after the last item."""
+    clock = Clock()
+    ms = MissionServer(
+        home=lambda: HOME,
+        clock=clock,
+        retry_s=ARDUPLANE.upload_retry_s,
+        abandon_s=ARDUPLANE.upload_timeout_s,
+    )
+    return ms, clock
+
+
+def typed(kind: str, mission_type: int, **fields: object) -> SimpleNamespace:
+    m = msg(kind, **fields)
+    m.mission_type = mission_type
+    return m
+
+
+def test_an_open_upload_denies_every_download_until_8_s_after_its_last_item() -> None:
+    # ArduPlane (MissionItemProtocol): while receiving, a list or item request is DENIED
+    # whoever asks, the uploader itself too; the upload ends 8 s after its last item.
+    ms, clock = arduplane_server()
     upload(ms, 2)
     ms.on_message(msg("MISSION_COUNT", count=3), GCS)
+    clock.t_s += 3.0
+    assert names(ms.on_message(item_msg(0), GCS)) == [("mission_request_int", 1)]
+    denied = [("mission_ack", Result.DENIED)]
+    for src in (GCS, OTHER):
+        assert names(ms.on_message(msg("MISSION_REQUEST_LIST"), src)) == denied
+        assert names(ms.on_message(msg("MISSION_REQUEST_INT", seq=0), src)) == denied
+        assert names(ms.on_message(msg("MISSION_REQUEST", seq=0), src)) == denied
+    # Another peer's COUNT is DENIED and does not keep the upload open.
+    clock.t_s += 7.0
+    assert names(ms.on_message(msg("MISSION_COUNT", count=1), OTHER)) == denied
+    # Keyed by mission type: fence and rally lists are answered meanwhile (count 0).
+    for mtype in (1, 2):
+        (count,) = ms.on_message(typed("MISSION_REQUEST_LIST", mtype), OTHER)
+        assert (count.name, count.fields["count"], count.fields["mission_type"]) == (
+            "mission_count",
+            0,
+            mtype,
+        )
+    assert names(ms.poll()) == [("mission_request_int", 1)]  # re-requested after 1 s
+    clock.t_s += 0.9  # 7.9 s after item 0: still open
+    assert ms.busy and names(ms.on_message(msg("MISSION_REQUEST_LIST"), GCS)) == denied
+    clock.t_s += 0.2  # 8.1 s
+    assert names(ms.poll()) == [("mission_ack", Result.OPERATION_CANCELLED)]
+    assert not ms.busy and ms.version == 1  # the stored mission is the old, complete one
+    for src in (GCS, OTHER):
+        count = ms.on_message(msg("MISSION_REQUEST_LIST"), src)
+        assert [(o.name, o.fields["count"]) for o in count] == [("mission_count", 2)]
+    assert ms.poll() == []  # nothing left to re-request or cancel
+
+
+def test_a_restarted_uploader_gets_through_at_once_another_peer_after_the_timeout() -> None:
+    # A GCS restarted mid-upload with the same ids: its COUNT restarts the upload at once.
+    ms, clock = arduplane_server()
+    ms.on_message(msg("MISSION_COUNT", count=4), GCS)
     ms.on_message(item_msg(0), GCS)
-    assert names(ms.on_message(msg("MISSION_REQUEST_LIST"), OTHER)) == [
+    clock.t_s += 5.0
+    assert names(upload(ms, 3)) == [("mission_ack", Result.ACCEPTED)]
+    assert len(ms.items) == 3 and ms.version == 1
+    # One with other ids is DENIED until 8 s after the abandoned upload's last item.
+    ms.on_message(msg("MISSION_COUNT", count=4), GCS)
+    clock.t_s += 1.0
+    ms.on_message(item_msg(0), GCS)
+    clock.t_s += 7.5
+    assert names(ms.on_message(msg("MISSION_COUNT", count=2), OTHER)) == [
         ("mission_ack", Result.DENIED)
     ]
-    count = ms.on_message(msg("MISSION_REQUEST_LIST"), GCS)
-    assert [(o.name, o.fields["count"]) for o in count] == [("mission_count", 2)]
-    assert not ms.busy and ms.version == 1  # the stored mission is the old, complete one
-    clock.t_s += 10.0
-    assert ms.poll() == []  # nothing left to re-request or cancel
-    assert names(ms.on_message(msg("MISSION_REQUEST_LIST"), OTHER))[0][0] == "mission_count"
+    assert names(ms.on_message(msg("MISSION_CLEAR_ALL"), OTHER)) == [("mission_ack", Result.DENIED)]
+    clock.t_s += 0.6
+    assert names(ms.poll()) == [("mission_ack", Result.OPERATION_CANCELLED)]
+    assert names(upload(ms, 2, src=OTHER)) == [("mission_ack", Result.ACCEPTED)]
+    assert len(ms.items) == 2 and ms.version == 2
+    # The uploader's CLEAR_ALL ends its own upload and clears.
+    ms.on_message(msg("MISSION_COUNT", count=4), GCS)
+    assert names(ms.on_message(msg("MISSION_CLEAR_ALL"), GCS)) == [("mission_ack", 0)]
+    assert not ms.busy and len(ms.items) == 1
 
 
 def test_repeated_count_from_the_uploader_restarts() -> None:
@@ -133,6 +196,13 @@ def test_repeated_count_from_the_uploader_restarts() -> None:
     assert names(ms.on_message(msg("MISSION_COUNT", count=2), GCS)) == [("mission_request_int", 0)]
     assert names(upload(ms, 2)) == [("mission_ack", Result.ACCEPTED)]
     assert len(ms.items) == 2
+    # Refused after boot (NO_SPACE), a COUNT still ends the uploader's open upload.
+    ms.on_message(msg("MISSION_COUNT", count=4), GCS)
+    ms.busy_until_s = math.inf
+    assert names(ms.on_message(msg("MISSION_COUNT", count=4), GCS)) == [
+        ("mission_ack", Result.NO_SPACE)
+    ]
+    assert not ms.busy
 
 
 def test_bad_items_are_refused_with_their_code_and_the_old_mission_survives() -> None:

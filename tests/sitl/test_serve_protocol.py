@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from sitl_sim.vehicle.personality import ARDUPLANE
 from tests.patience import answer_wait_s, patience_s
 from tests.sitl.conftest import download, gcs, items, upload
 from tests.sitl.fuzz import BARRIER_RESEND_S, SEED, AfterBurst, after_burst, burst, fuzz_frames
@@ -79,8 +80,10 @@ def test_duplicate_and_out_of_order_items(sitl) -> None:
 
 
 def test_fuzz_burst_then_the_next_download_is_answered_at_once(sitl) -> None:
-    # Ours used to DENY the first download after a burst for the 5 s abandon timeout: an intact
-    # COUNT of ours inside the burst had opened an upload that nobody finished.
+    # An intact COUNT of ours inside the burst opens an upload that nobody finishes. As
+    # ArduPlane 4.6.2, the vehicle answers the next list request at once, but DENIED while that
+    # upload is open: the mission comes back once the upload timeout (8 s after its last
+    # item) has dropped it.
     port, proc = sitl()
     conn = gcs(port)
     assert upload(conn, items(3)) == 0
@@ -105,17 +108,31 @@ def test_fuzz_burst_then_the_next_download_is_answered_at_once(sitl) -> None:
     def download_s(a: AfterBurst) -> float:
         return a.total_s - a.backlog_s
 
-    bound_s = patience_s(max(download_s(benign), *plain_s))
+    yard_s = max(download_s(benign), *plain_s)
+    bound_s = patience_s(yard_s)
     backlog_bound_s = patience_s(benign.backlog_s, plus_s=2 * BARRIER_RESEND_S)
+    # The download waits out the open upload: the vehicle's own timeout runs by the wall clock
+    # from its last progress, which came no later than the barrier's answer; then the next of
+    # the download's list requests (re-sent every 0.25 s) is answered.
+    mission_bound_s = patience_s(yard_s, plus_s=ARDUPLANE.upload_timeout_s + 0.25)
     burst(conn, fuzz_frames(conn.mav, n, np.random.default_rng(SEED)))
-    fuzzed = after_burst(conn, timeout_s=max(60.0, 2 * (bound_s + backlog_bound_s)), cut_frame=True)
-    first, fuzz_s = fuzzed.first, download_s(fuzzed)
+    fuzzed = after_burst(
+        conn, timeout_s=max(60.0, 2 * (mission_bound_s + backlog_bound_s)), cut_frame=True
+    )
+    first = fuzzed.first
     assert proc.poll() is None
-    # The burst did open an upload of ours (the vehicle asked us for its items), and yet the
-    # first list request is answered with the count, not DENIED.
+    # The burst did open an upload of ours (the vehicle asked us for its items); the one list
+    # request is answered at once: DENIED while that upload is open, its OPERATION_CANCELLED
+    # if it timed out just then, or the count once it is gone.
     assert fuzzed.stale_requests > 0
-    assert first.get_type() == "MISSION_COUNT" and first.count == 3, first.to_dict()
-    assert fuzz_s <= bound_s, f"download {fuzz_s:.3f} s after the fuzz vs {bound_s:.3f} s allowed"
+    assert first is not None, "the one list request after the burst was not answered"
+    answer = (first.get_type(), first.count if first.get_type() == "MISSION_COUNT" else first.type)
+    assert answer in {("MISSION_COUNT", 3), ("MISSION_ACK", 14), ("MISSION_ACK", 15)}, answer
+    assert fuzzed.first_s <= bound_s, f"answered in {fuzzed.first_s:.3f} s vs {bound_s:.3f} s"
+    fuzz_s = download_s(fuzzed)
+    assert fuzz_s <= mission_bound_s, (
+        f"mission back {fuzz_s:.3f} s after the fuzz vs {mission_bound_s:.3f} s allowed"
+    )
     assert fuzzed.backlog_s <= backlog_bound_s, (
         f"{fuzzed.backlog_s:.3f} s to work through the fuzz vs {backlog_bound_s:.3f} s allowed"
     )
