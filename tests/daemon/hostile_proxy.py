@@ -7,13 +7,14 @@ starts a new attempt of the TOUR_ID set after it. The liar knows everything the 
 (the nonce included), so a relabelled report carries the current nonce: only the GCS's own
 observations can refuse it.
 
-Lies (``LIES``): values (NaN, ±inf, negative, absurd) written into the report records; an
-earlier tour's report relabelled and sent right after the tour starts; a conflicting duplicate
-node record; a bit-identical re-send of the tour's previous attempt; a PARAM_VALUE echo typed
-INT32; silence (no report at all); a flood of garbage and mutated frames; a flood of valid
-frames (another system's HEARTBEATs, report records of this tour under other nonces, STATUSTEXTs)
-as the tour starts; a blackout (nothing from the vehicle for ``BLACKOUT_S``) as the tour starts;
-an extra node record (a node the mission does not have, same tour and nonce).
+Lies (``LIES``): values (NaN, ±inf, negative, absurd) written into the report records; an earlier
+tour's report relabelled and sent right after the tour starts; a conflicting duplicate node record;
+a bit-identical re-send of the tour's previous attempt; a PARAM_VALUE echo typed INT32; silence (no
+report at all); a flood of garbage and mutated report frames (``tests/sitl/fuzz.py``'s
+``garbage``); a flood of valid frames (another system's HEARTBEATs, report records of this tour
+under other nonces, STATUSTEXTs) as the tour starts; a blackout (nothing from the vehicle for
+``BLACKOUT_S``) as the tour starts; an extra node record (a node the mission does not have, same
+tour and nonce).
 """
 
 from __future__ import annotations
@@ -27,10 +28,14 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 import ferry_dialect
 
 ferry_dialect.install()
 from pymavlink.dialects.v20 import ferry  # noqa: E402
+
+from tests.sitl.fuzz import garbage  # noqa: E402
 
 RADIO, AUTOPILOT = 191, 1
 REPORT = ("FERRY_TOUR_SUMMARY", "FERRY_TOUR_NODE")
@@ -101,6 +106,7 @@ class HostileProxy(threading.Thread):
         self._lifetime_s = lifetime_s
         self._halt = threading.Event()
         self._rng = random.Random(seed)
+        self._garbage_rng = np.random.default_rng(seed)
         self._parse = ferry.MAVLink(None)
         self._parse.robust_parsing = True
         self._nonce = [0, 0]
@@ -278,20 +284,10 @@ class HostileProxy(threading.Thread):
         return out
 
     def _garbage(self, n: int) -> list[bytes]:
-        # Random bytes, and real frames with bytes flipped (CRC failures, bad lengths).
+        # The project's fuzz garbage (random bytes, real frames with bytes overwritten: CRC
+        # failures, bad lengths) of the vehicle's own report frames.
         sample = [raw for raws in self._raw.values() for raw in raws] or [b"\xfd" + bytes(20)]
-        out = []
-        for k in range(n):
-            if k % 2:
-                out.append(
-                    bytes(self._rng.getrandbits(8) for _ in range(self._rng.randint(1, 280)))
-                )
-            else:
-                frame = bytearray(self._rng.choice(sample))
-                for _ in range(self._rng.randint(1, 4)):
-                    frame[self._rng.randrange(len(frame))] = self._rng.getrandbits(8)
-                out.append(bytes(frame))
-        return out
+        return list(garbage(sample, n, self._garbage_rng))
 
     @staticmethod
     def _pack(msg: Any) -> bytes:

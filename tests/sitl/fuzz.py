@@ -1,18 +1,20 @@
 """The fuzz burst and its timing, one copy for the tests and the benchmark.
 
-``fuzz_frames`` is the garbage: random bytes (every third datagram starting with the MAVLink 2
-magic) and HEARTBEAT / MISSION_COUNT frames of ours with 1-3 bytes overwritten (a few by the
-same value: intact COUNTs that open an upload of ours). ``burst`` writes it with a 10 ms pause
-every 500 frames, so most are parsed, not dropped by a full socket buffer. ``after_burst`` waits
-until the vehicle has worked through the burst, then sends ONE mission list request and times its
-answer and the whole download. ``time_burst`` is the measurement of ``benchmarks/bench_fuzz.py``
-and of the real-ArduPlane test: plain downloads, the burst, ``after_burst``.
+``garbage`` is the project's one garbage generator; ``fuzz_frames`` is the burst's garbage: random
+bytes (every third datagram starting with the MAVLink 2 magic) and HEARTBEAT / MISSION_COUNT frames
+of ours with 1-3 bytes overwritten (a few by the same value: intact COUNTs that open an upload of
+ours, which the vehicle then keeps open for its upload timeout). ``burst`` writes it with a 10 ms
+pause every 500 frames, so most are parsed, not dropped by a full socket buffer. ``after_burst``
+waits until the vehicle has worked through the burst, then sends ONE mission list request and times
+its answer and the whole download. ``time_burst`` is the measurement of
+``benchmarks/bench_fuzz.py`` and of the real-ArduPlane test: plain downloads, the burst,
+``after_burst``.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -30,13 +32,17 @@ BARRIER_RESEND_S = 0.5
 """``after_burst`` sends its barrier request again after this much silence [s]."""
 
 
-def fuzz_frames(mav: Any, n: int, rng: np.random.Generator) -> Iterator[bytes]:
-    """``n`` garbage datagrams, packed by ``mav`` (a pymavlink MAVLink: our ids and sequence)."""
-    good = mav.heartbeat_encode(6, 8, 0, 0, 0).pack(mav)
-    cmd = mav.mission_count_encode(1, 1, 3, 0).pack(mav)
+def garbage(samples: Sequence[bytes], n: int, rng: np.random.Generator) -> Iterator[bytes]:
+    """``n`` garbage datagrams: odd ones a frame of ``samples`` (in turn) with 1-3 bytes
+    overwritten by random values (sometimes the same value: the frame stays intact), even ones
+    1-279 random bytes, every sixth of all starting with the MAVLink 2 magic 0xFD.
+
+    The project's one garbage generator: the fuzz burst here (frames of ours to the vehicle)
+    and the hostile proxy's flood (``tests/daemon/hostile_proxy.py``: the vehicle's report
+    frames to the ground station)."""
     for i in range(n):
         if i % 2:
-            frame = bytearray(good if i % 4 == 1 else cmd)
+            frame = bytearray(samples[(i // 2) % len(samples)])
             for _ in range(int(rng.integers(1, 4))):
                 frame[int(rng.integers(0, len(frame)))] = int(rng.integers(0, 256))
         else:
@@ -46,6 +52,14 @@ def fuzz_frames(mav: Any, n: int, rng: np.random.Generator) -> Iterator[bytes]:
             if i % 6 == 0:
                 frame[0] = 0xFD
         yield bytes(frame)
+
+
+def fuzz_frames(mav: Any, n: int, rng: np.random.Generator) -> Iterator[bytes]:
+    """``n`` garbage datagrams, packed by ``mav`` (a pymavlink MAVLink: our ids and sequence):
+    ``garbage`` of a HEARTBEAT and a MISSION_COUNT(3) of ours, alternately."""
+    good = mav.heartbeat_encode(6, 8, 0, 0, 0).pack(mav)
+    cmd = mav.mission_count_encode(1, 1, 3, 0).pack(mav)
+    return garbage((good, cmd), n, rng)
 
 
 def burst(conn: Any, frames: Iterator[bytes]) -> None:
