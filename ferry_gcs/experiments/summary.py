@@ -16,12 +16,14 @@ from typing import Any
 
 import numpy as np
 
+from ferry_gcs.experiments.protocols import split_variant
 from ferry_gcs.experiments.results import LabResults
 from ferry_gcs.learning.types import FloatArray
 
 __all__ = [
     "META_ALGORITHMS",
     "Window",
+    "has_metapolicy",
     "metapolicy_action",
     "run_windows",
     "summarise",
@@ -31,6 +33,8 @@ __all__ = [
 ]
 
 META_ALGORITHMS = ("pgrl-mu", "autodetect", "transfer")
+"""The algorithms with a metapolicy Θ; a variant lane (``ALGO/paper``, ``ALGO/plain``) has one
+when its base algorithm does (`has_metapolicy`)."""
 _DIST_RATIOS = tuple(float(x) for x in np.round(np.linspace(0.0, 2.0, 41), 6))
 
 
@@ -210,6 +214,11 @@ def zero_crossings(theta_meta: FloatArray) -> dict[str, Any]:
     }
 
 
+def has_metapolicy(lane: str) -> bool:
+    """Whether the lane ``lane`` (an algorithm, or ``ALGO/VARIANT``) learns a metapolicy Θ."""
+    return split_variant(lane)[0] in META_ALGORITHMS
+
+
 def _metapolicy(lab: LabResults, a: int) -> dict[str, Any]:
     """Mean action vs dist ratio after an early run (8, as the paper) and after the last run."""
     n_runs = lab.theta_meta.shape[2]
@@ -296,6 +305,6 @@ def summarise(lab: LabResults) -> dict[str, Any]:
         "metapolicy": {
             algo: _metapolicy(lab, a)
             for a, algo in enumerate(lab.algorithms)
-            if algo in META_ALGORITHMS
+            if has_metapolicy(algo)
         },
     }

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -10,6 +12,7 @@ from ferry_gcs.experiments.results import LabResults
 from ferry_gcs.experiments.runner import split_experiments
 from ferry_gcs.experiments.summary import (
     Window,
+    has_metapolicy,
     metapolicy_action,
     run_windows,
     summarise,
@@ -133,6 +136,46 @@ def test_transferred_metapolicy_crosses_zero_where_model_md_says() -> None:
     assert_allclose(act[0, 0], 0.0, atol=1e-12)
     assert_allclose(act[1, 1], 0.0, atol=1e-12)
     assert_allclose(act[2], np.tanh([-1.61, 1.34]), rtol=1e-12)
+
+
+def test_every_metapolicy_lane_gets_its_zero_crossings_variants_too() -> None:
+    # Lanes: reference, pgrl (no Θ), pgrl-mu, pgrl-mu/paper, autodetect/plain, pgrl/paper.
+    lanes = ("reference", "pgrl", "pgrl-mu", "pgrl-mu/paper", "autodetect/plain", "pgrl/paper")
+    n_e, n_a, n_r, n_t = 2, len(lanes), 3, 5
+    ones = np.ones((n_e, n_r))
+    energy = np.full((n_e, n_a, n_r, n_t), 50.0)
+    lab = _lab(energy[:, :2], energy[:, :2], 100.0 * ones, 50.0 * ones, 100.0 * ones)
+    # Θ after the last run, per experiment: [[w_P, w_R], [b_P, b_R]]; crossing s = −b/w.
+    theta = np.zeros((n_e, n_a, n_r, 2, 2))
+    theta[:, 2, -1] = [[[1.70, -1.16], [-1.61, 1.34]], [[2.0, 1.0], [-1.0, 0.5]]]
+    theta[:, 3, -1] = [[[1.0, 0.0], [-0.8, 0.0]], [[-1.0, 4.0], [-0.9, -2.0]]]
+    theta[:, 4, -1] = [[[0.5, 1.0], [-0.5, -3.0]], [[3.0, 2.0], [-2.4, 1.0]]]
+    lab = dataclasses.replace(
+        lab,
+        algorithms=lanes,
+        energy_j=energy,
+        length_m=energy,
+        quality=np.zeros((n_e, n_a, n_r)),
+        theta_meta=theta,
+        shannon_efficiency=np.full((n_e, n_a, n_r), 0.5),
+        exploit_energy_j=energy[..., -1],
+        exploit_length_m=energy[..., -1],
+    )
+    assert [has_metapolicy(lane) for lane in lanes] == [False, False, True, True, True, False]
+    meta = summarise(lab)["metapolicy"]
+    assert list(meta) == ["pgrl-mu", "pgrl-mu/paper", "autodetect/plain"]
+    z = {lane: m["zero_crossings"] for lane, m in meta.items()}
+    assert_allclose(z["pgrl-mu"]["p_target_crossing"], [1.61 / 1.70, 0.5], rtol=1e-12)
+    assert_allclose(z["pgrl-mu"]["rt_crossing"], [1.34 / 1.16, -0.5], rtol=1e-12)
+    assert z["pgrl-mu"]["p_target_shape"] == 0.5  # 0.947 in [0.6, 1.1]; 0.5 is not
+    # pgrl-mu/paper: 0.8 with w > 0 counts; −0.9 with w < 0 does not; R_T's w = 0: no crossing.
+    assert_allclose(z["pgrl-mu/paper"]["p_target_crossing"], [0.8, -0.9], rtol=1e-12)
+    assert np.isnan(z["pgrl-mu/paper"]["rt_crossing"][0])
+    assert_allclose(z["pgrl-mu/paper"]["rt_crossing"][1], 0.5, rtol=1e-12)
+    assert z["pgrl-mu/paper"]["p_target_shape"] == 0.5
+    assert_allclose(z["autodetect/plain"]["p_target_crossing"], [1.0, 0.8], rtol=1e-12)
+    assert z["autodetect/plain"]["p_target_shape"] == 1.0
+    assert_allclose(z["autodetect/plain"]["p_target_crossing_median"], 0.9, rtol=1e-12)
 
 
 @pytest.mark.parametrize(
