@@ -1,7 +1,7 @@
 """Throughput of ``sitl_sim.core.fly_tours``: tours per second by batch size, numpy vs compiled.
 
-Cases: single-node and five-node paper problems (MODEL.md "Problems"), flown by Reference and by
-a learning-mode policy with draws (P_target 1, R_T −10 dB, σ 0.2, waypoints at the nodes,
+Cases: single-node and five-node paper problems (docs/MODEL.md "Problems"), flown by Reference
+and by a learning-mode policy with draws (P_target 1, R_T −10 dB, σ 0.2, waypoints at the nodes,
 d_max = 2 × the problem's Reference length), in batches of 1, 64 and 1024 lanes, by both paths:
 numpy (``FERRY_JIT=0``) and the numba kernel (``sitl_sim/core/compiled.py``, the default when
 numba imports). The scalar oracle is the plain-Python tour of

@@ -1,4 +1,4 @@
-"""Calibrate the propagation decay ε (MODEL.md "Radio"): Half-power vs Reference.
+"""Calibrate the propagation decay ε (docs/MODEL.md "Propagation decay ε"): Half-power vs Reference.
 
 50 random single-node problems (a = (−20, 0), c = (20, 0), node uniform in [−5, 5]², dipole
 uniform on the sphere), each flown by Reference (full power, target node only) and Half-power

@@ -1,4 +1,5 @@
-"""DESIGN.md's import rules, enforced on the source text (ast), so a violation fails CI.
+"""The import rules (docs/ARCHITECTURE.md "Import rules (tested)"), enforced on the source text
+(ast), so a violation fails CI.
 
 - The pure packages (``sitl_sim.core``, ``ferry_gcs.learning``) import no I/O, clock or logging.
 - ``ferry_gcs`` outside ``experiments`` never imports ``sitl_sim`` (the learner is model-free).

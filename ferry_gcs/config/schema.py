@@ -37,7 +37,8 @@ class TourOrder(StrEnum):
     GIVEN = "given"
     """In the order the mission lists them."""
     NEAREST = "nearest"
-    """Nearest-neighbour from the start point over the assumed positions (MODEL.md "Problems")."""
+    """Nearest-neighbour from the start point over the assumed positions (docs/MODEL.md
+    "Problems")."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

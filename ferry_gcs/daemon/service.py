@@ -1,4 +1,4 @@
-"""``LearningDaemon``: the ground station that learns between flights (STYLE.md 2.9).
+"""``LearningDaemon``: the ground station that learns between flights (docs/DAEMON.md).
 
 Per trial, in the paper's order: ``propose`` (agent) → ``fly`` (clamp into the geofence, push
 node and radio params, upload + verify, start, follow under a watchdog, fetch the report) →

@@ -1,6 +1,6 @@
 """The run folder: trials.jsonl (one fsync'd line per tour), atomic checkpoints, resume.
 
-Layout (DESIGN.md "The run folder")::
+Layout::
 
     RUN_DIR/mission.yaml      the mission as resolved (d_max, learner settings, world path)
     RUN_DIR/command.txt       the command line that started the run (one line per start/resume)

@@ -1,4 +1,4 @@
-"""Lower bounds on a tour's node energy (MODEL.md "Lower bounds"), so a learner's gap is a number.
+"""Lower bounds on a tour's node energy (docs/MODEL.md "Lower bounds"): a learner's gap is a number.
 
 Pure numpy. Three bounds, from loosest to tightest:
 

@@ -73,7 +73,7 @@ class Protocol:
     default_trials: int
     """Trials per run when --trials is not given."""
     reference_factor: float = 2.0
-    """d_max = this × the problem's Reference tour length (MODEL.md "Problems")."""
+    """d_max = this × the problem's Reference tour length (docs/MODEL.md "Problems")."""
     radio: RadioSpec | None = None
     """The radio of every problem's world (None: the preset's, i.e. ``RadioSpec()``); e.g.
     ``RadioSpec(truncated_eligibility=False)`` for eq. (14) as printed."""

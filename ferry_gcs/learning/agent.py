@@ -311,7 +311,8 @@ class Agent:
                 and self.algorithm is Algorithm.TRANSFER
                 and quality < self._quality
             ):
-                # The monitor scored the transferred Θ worse on this run: keep it (MODEL.md).
+                # The monitor scored the transferred Θ worse on this run: keep it (docs/MODEL.md
+                # "Transfer that stays safe").
                 self._theta_meta = theta_before
             self._quality = quality
         self._run = None

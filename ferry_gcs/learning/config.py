@@ -1,7 +1,7 @@
 """Learner settings: the ``learner:`` section of a mission file, with the paper's defaults.
 
-Every field has a default (MODEL.md); a mission overrides any of them by name. The mission loader
-(`ferry_gcs.config`) checks keys and types against these fields generically.
+Every field has a default (docs/MODEL.md); a mission overrides any of them by name. The mission
+loader (`ferry_gcs.config`) checks keys and types against these fields generically.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ class LearnerConfig:
     p_target_init_frac: float = 1.0
     """Initial P_target (fraction of P_max)."""
     rt_init_db: float = -30.0
-    """Initial R_T [dB]; −30 behaves like Reference (MODEL.md)."""
+    """Initial R_T [dB]; −30 behaves like Reference (docs/MODEL.md "Reward and policies")."""
     p_target_bounds: tuple[float, float] = (0.0, 1.0)
     """Projection bounds of P_target after every update."""
     rt_bounds_db: tuple[float, float] = (-40.0, 40.0)

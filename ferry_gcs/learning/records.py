@@ -37,7 +37,7 @@ def xy_pairs(rows_m: Rows) -> tuple[tuple[float, float], ...]:
 
 
 class Algorithm(StrEnum):
-    """The algorithms of §VI (MODEL.md 'Algorithms')."""
+    """The algorithms of §VI (docs/MODEL.md 'Algorithms')."""
 
     REFERENCE = "reference"
     HALF_POWER = "half-power"

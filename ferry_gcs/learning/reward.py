@@ -34,7 +34,7 @@ def reward(
     d_max_m : float
         Soft maximum tour length d_max [m].
     rho : float
-        Overrun exponent ρ [-]; 3 makes the overrun a cliff (MODEL.md).
+        Overrun exponent ρ [-]; 3 makes the overrun a cliff (docs/MODEL.md).
     phi : sequence of float, optional
         Energy weight φ_j per node [1/J]; default 1 for every node.
 

@@ -54,7 +54,8 @@ _NON_INT_FRAME = {
     MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: MAV_FRAME_GLOBAL_TERRAIN_ALT,
 }
 """An _INT frame -> its non-INT twin: the same frame, lat/lon as degE7 integers or as degrees.
-ArduPlane 4.6 answers a MISSION_ITEM_INT download with the non-INT number (ARDUPLANE.md)."""
+ArduPlane 4.6 answers a MISSION_ITEM_INT download with the non-INT number
+(measured, docs/PROTOCOL.md §3)."""
 _BYTE_PARAMS = {MAV_CMD_NAV_WAYPOINT: ("param2", "param3")}
 """ArduPlane stores NAV_WAYPOINT's acceptance and pass radii as whole metres in a byte."""
 _WHOLE_METRE_PARAMS = {MAV_CMD_NAV_LOITER_UNLIM: ("param3",)}

@@ -43,9 +43,9 @@ MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_IN_PROGRESS = 5
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 PLANE_MODE_AUTO = 10
-"""ArduPlane custom mode number of AUTO (MAVLINK.md §2.1)."""
+"""ArduPlane custom mode number of AUTO (pymavlink ``mode_mapping_apm``)."""
 PLANE_MODE_LOITER = 12
-"""ArduPlane custom mode number of LOITER (MAVLINK.md §2.1)."""
+"""ArduPlane custom mode number of LOITER (pymavlink ``mode_mapping_apm``)."""
 
 _RESULT_NAMES = {
     0: "ACCEPTED",

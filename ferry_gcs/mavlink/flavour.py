@@ -1,6 +1,6 @@
 """Autopilot flavours: what differs between ArduPlane and PX4 at the MAVLink edge (pure).
 
-Two things differ for a ferry tour (MAVLINK.md §1.6, §2.1, §2.4):
+Two things differ for a ferry tour (docs/OPERATIONS.md, "ArduPlane vs PX4"):
 
 - **the mission layout**: ArduPilot keeps home at seq 0, so the tour is uploaded as home, a,
   loiters, c; PX4 stores the mission from seq 0 with no home item, so the same tour is a,
@@ -44,7 +44,7 @@ PX4_SUB_LOITER = 3
 PX4_SUB_MISSION = 4
 """PX4_CUSTOM_SUB_MODE_AUTO_MISSION."""
 _PLANE_MODES = {"auto": 10, "loiter": 12}
-"""ArduPlane mode numbers (pymavlink ``mode_mapping_apm``; MAVLINK.md §2.1)."""
+"""ArduPlane mode numbers (pymavlink ``mode_mapping_apm``)."""
 
 
 class Flavour(StrEnum):

@@ -27,7 +27,8 @@ GCS = Target(system=255, component=190)
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Timeouts:
-    """Retry timing of a transaction (defaults: the mission spec, QGC and MAVSDK, MAVLINK.md §0)."""
+    """Retry timing of a transaction (defaults: the mission spec's, QGC's and MAVSDK's;
+    docs/PROTOCOL.md §4)."""
 
     ack_s: float = 1.5
     """Wait for the first answer and for a final ACK before re-sending [s]."""

@@ -1,4 +1,4 @@
-"""Sans-I/O mission protocol: upload, download, clear and set-current (MAVLINK.md §1).
+"""Sans-I/O mission protocol: upload, download, clear and set-current (docs/PROTOCOL.md §4).
 
 No I/O, no clock: each machine has ``start() -> list[Message]``, ``on_message(msg)``,
 ``on_timeout()``, ``done``, ``result``, ``timeout_s`` (see ``machine.Machine``). Messages from

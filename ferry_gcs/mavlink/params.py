@@ -1,4 +1,5 @@
-"""Sans-I/O parameter protocol: set with echo confirmation, fetch-all, read by name (MAVLINK.md §3).
+"""Sans-I/O parameter protocol: set with echo confirmation, fetch-all, read by name
+(docs/PROTOCOL.md §2).
 
 A component answers PARAM_SET by broadcasting PARAM_VALUE with the value it now holds, also
 when it refused the set (then the old value). So a set is confirmed when the echo equals the

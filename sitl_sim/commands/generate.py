@@ -19,7 +19,7 @@ HELP = "write DIR/world.yaml and its matching DIR/mission.yaml from a preset and
 DEFAULT_ORIGIN = GeoOrigin(lat_deg=40.13, lon_deg=-105.24, alt_m=1690.0)
 """Table Mountain mesa north of Boulder, Colorado: flat, open, a radio quiet zone."""
 
-_REFERENCE_FACTOR = 2.0  # MODEL.md: d_max = 2 × the Reference tour's length
+_REFERENCE_FACTOR = 2.0  # docs/MODEL.md "Problems": d_max = 2 × the Reference tour's length
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

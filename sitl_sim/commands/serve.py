@@ -69,7 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="wire personality: ardupilot (home at seq 0, ArduPlane modes) or "
         "px4 (mission from seq 0, PX4 custom modes)",
     )
-    boot = parser.add_argument_group("boot like a real ArduPlane (ARDUPLANE.md; default off)")
+    boot = parser.add_argument_group("boot like a real ArduPlane 4.6.2 (docs/SITL.md; default off)")
     boot.add_argument(
         "--prearm-delay",
         type=float,

@@ -1,4 +1,4 @@
-"""Autopilot guidance primitives (paper §III, MODEL.md "Tours and autopilots").
+"""Autopilot guidance primitives (paper §III, docs/MODEL.md "Tours and autopilots").
 
 Each returns a turn-rate command [rad/s] (positive = right, clockwise) already limited to ±ω.
 The controller is "reach the desired course as fast as the limit allows": the command is the

@@ -1,4 +1,4 @@
-"""The paper's problem presets (§VI, MODEL.md "Problems"): random worlds from a seeded ``rng``.
+"""The paper's problem presets (§VI, docs/MODEL.md "Problems"): random worlds from a seeded ``rng``.
 
 ``generate_problem(preset, *, rng)`` returns the truth (a ``World``) together with what the
 operator is told about it: assumed node positions, data requirements and the visiting order.

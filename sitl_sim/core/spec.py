@@ -1,7 +1,7 @@
 """The simulated truth: frozen specs of the radio, the aircraft and the sensor field.
 
 These are what a world file (``missions/*/world.yaml``) holds and what only the simulator reads.
-Paper-scale values are the defaults (MODEL.md); units are in the names.
+Paper-scale values are the defaults (docs/MODEL.md); units are in the names.
 """
 
 from __future__ import annotations

@@ -60,7 +60,7 @@ BoolArray = npt.NDArray[np.bool_]
 
 
 class ServiceMode(StrEnum):
-    """Which nodes the aircraft talks to (MODEL.md "Tours and autopilots")."""
+    """Which nodes the aircraft talks to (docs/MODEL.md "Tours and autopilots")."""
 
     REFERENCE = "reference"
     LEARNING = "learning"

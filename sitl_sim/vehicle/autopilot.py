@@ -64,7 +64,7 @@ TourFactory = Callable[[tuple[MissionItem, ...], Pose], "TourRun | None"]
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Boot:
-    """How the autopilot comes up and circles (ArduPlane 4.6.2, ARDUPLANE.md); off by default.
+    """How the autopilot comes up and circles (ArduPlane 4.6.2, docs/SITL.md); off by default.
 
     ArduPlane needs ≈ 23 s of simulated time after boot before its pre-arm checks pass (GPS
     fix, EKF), refuses a MISSION_COUNT for about a second after boot, and starts on the ground:
@@ -237,7 +237,7 @@ class Autopilot:
         # it goes on circling and the new mission waits for an explicit start (AUTO entered,
         # MISSION_START, set-current in AUTO) instead of being flown at once.
         # Its MISSION_CURRENT keeps showing the old mission's current index then (item 1 of a
-        # finished takeoff-only mission stays current when the tour arrives, ARDUPLANE.md).
+        # finished takeoff-only mission stays current when the tour arrives, docs/SITL.md).
         complete = self._exec.finished and self._tour is None
         shown = self._exec.current if complete and self.personality.keeps_current_index else None
         out = self._end_tour(aborted=True)

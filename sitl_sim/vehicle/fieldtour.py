@@ -18,7 +18,7 @@ core's field steps (``sitl_sim.core.field.step_field``) on the world's grid t0 +
   the core's test, which the paper kinematics always meet), or, the first of two consecutive
   grid poses within ``WIDE_CIRCLE`` × radius of the centre whose distance to it changes by
   less than ``SETTLED_RADIAL`` × v: the aircraft is circling the centre on whatever circle it
-  really flies (ArduPlane flies a commanded 51 m at 18 m/s on ≈ 76 m, ARDUPLANE.md);
+  really flies (ArduPlane flies a commanded 51 m at 18 m/s on ≈ 76 m, docs/MODEL.md);
 - release: on the circle with the assigned node's data all in, the loiter is to be left
   (the caller sends DO_SET_MISSION_CURRENT seq + 1);
 - d > d_hardmax: the tour is aborted toward c (the caller sets the last item current), as the

@@ -1,4 +1,5 @@
-"""Ground-station side of a mission download, sans-I/O, for the field companion (MAVLINK.md §1).
+"""Ground-station side of a mission download, sans-I/O, for the field companion
+(docs/PROTOCOL.md §4).
 
 MISSION_REQUEST_LIST -> MISSION_COUNT -> (MISSION_REQUEST_INT -> MISSION_ITEM_INT)* ->
 MISSION_ACK. The client drives it: the pending request is re-sent every ``retry_s`` and the

@@ -2,7 +2,8 @@
 
 An item is kept exactly as MISSION_ITEM_INT carries it (lat/lon degE7, z metres). The check
 answers with the MAV_MISSION_RESULT a real ArduPlane would give: UNSUPPORTED for a command this
-SITL cannot fly, UNSUPPORTED_FRAME, INVALID_PARAMn for NaN or out-of-range values (MAVLINK.md §2.2).
+SITL cannot fly, UNSUPPORTED_FRAME, INVALID_PARAMn for NaN or out-of-range values (docs/SITL.md,
+"Mission protocol").
 """
 
 from __future__ import annotations

@@ -83,8 +83,8 @@ class MissionServer:
         Keep items as ArduPlane does (whole-metre radii, ``stored_as_arduplane``) and answer a
         MISSION_REQUEST_INT with the non-INT frame number (``readback_frame``).
     busy_until_s : float
-        Until this clock time a MISSION_COUNT is refused with NO_SPACE (ArduPlane just after
-        boot, ARDUPLANE.md).
+        Until this clock time a MISSION_COUNT is refused with NO_SPACE (ArduPlane for ≈ 1 s
+        after boot, docs/SITL.md).
     """
 
     def __init__(

@@ -1,4 +1,4 @@
-"""The MAVLink parameter protocol for one component, sans-I/O (MAVLINK.md §3).
+"""The MAVLink parameter protocol for one component, sans-I/O (docs/PROTOCOL.md §2).
 
 Every value is REAL32 (MAV_PARAM_TYPE 9). PARAM_REQUEST_LIST sends them all; PARAM_REQUEST_READ
 answers by name or by index; PARAM_SET validates and broadcasts PARAM_VALUE with the resulting

@@ -3,16 +3,15 @@
 Inside, the autopilot is one and the same (ArduPlane mode numbers, the mission stored with home
 at index 0): a personality only translates at the wire.
 
-- **ArduPlane**: HEARTBEAT autopilot ARDUPILOTMEGA (3); custom_mode = the ArduPlane mode
-  number; mission seq 0 is home (MAVLINK.md §1.6, §2.1). As ArduPlane 4.6.2 on the wire
-  (ARDUPLANE.md): an upload asks with the legacy MISSION_REQUEST (40); a download answers
-  MISSION_ITEM_INT with the non-INT frame numbers (3 for 6, 0 for 5); loiter radii are stored as
-  whole metres and NAV_WAYPOINT radii as bytes; at the mission's end it switches to RTL;
-  SET_MESSAGE_INTERVAL faster than 1.25 main-loop periods (25 ms at 50 Hz) is DENIED; an upload
-  re-requests an item after 1 s of silence and is cancelled 8 s after its last item, DENYing
-  every download and another peer's upload meanwhile (``mission_server.py``); a mission
-  uploaded after the last one was completed keeps MISSION_CURRENT.seq where it was; outside AUTO
-  MISSION_CURRENT.mission_mode is 0.
+- **ArduPlane**: HEARTBEAT autopilot ARDUPILOTMEGA (3); custom_mode = the ArduPlane mode number;
+  mission seq 0 is home. As ArduPlane 4.6.2 on the wire (measured, docs/SITL.md): an upload asks
+  with the legacy MISSION_REQUEST (40); a download answers MISSION_ITEM_INT with the non-INT frame
+  numbers (3 for 6, 0 for 5); loiter radii are stored as whole metres and NAV_WAYPOINT radii as
+  bytes; at the mission's end it switches to RTL; SET_MESSAGE_INTERVAL faster than 1.25 main-loop
+  periods (25 ms at 50 Hz) is DENIED; an upload re-requests an item after 1 s of silence and is
+  cancelled 8 s after its last item, DENYing every download and another peer's upload meanwhile
+  (``mission_server.py``); a mission uploaded after the last one was completed keeps
+  MISSION_CURRENT.seq where it was; outside AUTO MISSION_CURRENT.mission_mode is 0.
 - **PX4**: HEARTBEAT autopilot PX4 (12); custom_mode = ``main_mode << 16 | sub_mode << 24``
   (AUTO.MISSION, AUTO.LOITER, AUTO.RTL, MANUAL); DO_SET_MODE param2 = main mode, param3 = sub
   mode; the mission is stored from seq 0 with no home item, so every wire seq (uploads,

@@ -57,7 +57,7 @@ def node_component(index: int) -> int:
 
 
 def node_params(index: int) -> ParamTable:
-    """One node's power-policy parameters, initialised to MODEL.md's θ_p = [1.0, −30 dB]."""
+    """One node's power-policy parameters, initialised to docs/MODEL.md's θ_p = [1.0, −30 dB]."""
     return ParamTable(
         [
             ParamSpec(name="P_TARGET", default=1.0, lo=0.0, hi=1.0),

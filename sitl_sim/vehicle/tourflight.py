@@ -61,7 +61,7 @@ def tour_inputs(
         waypoints_m=np.array([origin.from_e7(it.x, it.y) for it in loiters], dtype=np.float64),
         served_node=np.array(radio.serve_order(len(loiters)), dtype=np.intp),
         mode=ServiceMode.LEARNING if learning else ServiceMode.REFERENCE,
-        # Reference service: full power, always on, no draws (MODEL.md "Reference").
+        # Reference service: full power, always on, no draws (docs/MODEL.md "Tours and autopilots").
         p_target_frac=np.array([v["P_TARGET"] for v in node_p]) if learning else np.ones(n),
         rt_db=np.array([v["RT_DB"] for v in node_p]) if learning else np.full(n, -math.inf),
         sigma_frac=np.array([v["SIGMA"] for v in node_p]) if learning else np.zeros(n),

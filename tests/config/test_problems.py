@@ -1,4 +1,4 @@
-"""Problem presets: the statistics MODEL.md "Problems" promises, over many seeded draws."""
+"""Problem presets: the statistics docs/MODEL.md "Problems" promises, over many seeded draws."""
 
 from __future__ import annotations
 

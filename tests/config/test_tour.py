@@ -45,7 +45,7 @@ def test_single_node_reference_and_half_power(capsys: pytest.CaptureFixture[str]
         assert s["duration_s"] == pytest.approx(s["length_m"]) and s["length_m"] > 40.0
         assert s["d_max_m"] == pytest.approx(2.0 * s["reference_length_m"])
     assert ref["length_m"] == ref["reference_length_m"]
-    # MODEL.md: Reference ~4700 J over ~58 m; Half-power ~0.68 of it for ~+10 % length.
+    # docs/MODEL.md: Reference ~4700 J over ~58 m; Half-power ~0.68 of it for ~+10 % length.
     assert 3000.0 < ref["nodes"][0]["energy_j"] < 7000.0
     assert 50.0 < ref["length_m"] < 70.0
     assert half["nodes"][0]["energy_j"] < 0.8 * ref["nodes"][0]["energy_j"]

@@ -1,7 +1,8 @@
-"""``ferry-gcs run`` copes with ArduPlane's boot as it is (ARDUPLANE.md), against the bundled SITL
-booting like ArduPlane 4.6.2: on the ground (NAV_TAKEOFF first), pre-arm checks failing for a
-while, MISSION_COUNT refused just after boot. The tours it flies then are the tours it flies
-against a SITL that starts airborne and ready: the takeoff is not part of any tour."""
+"""``ferry-gcs run`` copes with ArduPlane's boot as it is, against the bundled SITL booting like
+ArduPlane 4.6.2 (docs/SITL.md, "The ArduPlane personality"): on the ground (NAV_TAKEOFF first),
+pre-arm checks failing for a while, MISSION_COUNT refused just after boot. The tours it flies then
+are the tours it flies against a SITL that starts airborne and ready: the takeoff is not part of
+any tour."""
 
 from __future__ import annotations
 

@@ -59,7 +59,7 @@ def test_smoke_run_writes_results_summary_and_plots(smoke: tuple[int, Path]) -> 
                     }
         assert len(body["curves"][algo]["late"]["energy_log2_ratio"]) == 10
         assert len(body["per_run"][algo]["quality"]) == 10
-    # Half-power saves energy at once (MODEL.md: ≈ 0.68 of Reference).
+    # Half-power saves energy at once (docs/MODEL.md: ≈ 0.68 of Reference).
     assert 0.55 < body["summary"]["half-power"]["early"]["first20"]["energy_ratio"] < 0.8
     # The bounds are below everything flown; the oracle is below the Reference tour.
     b = body["bounds"]

@@ -1,7 +1,7 @@
 """Scripted vehicles for the sans-I/O machines: no sockets, no clock, lossy on request.
 
-``MissionVehicle`` follows MAVLINK.md §1.4's recommendation for a vehicle (PX4 behaviour): drop
-a stray item and re-request the expected seq, re-ACK a duplicate last item, answer download
+``MissionVehicle`` follows the mission protocol's recommendation for a vehicle (PX4's behaviour):
+drop a stray item and re-request the expected seq, re-ACK a duplicate last item, answer download
 requests statelessly. ``pump`` plays machine and vehicle against each other; when nothing is in
 flight the vehicle's own (shorter) timer fires first, then the GCS's.
 """

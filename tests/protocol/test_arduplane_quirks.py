@@ -1,4 +1,5 @@
-"""The ground station handles each ArduPlane 4.6 behaviour of ARDUPLANE.md on purpose.
+"""The ground station handles each measured ArduPlane 4.6 behaviour on purpose (docs/SITL.md,
+"The ArduPlane personality"; docs/OPERATIONS.md, "Against ArduPlane's own SITL").
 
 Read-back compare modulo the INT/non-INT frame pair and at ArduPlane's storage precision (and
 still catching real differences); a refused MISSION_COUNT (NO_SPACE) retried; the pre-arm
@@ -43,7 +44,8 @@ TOUR = MissionTour(
 
 
 def _as_arduplane_reads_back(items: tuple) -> tuple:
-    """What ArduPlane 4.6.2 answers a download of ``items`` with (measured, ARDUPLANE.md)."""
+    """What ArduPlane 4.6.2 answers a download of ``items`` with (measured): home overwritten,
+    frame 3 for 6, NAV_WAYPOINT radii as bytes, loiter radii in whole metres."""
     out = [replace(items[0], frame=0, z=1700.0, x=items[0].x + 3)]  # home overwritten
     for it in items[1:]:
         out.append(

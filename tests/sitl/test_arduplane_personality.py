@@ -1,4 +1,5 @@
-"""The SITL's ArduPlane personality reproduces ArduPlane 4.6.2's wire behaviours (ARDUPLANE.md).
+"""The SITL's ArduPlane personality reproduces ArduPlane 4.6.2's wire behaviours
+(docs/SITL.md, "The ArduPlane personality").
 
 Sans-I/O, fake clock: each test drives ``Vehicle`` with pymavlink-shaped messages and reads what
 it answers. The GCS side's handling of each behaviour is tested in tests/protocol and

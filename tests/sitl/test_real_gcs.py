@@ -41,7 +41,8 @@ SCRIPT = [
 
 
 def write_wpl(items: list[dict], path: Path) -> None:
-    """QGC WPL 110 (MAVLINK.md §5.2) of mission items (lat/lon from degE7)."""
+    """QGC WPL 110 of mission items: a header line, then per item INDEX CURRENT FRAME COMMAND
+    P1..P4 LAT LON ALT AUTOCONTINUE, tab-separated (lat/lon in degrees from degE7; line 0 home)."""
     lines = ["QGC WPL 110"]
     for it in items:
         lines.append(

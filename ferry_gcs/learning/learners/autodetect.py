@@ -8,8 +8,8 @@ After each PGRL power update Δ∇θ, compare it with the metapolicy's mean prop
     otherwise: no score (the ambiguous cases are discarded, not counted as 0).
 
 The paper prints π/2 and 3π/2; an unsigned angle cannot exceed π and the text discards the cases
-near π/2, hence MODEL.md's π/4 / 3π/4. Run quality = mean score of the run; it is smoothed across
-runs, q ← 0.9·q + 0.1·q_run, and the metapolicy steers the next run only while q > 0.
+near π/2, hence docs/MODEL.md's π/4 / 3π/4. Run quality = mean score of the run; it is smoothed
+across runs, q ← 0.9·q + 0.1·q_run, and the metapolicy steers the next run only while q > 0.
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ def resolve_tau(tau_abs: float | None, tau_factor: float, reference_energy_j: fl
     """τ: the absolute value if given, else tau_factor × the problem's Reference energy.
 
     τ = 1000 ≈ 0.21 × 4700 on the paper's single-node problems; five-node Reference tours use
-    ≈ 38 000, so a fixed τ would not transfer (MODEL.md).
+    ≈ 38 000, so a fixed τ would not transfer (docs/MODEL.md).
     """
     if tau_abs is not None:
         return float(tau_abs)

@@ -93,7 +93,7 @@ def reference_tour() -> TourReport:
 
 
 def problem() -> ProblemInfo:
-    """The toy problem: d_max = 2 × the Reference length (MODEL.md)."""
+    """The toy problem: d_max = 2 × the Reference length (docs/MODEL.md "Problems")."""
     ref = reference_tour()
     return ProblemInfo(
         node_ids=("n1",),

@@ -14,9 +14,10 @@ UNtruncated Gaussian log density (no truncation normaliser), so `log_prob` here 
 too. The nodes (simulator / SITL) sum eq. (14) over their draws themselves.
 
 `truncated_log_prob` / `truncated_grad_log_prob` are the EXACT score of the truncated draw (eq. 14
-minus the normaliser's derivative). The nodes do not use them (MODEL.md: eq. 14 as printed); they
-are the reference for that change: the printed score has mean (E[u] − m)/σ² > 0 per step near
-m = 0, which biases ĝ toward lower power at the cliff (docs/MODEL.md "Learner calibration").
+minus the normaliser's derivative). The nodes do not use them (docs/MODEL.md "Eligibility": eq. 14
+as printed); they are the reference for that change: the printed score has mean (E[u] − m)/σ² > 0
+per step near m = 0, which biases ĝ toward lower power at the cliff (docs/MODEL.md "Learner
+calibration").
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""§V-E's score table case by case (MODEL.md's π/4 / 3π/4 reading), τ and quality smoothing."""
+"""§V-E's score table case by case (docs/MODEL.md's π/4 / 3π/4 reading), τ and quality smoothing."""
 
 from __future__ import annotations
 

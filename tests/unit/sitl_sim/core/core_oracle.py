@@ -1,6 +1,6 @@
 """A plain per-step scalar tour (math-module floats), the correctness oracle for fly_tours.
 
-Written straight from MODEL.md and the ``tour.py`` / ``field.py`` docstrings, sharing no code
+Written straight from docs/MODEL.md and the ``tour.py`` / ``field.py`` docstrings, sharing no code
 with the batched simulator: its own geometry, radio, guidance, and a truncated normal from
 ``math.erfc`` and ``statistics.NormalDist.inv_cdf``. It draws its uniforms exactly as the field
 does (blocks of UNIFORM_BLOCK from the lane's rng, one per step).

@@ -1,4 +1,4 @@
-"""Random paper problems and plans for the core tests (MODEL.md "Problems")."""
+"""Random paper problems and plans for the core tests (docs/MODEL.md "Problems")."""
 
 from __future__ import annotations
 

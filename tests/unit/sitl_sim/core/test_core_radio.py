@@ -1,4 +1,4 @@
-"""Eqs. (1)-(4) against hand-derived values (MODEL.md "Radio"; gain constant 1.5 left out)."""
+"""Eqs. (1)-(4) against hand-derived values (docs/MODEL.md "Radio"; gain constant 1.5 left out)."""
 
 from __future__ import annotations
 

@@ -92,7 +92,8 @@ def test_truncated_score_is_the_derivative_of_the_truncated_log_density() -> Non
 
 
 def test_truncated_score_has_zero_mean_where_eq14_as_printed_does_not() -> None:
-    # E[score] = 0 for any density; (x − m)/σ² alone has mean +4.0 at m = 0, σ = 0.2 (MODEL.md).
+    # E[score] = 0 for any density; (x − m)/σ² alone has mean +4.0 at m = 0, σ = 0.2
+    # (docs/MODEL.md "Eligibility").
     rng = np.random.default_rng(11)
     n = 200_000
     mean, sigma = np.zeros(n), np.full(n, 0.2)
