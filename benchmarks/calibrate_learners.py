@@ -11,7 +11,11 @@ Usage::
 
     python benchmarks/calibrate_learners.py --experiments 10 --runs 100 --trials 100 \\
         --algorithms pgrl,pgrl-mu,autodetect [--set rt_init_db=-15] [--eligibility printed] \\
-        [--preset five-node] [--label NAME] [--jobs 2]
+        [--radio sigmoid_noise=true] [--preset five-node] [--label NAME] [--jobs 2]
+
+It prints, per algorithm, the late energy and overrun fraction ± their standard errors over the
+experiments, the share of experiments whose learned Θ has eq. 22's P_target shape (weight > 0,
+zero crossing in [0.6, 1.1]; `summary.zero_crossings`) and the exploit tours.
 
 Each call appends one JSON line to ``benchmarks/results/calibrate_learners.jsonl``.
 """
@@ -29,7 +33,7 @@ import numpy as np
 
 from ferry_gcs.experiments.protocols import Protocol
 from ferry_gcs.experiments.runner import run_lab
-from ferry_gcs.experiments.summary import run_windows, trial_windows
+from ferry_gcs.experiments.summary import run_windows, trial_windows, zero_crossings
 from ferry_gcs.learning import LearnerConfig
 from sitl_sim.core import RadioSpec
 
@@ -43,6 +47,25 @@ def _override(text: str) -> tuple[str, Any]:
     return key, json.loads(value)
 
 
+def _radio_override(text: str) -> tuple[str, Any]:
+    key, sep, value = text.partition("=")
+    fields = {f.name: f.default for f in dataclasses.fields(RadioSpec)}
+    if not sep or key not in fields or key == "truncated_eligibility":
+        raise argparse.ArgumentTypeError(
+            f"expected RadioSpec FIELD=VALUE (truncated_eligibility: --eligibility), got {text!r}"
+        )
+    parsed = json.loads(value)
+    if isinstance(fields[key], bool) != isinstance(parsed, bool):
+        raise argparse.ArgumentTypeError(f"{key}: {value!r} is not of {key}'s type")
+    return key, parsed
+
+
+def _se(per_experiment: np.ndarray) -> float:
+    """Standard error of the mean over experiments (0 for one experiment)."""
+    n = per_experiment.size
+    return float(per_experiment.std(ddof=1) / np.sqrt(n)) if n > 1 else 0.0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--preset", default="single-node", choices=("single-node", "five-node"))
@@ -54,13 +77,14 @@ def main() -> None:
     ap.add_argument("--algorithms", default="pgrl,pgrl-mu,autodetect")
     ap.add_argument("--set", dest="overrides", type=_override, action="append", default=[])
     ap.add_argument("--eligibility", choices=("truncated", "printed"), default="truncated")
+    ap.add_argument("--radio", dest="radio", type=_radio_override, action="append", default=[])
     ap.add_argument("--label", default="")
     ap.add_argument("--json", type=Path, default=RESULTS)
     args = ap.parse_args()
 
     algorithms = ("reference", *[a for a in args.algorithms.split(",") if a != "reference"])
     config = LearnerConfig(**dict(args.overrides))
-    radio = RadioSpec(truncated_eligibility=args.eligibility == "truncated")
+    radio = RadioSpec(truncated_eligibility=args.eligibility == "truncated", **dict(args.radio))
     proto = Protocol(
         name="calibration",
         figure="-",
@@ -86,15 +110,20 @@ def main() -> None:
     out: dict[str, Any] = {
         "label": args.label, "preset": args.preset, "experiments": args.experiments,
         "runs": args.runs, "trials": args.trials, "seed": args.seed,
-        "eligibility": args.eligibility, "overrides": dict(args.overrides),
+        "eligibility": args.eligibility, "radio": dict(args.radio),
+        "overrides": dict(args.overrides),
         "wall_s": round(wall_s, 1), "algorithms": {}}  # fmt: skip
     for a, name in enumerate(algorithms[1:], start=1):
 
         def window(rs: slice, a: int = a) -> dict[str, float]:
             sel = (slice(None), a, rs, last)
+            energy = lab.energy_ratio[sel].mean(axis=(1, 2))
+            overrun = lab.overrun[sel].astype(np.float64).mean(axis=(1, 2))
             return {
                 "energy_ratio": round(float(lab.energy_ratio[sel].mean()), 3),
+                "energy_se": round(_se(energy), 3),
                 "overrun_fraction": round(float(lab.overrun[sel].mean()), 3),
+                "overrun_se": round(_se(overrun), 3),
                 "length_ratio": round(float(lab.length_ratio[sel].mean()), 3),
             }
 
@@ -111,13 +140,18 @@ def main() -> None:
             "theta_meta_after_last_run": np.round(
                 lab.theta_meta[:, a, -1].mean(axis=0), 2
             ).tolist(),
+            "p_target_shape": zero_crossings(lab.theta_meta[:, a, -1])["p_target_shape"],
         }
         w, x = (out["algorithms"][name][k] for k in ("late_last21", "exploit_late"))
+        e = out["algorithms"][name]["early_last21"]
+        shape = out["algorithms"][name]["p_target_shape"]
         print(
-            f"{name:>11}: late runs, last 21 trials: energy {w['energy_ratio']:.3f}, "
-            f"overrun {w['overrun_fraction']:.3f}, length {w['length_ratio']:.2f}; exploit after "
-            f"each late run: energy {x['energy_ratio']:.3f}, length {x['length_ratio']:.2f}, "
-            f"{x['overruns']} of {x['tours']} over d_max"
+            f"{name:>11}: late runs, last 21 trials: energy {w['energy_ratio']:.3f}"
+            f"±{w['energy_se']:.3f}, overrun {w['overrun_fraction']:.3f}±{w['overrun_se']:.3f}, "
+            f"length {w['length_ratio']:.2f}; early runs {e['energy_ratio']:.3f} / "
+            f"{e['overrun_fraction']:.3f}; Θ shape {round(shape * args.experiments)} of "
+            f"{args.experiments}; exploit after each late run: energy {x['energy_ratio']:.3f}, "
+            f"length {x['length_ratio']:.2f}, {x['overruns']} of {x['tours']} over d_max"
         )
     print(f"wall {wall_s:.1f} s")
     args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -218,6 +218,7 @@ class FieldArgs(NamedTuple):
     learning: BoolArray
     d_max: FloatArray
     truncated_score: BoolArray
+    sigmoid_noise: BoolArray
     dt: float
 
 
@@ -269,6 +270,7 @@ class _Lane(NamedTuple):
     learning: bool
     d_max: float
     truncated_score: bool
+    sigmoid_noise: bool
     dt: float
 
 
@@ -295,6 +297,7 @@ def _lane(i: int, ta: TourArgs, fa: FieldArgs) -> _Lane:
         learning=fa.learning[i, 0],
         d_max=fa.d_max[i],
         truncated_score=fa.truncated_score[i],
+        sigmoid_noise=fa.sigmoid_noise[i],
         dt=fa.dt,
     )
 
@@ -555,6 +558,34 @@ def _draw(
         z = min(ph * (rt - s_db), c.exp_clip)
     sig = 1.0 / (1.0 + math.exp(z))
     mean = p_t * sig
+    if sg > 0.0 and ln.sigmoid_noise:
+        # field._scaled_noise_scores: the std is σ·g, both scores chained through g.
+        sd = sg * sig
+        a = (0.0 - mean) / sd
+        b = (1.0 - mean) / sd
+        if not (a == memo[0] and b == memo[1]):
+            memo = _bounds(a, b, c, tables)
+        lo, hi, pdf_a, pdf_b = memo[2], memo[3], memo[4], memo[5]
+        p = lo + uniform * (hi - lo)
+        x: float = _norm_ppf(p, c, tables)
+        u = min(max(mean + sd * x, 0.0), 1.0)
+        t = (u - mean) / sd
+        d_mean = t
+        d_sd = t * t - 1.0
+        if ln.truncated_score:
+            # sampling.truncated_normal_scores (φ(±∞)·(±∞) read as 0, as there).
+            mass = max(hi - lo, 1e-300)
+            a_pdf = a * pdf_a if pdf_a > 0.0 else 0.0
+            b_pdf = b * pdf_b if pdf_b > 0.0 else 0.0
+            d_mean = d_mean - (pdf_a - pdf_b) / mass
+            d_sd = d_sd - (a_pdf - b_pdf) / mass
+        if failsafe:
+            e_p = e_rt = 0.0
+            u = 1.0
+        else:
+            e_p = d_mean / sg
+            e_rt = -ph * (1.0 - sig) * (p_t * d_mean + sg * d_sd) / sg
+        return u, e_p, e_rt, memo
     if sg > 0.0:
         # sampling.truncated_normal on [0, 1]: the standardised bounds, Φ there, the inverse.
         a = (0.0 - mean) / sg
@@ -563,7 +594,7 @@ def _draw(
             memo = _bounds(a, b, c, tables)
         lo, hi, pdf_a, pdf_b = memo[2], memo[3], memo[4], memo[5]
         p = lo + uniform * (hi - lo)
-        x: float = _norm_ppf(p, c, tables)
+        x = _norm_ppf(p, c, tables)
         u = min(max(mean + sg * x, 0.0), 1.0)
         scaled = (u - mean) / (sg * sg)
         if ln.truncated_score:
@@ -815,6 +846,7 @@ def _field_args(f: _field.FieldLanes) -> FieldArgs:
         learning=_c(f.learning, np.bool_),
         d_max=_c(f.d_max_m),
         truncated_score=_c(f.truncated_score, np.bool_),
+        sigmoid_noise=_c(f.sigmoid_noise, np.bool_),
         dt=float(f.dt_s),
     )
 

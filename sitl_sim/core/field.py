@@ -15,10 +15,12 @@ Per step, in order:
    LEARNING: on the circle, the assigned node while it lacks data; elsewhere (approach, leg to c)
    the node with remaining data and the best probe SNR (first index on ties).
 3. Failsafe latches once ``flown_m > d_max``: the served node transmits at P_max, no eligibility.
-   Otherwise u ~ N(P_target/(1 + e^{φ(R_T − s)}), σ) truncated to [0, 1] (s = probe SNR in dB),
-   drawn by inverse CDF from the lane's pre-drawn uniform for this step (σ = 0: u = the mean);
-   eligibility adds eq. (14): as printed, or (``RadioSpec.truncated_eligibility``) with the
-   truncated normal's exact score in place of (u − mean)/σ².
+   Otherwise u ~ N(P_target·g, σ) truncated to [0, 1], g = 1/(1 + e^{φ(R_T − s)}) (s = probe
+   SNR in dB), drawn by inverse CDF from the lane's pre-drawn uniform for this step (σ = 0:
+   u = the mean); with ``RadioSpec.sigmoid_noise`` the std is σ·g too (a node below its
+   threshold is silent). Eligibility adds eq. (14): as printed, or
+   (``RadioSpec.truncated_eligibility``) with the truncated normal's exact score in place of
+   (u − mean)/σ²; with ``sigmoid_noise`` the scores of mean and std both, chained through g.
 4. Rate β·log2(1 + u·SNR_probe) for Δt; on the completing step only the fraction of Δt needed is
    charged. Energy += u·P_max·(charged time).
 
@@ -40,7 +42,11 @@ import numpy.typing as npt
 
 from sitl_sim.core import radio
 from sitl_sim.core.kinematics import dorsal_axis
-from sitl_sim.core.sampling import truncated_normal, truncated_normal_mean_score
+from sitl_sim.core.sampling import (
+    truncated_normal,
+    truncated_normal_mean_score,
+    truncated_normal_scores,
+)
 from sitl_sim.core.spec import World
 
 __all__ = [
@@ -111,6 +117,8 @@ class FieldLanes:
     """Some lane has σ > 0 somewhere: the sampler must run."""
     truncated_score: BoolArray
     """(L,): the lane's nodes report the exact truncated-normal score (else eq. 14 as printed)."""
+    sigmoid_noise: BoolArray
+    """(L,): the lane's nodes scale the exploration std by the sigmoid too (σ·g)."""
     node_ids: IntArray
 
 
@@ -235,6 +243,7 @@ def field_lanes(
         dt_s=float(dts.pop()),
         any_random=bool(np.any(sigma > 0.0)),
         truncated_score=np.array([w.radio.truncated_eligibility for w in worlds], dtype=bool),
+        sigmoid_noise=np.array([w.radio.sigmoid_noise for w in worlds], dtype=bool),
         node_ids=np.arange(n, dtype=np.intp),
     )
 
@@ -341,25 +350,68 @@ def _power_and_eligibility(
         e_p = e_rt = np.zeros_like(u)
         return np.where(failsafe, 1.0, u), e_p, e_rt
     sigma = pick(lanes.sigma_frac, idx)
+    scaled_noise = lanes.sigmoid_noise.any()
+    sigma_frac = sigma
+    if scaled_noise:
+        # RadioSpec.sigmoid_noise: the std is σ·g (exactly σ in the other lanes).
+        sigma = np.where(lanes.sigmoid_noise, sigma * sig, sigma)
     random = sigma > 0.0
     if random.all():
         # The masks below would select every element: skip them (same result, fewer calls).
         safe_sigma = sigma
         u = truncated_normal(mean, sigma, 0.0, 1.0, uniform)
-        scaled = (u - mean) / np.square(sigma)
     else:
         bounded = np.minimum(np.maximum(mean, 0.0), 1.0)
         safe_sigma = np.where(random, sigma, 1.0)
         u = np.where(random, truncated_normal(mean, safe_sigma, 0.0, 1.0, uniform), bounded)
-        scaled = np.where(random, (u - mean) / np.square(safe_sigma), 0.0)
+    # Eq. (14)'s score; the sigmoid_noise lanes get theirs below (σ·g may be ~1e-305: their
+    # (u − m)/(σg)² is not evaluated, the lane takes σ = 1 here and is overwritten).
+    score_sigma = np.where(lanes.sigmoid_noise, 1.0, safe_sigma) if scaled_noise else safe_sigma
+    if random.all():
+        scaled = (u - mean) / np.square(score_sigma)
+    else:
+        scaled = np.where(random, (u - mean) / np.square(score_sigma), 0.0)
     if lanes.truncated_score.any():
-        exact = truncated_normal_mean_score(mean, safe_sigma, 0.0, 1.0, u)
+        exact = truncated_normal_mean_score(mean, score_sigma, 0.0, 1.0, u)
         scaled = np.where(lanes.truncated_score & random, exact, scaled)
     if failsafe.any():
         scaled = np.where(failsafe, 0.0, scaled)
     e_p = scaled * sig
     e_rt = -p_t * phi * sig * (1.0 - sig) * scaled
+    if scaled_noise:
+        e_p, e_rt = _scaled_noise_scores(
+            lanes, p_t, phi, sig, mean, sigma_frac, safe_sigma, u, random & ~failsafe, e_p, e_rt
+        )
     return (np.where(failsafe, 1.0, u) if failsafe.any() else u), e_p, e_rt
+
+
+def _scaled_noise_scores(
+    lanes: FieldLanes,
+    p_t: FloatArray,
+    phi: FloatArray,
+    sig: FloatArray,
+    mean: FloatArray,
+    sigma_frac: FloatArray,
+    sd: FloatArray,
+    u: FloatArray,
+    scored: BoolArray,
+    e_p: FloatArray,
+    e_rt: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """The eligibility of the ``sigmoid_noise`` lanes (the others keep ``e_p``, ``e_rt``).
+
+    The node draws u ~ N(m, s) on [0, 1] with m = P_target·g, s = σ·g. With a/s and b/s the
+    scores of m and s (`truncated_normal_scores`, eq. 14 as printed without the truncation
+    terms): ∂log p/∂P_target = g·a/s = a/σ and ∂log p/∂R_T = (P_target·a + σ·b)/s · ∂g/∂R_T,
+    ∂g/∂R_T = −φ·g·(1 − g), i.e. −φ·(1 − g)·(P_target·a + σ·b)/σ: it does not vanish at
+    P_target = 0, nor below the threshold (g → 0), only where g → 1. ``scored``: σ > 0 and no
+    failsafe (else 0, as eq. 14).
+    """
+    a, b = truncated_normal_scores(mean, sd, 0.0, 1.0, u, truncated=lanes.truncated_score)
+    safe_sigma = np.where(scored, sigma_frac, 1.0)
+    new_p = np.where(scored, a / safe_sigma, 0.0)
+    new_rt = np.where(scored, -phi * (1.0 - sig) * (p_t * a + sigma_frac * b) / safe_sigma, 0.0)
+    return np.where(lanes.sigmoid_noise, new_p, e_p), np.where(lanes.sigmoid_noise, new_rt, e_rt)
 
 
 def step_field(

@@ -26,6 +26,7 @@ __all__ = [
     "ACKLAM_B",
     "ACKLAM_C",
     "ACKLAM_D",
+    "BOUND_CLIP",
     "ERFCX_COEF_T",
     "ERFCX_PIECES",
     "ERFCX_WIDTH",
@@ -37,6 +38,7 @@ __all__ = [
     "norm_ppf",
     "truncated_normal",
     "truncated_normal_mean_score",
+    "truncated_normal_scores",
 ]
 # The tables and coefficients are public: the compiled kernel (compiled.py) evaluates the same.
 
@@ -97,6 +99,8 @@ ACKLAM_D = (
     3.754408661907416e00,
 )
 PPF_P_LOW = 0.02425
+BOUND_CLIP = 40.0
+"""|α|, |β| of a truncated normal are clipped here (`_bounds_cdf`): Φ is exactly 0/1 beyond."""
 
 
 def _erfc_nonneg(ax: FloatArray) -> FloatArray:
@@ -214,13 +218,55 @@ def truncated_normal_mean_score(
     return (x - mean) / np.square(sigma) - (pdf_lo - pdf_hi) / (sigma * z)
 
 
+def truncated_normal_scores(
+    mean: FloatArray,
+    sigma: FloatArray,
+    low: float,
+    high: float,
+    x: FloatArray,
+    *,
+    truncated: bool | npt.NDArray[np.bool_] = True,
+) -> tuple[FloatArray, FloatArray]:
+    """σ × (∂/∂mean, ∂/∂σ) of log p(x) for N(mean, σ) truncated to [low, high].
+
+    With t = (x − mean)/σ, α = (low − mean)/σ, β = (high − mean)/σ, Z = Φ(β) − Φ(α) and
+    log p = −t²/2 − log σ − log Z − log √(2π):
+
+        σ·∂log p/∂mean = t − (φ(α) − φ(β))/Z
+        σ·∂log p/∂σ    = t² − 1 − (α·φ(α) − β·φ(β))/Z
+
+    (∂Z/∂mean = (φ(α) − φ(β))/σ, ∂Z/∂σ = (α·φ(α) − β·φ(β))/σ). Returned multiplied by σ so that
+    a caller whose σ is tiny (eq. 13 with the noise scaled by the sigmoid, where σ·sigmoid can
+    be ~1e-305) never divides by σ² itself. ``truncated`` False (elementwise): the untruncated
+    normal's scores t and t² − 1 (eq. 14 as printed, extended to σ).
+    """
+    alpha, beta, cdf_lo, cdf_hi = _bounds_cdf(mean, sigma, low, high)
+    inv_sqrt_2pi = 1.0 / math.sqrt(2.0 * math.pi)
+    pdf_lo, pdf_hi = (np.exp(-0.5 * t * t) * inv_sqrt_2pi for t in (alpha, beta))
+    z = np.maximum(cdf_hi - cdf_lo, 1e-300)
+    t = (x - mean) / sigma
+    # α·φ(α) with α = −∞ is 0·∞: φ is exactly 0 there, and so is the product.
+    a_pdf = np.where(pdf_lo > 0.0, alpha * pdf_lo, 0.0)
+    b_pdf = np.where(pdf_hi > 0.0, beta * pdf_hi, 0.0)
+    on = np.asarray(truncated, dtype=bool)
+    d_mean = t - np.where(on, (pdf_lo - pdf_hi) / z, 0.0)
+    d_sigma = t * t - 1.0 - np.where(on, (a_pdf - b_pdf) / z, 0.0)
+    return d_mean, d_sigma
+
+
 def _bounds_cdf(
     mean: FloatArray, sigma: FloatArray, low: float, high: float
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """α, β (the standardised bounds) and Φ(α), Φ(β), with one CDF call for both bounds: the
-    per-call overhead dominates at lane counts ~1e3."""
+    per-call overhead dominates at lane counts ~1e3.
+
+    α and β are clipped to ±`BOUND_CLIP`: Φ there is exactly 0 or 1 and φ exactly 0 (erfc is 0
+    beyond 26·√2 = 36.8), as at any larger bound, so nothing changes but that a bound of
+    ~1e305 (σ·sigmoid ~1e-305 under ``RadioSpec.sigmoid_noise``) never reaches the erfcx
+    table's integer index."""
     n = mean.shape[0]
     ab = np.concatenate([(low - mean) / sigma, (high - mean) / sigma])
+    np.clip(ab, -BOUND_CLIP, BOUND_CLIP, out=ab)
     cdf = norm_cdf(ab)
     return ab[:n], ab[n:], cdf[:n], cdf[n:]
 

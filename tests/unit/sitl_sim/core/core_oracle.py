@@ -167,13 +167,26 @@ def fly_scalar(
             rt, sigma = max(float(plan.rt_db[sel]), -1e300), float(plan.sigma_frac[sel])
             sig = 1.0 / (1.0 + math.exp(min(phi * (rt - s_db), 700.0)))
             mean = p_t * sig
+            sd = sigma * sig if rad.sigmoid_noise else sigma
             u = (
-                _truncnorm(mean, sigma, float(block[k % UNIFORM_BLOCK]))
+                _truncnorm(mean, sd, float(block[k % UNIFORM_BLOCK]))
                 if sigma > 0
                 else (min(max(mean, 0.0), 1.0))
             )
             if out.failsafe:
                 u = 1.0
+            elif sigma > 0.0 and rad.sigmoid_noise:
+                # u ~ N(m, s) on [0, 1], m = P_target·g, s = σ·g: the scores of m and s, chained.
+                t = (u - mean) / sd
+                d_m, d_s = t / sd, (t * t - 1.0) / sd
+                if rad.truncated_eligibility:
+                    lo, hi = max(-mean / sd, -40.0), min((1.0 - mean) / sd, 40.0)
+                    mass = _cdf(hi) - _cdf(lo)
+                    d_m -= (_pdf(lo) - _pdf(hi)) / (sd * mass)
+                    d_s -= (lo * _pdf(lo) - hi * _pdf(hi)) / (sd * mass)
+                dg = -phi * sig * (1.0 - sig)
+                out.eligibility[sel][0] += d_m * sig
+                out.eligibility[sel][1] += (p_t * d_m + sigma * d_s) * dg
             elif sigma > 0.0:
                 z = (u - mean) / sigma**2
                 if rad.truncated_eligibility:

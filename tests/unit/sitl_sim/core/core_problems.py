@@ -52,8 +52,8 @@ def five_node(rng: np.random.Generator) -> World:
 
 def mixed_worlds(rng: np.random.Generator, n: int = 12) -> list[World]:
     """Worlds whose every per-lane constant differs: single-node (even i) and five-node (odd i),
-    ε, interference duty, 0-2 noise sources, both eligibility forms, loiter direction, speed and
-    turn rate. Fly each parity as its own batch (node counts differ)."""
+    ε, interference duty, 0-2 noise sources, both eligibility forms, both noise forms, loiter
+    direction, speed and turn rate. Fly each parity as its own batch (node counts differ)."""
     worlds = []
     for i in range(n):
         base = five_node(rng) if i % 2 else single_node(rng)
@@ -76,6 +76,7 @@ def mixed_worlds(rng: np.random.Generator, n: int = 12) -> list[World]:
                     path_loss_exp=float(rng.choice([2.0, 2.5, 3.0])),
                     interference_duty=float(rng.choice([0.5, 1.0])),
                     truncated_eligibility=bool(i % 3 == 1),
+                    sigmoid_noise=bool(i % 5 in (1, 2)),
                 ),
                 aircraft=AircraftSpec(
                     loiter_clockwise=bool(i % 4 < 2),

@@ -56,6 +56,7 @@ KERNEL_KNOWS = {
         "d0_m",
         "interference_duty",
         "truncated_eligibility",
+        "sigmoid_noise",
     },
     AircraftSpec: {
         "speed_mps",
@@ -104,6 +105,7 @@ KERNEL_KNOWS = {
         "dt_s",
         "any_random",
         "truncated_score",
+        "sigmoid_noise",
         "node_ids",
     },
     TourLanes: {
@@ -224,13 +226,19 @@ def test_mixed_worlds_in_one_batch(parity: int, monkeypatch: pytest.MonkeyPatch)
     _compare(ws, ps, monkeypatch, record=True)
 
 
+@pytest.mark.parametrize("sigmoid_noise", [False, True])
 @pytest.mark.parametrize("truncated", [False, True])
-def test_eligibility_forms(truncated: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_eligibility_forms(
+    truncated: bool, sigmoid_noise: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
     # RadioSpec.truncated_eligibility both ways, with draws pressed against both bounds (P_target
-    # near 0 and 1) where the truncation normaliser's derivative is largest.
+    # near 0 and 1) where the truncation normaliser's derivative is largest; and the std scaled
+    # by the sigmoid (RadioSpec.sigmoid_noise) or not.
     rng = np.random.default_rng(8)
     worlds = [
-        dataclasses.replace(w, radio=RadioSpec(truncated_eligibility=truncated))
+        dataclasses.replace(
+            w, radio=RadioSpec(truncated_eligibility=truncated, sigmoid_noise=sigmoid_noise)
+        )
         for w in (single_node(rng) for _ in range(8))
     ]
     plans = [

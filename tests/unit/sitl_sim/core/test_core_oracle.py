@@ -64,6 +64,36 @@ def test_truncated_eligibility_matches_oracle(kind: str) -> None:
     assert np.all(moved > 1e-3)
 
 
+@pytest.mark.parametrize("kind", ["learning", "learning-lo"])
+def test_sigmoid_noise_matches_oracle(kind: str) -> None:
+    # RadioSpec.sigmoid_noise (std σ·g), lanes mixed with eq. 13 as printed and with both
+    # eligibility forms: the option stays in its lane; the oracle chains its own scores.
+    rng = np.random.default_rng(2026)
+    worlds = [
+        dataclasses.replace(
+            w,
+            radio=RadioSpec(sigmoid_noise=i % 2 == 0, truncated_eligibility=i % 4 < 2),
+        )
+        for i, w in enumerate(single_node(rng) for _ in range(12))
+    ]
+    plans = [
+        plan(w, kind, waypoints_m=np.array([w.nodes[0].position_m]) + rng.normal(size=(1, 2)))
+        for w in worlds
+    ]
+    batch = _compare(worlds, plans, range(400, 412))
+    odd_rngs = [np.random.default_rng(s) for s in range(401, 412, 2)]
+    alone = fly_tours(worlds[1::2], plans[1::2], odd_rngs)
+    np.testing.assert_array_equal(batch.energy_j[1::2], alone.energy_j)
+    np.testing.assert_array_equal(batch.eligibility[1::2], alone.eligibility)
+    unscaled = fly_tours(
+        [dataclasses.replace(w, radio=dataclasses.replace(w.radio, sigmoid_noise=False))
+         for w in worlds[0::2]],
+        plans[0::2],
+        [np.random.default_rng(s) for s in range(400, 412, 2)],
+    )  # fmt: skip
+    assert np.all(np.abs(batch.energy_j[0::2] - unscaled.energy_j).max(axis=1) > 1e-3)
+
+
 @pytest.mark.parametrize("kind", ["reference", "half", "learning"])
 def test_five_node_matches_oracle(kind: str) -> None:
     rng = np.random.default_rng(77)

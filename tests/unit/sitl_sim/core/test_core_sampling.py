@@ -14,6 +14,7 @@ from sitl_sim.core.sampling import (
     norm_ppf,
     truncated_normal,
     truncated_normal_mean_score,
+    truncated_normal_scores,
 )
 
 
@@ -101,3 +102,56 @@ def test_truncated_score_has_zero_mean_where_eq14_as_printed_does_not() -> None:
     exact = truncated_normal_mean_score(mean, sigma, 0.0, 1.0, x)
     assert abs(exact.mean()) < 0.02
     assert abs(((x - mean) / sigma**2).mean() - 4.0) < 0.05  # √(2/π)/σ = 3.99
+
+
+def _truncated_log_pdf_at(x: float, mean: float, sigma: float) -> float:
+    # log p(x) of N(mean, σ) on [0, 1] from the stdlib (no code shared with sampling.py).
+    nd = statistics.NormalDist(mean, sigma)
+    return math.log(nd.pdf(x)) - math.log(nd.cdf(1.0) - nd.cdf(0.0))
+
+
+def test_truncated_scores_are_the_derivatives_of_the_truncated_log_density() -> None:
+    # σ·∂/∂mean and σ·∂/∂σ of log p(x) against central differences, near both bounds too.
+    mean = np.array([0.0, 0.03, 0.1, 0.5, 0.9, 1.0, 0.2, 0.002])
+    sigma = np.array([0.2, 0.2, 0.2, 0.2, 0.2, 0.2, 0.05, 0.004])
+    x = np.array([0.05, 0.4, 0.0, 0.7, 1.0, 0.6, 0.22, 0.001])
+    d_mean, d_sigma = truncated_normal_scores(mean, sigma, 0.0, 1.0, x)
+    np.testing.assert_allclose(
+        d_mean / sigma, truncated_normal_mean_score(mean, sigma, 0.0, 1.0, x), rtol=1e-12
+    )
+    for xi, m, s, dm, ds in zip(x, mean, sigma, d_mean, d_sigma, strict=True):
+        h = 1e-6 * s
+        fd_m = (_truncated_log_pdf_at(xi, m + h, s) - _truncated_log_pdf_at(xi, m - h, s)) / (2 * h)
+        fd_s = (_truncated_log_pdf_at(xi, m, s + h) - _truncated_log_pdf_at(xi, m, s - h)) / (2 * h)
+        np.testing.assert_allclose([dm / s, ds / s], [fd_m, fd_s], rtol=1e-6, atol=1e-6 / s)
+    # Untruncated (eq. 14 as printed, extended to σ): t and t² − 1.
+    t = (x - mean) / sigma
+    printed = truncated_normal_scores(mean, sigma, 0.0, 1.0, x, truncated=False)
+    np.testing.assert_allclose(printed[0], t, rtol=1e-15)
+    np.testing.assert_allclose(printed[1], t * t - 1.0, rtol=1e-14, atol=1e-15)
+
+
+def test_truncated_scores_have_zero_mean() -> None:
+    # E[score] = 0 for both parameters (Monte Carlo, 200 000 draws per point, 5 standard errors),
+    # where the truncation is felt at 0, at 1, at both, and not at all.
+    rng = np.random.default_rng(12)
+    n = 200_000
+    for mu, sigma in [(0.0, 0.2), (1.0, 0.2), (0.5, 1.0), (0.5, 0.05), (0.0, 1e-3)]:
+        m, s = np.full(n, mu), np.full(n, sigma)
+        x = truncated_normal(m, s, 0.0, 1.0, rng.random(n))
+        for score in truncated_normal_scores(m, s, 0.0, 1.0, x):
+            assert abs(score.mean()) < 5 * score.std() / math.sqrt(n), (mu, sigma)
+    # The printed σ-score t² − 1 does not: at m = 0 the half-normal's t² has mean 1 but the
+    # mean-score t has mean √(2/π) (the bias the truncation term removes).
+    x = truncated_normal(np.zeros(n), np.full(n, 0.2), 0.0, 1.0, rng.random(n))
+    t_mean, _ = truncated_normal_scores(np.zeros(n), np.full(n, 0.2), 0.0, 1.0, x, truncated=False)
+    assert abs(t_mean.mean() - math.sqrt(2.0 / math.pi)) < 0.01
+
+
+def test_truncated_scores_stay_finite_for_a_vanishing_sigma() -> None:
+    # Under RadioSpec.sigmoid_noise the std is σ·g with g down to e^−700: bounds of ~1e305.
+    mean, sigma = np.array([3e-305, 0.0]), np.array([2e-305, 1e-300])
+    x = truncated_normal(mean, sigma, 0.0, 1.0, np.array([0.3, 0.9]))
+    assert np.all((x >= 0.0) & (x < 1e-290))
+    d_mean, d_sigma = truncated_normal_scores(mean, sigma, 0.0, 1.0, x)
+    assert np.all(np.isfinite(d_mean)) and np.all(np.isfinite(d_sigma))
