@@ -106,7 +106,8 @@ def main() -> None:
     )
     wall_s = time.perf_counter() - t0
     runs, trials = run_windows(args.runs), trial_windows(args.trials)
-    late, early, last = runs["late"].index, runs["early"].index, trials["last21"].index
+    late, early = runs["late"].index, runs["early"].index
+    last, first = trials["last21"].index, trials["first20"].index
     out: dict[str, Any] = {
         "label": args.label, "preset": args.preset, "experiments": args.experiments,
         "runs": args.runs, "trials": args.trials, "seed": args.seed,
@@ -115,8 +116,8 @@ def main() -> None:
         "wall_s": round(wall_s, 1), "algorithms": {}}  # fmt: skip
     for a, name in enumerate(algorithms[1:], start=1):
 
-        def window(rs: slice, a: int = a) -> dict[str, float]:
-            sel = (slice(None), a, rs, last)
+        def window(rs: slice, a: int = a, ts: slice = last) -> dict[str, float]:
+            sel = (slice(None), a, rs, ts)
             energy = lab.energy_ratio[sel].mean(axis=(1, 2))
             overrun = lab.overrun[sel].astype(np.float64).mean(axis=(1, 2))
             return {
@@ -131,6 +132,7 @@ def main() -> None:
         out["algorithms"][name] = {
             "late_last21": window(late),
             "early_last21": window(early),
+            "early_first20": window(early, ts=first),
             "exploit_late": {
                 "energy_ratio": round(float(lab.exploit_energy_ratio[sel_x].mean()), 3),
                 "length_ratio": round(float(lab.exploit_length_ratio[sel_x].mean()), 3),
@@ -143,14 +145,15 @@ def main() -> None:
             "p_target_shape": zero_crossings(lab.theta_meta[:, a, -1])["p_target_shape"],
         }
         w, x = (out["algorithms"][name][k] for k in ("late_last21", "exploit_late"))
-        e = out["algorithms"][name]["early_last21"]
+        e, e20 = (out["algorithms"][name][k] for k in ("early_last21", "early_first20"))
         shape = out["algorithms"][name]["p_target_shape"]
         print(
             f"{name:>11}: late runs, last 21 trials: energy {w['energy_ratio']:.3f}"
             f"±{w['energy_se']:.3f}, overrun {w['overrun_fraction']:.3f}±{w['overrun_se']:.3f}, "
             f"length {w['length_ratio']:.2f}; early runs {e['energy_ratio']:.3f} / "
-            f"{e['overrun_fraction']:.3f}; Θ shape {round(shape * args.experiments)} of "
-            f"{args.experiments}; exploit after each late run: energy {x['energy_ratio']:.3f}, "
+            f"{e['overrun_fraction']:.3f} (first 20 trials {e20['energy_ratio']:.3f}); Θ shape "
+            f"{round(shape * args.experiments)} of {args.experiments}; exploit after each late "
+            f"run: energy {x['energy_ratio']:.3f}, "
             f"length {x['length_ratio']:.2f}, {x['overruns']} of {x['tours']} over d_max"
         )
     print(f"wall {wall_s:.1f} s")

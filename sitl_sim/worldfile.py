@@ -30,8 +30,8 @@ from ferry_yaml.fields import (
 from sitl_sim import SimInputError
 from sitl_sim.core.spec import AircraftSpec, NodeTruth, NoiseSource, RadioSpec, World
 
-__all__ = ["GeoOrigin", "LoadedWorld", "dump_world", "load_world", "world_from_dict",
-           "world_to_dict", "yaml_text"]  # fmt: skip
+__all__ = ["OLDER_WORLD_VALUES", "GeoOrigin", "LoadedWorld", "dump_world", "load_world",
+           "world_from_dict", "world_to_dict", "yaml_text"]  # fmt: skip
 
 # (lo, lo_open, hi) per field; every other float field must be > 0.
 _RANGES: dict[str, tuple[float, bool, float | None]] = {
@@ -39,6 +39,13 @@ _RANGES: dict[str, tuple[float, bool, float | None]] = {
     "altitude_m": (0.0, False, None),
     "max_turn_rate_dps": (0.0, True, 360.0),
 }
+
+
+OLDER_WORLD_VALUES: dict[str, dict[str, Any]] = {"radio": {"sigmoid_noise": False}}
+"""For every spec field added after world files were first written: the value that does what
+the simulator did before the field existed. A world file without the key (or without the
+section) means what it meant when it was written, not today's default; ``world_to_dict``
+writes every field, so files written now say what they mean."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -130,11 +137,13 @@ def dump_world(world: World, origin: GeoOrigin, path: str | Path, *, header: str
 
 
 def _section(cls: type[Any], data: object, path: str) -> Any:
-    """A RadioSpec/AircraftSpec from a mapping of its fields, each checked like its default."""
+    """A RadioSpec/AircraftSpec from a mapping of its fields, each checked like its default;
+    a field the mapping lacks takes `OLDER_WORLD_VALUES`, else the default."""
+    older: dict[str, float | bool] = dict(OLDER_WORLD_VALUES.get(path, {}))
     if data is None:
-        return cls()
+        return cls(**older)
     fields = {f.name: f.default for f in dataclasses.fields(cls)}
-    values: dict[str, float | bool] = {}
+    values: dict[str, float | bool] = older
     for key, value in check_keys(data, path, optional=tuple(fields)).items():
         where, default = f"{path}.{key}", fields[key]
         if isinstance(default, bool):

@@ -10,7 +10,13 @@ import time
 from pathlib import Path
 
 from ferry_gcs.errors import ConfigError
-from ferry_gcs.experiments.protocols import PROTOCOLS, VARIANTS, protocol, split_variant
+from ferry_gcs.experiments.protocols import (
+    PROTOCOLS,
+    VARIANTS,
+    paper_radio,
+    protocol,
+    split_variant,
+)
 from ferry_gcs.experiments.report import write_outputs
 from ferry_gcs.experiments.runner import run_lab
 from ferry_gcs.experiments.summary import window_title
@@ -57,8 +63,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--config",
         choices=("default", "paper"),
         default="default",
-        help="learner settings: the defaults, or the paper-literal ones "
-        "(Θ's plain step, a constant α_e, Transfer learning on; docs/MODEL.md); "
+        help="learner and node settings: the defaults, or the paper-literal ones "
+        "(Θ's plain step, a constant α_e, Transfer learning on, R_T from -30 dB in 1 dB "
+        "units, eq. (13)'s std σ not scaled by the sigmoid; docs/MODEL.md); "
         "ALGO/paper and ALGO/plain in "
         "--algorithms fly a variant beside the default lanes",
     )
@@ -114,6 +121,9 @@ def main(args: argparse.Namespace) -> int:
     """Run the experiment, write results.json, summary.md and the plots; print a short table."""
     _check(args)
     spec = protocol(args.name, **(PAPER_LITERAL if args.config == "paper" else {}))
+    if args.config == "paper":
+        # The nodes' side of the paper-literal reading: eq. (13) as printed (PAPER_RADIO).
+        spec = dataclasses.replace(spec, radio=paper_radio(spec.radio))
     if args.algorithms is not None:
         spec = dataclasses.replace(spec, algorithms=_algorithms(args.name, args.algorithms))
     trials = args.trials if args.trials is not None else spec.default_trials

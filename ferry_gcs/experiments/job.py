@@ -45,10 +45,10 @@ import numpy as np
 
 from ferry_gcs.experiments import lanes, optimum, seeding
 from ferry_gcs.experiments.cmaes import LAB_ALGORITHM_ORDER, CmaesAgent, make_lab_agent
-from ferry_gcs.experiments.protocols import Protocol, lane_config, split_variant
+from ferry_gcs.experiments.protocols import Protocol, lane_config, lane_radio, split_variant
 from ferry_gcs.experiments.results import ExperimentRecord, SampleTour
 from ferry_gcs.learning import Agent, Proposal
-from sitl_sim.core import RadioSpec, TourBatch, TourOutcome, TourPlan, fly_tours
+from sitl_sim.core import RadioSpec, TourBatch, TourOutcome, TourPlan, World, fly_tours
 from sitl_sim.core.problems import Problem, generate_problem
 
 __all__ = ["JobSpec", "experiment_streams", "run_job"]
@@ -126,6 +126,9 @@ class _Experiment:
             for a, i in zip(p.algorithms, idx, strict=True)
         ]
         # Each lane counts its own children (a variant never shifts its base here either).
+        self.algorithms = p.algorithms
+        self.worlds: list[World] = []
+        """Per lane, the run's world as that lane flies it (`new_problem`)."""
         self.flight_seeds = [seeding.ChildSeeds(self.streams.flights[i]) for i in idx]
         self.generators = [_generator() for _ in idx]
         self.reference_seeds = seeding.ChildSeeds(self.streams.reference)
@@ -164,6 +167,13 @@ class _Experiment:
                 problem, world=dataclasses.replace(problem.world, radio=radio)
             )
         self._problem = problem
+        # A variant lane may fly its own radio (protocols.VARIANT_RADIO): its world, per lane.
+        radios = [lane_radio(problem.world.radio, a) for a in self.algorithms]
+        self.worlds = [
+            problem.world if rad is problem.world.radio
+            else dataclasses.replace(problem.world, radio=rad)
+            for rad in radios
+        ]  # fmt: skip
         self.order = lanes.tour_order(self._problem)
         self.served = lanes.served_order(self.order)
         self.flown = {}
@@ -217,9 +227,9 @@ def _fly_trial(exps: list[_Experiment], spec: JobSpec, r: int, t: int) -> None:
     slots: list[tuple[_Experiment, int, Proposal, TourPlan | None]] = []
     kept: dict[int, TourOutcome] = {}
     for x in exps:
-        world = x.problem.world
-        req = [n.req_bits for n in world.nodes]
+        req = [n.req_bits for n in x.problem.world.nodes]
         for a, agent in enumerate(x.agents):
+            world = x.worlds[a]
             proposal = agent.propose()
             before = x.flown.get(a)
             plan = None
@@ -312,7 +322,7 @@ def _record_last_trial(
 ) -> None:
     """Shannon efficiency of every lane; experiment 0's last run also keeps its trajectories."""
     assert batch.trajectories is not None
-    worlds = [x.problem.world for x, _ in slots]
+    worlds = [x.worlds[a] for x, a in slots]
     eff = optimum.shannon_efficiency(batch.trajectories, worlds, energy)
     for i, (x, a) in enumerate(slots):
         x.shannon[a, r] = eff[i]
@@ -347,7 +357,7 @@ def _fly_exploit(exps: list[_Experiment], spec: JobSpec, r: int) -> None:
     worlds, plans, slots = [], [], []
     for x in exps:
         for a, agent in enumerate(x.agents):
-            worlds.append(x.problem.world)
+            worlds.append(x.worlds[a])
             plans.append(
                 lanes.plan_from_proposal(
                     agent.greedy_proposal(), x.order, d_max_m=float(x.d_max_m[r])

@@ -19,10 +19,14 @@ from sitl_sim.core import RadioSpec
 
 __all__ = [
     "ALGORITHM_ORDER",
+    "PAPER_RADIO",
     "PROTOCOLS",
     "VARIANTS",
+    "VARIANT_RADIO",
     "Protocol",
     "lane_config",
+    "lane_radio",
+    "paper_radio",
     "protocol",
     "split_variant",
 ]
@@ -38,8 +42,32 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 """Algorithm variants the lab can fly beside the protocol's own lanes: ``ALGO/VARIANT`` flies
 ALGO with these LearnerConfig fields replaced (``plain``: Θ's plain normalised step;
-``paper``: the paper-literal configuration, `PAPER_LITERAL`). A variant lane uses its base
-algorithm's seeds: the same problems, the same first draws (a paired comparison)."""
+``paper``: the paper-literal configuration, `PAPER_LITERAL`, and its nodes the paper-literal
+eq. (13), `VARIANT_RADIO`). A variant lane uses its base algorithm's seeds: the same problems,
+the same first draws (a paired comparison)."""
+
+
+PAPER_RADIO: dict[str, Any] = {"sigmoid_noise": False}
+"""The RadioSpec fields where the default departs from the paper-literal eq. (13) (the nodes'
+side of `PAPER_LITERAL`): ``dataclasses.replace(radio, **PAPER_RADIO)``."""
+
+VARIANT_RADIO: dict[str, dict[str, Any]] = {"plain": {}, "paper": dict(PAPER_RADIO)}
+"""The radio each variant's lanes fly (replaced in the problem's world for that lane only)."""
+
+
+def paper_radio(radio: RadioSpec | None) -> RadioSpec:
+    """``radio`` (None: ``RadioSpec()``) with the paper-literal eq. (13) (`PAPER_RADIO`)."""
+    return dataclasses.replace(RadioSpec() if radio is None else radio, **PAPER_RADIO)
+
+
+def lane_radio(radio: RadioSpec, name: str) -> RadioSpec:
+    """The radio of one lane: the problem's, with its variant's fields replaced (the same
+    object when nothing changes)."""
+    _, variant = split_variant(name)
+    changes = {} if variant is None else VARIANT_RADIO[variant]
+    if all(getattr(radio, k) == v for k, v in changes.items()):
+        return radio
+    return dataclasses.replace(radio, **changes)
 
 
 def split_variant(name: str) -> tuple[str, str | None]:

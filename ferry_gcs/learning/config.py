@@ -45,8 +45,12 @@ class LearnerConfig:
     """φ of eq. (13): sigmoid steepness [1/dB]."""
     p_target_init_frac: float = 1.0
     """Initial P_target (fraction of P_max)."""
-    rt_init_db: float = -30.0
-    """Initial R_T [dB]; −30 behaves like Reference (docs/MODEL.md "Reward and policies")."""
+    rt_init_db: float = -15.0
+    """Initial R_T [dB]. −15: the sigmoid's slope lies inside the probe-SNR range, so R_T has a
+    score from the first tour (with the nodes' ``sigmoid_noise``; docs/MODEL.md "Eq. (13) with
+    the noise scaled by the sigmoid"); the paper's "R_T small", −30, is saturated over every
+    probe SNR of a tour and behaves like Reference (docs/MODEL.md "Reward and policies";
+    `PAPER_LITERAL`)."""
     p_target_bounds: tuple[float, float] = (0.0, 1.0)
     """Projection bounds of P_target after every update."""
     rt_bounds_db: tuple[float, float] = (-40.0, 40.0)
@@ -67,8 +71,11 @@ class LearnerConfig:
     """Ridge of the natural step: F_i + ridge·mean(diag F_i)·I per base parameter."""
     meta_step_normalised: bool = True
     """True: every μ-action is applied rescaled to length α_e (§V-D); False: as α_e·u_μ."""
-    meta_rt_scale_db: float = 1.0
-    """dB of R_T per unit of the μ-action's R_T component (1 = the paper's common length)."""
+    meta_rt_scale_db: float = 0.25
+    """dB of R_T per unit of the μ-action's R_T component (1 = the paper's common length;
+    0.25 keeps the transferred eq. 22, which raises R_T below s_μ = 1.155, from silencing
+    five-node tours past d_max once R_T acts: docs/MODEL.md "Eq. (13) with the noise scaled by
+    the sigmoid")."""
     meta_gamma: float = 0.25
     """γ of eq. (21)."""
     meta_window: int = 2
@@ -125,9 +132,13 @@ PAPER_LITERAL: dict[str, Any] = {
     "meta_step_rule": "plain",
     "transfer_freeze_on_quality_drop": False,
     "power_cliff_width": 0.0,
+    "rt_init_db": -30.0,
+    "meta_rt_scale_db": 1.0,
 }
 """The LearnerConfig fields where the defaults depart from the paper-literal reading (the
-session-2 defaults of docs/MODEL.md): ``dataclasses.replace(config, **PAPER_LITERAL)``."""
+session-2 defaults of docs/MODEL.md): ``dataclasses.replace(config, **PAPER_LITERAL)``. The
+nodes' side (eq. 13's std not scaled by the sigmoid) is a radio setting:
+``ferry_gcs.experiments.protocols.PAPER_RADIO``."""
 
 
 OLDER_STATE_VALUES: dict[str, Any] = {

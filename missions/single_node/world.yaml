@@ -14,6 +14,7 @@ radio:
   d0_m: 1.0
   interference_duty: 1.0
   truncated_eligibility: true
+  sigmoid_noise: true
 aircraft:
   speed_mps: 1.0
   max_turn_rate_dps: 20.0

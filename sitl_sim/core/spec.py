@@ -33,11 +33,12 @@ class RadioSpec:
     """Nodes report the exact score of the truncated normal they draw from: eq. (14) with the
     truncation normaliser's derivative added (docs/MODEL.md "Eligibility": eq. 14 as printed is
     biased toward P_target = 0); false = eq. (14) as printed."""
-    sigmoid_noise: bool = False
+    sigmoid_noise: bool = True
     """Nodes scale eq. (13)'s exploration std by the sigmoid as they do its mean:
     u ~ N(P_target·g, σ·g) on [0, 1], g = 1/(1 + e^{φ(R_T − s)}), so a node below its threshold
     is silent and R_T keeps a score at P_target = 0 (docs/MODEL.md "Eq. (13) with the noise
-    scaled by the sigmoid"); false = eq. (13) as printed (std σ)."""
+    scaled by the sigmoid"); false = eq. (13) as printed (std σ), which a world file without
+    the key means (`sitl_sim.worldfile.OLDER_WORLD_VALUES`)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

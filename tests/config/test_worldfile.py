@@ -9,7 +9,7 @@ import pytest
 
 from sitl_sim import SimInputError
 from sitl_sim.core.problems import generate_problem
-from sitl_sim.core.spec import NoiseSource
+from sitl_sim.core.spec import NoiseSource, RadioSpec
 from sitl_sim.worldfile import GeoOrigin, dump_world, load_world
 
 ORIGIN = GeoOrigin(lat_deg=40.13, lon_deg=-105.24, alt_m=1690.0)
@@ -58,3 +58,21 @@ def test_error_names_the_file_and_field(tmp_path: Path) -> None:
     path.write_text(WORLD.replace("req_bits: 20", "req_bits: 0"))
     with pytest.raises(SimInputError, match=r"w\.yaml: nodes\[0\]\.req_bits: must be > 0, got 0$"):
         load_world(path)
+
+
+def test_a_world_file_without_sigmoid_noise_means_eq13_as_printed(tmp_path: Path) -> None:
+    # Written before RadioSpec.sigmoid_noise existed (WORLD's radio section, or none at all):
+    # the nodes' std is σ, as then; the default (today's model) only where the file says so.
+    path = tmp_path / "world.yaml"
+    path.write_text(WORLD)
+    assert load_world(path).world.radio.sigmoid_noise is False
+    path.write_text(WORLD.replace("radio: {path_loss_exp: 3, noise_w: 1.0e-3}\n", ""))
+    assert load_world(path).world.radio.sigmoid_noise is False
+    path.write_text(WORLD.replace("noise_w: 1.0e-3}", "noise_w: 1.0e-3, sigmoid_noise: true}"))
+    assert load_world(path).world.radio.sigmoid_noise is True
+    assert RadioSpec().sigmoid_noise is True  # what the lab, generate and new files fly
+    # A file written now says what it means: the default round-trips.
+    world = generate_problem("single-node", rng=np.random.default_rng(4)).world
+    dump_world(world, ORIGIN, path)
+    assert "sigmoid_noise: true" in path.read_text()
+    assert load_world(path).world == world

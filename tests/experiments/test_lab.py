@@ -13,10 +13,11 @@ import pytest
 from ferry_gcs.cli import main
 from ferry_gcs.experiments.lanes import plan_from_proposal, reference_plan, reports, tour_order
 from ferry_gcs.experiments.optimum import best_policy_energy, shannon_efficiency
-from ferry_gcs.experiments.protocols import protocol
+from ferry_gcs.experiments.protocols import paper_radio, protocol
 from ferry_gcs.experiments.runner import run_lab
 from ferry_gcs.experiments.summary import summarise
 from ferry_gcs.learning import LearnerConfig, make_agent
+from ferry_gcs.learning.config import PAPER_LITERAL
 from sitl_sim.core import RadioSpec, ServiceMode, TourPlan, fly_tours
 from sitl_sim.core.problems import generate_problem
 
@@ -228,6 +229,25 @@ def test_a_variant_lane_is_its_base_under_the_variant_config() -> None:
     # The two rules part after run 1's Θ update: the same first run, different Θ after it.
     assert np.array_equal(v.energy_j[:, 1, 0], v.energy_j[:, 2, 0])
     assert not np.allclose(v.theta_meta[:, 1, 0], v.theta_meta[:, 2, 0])
+
+
+def test_the_paper_variant_flies_the_paper_nodes_too() -> None:
+    # pgrl-mu/paper = pgrl-mu under PAPER_LITERAL AND eq. (13) as printed (PAPER_RADIO), in its
+    # own lane: the same numbers as a protocol with both; the learner settings alone differ.
+    both = dataclasses.replace(
+        protocol("single-node"), algorithms=("reference", "pgrl-mu", "pgrl-mu/paper")
+    )
+    literal = protocol("single-node", **PAPER_LITERAL)
+    literal = dataclasses.replace(literal, algorithms=("reference", "pgrl-mu"))
+    kw = {"seed": 5, "n_experiments": 2, "n_runs": 2, "n_trials": 12, "search_runs": 0}
+    v = run_lab(both, **kw)
+    p = run_lab(dataclasses.replace(literal, radio=paper_radio(None)), **kw)
+    config_only = run_lab(literal, **kw)
+    assert paper_radio(None).sigmoid_noise is False and RadioSpec().sigmoid_noise is True
+    for f in ("energy_j", "length_m", "theta_meta", "exploit_energy_j"):
+        assert np.array_equal(getattr(v, f)[:, 2], getattr(p, f)[:, 1]), f
+    assert not np.array_equal(config_only.energy_j[:, 1], p.energy_j[:, 1])
+    assert np.array_equal(v.reference_energy_j, p.reference_energy_j)
 
 
 def test_exploit_lanes_fly_each_learned_mean_policy() -> None:

@@ -120,7 +120,7 @@ def test_epoch_step_matches_hand_computed_eq5_eq6() -> None:
     # e_R = 0.5 in every trial: g_R = 0. Eq. (6): θ_p = [1, −30] + 0.3·(−1, 0) = [0.7, −30]
     # (the paper's constant α_e: w = 0; the cliff rule has its own test below).
     prob = toy.problem()
-    agent = make_agent("pgrl", LearnerConfig(power_cliff_width=0.0), seed=0)
+    agent = make_agent("pgrl", LearnerConfig(power_cliff_width=0.0, rt_init_db=-30.0), seed=0)
     agent.start_run(prob)
     for t, (e, ep) in enumerate(zip([60.0, 30.0, 20.0, 10.0], [1.0, -1.0, 2.0, 0.0], strict=True)):
         agent.propose()
@@ -178,7 +178,9 @@ def test_reference_and_half_power_proposals() -> None:
 
 def test_meta_steps_every_non_epoch_trial_on_every_node() -> None:
     prob = _three_nodes()
-    agent = make_agent("pgrl-mu", LearnerConfig(power_cliff_width=0.0), seed=2)  # α_e constant
+    # α_e constant, R_T's μ-component in the paper's common length (κ = 1: |step| = α_e).
+    cfg = LearnerConfig(power_cliff_width=0.0, meta_rt_scale_db=1.0)
+    agent = make_agent("pgrl-mu", cfg, seed=2)
     agent.start_run(prob)
     assert agent.steering
     rewards = []
@@ -334,7 +336,7 @@ def test_transfer_keeps_theta_when_a_run_lowers_its_quality(q0: float, freeze: b
 def test_power_step_shrinks_on_the_approach_to_the_cliff(s_mu: float, alpha: float) -> None:
     # w = 0.5: α_e·clip((1 − s_μ)/0.5, 0.1, 1) after a tour short of d_max, α_e after an overrun.
     prob = toy.problem()
-    cfg = LearnerConfig()
+    cfg = LearnerConfig(meta_rt_scale_db=1.0)  # κ = 1: the μ-step's length is α itself
     assert cfg.power_cliff_width == 0.5 and cfg.power_cliff_floor == 0.1  # the defaults
     agent = make_agent("pgrl-mu", cfg, seed=5)
     agent.start_run(prob)
@@ -347,7 +349,8 @@ def test_power_step_shrinks_on_the_approach_to_the_cliff(s_mu: float, alpha: flo
     assert upd.epoch_step
     assert np.linalg.norm(upd.pgrl_power_step) == pytest.approx(alpha, rel=1e-12)
     # The paper's constant α_e (PAPER_LITERAL: w = 0).
-    agent = make_agent("pgrl-mu", LearnerConfig(power_cliff_width=0.0), seed=5)
+    paper_alpha = LearnerConfig(power_cliff_width=0.0, meta_rt_scale_db=1.0)
+    agent = make_agent("pgrl-mu", paper_alpha, seed=5)
     agent.start_run(prob)
     agent.propose()
     meta = agent.observe(_report(0, [900.0], s_mu * prob.d_max_m)).meta_step
