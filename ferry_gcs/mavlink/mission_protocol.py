@@ -8,8 +8,14 @@ Upload is driven by the vehicle: the GCS answers each MISSION_REQUEST_INT (or th
 MISSION_REQUEST, answered the same way, per spec) with the requested item, so duplicate and
 out-of-order requests are answered correctly; a timeout re-sends the last message sent.
 MISSION_ACK INVALID_SEQUENCE is not final (ArduPilot NACKs a stray item and goes on); every other
-error ACK raises ``MissionRejected``. Download is driven by the GCS: it requests the lowest
-missing seq, re-requests on the 250 ms item timeout and ACKs when it has every item.
+error ACK raises ``MissionRejected``, but MISSION_ERROR where it can be stale or ambiguous: when
+the final ACK was lost and the GCS's timeout re-sent the last item, ArduPlane (no longer
+receiving) answers it ERROR whether or not it took the mission, so that ERROR ends the upload
+``confirmed = False`` (the caller reads the mission back to learn which); an ERROR before the
+upload has sent an item, or during a download, answers an earlier upload's duplicate item and is
+ignored (a real one repeats until the retries run out). Download is driven by the GCS: it
+requests the lowest missing seq, re-requests on the 250 ms item timeout and ACKs when it has
+every item.
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ from ferry_gcs.mavlink.messages import (
 __all__ = [
     "MAV_MISSION_ACCEPTED",
     "MAV_MISSION_DENIED",
+    "MAV_MISSION_ERROR",
     "MAV_MISSION_INVALID_SEQUENCE",
     "MissionClear",
     "MissionDownload",
@@ -46,6 +53,7 @@ __all__ = [
 ]
 
 MAV_MISSION_ACCEPTED = 0
+MAV_MISSION_ERROR = 1
 MAV_MISSION_INVALID_SEQUENCE = 13
 MAV_MISSION_DENIED = 14
 
@@ -90,7 +98,10 @@ class MissionUpload(_MissionMachine[int]):
     """MISSION_COUNT -> (MISSION_REQUEST_INT -> MISSION_ITEM_INT)* -> MISSION_ACK.
 
     ``result`` is the number of items the vehicle accepted. ``items`` must have seq 0..n-1 in
-    order; an empty list is a clear (count 0, spec).
+    order; an empty list is a clear (count 0, spec). ``confirmed`` is False when the upload
+    ended on an ERROR answering the last item re-sent after a timeout: the vehicle's ACK of
+    the first one may have been lost (ArduPlane 4.6 answers an item outside an upload with
+    MISSION_ERROR, GCS_Common.cpp ``handle_mission_item``), so only a read-back can tell.
     """
 
     # A tuple, not a set literal: mypy joins the two same-shaped request classes of a set into a
@@ -125,6 +136,8 @@ class MissionUpload(_MissionMachine[int]):
         )
         self._highest_requested = -1
         self._last_sent: int | None = None
+        self._last_item_resent = False
+        self.confirmed = True
 
     def start(self) -> list[Message]:
         """Send MISSION_COUNT."""
@@ -153,9 +166,26 @@ class MissionUpload(_MissionMachine[int]):
             )
         self._highest_requested = max(self._highest_requested, seq)
         self._last_sent = seq
+        self._last_item_resent = False  # the vehicle is receiving: what it answers now is real
         return self._send([self.items[seq]], wait_s=self.timeouts.ack_s)
 
+    def on_timeout(self) -> list[Message]:
+        """Re-send what waits for an answer; note when that is the last item (its ACK lost?)."""
+        out = super().on_timeout()
+        if out and self.items and self._last_sent == len(self.items) - 1:
+            self._last_item_resent = True
+        return out
+
     def _on_ack(self, result: int) -> list[Message]:
+        if result == MAV_MISSION_ERROR and self._last_sent is None:
+            # No item of ours is out yet: a stale answer to the previous upload's duplicate item
+            # (see MissionDownload). A real refusal of the COUNT repeats until the retries end.
+            return []
+        if result == MAV_MISSION_ERROR and self._last_item_resent:
+            # The re-sent last item met a vehicle no longer receiving: it either took the
+            # mission (and its ACK was lost) or dropped the upload. Unknown until read back.
+            self.confirmed = False
+            return self._finish(len(self.items))
         if result == MAV_MISSION_ACCEPTED:
             if self._highest_requested < len(self.items) - 1:
                 raise ProtocolViolation(
@@ -216,6 +246,12 @@ class MissionDownload(_MissionMachine[tuple[MissionItemInt, ...]]):
             return self._request_next()
         if isinstance(msg, MissionItemInt):
             return self._on_item(msg)
+        if isinstance(msg, MissionAck) and msg.type == MAV_MISSION_ERROR:
+            # Most likely stale: ArduPlane answers an upload's duplicate item (the reply to a
+            # re-request that crossed the item in flight) MISSION_ERROR after its ACK, so it
+            # arrives during the read-back. A real read failure repeats: the re-requests run
+            # out into a LinkTimeout.
+            return []
         if isinstance(msg, MissionAck) and msg.type != MAV_MISSION_ACCEPTED:
             raise MissionRejected(msg.type, "mission download")
         return []

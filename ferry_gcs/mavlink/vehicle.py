@@ -306,11 +306,11 @@ class VehicleClient:
         vehicle holds, in its layout.
         """
         sent = vehicle_items(items, self.flavour)
-        self._upload(sent)
+        held = self._upload(sent, param_tol=param_tol)
         self.mission_count = len(sent)
         if not verify:
             return sent
-        held = self.download_mission()
+        held = self.download_mission() if held is None else held
         diff = mismatches(sent, held, param_tol=param_tol, flavour=self.flavour)
         if diff:
             raise ProtocolViolation(
@@ -319,11 +319,38 @@ class VehicleClient:
             )
         return held
 
-    def _upload(self, sent: tuple[MissionItemInt, ...]) -> None:
-        """MissionUpload, retried while the vehicle says it is busy (`_while_busy`)."""
-        self._while_busy(
-            lambda: self._run(MissionUpload(sent, target=self.autopilot, timeouts=self.timeouts)),
-            busy=(MAV_MISSION_NO_SPACE, MAV_MISSION_DENIED, MAV_MISSION_OPERATION_CANCELLED),
+    def _upload(
+        self, sent: tuple[MissionItemInt, ...], *, param_tol: float = 1e-4
+    ) -> tuple[MissionItemInt, ...] | None:
+        """MissionUpload, retried while the vehicle says it is busy (`_while_busy`).
+
+        When the final ACK was lost, the GCS re-sends the last item and ArduPlane, no longer
+        receiving, answers it MISSION_ERROR whether it took the mission or not
+        (`MissionUpload.confirmed` False): the mission is then read back, and uploaded once
+        more if it is not ours. Returns that read-back (None when the ACK came).
+        """
+
+        def attempt() -> bool:
+            machine = MissionUpload(sent, target=self.autopilot, timeouts=self.timeouts)
+            self._run(machine)
+            return machine.confirmed
+
+        for again in (True, False):
+            confirmed = self._while_busy(
+                attempt,
+                busy=(MAV_MISSION_NO_SPACE, MAV_MISSION_DENIED, MAV_MISSION_OPERATION_CANCELLED),
+            )
+            if confirmed:
+                return None
+            held = self.download_mission()
+            if not mismatches(sent, held, param_tol=param_tol, flavour=self.flavour):
+                log.info("mission upload: the final ACK was lost; the read-back shows it taken")
+                return held
+            log.warning("mission upload: the final ACK was lost and the mission not taken%s",
+                        "; uploading again" if again else "")  # fmt: skip
+        raise ProtocolViolation(
+            "mission upload: twice the vehicle answered the re-sent last item ERROR without "
+            "holding the mission"
         )
 
     def _while_busy(self, transfer: Callable[[], R], *, busy: tuple[int, ...]) -> R:

@@ -131,6 +131,7 @@ class Autopilot:
             home_item=personality.home_item,
             legacy_request=personality.legacy_upload_request,
             arduplane_storage=personality.whole_metre_radii,
+            reack_last_item=personality.reacks_last_item,
             busy_until_s=clock() + self.boot.count_refused_s,
         )
         self.mode = LOITER

@@ -19,8 +19,9 @@ rally list requests are answered (count 0) during a mission upload, as there.
 
 Where this server still follows the PX4 choices instead (docs/SITL.md, "Mission protocol"): an
 out-of-sequence or duplicate item is dropped and the expected one re-requested at once
-(ArduPlane answers INVALID_SEQUENCE and waits for its re-request timer); a duplicate last item
-after the ACK is re-ACKed (ArduPlane, no longer receiving, answers ERROR). The old mission is
+(ArduPlane answers INVALID_SEQUENCE and waits for its re-request timer). A duplicate last item
+after the ACK is re-ACKed (``reack_last_item``, PX4) or, as ArduPlane, no longer receiving,
+answered ERROR like any item outside an upload. The old mission is
 kept until a complete, accepted upload; a bad item ends the upload with its error code and the
 old mission stays.
 Download is answered statelessly. Item 0 is home (ArduPilot): whatever is uploaded there is
@@ -82,6 +83,9 @@ class MissionServer:
     arduplane_storage : bool
         Keep items as ArduPlane does (whole-metre radii, ``stored_as_arduplane``) and answer a
         MISSION_REQUEST_INT with the non-INT frame number (``readback_frame``).
+    reack_last_item : bool
+        ACK again a repeat of the last upload's last item from its uploader (the GCS missed the
+        ACK; PX4); False: ERROR, as ArduPlane answers every item outside an upload.
     busy_until_s : float
         Until this clock time a MISSION_COUNT is refused with NO_SPACE (ArduPlane for ≈ 1 s
         after boot, docs/SITL.md).
@@ -98,6 +102,7 @@ class MissionServer:
         home_item: bool = True,
         legacy_request: bool = False,
         arduplane_storage: bool = False,
+        reack_last_item: bool = True,
         busy_until_s: float = -math.inf,
     ) -> None:
         self._home = home
@@ -109,6 +114,7 @@ class MissionServer:
         self._comp = component
         self._legacy_request = legacy_request
         self._arduplane = arduplane_storage
+        self._reack_last_item = reack_last_item
         self.busy_until_s = busy_until_s
         self._items: tuple[MissionItem, ...] = ()
         self._upload: _Upload | None = None
@@ -179,7 +185,7 @@ class MissionServer:
         item = item_from_legacy(msg) if legacy else MissionItem.from_msg(msg)
         up = self._upload
         if up is None:
-            if self._last_accepted == (src, item.seq):
+            if self._reack_last_item and self._last_accepted == (src, item.seq):
                 return [self._ack(src, Result.ACCEPTED)]
             return [self._ack(src, Result.ERROR)]
         if up.peer != src:

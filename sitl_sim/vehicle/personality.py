@@ -73,6 +73,10 @@ class Personality:
     """Cancel an upload this long after its last received item [s]; until then downloads and
     other peers' uploads are DENIED (PX4 ``MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT``; ArduPlane
     8 s, ``upload_timeout_ms``)."""
+    reacks_last_item: bool = True
+    """A repeat of an accepted upload's last item (the GCS missed the ACK) is ACKed again (the
+    protocol's recommendation, PX4); ArduPlane 4.6.2, no longer receiving, answers any item
+    MISSION_ERROR (GCS_Common.cpp ``handle_mission_item``), so the GCS must read back."""
     keeps_current_index: bool = False
     """A mission uploaded after the last one was completed leaves MISSION_CURRENT.seq where it
     was (ArduPlane: item 1 of a finished takeoff mission stays current for the new tour)."""
@@ -114,6 +118,7 @@ ARDUPLANE = Personality(
     loop_rate_hz=50.0,
     upload_retry_s=1.0,
     upload_timeout_s=8.0,
+    reacks_last_item=False,
     keeps_current_index=True,
     idle_mission_mode=0,
 )

@@ -34,6 +34,7 @@ class Seen:
     param_sets: list[tuple[int, str, float]] = field(default_factory=list)
     report_acks: list[int] = field(default_factory=list)
     commands: list[int] = field(default_factory=list)
+    mission_counts: int = 0
 
 
 class LoopbackVehicle(threading.Thread):
@@ -75,6 +76,11 @@ class LoopbackVehicle(threading.Thread):
         self.seen = Seen()
         self.ignore_item_once: set[int] = set()
         """Upload items to ignore the first time (as if lost): the GCS must time out and resend."""
+        self.final_acks_lost = 0
+        """Accepted uploads whose final ACK is lost (not sent): the GCS re-sends the last item."""
+        self.forget_upload_at_last_item = 0
+        """Uploads dropped (not stored, no ACK) when their last item arrives, as if the vehicle's
+        upload timeout had just ended them."""
         self._halt = threading.Event()
 
     def stop(self) -> None:
@@ -118,11 +124,20 @@ class LoopbackVehicle(threading.Thread):
 
     # mission server
     def _on_mission_count(self, m) -> None:
+        self.seen.mission_counts += 1
         self.incoming, self.count = [], m.count
         self._next_or_ack()
 
     def _on_mission_item_int(self, m) -> None:
-        if self.incoming is None or m.seq != len(self.incoming):
+        if self.incoming is None:
+            # As ArduPlane 4.6 (GCS_Common.cpp handle_mission_item): not receiving, so ERROR.
+            self.conn.mav.mission_ack_send(255, 190, 1)
+            return
+        if m.seq != len(self.incoming):
+            return
+        if m.seq == self.count - 1 and self.forget_upload_at_last_item > 0:
+            self.forget_upload_at_last_item -= 1
+            self.incoming = None
             return
         if m.seq in self.ignore_item_once:
             self.ignore_item_once.discard(m.seq)
@@ -135,6 +150,9 @@ class LoopbackVehicle(threading.Thread):
             self.conn.mav.mission_request_int_send(255, 190, len(self.incoming))
             return
         self.stored, self.incoming = self.incoming, None
+        if self.final_acks_lost > 0:
+            self.final_acks_lost -= 1
+            return
         self.conn.mav.mission_ack_send(255, 190, 0)
 
     def _on_mission_request_list(self, m) -> None:

@@ -1,9 +1,10 @@
 """Scripted vehicles for the sans-I/O machines: no sockets, no clock, lossy on request.
 
 ``MissionVehicle`` follows the mission protocol's recommendation for a vehicle (PX4's behaviour):
-drop a stray item and re-request the expected seq, re-ACK a duplicate last item, answer download
-requests statelessly. ``pump`` plays machine and vehicle against each other; when nothing is in
-flight the vehicle's own (shorter) timer fires first, then the GCS's.
+drop a stray item and re-request the expected seq, re-ACK a duplicate last item (or, with
+``reack_last_item=False``, answer it MISSION_ERROR as ArduPlane 4.6 answers every item outside an
+upload), answer download requests statelessly. ``pump`` plays machine and vehicle against each
+other; when nothing is in flight the vehicle's own (shorter) timer fires first, then the GCS's.
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ class MissionVehicle:
     stored: list[MissionItemInt] = field(default_factory=list)
     incoming: list[MissionItemInt] | None = None
     received: list[Message] = field(default_factory=list)
+    reack_last_item: bool = True
 
     def handle(self, msg: Message) -> list[Message]:
         self.received.append(msg)
@@ -63,7 +65,8 @@ class MissionVehicle:
             return self._next_or_ack()
         if isinstance(msg, MissionItemInt):
             if self.incoming is None:
-                return [vmsg(MissionAck, type=0)]  # duplicate last item: the ACK was lost
+                # A duplicate last item: the ACK was lost. ArduPlane: ERROR (not receiving).
+                return [vmsg(MissionAck, type=0 if self.reack_last_item else 1)]
             if msg.seq != len(self.incoming):
                 return [self._request()]
             self.incoming.append(record(msg))

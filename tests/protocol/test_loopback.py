@@ -59,6 +59,29 @@ def session(tmp_path: Path) -> Iterator[Session]:
     s.close()
 
 
+def test_lost_final_ack_is_settled_by_the_read_back(session: Session) -> None:
+    # The vehicle took the mission but its ACK was lost; the re-sent last item is answered
+    # ERROR (ArduPlane): the client reads the mission back, finds it taken, uploads once.
+    session.client.wait_vehicle(5.0)
+    items = tour_to_items(TOUR)
+    session.vehicle.final_acks_lost = 1
+    held = session.client.upload_mission(items, verify=False)
+    assert len(held) == len(items) and session.vehicle.final_acks_lost == 0
+    assert [m.seq for m in session.vehicle.stored] == list(range(len(items)))
+    assert session.vehicle.seen.mission_counts == 1
+
+
+def test_lost_upload_behind_a_lost_ack_is_uploaded_again(session: Session) -> None:
+    # The vehicle dropped the upload at its last item (its timeout ended it): the re-sent item
+    # gets ERROR, the read-back shows the old (empty) mission, so the client uploads again.
+    session.client.wait_vehicle(5.0)
+    items = tour_to_items(TOUR)
+    session.vehicle.forget_upload_at_last_item = 1
+    held = session.client.upload_mission(items)
+    assert [(h.seq, h.command) for h in held] == [(i.seq, i.command) for i in items]
+    assert session.vehicle.seen.mission_counts == 2
+
+
 def test_upload_is_verified_by_read_back(session: Session) -> None:
     session.client.wait_vehicle(5.0)
     items = tour_to_items(TOUR)

@@ -87,6 +87,20 @@ def test_silence_after_count_rerequests_exactly_max_retries_times() -> None:
         machine.on_timeout()
 
 
+def test_a_stale_error_ack_during_the_read_back_is_ignored() -> None:
+    # ArduPlane answers an upload's duplicate last item ERROR after its ACK: it lands here.
+    vehicle = MissionVehicle(stored=[record(i) for i in ITEMS])
+    machine = MissionDownload(target=AP)
+    machine.start()
+    assert machine.on_message(vmsg(MissionAck, type=1)) == []
+    machine.on_message(vmsg(MissionCount, count=len(ITEMS)))
+    assert machine.on_message(vmsg(MissionAck, type=1)) == [] and not machine.done
+    for seq in range(len(ITEMS)):
+        (reply,) = vehicle.handle(vmsg(MissionRequestInt, seq=seq, src=(255, 190), to=(1, 1)))
+        machine.on_message(reply)
+    assert machine.done and machine.result == tuple(record(i) for i in ITEMS)
+
+
 def test_error_ack_and_out_of_range_item() -> None:
     machine = MissionDownload(target=AP)
     machine.start()

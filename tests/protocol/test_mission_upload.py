@@ -88,6 +88,45 @@ def test_lost_final_ack_resends_last_item_and_vehicle_re_acks() -> None:
     assert machine.done
 
 
+def test_lost_final_ack_then_error_ends_the_upload_unconfirmed() -> None:
+    # ArduPlane answers the re-sent last item MISSION_ERROR: it took the mission, but only a
+    # read-back can tell; the machine finishes unconfirmed instead of raising.
+    drop, dropped = drop_first(lambda d, m: d == "down" and isinstance(m, MissionAck))
+    vehicle = MissionVehicle(reack_last_item=False)
+    machine = MissionUpload(ITEMS, target=AP)
+    trace = pump(machine, vehicle, drop=drop)
+    assert len(dropped) == 1 and trace.gcs_timeouts == 1
+    assert _seqs(trace.up) == [0, 1, 2, 3, 4, 5, 5]
+    assert machine.done and machine.result == 6 and machine.confirmed is False
+    assert vehicle.stored == [record(i) for i in ITEMS]
+
+
+def test_error_on_the_first_sending_of_the_last_item_is_a_rejection() -> None:
+    # Not after a timeout's re-send: a real refusal of the item, raised with its stage.
+    machine = MissionUpload(ITEMS, target=AP)
+    machine.start()
+    machine.on_message(vmsg(MissionRequestInt, seq=5))
+    with pytest.raises(MissionRejected, match="item 5"):
+        machine.on_message(vmsg(MissionAck, type=1))
+
+
+def test_a_stale_error_before_the_first_item_is_ignored() -> None:
+    # The previous upload's duplicate item answered ERROR, arriving after our COUNT.
+    machine = MissionUpload(ITEMS, target=AP)
+    machine.start()
+    assert machine.on_message(vmsg(MissionAck, type=1)) == [] and not machine.done
+    assert _seqs(machine.on_message(vmsg(MissionRequestInt, seq=0))) == [0]
+
+
+def test_an_ack_after_the_resend_is_confirmed() -> None:
+    machine = MissionUpload(ITEMS, target=AP)
+    machine.start()
+    machine.on_message(vmsg(MissionRequestInt, seq=5))
+    assert _seqs(machine.on_timeout()) == [5]
+    machine.on_message(vmsg(MissionAck, type=0))
+    assert machine.done and machine.confirmed is True
+
+
 def test_lossy_link_with_seeded_drops_still_uploads_exactly() -> None:
     rng = np.random.default_rng(12345)
     vehicle = MissionVehicle()

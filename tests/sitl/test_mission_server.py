@@ -94,6 +94,18 @@ def test_out_of_order_and_duplicate_items_are_dropped_and_re_requested() -> None
     assert len(ms.items) == 3
 
 
+def test_arduplane_answers_a_repeated_last_item_error_and_keeps_the_mission() -> None:
+    clock = Clock()
+    ms = MissionServer(home=lambda: HOME, clock=clock, reack_last_item=False)
+    ms.on_message(msg("MISSION_COUNT", count=2), GCS)
+    ms.on_message(item_msg(0), GCS)
+    assert names(ms.on_message(item_msg(1), GCS)) == [("mission_ack", Result.ACCEPTED)]
+    held = ms.items
+    # ArduPlane 4.6.2 (GCS_Common.cpp handle_mission_item): not receiving, so MISSION_ERROR.
+    assert names(ms.on_message(item_msg(1), GCS)) == [("mission_ack", Result.ERROR)]
+    assert ms.items == held
+
+
 def test_second_uploader_is_denied_and_first_finishes() -> None:
     ms, _ = server()
     ms.on_message(msg("MISSION_COUNT", count=2), GCS)
