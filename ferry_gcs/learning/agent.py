@@ -389,14 +389,19 @@ class Agent:
     def _power_step(self, s_mu: float) -> float:
         """α_e after a tour of s_μ = d/d_max: constant, or shrunk on the approach to the cliff.
 
-        With ``power_cliff_width`` = w > 0 a tour that ended short of d_max (s_μ < 1) gives
-        α_e·clip((1 − s_μ)/w, ``power_cliff_floor``, 1); after an overrun (s_μ ≥ 1) the full
-        α_e (docs/MODEL.md "A base power policy that can hold the cliff").
+        With the cliff width w > 0 (``power_cliff_width``; Transfer's own
+        ``transfer_cliff_width`` unless that is None) a tour that ended short of d_max
+        (s_μ < 1) gives α_e·clip((1 − s_μ)/w, ``power_cliff_floor``, 1); after an overrun
+        (s_μ ≥ 1) the full α_e (docs/MODEL.md "A base power policy that can hold the cliff",
+        "Transfer that stays safe").
         """
         cfg = self.config
-        if cfg.power_cliff_width <= 0.0 or s_mu >= 1.0:
+        width = cfg.power_cliff_width
+        if self.algorithm is Algorithm.TRANSFER and cfg.transfer_cliff_width is not None:
+            width = cfg.transfer_cliff_width
+        if width <= 0.0 or s_mu >= 1.0:
             return cfg.power_step
-        shrink = min(1.0, max(cfg.power_cliff_floor, (1.0 - s_mu) / cfg.power_cliff_width))
+        shrink = min(1.0, max(cfg.power_cliff_floor, (1.0 - s_mu) / width))
         return cfg.power_step * shrink
 
     def _project_power(self, theta_p: FloatArray) -> FloatArray:

@@ -39,6 +39,10 @@ class LearnerConfig:
     cliff")."""
     power_cliff_floor: float = 0.1
     """The smallest share of α_e that the cliff rule leaves (so that θ_p still moves at d_max)."""
+    transfer_cliff_width: float | None = 1.0
+    """Transfer only: the cliff width w of its power steps (None = `power_cliff_width`). 1 makes
+    each step α_e·(1 − s_μ), in proportion to the unused share of d_max: eq. 22 steers all
+    nodes from trial 1, on three trials in four (docs/MODEL.md "Transfer that stays safe")."""
     power_sigma_frac: float = 0.2
     """σ of eq. (13): transmit-power exploration std, fraction of P_max."""
     power_phi_per_db: float = 1.0
@@ -116,6 +120,10 @@ class LearnerConfig:
                 )
         if self.power_cliff_width < 0.0:
             raise ValueError(f"power_cliff_width: must be ≥ 0, got {self.power_cliff_width}")
+        if self.transfer_cliff_width is not None and self.transfer_cliff_width < 0.0:
+            raise ValueError(
+                f"transfer_cliff_width: must be ≥ 0 or null, got {self.transfer_cliff_width}"
+            )
         if not 0.0 < self.power_cliff_floor <= 1.0:
             raise ValueError(f"power_cliff_floor: must be in (0, 1], got {self.power_cliff_floor}")
         if self.exploit_margin is not None and not 0.0 <= self.exploit_margin < 1.0:
@@ -134,6 +142,7 @@ PAPER_LITERAL: dict[str, Any] = {
     "power_cliff_width": 0.0,
     "rt_init_db": -30.0,
     "meta_rt_scale_db": 1.0,
+    "transfer_cliff_width": None,
 }
 """The LearnerConfig fields where the defaults depart from the paper-literal reading (the
 session-2 defaults of docs/MODEL.md): ``dataclasses.replace(config, **PAPER_LITERAL)``. The
@@ -148,6 +157,7 @@ OLDER_STATE_VALUES: dict[str, Any] = {
     "exploit_power": "mode",
     "power_cliff_width": 0.0,
     "power_cliff_floor": 0.1,
+    "transfer_cliff_width": None,
     "exploit_margin": None,
     "exploit_window": 21,
 }
@@ -155,8 +165,9 @@ OLDER_STATE_VALUES: dict[str, Any] = {
 the value that does what the code did before the field existed. A checkpoint written then lacks
 the field, and must resume and replay as it flew, not under today's default (a run folder of
 the morning of 2026-12-18, flown before the cliff step, replayed with it and mismatched from its
-fourth trial). The ridge and the floor act only under the natural rule and a cliff width > 0,
-the exploit window only with a margin, so their defaults serve. A NEW FIELD goes here too
+fourth trial). Transfer took `power_cliff_width` before it had a width of its own (None). The
+ridge and the floor act only under the natural rule and a cliff width > 0, the exploit window
+only with a margin, so their defaults serve. A NEW FIELD goes here too
 (tests/unit/ferry_gcs/learning pins the set)."""
 
 

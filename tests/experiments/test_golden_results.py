@@ -32,7 +32,8 @@ from sitl_sim.core.batch import compiled_available
 
 PINNED = LearnerConfig(
     trials_per_epoch=4, waypoint_step_m=0.5, waypoint_step_decay=1.0, waypoint_sigma_m=1.0,
-    power_step=0.3, power_cliff_width=0.5, power_cliff_floor=0.1, power_sigma_frac=0.2,
+    power_step=0.3, power_cliff_width=0.5, power_cliff_floor=0.1, transfer_cliff_width=None,
+    power_sigma_frac=0.2,
     power_phi_per_db=1.0, p_target_init_frac=1.0, rt_init_db=-15.0, p_target_bounds=(0.0, 1.0),
     rt_bounds_db=(-40.0, 40.0), half_power_frac=0.5, rho=3.0, meta_sigma=0.2, meta_step=0.3,
     meta_step_rule="natural", meta_fisher_ridge=0.01, meta_step_normalised=True,

@@ -316,7 +316,9 @@ def test_a_state_saved_before_the_step_rule_setting_resumes_plain() -> None:
 @pytest.mark.parametrize(("q0", "freeze"), [(0.9, True), (0.9, False), (-1.0, True)])
 def test_transfer_keeps_theta_when_a_run_lowers_its_quality(q0: float, freeze: bool) -> None:
     prob = toy.problem()
-    cfg = LearnerConfig(transfer_freeze_on_quality_drop=freeze)
+    # The shared cliff width: this toy run then scores below q0 (with Transfer's own width 1 its
+    # one scored comparison agrees, q_run = 1, and q0 = 0.9 would rise).
+    cfg = LearnerConfig(transfer_freeze_on_quality_drop=freeze, transfer_cliff_width=None)
     agent = Agent.from_state({**make_agent("transfer", cfg, seed=4).state(), "quality": q0})
     agent.start_run(prob)
     _drive(agent, prob, np.random.default_rng(7), 40)
@@ -355,3 +357,34 @@ def test_power_step_shrinks_on_the_approach_to_the_cliff(s_mu: float, alpha: flo
     agent.propose()
     meta = agent.observe(_report(0, [900.0], s_mu * prob.d_max_m)).meta_step
     assert np.linalg.norm(meta) == pytest.approx(0.3, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("s_mu", "alpha"), [(0.3, 0.3 * 0.7), (0.8, 0.3 * 0.2), (0.95, 0.3 * 0.1), (1.2, 0.3)]
+)
+def test_transfer_steps_in_proportion_to_the_unused_range(s_mu: float, alpha: float) -> None:
+    # transfer_cliff_width = 1: α_e·clip(1 − s_μ, 0.1, 1); the other learners keep w = 0.5.
+    prob = toy.problem()
+    cfg = LearnerConfig()
+    assert cfg.transfer_cliff_width == 1.0 and cfg.power_cliff_width == 0.5  # the defaults
+    lengths = {}
+    for algorithm, config in [
+        ("transfer", cfg),
+        ("pgrl-mu", cfg),
+        ("transfer", dataclasses.replace(cfg, transfer_cliff_width=None)),  # older states
+    ]:
+        agent = make_agent(algorithm, config, seed=6)
+        agent.start_run(prob)
+        assert agent.steering  # eq. 22 steers Transfer from its first trial
+        agent.propose()
+        meta = agent.observe(_report(0, [900.0], s_mu * prob.d_max_m)).meta_step
+        lengths[algorithm, config.transfer_cliff_width] = float(np.linalg.norm(meta))
+    assert lengths["transfer", 1.0] == pytest.approx(alpha, rel=1e-12)
+    shared = 0.3 if s_mu >= 1.0 else 0.3 * min(1.0, max(0.1, (1.0 - s_mu) / 0.5))
+    assert lengths["pgrl-mu", 1.0] == pytest.approx(shared, rel=1e-12)
+    assert lengths["transfer", None] == pytest.approx(shared, rel=1e-12)
+
+
+def test_a_negative_transfer_cliff_width_is_refused() -> None:
+    with pytest.raises(ValueError, match="transfer_cliff_width: must be ≥ 0 or null"):
+        LearnerConfig(transfer_cliff_width=-0.5)
