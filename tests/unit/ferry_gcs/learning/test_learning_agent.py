@@ -365,7 +365,7 @@ def test_power_step_shrinks_on_the_approach_to_the_cliff(s_mu: float, alpha: flo
 def test_transfer_steps_in_proportion_to_the_unused_range(s_mu: float, alpha: float) -> None:
     # transfer_cliff_width = 1: α_e·clip(1 − s_μ, 0.1, 1); the other learners keep w = 0.5.
     prob = toy.problem()
-    cfg = LearnerConfig()
+    cfg = LearnerConfig(meta_rt_scale_db=1.0)  # the applied step's length is then α exactly
     assert cfg.transfer_cliff_width == 1.0 and cfg.power_cliff_width == 0.5  # the defaults
     lengths = {}
     for algorithm, config in [
