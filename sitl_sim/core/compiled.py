@@ -558,9 +558,10 @@ def _draw(
         z = min(ph * (rt - s_db), c.exp_clip)
     sig = 1.0 / (1.0 + math.exp(z))
     mean = p_t * sig
-    if sg > 0.0 and ln.sigmoid_noise:
-        # field._scaled_noise_scores: the std is σ·g, both scores chained through g.
-        sd = sg * sig
+    if sg > 0.0:
+        # sampling.truncated_normal on [0, 1]: the standardised bounds, Φ there, the inverse;
+        # the std is σ, or σ·g with the nodes' sigmoid_noise (field._scaled_noise_scores).
+        sd = sg * sig if ln.sigmoid_noise else sg
         a = (0.0 - mean) / sd
         b = (1.0 - mean) / sd
         if not (a == memo[0] and b == memo[1]):
@@ -569,33 +570,23 @@ def _draw(
         p = lo + uniform * (hi - lo)
         x: float = _norm_ppf(p, c, tables)
         u = min(max(mean + sd * x, 0.0), 1.0)
-        t = (u - mean) / sd
-        d_mean = t
-        d_sd = t * t - 1.0
-        if ln.truncated_score:
-            # sampling.truncated_normal_scores (φ(±∞)·(±∞) read as 0, as there).
-            mass = max(hi - lo, 1e-300)
-            a_pdf = a * pdf_a if pdf_a > 0.0 else 0.0
-            b_pdf = b * pdf_b if pdf_b > 0.0 else 0.0
-            d_mean = d_mean - (pdf_a - pdf_b) / mass
-            d_sd = d_sd - (a_pdf - b_pdf) / mass
-        if failsafe:
-            e_p = e_rt = 0.0
-            u = 1.0
-        else:
+        if ln.sigmoid_noise:
+            # Both scores chained through g: the mean P_target·g and the std σ·g.
+            t = (u - mean) / sd
+            d_mean = t
+            d_sd = t * t - 1.0
+            if ln.truncated_score:
+                # sampling.truncated_normal_scores (φ(±∞)·(±∞) read as 0, as there).
+                mass = max(hi - lo, 1e-300)
+                a_pdf = a * pdf_a if pdf_a > 0.0 else 0.0
+                b_pdf = b * pdf_b if pdf_b > 0.0 else 0.0
+                d_mean = d_mean - (pdf_a - pdf_b) / mass
+                d_sd = d_sd - (a_pdf - b_pdf) / mass
+            if failsafe:
+                return 1.0, 0.0, 0.0, memo
             e_p = d_mean / sg
             e_rt = -ph * (1.0 - sig) * (p_t * d_mean + sg * d_sd) / sg
-        return u, e_p, e_rt, memo
-    if sg > 0.0:
-        # sampling.truncated_normal on [0, 1]: the standardised bounds, Φ there, the inverse.
-        a = (0.0 - mean) / sg
-        b = (1.0 - mean) / sg
-        if not (a == memo[0] and b == memo[1]):
-            memo = _bounds(a, b, c, tables)
-        lo, hi, pdf_a, pdf_b = memo[2], memo[3], memo[4], memo[5]
-        p = lo + uniform * (hi - lo)
-        x = _norm_ppf(p, c, tables)
-        u = min(max(mean + sg * x, 0.0), 1.0)
+            return u, e_p, e_rt, memo
         scaled = (u - mean) / (sg * sg)
         if ln.truncated_score:
             # sampling.truncated_normal_mean_score: minus (φ(α) − φ(β))/(σ·Z).
