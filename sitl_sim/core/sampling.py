@@ -211,11 +211,19 @@ def truncated_normal_mean_score(
     β = (high − mean)/σ, so the score is (x − mean)/σ² − (φ(α) − φ(β))/(σ·Z). The first term
     alone (what eq. 14 prints) has a non-zero mean whenever the truncation is felt.
     """
+    _, _, pdf_lo, pdf_hi, z = _bounds_pdf_mass(mean, sigma, low, high)
+    return (x - mean) / np.square(sigma) - (pdf_lo - pdf_hi) / (sigma * z)
+
+
+def _bounds_pdf_mass(
+    mean: FloatArray, sigma: FloatArray, low: float, high: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """α, β, φ(α), φ(β) and the mass Z = Φ(β) − Φ(α) (≥ 1e-300) of N(mean, σ) on [low, high]:
+    what both exact scores need."""
     alpha, beta, cdf_lo, cdf_hi = _bounds_cdf(mean, sigma, low, high)
     inv_sqrt_2pi = 1.0 / math.sqrt(2.0 * math.pi)
     pdf_lo, pdf_hi = (np.exp(-0.5 * t * t) * inv_sqrt_2pi for t in (alpha, beta))
-    z = np.maximum(cdf_hi - cdf_lo, 1e-300)
-    return (x - mean) / np.square(sigma) - (pdf_lo - pdf_hi) / (sigma * z)
+    return alpha, beta, pdf_lo, pdf_hi, np.maximum(cdf_hi - cdf_lo, 1e-300)
 
 
 def truncated_normal_scores(
@@ -240,10 +248,7 @@ def truncated_normal_scores(
     be ~1e-305) never divides by σ² itself. ``truncated`` False (elementwise): the untruncated
     normal's scores t and t² − 1 (eq. 14 as printed, extended to σ).
     """
-    alpha, beta, cdf_lo, cdf_hi = _bounds_cdf(mean, sigma, low, high)
-    inv_sqrt_2pi = 1.0 / math.sqrt(2.0 * math.pi)
-    pdf_lo, pdf_hi = (np.exp(-0.5 * t * t) * inv_sqrt_2pi for t in (alpha, beta))
-    z = np.maximum(cdf_hi - cdf_lo, 1e-300)
+    alpha, beta, pdf_lo, pdf_hi, z = _bounds_pdf_mass(mean, sigma, low, high)
     t = (x - mean) / sigma
     # α·φ(α) with α = −∞ is 0·∞: φ is exactly 0 there, and so is the product.
     a_pdf = np.where(pdf_lo > 0.0, alpha * pdf_lo, 0.0)
