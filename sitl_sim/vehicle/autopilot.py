@@ -132,6 +132,7 @@ class Autopilot:
             legacy_request=personality.legacy_upload_request,
             arduplane_storage=personality.whole_metre_radii,
             reack_last_item=personality.reacks_last_item,
+            arduplane_protocol=personality.arduplane_mission_protocol,
             busy_until_s=clock() + self.boot.count_refused_s,
         )
         self.mode = LOITER

@@ -17,13 +17,20 @@ DENIED transfer for 10 s (``VehicleClient._while_busy``), longer than ArduPlane'
 keeps that state per mission type; here only the mission (type 0) can be uploaded, so fence and
 rally list requests are answered (count 0) during a mission upload, as there.
 
-Where this server still follows the PX4 choices instead (docs/SITL.md, "Mission protocol"): an
-out-of-sequence or duplicate item is dropped and the expected one re-requested at once
-(ArduPlane answers INVALID_SEQUENCE and waits for its re-request timer). A duplicate last item
-after the ACK is re-ACKed (``reack_last_item``, PX4) or, as ArduPlane, no longer receiving,
-answered ERROR like any item outside an upload. The old mission is
-kept until a complete, accepted upload; a bad item ends the upload with its error code and the
-old mission stays.
+With ``arduplane_protocol`` (the ArduPlane personality) the rest of MissionItemProtocol 4.6.2 as
+well, read from its source: an out-of-sequence or duplicate item is answered MISSION_ACK
+INVALID_SEQUENCE, whoever sends it, and the request timer re-asks (PX4's choice, without the
+flag: drop it and re-request at once); the stored mission is edited in place, so an upload that
+ends unfinished (cancelled, a bad item, restarted, or a count refused) leaves the first items it
+got over the old mission truncated to the new count (``_in_place``), where PX4 keeps the old
+mission until a complete, accepted upload; a legacy MISSION_REQUEST is answered during an upload
+(only MISSION_REQUEST_INT and the list are DENIED); a download request past the mission's end is
+answered MISSION_COUNT and MISSION_ERROR; mission types other than 0, 1, 2 (255 "all" among
+them) are UNSUPPORTED, their item requests unanswered. The SITL's autopilot takes an in-place
+change when the upload ends, where ArduPlane would fly each item as it lands: the same between
+tours, which is when a ground station uploads. A duplicate last item after the ACK is re-ACKed
+(``reack_last_item``, PX4) or, as ArduPlane, no longer receiving, answered ERROR like any item
+outside an upload.
 Download is answered statelessly. Item 0 is home (ArduPilot): whatever is uploaded there is
 replaced by the current home on read-back. With ``home_item=False`` (PX4) the wire mission has
 no home: wire seq k is stored at index k + 1 behind the home, and read back as seq k.
@@ -48,6 +55,10 @@ from sitl_sim.vehicle.outgoing import Outgoing, Source
 
 __all__ = ["MAX_ITEMS", "MissionServer"]
 
+_ARDUPILOT_TYPES = (0, 1, 2)
+"""Mission types ArduPilot has a MissionItemProtocol for: mission, fence, rally."""
+_ITEM_REQUESTS = ("MISSION_REQUEST_INT", "MISSION_REQUEST")
+"""Of an unknown type ArduPilot leaves these unanswered (GCS_Common.cpp returns at once)."""
 MAX_ITEMS = 700
 """Storage limit (ArduPilot boards keep a few hundred items): more is NO_SPACE."""
 _MISSION = 0
@@ -89,6 +100,10 @@ class MissionServer:
     busy_until_s : float
         Until this clock time a MISSION_COUNT is refused with NO_SPACE (ArduPlane for ≈ 1 s
         after boot, docs/SITL.md).
+    arduplane_protocol : bool
+        The rest of ArduPlane's MissionItemProtocol (module docstring): stray items NACKed
+        INVALID_SEQUENCE, the mission edited in place, legacy requests answered during an
+        upload, COUNT + ERROR past the end, unknown mission types UNSUPPORTED.
     """
 
     def __init__(
@@ -104,6 +119,7 @@ class MissionServer:
         arduplane_storage: bool = False,
         reack_last_item: bool = True,
         busy_until_s: float = -math.inf,
+        arduplane_protocol: bool = False,
     ) -> None:
         self._home = home
         self._offset = 0 if home_item else 1
@@ -116,6 +132,7 @@ class MissionServer:
         self._arduplane = arduplane_storage
         self._reack_last_item = reack_last_item
         self.busy_until_s = busy_until_s
+        self._ardu_protocol = arduplane_protocol
         self._items: tuple[MissionItem, ...] = ()
         self._upload: _Upload | None = None
         self._last_accepted: tuple[Source, int] | None = None
@@ -144,7 +161,13 @@ class MissionServer:
         handler = _HANDLERS.get(kind)
         if handler is None:
             return []
-        if getattr(msg, "mission_type", _MISSION) not in (_MISSION, 255):
+        mtype = getattr(msg, "mission_type", _MISSION)
+        if self._ardu_protocol and mtype not in _ARDUPILOT_TYPES:
+            # GCS_Common.cpp: no MissionItemProtocol for the type (255 "all" too).
+            if kind in _ITEM_REQUESTS:
+                return []
+            return [self._ack(src, Result.UNSUPPORTED, mission_type=mtype)]
+        if mtype not in (_MISSION, 255):
             return self._other_type(kind, msg, src)
         return handler(self, msg, src)
 
@@ -155,7 +178,7 @@ class MissionServer:
             return []
         now_s = self._clock()
         if now_s - up.last_progress_s > self._abandon_s:
-            self._upload = None
+            self._end_unfinished()
             return [self._ack(up.peer, Result.OPERATION_CANCELLED)]
         if now_s - up.last_tx_s >= self._retry_s:
             return [self._request(up)]
@@ -166,7 +189,7 @@ class MissionServer:
         if self._upload is not None and self._upload.peer != src:
             return [self._ack(src, Result.DENIED)]
         # The uploader's own COUNT: its open upload (if any) ends here, whatever the answer.
-        self._upload = None
+        self._end_unfinished()
         count = int(msg.count)  # type: ignore[attr-defined]
         if self._clock() < self.busy_until_s:
             return [self._ack(src, Result.NO_SPACE)]
@@ -188,6 +211,10 @@ class MissionServer:
             if self._reack_last_item and self._last_accepted == (src, item.seq):
                 return [self._ack(src, Result.ACCEPTED)]
             return [self._ack(src, Result.ERROR)]
+        if self._ardu_protocol and item.seq != len(up.items):
+            # MissionItemProtocol::handle_mission_item checks the seq first, whoever sent it;
+            # the 1 s request timer asks again.
+            return [self._ack(src, Result.INVALID_SEQUENCE)]
         if up.peer != src:
             return [self._ack(src, Result.DENIED)]
         if item.seq != len(up.items):
@@ -196,13 +223,30 @@ class MissionServer:
         item = replace(item, seq=item.seq + self._offset, current=0)
         result = check_item(item)
         if result != Result.ACCEPTED:
-            self._upload = None
+            self._end_unfinished()
             return [self._ack(src, result)]
         up.items.append(stored_as_arduplane(item) if self._arduplane else item)
         up.last_progress_s = self._clock()
         if len(up.items) < up.count:
             return [self._request(up)]
         return self._commit(up)
+
+    def _in_place(self, up: _Upload) -> tuple[MissionItem, ...]:
+        """ArduPlane's store during ``up``: the old mission truncated to the new count at the
+        COUNT (``MissionItemProtocol_Waypoints::truncate``), each item received written over
+        its index (``replace_item``/``append_item``)."""
+        old = self._items[: up.count]
+        return tuple(up.items) + old[len(up.items) :]
+
+    def _end_unfinished(self) -> None:
+        """The open upload (if any) ends without its ACK; ArduPlane keeps what it wrote."""
+        up, self._upload = self._upload, None
+        if up is None or not self._ardu_protocol:
+            return
+        stored = self._in_place(up)
+        if stored != self._items:
+            self._items = stored
+            self.version += 1
 
     def _commit(self, up: _Upload) -> list[Outgoing]:
         self._upload = None
@@ -218,24 +262,22 @@ class MissionServer:
             # ArduPlane: "someone is uploading a mission; reject fetching of points until done
             # or timeout", the uploader itself too.
             return [self._ack(src, Result.DENIED)]
-        return [
-            Outgoing(
-                name="mission_count",
-                component=self._comp,
-                fields={
-                    "target_system": src[0],
-                    "target_component": src[1],
-                    "count": len(self.items) - self._offset,
-                    "mission_type": _MISSION,
-                },
-            )
-        ]
+        return [self._count(src, len(self.items) - self._offset)]
 
     def _on_request(self, msg: object, src: Source, *, legacy: bool = False) -> list[Outgoing]:
-        if self._upload is not None:
+        # ArduPlane DENIES only MISSION_REQUEST_INT during an upload (its legacy handler lacks
+        # the check) and answers the legacy one from the store as edited so far.
+        live = self._upload is not None and self._ardu_protocol and legacy
+        if self._upload is not None and not live:
             return [self._ack(src, Result.DENIED)]
         seq = int(msg.seq)  # type: ignore[attr-defined]
         items = self.items[self._offset :]
+        if live:
+            assert self._upload is not None
+            items = (self._home(), *self._in_place(self._upload)[1:])
+        if self._ardu_protocol and seq != 0 and not 0 <= seq < len(items):
+            # get_item: "educate the GCS on the actual size of the mission", then ERROR.
+            return [self._count(src, len(items)), self._ack(src, Result.ERROR)]
         if not 0 <= seq < len(items):
             return [self._ack(src, Result.INVALID_SEQUENCE)]
         item = replace(items[seq], seq=seq)
@@ -250,7 +292,7 @@ class MissionServer:
     def _on_clear(self, msg: object, src: Source) -> list[Outgoing]:
         if self._upload is not None and self._upload.peer != src:
             return [self._ack(src, Result.DENIED)]
-        self._upload = None
+        self._end_unfinished()
         self.clear()
         return [self._ack(src, Result.ACCEPTED)]
 
@@ -258,18 +300,7 @@ class MissionServer:
         # Fence/rally: downloads see an empty list (GCSs ask on connect), the rest is refused.
         mtype = int(msg.mission_type)  # type: ignore[attr-defined]
         if kind == "MISSION_REQUEST_LIST":
-            return [
-                Outgoing(
-                    name="mission_count",
-                    component=self._comp,
-                    fields={
-                        "target_system": src[0],
-                        "target_component": src[1],
-                        "count": 0,
-                        "mission_type": mtype,
-                    },
-                )
-            ]
+            return [self._count(src, 0, mission_type=mtype)]
         if kind in (
             "MISSION_COUNT",
             "MISSION_ITEM_INT",
@@ -282,27 +313,21 @@ class MissionServer:
     # ---------------------------------------------------------------- helpers
     def _request(self, up: _Upload) -> Outgoing:
         up.last_tx_s = self._clock()
-        return Outgoing(
-            name="mission_request" if self._legacy_request else "mission_request_int",
-            component=self._comp,
-            fields={
-                "target_system": up.peer[0],
-                "target_component": up.peer[1],
-                "seq": len(up.items),
-                "mission_type": _MISSION,
-            },
-        )
+        name = "mission_request" if self._legacy_request else "mission_request_int"
+        return self._to(up.peer, name, seq=len(up.items), mission_type=_MISSION)
+
+    def _count(self, dst: Source, count: int, *, mission_type: int = _MISSION) -> Outgoing:
+        return self._to(dst, "mission_count", count=count, mission_type=mission_type)
 
     def _ack(self, dst: Source, result: int, *, mission_type: int = _MISSION) -> Outgoing:
+        return self._to(dst, "mission_ack", type=result, mission_type=mission_type)
+
+    def _to(self, dst: Source, name: str, **fields: int) -> Outgoing:
+        """Message ``name`` from the autopilot, addressed to ``dst``."""
         return Outgoing(
-            name="mission_ack",
+            name=name,
             component=self._comp,
-            fields={
-                "target_system": dst[0],
-                "target_component": dst[1],
-                "type": result,
-                "mission_type": mission_type,
-            },
+            fields={"target_system": dst[0], "target_component": dst[1], **fields},
         )
 
 

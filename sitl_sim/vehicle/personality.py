@@ -9,7 +9,8 @@ at index 0): a personality only translates at the wire.
   numbers (3 for 6, 0 for 5); loiter radii are stored as whole metres and NAV_WAYPOINT radii as
   bytes; at the mission's end it switches to RTL; SET_MESSAGE_INTERVAL faster than 1.25 main-loop
   periods (25 ms at 50 Hz) is DENIED; an upload re-requests an item after 1 s of silence and is
-  cancelled 8 s after its last item, DENYing every download and another peer's upload meanwhile
+  cancelled 8 s after its last item, DENYing every download and another peer's upload meanwhile;
+  a stray item is NACKed INVALID_SEQUENCE and the mission is edited in place, item by item
   (``mission_server.py``); a mission uploaded after the last one was completed keeps
   MISSION_CURRENT.seq where it was; outside AUTO MISSION_CURRENT.mission_mode is 0.
 - **PX4**: HEARTBEAT autopilot PX4 (12); custom_mode = ``main_mode << 16 | sub_mode << 24``
@@ -77,6 +78,11 @@ class Personality:
     """A repeat of an accepted upload's last item (the GCS missed the ACK) is ACKed again (the
     protocol's recommendation, PX4); ArduPlane 4.6.2, no longer receiving, answers any item
     MISSION_ERROR (GCS_Common.cpp ``handle_mission_item``), so the GCS must read back."""
+    arduplane_mission_protocol: bool = False
+    """The rest of ArduPlane 4.6.2's MissionItemProtocol (``mission_server.py``): a stray item
+    NACKed INVALID_SEQUENCE, the mission edited in place (an unfinished upload leaves a mix),
+    a legacy MISSION_REQUEST answered during an upload, COUNT + ERROR past the mission's end,
+    mission types other than 0–2 (255 too) UNSUPPORTED."""
     keeps_current_index: bool = False
     """A mission uploaded after the last one was completed leaves MISSION_CURRENT.seq where it
     was (ArduPlane: item 1 of a finished takeoff mission stays current for the new tour)."""
@@ -119,6 +125,7 @@ ARDUPLANE = Personality(
     upload_retry_s=1.0,
     upload_timeout_s=8.0,
     reacks_last_item=False,
+    arduplane_mission_protocol=True,
     keeps_current_index=True,
     idle_mission_mode=0,
 )

@@ -6,8 +6,9 @@ ArduPlane 4.6.2 the vehicle then DENIES every download, and another peer's uploa
 after the last item it received. ``VehicleClient`` (``ferry_gcs.mavlink``) restarted with the
 same ids gets through at once (its MISSION_COUNT restarts the upload); one that downloads first
 is DENIED and retries (``_while_busy``, 10 s) until the vehicle has dropped the
-abandoned upload, and so is another ground station's upload. The yardstick: the same client's
-upload and read-back on the fresh SITL.
+abandoned upload, and then reads what ArduPlane's in-place store holds: the abandoned upload's
+items over the rest of the mission. Another ground station's upload is DENIED likewise. The
+yardstick: the same client's upload and read-back on the fresh SITL.
 """
 
 from __future__ import annotations
@@ -118,8 +119,12 @@ def test_a_gcs_restarted_mid_upload_gets_its_mission_through(sitl_port: int) -> 
     with link:
         held, _ = _timed(client.download_mission)
         done_s = time.monotonic()
-        assert [(it.x, it.y) for it in held[1:]] == [(it.x, it.y) for it in second[1:]]  # type: ignore[union-attr]
-        # The old mission stayed; and its answer came only after the vehicle's upload timeout.
+        # ArduPlane edits the mission in place: the abandoned upload's item 1 stays written
+        # over ours (item 0 reads back as home); and the answer came only after the vehicle's
+        # upload timeout.
+        half = items(2)[1]
+        mixed = [(half["x"], half["y"])] + [(it.x, it.y) for it in second[2:]]
+        assert [(it.x, it.y) for it in held[1:]] == mixed  # type: ignore[union-attr]
         assert done_s - last_item_s >= UPLOAD_TIMEOUT_S
         assert done_s - last_item_s <= patience_s(yard_s, plus_s=UPLOAD_TIMEOUT_S + RETRY_PAUSE_S)
 

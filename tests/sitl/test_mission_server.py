@@ -121,13 +121,14 @@ def test_second_uploader_is_denied_and_first_finishes() -> None:
 
 
 def arduplane_server() -> tuple[MissionServer, Clock]:
-    """ArduPlane 4.6.2's timeouts: re-request after 1 s, cancel 8 s after the last item."""
+    """ArduPlane 4.6.2: re-request after 1 s, cancel 8 s after the last item, its protocol."""
     clock = Clock()
     ms = MissionServer(
         home=lambda: HOME,
         clock=clock,
         retry_s=ARDUPLANE.upload_retry_s,
         abandon_s=ARDUPLANE.upload_timeout_s,
+        arduplane_protocol=ARDUPLANE.arduplane_mission_protocol,
     )
     return ms, clock
 
@@ -150,7 +151,8 @@ def test_an_open_upload_denies_every_download_until_8_s_after_its_last_item() ->
     for src in (GCS, OTHER):
         assert names(ms.on_message(msg("MISSION_REQUEST_LIST"), src)) == denied
         assert names(ms.on_message(msg("MISSION_REQUEST_INT", seq=0), src)) == denied
-        assert names(ms.on_message(msg("MISSION_REQUEST", seq=0), src)) == denied
+        # The legacy request has no such check in 4.6.2: answered from the store.
+        assert names(ms.on_message(msg("MISSION_REQUEST", seq=0), src)) == [("mission_item", 0)]
     # Another peer's COUNT is DENIED and does not keep the upload open.
     clock.t_s += 7.0
     assert names(ms.on_message(msg("MISSION_COUNT", count=1), OTHER)) == denied
@@ -167,7 +169,8 @@ def test_an_open_upload_denies_every_download_until_8_s_after_its_last_item() ->
     assert ms.busy and names(ms.on_message(msg("MISSION_REQUEST_LIST"), GCS)) == denied
     clock.t_s += 0.2  # 8.1 s
     assert names(ms.poll()) == [("mission_ack", Result.OPERATION_CANCELLED)]
-    assert not ms.busy and ms.version == 1  # the stored mission is the old, complete one
+    # Item 0 was written in place, but equal to the old one: the store did not change.
+    assert not ms.busy and ms.version == 1
     for src in (GCS, OTHER):
         count = ms.on_message(msg("MISSION_REQUEST_LIST"), src)
         assert [(o.name, o.fields["count"]) for o in count] == [("mission_count", 2)]
@@ -181,7 +184,8 @@ def test_a_restarted_uploader_gets_through_at_once_another_peer_after_the_timeou
     ms.on_message(item_msg(0), GCS)
     clock.t_s += 5.0
     assert names(upload(ms, 3)) == [("mission_ack", Result.ACCEPTED)]
-    assert len(ms.items) == 3 and ms.version == 1
+    # Version 1 was the abandoned upload's item 0, written in place (ArduPlane) at the restart.
+    assert len(ms.items) == 3 and ms.version == 2
     # One with other ids is DENIED until 8 s after the abandoned upload's last item.
     ms.on_message(msg("MISSION_COUNT", count=4), GCS)
     clock.t_s += 1.0
@@ -194,7 +198,7 @@ def test_a_restarted_uploader_gets_through_at_once_another_peer_after_the_timeou
     clock.t_s += 0.6
     assert names(ms.poll()) == [("mission_ack", Result.OPERATION_CANCELLED)]
     assert names(upload(ms, 2, src=OTHER)) == [("mission_ack", Result.ACCEPTED)]
-    assert len(ms.items) == 2 and ms.version == 2
+    assert len(ms.items) == 2 and ms.version == 3
     # The uploader's CLEAR_ALL ends its own upload and clears.
     ms.on_message(msg("MISSION_COUNT", count=4), GCS)
     assert names(ms.on_message(msg("MISSION_CLEAR_ALL"), GCS)) == [("mission_ack", 0)]
@@ -274,3 +278,105 @@ def test_legacy_item_upload_rounds_degrees_to_e7() -> None:
     m.get_type = lambda: "MISSION_ITEM"
     assert names(ms.on_message(m, GCS)) == [("mission_ack", 0)]
     assert (ms.items[1].x, ms.items[1].y) == (-353600000, 1491600001)
+
+
+def xs(ms: MissionServer) -> list[int]:
+    """The stored items' x after home (each test item's x names its upload and seq)."""
+    return [it.x for it in ms.items[1:]]
+
+
+def test_arduplane_nacks_a_stray_item_and_asks_again_on_its_timer() -> None:
+    ms, clock = arduplane_server()
+    assert names(ms.on_message(msg("MISSION_COUNT", count=3), GCS)) == [("mission_request_int", 0)]
+    assert names(ms.on_message(item_msg(0), GCS)) == [("mission_request_int", 1)]
+    nack = [("mission_ack", Result.INVALID_SEQUENCE)]
+    assert names(ms.on_message(item_msg(2), GCS)) == nack  # ahead
+    assert names(ms.on_message(item_msg(0), GCS)) == nack  # the duplicate of an item taken
+    # The seq is checked before the sender: another peer's stray item is NACKed too, its
+    # item with the expected seq DENIED.
+    assert names(ms.on_message(item_msg(0), OTHER)) == nack
+    assert names(ms.on_message(item_msg(1), OTHER)) == [("mission_ack", Result.DENIED)]
+    clock.t_s += 0.9
+    assert ms.poll() == []  # no request went out for the stray items
+    clock.t_s += 0.1
+    assert names(ms.poll()) == [("mission_request_int", 1)]
+    ms.on_message(item_msg(1), GCS)
+    assert names(ms.on_message(item_msg(2), GCS)) == [("mission_ack", Result.ACCEPTED)]
+    assert xs(ms) == [-353600001, -353600002]
+
+
+def test_arduplane_keeps_what_an_unfinished_upload_wrote_over_the_old_mission() -> None:
+    ms, clock = arduplane_server()
+    upload(ms, 5)  # home + old items 1..4
+    old = xs(ms)
+    assert old == [-353600001, -353600002, -353600003, -353600004] and ms.version == 1
+
+    def new(seq: int) -> SimpleNamespace:
+        return item_msg(seq, x=-350000000 - seq)
+
+    # Cancelled: COUNT 4 truncates the store to 4, items 0 and 1 are written over theirs.
+    ms.on_message(msg("MISSION_COUNT", count=4), GCS)
+    ms.on_message(new(0), GCS)
+    ms.on_message(new(1), GCS)
+    # Meanwhile a legacy request reads the store as edited so far.
+    assert ms.on_message(msg("MISSION_REQUEST", seq=1), GCS)[0].fields["x"] == -350000001 * 1e-7
+    clock.t_s += 8.1
+    assert names(ms.poll()) == [("mission_ack", Result.OPERATION_CANCELLED)]
+    assert xs(ms) == [-350000001, -353600002, -353600003] and ms.version == 2
+    # A bad item: the items before it stay written.
+    ms.on_message(msg("MISSION_COUNT", count=6), GCS)
+    ms.on_message(new(0), GCS)
+    ms.on_message(new(1), GCS)
+    ms.on_message(new(2), GCS)
+    assert names(ms.on_message(item_msg(3, frame=11), GCS)) == [
+        ("mission_ack", Result.UNSUPPORTED_FRAME)
+    ]
+    assert xs(ms) == [-350000001, -350000002, -353600003] and ms.version == 3
+    # Restarted by the uploader's own COUNT: what the first attempt wrote is kept under it.
+    ms.on_message(msg("MISSION_COUNT", count=3), GCS)
+    ms.on_message(item_msg(0), GCS)
+    ms.on_message(item_msg(1, x=-340000001), GCS)
+    ms.on_message(msg("MISSION_COUNT", count=3), GCS)
+    assert xs(ms) == [-340000001, -350000002] and ms.version == 4
+    assert names(upload(ms, 3)) == [("mission_ack", Result.ACCEPTED)]
+    assert xs(ms) == [-353600001, -353600002] and ms.version == 5
+
+
+def test_the_px4_choice_keeps_the_old_mission_until_an_upload_completes() -> None:
+    ms, clock = server()
+    upload(ms, 4)
+    before = ms.items
+    ms.on_message(msg("MISSION_COUNT", count=2), GCS)
+    ms.on_message(item_msg(0, x=-350000000), GCS)
+    clock.t_s += 5.1
+    assert names(ms.poll()) == [("mission_ack", Result.OPERATION_CANCELLED)]
+    assert ms.items == before and ms.version == 1
+
+
+def test_arduplane_past_the_end_and_unknown_mission_types() -> None:
+    ms, _ = arduplane_server()
+    upload(ms, 3)
+    # get_item: MISSION_COUNT "to educate the GCS", then MISSION_ERROR.
+    out = ms.on_message(msg("MISSION_REQUEST_INT", seq=3), GCS)
+    assert [(o.name, o.fields.get("count", o.fields.get("type"))) for o in out] == [
+        ("mission_count", 3),
+        ("mission_ack", Result.ERROR),
+    ]
+    assert names(ms.on_message(msg("MISSION_REQUEST", seq=7), OTHER))[1] == (
+        "mission_ack",
+        Result.ERROR,
+    )
+    # Type 255 ("all") and any other without a protocol: UNSUPPORTED, item requests unanswered.
+    for mtype in (3, 255):
+        for kind in ("MISSION_REQUEST_LIST", "MISSION_COUNT", "MISSION_CLEAR_ALL"):
+            (ack,) = ms.on_message(typed(kind, mtype, count=1), GCS)
+            assert (ack.name, ack.fields["type"], ack.fields["mission_type"]) == (
+                "mission_ack",
+                Result.UNSUPPORTED,
+                mtype,
+            )
+        assert ms.on_message(typed("MISSION_REQUEST_INT", mtype, seq=0), GCS) == []
+        m = item_msg(0)
+        m.mission_type = mtype
+        assert names(ms.on_message(m, GCS)) == [("mission_ack", Result.UNSUPPORTED)]
+    assert len(ms.items) == 3 and ms.version == 1  # CLEAR_ALL of type 255 cleared nothing

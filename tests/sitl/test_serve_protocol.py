@@ -71,10 +71,18 @@ def test_duplicate_and_out_of_order_items(sitl) -> None:
     wait_s = answer_wait_s(2.0)  # for each answer below
     conn.mav.mission_count_send(1, 1, 4, 0)
     assert conn.recv_match(type="MISSION_REQUEST", blocking=True, timeout=wait_s).seq == 0
-    for seq in (0, 0, 2, 1, 3, 2, 3):  # duplicates and a jump ahead; vehicle re-requests
+    for seq in (0, 0, 2, 1, 3, 2, 3):  # duplicates and a jump ahead
         conn.mav.mission_item_int_send(1, 1, **sent[seq])
-    acks = [conn.recv_match(type="MISSION_ACK", blocking=True, timeout=wait_s)]
-    assert acks[0] is not None and acks[0].type == 0
+    # As ArduPlane 4.6.2: each stray item (the second 0, the early 2 and 3) is NACKed
+    # INVALID_SEQUENCE (13) and the upload goes on; the in-sequence ones complete it.
+    nacks = []
+    for _ in range(8):
+        ack = conn.recv_match(type="MISSION_ACK", blocking=True, timeout=wait_s)
+        assert ack is not None, f"no final ACK after NACKs {nacks}"
+        if ack.type == 0:
+            break
+        nacks.append(ack.type)
+    assert ack.type == 0 and nacks == [13, 13, 13]
     got = download(conn)
     assert [(g.x, g.y) for g in got[1:]] == [(i["x"], i["y"]) for i in sent[1:]]
 
