@@ -13,7 +13,8 @@ uploaded to the same ArduPlane and read back equal; then, the plane now airborne
 in RTL), a second run is SIGKILLed mid-tour and finished by ``--resume``. A second test sends
 the fuzz burst of ``benchmarks/bench_fuzz.py`` (``tests/sitl/fuzz.py``) to ArduPlane and to
 ``ferry-sitl serve`` and times the first answer to a mission download after it: both answer at
-once. Every process is stopped by its PID.
+once. A third holds ArduPlane to the mission-protocol transcript that ``ferry-sitl serve`` is
+held to (``tests/sitl/transcript.py``). Every process is stopped by its PID.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from sitl_sim.vehicle.personality import ARDUPLANE
 from tests.patience import patience_s
 from tests.sitl.conftest import items, upload
 from tests.sitl.fuzz import BurstTiming, time_burst, time_serve_burst
+from tests.sitl.transcript import EXPECTED, OLD, mission_protocol_transcript
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "field_scale" / "mission.yaml"
@@ -405,13 +407,15 @@ def _received(tlog: Path, kind: str) -> int:
     return n
 
 
-def _upload_when_ready(conn: Any, wait_s: float) -> None:
-    """Upload 3 waypoints, again while refused (ArduPlane: NO_SPACE ≈ 1 s after boot)."""
+def _upload_when_ready(conn: Any, wait_s: float, mission: list[dict] | None = None) -> None:
+    """Upload ``mission`` (3 waypoints), again while refused (ArduPlane: NO_SPACE ≈ 1 s after
+    boot)."""
+    mission = items(3) if mission is None else mission
     deadline_s = time.monotonic() + wait_s
-    result = upload(conn, items(3), timeout_s=wait_s)
+    result = upload(conn, mission, timeout_s=wait_s)
     while result != 0 and time.monotonic() < deadline_s:
         time.sleep(1.0)
-        result = upload(conn, items(3), timeout_s=wait_s)
+        result = upload(conn, mission, timeout_s=wait_s)
     assert result == 0, f"upload refused ({result})"
 
 
@@ -434,12 +438,11 @@ def _answered_at_once_as_arduplane(timing: BurstTiming) -> None:
     assert timing.download_after_fuzz_s <= bound_s, (timing, bound_s)
 
 
-def test_after_a_fuzz_burst_both_answer_the_next_download_at_once_and_alike(
-    plane: Plane, tmp_path: Path
-) -> None:
+def _gcs_socket(plane: Plane) -> Any:
+    """A plain pymavlink GCS (255/190) on the socket ArduPlane's SERIAL0 is a UDP client of,
+    once ArduPlane's HEARTBEAT is heard (we answer whoever spoke last)."""
     from pymavlink import mavutil  # after ferry_dialect set MAVLink 2 (tests.sitl.conftest)
 
-    # ArduPlane's SERIAL0 is a UDP client of this socket; we answer whoever spoke last.
     conn = mavutil.mavlink_connection(
         f"udpin:127.0.0.1:{plane.gcs_port}",
         dialect="ferry",
@@ -450,6 +453,27 @@ def test_after_a_fuzz_burst_both_answer_the_next_download_at_once_and_alike(
         type="HEARTBEAT", blocking=True, timeout=60.0, condition="HEARTBEAT.get_srcComponent()==1"
     )
     assert heard is not None, "no HEARTBEAT from ArduPlane within 60 s"
+    return conn
+
+
+def test_the_mission_protocol_transcript_is_the_sitls(plane: Plane) -> None:
+    # tests/sitl/transcript.py: stray items, a legacy read mid-upload, the upload cancelled by
+    # its timeout, the in-place store after it, a read past the end, mission type 255; ferry-sitl
+    # serve gives EXPECTED in tests/sitl/test_serve_protocol.py.
+    conn = _gcs_socket(plane)
+    _upload_when_ready(conn, 60.0, OLD)
+    # ArduPlane's protocol timers run on its clock, SPEEDUP times the wall's.
+    got = mission_protocol_transcript(
+        conn, upload_timeout_s=ARDUPLANE.upload_timeout_s / float(SPEEDUP)
+    )
+    conn.close()
+    assert got == EXPECTED
+
+
+def test_after_a_fuzz_burst_both_answer_the_next_download_at_once_and_alike(
+    plane: Plane, tmp_path: Path
+) -> None:
+    conn = _gcs_socket(plane)
     _upload_when_ready(conn, 60.0)
     real = time_burst(conn)  # and its mission is the same after the burst (time_burst asserts)
     conn.close()

@@ -13,6 +13,7 @@ from sitl_sim.vehicle.personality import ARDUPLANE
 from tests.patience import answer_wait_s, patience_s
 from tests.sitl.conftest import download, gcs, items, upload
 from tests.sitl.fuzz import BARRIER_RESEND_S, SEED, AfterBurst, after_burst, burst, fuzz_frames
+from tests.sitl.transcript import EXPECTED, OLD, mission_protocol_transcript
 
 pytestmark = pytest.mark.integration
 
@@ -85,6 +86,15 @@ def test_duplicate_and_out_of_order_items(sitl) -> None:
     assert ack.type == 0 and nacks == [13, 13, 13]
     got = download(conn)
     assert [(g.x, g.y) for g in got[1:]] == [(i["x"], i["y"]) for i in sent[1:]]
+
+
+def test_the_mission_protocol_transcript_is_arduplanes(sitl) -> None:
+    # The same exchange against the real ArduPlane 4.6.2: tests/arduplane (opt-in).
+    port, _ = sitl()
+    conn = gcs(port)
+    assert upload(conn, OLD) == 0
+    got = mission_protocol_transcript(conn, upload_timeout_s=ARDUPLANE.upload_timeout_s)
+    assert got == EXPECTED
 
 
 def test_fuzz_burst_then_the_next_download_is_answered_at_once(sitl) -> None:
