@@ -82,6 +82,18 @@ def warn_if_no_kernel() -> bool:
     return False
 
 
+def _warm_kernel() -> None:
+    """Compile the kernel here, once, before the pool starts (or load it: ≈ 0.4 s idle).
+
+    numba's on-disk cache has no lock between processes: on a cold cache (compiled.py changed,
+    a fresh clone) every spawned job compiled the kernel at the same moment, each paying the
+    whole JIT (docs/RESULTS.md "Speed", session 6: ≈ 36 s of CPU each at load 5–7). Compiled
+    here first, the jobs load it from the cache."""
+    from sitl_sim.core import compiled
+
+    compiled.warm()
+
+
 def run_lab(
     protocol: Protocol,
     *,
@@ -112,7 +124,7 @@ def run_lab(
     """
     if n_runs < 1 or n_trials < 1:
         raise ValueError(f"need ≥ 1 run and ≥ 1 trial, got {n_runs}, {n_trials}")
-    warn_if_no_kernel()
+    kernel = warn_if_no_kernel()
     specs = [JobSpec(protocol=protocol, seed=seed, n_experiments=n_experiments, experiments=g,
                      n_runs=n_runs, n_trials=n_trials, search_runs=search_runs)
              for g in split_experiments(n_experiments, jobs)]  # fmt: skip
@@ -120,6 +132,8 @@ def run_lab(
     if len(specs) == 1:
         records = run_job(specs[0], report)
     else:
+        if kernel:
+            _warm_kernel()
         records = _run_pool(specs, report)
     return stack(
         records,
