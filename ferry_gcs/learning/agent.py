@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -129,6 +129,8 @@ class Agent:
             np.zeros(2),
         )
         """θ_p's box (lower, upper) of the config it was made for (`_project_power`)."""
+        self._powers: tuple[LearnerConfig | None, Rows, tuple[PowerParams, ...]] = (None, (), ())
+        """Power policies of the proposal and the (config, θ_p) made for (`_power_params`)."""
 
     # -- read-only views ------------------------------------------------------------------------
     @property
@@ -192,9 +194,8 @@ class Agent:
                 u_m, grad = draw.u_m, draw.grad_log_prob
             else:
                 u_m, grad = theta_w, np.zeros_like(theta_w)
-            run = self._run = replace(
-                run,
-                pending=PendingDraw(u_m=rows(u_m), grad_w=tuple(grad.ravel().tolist())),
+            run = self._run = run.evolve(
+                pending=PendingDraw(u_m=rows(u_m), grad_w=tuple(grad.ravel().tolist()))
             )
         assert run.pending is not None
         return Proposal(
@@ -251,8 +252,8 @@ class Agent:
             changes.update(epoch_w=epoch_w, epoch_p=epoch_p, epoch_r=epoch_r)
             if before.steering:
                 meta_step = self._meta_step(before, changes, s_mu)
-        self._run = replace(
-            before, **changes, trial=trial, prev_reward=r, pending=None, recent=recent
+        self._run = before.evolve(
+            **changes, trial=trial, prev_reward=r, pending=None, recent=recent
         )
         return _Learned(
             reward=r,
@@ -272,7 +273,7 @@ class Agent:
         run = self._active()
         if run.pending is None:
             raise ValueError("discard() needs a pending proposal: call propose() first")
-        self._run = replace(run, pending=None)
+        self._run = run.evolve(pending=None)
 
     def end_run(self) -> RunUpdate:
         """Close the run: G(PO)MDP step of Θ (meta algorithms) and quality smoothing."""
@@ -371,20 +372,30 @@ class Agent:
         return self._run
 
     def _power_params(self, run: RunState) -> tuple[PowerParams, ...]:
+        # Made again only when θ_p (a new tuple after every step) or the config changed: every
+        # lane proposes once per trial, and θ_p stays put for most of them (the cache holds
+        # the θ_p it was made for, so `is` cannot meet a recycled id).
         cfg = self.config
+        if self._powers[0] is cfg and self._powers[1] is run.theta_p:
+            return self._powers[2]
         phi = cfg.power_phi_per_db
         if self.algorithm is Algorithm.REFERENCE:
             fixed = PowerParams(p_target_frac=1.0, rt_db=-math.inf, sigma_frac=0.0, phi_per_db=phi)
-            return (fixed,) * len(run.theta_p)
-        if self.algorithm is Algorithm.HALF_POWER:
+            powers = (fixed,) * len(run.theta_p)
+        elif self.algorithm is Algorithm.HALF_POWER:
             fixed = PowerParams(
                 p_target_frac=cfg.half_power_frac, rt_db=-math.inf, sigma_frac=0.0, phi_per_db=phi
             )
-            return (fixed,) * len(run.theta_p)
-        return tuple(
-            PowerParams(p_target_frac=p, rt_db=rt, sigma_frac=cfg.power_sigma_frac, phi_per_db=phi)
-            for p, rt in run.theta_p
-        )
+            powers = (fixed,) * len(run.theta_p)
+        else:
+            powers = tuple(
+                PowerParams(
+                    p_target_frac=p, rt_db=rt, sigma_frac=cfg.power_sigma_frac, phi_per_db=phi
+                )
+                for p, rt in run.theta_p
+            )
+        self._powers = (cfg, run.theta_p, powers)
+        return powers
 
     def _power_step(self, s_mu: float) -> float:
         """α_e after a tour of s_μ = d/d_max: constant, or shrunk on the approach to the cliff.

@@ -1,13 +1,14 @@
 """An `Agent`'s state within one run, as frozen records (the ``run`` of `Agent.state()`).
 
 `RunState` is replaced, never mutated: every learning step returns a new one
-(``dataclasses.replace``). ``to_dict`` writes the keys and values the checkpoint has always held
-(so existing checkpoints resume bit for bit), ``from_dict`` reads them back.
+(`RunState.evolve`: ``dataclasses.replace`` at half the cost). ``to_dict`` writes the keys and
+values the checkpoint has always held (so existing checkpoints resume bit for bit),
+``from_dict`` reads them back.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 from ferry_gcs.learning.records import ProblemInfo, Rows
@@ -113,6 +114,21 @@ class RunState:
     """The last learning tours (at most ``exploit_window``): (s_μ, θ_p flown), for the exploit
     tour's safety margin (`exploit.margined_power`)."""
 
+    def evolve(self, **changes: Any) -> RunState:
+        """``dataclasses.replace(self, **changes)``: a copy with ``changes`` applied.
+
+        Every lane's agent makes two per trial (propose, learn), and ``replace`` costs twice
+        this (it walks the fields' metadata and calls ``__init__`` by keyword); the class has
+        no ``__post_init__``, so filling the slots directly builds the very same record.
+        """
+        if not changes.keys() <= _RUN_FIELD_SET:
+            unknown = sorted(changes.keys() - _RUN_FIELD_SET)
+            raise TypeError(f"RunState has no field(s) {', '.join(unknown)}")
+        new = object.__new__(RunState)
+        for name in _RUN_FIELDS:
+            object.__setattr__(new, name, changes[name] if name in changes else getattr(self, name))
+        return new
+
     def to_dict(self) -> dict[str, Any]:
         """JSON form (the checkpoint's ``agent.run``; ``problem`` last, as always)."""
         return {
@@ -154,3 +170,7 @@ class RunState:
             # A checkpoint written before the exploit margin existed kept no recent tours.
             recent=tuple((float(s), _rows(tp)) for s, tp in d.get("recent", ())),
         )
+
+
+_RUN_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(RunState))
+_RUN_FIELD_SET = frozenset(_RUN_FIELDS)

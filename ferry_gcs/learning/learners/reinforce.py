@@ -53,13 +53,17 @@ def reinforce_gradient(eligibility: FloatArray, rewards: FloatArray) -> Reinforc
     if e.ndim < 1 or e.shape[0] != r.shape[0] or r.ndim != 1:
         raise ValueError(f"eligibility {e.shape} and rewards {r.shape} disagree on T")
     r_b = r.reshape((-1,) + (1,) * (e.ndim - 1))
+    # Every lane's agent calls this once per epoch on a few numbers: e² is squared once and the
+    # reductions are the array methods np.sum/np.mean call (the same sums, bit for bit).
     mu = e.mean(axis=0)
-    weight = np.sum(e**2, axis=0)
+    e2 = e**2
+    weight = e2.sum(axis=0)
     # An element with zero eligibility in every trial carries no information: b is irrelevant
     # there (e_t − μ = 0), so use 0 rather than dividing by zero.
-    safe = np.where(weight > 0.0, weight, 1.0)
-    baseline = np.where(weight > 0.0, np.sum(e**2 * r_b, axis=0) / safe, 0.0)
-    gradient = np.mean((e - mu) * (r_b - baseline), axis=0)
+    informative = weight > 0.0
+    safe = np.where(informative, weight, 1.0)
+    baseline = np.where(informative, (e2 * r_b).sum(axis=0) / safe, 0.0)
+    gradient = ((e - mu) * (r_b - baseline)).mean(axis=0)
     return ReinforceTerms(mu=mu, baseline=baseline, gradient=gradient)
 
 

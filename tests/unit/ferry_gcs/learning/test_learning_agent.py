@@ -388,3 +388,43 @@ def test_transfer_steps_in_proportion_to_the_unused_range(s_mu: float, alpha: fl
 def test_a_negative_transfer_cliff_width_is_refused() -> None:
     with pytest.raises(ValueError, match="transfer_cliff_width: must be ≥ 0 or null"):
         LearnerConfig(transfer_cliff_width=-0.5)
+
+
+def test_run_state_evolve_is_dataclasses_replace() -> None:
+    # RunState.evolve stands in for dataclasses.replace on the per-trial path: the same record
+    # for every field changed, and a misspelt field refused, not dropped.
+    problem = toy.problem()
+    agent = make_agent("pgrl-mu", LearnerConfig(trials_per_epoch=3), seed=5)
+    agent.start_run(problem)
+    _drive(agent, problem, np.random.default_rng(1), 7)
+    agent.propose()
+    run = agent._active()
+    assert run.pending is not None and run.epoch_r and run.mu_steps
+    _drive(agent, problem, np.random.default_rng(2), 5)
+    later = dataclasses.replace(agent._active(), problem=_three_nodes(), steering=False)
+    assert sum(getattr(later, f.name) != getattr(run, f.name) for f in dataclasses.fields(run)) > 10
+    for f in dataclasses.fields(run):
+        other = getattr(later, f.name)
+        changed = run.evolve(**{f.name: other})
+        assert changed == dataclasses.replace(run, **{f.name: other})
+        assert getattr(changed, f.name) is other
+    assert run.evolve() == run and run.evolve() is not run
+    with pytest.raises(TypeError, match="no field"):
+        run.evolve(thetap=run.theta_p)
+
+
+def test_proposal_powers_follow_the_config_and_theta() -> None:
+    # The proposal's power policies are remade when θ_p or the config changes (the cache).
+    problem = toy.problem()
+    agent = make_agent("pgrl", LearnerConfig(trials_per_epoch=2), seed=3)
+    agent.start_run(problem)
+    env = np.random.default_rng(2)
+    first = agent.propose().power
+    agent.observe(toy.fly(agent.propose(), problem.d_max_m, 0, rng=env))
+    assert agent.propose().power == first  # θ_p moves only at the epoch's end
+    agent.observe(toy.fly(agent.propose(), problem.d_max_m, 1, rng=env))
+    moved = agent.propose().power
+    assert [(p.p_target_frac, p.rt_db) for p in moved] == [tuple(r) for r in agent.theta_power]
+    assert moved != first
+    agent.config = dataclasses.replace(agent.config, power_sigma_frac=0.05)
+    assert {p.sigma_frac for p in agent.propose().power} == {0.05}
