@@ -12,10 +12,20 @@ from typing import Any
 
 from ferry_gcs.learning.learners.metalearner import STEP_RULES
 
-__all__ = ["EXPLOIT_POWER", "OLDER_STATE_VALUES", "PAPER_LITERAL", "LearnerConfig", "saved_config"]
+__all__ = [
+    "EXPLOIT_MARGIN_RULES",
+    "EXPLOIT_POWER",
+    "OLDER_STATE_VALUES",
+    "PAPER_LITERAL",
+    "LearnerConfig",
+    "saved_config",
+]
 
 EXPLOIT_POWER: tuple[str, ...] = ("mean", "mode")
 """How an exploit tour's σ = 0 power stands for the learned noisy policy (`exploit.mean_policy`)."""
+
+EXPLOIT_MARGIN_RULES: tuple[str, ...] = ("cheapest", "raise")
+"""How the exploit margin reads the recent tours (`exploit.margined_power`)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -104,12 +114,18 @@ class LearnerConfig:
     replaced by that mean, R_T kept), ``mode`` = eq. (13) with σ = 0 (P_target as learned)."""
     exploit_margin: float | None = 0.0
     """Safety margin of an exploit tour, a share of d_max (beyond the paper; docs/MODEL.md
-    "Exploit mode"): when one of the run's last `exploit_window` learning tours ended past
-    (1 − margin)·d_max (0: past d_max itself), the exploit tour flies at least the power of the
-    cheapest recent tour that cleared it and was more powerful than every one that did not
-    (`exploit.margined_power`); None = the mean policy as learned."""
+    "Exploit mode"): a recent learning tour (one of the run's last `exploit_window`) is close
+    when it ended past (1 − margin)·d_max (0: past d_max itself); the exploit tour flies the
+    cheapest recent tour that was not close and was more powerful than every one that was
+    (`exploit_margin_rule` says whether it may also lower the mean policy;
+    `exploit.margined_power`); None = the mean policy as learned."""
     exploit_window: int = 21
     """Learning tours the exploit margin is read from (the last ones of the run)."""
+    exploit_margin_rule: str = field(default="cheapest", metadata={"choices": EXPLOIT_MARGIN_RULES})
+    """How the margin uses the recent tours (docs/MODEL.md "The exploit tour's safety margin"):
+    ``cheapest`` = fly the cheapest recent tour's power such that every recent tour at or above
+    its level ended clear, lower or higher than the mean policy; ``raise`` = only raise the mean
+    policy to that power, and only when a recent tour came close (the rule before session 6)."""
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -160,6 +176,7 @@ OLDER_STATE_VALUES: dict[str, Any] = {
     "transfer_cliff_width": None,
     "exploit_margin": None,
     "exploit_window": 21,
+    "exploit_margin_rule": "raise",
 }
 """For every field added after the first saved agent states (checkpoint.json of a run folder):
 the value that does what the code did before the field existed. A checkpoint written then lacks

@@ -286,7 +286,8 @@ def test_meta_step_scaling_of_the_rt_component(normalised: bool) -> None:
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
 def test_greedy_proposal_is_the_mean_policy_and_changes_nothing(algorithm: str) -> None:
     prob = toy.problem()
-    agent = make_agent(algorithm, LearnerConfig(), seed=5)
+    # No exploit margin: the mean policy itself (the margin's rules: test_learning_exploit.py).
+    agent = make_agent(algorithm, LearnerConfig(exploit_margin=None), seed=5)
     agent.start_run(prob)
     _drive(agent, prob, np.random.default_rng(6), 9)
     before = agent.state()
