@@ -463,10 +463,11 @@ class Agent:
     def _pgrl_mu_step(self, s_mu: float, step: FloatArray) -> OpenMuStep | None:
         """§V-D: the PGRL step enters the μ-trajectory as a μ-action; §V-E compares it.
         None when no node's θ_p moved."""
-        moved = np.linalg.norm(step, axis=1) > 0.0
+        norms = metalearner.row_norms(step)
+        moved = norms[:, 0] > 0.0
         if not moved.any():
             return None
-        u = step[moved] / np.linalg.norm(step[moved], axis=1, keepdims=True)
+        u = step[moved] / norms[moved]
         proposal = metalearner.metapolicy_mean(self._theta_meta, s_mu)
         deltas = [autodetect.unsigned_angle_rad(row, proposal) for row in u]
         return OpenMuStep(s_mu=s_mu, u=rows(u), deltas=tuple(x for x in deltas if x is not None))

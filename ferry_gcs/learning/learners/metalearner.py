@@ -48,6 +48,7 @@ __all__ = [
     "meta_update",
     "metapolicy_mean",
     "natural_gradient",
+    "row_norms",
     "sample_meta_action",
     "scale_to_length",
 ]
@@ -105,8 +106,18 @@ def scale_to_length(step: FloatArray, length: float) -> FloatArray:
     §V-D sets all update magnitudes equal: a μ-action is applied as a step of length α_e.
     """
     step = np.atleast_2d(np.asarray(step, dtype=np.float64))
-    norm = np.linalg.norm(step, axis=1, keepdims=True)
+    norm = row_norms(step)
     return np.where(norm > 0.0, step * length / np.where(norm > 0.0, norm, 1.0), 0.0)
+
+
+def row_norms(a: FloatArray) -> FloatArray:
+    """The 2-norm of each row of a 2-D float array, shape (n, 1).
+
+    The very sum ``np.linalg.norm(a, axis=1, keepdims=True)`` computes (sqrt of add.reduce of
+    a·a), bit for bit, without its argument handling, which costs more than the sum on the
+    learners' 1–5 rows (every lane's agent takes a few per trial).
+    """
+    return np.sqrt(np.add.reduce(a * a, axis=1, keepdims=True))
 
 
 def gpomdp_gradient(

@@ -185,3 +185,15 @@ def test_natural_step_converges_where_the_plain_one_does_not(seed: int) -> None:
     plain = _synthetic_mu_problem("plain", seed=seed)
     assert max(natural[19:]) < 0.4
     assert min(plain) > 0.85
+
+
+def test_row_norms_are_numpys_norms_bit_for_bit() -> None:
+    # row_norms replaces np.linalg.norm(axis=1) on the per-trial path: results must not move.
+    rng = np.random.default_rng(11)
+    for shape in [(1, 2), (5, 2), (3, 7)]:
+        a = rng.standard_normal(shape) * 10.0 ** rng.integers(-8, 8, shape)
+        a[0] = 0.0
+        got = metalearner.row_norms(a)
+        assert got.shape == (shape[0], 1)
+        assert np.array_equal(got, np.linalg.norm(a, axis=1, keepdims=True))
+    assert metalearner.row_norms(np.zeros((2, 2)))[:, 0].tolist() == [0.0, 0.0]
