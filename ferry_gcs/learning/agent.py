@@ -174,6 +174,9 @@ class Agent:
         tau = autodetect.resolve_tau(
             cfg.autodetect_tau, cfg.autodetect_tau_factor, problem.reference_energy_j
         )
+        rt_init_db = cfg.rt_init_db
+        if self.algorithm is Algorithm.TRANSFER and cfg.transfer_rt_init_db is not None:
+            rt_init_db = cfg.transfer_rt_init_db
         self._runs += 1
         self._run = RunState(
             problem=problem,
@@ -181,7 +184,7 @@ class Agent:
             tau=tau,
             trial=0,
             theta_w=rows(problem.initial_waypoints_m),
-            theta_p=rows(np.tile([cfg.p_target_init_frac, cfg.rt_init_db], (n_nodes, 1))),
+            theta_p=rows(np.tile([cfg.p_target_init_frac, rt_init_db], (n_nodes, 1))),
         )
 
     def propose(self) -> Proposal:

@@ -59,12 +59,16 @@ class LearnerConfig:
     """φ of eq. (13): sigmoid steepness [1/dB]."""
     p_target_init_frac: float = 1.0
     """Initial P_target (fraction of P_max)."""
-    rt_init_db: float = -15.0
-    """Initial R_T [dB]. −15: the sigmoid's slope lies inside the probe-SNR range, so R_T has a
-    score from the first tour (with the nodes' ``sigmoid_noise``; docs/MODEL.md "Eq. (13) with
-    the noise scaled by the sigmoid"); the paper's "R_T small", −30, is saturated over every
-    probe SNR of a tour and behaves like Reference (docs/MODEL.md "Reward and policies";
-    `PAPER_LITERAL`)."""
+    rt_init_db: float = -10.0
+    """Initial R_T [dB] (Transfer: `transfer_rt_init_db`). −10: the sigmoid's slope lies inside
+    the probe-SNR range, so R_T has a score from the first tour (with the nodes'
+    ``sigmoid_noise``; docs/MODEL.md "Eq. (13) with the noise scaled by the sigmoid", "R_T's
+    start"); the paper's "R_T small", −30, is saturated over every probe SNR of a tour and
+    behaves like Reference (docs/MODEL.md "Reward and policies"; `PAPER_LITERAL`)."""
+    transfer_rt_init_db: float | None = -15.0
+    """Transfer only: its initial R_T [dB] (None = `rt_init_db`). The transferred eq. 22 raises
+    R_T from the first trial, on three trials in four, at every s_μ < 1.155; from −12 or −10 dB
+    five-node tours overrun 10 % of the late trials (docs/MODEL.md "R_T's start")."""
     p_target_bounds: tuple[float, float] = (0.0, 1.0)
     """Projection bounds of P_target after every update."""
     rt_bounds_db: tuple[float, float] = (-40.0, 40.0)
@@ -159,6 +163,7 @@ PAPER_LITERAL: dict[str, Any] = {
     "rt_init_db": -30.0,
     "meta_rt_scale_db": 1.0,
     "transfer_cliff_width": None,
+    "transfer_rt_init_db": None,
 }
 """The LearnerConfig fields where the defaults depart from the paper-literal reading (the
 session-2 defaults of docs/MODEL.md): ``dataclasses.replace(config, **PAPER_LITERAL)``. The
@@ -177,15 +182,16 @@ OLDER_STATE_VALUES: dict[str, Any] = {
     "exploit_margin": None,
     "exploit_window": 21,
     "exploit_margin_rule": "raise",
+    "transfer_rt_init_db": None,
 }
 """For every field added after the first saved agent states (checkpoint.json of a run folder):
 the value that does what the code did before the field existed. A checkpoint written then lacks
 the field, and must resume and replay as it flew, not under today's default (a run folder of
 the morning of 2026-12-18, flown before the cliff step, replayed with it and mismatched from its
-fourth trial). Transfer took `power_cliff_width` before it had a width of its own (None). The
-ridge and the floor act only under the natural rule and a cliff width > 0, the exploit window
-only with a margin, so their defaults serve. A NEW FIELD goes here too
-(tests/unit/ferry_gcs/learning pins the set)."""
+fourth trial). Transfer took `power_cliff_width` before it had a width of its own (None), and
+`rt_init_db` before its own R_T start (None). The ridge and the floor act only under the
+natural rule and a cliff width > 0, the exploit window only with a margin, so their defaults
+serve. A NEW FIELD goes here too (tests/unit/ferry_gcs/learning pins the set)."""
 
 
 def saved_config(saved: dict[str, Any]) -> LearnerConfig:

@@ -74,9 +74,9 @@ def test_search_box_layout_and_bounds() -> None:
 def test_initial_params_are_where_the_learners_start() -> None:
     cfg = LearnerConfig()
     box = search_box(_info(), cfg, waypoint_box_m=5.0)
-    # The learners' start: P_target 1, R_T from rt_init_db (−15 dB by default since session 5).
-    assert cfg.rt_init_db == -15.0
-    np.testing.assert_array_equal(initial_params(box, cfg), [0, 0, 0, 0, 1.0, 1.0, -15.0, -15.0])
+    # The learners' start: P_target 1, R_T from rt_init_db (−10 dB by default since session 6).
+    assert cfg.rt_init_db == -10.0
+    np.testing.assert_array_equal(initial_params(box, cfg), [0, 0, 0, 0, 1.0, 1.0, -10.0, -10.0])
 
 
 def test_proposal_without_waypoint_noise_is_assumed_plus_offset() -> None:

@@ -41,6 +41,7 @@ PINNED = LearnerConfig(
     autodetect_tau_factor=0.21, quality_smoothing=0.9, quality_threshold=0.0,
     transfer_freeze_on_quality_drop=True, transfer_quality_init=0.1, exploit_power="mean",
     exploit_margin=None, exploit_window=21, exploit_margin_rule="raise",
+    transfer_rt_init_db=None,
 )  # fmt: skip
 
 ARRAYS = tuple(

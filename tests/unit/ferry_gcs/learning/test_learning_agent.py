@@ -136,8 +136,9 @@ def test_epoch_step_matches_hand_computed_eq5_eq6() -> None:
 
 
 def test_projection_keeps_power_parameters_in_bounds() -> None:
-    # A large α_e and eligibilities that always point to more power, lower threshold.
-    cfg = LearnerConfig(power_step=4.0, power_cliff_width=0.0)
+    # A large α_e and eligibilities that always point to more power, lower threshold; from
+    # R_T = −15 dB, 10 epochs of ≈ 2.8 dB each reach the −40 dB bound.
+    cfg = LearnerConfig(power_step=4.0, power_cliff_width=0.0, rt_init_db=-15.0)
     agent = make_agent("pgrl", cfg, seed=0)
     agent.start_run(toy.problem())
     for t in range(40):
@@ -429,3 +430,32 @@ def test_proposal_powers_follow_the_config_and_theta() -> None:
     assert moved != first
     agent.config = dataclasses.replace(agent.config, power_sigma_frac=0.05)
     assert {p.sigma_frac for p in agent.propose().power} == {0.05}
+
+
+def test_transfer_starts_r_t_at_its_own_start() -> None:
+    # transfer_rt_init_db (−15 dB) for Transfer, rt_init_db (−10 dB) for every other learner;
+    # None (older states, the paper-literal configuration) = rt_init_db.
+    cfg = LearnerConfig()
+    assert (cfg.rt_init_db, cfg.transfer_rt_init_db) == (-10.0, -15.0)  # the defaults
+    starts = {}
+    for algorithm, config in [
+        ("transfer", cfg),
+        ("pgrl", cfg),
+        ("pgrl-mu", cfg),
+        ("autodetect", cfg),
+        ("transfer", dataclasses.replace(cfg, transfer_rt_init_db=None)),
+        ("transfer", dataclasses.replace(cfg, rt_init_db=-30.0, transfer_rt_init_db=None)),
+    ]:
+        agent = make_agent(algorithm, config, seed=6)
+        agent.start_run(_three_nodes())
+        theta_p = agent.theta_power
+        np.testing.assert_array_equal(theta_p[:, 0], [1.0, 1.0, 1.0])
+        starts[algorithm, config.rt_init_db, config.transfer_rt_init_db] = theta_p[:, 1].tolist()
+    assert starts == {
+        ("transfer", -10.0, -15.0): [-15.0] * 3,
+        ("pgrl", -10.0, -15.0): [-10.0] * 3,
+        ("pgrl-mu", -10.0, -15.0): [-10.0] * 3,
+        ("autodetect", -10.0, -15.0): [-10.0] * 3,
+        ("transfer", -10.0, None): [-10.0] * 3,
+        ("transfer", -30.0, None): [-30.0] * 3,
+    }
