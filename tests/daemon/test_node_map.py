@@ -209,14 +209,16 @@ def test_daemon_on_a_reversed_mission_flies_what_the_lab_flies(
         plan = plan_from_proposal(m, world, agent.propose(), d_max_m=daemon.d_max_m)
         out = fly_plan(world, plan, rng=np.random.default_rng([5, rec.tour_id]))
         # Mission node j is world node 4 - j. Within the degE7 (~1 cm) and REAL32 rounding of
-        # what the daemon pushed (measured: < 3e-4 relative); the nodes' energies differ from
-        # each other by far more, so a wrong attribution cannot pass.
+        # what the daemon pushed (measured: < 3e-4 relative); any two nodes' energies differ
+        # by more than twice that tolerance of the largest, so a wrong attribution (two nodes
+        # swapped) cannot pass.
+        rtol = 2e-3
         logged = np.array([n.energy_j for n in rec.report.nodes])
         truth = out.energy_j[::-1]
-        np.testing.assert_allclose(logged, truth, rtol=2e-3)
+        np.testing.assert_allclose(logged, truth, rtol=rtol)
         assert np.min(
             np.abs(np.subtract.outer(truth, truth))[~np.eye(5, dtype=bool)]
-        ) > 0.01 * np.max(truth)
+        ) > 2 * rtol * np.max(truth)
         assert rec.setup["nodes"]["by_id"] is True
         # Learn from what the daemon learned from, so the next proposals stay the daemon's.
         agent.observe(rec.report)

@@ -11,6 +11,7 @@ logged run byte for byte.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ from ferry_gcs.daemon.sitl_process import BundledSitl, free_udp_port
 from ferry_gcs.daemon.store import RunStore
 from ferry_gcs.daemon.tour_setup import node_param_values
 from ferry_gcs.experiments.bridge import fly_plan, plan_from_proposal
+from ferry_gcs.geo import enu_to_lat_lon_e7, lat_lon_e7_to_enu
 from ferry_gcs.mavlink.link import MavLink
 from ferry_gcs.mavlink.params import as_real32
 from ferry_gcs.mavlink.vehicle import VehicleClient
@@ -79,14 +81,33 @@ def test_reversed_mission_params_land_on_the_right_nodes(tmp_path: Path) -> None
         # Component 25 + w is world node w = n(w+1): it holds mission node j's policy.
         assert held[25 + int(node_id[1:]) - 1] == want, node_id
 
-    world = load_world(WORLD).world
+    loaded = load_world(WORLD)
+    world = loaded.world
     reference = RunStore(out).reference()
     assert reference is not None
-    plan = plan_from_proposal(mission, world, proposal, d_max_m=float(reference.d_max_m))
+    # What reached the vehicle: each waypoint through degE7, each policy param through REAL32.
+    # With R_T inside the tours' probe-SNR range a node's energy moves by percents for the
+    # wire's rounding alone (a served step more or less), so the tour is flown from those.
+    wired = dataclasses.replace(
+        proposal,
+        waypoints_m=tuple(
+            lat_lon_e7_to_enu(loaded.origin, *enu_to_lat_lon_e7(loaded.origin, x, y))
+            for x, y in proposal.waypoints_m
+        ),
+        power=tuple(
+            dataclasses.replace(
+                p,
+                **{f: as_real32(getattr(p, f)) for f in ("p_target_frac", "rt_db", "sigma_frac")},
+                phi_per_db=as_real32(p.phi_per_db),
+            )
+            for p in proposal.power
+        ),
+    )
+    plan = plan_from_proposal(mission, world, wired, d_max_m=float(reference.d_max_m))
     flown = fly_plan(world, plan, rng=np.random.default_rng([SEED, last.tour_id]))
     logged = np.array([n.energy_j for n in last.report.nodes])
-    # Mission node j is world node 4 - j; within the degE7 and REAL32 rounding of the wire.
-    np.testing.assert_allclose(logged, flown.energy_j[::-1], rtol=2e-3)
+    # Mission node j is world node 4 - j.
+    np.testing.assert_allclose(logged, flown.energy_j[::-1], rtol=1e-5)
 
 
 def test_a_mission_without_a_world_node_exits_2_naming_it(
