@@ -194,7 +194,12 @@ class MissionUpload(_MissionMachine[int]):
                 )
             return self._finish(len(self.items))
         if result == MAV_MISSION_INVALID_SEQUENCE:
-            # Not final: ArduPilot NACKs a stray item and re-requests the one it wants.
+            # Not final: ArduPilot NACKs a stray item (our re-send of one it took, its request
+            # for the next lost) and re-requests on its own timer, 1 s on ArduPlane 4.6. The
+            # NACK shows it alive and receiving: the wait is re-armed and the retries start
+            # again, or a GCS waiting less than that timer (5 x ack_s) gives up on a vehicle
+            # that is about to ask.
+            self._advance()
             return []
         stage = (
             "mission upload: count"

@@ -177,13 +177,41 @@ def test_invalid_sequence_is_not_final() -> None:
     machine.start()
     for seq in range(3):
         machine.on_message(vmsg(MissionRequestInt, seq=seq))
+    assert _seqs(machine.on_timeout()) == [2] and machine.retries == 1
     before = machine.progress
     assert machine.on_message(vmsg(MissionAck, type=13)) == []
-    assert not machine.done and machine.progress == before
+    # Alive and receiving: the wait is re-armed, the retries start again, item 2 is what a
+    # timeout re-sends.
+    assert not machine.done and machine.progress == before + 1 and machine.retries == 0
+    assert _seqs(machine.resend) == [2]
     for seq in range(3, 6):
         assert _seqs(machine.on_message(vmsg(MissionRequestInt, seq=seq))) == [seq]
     machine.on_message(vmsg(MissionAck, type=0))
     assert machine.result == 6
+
+
+def test_nacks_keep_an_impatient_upload_alive_until_the_vehicle_asks_again() -> None:
+    # ArduPlane re-requests after 1 s; a GCS with ack_s 0.25 s and 2 retries re-sends item 1
+    # four times meanwhile, each NACKed INVALID_SEQUENCE: it must not give up.
+    machine = MissionUpload(ITEMS, target=AP, timeouts=Timeouts(ack_s=0.25, max_retries=2))
+    machine.start()
+    machine.on_message(vmsg(MissionRequestInt, seq=0))
+    machine.on_message(vmsg(MissionRequestInt, seq=1))  # item 1 taken; request 2 lost
+    for _ in range(4):
+        assert _seqs(machine.on_timeout()) == [1]
+        machine.on_message(vmsg(MissionAck, type=13))
+    for seq in range(2, 6):
+        assert _seqs(machine.on_message(vmsg(MissionRequestInt, seq=seq))) == [seq]
+    machine.on_message(vmsg(MissionAck, type=0))
+    assert machine.result == 6
+    # Without the NACKs the same silence ends the upload after its 2 retries.
+    silent = MissionUpload(ITEMS, target=AP, timeouts=Timeouts(ack_s=0.25, max_retries=2))
+    silent.start()
+    silent.on_message(vmsg(MissionRequestInt, seq=0))
+    silent.on_timeout()
+    silent.on_timeout()
+    with pytest.raises(LinkTimeout, match="after 2 retries"):
+        silent.on_timeout()
 
 
 @pytest.mark.parametrize("retries", [5, 2, 0])
