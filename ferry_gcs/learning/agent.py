@@ -174,9 +174,7 @@ class Agent:
         tau = autodetect.resolve_tau(
             cfg.autodetect_tau, cfg.autodetect_tau_factor, problem.reference_energy_j
         )
-        rt_init_db = cfg.rt_init_db
-        if self.algorithm is Algorithm.TRANSFER and cfg.transfer_rt_init_db is not None:
-            rt_init_db = cfg.transfer_rt_init_db
+        rt_init_db = self._transfers_own(cfg.rt_init_db, cfg.transfer_rt_init_db)
         self._runs += 1
         self._run = RunState(
             problem=problem,
@@ -186,6 +184,13 @@ class Agent:
             theta_w=rows(problem.initial_waypoints_m),
             theta_p=rows(np.tile([cfg.p_target_init_frac, rt_init_db], (n_nodes, 1))),
         )
+
+    def _transfers_own(self, value: float, transfer_value: float | None) -> float:
+        """``transfer_value`` for Transfer when it is set (a ``transfer_*`` setting), else
+        ``value``: the one rule for every setting Transfer may have of its own."""
+        if self.algorithm is Algorithm.TRANSFER and transfer_value is not None:
+            return transfer_value
+        return value
 
     def propose(self) -> Proposal:
         """The next tour to fly; the same one again until a non-aborted report or `discard()`."""
@@ -410,9 +415,7 @@ class Agent:
         "Transfer that stays safe").
         """
         cfg = self.config
-        width = cfg.power_cliff_width
-        if self.algorithm is Algorithm.TRANSFER and cfg.transfer_cliff_width is not None:
-            width = cfg.transfer_cliff_width
+        width = self._transfers_own(cfg.power_cliff_width, cfg.transfer_cliff_width)
         if width <= 0.0 or s_mu >= 1.0:
             return cfg.power_step
         shrink = min(1.0, max(cfg.power_cliff_floor, (1.0 - s_mu) / width))
